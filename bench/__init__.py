@@ -1,0 +1,1 @@
+"""bench: sweeps, metrics and reports over compiled trees and randomized worlds."""

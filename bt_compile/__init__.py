@@ -1,0 +1,1 @@
+"""bt_compile: BehaviorTree.CPP XML -> validated, fixed-size JAX tick programs."""

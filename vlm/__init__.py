@@ -1,0 +1,1 @@
+"""vlm: the thesis' model side (loading, prompting, sampling, offline metrics, QLoRA fine-tuning)."""
