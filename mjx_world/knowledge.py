@@ -1,0 +1,150 @@
+"""BEHAVIOR-1K object knowledge from the ``bddl`` package: taxonomy, abilities, categories, room inventories.
+
+Everything here is read from bddl's own data (``ObjectTaxonomy`` over ``output_hierarchy_properties.json`` and
+``generated_data/combined_room_object_list.json``); nothing is tabulated by hand. Results are cached, since the
+taxonomy takes a few hundred milliseconds to build.
+"""
+from __future__ import annotations
+
+import collections
+import functools
+import json
+import pathlib
+import re
+
+import bddl
+from bddl.object_taxonomy import ObjectTaxonomy
+
+GENERATED = pathlib.Path(bddl.__file__).parent / "generated_data"
+
+# Structural scene parts that make no sense as distractor objects.
+_STRUCTURAL_ABILITIES = ("substance",)
+
+
+@functools.lru_cache(maxsize=1)
+def taxonomy() -> ObjectTaxonomy:
+    """bddl's object taxonomy (a networkx DAG of synsets with categories, substances and abilities)."""
+    return ObjectTaxonomy()
+
+
+@functools.lru_cache(maxsize=1)
+def all_abilities() -> tuple[str, ...]:
+    """Every ability name that occurs anywhere in the taxonomy, sorted."""
+    g = taxonomy().taxonomy
+    names = set()
+    for n in g.nodes:
+        names.update(g.nodes[n]["abilities"].keys())
+    return tuple(sorted(names))
+
+
+def is_valid_synset(synset: str) -> bool:
+    return taxonomy().is_valid_synset(synset)
+
+
+@functools.lru_cache(maxsize=None)
+def abilities(synset: str) -> frozenset[str]:
+    """The abilities bddl annotates on ``synset`` (empty for synsets outside the taxonomy, e.g. ``agent.n.01``
+    has its own node; unknown ones give the empty set)."""
+    t = taxonomy()
+    if not t.is_valid_synset(synset):
+        return frozenset()
+    return frozenset(t.get_abilities(synset).keys())
+
+
+@functools.lru_cache(maxsize=None)
+def categories(synset: str) -> tuple[str, ...]:
+    """OmniGibson object categories for ``synset``: its own, else those of its leaf descendants (sorted)."""
+    t = taxonomy()
+    if not t.is_valid_synset(synset):
+        return ()
+    own = tuple(t.get_categories(synset))
+    if own:
+        return own
+    return tuple(sorted(set(t.get_subtree_categories(synset))))
+
+
+@functools.lru_cache(maxsize=None)
+def substances(synset: str) -> tuple[str, ...]:
+    t = taxonomy()
+    if not t.is_valid_synset(synset):
+        return ()
+    own = tuple(t.get_substances(synset))
+    if own:
+        return own
+    return tuple(sorted(set(t.get_subtree_substances(synset))))
+
+
+def is_substance(synset: str) -> bool:
+    """A particle system (water, stain, ...) rather than a rigid/soft object."""
+    return "substance" in abilities(synset)
+
+
+def is_scene_object(synset: str) -> bool:
+    """Fixed furniture / structure according to the taxonomy's ``sceneObject`` ability."""
+    return "sceneObject" in abilities(synset)
+
+
+@functools.lru_cache(maxsize=None)
+def descendants_or_self(synset: str) -> frozenset[str]:
+    t = taxonomy()
+    if not t.is_valid_synset(synset):
+        return frozenset({synset})
+    return frozenset(t.get_descendants(synset)) | {synset}
+
+
+def is_a(synset: str, ancestor: str) -> bool:
+    """``synset`` equals ``ancestor`` or descends from it in the taxonomy."""
+    return synset in descendants_or_self(ancestor)
+
+
+@functools.lru_cache(maxsize=1)
+def category_to_synset() -> dict[str, str]:
+    """OmniGibson category (or substance) name -> its synset (first in topological order if ambiguous)."""
+    g = taxonomy().taxonomy
+    out: dict[str, str] = {}
+    for n in taxonomy().get_all_synsets():
+        for c in g.nodes[n].get("categories", []):
+            out.setdefault(c, n)
+        for s in g.nodes[n].get("substances", []):
+            out.setdefault(s, n)
+    return out
+
+
+def generic_name(synset: str) -> str:
+    """The readable generic name of a synset: ``carton__of__milk.n.01`` -> ``carton_of_milk``."""
+    base = synset.split(".")[0]
+    return base.replace("__", "_")
+
+
+_ROOM_INSTANCE = re.compile(r"_\d+$")
+
+
+@functools.lru_cache(maxsize=1)
+def room_inventories() -> dict[str, tuple[tuple[str, int], ...]]:
+    """Room type -> ((category, count summed over every scene's rooms of that type), ...), most frequent first.
+
+    Read from bddl's ``combined_room_object_list.json`` (scene -> room instance -> ``category-model`` -> count).
+    """
+    data = json.loads((GENERATED / "combined_room_object_list.json").read_text())
+    counts: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+    for rooms in data["scenes"].values():
+        for room_inst, objs in rooms.items():
+            room_type = _ROOM_INSTANCE.sub("", room_inst)
+            for cat_model, n in objs.items():
+                counts[room_type][cat_model.rsplit("-", 1)[0]] += int(n)
+    return {
+        room: tuple(sorted(c.items(), key=lambda kv: (-kv[1], kv[0])))
+        for room, c in sorted(counts.items())
+    }
+
+
+def distractor_candidates(room_type: str) -> tuple[tuple[str, str], ...]:
+    """Movable, non-substance (category, synset) pairs seen in rooms of ``room_type``, most frequent first."""
+    c2s = category_to_synset()
+    out = []
+    for cat, _ in room_inventories().get(room_type, ()):
+        syn = c2s.get(cat)
+        if syn is None or is_scene_object(syn) or is_substance(syn):
+            continue
+        out.append((cat, syn))
+    return tuple(out)
