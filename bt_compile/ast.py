@@ -50,6 +50,11 @@ class TreeDef:
     root: Node | None
     n_children: int
     line: int = 0
+    #: every child element in document order (the thesis executor uses the first even when there are
+    #: several); added for bt_compile.validate.
+    nodes: tuple[Node, ...] = ()
+    #: False when the ``ID`` attribute was absent and ``id`` is BT.CPP's auto-name ``BehaviorTree_<n>``.
+    explicit_id: bool = True
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,16 @@ class Document:
     main_tree_to_execute: str | None = None
     btcpp_format: str | None = None
     models: tuple[SubTreeModel, ...] = field(default=())
+    #: structural facts recorded by bt_compile.parse and judged by bt_compile.validate (per dialect):
+    #: source lines of ``<include>`` elements, number of ``<TreeNodesModel>`` elements, number of child
+    #: elements of ``<root>``, other (ignored) child elements as (tag, line), line of ``<root>``.
+    includes: tuple[int, ...] = ()
+    n_models: int = 0
+    n_root_elements: int = 0
+    other_elements: tuple[tuple[str, int], ...] = ()
+    line: int = 0
+    #: source lines of elements in an XML namespace (tinyxml2 ignores namespaces, xml.etree does not)
+    namespaced: tuple[int, ...] = ()
 
     def tree(self, tree_id: str) -> TreeDef | None:
         """The tree with this ID; the last definition wins, as in BT.CPP."""

@@ -51,6 +51,7 @@ Codes (stable; add, never rename). "class" is the failure class an *error* of th
 | ``empty_parameter`` | validate | bad_parameters | an empty object parameter |
 | ``unknown_object`` | validate | unknown_object | an object name not in the scene |
 | ``child_count`` | validate | not_btcpp | decorator without exactly 1 child, control without children, leaf with children |
+| ``reactive_sequence_child`` | validate | not_btcpp | BT.CPP rejects ``<Action ID>``/``<Condition ID>`` children of ReactiveSequence (it looks up element names) and more than one AsyncSequence child |
 | ``child_count_tick`` | validate | not_btcpp | a count BT.CPP checks only at tick time (IfThenElse/WhileDoElse 2-3, SwitchN) |
 | ``ignored_leaf_children`` | validate | - | thesis executor: children of an Action are never built (warning) |
 | ``subtree_not_found`` | validate | not_btcpp | ``<SubTree ID>`` names no tree |
@@ -59,6 +60,8 @@ Codes (stable; add, never rename). "class" is the failure class an *error* of th
 | ``thesis_parallel_threshold`` | validate | - | thesis executor: Parallel without ``success_threshold`` always succeeds (warning) |
 | ``too_many_nodes`` | validate | too_large | more nodes than the bound after SubTree expansion |
 | ``too_deep`` | validate | too_large | deeper than the bound after SubTree expansion |
+| ``compile_failed`` | pipeline | (the compiler's) | ``program.compile_tree`` refused a validated tree |
+| ``internal_error`` | validate | - | a bug in the validator, caught so a sweep goes on (blocking; tests assert it never occurs) |
 
 ``blocking`` says whether the diagnostic stops the tree from running (a parse failure of the executor
 being modelled). In the thesis executor dialect e.g. ``unknown_leaf`` is an error but not blocking: the
@@ -89,9 +92,11 @@ CODE_CLASS: dict[str, str | None] = {
     "missing_parameter": "bad_parameters", "unexpected_parameter": "bad_parameters",
     "bad_parameter_value": "bad_parameters", "empty_parameter": "bad_parameters",
     "unknown_object": "unknown_object", "child_count": "not_btcpp", "child_count_tick": "not_btcpp",
+    "reactive_sequence_child": "not_btcpp",
     "ignored_leaf_children": None, "subtree_not_found": "not_btcpp", "subtree_recursion": "not_btcpp",
     "subtree_missing_port": "bad_parameters", "thesis_parallel_threshold": None,
-    "too_many_nodes": "too_large", "too_deep": "too_large",
+    "too_many_nodes": "too_large", "too_deep": "too_large", "internal_error": None,
+    "compile_failed": None,
 }
 CODES: frozenset[str] = frozenset(CODE_CLASS)
 

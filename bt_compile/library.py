@@ -200,6 +200,7 @@ class ParamSpec:
         return frozenset(self.required) | frozenset(self.optional) | frozenset(a for a, _ in self.aliases)
 
 
+@lru_cache(maxsize=None)
 def params(name: str) -> ParamSpec | None:
     """Parameter spec of a canonical primitive or condition (``None`` for an unknown name).
 
@@ -253,3 +254,23 @@ def two_param_rewrite(canonical: str, attrs: tuple[tuple[str, str], ...], origin
     if held is None or dest_key is None:
         return None
     return Rewrite(original or canonical, canonical, TWO_PARAM, (("obj", d[dest_key]),))
+
+
+def normalize_allowed(allowed) -> frozenset[str]:
+    """A task's allowed set as canonical names: accepts a prompt string ``"[NAVIGATE_TO(obj), RELEASE()]"``
+    or an iterable of names (``"GRASP(obj)"``, ``"grasp"``, ``"IS_OPEN"``). Unrecognised names are kept as
+    written (so that a leaf of that exact name still counts as allowed)."""
+    if allowed is None:
+        return frozenset()
+    if isinstance(allowed, str):
+        items = re.split(r"[,\n]", allowed.strip().strip("[]"))
+    else:
+        items = [str(a) for a in allowed]
+    out = set()
+    for it in items:
+        name = it.split("(", 1)[0].strip().strip("[]'\" ")
+        if not name:
+            continue
+        rw = canonicalize(name)
+        out.add(rw.canonical if rw is not None and rw.kind in (EXACT, CASE) else name)
+    return frozenset(out)

@@ -138,13 +138,26 @@ def room_inventories() -> dict[str, tuple[tuple[str, int], ...]]:
     }
 
 
-def distractor_candidates(room_type: str) -> tuple[tuple[str, str], ...]:
-    """Movable, non-substance (category, synset) pairs seen in rooms of ``room_type``, most frequent first."""
+@functools.lru_cache(maxsize=1)
+def all_rooms_inventory() -> tuple[tuple[str, int], ...]:
+    """(category, count over every room of every scene), most frequent first."""
+    total: collections.Counter = collections.Counter()
+    for inv in room_inventories().values():
+        total.update(dict(inv))
+    return tuple(sorted(total.items(), key=lambda kv: (-kv[1], kv[0])))
+
+
+@functools.lru_cache(maxsize=None)
+def distractor_candidates(room_type: str | None) -> tuple[tuple[str, str], ...]:
+    """Movable, non-substance (category, synset) pairs seen in rooms of ``room_type`` (``None``: any room),
+    most frequent first, one per synset."""
     c2s = category_to_synset()
-    out = []
-    for cat, _ in room_inventories().get(room_type, ()):
+    out, seen = [], set()
+    inventory = all_rooms_inventory() if room_type is None else room_inventories().get(room_type, ())
+    for cat, _ in inventory:
         syn = c2s.get(cat)
-        if syn is None or is_scene_object(syn) or is_substance(syn):
+        if syn is None or syn in seen or is_scene_object(syn) or is_substance(syn):
             continue
+        seen.add(syn)
         out.append((cat, syn))
     return tuple(out)

@@ -1,0 +1,394 @@
+"""A classical symbolic planner over the btbatch world: the "full state knowledge" ceiling row.
+
+``plan(task, state=None, *, profile, variant, max_depth)`` runs greedy best-first search over primitive
+applications on the plain-Python reference world (:class:`mjx_world.reference.ReferenceWorld`, the same
+semantics table as the JAX world), with the world's own BDDL goal evaluation as the goal test, and emits a
+BehaviorTree.CPP v4 XML plan that names objects the way the thesis' models did (BDDL generic names such as
+``radio_receiver`` when the world's name resolution maps them back to the same object, else instance ids).
+
+Search (why it scales to the thesis' 6-object container tasks):
+
+* **Relevance pruning.** Only objects the goal mentions (constants and quantifier domains) and the
+  containers/supports they start in are acted on; only the placement primitives whose relation occurs in the
+  goal are tried, plus RELEASE to free the hand.
+* **Macro steps.** Each step is "NAVIGATE_TO(x) (unless already near x), then PRIMITIVE(x)", as the thesis'
+  trees are written; under ``strict`` this also satisfies reachability.
+* **Only successful steps are edges** (a plan is a Sequence: any failure fails the tree); states are
+  deduplicated on their symbolic facts (relations, hand, last navigation target).
+* **Heuristic**: a relaxed action count over the goal expression (:func:`goal_distance`), ties broken by
+  depth, so plateaus (grasp-then-place) are searched breadth-first.
+
+Output node types: Sequence, Fallback, RetryUntilSuccessful and Action only (the thesis executor's set).
+"""
+from __future__ import annotations
+
+import argparse
+import heapq
+import itertools
+import json
+import re
+import sys
+from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from mjx_world import predicates
+from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
+
+VARIANTS = ("plain", "retry", "fallback")
+
+#: goal relation -> the placement primitive that establishes it, per profile
+_PLACE_FOR = {
+    "omnigibson": {"inside": "PLACE_INSIDE", "ontop": "PLACE_ON_TOP", "nextto": "PLACE_NEXT_TO",
+                   "under": "PLACE_NEXT_TO", "touching": "PLACE_NEXT_TO"},
+    "strict": {"inside": "PLACE_INSIDE", "ontop": "PLACE_ON_TOP", "nextto": "PLACE_NEXT_TO",
+               "under": "PLACE_UNDER", "touching": "PLACE_NEXT_TO"},
+}
+#: goal predicate -> further primitives that can change it (target = the atom's object)
+_STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled_on": ("TOGGLE_ON", "TOGGLE_OFF"),
+                "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE",), "saturated": ("SOAK_UNDER", "SOAK_INSIDE"),
+                "hot": ("PLACE_NEAR_HEATING_ELEMENT",), "cooked": ("PLACE_NEAR_HEATING_ELEMENT",)}
+_NEEDS_HAND_TOOL = frozenset({"CUT", "WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
+#: binary relations a placement primitive can establish (heuristic cost: grasp + place)
+_PLACEMENT = frozenset({"inside", "ontop", "nextto", "under", "touching", "overlaid", "draped", "attached"})
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A plan: ``xml`` (BT.CPP v4, ``None`` if unsolved), ``actions`` ((primitive, object name), ...) in
+    execution order, ``expanded_states`` (search effort), ``solved`` (goal reached within the limits)."""
+
+    xml: str | None
+    actions: tuple[tuple[str, str | None], ...]
+    expanded_states: int
+    solved: bool
+    slots: tuple[tuple[str, int], ...] = ()   # (primitive, object slot, -1 for none) in execution order
+
+
+# ------------------------------------------------------------------------------------------ heuristic
+@dataclass(frozen=True)
+class StateView:
+    """The symbolic facts the heuristic reads (numpy arrays in ``WorldState`` layout)."""
+
+    binary: np.ndarray   # bool[NB, O, O]
+    unary: np.ndarray    # bool[NU, O]
+    present: np.ndarray  # bool[O]
+    held: int            # slot in hand, -1 if empty
+
+
+def _slot(term, env: dict) -> int:
+    return term.slot if isinstance(term, Const) else env[term.name]
+
+
+def _holds(atom: Atom, env: dict, view: StateView) -> bool:
+    slots = [_slot(a, env) for a in atom.args]
+    if atom.pred in predicates.BINARY_SLOT and len(slots) == 2:
+        return bool(view.binary[predicates.BINARY_SLOT[atom.pred], slots[0], slots[1]])
+    if atom.pred in predicates.UNARY_SLOT and len(slots) == 1:
+        return bool(view.unary[predicates.UNARY_SLOT[atom.pred], slots[0]])
+    return False
+
+
+def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool) -> float:
+    if _holds(atom, env, view) == want:
+        return 0.0
+    if atom.pred in _PLACEMENT and len(atom.args) == 2:
+        in_hand = _slot(atom.args[0], env) == view.held
+        return (1.0 if in_hand else 2.0) if want else (0.0 if in_hand else 1.0)
+    return 1.0
+
+
+def _domain(task, synset: str, view: StateView) -> list[int]:
+    return [int(i) for i in np.flatnonzero(task.domain(synset) & view.present)]
+
+
+def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool = True) -> float:
+    """Estimated primitive count to give ``expr`` the truth value ``want`` in ``view`` (negation pushed in)."""
+    env = env or {}
+    if isinstance(expr, Atom):
+        return _atom_cost(expr, env, view, want)
+    if isinstance(expr, Not):
+        return cost(expr.child, view, task, env, not want)
+    if isinstance(expr, Imply):
+        return cost(Or((Not(expr.antecedent), expr.consequent)), view, task, env, want)
+    if isinstance(expr, (And, Or)):
+        parts = [cost(c, view, task, env, want) for c in expr.children]
+        every = isinstance(expr, And) == want  # and-true / or-false: every child must comply
+        if not parts:
+            return 0.0 if every else float("inf")
+        return sum(parts) if every else min(parts)
+    if isinstance(expr, Quant):
+        return _quant_cost(expr, view, task, env, want)
+    if isinstance(expr, Pairs):
+        return _pairs_cost(expr, view, task, env, want)
+    return 0.0
+
+
+def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> float:
+    dom = _domain(task, expr.type, view)
+    true_c = [cost(expr.body, view, task, {**env, expr.var: s}, True) for s in dom]
+    false_c = [cost(expr.body, view, task, {**env, expr.var: s}, False) for s in dom]
+    if expr.kind == "forall":
+        return sum(true_c) if want else min(false_c, default=float("inf"))
+    if expr.kind == "exists":
+        return min(true_c, default=float("inf")) if want else sum(false_c)
+    if expr.n > len(dom):  # forn: exactly n
+        return float("inf") if want else 0.0
+    exact = sum(false_c) + sum(sorted(t - f for t, f in zip(true_c, false_c))[: expr.n])
+    return exact if want else (0.0 if exact > 0 else 1.0)
+
+
+def _pairs_cost(expr: Pairs, view: StateView, task, env: dict, want: bool) -> float:
+    d1, d2 = _domain(task, expr.type1, view), _domain(task, expr.type2, view)
+    rows = sorted(
+        min((cost(expr.body, view, task, {**env, expr.var1: a, expr.var2: b}, True) for b in d2 if b != a),
+            default=float("inf"))
+        for a in d1)
+    need = len(rows) if expr.kind == "forpairs" else min(expr.n, len(rows))
+    est = sum(rows[:need])
+    return est if want else (0.0 if est > 0 else 1.0)
+
+
+def goal_distance(task, view: StateView) -> float:
+    """The heuristic value of ``view`` for ``task.goal`` (0 when the relaxed goal holds)."""
+    return cost(task.goal, view, task)
+
+
+# ------------------------------------------------------------------------------------------ successors
+def _as_view(state) -> StateView:
+    return StateView(binary=np.asarray(state.binary, bool), unary=np.asarray(state.unary, bool),
+                     present=np.asarray(state.present, bool), held=int(state.held))
+
+
+def _state_key(state) -> bytes:
+    """Symbolic identity of a state: relations, presence, hand and last navigation target (poses ignored)."""
+    return b"".join((np.packbits(np.asarray(state.binary, bool)).tobytes(),
+                     np.packbits(np.asarray(state.unary, bool)).tobytes(),
+                     np.packbits(np.asarray(state.present, bool)).tobytes(),
+                     np.asarray([int(state.held), int(state.agent_near)], np.int32).tobytes()))
+
+
+class Expander:
+    """All candidate macro steps of one state in one jitted, vmapped call of the JAX world's primitives.
+
+    A macro step is ``NAVIGATE_TO(x)`` (when ``navigate[k]``) then ``PRIMITIVE(x)``; it succeeds when both
+    do. The goal test is the compiled BDDL goal (:func:`mjx_world.goal.compile_goal`). Primitive semantics
+    are :func:`mjx_world.primitives.primitive_fn` under ``profile``: the semantics the trees are scored with.
+    """
+
+    def __init__(self, task, profile: str, candidates: list[tuple[str, int]]):
+        import jax
+        import jax.numpy as jnp
+        from bt_compile import status as S
+        from mjx_world.goal import compile_goal
+        from mjx_world.primitives import primitive_fn, statics_from_task
+
+        statics = statics_from_task(task)
+        goal = compile_goal(task)
+        names = sorted({p for p, _ in candidates})
+        branches = [primitive_fn(n, statics, profile) for n in names]
+        nav = primitive_fn("NAVIGATE_TO", statics, profile)
+        prim_idx = jnp.asarray([names.index(p) for p, _ in candidates], jnp.int32)
+        prim_arg = jnp.asarray([o for _, o in candidates], jnp.int32)
+        key = jax.random.PRNGKey(0)  # noise-free primitives ignore it
+
+        def one(state, pidx, arg, do_nav):
+            args = jnp.stack([arg, jnp.asarray(-1, jnp.int32)])
+            s_nav, st_nav, _ = nav(state, args, key)
+            s1 = jax.tree_util.tree_map(lambda a, b: jnp.where(do_nav, a, b), s_nav, state)
+            s2, st2, _ = jax.lax.switch(pidx, branches, s1, args, key)
+            ok = (~do_nav | (st_nav == S.SUCCESS)) & (st2 == S.SUCCESS)
+            return s2, ok, goal(s2)[0]
+
+        batched = jax.vmap(one, in_axes=(None, 0, 0, 0))
+        self._fn = jax.jit(lambda state, do_nav: batched(state, prim_idx, prim_arg, do_nav))
+        self.candidates = candidates
+        self._goal = jax.jit(lambda state: goal(state)[0])
+
+    def goal_satisfied(self, state) -> bool:
+        return bool(self._goal(state))
+
+    def __call__(self, state, navigate: np.ndarray):
+        """(successor states as a numpy pytree with a leading K axis, ok bool[K], goal bool[K])."""
+        import jax
+        states, ok, sat = self._fn(state, navigate)
+        return jax.tree_util.tree_map(np.asarray, states), np.asarray(ok), np.asarray(sat)
+
+
+# ------------------------------------------------------------------------------------------ search
+def _relevant(task, state) -> tuple[set[int], set[str]]:
+    """Objects the goal mentions (constants, quantifier domains) plus their initial containers/supports, and
+    the goal's predicates (polarity ignored)."""
+    view = _as_view(state)
+    rel: set[int] = set()
+    preds: set[str] = set()
+    for atom, _pol in atoms_with_polarity(task.goal):
+        preds.add(atom.pred)
+        rel.update(a.slot for a in atom.args if isinstance(a, Const))
+    for expr in _quantifiers(task.goal):
+        types = (expr.type,) if isinstance(expr, Quant) else (expr.type1, expr.type2)
+        for t in types:
+            rel.update(_domain(task, t, view))
+    support = [predicates.BINARY_SLOT[p] for p in ("inside", "ontop")]
+    for o in list(rel):
+        for p in support:
+            rel.update(int(b) for b in np.flatnonzero(view.binary[p, o]))
+    rel = {o for o in rel if view.present[o] and not task.is_agent[o]}
+    return rel, preds
+
+
+def _quantifiers(expr):
+    if isinstance(expr, (Quant, Pairs)):
+        yield expr
+        yield from _quantifiers(expr.body)
+    elif isinstance(expr, Not):
+        yield from _quantifiers(expr.child)
+    elif isinstance(expr, (And, Or)):
+        for c in expr.children:
+            yield from _quantifiers(c)
+    elif isinstance(expr, Imply):
+        yield from _quantifiers(expr.antecedent)
+        yield from _quantifiers(expr.consequent)
+
+
+def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
+    """Every (primitive, slot) the search may apply (slot -1: no argument); which succeed in a given state is
+    the world's business."""
+    rel, preds = _relevant(task, state)
+    none = np.zeros(task.capacity, bool)
+    openable = task.abilities.get("openable", none)
+    movable = sorted(o for o in rel if not task.is_fixed[o] and not task.is_substance[o])
+    if any(q in _NEEDS_HAND_TOOL for p in preds for q in _STATE_PRIMS.get(p, ())):
+        present = np.asarray(state.present, bool)
+        movable += [o for o in range(task.n_objects) if present[o] and not task.is_fixed[o]
+                    and not task.is_agent[o] and not task.is_substance[o] and o not in rel]
+    places = sorted({_PLACE_FOR[profile][p] for p in preds if p in _PLACE_FOR[profile]})
+    extra = sorted({q for p in preds for q in _STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")})
+    steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
+    steps += [(p, o) for p in places for o in sorted(rel)]
+    steps += [(p, o) for o in sorted(rel) if openable[o] for p in ("OPEN", "CLOSE")]
+    steps += [(p, o) for p in extra for o in sorted(rel)]
+    steps.append(("RELEASE", -1))
+    return list(dict.fromkeys(steps))
+
+
+def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max_expansions: int = 5000):
+    """Greedy best-first search from ``state``: ``(steps or None, expanded_states)``.
+
+    ``steps`` are (primitive, slot) pairs including the NAVIGATE_TO of each macro step; ``max_depth`` bounds
+    the primitive count of a plan.
+    """
+    import jax
+    state = jax.tree_util.tree_map(np.asarray, state)
+    candidates = candidate_steps(task, profile, state)
+    expander = Expander(task, profile, candidates)
+    if expander.goal_satisfied(state):
+        return (), 0
+    args = np.array([o for _, o in candidates])
+    counter = itertools.count()
+    frontier = [(goal_distance(task, _as_view(state)), 0, next(counter), state, ())]
+    seen = {_state_key(state)}
+    expanded = 0
+    while frontier and expanded < max_expansions:
+        _h, depth, _c, st, steps = heapq.heappop(frontier)
+        expanded += 1
+        navigate = (args >= 0) & (args != int(st.agent_near))
+        succ, ok, sat = expander(st, navigate)
+        for k in np.flatnonzero(ok):
+            length = 2 if navigate[k] else 1
+            if depth + length > max_depth:
+                continue
+            nxt = jax.tree_util.tree_map(lambda x, k=k: x[k], succ)
+            key = _state_key(nxt)
+            if key in seen:
+                continue
+            seen.add(key)
+            prim, obj = candidates[k]
+            new_steps = steps + ((("NAVIGATE_TO", obj),) if navigate[k] else ()) + ((prim, obj),)
+            if sat[k]:
+                return new_steps, expanded
+            heapq.heappush(frontier, (goal_distance(task, _as_view(nxt)), depth + length, next(counter), nxt,
+                                      new_steps))
+    return None, expanded
+
+
+# ------------------------------------------------------------------------------------------ XML
+def _resolve(task, name: str, profile: str) -> int:
+    """The slot the world's name resolution (:func:`mjx_world.names.resolve_name`) gives ``name``."""
+    from mjx_world import names
+    return int(names.resolve_name(task, name, profile=profile))
+
+
+def object_name(task, slot: int, profile: str = "omnigibson") -> str:
+    """How the plan names ``slot``, as the thesis' models did: the BDDL generic name (``radio_receiver``), or
+    ``generic_<n>`` (``can_of_soda_2``) when the task has several of that kind, provided the world's name
+    resolution maps it back to this slot under ``profile``; else the BDDL instance id (``cabinet.n.01_2``)."""
+    inst = task.object_names[slot]
+    generic = task.generic_names[slot]
+    m = re.match(r"^.+_(\d+)$", inst)
+    indexed = [f"{generic}_{m.group(1)}"] if m else []
+    siblings = sum(1 for i, g in enumerate(task.generic_names) if g == generic and task.task_mask[i])
+    cands = (indexed + [generic] if siblings > 1 else [generic] + indexed) + [inst]
+    for c in cands:
+        if c and _resolve(task, c, profile) == slot:
+            return c
+    return inst
+
+
+def _action(prim: str, name: str | None, indent: str) -> str:
+    obj = "" if name is None else f" obj={quoteattr(name)}"
+    return f'{indent}<Action ID="{prim}"{obj}/>'
+
+
+def _wrap(prim: str, name: str | None, prev_place: tuple[str, str | None] | None, variant: str,
+          indent: str) -> list[str]:
+    """One primitive as XML lines under ``variant``: plain, Retry around GRASP, or a Fallback recovery."""
+    inner = indent + "  "
+    if variant == "retry" and prim == "GRASP":
+        return [f'{indent}<RetryUntilSuccessful num_attempts="3">', _action(prim, name, inner),
+                f"{indent}</RetryUntilSuccessful>"]
+    if variant == "fallback" and name is not None and prim != "NAVIGATE_TO":
+        # alternative: navigate again and retry; a failed placement (object dropped) re-grasps it first
+        alt = [_action("NAVIGATE_TO", name, inner + "  ")]
+        if prim.startswith("PLACE_") and prev_place is not None:
+            held_prim, held_name = prev_place
+            alt = [_action("NAVIGATE_TO", held_name, inner + "  "), _action(held_prim, held_name, inner + "  ")] + alt
+        return [f"{indent}<Fallback>", _action(prim, name, inner), f"{inner}<Sequence>", *alt,
+                _action(prim, name, inner + "  "), f"{inner}</Sequence>", f"{indent}</Fallback>"]
+    return [_action(prim, name, indent)]
+
+
+def to_xml(named: list[tuple[str, str | None]], variant: str = "plain") -> str:
+    """A BT.CPP v4 document: MainTree = Sequence of ``named`` actions, structured per ``variant``."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; expected one of {VARIANTS}")
+    lines = ['<root BTCPP_format="4" main_tree_to_execute="MainTree">', '  <BehaviorTree ID="MainTree">',
+             "    <Sequence>"]
+    last_grasp: tuple[str, str | None] | None = None
+    for prim, name in named:
+        lines += _wrap(prim, name, last_grasp, variant, "      ")
+        if prim == "GRASP":
+            last_grasp = (prim, name)
+    lines += ["    </Sequence>", "  </BehaviorTree>", "</root>"]
+    return "\n".join(lines) + "\n"
+
+
+def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain", max_depth: int = 96,
+         max_expansions: int = 5000) -> PlanResult:
+    """Plan ``task`` from ``state`` (its canonical instance when ``None``) under ``profile``.
+
+    ``variant``: ``plain`` (a flat Sequence), ``retry`` (RetryUntilSuccessful num_attempts=3 around each
+    GRASP) or ``fallback`` (each manipulation in a Fallback whose alternative re-navigates, and for a
+    placement re-grasps, then tries again). The search is the same for every variant.
+    """
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; expected one of {VARIANTS}")
+    if state is None:
+        from mjx_world.generator import canonical_state
+        state = canonical_state(task)
+    steps, expanded = search(task, state, profile=profile, max_depth=max_depth, max_expansions=max_expansions)
+    if steps is None:
+        return PlanResult(None, (), expanded, False)
+    named = [(p, None if s < 0 else object_name(task, s, profile)) for p, s in steps]
+    return PlanResult(to_xml(named, variant), tuple(named), expanded, True, tuple(steps))

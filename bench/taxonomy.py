@@ -1,0 +1,111 @@
+"""Failure taxonomy: one verdict class per (sample, instance), and counts per model.
+
+Why: "bad input is data": every model output gets a class, from "no XML at all" to "the plan ran and the
+goal was not met", so a report can say *why* a model fails, not only how often. The classes are the stable
+failure classes of docs/internals.md, in pipeline order (an output stops at the first stage it fails):
+
+no_xml, malformed_xml, not_btcpp, unsupported_node, too_large (front end: the tree never runs);
+unknown_primitive, unknown_object, bad_parameters (naming: at compile time, or when a leaf is ticked);
+precondition (a primitive's precondition was violated: which primitive, which reason); tick_limit (still
+RUNNING after max ticks); goal_unmet (the tree ended, the BDDL goal is false: which terms); none (success).
+``error`` marks a crash inside btbatch itself (a bug, never the model's fault), kept visible.
+
+The thesis' BT Valid ("parseable as BehaviorTree.CPP XML") is false exactly for the front-end classes:
+its executor fails unknown leaves and names only when they are ticked.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping, Sequence
+
+FRONT_END = ("no_xml", "malformed_xml", "not_btcpp", "unsupported_node", "too_large")
+NAMING = ("unknown_primitive", "unknown_object", "bad_parameters")
+WORLD = ("precondition", "tick_limit", "goal_unmet")
+CLASSES: tuple[str, ...] = FRONT_END + NAMING + WORLD + ("error", "none")
+
+#: bt_status names (bt_compile.status ints).
+STATUS_NAMES = {0: "IDLE", 1: "RUNNING", 2: "SUCCESS", 3: "FAILURE", 4: "SKIPPED", 5: "ERROR"}
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A classified verdict. ``primitive``/``reason`` for world failures (``GRASP`` / ``hand_full``),
+    ``terms`` = unmet goal terms for ``goal_unmet``, ``detail`` = a human message."""
+
+    cls: str
+    primitive: str | None = None
+    reason: str | None = None
+    terms: tuple[str, ...] = ()
+    detail: str = ""
+
+    def __post_init__(self):
+        if self.cls not in CLASSES:
+            raise ValueError(f"unknown failure class {self.cls!r}")
+
+    @property
+    def label(self) -> str:
+        """``precondition:GRASP:hand_full``, ``goal_unmet``, ``unknown_object`` ... (for counts)."""
+        parts = [self.cls] + [p for p in (self.primitive, self.reason) if p and self.cls == "precondition"]
+        return ":".join(parts)
+
+    def as_dict(self) -> dict:
+        return {"class": self.cls, "primitive": self.primitive, "reason": self.reason,
+                "terms": list(self.terms), "detail": self.detail}
+
+
+def bt_valid(front_end_class: str | None) -> bool:
+    """The thesis' BT Valid from the compile verdict: not a front-end failure."""
+    return front_end_class not in FRONT_END
+
+
+def classify_episode(*, compile_class: str | None, goal_satisfied: bool, bt_status: int | None,
+                     failure_code: int | None = None, failure_primitive: str | None = None,
+                     ticks: int | None = None, max_ticks: int | None = None,
+                     unmet_terms: Sequence[str] = (), detail: str = "") -> Failure:
+    """The verdict of one (sample, instance).
+
+    A compile failure (the tree never ran) wins; else success is the BDDL goal, whatever the BT status
+    (the thesis' rule, omnigibson-primitives.md §e); else a failed primitive gives its world class
+    (``mjx_world.failures.failure_class``: precondition / unknown_object / unknown_primitive /
+    bad_parameters); else a RUNNING root at the tick limit is ``tick_limit``; else ``goal_unmet``.
+    """
+    if compile_class and compile_class != "none":
+        return Failure(compile_class if compile_class in CLASSES else "error", detail=detail)
+    if goal_satisfied:
+        return Failure("none")
+    if bt_status == 3 and failure_code:  # FAILURE with a failed primitive
+        from mjx_world import failures
+        try:
+            cls, reason = failures.failure_class(int(failure_code)), failures.name(int(failure_code))
+        except (IndexError, ValueError):
+            cls, reason = "precondition", f"code_{int(failure_code)}"
+        return Failure(cls if cls in CLASSES else "precondition", primitive=failure_primitive, reason=reason,
+                       terms=tuple(unmet_terms), detail=detail)
+    if bt_status == 1 or (ticks is not None and max_ticks is not None and ticks >= max_ticks and bt_status != 2
+                          and bt_status != 3):
+        return Failure("tick_limit", terms=tuple(unmet_terms), detail=detail)
+    return Failure("goal_unmet", terms=tuple(unmet_terms), detail=detail)
+
+
+def counts(rows: Iterable[Mapping], by: Sequence[str] = ("model",), column: str = "failure_class"):
+    """A DataFrame: one row per ``by`` group, one column per class of :data:`CLASSES` (zeros included)."""
+    import pandas as pd
+    df = pd.DataFrame(list(rows))
+    if df.empty:
+        return pd.DataFrame(columns=list(by) + list(CLASSES))
+    table = df.groupby(list(by))[column].value_counts().unstack(fill_value=0)
+    for c in CLASSES:
+        if c not in table.columns:
+            table[c] = 0
+    extra = [c for c in table.columns if c not in CLASSES]
+    return table[list(CLASSES) + extra].reset_index()
+
+
+def precondition_detail(rows: Iterable[Mapping], by: Sequence[str] = ("model",)):
+    """Counts of ``precondition`` verdicts by (primitive, reason) per group, for the report."""
+    import pandas as pd
+    df = pd.DataFrame([r for r in rows if r.get("failure_class") == "precondition"])
+    if df.empty:
+        return pd.DataFrame(columns=list(by) + ["failure_primitive", "failure_reason", "count"])
+    return (df.groupby(list(by) + ["failure_primitive", "failure_reason"], dropna=False).size()
+            .rename("count").reset_index().sort_values("count", ascending=False))

@@ -1,0 +1,244 @@
+"""``python -m bench.throughput --json``: episodes per second of the batched JAX world vs Python baselines.
+
+Measures one activity (or a suite): S compiled trees x M world instances through
+``mjx_world.episodes.run_episodes`` (jit(vmap(vmap))). The first call (trace + XLA compile + one run) is
+reported as ``compile_s`` and never timed as throughput; then the call is repeated ``--repeats`` times, each
+ending with ``block_until_ready``, and the median wall time gives ``episodes_per_s`` (S*M / median) and
+``leaf_executions_per_s`` (leaf calls summed over the batch / median).
+
+With ``--baselines`` the same compiled programs run one episode at a time on the plain-Python reference
+world under BehaviorTree.CPP (behaviortreepy) and py_trees (:mod:`bench.baselines`), on the first
+``--baseline-instances`` of the same instances; their verdicts are compared with the JAX verdicts
+(``agreement``) and ``ratios`` gives JAX episodes/s over each baseline's.
+
+Default tree: the planner's plans for the activity (``--samples`` S cycles through its plain / retry /
+fallback variants); ``--tree FILE.xml`` measures a given tree instead (S copies of it).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+import jax
+import numpy as np
+
+DEFAULT_ACTIVITY = "putting_away_Halloween_decorations"
+VARIANT_CYCLE = ("plain", "retry", "fallback")
+
+
+def device_string() -> str:
+    """The JAX backend and device kind, plus the host's CPU count (the numbers depend on both)."""
+    d = jax.devices()[0]
+    return f"{d.platform}:{getattr(d, 'device_kind', d.platform)} ({os.cpu_count()} host cpus, jax {jax.__version__})"
+
+
+def planner_trees(task, samples: int, profile: str) -> list[str]:
+    """S planner trees for ``task``'s canonical instance, cycling through the structural variants."""
+    from bench.planner import plan
+    out = []
+    for variant in VARIANT_CYCLE[: min(samples, len(VARIANT_CYCLE))]:
+        res = plan(task, profile=profile, variant=variant)
+        if not res.solved:
+            raise RuntimeError(f"planner found no plan for {task.activity} under {profile}")
+        out.append(res.xml)
+    return [out[i % len(out)] for i in range(samples)]
+
+
+def compile_trees(xmls, task, profile: str):
+    """Compile XML texts as the sweep does (:func:`mjx_world.episodes.compile_sample`: the profile's dialect
+    and name resolution); returns (programs, seconds). Raises on a tree that does not compile."""
+    from mjx_world.episodes import compile_sample
+    t0 = time.perf_counter()
+    programs = []
+    for xml in xmls:
+        c = compile_sample(xml, task, profile=profile, is_xml=True).compiled
+        if c.program is None:
+            raise ValueError(f"tree does not compile: {c.failure_class}: {[d.message for d in c.diagnostics][:3]}")
+        programs.append(c.program)
+    return programs, time.perf_counter() - t0
+
+
+def _block(tree):
+    return jax.tree_util.tree_map(lambda x: x.block_until_ready() if hasattr(x, "block_until_ready") else x, tree)
+
+
+def time_jax(programs, instances, task, *, profile: str, max_ticks: int, repeats: int, seed: int) -> dict:
+    """Run the batch once (compile), then ``repeats`` timed runs; returns figures and the last result."""
+    from bt_compile.program import stack
+    from mjx_world.episodes import run_episodes
+    batch = stack(programs)
+    key = jax.random.PRNGKey(seed + 1)
+
+    def call():
+        return _block(run_episodes(batch, instances, key, task=task, profile=profile, max_ticks=max_ticks))
+
+    t0 = time.perf_counter()
+    result = call()
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = call()
+        times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    s, m = len(programs), int(np.asarray(instances.present).shape[0])
+    leaf_calls = int(np.asarray(result.n_actions).sum())
+    return {"compile_s": compile_s, "run_s_median": med, "run_s_all": times, "episodes_per_s": s * m / med,
+            "leaf_executions_per_s": leaf_calls / med, "leaf_executions": leaf_calls,
+            "success_rate": float(np.asarray(result.goal_satisfied).mean()), "result": result}
+
+
+def instance_states(instances, m: int) -> list:
+    """The first ``m`` instances of a stacked ``WorldState`` as per-instance numpy states."""
+    return [jax.tree_util.tree_map(lambda x, i=i: np.asarray(x[i]), instances) for i in range(m)]
+
+
+def reference_factory(task, profile: str):
+    """``new_world(state) -> ReferenceWorld``: the baselines' reset."""
+    from bench.planner import reference_world
+    return lambda state: reference_world(task, profile, state)
+
+
+def time_baselines(programs, instances, task, result, *, profile: str, max_ticks: int, m: int,
+                   drivers=("btcpp", "py_trees")) -> dict:
+    """Each driver over the S programs x first ``m`` instances; figures plus verdict agreement with JAX."""
+    from bench.baselines import run_baseline
+    states = instance_states(instances, m)
+    new_world = reference_factory(task, profile)
+    jax_success = np.asarray(result.goal_satisfied)[:, :m]
+    jax_status = np.asarray(result.status)[:, :m]
+    out = {}
+    for driver in drivers:
+        runs = [run_baseline(driver, p, states, new_world, max_ticks=max_ticks) for p in programs]
+        seconds = sum(r.seconds for r in runs)
+        episodes = [e for r in runs for e in r.episodes]
+        success = np.array([[e.success for e in r.episodes] for r in runs])
+        status = np.array([[e.bt_status for e in r.episodes] for r in runs])
+        out[driver] = {
+            "episodes_per_s": len(episodes) / seconds,
+            "leaf_executions_per_s": sum(e.leaf_executions for e in episodes) / seconds,
+            "episodes": len(episodes), "seconds": seconds, "success_rate": float(success.mean()),
+            "agreement": float(((success == jax_success) & (status == jax_status)).mean()),
+        }
+    return out
+
+
+def measure(task, xmls, *, instances: int, profile: str = "omnigibson", max_ticks: int = 1000, repeats: int = 5,
+            seed: int = 0, baselines: bool = False, baseline_instances: int = 256) -> dict:
+    """The throughput figures of ``xmls`` on ``task`` at M = ``instances`` (see the module docstring)."""
+    from mjx_world.generator import sample_instances
+    programs, xml_compile_s = compile_trees(xmls, task, profile)
+    inst = sample_instances(task, jax.random.PRNGKey(seed), instances)
+    fig = time_jax(programs, inst, task, profile=profile, max_ticks=max_ticks, repeats=repeats, seed=seed)
+    result = fig.pop("result")
+    out = {"activity": task.activity, "profile": profile, "instances": instances, "samples": len(programs),
+           "episodes_per_s": fig["episodes_per_s"], "leaf_executions_per_s": fig["leaf_executions_per_s"],
+           "compile_s": fig["compile_s"], "xml_compile_s": xml_compile_s, "run_s_median": fig["run_s_median"],
+           "repeats": repeats, "leaf_executions": fig["leaf_executions"], "success_rate": fig["success_rate"],
+           "max_ticks": max_ticks}
+    if baselines:
+        m = min(instances, baseline_instances)
+        out["baselines"] = time_baselines(programs, inst, task, result, profile=profile, max_ticks=max_ticks, m=m)
+        out["ratios"] = {f"jax_over_{d}": out["episodes_per_s"] / b["episodes_per_s"]
+                         for d, b in out["baselines"].items()}
+    return out
+
+
+def _suite_activities(name: str) -> list[str]:
+    if name != "thesis15":
+        raise ValueError(f"unknown suite {name!r}; expected thesis15")
+    from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
+    return list(THESIS15_ACTIVITIES)
+
+
+def _trees_for(task, args) -> list[str]:
+    if args.tree:
+        with open(args.tree, encoding="utf-8") as f:
+            xml = f.read()
+        return [xml] * args.samples
+    return planner_trees(task, args.samples, args.profile)
+
+
+def run_cli(args) -> dict:
+    """The JSON object the CLI prints."""
+    from mjx_world.task import load_task
+    common = dict(profile=args.profile, max_ticks=args.max_ticks, repeats=args.repeats, seed=args.seed,
+                  baselines=args.baselines, baseline_instances=args.baseline_instances)
+    if args.suite:
+        per = {}
+        for act in _suite_activities(args.suite):
+            task = load_task(act)
+            per[act] = measure(task, _trees_for(task, args), instances=args.instances, **common)
+        out = _aggregate(per)
+    elif args.sweep_instances:
+        task = load_task(args.activity)
+        trees = _trees_for(task, args)
+        sweep = [measure(task, trees, instances=m, **common) for m in args.sweep_instances]
+        out = dict(sweep[-1])
+        out["sweep"] = sweep
+    else:
+        task = load_task(args.activity)
+        out = measure(task, _trees_for(task, args), instances=args.instances, **common)
+    out["device"] = device_string()
+    return out
+
+
+def _aggregate(per: dict) -> dict:
+    """Suite totals: episodes and leaf calls over total median run time; compile time summed."""
+    run_s = sum(r["run_s_median"] for r in per.values())
+    episodes = sum(r["instances"] * r["samples"] for r in per.values())
+    leaves = sum(r["leaf_executions"] for r in per.values())
+    first = next(iter(per.values()))
+    out = {"suite": list(per), "instances": first["instances"], "samples": first["samples"],
+           "profile": first["profile"], "episodes_per_s": episodes / run_s, "leaf_executions_per_s": leaves / run_s,
+           "compile_s": sum(r["compile_s"] for r in per.values()), "tasks": per}
+    if all("baselines" in r for r in per.values()):
+        out["baselines"] = {}
+        for d in first["baselines"]:
+            secs = sum(r["baselines"][d]["seconds"] for r in per.values())
+            eps = sum(r["baselines"][d]["episodes"] for r in per.values())
+            agree = np.mean([r["baselines"][d]["agreement"] for r in per.values()])
+            out["baselines"][d] = {"episodes_per_s": eps / secs, "episodes": eps, "seconds": secs,
+                                   "agreement": float(agree)}
+        out["ratios"] = {f"jax_over_{d}": out["episodes_per_s"] / b["episodes_per_s"]
+                         for d, b in out["baselines"].items()}
+    return out
+
+
+def _int_list(text: str) -> list[int]:
+    return [int(x) for x in text.split(",") if x.strip()]
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m bench.throughput", description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object (the only output format)")
+    ap.add_argument("--tree", help="BT XML file to measure (default: the planner's trees)")
+    ap.add_argument("--activity", default=DEFAULT_ACTIVITY)
+    ap.add_argument("--instances", type=int, default=1024)
+    ap.add_argument("--samples", type=int, default=1)
+    ap.add_argument("--suite", choices=("thesis15",))
+    ap.add_argument("--sweep-instances", type=_int_list, metavar="M1,M2,...")
+    ap.add_argument("--baselines", action="store_true", help="also time BT.CPP and py_trees on the reference world")
+    ap.add_argument("--baseline-instances", type=int, default=256,
+                    help="instances the baselines run (the first of the same M; rates are per episode)")
+    ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
+    ap.add_argument("--max-ticks", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=0)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    out = run_cli(args)
+    json.dump(out, sys.stdout, default=float)
+    sys.stdout.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,712 @@
+"""The jitted BehaviorTree.CPP v4 interpreter over ``TickProgram`` arrays.
+
+One *micro-tick* (BT.CPP ``tickExactlyOnce``) is an event machine inside ``lax.while_loop``: each
+iteration handles one event, *enter node n* or *resume node n with its child's result*, through
+``lax.switch`` on the node kind. Since there is no recursion, the call stack is the parent chain, so
+returning a status simply moves to ``parent[n]``. Node handlers only compute scalars (what to do next,
+the node's new memory, which children to reset); the array work (resetting/halting children, writing
+statuses, calling the leaf function) happens once per event outside the switch, so ``vmap`` over
+programs stays cheap.
+
+Halting follows BT.CPP exactly (control_node.cpp / decorator_node.cpp): resetting a child halts it
+recursively only if it is RUNNING (its node-specific memory is reset and its own children are reset the
+same way); a non-running child only gets its status set to IDLE. The recursive halt is vectorised with
+pointer doubling over the parent array (``_reset``). Memories that BT.CPP never resets on halt
+(SequenceWithMemory's index, RunOnce's flag) are untouched.
+
+Time-based nodes use the deterministic tick-clock model of btcpp-semantics.md §6: ``K(m) =
+ceil(m / tick_ms)``; timers expire *between* outer ticks (``_expire_timers``), raising the wake flag and,
+for Timeout, halting a running child.
+
+Leaf protocol: ``leaf_fn(leaf_state, node, primitive, args, key) -> (leaf_state, status)``.
+Broken contracts (a SyncAction returning RUNNING, IDLE results, bad Parallel thresholds, wrong child
+counts, a missing required parameter) give root status ``ERROR`` and an error code; nothing raises.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from bt_compile.nodes import Kind
+from bt_compile.program import DECORATOR_KINDS, LEAF_KINDS, TickProgram, ticks_for_msec
+from bt_compile.pytree import pytree_dataclass
+from bt_compile.status import ERROR, FAILURE, IDLE, RUNNING, SKIPPED, SUCCESS
+
+# ------------------------------------------------------------------------------------------------
+# error codes (RunResult.error)
+ERR_NONE = 0
+ERR_SYNC_RUNNING = 1  # "SyncActionNode MUST never return RUNNING"
+ERR_LEAF_IDLE = 2  # a leaf returned IDLE
+ERR_CHILD_IDLE = 3  # a child returned IDLE / a node would store IDLE
+ERR_PARALLEL_THRESHOLD = 4  # "Can never succeed" / "Can never fail"
+ERR_CHILD_COUNT = 5  # IfThenElse / WhileDoElse need 2 or 3 children
+ERR_SKIPPED_CONDITION = 6  # IfThenElse / WhileDoElse condition returned SKIPPED
+ERR_MISSING_PARAM = 7  # "Missing parameter [...]" at first tick
+ERR_EVENT_LIMIT = 8  # more events in one micro-tick than max_events (runaway loop)
+ERR_PADDING = 9  # ticked a padding slot (corrupt program)
+ERROR_NAMES = ("none", "sync_running", "leaf_idle", "child_idle", "parallel_threshold", "child_count",
+               "skipped_condition", "missing_param", "event_limit", "padding")
+
+DEFAULT_TICK_MS = 40
+MODES = ("exactly_once", "tick_once")
+
+_TICK, _RETURN = 0, 1
+_NKIND = 64
+_TIMER_KINDS = (Kind.TIMEOUT, Kind.DELAY, Kind.SLEEP)
+
+# Memory columns (int32[N, 4]) per kind:
+#   Sequence/Fallback families: 0 = child index, 1 = skipped count
+#   Reactive*: 1 = "all skipped so far" (per tick)
+#   Parallel: 0 = success count, 1 = failure count, 3 = skipped count (per tick); ParallelAll: 1, 3
+#   IfThenElse: 0 = branch; Retry/Repeat: 0 = count; RunOnce: 0 = done, 1 = remembered status
+#   Timeout: 0 = started, 1 = deadline tick (-1 none), 2 = child halted by the timer
+#   Delay: 0 = started, 1 = deadline, 2 = delay complete; Sleep: 1 = deadline, 2 = timer waiting
+_MEM = 4
+
+
+def _tables():
+    default = np.zeros((_NKIND, _MEM), np.int32)
+    clear = np.zeros((_NKIND, _MEM), bool)  # columns reset by halt()
+    for k in _TIMER_KINDS:
+        default[k, 1] = -1
+    for k in (Kind.SEQUENCE, Kind.FALLBACK, Kind.ASYNC_SEQUENCE, Kind.ASYNC_FALLBACK):
+        clear[k, :2] = True
+    clear[Kind.PARALLEL, :2] = True
+    clear[Kind.PARALLEL_ALL, 1] = True
+    clear[Kind.IF_THEN_ELSE, 0] = True
+    clear[Kind.RETRY, 0] = clear[Kind.REPEAT, 0] = True
+    clear[Kind.TIMEOUT, :2] = True
+    clear[Kind.DELAY, :2] = True
+    clear[Kind.SLEEP, 1:3] = True
+    flags = np.zeros((_NKIND, 3), bool)  # is_leaf, is_decorator, is_timer
+    for k in LEAF_KINDS:
+        flags[k, 0] = True
+    for k in DECORATOR_KINDS:
+        flags[k, 1] = True
+    for k in _TIMER_KINDS:
+        flags[k, 2] = True
+    return default, clear, flags
+
+
+_DEFAULT_MEM, _HALT_CLEAR, _KIND_FLAGS = _tables()
+
+
+@pytree_dataclass
+class TreeState:
+    """Mutable-by-replacement execution state of one program (N = bucket)."""
+
+    status: jax.Array  # int32[N]   stored BT.CPP status of each node (SKIPPED never stored)
+    entry: jax.Array  # int32[N]   a node's stored status just before its latest tick began
+    mem: jax.Array  # int32[N, 4] per-kind node memory (see _MEM columns)
+    completed: jax.Array  # int32[N]   1: the node is in its Parallel parent's completed list
+    wake: jax.Array  # bool[]     BT.CPP wake-up flag (emitWakeUpSignal)
+    clock: jax.Array  # int32[]    outer ticks elapsed (the tick clock of time-based nodes)
+    error: jax.Array  # int32[]    first error code (ERR_*), 0 = none
+
+
+def init_state(program: TickProgram) -> TreeState:
+    """Fresh state: every node IDLE, memories at their defaults, clock 0."""
+    n = program.size
+    return TreeState(status=jnp.zeros(n, jnp.int32), entry=jnp.zeros(n, jnp.int32),
+                     mem=jnp.asarray(_DEFAULT_MEM)[program.kind], completed=jnp.zeros(n, jnp.int32),
+                     wake=jnp.zeros((), bool), clock=jnp.zeros((), jnp.int32), error=jnp.zeros((), jnp.int32))
+
+
+# ------------------------------------------------------------------------------------------------
+# exact BT.CPP reset / halt
+
+
+def _reset(program: TickProgram, tree: TreeState, roots: jax.Array) -> TreeState:
+    """``resetChild`` on every node of the mask ``roots`` (bool[N]), as BT.CPP does it.
+
+    A root that is RUNNING is halted: halted nodes get their halt-resettable memory reset, and each of
+    their children is reset by the same rule. Every root and every child of a halted node ends IDLE.
+    """
+    n = program.size
+    parent = program.parent
+    good = tree.status == RUNNING
+    found = roots & good  # in the halted set, looking at most 2^i - 1 steps up
+    allgood = good
+    jump = parent
+    for _ in range(max(1, math.ceil(math.log2(n)))):
+        has = jump >= 0
+        j = jnp.clip(jump, 0)
+        found = found | (allgood & has & found[j])
+        allgood = allgood & (~has | allgood[j])
+        jump = jnp.where(has, jump[j], -1)
+    halted = found
+    parent_halted = (parent >= 0) & halted[jnp.clip(parent, 0)]
+    to_idle = roots | halted | parent_halted
+    clear = jnp.asarray(_HALT_CLEAR)[program.kind] & halted[:, None]
+    mem = jnp.where(clear, jnp.asarray(_DEFAULT_MEM)[program.kind], tree.mem)
+    del n
+    return tree.replace(status=jnp.where(to_idle, IDLE, tree.status), mem=mem,
+                        completed=jnp.where(parent_halted, 0, tree.completed))
+
+
+def _expire_timers(program: TickProgram, tree: TreeState) -> TreeState:
+    """Fire every timer whose deadline has come (they run "between ticks" in BT.CPP)."""
+    kind = program.kind
+    dl = tree.mem[:, 1]
+    is_timer = jnp.asarray(_KIND_FLAGS)[kind, 2]
+    expired = is_timer & (dl >= 0) & (dl <= tree.clock)
+    child_running = jnp.concatenate([tree.status[1:], jnp.zeros(1, jnp.int32)]) == RUNNING
+    fire_halt = expired & (kind == Kind.TIMEOUT) & child_running
+    col2 = tree.mem[:, 2]
+    col2 = jnp.where(fire_halt, 1, col2)
+    col2 = jnp.where(expired & (kind == Kind.DELAY), 1, col2)
+    col2 = jnp.where(expired & (kind == Kind.SLEEP), 0, col2)
+    mem = jnp.stack([tree.mem[:, 0], jnp.where(expired, -1, dl), col2, tree.mem[:, 3]], axis=1)
+    tree = tree.replace(mem=mem, wake=tree.wake | jnp.any(expired))
+    roots = jnp.concatenate([jnp.zeros(1, bool), fire_halt[:-1]])  # a decorator's child is n + 1
+    return _reset(program, tree, roots)
+
+
+# ------------------------------------------------------------------------------------------------
+# node handlers: scalars in, a Decision out
+
+
+class Ctx(NamedTuple):
+    """What a handler sees of the current event (all scalars except ``m``)."""
+
+    kind: jax.Array  # nodes.Kind of the node
+    enter: jax.Array  # bool: entering the node (else resuming it with a child's result)
+    ret: jax.Array  # child's result (resume)
+    rpos: jax.Array  # position of the child that returned
+    rentry: jax.Array  # that child's stored status before its tick
+    own: jax.Array  # this node's stored status before this event
+    m: jax.Array  # int32[4] this node's memory
+    nch: jax.Array
+    p0: jax.Array
+    p1: jax.Array
+    ticks: jax.Array  # K(p0) for time-based nodes
+    clock: jax.Array
+    leaf: jax.Array  # leaf function result (user leaves, enter)
+    next_open: jax.Array  # first child position > cursor not in the completed list (nch if none)
+    n_completed: jax.Array  # number of children in the completed list
+
+
+class Decision(NamedTuple):
+    act: jax.Array  # _TICK a child or _RETURN a status
+    tpos: jax.Array  # position of the child to tick
+    rstat: jax.Array  # status to return
+    set_running: jax.Array  # bool: setStatus(RUNNING) at tick start
+    m: jax.Array  # int32[4] new memory of this node
+    lo: jax.Array  # reset children with lo <= position < hi, position != exc (before ticking/returning)
+    hi: jax.Array
+    exc: jax.Array
+    wake: jax.Array  # bool: emitWakeUpSignal
+    err: jax.Array  # ERR_* (0 none)
+    mark: jax.Array  # bool: put the returning child into the completed list
+    clear: jax.Array  # bool: clear this node's completed list
+
+
+_BOOL_FIELDS = ("set_running", "wake", "mark", "clear")
+
+
+def _d(c: Ctx, **kw) -> Decision:
+    base = dict(act=_RETURN, tpos=0, rstat=RUNNING, set_running=False, m=c.m, lo=0, hi=0, exc=-1,
+                wake=False, err=ERR_NONE, mark=False, clear=False)
+    base.update(kw)
+    return Decision(**{k: jnp.asarray(v, bool if k in _BOOL_FIELDS else jnp.int32) for k, v in base.items()})
+
+
+def _sel(cond, a: Decision, b: Decision) -> Decision:
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(cond, x, y), a, b)
+
+
+def _pick(cases, default: Decision) -> Decision:
+    """The decision of the first true condition, else ``default``."""
+    out = default
+    for cond, dec in reversed(cases):
+        out = _sel(cond, dec, out)
+    return out
+
+
+def _setm(m, **cols):
+    """``m`` with columns replaced, e.g. ``_setm(m, c0=0, c2=x)`` (built with stack, not scatter)."""
+    vals = [m[i] for i in range(_MEM)]
+    for k, v in cols.items():
+        vals[int(k[1:])] = jnp.asarray(v, jnp.int32)
+    return jnp.stack(vals)
+
+
+def _is(kind, *kinds):
+    out = kind == int(kinds[0])
+    for k in kinds[1:]:
+        out = out | (kind == int(k))
+    return out
+
+
+def _leaf(c: Ctx) -> Decision:
+    """Leaves: SyncAction, Condition, StatefulAction (user leaves), AlwaysSuccess/Failure, Sleep, padding."""
+    k, own, leaf = c.kind, c.own, c.leaf
+    stored = (own == SUCCESS) | (own == FAILURE)
+    user = _is(k, Kind.ACTION, Kind.CONDITION) | (_is(k, Kind.STATEFUL_ACTION) & ~stored)
+    known = _is(k, Kind.ACTION, Kind.CONDITION, Kind.STATEFUL_ACTION, Kind.ALWAYS_SUCCESS, Kind.ALWAYS_FAILURE,
+                Kind.SLEEP)
+    err = jnp.where(~known, ERR_PADDING,
+                    jnp.where((k == Kind.ACTION) & (leaf == RUNNING), ERR_SYNC_RUNNING,
+                              jnp.where(user & (leaf == IDLE), ERR_LEAF_IDLE, ERR_NONE)))
+    sleep_start = (own == IDLE) & (c.p0 > 0)
+    sleep = jnp.where(own == IDLE, jnp.where(c.p0 > 0, RUNNING, SUCCESS),
+                      jnp.where(own == RUNNING, jnp.where(c.m[2] == 1, RUNNING, SUCCESS), own))
+    rstat = jnp.where(user, leaf, jnp.where(k == Kind.STATEFUL_ACTION, own,
+                      jnp.where(k == Kind.ALWAYS_SUCCESS, SUCCESS,
+                                jnp.where(k == Kind.ALWAYS_FAILURE, FAILURE, sleep))))
+    m = jnp.where((k == Kind.SLEEP) & sleep_start, _setm(c.m, c1=c.clock + c.ticks, c2=1), c.m)
+    return _d(c, rstat=rstat, m=m, err=err)
+
+
+def _seq_like(c: Ctx) -> Decision:
+    """Sequence / SequenceWithMemory / AsyncSequence and Fallback / AsyncFallback (mirror images)."""
+    fallback = _is(c.kind, Kind.FALLBACK, Kind.ASYNC_FALLBACK)
+    win = jnp.where(fallback, SUCCESS, FAILURE)  # ends the node at once
+    cont = jnp.where(fallback, FAILURE, SUCCESS)  # moves to the next child
+    yields = _is(c.kind, Kind.SEQUENCE_WITH_MEMORY, Kind.ASYNC_SEQUENCE, Kind.ASYNC_FALLBACK)
+    memory = c.kind == Kind.SEQUENCE_WITH_MEMORY
+    idx, skipped = c.m[0], c.m[1]
+    active = (c.own != IDLE) & (c.own != SKIPPED)
+    enter = _d(c, act=_TICK, tpos=idx, set_running=True, m=_setm(c.m, c1=jnp.where(active, skipped, 0)))
+    r = c.ret
+    nxt = idx + 1
+    s_new = skipped + (r == SKIPPED)
+    m_adv = _setm(c.m, c0=nxt, c1=s_new)
+    do_yield = (r == cont) & yields & (c.rentry == IDLE) & (nxt < c.nch)
+    end = _d(c, rstat=jnp.where(s_new == c.nch, SKIPPED, cont), m=_setm(c.m, c0=0, c1=0), hi=c.nch)
+    advance = _pick([(do_yield, _d(c, wake=True, m=m_adv)),
+                     (nxt < c.nch, _d(c, act=_TICK, tpos=nxt, m=m_adv))], end)
+    # SequenceWithMemory: halt children idx..N-1 only and keep idx; others reset all, idx = 0
+    on_win = _d(c, rstat=win, lo=jnp.where(memory, idx, 0), hi=c.nch, m=jnp.where(memory, c.m, _setm(c.m, c0=0)))
+    res = _pick([(r == RUNNING, _d(c)), (r == win, on_win), ((r == cont) | (r == SKIPPED), advance)],
+                _d(c, err=ERR_CHILD_IDLE))
+    return _sel(c.enter, enter, res)
+
+
+def _reactive(c: Ctx) -> Decision:
+    """ReactiveSequence / ReactiveFallback: restart at child 0 every tick, halt the others on RUNNING."""
+    fallback = c.kind == Kind.REACTIVE_FALLBACK
+    win = jnp.where(fallback, SUCCESS, FAILURE)
+    cont = jnp.where(fallback, FAILURE, SUCCESS)
+    enter = _d(c, act=_TICK, tpos=0, set_running=True, m=_setm(c.m, c1=1))
+    r, i = c.ret, c.rpos
+    allsk = c.m[1] & (r == SKIPPED).astype(jnp.int32)
+    m = _setm(c.m, c1=allsk)
+    skip = r == SKIPPED
+    nxt = _d(c, act=_TICK, tpos=i + 1, m=m, lo=jnp.where(skip, i, 0), hi=jnp.where(skip, i + 1, 0))
+    end = _d(c, rstat=jnp.where(allsk == 1, SKIPPED, cont), hi=c.nch, m=m)
+    res = _pick([(r == RUNNING, _d(c, hi=c.nch, exc=i, m=m)), (r == win, _d(c, rstat=win, hi=c.nch, m=m)),
+                 (((r == cont) | skip) & (i + 1 < c.nch), nxt), ((r == cont) | skip, end)],
+                _d(c, err=ERR_CHILD_IDLE))
+    return _sel(c.enter, enter, res)
+
+
+def _threshold(n, t):
+    return jnp.where(t < 0, jnp.maximum(n + t + 1, 0), t)
+
+
+def _parallel(c: Ctx) -> Decision:
+    n = c.nch
+    sthr, fthr = _threshold(n, c.p0), _threshold(n, c.p1)
+    bad = (n < sthr) | (n < fthr)
+    m0 = _setm(c.m, c3=0)
+    enter = _pick([(bad, _d(c, err=ERR_PARALLEL_THRESHOLD)),
+                   (c.next_open < n, _d(c, act=_TICK, tpos=c.next_open, set_running=True, m=m0))],
+                  _d(c, set_running=True, m=m0))
+    r = c.ret
+    succ = c.m[0] + (r == SUCCESS)
+    fail = c.m[1] + (r == FAILURE)
+    skipped = c.m[3] + (r == SKIPPED)
+    mark = (r == SUCCESS) | (r == FAILURE)
+    m = _setm(c.m, c0=succ, c1=fail, c3=skipped)
+    ok_s = (succ >= sthr) | ((c.p0 < 0) & (succ + skipped >= sthr))
+    ok_f = ((n - fail) < sthr) | (fail == fthr)
+    res = _pick([(r == IDLE, _d(c, err=ERR_CHILD_IDLE)),
+                 (ok_s | ok_f, _d(c, rstat=jnp.where(ok_s, SUCCESS, FAILURE), m=_setm(c.m, c0=0, c1=0, c3=skipped),
+                                  hi=n, mark=mark, clear=True)),
+                 (c.next_open < n, _d(c, act=_TICK, tpos=c.next_open, m=m, mark=mark))],
+                _d(c, rstat=jnp.where(skipped == n, SKIPPED, RUNNING), m=m, mark=mark))
+    return _sel(c.enter, enter, res)
+
+
+def _parallel_all(c: Ctx) -> Decision:
+    n = c.nch
+    fthr = _threshold(n, c.p0)
+    r = jnp.where(c.enter, RUNNING, c.ret)
+    fail = c.m[1] + (r == FAILURE)
+    skipped = jnp.where(c.enter, 0, c.m[3] + (r == SKIPPED))
+    mark = (r == SUCCESS) | (r == FAILURE)
+    ncomp = c.n_completed + mark
+    m = _setm(c.m, c1=fail, c3=skipped)
+    finish = (skipped != n) & (ncomp + skipped >= n)
+    res = _pick([(c.enter & (n < fthr), _d(c, err=ERR_PARALLEL_THRESHOLD)),
+                 (~c.enter & (c.ret == IDLE), _d(c, err=ERR_CHILD_IDLE)),
+                 (c.next_open < n, _d(c, act=_TICK, tpos=c.next_open, m=m, mark=mark, set_running=c.enter)),
+                 (finish, _d(c, rstat=jnp.where(fail >= fthr, FAILURE, SUCCESS), m=_setm(m, c1=0), hi=n, mark=mark,
+                             clear=True, set_running=c.enter))],
+                _d(c, rstat=jnp.where(skipped == n, SKIPPED, RUNNING), m=m, mark=mark, set_running=c.enter))
+    return res
+
+
+def _conditional(c: Ctx) -> Decision:
+    """IfThenElse (remembers the branch) / WhileDoElse (re-checks the condition every tick)."""
+    ite = c.kind == Kind.IF_THEN_ELSE
+    n, branch, r = c.nch, c.m[0], c.ret
+    enter = _pick([((n != 2) & (n != 3), _d(c, err=ERR_CHILD_COUNT))],
+                  _d(c, act=_TICK, tpos=jnp.where(ite, branch, 0), set_running=True))
+    # WhileDoElse halts the other branch before ticking one
+    on_cond = _pick([(r == RUNNING, _d(c)),
+                     (r == SUCCESS, _d(c, act=_TICK, tpos=1, m=jnp.where(ite, _setm(c.m, c0=1), c.m),
+                                       lo=jnp.where(ite, 0, 2), hi=jnp.where(ite, 0, 3))),
+                     ((r == FAILURE) & (n == 3), _d(c, act=_TICK, tpos=2, m=jnp.where(ite, _setm(c.m, c0=2), c.m),
+                                                   lo=jnp.where(ite, 0, 1), hi=jnp.where(ite, 0, 2))),
+                     (r == FAILURE, _d(c, rstat=FAILURE, hi=jnp.where(ite, 0, n))),  # IfThenElse: no reset
+                     (r == SKIPPED, _d(c, err=ERR_SKIPPED_CONDITION))], _d(c, err=ERR_CHILD_IDLE))
+    on_branch = _pick([(r == RUNNING, _d(c)), (r == IDLE, _d(c, err=ERR_CHILD_IDLE))],
+                      _d(c, rstat=r, hi=n, m=jnp.where(ite, _setm(c.m, c0=0), c.m)))
+    return _sel(c.enter, enter, _sel(c.rpos == 0, on_cond, on_branch))
+
+
+# Inverter / ForceSuccess / ForceFailure / KeepRunningUntilFailure: result on child S, F, K
+_SIMPLE = np.zeros((_NKIND, 3), np.int32)
+_SIMPLE[Kind.INVERTER] = (FAILURE, SUCCESS, SKIPPED)
+_SIMPLE[Kind.FORCE_SUCCESS] = (SUCCESS, SUCCESS, SKIPPED)
+_SIMPLE[Kind.FORCE_FAILURE] = (FAILURE, FAILURE, SKIPPED)
+_SIMPLE[Kind.KEEP_RUNNING_UNTIL_FAILURE] = (RUNNING, FAILURE, RUNNING)
+
+
+def _simple_decorator(c: Ctx) -> Decision:
+    row = jnp.asarray(_SIMPLE)[c.kind]
+    r = c.ret
+    krunning = c.kind == Kind.KEEP_RUNNING_UNTIL_FAILURE  # returns status() (RUNNING) on K and IDLE
+    res = _pick([(r == RUNNING, _d(c)),
+                 (r == SUCCESS, _d(c, rstat=row[0], hi=1)),
+                 (r == FAILURE, _d(c, rstat=row[1], hi=1)),
+                 (r == SKIPPED, _d(c, rstat=row[2])),
+                 (krunning, _d(c))], _d(c, err=ERR_CHILD_IDLE))
+    return _sel(c.enter, _d(c, act=_TICK, tpos=0, set_running=True), res)
+
+
+def _loop_decorator(c: Ctx) -> Decision:
+    """RetryUntilSuccessful (loops on F) / Repeat (loops on S); -1 = forever; yields after a fresh child."""
+    retry = c.kind == Kind.RETRY
+    loop_on = jnp.where(retry, FAILURE, SUCCESS)
+    stop_on = jnp.where(retry, SUCCESS, FAILURE)
+    exhausted = loop_on  # F for Retry, S for Repeat
+    count, limit, r = c.m[0], c.p0, c.ret
+    do_loop = (count < limit) | (limit == -1)
+    enter = _pick([(do_loop, _d(c, act=_TICK, tpos=0, set_running=True))],
+                  _d(c, rstat=exhausted, set_running=True, m=_setm(c.m, c0=0)))
+    count2 = count + 1
+    again = (count2 < limit) | (limit == -1)
+    m2 = _setm(c.m, c0=count2)
+    res = _pick([(r == RUNNING, _d(c)),
+                 (r == stop_on, _d(c, rstat=stop_on, m=_setm(c.m, c0=0), hi=1)),
+                 ((r == loop_on) & (c.rentry == IDLE) & again, _d(c, wake=True, m=m2, hi=1)),
+                 ((r == loop_on) & again, _d(c, act=_TICK, tpos=0, m=m2, hi=1)),
+                 (r == loop_on, _d(c, rstat=exhausted, m=_setm(c.m, c0=0), hi=1)),
+                 (r == SKIPPED, _d(c, rstat=SKIPPED, hi=1))], _d(c, err=ERR_CHILD_IDLE))
+    return _sel(c.enter, enter, res)
+
+
+def _once_and_timers(c: Ctx) -> Decision:
+    """RunOnce, Timeout and Delay: pass the child's result through, with per-node start logic."""
+    k = c.kind
+    run_once, timeout = k == Kind.RUN_ONCE, k == Kind.TIMEOUT
+    # enter
+    start = c.m[0] == 0
+    t_mem = _setm(c.m, c0=1, c1=jnp.where(timeout, jnp.where(c.p0 > 0, c.clock + c.ticks, -1),
+                                           c.clock + jnp.maximum(c.ticks, 1)), c2=0)
+    m = jnp.where(start & ~run_once, t_mem, c.m)
+    once_done = run_once & (c.m[0] == 1)
+    timed_out = timeout & (m[2] == 1)
+    waiting = (k == Kind.DELAY) & (m[2] == 0)
+    set_running = jnp.where(run_once, ~once_done, start)
+    enter = _pick([(once_done, _d(c, rstat=jnp.where(c.p0 == 1, SKIPPED, c.m[1]))),
+                   (timed_out, _d(c, rstat=FAILURE, set_running=set_running, m=_setm(m, c0=0))),
+                   (waiting, _d(c, set_running=set_running, m=m))],
+                  _d(c, act=_TICK, tpos=0, set_running=set_running, m=m))
+    # resume
+    r = c.ret
+    completed = (r == SUCCESS) | (r == FAILURE)
+    done_mem = jnp.where(run_once, _setm(c.m, c0=1, c1=r), jnp.where(timeout, _setm(c.m, c0=0, c1=-1),
+                                                                      _setm(c.m, c0=0)))
+    res = _pick([(completed, _d(c, rstat=r, m=done_mem, hi=1)),
+                 (r == IDLE, _d(c, err=ERR_CHILD_IDLE))], _d(c, rstat=r))
+    return _sel(c.enter, enter, res)
+
+
+_GROUPS = (
+    (_leaf, (Kind.NONE, Kind.ACTION, Kind.CONDITION, Kind.STATEFUL_ACTION, Kind.ALWAYS_SUCCESS,
+             Kind.ALWAYS_FAILURE, Kind.SLEEP)),
+    (_seq_like, (Kind.SEQUENCE, Kind.SEQUENCE_WITH_MEMORY, Kind.ASYNC_SEQUENCE, Kind.FALLBACK,
+                 Kind.ASYNC_FALLBACK)),
+    (_reactive, (Kind.REACTIVE_SEQUENCE, Kind.REACTIVE_FALLBACK)),
+    (_parallel, (Kind.PARALLEL,)),
+    (_parallel_all, (Kind.PARALLEL_ALL,)),
+    (_conditional, (Kind.IF_THEN_ELSE, Kind.WHILE_DO_ELSE)),
+    (_simple_decorator, (Kind.INVERTER, Kind.FORCE_SUCCESS, Kind.FORCE_FAILURE, Kind.KEEP_RUNNING_UNTIL_FAILURE)),
+    (_loop_decorator, (Kind.RETRY, Kind.REPEAT)),
+    (_once_and_timers, (Kind.RUN_ONCE, Kind.TIMEOUT, Kind.DELAY)),
+)
+_BRANCHES = [h for h, _ in _GROUPS]
+_BRANCH_OF_KIND = np.zeros(_NKIND, np.int32)  # unknown kinds -> the leaf group, which errors on NONE
+for _i, (_h, _ks) in enumerate(_GROUPS):
+    for _k in _ks:
+        _BRANCH_OF_KIND[_k] = _i
+
+
+# ------------------------------------------------------------------------------------------------
+# the event loop
+
+
+class _Loop(NamedTuple):
+    tree: TreeState
+    leaf_state: Any
+    cur: jax.Array  # int32: node of this event
+    enter: jax.Array  # bool
+    ret: jax.Array  # int32: result being returned to ``cur``
+    ret_from: jax.Array  # int32: the child that returned it
+    done: jax.Array  # bool: the root returned
+    root: jax.Array  # int32: the root's result
+    events: jax.Array  # int32
+    ticked: jax.Array  # int32[L] leaf node indices called, in order
+    n_ticked: jax.Array  # int32 (may exceed L: overflow)
+
+
+def _event(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop) -> _Loop:
+    """Handle one event: enter or resume node ``s.cur``."""
+    tree, cur = s.tree, s.cur
+    n = program.size
+    kind = program.kind[cur]
+    own = tree.status[cur]
+    is_child = program.parent == cur
+    pos = program.position
+    nch = program.n_children[cur]
+    rpos = pos[s.ret_from]
+    cursor = jnp.where(s.enter, -1, rpos)
+    open_ = is_child & (pos > cursor) & (tree.completed == 0)
+    next_open = jnp.min(jnp.where(open_, pos, nch))
+    n_completed = jnp.sum(is_child & (tree.completed == 1))
+
+    flags = jnp.asarray(_KIND_FLAGS)[kind]
+    stored_done = (own == SUCCESS) | (own == FAILURE)
+    call = flags[0] & s.enter & ~((kind == Kind.STATEFUL_ACTION) & stored_done)
+    new_leaf_state, leaf_status = leaf_fn(s.leaf_state, cur, program.leaf_id[cur], program.args[cur],
+                                          jax.random.fold_in(key, s.events))
+    leaf_state = jax.tree_util.tree_map(lambda a, b: jnp.where(call, a, b), new_leaf_state, s.leaf_state)
+
+    ctx = Ctx(kind=kind, enter=s.enter, ret=s.ret, rpos=rpos, rentry=tree.entry[s.ret_from], own=own, m=tree.mem[cur],
+              nch=nch, p0=program.param[cur, 0], p1=program.param[cur, 1],
+              ticks=ticks_for_msec(program.param[cur, 0], tick_ms), clock=tree.clock,
+              leaf=jnp.asarray(leaf_status, jnp.int32), next_open=next_open, n_completed=n_completed)
+    d = lax.switch(jnp.asarray(_BRANCH_OF_KIND)[kind], _BRANCHES, ctx)
+    err = jnp.where(s.enter & (program.param_error[cur] != 0), ERR_MISSING_PARAM, d.err)
+
+    # children resets requested by the node, then its own memory and status
+    roots = is_child & (pos >= d.lo) & (pos < d.hi) & (pos != d.exc)
+    tree = _reset(program, tree, roots)
+    idx = jnp.arange(n)
+    completed = jnp.where(d.mark & (idx == s.ret_from) & ~s.enter, 1, tree.completed)
+    completed = jnp.where(d.clear & is_child, 0, completed)
+    own_new = jnp.where(d.set_running, RUNNING, own)
+    returning = d.act == _RETURN
+    own_new = jnp.where(returning & (d.rstat != SKIPPED), d.rstat, own_new)
+    is_cur = idx == cur
+    status = jnp.where(is_cur, own_new, tree.status)
+    # DecoratorNode::executeTick: a completed child is reset to IDLE after the decorator's tick
+    post = returning & flags[1] & (idx == cur + 1) & ((status == SUCCESS) | (status == FAILURE))
+    status = jnp.where(post, IDLE, status)
+    is_target = is_child & (pos == d.tpos)
+    child = jnp.argmax(is_target)
+    entry = jnp.where(is_target & ~returning, status, tree.entry)
+    mem = jnp.where(is_cur[:, None], d.m[None, :], tree.mem)
+    tree = tree.replace(status=status, entry=entry, mem=mem, completed=completed,
+                        wake=tree.wake | d.wake, error=jnp.where(tree.error == 0, err, tree.error))
+
+    slots = jnp.arange(s.ticked.shape[0])
+    ticked = jnp.where(call & (slots == s.n_ticked), cur, s.ticked)
+    root_done = returning & (cur == 0)
+    parent = program.parent[cur]
+    return _Loop(tree=tree, leaf_state=leaf_state,
+                 cur=jnp.where(returning, jnp.where(root_done, cur, parent), child),
+                 enter=~returning, ret=d.rstat, ret_from=cur,
+                 done=root_done | (err != 0), root=jnp.where(err != 0, ERROR, d.rstat), events=s.events + 1,
+                 ticked=ticked, n_ticked=s.n_ticked + call.astype(jnp.int32))
+
+
+def micro_tick(program: TickProgram, tree: TreeState, leaf_state, key, ticked, n_ticked, *, leaf_fn,
+               tick_ms: int = DEFAULT_TICK_MS, max_events: int | None = None):
+    """One ``executeTick`` of the root (no timer expiry, no clock advance).
+
+    ``ticked``/``n_ticked`` is the leaf-call buffer to append to. Returns
+    ``(tree, leaf_state, root_status, ticked, n_ticked)``; a completed root is reset to IDLE.
+    """
+    max_events = 16 * program.size if max_events is None else max_events
+    start = _Loop(tree=tree, leaf_state=leaf_state, cur=jnp.zeros((), jnp.int32), enter=jnp.ones((), bool),
+                  ret=jnp.asarray(RUNNING, jnp.int32), ret_from=jnp.zeros((), jnp.int32),
+                  done=jnp.zeros((), bool), root=jnp.asarray(RUNNING, jnp.int32), events=jnp.zeros((), jnp.int32),
+                  ticked=ticked, n_ticked=n_ticked)
+    first = jnp.arange(program.size) == 0
+    start = start._replace(tree=tree.replace(entry=jnp.where(first, tree.status, tree.entry)))
+    body = functools.partial(_event, program, leaf_fn, tick_ms, key)
+    out = lax.while_loop(lambda s: ~s.done & (s.events < max_events), body, start)
+    overflow = ~out.done
+    tree = out.tree
+    tree = tree.replace(error=jnp.where(overflow & (tree.error == 0), ERR_EVENT_LIMIT, tree.error))
+    root = jnp.where(overflow | (tree.error != 0), ERROR, out.root)
+    completed = (root == SUCCESS) | (root == FAILURE)
+    tree = tree.replace(status=jnp.where(first & completed, IDLE, tree.status))
+    return tree, out.leaf_state, root, out.ticked, out.n_ticked
+
+
+def outer_tick(program, tree, leaf_state, key, ticked, n_ticked, max_wake, *, leaf_fn,
+               tick_ms: int = DEFAULT_TICK_MS, max_events=None):
+    """One outer tick: fire due timers, then BT.CPP ``tickOnce`` with at most ``max_wake`` extra micro-ticks
+    (a micro-tick, then more while the root is RUNNING and the wake flag is set, clearing the flag each
+    time). ``max_wake = 0`` is ``tickExactlyOnce``. ``max_wake`` may be traced. The clock advances once.
+
+    Returns ``(tree, leaf_state, root, ticked, n_ticked, micro_ticks)``.
+    """
+    tree = _expire_timers(program, tree)
+    mt = functools.partial(micro_tick, program, leaf_fn=leaf_fn, tick_ms=tick_ms, max_events=max_events)
+
+    def cond(c):
+        tree, _, root, _, _, i = c
+        return (i == 0) | ((root == RUNNING) & tree.wake & (i <= max_wake))
+
+    def body(c):
+        tree, leaf_state, _, ticked, n_ticked, i = c
+        tree = tree.replace(wake=tree.wake & (i == 0))  # reading the flag clears it
+        out = mt(tree, leaf_state, jax.random.fold_in(key, i), ticked, n_ticked)
+        return (*out, i + 1)
+
+    tree, leaf_state, root, ticked, n_ticked, i = lax.while_loop(
+        cond, body, (tree, leaf_state, jnp.asarray(RUNNING, jnp.int32), ticked, n_ticked, jnp.zeros((), jnp.int32)))
+    return tree.replace(clock=tree.clock + 1), leaf_state, root, ticked, n_ticked, i
+
+
+def _max_wake(mode: str, max_wake: int) -> int:
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, not {mode!r}")
+    return 0 if mode == "exactly_once" else int(max_wake)
+
+
+def make_tick(leaf_fn, *, tick_ms: int = DEFAULT_TICK_MS, mode: str = "exactly_once", max_events=None,
+              max_wake: int = 64):
+    """``tick(program, tree, leaf_state, key, ticked, n_ticked) -> (tree, leaf_state, root, ticked,
+    n_ticked, micro_ticks)``: one outer tick in ``mode`` (``exactly_once`` | ``tick_once``)."""
+    wake = _max_wake(mode, max_wake)
+
+    def tick(program, tree, leaf_state, key, ticked, n_ticked):
+        return outer_tick(program, tree, leaf_state, key, ticked, n_ticked, wake, leaf_fn=leaf_fn, tick_ms=tick_ms,
+                          max_events=max_events)
+
+    return tick
+
+
+# ------------------------------------------------------------------------------------------------
+# episodes
+
+
+@pytree_dataclass
+class RunResult:
+    """Outcome of ``run`` (T = trace rows, L = trace_len; trace fields have T = L = 1 when not recorded)."""
+
+    status: jax.Array  # int32[]  last root status (RUNNING = tick limit reached, ERROR = broken contract)
+    ticks: jax.Array  # int32[]  outer ticks executed
+    micro_ticks: jax.Array  # int32[]  micro-ticks executed (== ticks in exactly_once mode)
+    leaf_calls: jax.Array  # int32[]  leaf function calls
+    error: jax.Array  # int32[]  ERR_* code
+    leaf_state: Any
+    tree: TreeState
+    trace_status: jax.Array  # int32[T]    root status per outer tick, -1 after the end
+    trace_ticked: jax.Array  # int32[T, L] leaf node indices called per outer tick, -1 padded
+    trace_count: jax.Array  # int32[T]    leaf calls per outer tick (> L: overflow, truncated)
+
+
+def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str = "exactly_once",
+        record_trace: bool = False, tick_ms: int = DEFAULT_TICK_MS, trace_len: int | None = None,
+        trace_ticks: int | None = None, max_events: int | None = None, max_wake=64,
+        continue_after_done=False) -> RunResult:
+    """Tick one program from a fresh state until the root is not RUNNING or ``max_ticks`` outer ticks.
+
+    Pure and traceable: use under ``jit`` and ``vmap`` (over programs and/or leaf states). Finished
+    episodes are absorbing. ``continue_after_done=True`` keeps ticking for all ``max_ticks`` (as a BT.CPP
+    user calling tick after tick would; the tree is not halted between completions) until an ERROR.
+    ``max_ticks``, ``max_wake`` and ``continue_after_done`` may be traced scalars; ``mode`` then only
+    says whether ``max_wake`` applies. The trace has ``trace_ticks`` rows (default ``max_ticks``, which
+    must then be a Python int). See ``runner`` for a cached jitted version.
+    """
+    wake = jnp.asarray(0 if mode == "exactly_once" else max_wake, jnp.int32) if mode in MODES else _max_wake(mode, 0)
+    n = program.size
+    L = (4 * n if trace_len is None else trace_len) if record_trace else 1
+    T = (int(max_ticks) if trace_ticks is None else trace_ticks) if record_trace else 1
+    max_ticks = jnp.asarray(max_ticks, jnp.int32)
+    until_error = jnp.asarray(continue_after_done, bool)
+    tick = functools.partial(outer_tick, leaf_fn=leaf_fn, tick_ms=tick_ms, max_events=max_events)
+
+    def cond(c):
+        live = jnp.where(until_error, c[3] != ERROR, c[3] == RUNNING)
+        return live & (c[4] < max_ticks)
+
+    def body(c):
+        tree, ls, key, _, t, micro, calls, ts, tt, tc = c
+        key, k_tick = jax.random.split(key)
+        buf = jnp.full(L, -1, jnp.int32)
+        tree, ls, root, buf, cnt, m = tick(program, tree, ls, k_tick, buf, jnp.zeros((), jnp.int32), wake)
+        if record_trace:
+            row = jnp.arange(T) == t
+            ts, tt, tc = jnp.where(row, root, ts), jnp.where(row[:, None], buf[None, :], tt), jnp.where(row, cnt, tc)
+        return tree, ls, key, root, t + 1, micro + m, calls + cnt, ts, tt, tc
+
+    z = jnp.zeros((), jnp.int32)
+    init = (init_state(program), leaf_state, key, jnp.asarray(RUNNING, jnp.int32), z, z, z,
+            jnp.full(T, -1, jnp.int32), jnp.full((T, L), -1, jnp.int32), jnp.zeros(T, jnp.int32))
+    tree, ls, _, root, t, micro, calls, ts, tt, tc = lax.while_loop(cond, body, init)
+    return RunResult(status=root, ticks=t, micro_ticks=micro, leaf_calls=calls, error=tree.error, leaf_state=ls,
+                     tree=tree, trace_status=ts, trace_ticked=tt, trace_count=tc)
+
+
+#: Number of times a cached runner has been traced (tests use it to prove "no retrace per tree").
+TRACE_COUNT = {"run": 0}
+
+
+@functools.lru_cache(maxsize=None)
+def runner(leaf_fn, *, trace_ticks: int = 8, record_trace: bool = False, tick_ms: int = DEFAULT_TICK_MS,
+           trace_len: int | None = None, max_events: int | None = None, batch: str = ""):
+    """A cached, jitted ``fn(program, leaf_state, key, max_ticks, mode_wake, continue_after_done)``.
+
+    The last three are runtime scalars (no recompilation when they change): ``mode_wake`` is the
+    ``tick_once`` wake cap (0 = ``exactly_once``; see ``mode_wake``). Static: the leaf function, the trace
+    buffer (``trace_ticks`` rows of ``trace_len`` leaf calls), the timer model ``tick_ms`` and the event cap.
+    ``batch`` adds vmaps: ``""`` none, ``"p"`` programs, leaf states and keys batched together (one
+    axis), ``"pm"`` programs [S] x instances [M] (leaf states and keys [S, M]).
+    """
+
+    def one(program, leaf_state, key, max_ticks, max_wake, continue_after_done):
+        TRACE_COUNT["run"] += 1
+        return run(program, leaf_state, key, leaf_fn=leaf_fn, max_ticks=max_ticks, mode="tick_once",
+                   record_trace=record_trace, tick_ms=tick_ms, trace_len=trace_len, trace_ticks=trace_ticks,
+                   max_events=max_events, max_wake=max_wake, continue_after_done=continue_after_done)
+
+    fn = one
+    knobs = (None, None, None)
+    if batch == "p":
+        fn = jax.vmap(one, in_axes=(0, 0, 0) + knobs)
+    elif batch == "pm":
+        fn = jax.vmap(jax.vmap(one, in_axes=(None, 0, 0) + knobs), in_axes=(0, 0, 0) + knobs)
+    elif batch:
+        raise ValueError(f"unknown batch spec {batch!r}")
+    return jax.jit(fn)
+
+
+def mode_wake(mode: str, max_wake: int = 64) -> int:
+    """The ``mode_wake`` runner argument of a mode: 0 for ``exactly_once``, ``max_wake`` for ``tick_once``."""
+    return _max_wake(mode, max_wake)

@@ -1,0 +1,151 @@
+"""How many BEHAVIOR-1K activities the symbolic world can run, and what keeps the others out.
+
+``python -m mjx_world.coverage [--json] [--problem N]`` loads every activity in the bddl package and classifies
+it. An activity is *runnable* when it loads, its goal compiles (and traces) to a JAX predicate, its init is
+representable in ``WorldState``, and every goal atom can be driven to the polarity the goal needs by some
+primitive of the world's current primitive set (:data:`PRIMITIVE_EFFECTS`). The JSON object carries
+``activities``, ``loaded``, ``runnable``, ``reasons`` (reason -> number of activities it keeps out),
+``sole_reasons`` (the same for activities kept out by that reason alone), ``runnable_activities``,
+``kept_out`` (activity -> its reasons) and the
+issue's two targets (``target_relational``: goals that use only the ten relational/open/toggle predicates;
+``thesis15``: Table 9 of the thesis).
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import json
+import sys
+
+import jax
+
+from mjx_world import bddl_io
+from mjx_world.goal import UnsupportedPredicate, compile_goal
+from mjx_world.state import empty_state
+
+#: What the world's primitives (mjx_world.primitives, docs/omnigibson-primitives.md) can change:
+#: primitive -> ((predicate, value it can give it), ...). PLACE_ON_TOP also yields the contact relations
+#: OmniGibson reports for a placed object (touching; overlaid/draped for cloth; attached for attachables);
+#: GRASP takes an object off/out of whatever it was in, on or at.
+PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
+    "NAVIGATE_TO": (),
+    "GRASP": tuple((p, False) for p in ("inside", "ontop", "nextto", "under", "touching", "overlaid",
+                                        "attached", "draped")),
+    "RELEASE": (("ontop", True), ("touching", True)),
+    "PLACE_ON_TOP": (("ontop", True), ("touching", True), ("overlaid", True), ("draped", True),
+                     ("attached", True)),
+    "PLACE_INSIDE": (("inside", True),),
+    "PLACE_NEXT_TO": (("nextto", True),),
+    "PLACE_UNDER": (("under", True),),
+    "OPEN": (("open", True),),
+    "CLOSE": (("open", False),),
+    "TOGGLE_ON": (("toggled_on", True),),
+    "TOGGLE_OFF": (("toggled_on", False),),
+}
+CHANGEABLE: frozenset[tuple[str, bool]] = frozenset(e for effs in PRIMITIVE_EFFECTS.values() for e in effs)
+RELATIONAL_TARGET = frozenset({"inside", "ontop", "nextto", "under", "open", "toggled_on", "touching",
+                               "overlaid", "attached", "draped"})
+
+
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """The classification of one activity problem."""
+    activity: str
+    loaded: bool
+    runnable: bool
+    reasons: tuple[str, ...]
+    goal_predicates: tuple[str, ...] = ()
+
+
+def goal_needs(task) -> set[tuple[str, bool]]:
+    """(predicate, polarity) pairs the goal can require; polarity flips under not / imply's antecedent."""
+    return set((a.pred, pol) for a, pol in bddl_io.atoms_with_polarity(task.goal))
+
+
+def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
+    """Load, compile and check one activity; never raises."""
+    from mjx_world.task import load_task
+
+    try:
+        task = load_task(activity, problem)
+    except Exception as e:  # a broken or missing bddl file is data here
+        return Verdict(activity, False, False, (f"load: {type(e).__name__}",))
+    reasons = [r for r in task.unsupported_reasons if not r.startswith("distractors:")]
+    try:
+        goal_fn = compile_goal(task)
+        if trace:
+            jax.eval_shape(goal_fn, empty_state(task.capacity))
+    except UnsupportedPredicate as e:
+        reasons.append(f"goal: {e}")
+    needs = goal_needs(task)
+    for pred, pol in sorted(needs):
+        if (pred, pol) not in CHANGEABLE:
+            reasons.append(f"no primitive makes {'' if pol else 'not '}{pred}")
+    preds = tuple(sorted({p for p, _ in needs}))
+    return Verdict(activity, True, not reasons, tuple(dict.fromkeys(reasons)), preds)
+
+
+def report(problem: int = 0, *, trace: bool = True) -> dict:
+    """The coverage JSON object (contract in docs/architecture.md)."""
+    from bddl.activity import get_all_activities, get_instance_count
+
+    from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
+
+    acts = sorted(a for a in get_all_activities() if get_instance_count(a) > problem)
+    verdicts = [classify(a, problem, trace=trace) for a in acts]
+    reasons: collections.Counter = collections.Counter()
+    for v in verdicts:
+        reasons.update(v.reasons)
+    sole: collections.Counter = collections.Counter(v.reasons[0] for v in verdicts if len(v.reasons) == 1)
+    by_name = {v.activity: v for v in verdicts}
+    target = [v for v in verdicts if v.loaded and v.goal_predicates and set(v.goal_predicates) <= RELATIONAL_TARGET]
+    thesis = [by_name[a] for a in THESIS15_ACTIVITIES if a in by_name]
+    return {
+        "problem": problem,
+        "activities": len(verdicts),
+        "loaded": sum(v.loaded for v in verdicts),
+        "runnable": sum(v.runnable for v in verdicts),
+        "reasons": dict(reasons.most_common()),
+        "sole_reasons": dict(sole.most_common()),   # activities that this one reason alone keeps out
+        "target_relational": {"activities": len(target), "runnable": sum(v.runnable for v in target)},
+        "thesis15": {"activities": len(thesis), "runnable": sum(v.runnable for v in thesis),
+                     "not_runnable": {v.activity: list(v.reasons) for v in thesis if not v.runnable}},
+        "runnable_activities": [v.activity for v in verdicts if v.runnable],
+        "kept_out": {v.activity: list(v.reasons) for v in verdicts if not v.runnable},
+    }
+
+
+def _table(rep: dict) -> str:
+    lines = [
+        f"bddl problem{rep['problem']}: {rep['activities']} activities, {rep['loaded']} load, "
+        f"{rep['runnable']} runnable",
+        f"relational target (goal uses only {', '.join(sorted(RELATIONAL_TARGET))}): "
+        f"{rep['target_relational']['runnable']} / {rep['target_relational']['activities']} runnable",
+        f"thesis Table 9: {rep['thesis15']['runnable']} / {rep['thesis15']['activities']} runnable",
+        "",
+        f"{'activities kept out':>20}  reason",
+    ]
+    sole = rep["sole_reasons"]
+    lines[-1] += "  (alone)"
+    lines += [f"{n:>20}  {r}  ({sole.get(r, 0)})" for r, n in rep["reasons"].items()]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="BEHAVIOR-1K coverage of the symbolic world")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--problem", type=int, default=0, help="bddl problem index (default 0)")
+    ap.add_argument("--no-trace", action="store_true", help="skip tracing each compiled goal (faster)")
+    args = ap.parse_args(argv)
+    rep = report(args.problem, trace=not args.no_trace)
+    if args.json:
+        json.dump(rep, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(_table(rep))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,239 @@
+"""Compile a BDDL goal (or any BDDL condition) into a pure JAX predicate over ``WorldState``.
+
+``compile_goal(task)(state) -> (satisfied: bool[], terms: bool[T])`` with T = ``len(task.goal_terms)``. The
+expression tree (``mjx_world.bddl_io``) is walked once at compile time in Python; the returned function only
+does array reads, reductions and ``vmap`` over object slots, so it is jit- and vmap-safe and its shape depends
+only on the task's capacity.
+
+Semantics follow bddl's ``condition_evaluation`` exactly: quantifiers range over the task slots declared with
+the variable's type (``TaskSpec.domain``) that are ``present``; ``forn`` means *exactly* n; ``forpairs`` /
+``fornpairs`` count the rows and the columns that have some satisfied pair (``>= min(|S1|, |S2 \\ {s1_0}|)``
+resp. ``>= n``), pairs of an object with itself excluded.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Mapping
+
+import jax
+import jax.numpy as jnp
+from bddl.parsing import scan_tokens
+
+from mjx_world import bddl_io, predicates
+from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant, Var
+from mjx_world.state import WorldState
+
+Env = Mapping[str, jax.Array]          # variable name -> int32[] slot
+CondFn = Callable[[WorldState], jax.Array]
+
+
+class UnsupportedPredicate(ValueError):
+    """The expression uses a predicate ``WorldState`` does not store (the task is unsupported)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GoalFn:
+    """A compiled goal: call it on a state; ``terms`` names the entries of the per-term vector."""
+    fn: Callable[[WorldState], tuple[jax.Array, jax.Array]]
+    terms: tuple[str, ...]
+
+    def __call__(self, state: WorldState) -> tuple[jax.Array, jax.Array]:
+        return self.fn(state)
+
+
+def _atom(expr: Atom) -> Callable[[WorldState, Env], jax.Array]:
+    pred = expr.pred
+    if pred in predicates.BINARY_SLOT and len(expr.args) == 2:
+        slot = predicates.BINARY_SLOT[pred]
+    elif pred in predicates.UNARY_SLOT and len(expr.args) == 1:
+        slot = predicates.UNARY_SLOT[pred]
+    else:
+        raise UnsupportedPredicate(f"predicate not stored: {pred}/{len(expr.args)}")
+    getters = []
+    for a in expr.args:
+        if isinstance(a, Const):
+            getters.append(lambda env, s=a.slot: jnp.asarray(s, jnp.int32))
+        else:
+            getters.append(lambda env, n=a.name: env[n])
+    if len(getters) == 2:
+        g0, g1 = getters
+        return lambda st, env: st.binary[slot, g0(env), g1(env)]
+    (g0,) = getters
+    return lambda st, env: st.unary[slot, g0(env)]
+
+
+def _compile(expr: Expr, task) -> Callable[[WorldState, Env], jax.Array]:
+    """Expression -> ``f(state, env) -> bool[]``."""
+    if isinstance(expr, Atom):
+        return _atom(expr)
+    if isinstance(expr, Not):
+        f = _compile(expr.child, task)
+        return lambda st, env: ~f(st, env)
+    if isinstance(expr, (And, Or)):
+        fs = [_compile(c, task) for c in expr.children]
+        empty = isinstance(expr, And)  # and() is true, or() is false
+        red = jnp.all if isinstance(expr, And) else jnp.any
+        if not fs:
+            return lambda st, env: jnp.asarray(empty)
+        return lambda st, env: red(jnp.stack([f(st, env) for f in fs]))
+    if isinstance(expr, Imply):
+        fa, fc = _compile(expr.antecedent, task), _compile(expr.consequent, task)
+        return lambda st, env: ~fa(st, env) | fc(st, env)
+    if isinstance(expr, Quant):
+        return _quant(expr, task)
+    if isinstance(expr, Pairs):
+        return _pairs(expr, task)
+    raise TypeError(f"not an expression: {expr!r}")
+
+
+def _over_slots(body, var: str, capacity: int):
+    """``vals[i] = body(state, env + {var: i})`` for every slot i (bool[O])."""
+    slots = jnp.arange(capacity, dtype=jnp.int32)
+
+    def run(st, env):
+        return jax.vmap(lambda i: body(st, {**env, var: i}))(slots)
+
+    return run
+
+
+def _quant(expr: Quant, task):
+    body = _compile(expr.body, task)
+    domain = jnp.asarray(task.domain(expr.type))          # bool[O]
+    values = _over_slots(body, expr.var, task.capacity)
+    n = expr.n
+
+    def run(st, env):
+        mask = domain & st.present                          # bool[O]
+        vals = values(st, env)                              # bool[O]
+        if expr.kind == "forall":
+            return jnp.all(vals | ~mask)
+        if expr.kind == "exists":
+            return jnp.any(vals & mask)
+        return jnp.sum(vals & mask) == n                    # forn: exactly n
+
+    return run
+
+
+def _pairs(expr: Pairs, task):
+    body = _compile(expr.body, task)
+    o = task.capacity
+    d1 = jnp.asarray(task.domain(expr.type1))              # bool[O]
+    d2 = jnp.asarray(task.domain(expr.type2))
+    slots = jnp.arange(o, dtype=jnp.int32)
+    eye = jnp.eye(o, dtype=bool)
+
+    def run(st, env):
+        m1, m2 = d1 & st.present, d2 & st.present
+        vals = jax.vmap(lambda i: jax.vmap(
+            lambda j: body(st, {**env, expr.var1: i, expr.var2: j}))(slots))(slots)   # bool[O, O]
+        valid = m1[:, None] & m2[None, :] & ~eye                                      # bool[O, O]
+        hit = vals & valid
+        rows = jnp.sum(jnp.any(hit, axis=1) & m1)
+        cols = jnp.sum(jnp.any(hit, axis=0) & m2)
+        if expr.kind == "forpairs":
+            first = jnp.argmax(m1)                       # bddl: L = min(|S1|, len(children[0]))
+            n_first_row = jnp.sum(m2 & (slots != first))
+            need = jnp.minimum(jnp.sum(m1), n_first_row)
+        else:
+            need = expr.n
+        return (rows >= need) & (cols >= need)
+
+    return run
+
+
+def as_expr(expr, task) -> Expr:
+    """A BDDL condition as an ``Expr``: already one, bddl's nested lists, or BDDL text like
+    ``"(not (open car.n.01_1))"``; object constants are resolved to ``task``'s slots."""
+    if isinstance(expr, str):
+        expr = scan_tokens(string=expr)
+    if isinstance(expr, (list, tuple)):
+        from mjx_world.task import thaw
+
+        def resolve(name: str) -> int:
+            try:
+                return task.slot(name)
+            except ValueError:
+                raise bddl_io.ParseError(f"unknown object: {name}") from None
+
+        expr = bddl_io.to_expr(thaw(tuple(expr)) if isinstance(expr, tuple) else expr, resolve)
+    return expr
+
+
+def compile_condition(expr, task) -> CondFn:
+    """Any BDDL expression over ``task``'s slots -> ``fn(state) -> bool[]`` (raises UnsupportedPredicate).
+
+    ``expr``: an ``Expr``, bddl's nested lists or BDDL text (see :func:`as_expr`).
+    """
+    f = _compile(as_expr(expr, task), task)
+    return lambda st: f(st, {})
+
+
+def compile_goal(task) -> GoalFn:
+    """The task's goal as ``GoalFn``: ``(state) -> (satisfied bool[], terms bool[T])``, T = top-level conjuncts.
+
+    Raises ``UnsupportedPredicate`` when a goal predicate is not stored in ``WorldState``, and ``ValueError``
+    when the goal itself could not be parsed (see ``task.unsupported_reasons``).
+    """
+    goal_reasons = [r for r in task.unsupported_reasons if r.startswith("goal")]
+    if goal_reasons or len(task.goal_conjuncts) != len(task.goal_terms):
+        raise UnsupportedPredicate("; ".join(goal_reasons) or "goal could not be parsed")
+    fs = [_compile(c, task) for c in task.goal_conjuncts]
+
+    def goal_fn(st: WorldState):
+        if not fs:
+            terms = jnp.zeros((0,), bool)
+        else:
+            terms = jnp.stack([f(st, {}) for f in fs])      # bool[T]
+        return jnp.all(terms), terms
+
+    return GoalFn(goal_fn, tuple(task.goal_terms))
+
+
+def init_literal_fn(task, literals=None) -> CondFn:
+    """``fn(state) -> bool[L]``: which init literals hold (``inroom`` via ``state.room``).
+
+    A literal naming a slot that is not ``present`` in the state counts as holding (an optional wildcard slot
+    or distractor switched off), so the check is about the objects an instance actually has.
+    """
+    lits = task.init if literals is None else literals
+    if not lits:
+        return lambda st: jnp.zeros((0,), bool)
+    kind, p, a0, a1, pos = [], [], [], [], []
+    for lit in lits:
+        if lit.pred == "inroom":
+            k, s = 2, 0
+        elif lit.pred in predicates.BINARY_SLOT and len(lit.args) == 2:
+            k, s = 1, predicates.BINARY_SLOT[lit.pred]
+        elif lit.pred in predicates.UNARY_SLOT and len(lit.args) == 1:
+            k, s = 0, predicates.UNARY_SLOT[lit.pred]
+        else:
+            raise UnsupportedPredicate(f"predicate not stored: {lit.pred}/{len(lit.args)}")
+        kind.append(k)
+        p.append(s)
+        a0.append(lit.args[0])
+        a1.append(lit.args[1] if len(lit.args) > 1 else lit.args[0])
+        pos.append(lit.positive)
+    kind, p = jnp.asarray(kind), jnp.asarray(p)                      # int32[L]
+    a0, a1 = jnp.asarray(a0), jnp.asarray(a1)                        # int32[L]
+    pos = jnp.asarray(pos)                                           # bool[L]
+    rooms_arg = a1                                                   # inroom: second arg is a room index
+
+    def fn(st: WorldState) -> jax.Array:
+        n_b, n_u = st.binary.shape[0], st.unary.shape[0]
+        unary = st.unary[jnp.clip(p, 0, n_u - 1), a0]
+        binary = st.binary[jnp.clip(p, 0, n_b - 1), a0, jnp.clip(a1, 0, st.capacity - 1)]
+        inroom = st.room[a0] == rooms_arg
+        val = jnp.where(kind == 0, unary, jnp.where(kind == 1, binary, inroom))
+        present = st.present[a0] & jnp.where(kind == 1, st.present[jnp.clip(a1, 0, st.capacity - 1)], True)
+        return jnp.where(present, val == pos, True)
+
+    return fn
+
+
+def used_predicates(task) -> set[str]:
+    """Every predicate in the task's goal."""
+    return bddl_io.predicates_of(task.goal)
+
+
+__all__ = ["GoalFn", "UnsupportedPredicate", "as_expr", "compile_goal", "compile_condition", "init_literal_fn",
+           "used_predicates"]

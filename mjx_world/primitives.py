@@ -1,0 +1,436 @@
+"""The world's dynamics in JAX: one pure function per primitive, driven by :data:`mjx_world.profiles.TABLE`.
+
+Each primitive is ``fn(state, args, key) -> (state, status, failure_code)`` over a :class:`WorldState`
+(``args: int32[A]``, the object is ``args[0]``; -1 = absent, -2 = unresolvable name). Preconditions are the
+row's ``checks`` in order (first failing one gives the code); effects are pure array updates that keep the
+relations consistent (placing A clears A's previous support relations, GRASP clears them too) and keep poses
+roughly consistent with them (a placed object takes a pose relative to its support) so the MJX scene can be
+rendered. Static per-task data (abilities, fixedness, floors) is a :class:`WorldStatics`, closed over.
+
+Shapes: O objects, NB binary predicates, NU unary predicates (see :mod:`mjx_world.state`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from bt_compile import status as S
+from mjx_world import failures as F
+from mjx_world import profiles
+from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
+from mjx_world.state import NO_OBJECT, WorldState
+
+try:  # the library fixes primitive ids; fall back to its documented order until it exists
+    from bt_compile.library import PRIMITIVES as _LIB_PRIMITIVES
+except ImportError:  # pragma: no cover - only while bt_compile.library is being written
+    _LIB_PRIMITIVES = (
+        "GRASP", "PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEXT_TO", "OPEN", "CLOSE", "NAVIGATE_TO", "RELEASE",
+        "TOGGLE_ON", "TOGGLE_OFF", "SOAK_UNDER", "SOAK_INSIDE", "WIPE", "CUT", "PLACE_NEAR_HEATING_ELEMENT",
+        "PUSH", "POUR", "FOLD", "UNFOLD", "SCREW", "HANG", "FLIP", "PLACE_UNDER", "ATTACH")
+
+#: Primitive names; index = primitive id (bt_compile.library order).
+PRIMITIVES: tuple[str, ...] = tuple(_LIB_PRIMITIVES)
+PRIMITIVE_ID: dict[str, int] = {p: i for i, p in enumerate(PRIMITIVES)}
+
+#: Support relations of an object (cleared when it is grasped or placed elsewhere).
+SUPPORT = ("inside", "ontop", "nextto", "under", "touching")
+_SUPPORT_SLOTS = np.array([BINARY_SLOT[p] for p in SUPPORT])
+_CONTAIN_SLOTS = np.array([BINARY_SLOT["inside"], BINARY_SLOT["ontop"]])
+_INSIDE, _ONTOP, _NEXTTO, _UNDER = (BINARY_SLOT[p] for p in ("inside", "ontop", "nextto", "under"))
+_COVERED, _SATURATED = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
+_OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "toggled_on", "sliced"))
+
+APPROACH_M = 1.0      # NAVIGATE_TO stops this far short of the object (the bridge's default approach distance)
+HAND_OFFSET = np.array([0.0, 0.0, 1.0], np.float32)   # held object relative to the agent base
+ONTOP_DZ, NEXTTO_DX, UNDER_DZ = 0.5, 0.6, -0.3        # placement offsets relative to the support's pose
+
+
+@dataclass(frozen=True)
+class WorldStatics:
+    """Static per-task object data (numpy bool[O] each): bddl abilities and object roles. Never traced."""
+
+    openable: np.ndarray
+    toggleable: np.ndarray
+    fixed: np.ndarray
+    agent: np.ndarray
+    floor: np.ndarray
+    slicer: np.ndarray
+    sliceable: np.ndarray
+    particle_remover: np.ndarray
+    particle_source: np.ndarray
+    fillable: np.ndarray
+    heat_source: np.ndarray
+
+    @property
+    def capacity(self) -> int:
+        return int(self.openable.shape[0])
+
+
+def make_statics(capacity: int, **masks) -> WorldStatics:
+    """Statics with every mask False except those given (index lists or bool arrays); for hand-built worlds."""
+    def arr(v):
+        a = np.zeros(capacity, bool)
+        if v is not None:
+            v = np.asarray(v)
+            if v.dtype == bool:
+                a[: v.shape[0]] = v
+            else:
+                a[v.astype(int)] = True
+        return a
+    names = [f for f in WorldStatics.__dataclass_fields__]
+    unknown = set(masks) - set(names)
+    if unknown:
+        raise TypeError(f"unknown statics {sorted(unknown)}")
+    return WorldStatics(**{n: arr(masks.get(n)) for n in names})
+
+
+def statics_from_task(task) -> WorldStatics:
+    """Statics of a ``mjx_world.task.TaskSpec``: abilities from bddl (``task.abilities``), never a hand table."""
+    o = int(task.capacity)
+    ab = getattr(task, "abilities", {}) or {}
+
+    def ability(*names):
+        out = np.zeros(o, bool)
+        for n in names:
+            if n in ab:
+                v = np.asarray(ab[n], bool)
+                out[: v.shape[0]] |= v
+        return out
+
+    synsets = list(getattr(task, "synsets", ()))
+    floor = np.zeros(o, bool)
+    for i, s in enumerate(synsets[:o]):
+        floor[i] = bool(s) and s.split(".")[0] in ("floor",)
+    return WorldStatics(
+        openable=ability("openable"), toggleable=ability("toggleable"),
+        fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
+        floor=floor, slicer=ability("slicer"), sliceable=ability("sliceable", "diceable"),
+        particle_remover=ability("particleRemover"), particle_source=ability("particleSource"),
+        fillable=ability("fillable"), heat_source=ability("heatSource"),
+    )
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Action-failure noise: each executed primitive fails with probability ``per_primitive.get(name, prob)``
+    once its preconditions hold (code ``noise``; PLACE_* in the ``omnigibson`` profile then drop the object)."""
+
+    prob: float = 0.0
+    per_primitive: tuple[tuple[str, float], ...] = field(default=())
+
+    def table(self) -> np.ndarray:
+        """float32[P + 1]: failure probability per primitive id (last entry: unknown leaves, 0)."""
+        p = np.full(len(PRIMITIVES) + 1, float(self.prob), np.float32)
+        for name, q in self.per_primitive:
+            p[PRIMITIVE_ID[name]] = q
+        p[-1] = 0.0
+        return p
+
+    @property
+    def active(self) -> bool:
+        return self.prob > 0 or any(q > 0 for _, q in self.per_primitive)
+
+
+NO_NOISE = NoiseConfig()
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def _onehot(i, o):
+    """bool[O]: slot ``i`` (no slot when ``i`` is out of range)."""
+    return jnp.arange(o) == i
+
+
+def _take(mask: np.ndarray, i):
+    """``mask[i]`` for a traced ``i``; False when out of range."""
+    m = jnp.asarray(mask)
+    return jnp.where((i >= 0) & (i < m.shape[0]), m[jnp.clip(i, 0, m.shape[0] - 1)], False)
+
+
+def _valid(state: WorldState, i):
+    o = state.capacity
+    return (i >= 0) & (i < o) & state.present[jnp.clip(i, 0, o - 1)]
+
+
+def _contents(state: WorldState, a):
+    """bool[O]: objects directly inside / on top of ``a``."""
+    return jnp.any(state.binary[_CONTAIN_SLOTS][:, :, jnp.clip(a, 0, state.capacity - 1)], axis=0) & _valid(state, a)
+
+
+def _closed_container_of(state: WorldState, st: WorldStatics, a):
+    """bool[]: ``a`` is inside some openable container that is not open."""
+    inside = state.binary[_INSIDE, jnp.clip(a, 0, state.capacity - 1)]
+    closed = jnp.asarray(st.openable) & ~state.unary[_OPEN] & state.present
+    return jnp.any(inside & closed) & _valid(state, a)
+
+
+def floor_of_room(state: WorldState, st: WorldStatics, room):
+    """int32[]: the first present floor in ``room``, else the first present floor, else NO_OBJECT."""
+    floors = jnp.asarray(st.floor) & state.present
+    in_room = floors & (state.room == room)
+    first = lambda m: jnp.where(jnp.any(m), jnp.argmax(m), NO_OBJECT).astype(jnp.int32)
+    return jnp.where(jnp.any(in_room), first(in_room), first(floors)).astype(jnp.int32)
+
+
+def _clear_support(binary, a, o):
+    """Remove ``a``'s support relations (a inside/ontop/nextto/under/touching *, and * nextto/touching a)."""
+    row = _onehot(a, o)
+    keep_rows = ~row[None, :, None]
+    slot = np.zeros(binary.shape[0], bool)
+    slot[_SUPPORT_SLOTS] = True
+    binary = jnp.where(jnp.asarray(slot)[:, None, None] & ~keep_rows, False, binary)
+    sym = np.zeros(binary.shape[0], bool)
+    sym[[BINARY_SLOT["nextto"], BINARY_SLOT["touching"]]] = True
+    return jnp.where(jnp.asarray(sym)[:, None, None] & row[None, None, :], False, binary)
+
+
+def _set(binary, slot, a, b, value=True):
+    return binary.at[slot, a, b].set(value)
+
+
+def _move(state: WorldState, a, new_pos, carry_mask):
+    """Move ``a`` to ``new_pos``; objects in ``carry_mask`` move by the same offset."""
+    o = state.capacity
+    delta = new_pos - state.pose[jnp.clip(a, 0, o - 1)]
+    moved = state.pose + jnp.where(carry_mask[:, None], delta[None, :], 0.0)
+    return jnp.where(_onehot(a, o)[:, None], new_pos[None, :], moved)
+
+
+def _hand_pos(state: WorldState):
+    return state.agent_pos + jnp.asarray(HAND_OFFSET)
+
+
+# ---------------------------------------------------------------------------------------------- effects
+# Every effect of profiles.EFFECTS is one row of these parameters, so one traced computation serves all
+# primitives: optional navigation first, then one operation.
+OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK = range(7)
+REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER = range(4)
+
+#: effect -> (navigate first, navigation sets agent_near, op, relation, carry contents, unary slot, value)
+EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
+    "none": (0, 0, OP_NONE, 0, 0, 0, 0),
+    "navigate": (1, 1, OP_NONE, 0, 0, 0, 0),
+    "grasp": (1, 0, OP_GRASP, 0, 0, 0, 0),
+    "grasp_carry": (1, 1, OP_GRASP, 0, 1, 0, 0),
+    "release": (0, 0, OP_RELEASE, 0, 0, 0, 0),
+    "release_if_held": (0, 0, OP_RELEASE, 0, 0, 0, 0),
+    "place_ontop": (0, 0, OP_PLACE, REL_ONTOP, 0, 0, 0),
+    "place_ontop_nav": (1, 1, OP_PLACE, REL_ONTOP, 1, 0, 0),
+    "place_inside": (0, 0, OP_PLACE, REL_INSIDE, 0, 0, 0),
+    "place_inside_nav": (1, 1, OP_PLACE, REL_INSIDE, 1, 0, 0),
+    "place_nextto": (0, 0, OP_PLACE, REL_NEXTTO, 0, 0, 0),
+    "place_nextto_nav": (1, 1, OP_PLACE, REL_NEXTTO, 1, 0, 0),
+    "place_under_nav": (1, 1, OP_PLACE, REL_UNDER, 1, 0, 0),
+    "place_near_heat": (0, 0, OP_PLACE, REL_NEXTTO, 0, 0, 0),
+    "open": (0, 0, OP_UNARY, 0, 0, _OPEN, 1),
+    "close": (0, 0, OP_UNARY, 0, 0, _OPEN, 0),
+    "toggle_on": (0, 0, OP_UNARY, 0, 0, _TOGGLED, 1),
+    "toggle_off": (0, 0, OP_UNARY, 0, 0, _TOGGLED, 0),
+    "cut": (0, 0, OP_UNARY, 0, 0, _SLICED, 1),
+    "wipe": (0, 0, OP_WIPE, 0, 0, 0, 0),
+    "soak": (0, 0, OP_SOAK, 0, 0, 0, 0),
+}
+assert set(EFFECT_PARAMS) == set(profiles.EFFECTS)
+
+
+def _select(c, a, b):
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(c, x, y), a, b)
+
+
+def _navigate(state: WorldState, t, set_near):
+    """Agent teleports APPROACH_M short of ``t`` on the line from its position; the held object (and its
+    contents) follow the hand. ``set_near`` (traced bool): record ``t`` as the agent's navigation target."""
+    o = state.capacity
+    tc = jnp.clip(t, 0, o - 1)
+    d = (state.pose[tc] - state.agent_pos) * jnp.array([1.0, 1.0, 0.0])
+    dist = jnp.linalg.norm(d)
+    step = jnp.where(dist > APPROACH_M, (dist - APPROACH_M) / jnp.maximum(dist, 1e-6), 0.0)
+    s = state.replace(agent_pos=state.agent_pos + d * step, agent_room=state.room[tc],
+                      agent_near=jnp.where(set_near, t, state.agent_near).astype(jnp.int32))
+    h = state.held
+    carry = _contents(s, h) & (h >= 0)
+    pose = _move(s, h, _hand_pos(s), carry)
+    room = jnp.where((_onehot(h, o) | carry) & (h >= 0), s.agent_room, s.room)
+    return s.replace(pose=jnp.where(h >= 0, pose, s.pose), room=room)
+
+
+def _support_slot_mask(nb):
+    m = np.zeros(nb, bool)
+    m[_SUPPORT_SLOTS] = True
+    return jnp.asarray(m)[:, None, None]
+
+
+def _grasp(state: WorldState, t, carry):
+    """Take ``t`` into the hand. ``carry`` (traced bool): its contents come along; else they stay where they
+    were and take over ``t``'s former support relations."""
+    o = state.capacity
+    b = state.binary
+    contents = _contents(state, t)
+    sup = _support_slot_mask(b.shape[0])
+    left = contents & ~carry                                                     # bool[O]
+    b = jnp.where(sup & left[None, :, None], b[:, jnp.clip(t, 0, o - 1), :][:, None, :], b)
+    b = jnp.where(sup & left[None, :, None] & _onehot(t, o)[None, None, :], False, b)
+    b = _clear_support(b, t, o)
+    carried = contents & carry
+    pose = _move(state, t, _hand_pos(state), carried)
+    room = jnp.where(_onehot(t, o) | carried, state.agent_room, state.room)
+    return state.replace(binary=b, pose=pose, room=room, held=jnp.asarray(t, jnp.int32))
+
+
+def _release(state: WorldState, st: WorldStatics):
+    """Let go of the held object: it drops onto the floor of the agent's room (if there is one)."""
+    o = state.capacity
+    h = state.held
+    f = floor_of_room(state, st, state.agent_room)
+    b = _clear_support(state.binary, h, o)
+    b = jnp.where((f >= 0) & (h >= 0), _set(b, _ONTOP, h, f), b)
+    floor_pos = jnp.concatenate([state.agent_pos[:2], jnp.zeros((1,))])
+    pose = _move(state, h, floor_pos, _contents(state, h))
+    s = state.replace(binary=b, pose=pose, held=jnp.asarray(NO_OBJECT, jnp.int32))
+    return _select(h >= 0, s, state)
+
+
+_REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER], np.int32)
+_REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0]], np.float32)
+_REL_FLAT = np.array([0, 0, 1, 1], bool)   # nextto/under: at floor level, and ontop the room's floor
+
+
+def _place(state: WorldState, st: WorldStatics, t, rel, carry):
+    """Release the held object and put it ``rel`` (REL_*, traced) ``t``; ``carry``: contents come along."""
+    o = state.capacity
+    h = state.held
+    tc = jnp.clip(t, 0, o - 1)
+    contents = _contents(state, h) & carry
+    b = _clear_support(state.binary, h, o)
+    b = _set(b, jnp.asarray(_REL_SLOT)[rel], h, t)
+    b = jnp.where(rel == REL_NEXTTO, _set(b, _NEXTTO, t, h), b)
+    flat = jnp.asarray(_REL_FLAT)[rel]
+    room_t = state.room[tc]
+    f = floor_of_room(state, st, room_t)
+    b = jnp.where(flat & (f >= 0) & (f != t), _set(b, _ONTOP, h, f), b)
+    base = jnp.where(flat, state.pose[tc] * jnp.array([1.0, 1.0, 0.0]), state.pose[tc])
+    pose = _move(state, h, base + jnp.asarray(_REL_OFFSET)[rel], contents)
+    room = jnp.where(_onehot(h, o) | contents, room_t, state.room)
+    return state.replace(binary=b, pose=pose, room=room, held=jnp.asarray(NO_OBJECT, jnp.int32))
+
+
+def _effect(state: WorldState, st: WorldStatics, t, params):
+    """Apply one effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``."""
+    nav, set_near, op, rel, carry, uslot, uval = (params[i] for i in range(7))
+    carry = carry.astype(bool)
+    moved = _select(nav.astype(bool), _navigate(state, t, set_near.astype(bool)), state)
+    grasped = _select(state.held == t, state, _grasp(moved, t, carry))
+    released = _release(moved, st)
+    placed = _place(moved, st, t, rel, carry)
+    tc = jnp.clip(t, 0, state.capacity - 1)
+    u = moved.unary.at[uslot, tc].set(uval.astype(bool))
+    u = jnp.where(uslot == _OPEN, u.at[_CLOSED, tc].set(~uval.astype(bool)), u)
+    unaried = moved.replace(unary=u)
+    wiped = moved.replace(binary=moved.binary.at[_COVERED, tc].set(False))
+    soaked = moved.replace(binary=_set(moved.binary, _SATURATED, moved.held, t))
+    out = moved
+    for code, res in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed), (OP_UNARY, unaried),
+                      (OP_WIPE, wiped), (OP_SOAK, soaked)):
+        out = _select(op == code, res, out)
+    return out
+
+
+def apply_effect(name: str, state: WorldState, st: WorldStatics, t):
+    """Apply effect ``name`` (:data:`profiles.EFFECTS`) to ``state`` with target ``t`` (preconditions hold)."""
+    return _effect(state, st, jnp.asarray(t, jnp.int32), jnp.asarray(EFFECT_PARAMS[name], jnp.int32))
+
+
+# ---------------------------------------------------------------------------------------------- checks
+CHECK_NAMES: tuple[str, ...] = tuple(profiles.CHECKS)
+CHECK_INDEX = {n: i for i, n in enumerate(CHECK_NAMES)}
+
+
+def _all_checks(state: WorldState, st: WorldStatics, t, arg):
+    """bool[NC]: every precondition of :data:`profiles.CHECKS` for target ``t`` (raw argument ``arg``)."""
+    h = state.held
+    tc = jnp.clip(t, 0, state.capacity - 1)
+    vals = {
+        "known": jnp.asarray(False), "implemented": jnp.asarray(False),
+        "has_argument": arg != -1, "resolved": _valid(state, t), "holding": h >= 0,
+        "hand_free_or_same": (h < 0) | (h == t), "hand_free": h < 0,
+        "openable": _take(st.openable, t), "toggleable": _take(st.toggleable, t),
+        "graspable": ~_take(st.fixed, t) & ~_take(st.agent, t),
+        "not_in_closed": ~_closed_container_of(state, st, t),
+        "target_open": ~_take(st.openable, t) | state.unary[_OPEN, tc],
+        "near": state.agent_near == t, "target_not_held": t != h,
+        "tool_slicer": _take(st.slicer, h), "tool_remover": _take(st.particle_remover, h),
+        "sliceable": _take(st.sliceable, t), "particle_source": _take(st.particle_source, t),
+        "fillable": _take(st.fillable, t), "heat_source": _take(st.heat_source, t),
+    }
+    return jnp.stack([jnp.asarray(vals[n], bool) for n in CHECK_NAMES])
+
+
+def evaluate_check(name: str, state: WorldState, st: WorldStatics, t, arg):
+    """bool[]: does precondition ``name`` (:data:`profiles.CHECKS`) hold for target ``t``?"""
+    return _all_checks(state, st, jnp.asarray(t, jnp.int32), jnp.asarray(arg, jnp.int32))[CHECK_INDEX[name]]
+
+
+# ---------------------------------------------------------------------------------------------- dispatch
+@dataclass(frozen=True)
+class ProfileTables:
+    """The table of one profile compiled to arrays over primitive ids (row P = unknown leaf)."""
+
+    checks: np.ndarray     # int32[P+1, K] check index per position, -1 padding
+    codes: np.ndarray      # int32[P+1, K] failure code per position
+    release: np.ndarray    # bool[P+1, K]  the object is already released when that check fails
+    effect: np.ndarray     # int32[P+1, 7] EFFECT_PARAMS row
+    retarget: np.ndarray   # bool[P+1]
+    noise_release: np.ndarray  # bool[P+1]
+
+
+def compile_tables(profile: str, names: tuple[str, ...] = PRIMITIVES) -> ProfileTables:
+    rows = [profiles.semantics(profile, p) for p in names] + [profiles.UNKNOWN]
+    k = max(1, max(len(r.checks) for r in rows))
+    checks = np.full((len(rows), k), -1, np.int32)
+    codes = np.zeros((len(rows), k), np.int32)
+    release = np.zeros((len(rows), k), bool)
+    for i, r in enumerate(rows):
+        for j, (c, on_fail) in enumerate(r.checks):
+            checks[i, j], codes[i, j], release[i, j] = CHECK_INDEX[c], profiles.CHECKS[c][0], on_fail == "release"
+    effect = np.array([EFFECT_PARAMS[r.effect] for r in rows], np.int32)
+    return ProfileTables(checks, codes, release, effect, np.array([r.retarget_held for r in rows]),
+                         np.array([r.on_noise == "release" for r in rows]))
+
+
+def make_step(st: WorldStatics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):
+    """``step(state, primitive_id, args, key) -> (state, status, code)`` for a traced primitive id (ids outside
+    the library, e.g. ``UNKNOWN_LEAF``, fail as ``unknown_primitive``). One fused computation for all rows."""
+    tb = compile_tables(profile)
+    probs = jnp.asarray(noise.table())
+    n = len(PRIMITIVES)
+
+    def step(state: WorldState, primitive, args, key):
+        row = jnp.where((primitive >= 0) & (primitive < n), primitive, n)
+        arg = jnp.asarray(args, jnp.int32)[0]
+        t = jnp.where(jnp.asarray(tb.retarget)[row] & (arg == state.held) & (arg >= 0) & (state.agent_near >= 0),
+                      state.agent_near, arg)
+        oks_all = _all_checks(state, st, t, arg)                                   # bool[NC]
+        idx = jnp.asarray(tb.checks)[row]                                          # int32[K]
+        oks = jnp.where(idx >= 0, oks_all[jnp.clip(idx, 0)], True)                 # bool[K]
+        ok = jnp.all(oks)
+        first = jnp.argmin(oks)
+        noisy = (jax.random.uniform(key) < probs[row]) if noise.active else jnp.asarray(False)
+        done = _effect(state, st, t, jnp.asarray(tb.effect)[row])
+        released = _release(state, st)
+        fail_release = jnp.where(ok, noisy & jnp.asarray(tb.noise_release)[row], jnp.asarray(tb.release)[row, first])
+        failed_state = _select(fail_release, released, state)
+        out = _select(ok & ~noisy, done, failed_state)
+        code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
+        status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
+        return out, status, code
+
+    return step
+
+
+def primitive_fn(name: str, st: WorldStatics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):
+    """The pure function of primitive ``name`` under ``profile``: ``(state, args, key) -> (state, status, code)``."""
+    step = make_step(st, profile, noise)
+    pid = PRIMITIVE_ID.get(name, -1)
+    return lambda state, args, key: step(state, jnp.asarray(pid, jnp.int32), args, key)

@@ -1,0 +1,189 @@
+"""The world's semantics profiles as ONE table: primitive x profile -> preconditions, effects.
+
+Two profiles (docs/omnigibson-primitives.md):
+
+* ``omnigibson`` reproduces the thesis' recorded pipeline (OmniGibson's symbolic primitives as patched by the
+  thesis' bridge): NAVIGATE_TO always succeeds, GRASP auto-navigates and never checks containers, PLACE_*
+  release first and PLACE_INSIDE/NEXT_TO succeed whenever something is held, OPEN/CLOSE/TOGGLE fail while
+  holding, PLACE_UNDER is an unknown primitive, ghost primitives fail.
+* ``strict`` enforces the physical preconditions the pipeline skipped: containers must be open to place in or
+  grasp from, the agent must be near what it opens/toggles (GRASP and PLACE_* navigate by themselves, as
+  upstream OmniGibson's do), contents move with their container, fixed objects cannot be grasped.
+
+The table is data: both the JAX world (:mod:`mjx_world.primitives`) and the plain-Python reference world
+(:mod:`mjx_world.reference`) are driven by it, and :func:`profile_table_markdown` renders it for the README.
+There is no per-task entry anywhere.
+
+A row is a :class:`Semantics`: ``checks`` are evaluated in order and the first failing one gives the failure
+code (:data:`CHECKS`); its ``on_fail`` says whether the held object was already released when it failed
+(OmniGibson's PLACE_* release before positioning). If every check passes, ``effect`` (:data:`EFFECTS`) is
+applied, unless action noise fires, in which case ``on_noise`` is applied and the code is ``noise``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mjx_world import failures as F
+
+PROFILES = ("omnigibson", "strict")
+
+#: check name -> (failure code when it does not hold, what it requires)
+CHECKS: dict[str, tuple[int, str]] = {
+    "known": (F.UNKNOWN_PRIMITIVE, "the ID is an executable primitive (never true for this row)"),
+    "implemented": (F.NOT_IMPLEMENTED, "the executor implements the primitive (never true for this row)"),
+    "has_argument": (F.MISSING_ARGUMENT, "an object argument (`obj`) was given"),
+    "resolved": (F.OBJECT_UNKNOWN, "the argument names an object of this instance"),
+    "holding": (F.HAND_EMPTY, "the hand holds an object"),
+    "hand_free_or_same": (F.HAND_FULL, "the hand is empty or holds the target already"),
+    "hand_free": (F.HOLDING_BLOCKS_ACTION, "the hand is empty"),
+    "openable": (F.NOT_OPENABLE, "the target has an open state (bddl `openable`)"),
+    "toggleable": (F.NOT_TOGGLEABLE, "the target has a toggled-on state (bddl `toggleable`)"),
+    "graspable": (F.NOT_GRASPABLE, "the target is neither fixed (furniture, floor, room part) nor the agent"),
+    "not_in_closed": (F.CONTAINER_CLOSED, "the target is not inside a closed container"),
+    "target_open": (F.CONTAINER_CLOSED, "the target container is open (or has no open state)"),
+    "near": (F.NOT_REACHABLE, "the agent is near the target (navigated to it)"),
+    "target_not_held": (F.PLACEMENT_FAILED, "the (re-targeted) destination is not the held object"),
+    "tool_slicer": (F.TOOL_REQUIRED, "the held object is a slicer"),
+    "tool_remover": (F.TOOL_REQUIRED, "the held object is a particle remover"),
+    "sliceable": (F.TARGET_LACKS_ABILITY, "the target is sliceable"),
+    "particle_source": (F.TARGET_LACKS_ABILITY, "the target is a particle source"),
+    "fillable": (F.TARGET_LACKS_ABILITY, "the target is fillable"),
+    "heat_source": (F.TARGET_LACKS_ABILITY, "the target is a heat source"),
+}
+
+#: effect name -> what it does to the state
+EFFECTS: dict[str, str] = {
+    "none": "nothing",
+    "navigate": "agent moves next to the target; agent_near = target; the held object moves with the hand",
+    "grasp": "auto-navigates (agent_pos only); target in hand; its support relations cleared; contents stay behind",
+    "grasp_carry": "auto-navigates (agent_near = target); target in hand; support relations cleared; contents come along",
+    "release": "hand empty; the object drops onto the floor of the agent's room",
+    "release_if_held": "RELEASE with an empty hand is a no-op success, else like release",
+    "place_ontop": "release; ontop(held, target); previous support relations cleared",
+    "place_ontop_nav": "navigate to target, then place_ontop; contents come along",
+    "place_inside": "release; inside(held, target); previous support relations cleared",
+    "place_inside_nav": "navigate to target, then place_inside; contents come along",
+    "place_nextto": "release; nextto(held, target) both ways; ontop(held, floor of the target's room)",
+    "place_nextto_nav": "navigate to target, then place_nextto; contents come along",
+    "place_under_nav": "navigate; release; under(held, target); ontop(held, floor of the target's room)",
+    "place_near_heat": "release; nextto(held, target) both ways",
+    "open": "open(target) (no-op if already open)",
+    "close": "not open(target) (no-op if already closed)",
+    "toggle_on": "toggled_on(target) (no-op if already on)",
+    "toggle_off": "not toggled_on(target) (no-op if already off)",
+    "cut": "sliced(target)",
+    "wipe": "covered(target, *) cleared",
+    "soak": "saturated(held, target)",
+}
+
+
+@dataclass(frozen=True)
+class Semantics:
+    """One cell of the table: how ``primitive`` behaves under ``profile``.
+
+    ``checks``: ((check name, on_fail), ...) in evaluation order; ``on_fail`` is ``"none"`` (state unchanged)
+    or ``"release"`` (the held object was already let go). ``retarget_held``: an argument that resolves to the
+    held object is replaced by the last NAVIGATE_TO target first (the bridge's rewrite, §b step 4).
+    ``on_noise``: effect applied when injected action noise makes the primitive fail.
+    """
+
+    checks: tuple[tuple[str, str], ...]
+    effect: str
+    retarget_held: bool = False
+    on_noise: str = "none"
+    note: str = ""
+
+
+def _c(*names: str, release_after: str | None = None) -> tuple[tuple[str, str], ...]:
+    """Checks in order; those after ``release_after`` (exclusive) fail with the object already released."""
+    out, released = [], False
+    for n in names:
+        out.append((n, "release" if released else "none"))
+        if n == release_after:
+            released = True
+    return tuple(out)
+
+
+_OBJ = ("has_argument", "resolved")
+_UNKNOWN = Semantics(_c("known"), "none", note="fails when ticked (the thesis' executor parses it, the bridge raises)")
+_GHOST = Semantics(_c("implemented"), "none", note="declared in PAL v1 but 'not yet implemented' / unknown to the bridge")
+
+_OG = {
+    "NAVIGATE_TO": Semantics(_c(*_OBJ), "navigate", note="the bridge's teleport, never fails when resolved"),
+    "GRASP": Semantics(_c(*_OBJ, "hand_free_or_same"), "grasp",
+                       note="no-op success on the held object; no container, distance or fixedness check"),
+    "RELEASE": Semantics((), "release_if_held", note="never fails"),
+    "PLACE_ON_TOP": Semantics(_c(*_OBJ, "holding", "target_not_held", release_after="holding"), "place_ontop",
+                              retarget_held=True, on_noise="release", note="releases first; the teleport fallback always succeeds"),
+    "PLACE_INSIDE": Semantics(_c(*_OBJ, "holding", "target_not_held", release_after="holding"), "place_inside",
+                              retarget_held=True, on_noise="release", note="never checks open or distance"),
+    "PLACE_NEXT_TO": Semantics(_c(*_OBJ, "holding", "target_not_held", release_after="holding"), "place_nextto",
+                               retarget_held=True, on_noise="release", note="always success when holding"),
+    "OPEN": Semantics(_c(*_OBJ, "hand_free", "openable"), "open", note="no navigation, no distance check"),
+    "CLOSE": Semantics(_c(*_OBJ, "hand_free", "openable"), "close"),
+    "TOGGLE_ON": Semantics(_c(*_OBJ, "hand_free", "toggleable"), "toggle_on"),
+    "TOGGLE_OFF": Semantics(_c(*_OBJ, "hand_free", "toggleable"), "toggle_off"),
+    "CUT": Semantics(_c(*_OBJ, "holding", "tool_slicer", "sliceable"), "cut"),
+    "WIPE": Semantics(_c(*_OBJ, "holding", "tool_remover"), "wipe"),
+    "SOAK_UNDER": Semantics(_c(*_OBJ, "holding", "tool_remover", "particle_source"), "soak"),
+    "SOAK_INSIDE": Semantics(_c(*_OBJ, "holding", "tool_remover", "fillable"), "soak"),
+    "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source"), "place_near_heat", on_noise="release"),
+    "PLACE_UNDER": _UNKNOWN,
+}
+
+_STRICT = {
+    "NAVIGATE_TO": Semantics(_c(*_OBJ), "navigate"),
+    "GRASP": Semantics(_c(*_OBJ, "hand_free_or_same", "graspable", "not_in_closed"), "grasp_carry",
+                       note="navigates by itself; contents come along"),
+    "RELEASE": Semantics(_c("holding"), "release", note="upstream OG: cannot release an empty hand"),
+    "PLACE_ON_TOP": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_ontop_nav"),
+    "PLACE_INSIDE": Semantics(_c(*_OBJ, "holding", "target_not_held", "target_open", "not_in_closed"), "place_inside_nav",
+                              note="the container must be open"),
+    "PLACE_NEXT_TO": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_nextto_nav"),
+    "PLACE_UNDER": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_under_nav"),
+    "OPEN": Semantics(_c(*_OBJ, "hand_free", "openable", "near"), "open", note="must be near"),
+    "CLOSE": Semantics(_c(*_OBJ, "hand_free", "openable", "near"), "close", note="must be near"),
+    "TOGGLE_ON": Semantics(_c(*_OBJ, "hand_free", "toggleable", "near"), "toggle_on", note="must be near"),
+    "TOGGLE_OFF": Semantics(_c(*_OBJ, "hand_free", "toggleable", "near"), "toggle_off", note="must be near"),
+    "CUT": Semantics(_c(*_OBJ, "holding", "tool_slicer", "sliceable", "near"), "cut"),
+    "WIPE": Semantics(_c(*_OBJ, "holding", "tool_remover", "near"), "wipe"),
+    "SOAK_UNDER": Semantics(_c(*_OBJ, "holding", "tool_remover", "particle_source", "near"), "soak"),
+    "SOAK_INSIDE": Semantics(_c(*_OBJ, "holding", "tool_remover", "fillable", "near"), "soak"),
+    "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source", "near"), "place_near_heat"),
+}
+
+GHOST_PRIMITIVES = ("PUSH", "POUR", "FOLD", "UNFOLD", "SCREW", "HANG", "FLIP", "ATTACH")
+for _g in GHOST_PRIMITIVES:
+    _OG[_g] = _GHOST
+    _STRICT[_g] = _GHOST
+
+#: TABLE[profile][primitive name] -> Semantics
+TABLE: dict[str, dict[str, Semantics]] = {"omnigibson": _OG, "strict": _STRICT}
+#: Semantics of a leaf id that is no primitive at all (``UNKNOWN_LEAF``), both profiles.
+UNKNOWN = _UNKNOWN
+
+
+def semantics(profile: str, primitive: str) -> Semantics:
+    """The row for ``primitive`` under ``profile``; names outside the table behave as unknown primitives."""
+    if profile not in TABLE:
+        raise ValueError(f"unknown profile {profile!r}; expected one of {PROFILES}")
+    return TABLE[profile].get(primitive, UNKNOWN)
+
+
+def _fmt(s: Semantics) -> str:
+    checks = ", ".join(f"{n}→{F.name(CHECKS[n][0])}" + (" (released)" if r == "release" else "") for n, r in s.checks)
+    extra = " · arg=held → last NAVIGATE_TO target" if s.retarget_held else ""
+    return f"**pre:** {checks or '—'}<br>**effect:** `{s.effect}`{extra}" + (f"<br>*{s.note}*" if s.note else "")
+
+
+def profile_table_markdown() -> str:
+    """The table as Markdown (one row per primitive, one column per profile) plus check/effect legends."""
+    prims = list(dict.fromkeys(list(_OG) + list(_STRICT)))
+    lines = ["| primitive | omnigibson | strict |", "|---|---|---|"]
+    for p in prims:
+        lines.append(f"| {p} | {_fmt(semantics('omnigibson', p))} | {_fmt(semantics('strict', p))} |")
+    lines += ["", "| check | fails with | requires |", "|---|---|---|"]
+    lines += [f"| {n} | {F.name(c)} | {d} |" for n, (c, d) in CHECKS.items()]
+    lines += ["", "| effect | does |", "|---|---|"]
+    lines += [f"| {n} | {d} |" for n, d in EFFECTS.items()]
+    return "\n".join(lines) + "\n"

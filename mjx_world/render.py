@@ -1,0 +1,119 @@
+"""Render a world instance the way the robot's camera (or an overview camera) sees it, with MuJoCo.
+
+``render(task, state) -> uint8[H, W, 3]`` builds (cached) the activity's scene (:mod:`mjx_world.scene`),
+lays the instance's poses out from its symbolic relations (``relayout=True``, the default: the symbolic
+world is authoritative and primitives only keep poses roughly right), and renders with ``mujoco.Renderer``,
+which is always closed explicitly. Rendering is off the hot path: it runs on the host, one frame at a time.
+
+GL backend: ``MUJOCO_GL`` is respected when set; otherwise it defaults to ``egl`` when an NVIDIA GPU is
+visible and ``osmesa`` (Debian/Ubuntu package ``libosmesa6``) otherwise. It must be chosen before mujoco
+creates a GL context, so import this module (or set the variable) before rendering elsewhere.
+
+CLI::
+
+    python -m mjx_world.render ACTIVITY --instance I --out FILE.png [--width 320 --height 240 --seed 0]
+                               [--camera robot|overview] [--problem 0] [--poses layout|state]
+"""
+from __future__ import annotations
+
+import os
+
+
+def default_gl_backend() -> str:
+    """``egl`` where an NVIDIA device node exists, else ``osmesa``."""
+    return "egl" if os.path.exists("/dev/nvidia0") or os.path.exists("/proc/driver/nvidia") else "osmesa"
+
+
+os.environ.setdefault("MUJOCO_GL", default_gl_backend())
+if os.environ["MUJOCO_GL"] in ("osmesa", "egl"):
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mjx_world import scene as scene_lib  # noqa: E402
+from mjx_world.state import WorldState  # noqa: E402
+
+CAMERAS = ("robot", "overview")
+
+
+class RenderUnavailable(RuntimeError):
+    """No GL backend could create an offscreen context (e.g. libosmesa6 not installed)."""
+
+
+def host_data(scene: scene_lib.Scene, state: WorldState) -> mujoco.MjData:
+    """A CPU ``MjData`` with ``state``'s poses (via :func:`scene.poses_to_data`), forward kinematics done."""
+    d = scene_lib.poses_to_data(scene, state, kinematics=False)
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = np.asarray(d.qpos)
+    data.mocap_pos[:] = np.asarray(d.mocap_pos)
+    data.mocap_quat[:] = np.asarray(d.mocap_quat)
+    mujoco.mj_forward(scene.model, data)
+    return data
+
+
+def render_data(model: mujoco.MjModel, data: mujoco.MjData, *, width: int, height: int,
+                camera: str = "robot") -> np.ndarray:
+    """uint8[H, W, 3] from ``camera`` of ``model`` in ``data``; the Renderer is closed before returning."""
+    if camera not in CAMERAS:
+        raise ValueError(f"unknown camera {camera!r}; choose from {CAMERAS}")
+    try:
+        renderer = mujoco.Renderer(model, height=height, width=width)
+    except Exception as e:  # mujoco raises a plain Exception / FatalError when GL is missing
+        raise RenderUnavailable(f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}: {e}") from e
+    try:
+        renderer.update_scene(data, camera=camera)
+        return renderer.render().copy()
+    finally:
+        renderer.close()
+
+
+def render(task, state: WorldState, *, width: int = 320, height: int = 240, camera: str = "robot",
+           relayout: bool = True, scene: scene_lib.Scene | None = None) -> np.ndarray:
+    """uint8[H, W, 3]: what ``camera`` sees in instance ``state`` of ``task`` (``robot``: the agent's head
+    camera facing ``agent_near``; ``overview``: the whole house from above the front)."""
+    sc = scene_lib.build_scene(task) if scene is None else scene
+    if relayout:
+        state = scene_lib.layout_state(sc, state)
+    return render_data(sc.model, host_data(sc, state), width=width, height=height, camera=camera)
+
+
+def save_png(image: np.ndarray, path: str) -> None:
+    from PIL import Image
+
+    Image.fromarray(image).save(path)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mjx_world.render", description=__doc__.split("\n")[0])
+    p.add_argument("activity")
+    p.add_argument("--instance", type=int, default=0, help="generator instance (0 = canonical init)")
+    p.add_argument("--out", required=True, help="PNG file to write")
+    p.add_argument("--width", type=int, default=320)
+    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--problem", type=int, default=0)
+    p.add_argument("--camera", choices=CAMERAS, default="robot")
+    p.add_argument("--poses", choices=("layout", "state"), default="layout",
+                   help="layout: poses from the symbolic relations; state: the instance's own poses")
+    args = p.parse_args(argv)
+    from mjx_world.task import load_task
+
+    task = load_task(args.activity, args.problem)
+    state = scene_lib.initial_state(task, args.instance, args.seed)
+    try:
+        img = render(task, state, width=args.width, height=args.height, camera=args.camera,
+                     relayout=args.poses == "layout")
+    except RenderUnavailable as e:
+        print(f"render: no GL backend: {e}", file=sys.stderr)
+        return 2
+    save_png(img, args.out)
+    print(f"{args.out}: {args.activity} instance {args.instance} ({args.camera}, {img.shape[1]}x{img.shape[0]})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

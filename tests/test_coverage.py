@@ -1,0 +1,104 @@
+"""mjx_world.coverage: the CLI contract and the classification of activities."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from bddl.activity import Conditions, get_all_activities
+
+from mjx_world import bddl_io, coverage
+from mjx_world.task import load_task
+from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
+
+
+@pytest.fixture(scope="module")
+def rep():
+    return coverage.report(0, trace=False)
+
+
+def test_cli_json_contract(capsys):
+    assert coverage.main(["--json", "--no-trace"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1
+    d = json.loads(out[0])
+    for k in ("activities", "loaded", "runnable", "reasons"):
+        assert k in d
+    assert d["activities"] == len(get_all_activities()) >= 1016
+    assert d["loaded"] == d["activities"]
+    assert 0 < d["runnable"] < d["activities"]
+    assert all(isinstance(v, int) and v > 0 for v in d["reasons"].values())
+
+
+def test_cli_table(capsys):
+    assert coverage.main(["--no-trace"]) == 0
+    text = capsys.readouterr().out
+    assert "runnable" in text and "no primitive makes" in text
+
+
+def test_issue_targets_reached(rep):
+    """Every activity whose goal uses only the ten relational/open/toggle predicates (333 in bddl 3.6's
+    problem0) and all 15 thesis tasks are runnable."""
+    assert rep["target_relational"] == {"activities": 333, "runnable": 333}
+    assert rep["thesis15"]["activities"] == 15 and rep["thesis15"]["runnable"] == 15
+    assert set(THESIS15_ACTIVITIES) <= set(rep["runnable_activities"])
+
+
+def test_runnable_is_consistent_with_bddl_goals(rep):
+    """Recount from bddl's raw parse: an activity is runnable iff its goal atoms (with polarity) are all
+    producible by the primitive set."""
+    runnable = set(rep["runnable_activities"])
+
+    def atoms(e, pol, out):
+        if e[0] == "not":
+            atoms(e[1], not pol, out)
+        elif e[0] in ("and", "or"):
+            for c in e[1:]:
+                atoms(c, pol, out)
+        elif e[0] == "imply":
+            atoms(e[1], not pol, out)
+            atoms(e[2], pol, out)
+        elif e[0] in ("forall", "exists"):
+            atoms(e[2], pol, out)
+        elif e[0] == "forn":
+            atoms(e[3], pol, out)
+            atoms(e[3], not pol, out)
+        elif e[0] == "forpairs":
+            atoms(e[3], pol, out)
+        elif e[0] == "fornpairs":
+            atoms(e[4], pol, out)
+        else:
+            out.add((e[0], pol))
+
+    mismatch = []
+    for a in sorted(get_all_activities()):
+        need = set()
+        for g in Conditions(a, 0, "omnigibson").parsed_goal_conditions:
+            atoms(g, True, need)
+        if (need <= coverage.CHANGEABLE) != (a in runnable):
+            mismatch.append(a)
+    assert not mismatch
+
+
+def test_reasons_name_the_blocking_state():
+    v = coverage.classify("turning_on_radio")
+    assert v.loaded and v.runnable and v.reasons == () and v.goal_predicates == ("toggled_on",)
+    cooked = next(a for a in sorted(get_all_activities())
+                  if {p for p, _ in coverage.goal_needs(load_task(a))} == {"cooked"})
+    v = coverage.classify(cooked)
+    assert not v.runnable and "no primitive makes cooked" in v.reasons
+    missing = coverage.classify("no_such_activity_xyz")
+    assert not missing.loaded and missing.reasons[0].startswith("load:")
+
+
+def test_negative_goal_needs_the_inverse_primitive():
+    t = load_task("carrying_in_groceries")
+    assert ("open", False) in coverage.goal_needs(t) and ("inside", True) in coverage.goal_needs(t)
+    cleaning = next(a for a in sorted(get_all_activities())
+                    if ("covered", False) in coverage.goal_needs(load_task(a)))
+    assert "no primitive makes not covered" in coverage.classify(cleaning).reasons
+
+
+def test_classify_traces_the_goal():
+    for a in THESIS15_ACTIVITIES[:3]:
+        assert coverage.classify(a, trace=True).runnable
+    assert bddl_io.predicates_of(load_task("loading_the_car").goal) == {"inside"}   # bddl 3.6: no "not open car" (Table 9 lists one)

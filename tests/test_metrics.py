@@ -1,0 +1,119 @@
+"""bench.metrics and bench.taxonomy on hand-computed cases."""
+import math
+from math import comb
+
+import numpy as np
+import pytest
+
+from bench import metrics as M
+from bench import taxonomy as T
+
+
+def test_thesis_metrics_first_attempt_and_early_stop():
+    assert M.sr([True, False, False]) is True
+    assert M.sr([False, True]) is False
+    assert M.sr([]) is False
+    assert M.bt_valid([False, True]) is False
+    assert M.pass_at_k_early_stop([False, False, True], 3) is True
+    assert M.pass_at_k_early_stop([False, False, False, True], 3) is False  # 4th attempt not counted
+    assert M.pass_at_k_early_stop([False], 3) is False  # fewer than k attempts count as they are
+    assert M.attempts_used([False, True, True], 3) == 2
+    assert M.attempts_used([False, False, False, False], 3) == 3
+
+
+@pytest.mark.parametrize("n,c,k,expected", [
+    (5, 2, 1, 0.4),
+    (5, 2, 3, 0.9),     # 1 - C(3,3)/C(5,3) = 1 - 1/10
+    (4, 0, 2, 0.0),
+    (3, 1, 3, 1.0),     # n - c < k
+    (10, 3, 2, 1 - comb(7, 2) / comb(10, 2)),  # 1 - 21/45
+])
+def test_pass_at_k_hand_cases(n, c, k, expected):
+    assert M.pass_at_k(n, c, k) == pytest.approx(expected, abs=1e-12)
+
+
+def test_pass_at_k_matches_combinatorial_form_and_is_stable():
+    for n in range(1, 30):
+        for c in range(n + 1):
+            for k in range(1, n + 1):
+                assert M.pass_at_k(n, c, k) == pytest.approx(1 - comb(n - c, k) / comb(n, k), abs=1e-9)
+    # large n: product form stays finite where the binomials overflow floats
+    v = M.pass_at_k(5000, 10, 100)
+    assert 0.0 < v < 1.0 and np.isfinite(v)
+    assert math.isnan(M.pass_at_k(2, 1, 3))
+    with pytest.raises(ValueError):
+        M.pass_at_k(3, 4, 1)
+
+
+def test_pass_at_k_se_exact_bootstrap_hand_cases():
+    # n=2, c=1, k=1: c* ~ Bin(2, 1/2) -> values 0, .5, 1 with weights 1/4, 1/2, 1/4: var = 1/8
+    assert M.pass_at_k_se(2, 1, 1) == pytest.approx(math.sqrt(1 / 8))
+    # pass@1 bootstrap se equals the plug-in binomial se sqrt(p(1-p)/n)
+    assert M.pass_at_k_se(10, 3, 1) == pytest.approx(math.sqrt(0.3 * 0.7 / 10))
+    # n=3, c=1, k=3: value 1 unless c* = 0 (prob 8/27): se = sqrt(p(1-p)), p = 19/27
+    assert M.pass_at_k_se(3, 1, 3) == pytest.approx(math.sqrt(19 * 8) / 27)
+    assert M.pass_at_k_se(4, 0, 2) == 0.0 and M.pass_at_k_se(4, 4, 2) == 0.0
+    assert math.isnan(M.pass_at_k_se(2, 1, 3))
+
+
+def test_pass_at_k_se_jackknife_hand_case():
+    # n=3, c=1, k=1: leave-one-out values 0, 1/2, 1/2 (mean 1/3): var = 2/3 * (1/9 + 2/36) = 1/9
+    assert M.pass_at_k_se(3, 1, 1, method="jackknife") == pytest.approx(1 / 3)
+    assert math.isnan(M.pass_at_k_se(3, 1, 3, method="jackknife"))  # n - 1 < k
+    with pytest.raises(ValueError):
+        M.pass_at_k_se(3, 1, 1, method="nope")
+
+
+def test_mean_with_se():
+    mean, se = M.mean_with_se([1.0, 0.0, math.nan], [0.3, 0.4, 0.5])
+    assert mean == 0.5 and se == pytest.approx(0.5 / 2)
+
+
+def test_robustness_rates_fraction_and_ci():
+    success = np.array([[1, 1, 1, 1], [1, 0, 1, 0], [0, 0, 0, 0]], dtype=bool)
+    rates = M.success_rates(success)
+    assert rates.tolist() == [1.0, 0.5, 0.0]
+    assert M.robust_fraction(rates) == pytest.approx(1 / 3)
+    assert M.robust_fraction([0.95, 0.949]) == 0.5
+    r = M.robustness(success, seed=1)
+    assert r.mean == pytest.approx(0.5) and r.n_samples == 3 and r.n_instances == 4
+    assert 0.0 <= r.ci_low < 0.5 < r.ci_high <= 1.0
+    assert M.robustness(success, seed=1) == r  # seeded
+    ones = M.robustness(np.ones((5, 64), bool))
+    assert (ones.ci_low, ones.ci_high, ones.robust_fraction) == (1.0, 1.0, 1.0)
+    empty = M.robustness(np.zeros((0, 4), bool))
+    assert math.isnan(empty.mean) and empty.n_samples == 0
+
+
+def test_bootstrap_ci_single_sample_uses_instance_variation():
+    lo, hi = M.bootstrap_ci([0.5], 100, seed=0)
+    # Binomial(100, .5)/100 has sd .05: a 95% CI of roughly +-0.1
+    assert 0.38 < lo < 0.45 and 0.55 < hi < 0.62
+
+
+def test_taxonomy_classification_order():
+    assert T.classify_episode(compile_class="malformed_xml", goal_satisfied=True, bt_status=None).cls == "malformed_xml"
+    assert T.classify_episode(compile_class=None, goal_satisfied=True, bt_status=3).cls == "none"
+    from mjx_world import failures
+    f = T.classify_episode(compile_class=None, goal_satisfied=False, bt_status=3,
+                           failure_code=failures.HAND_FULL, failure_primitive="GRASP")
+    assert (f.cls, f.primitive, f.reason, f.label) == ("precondition", "GRASP", "hand_full",
+                                                        "precondition:GRASP:hand_full")
+    f = T.classify_episode(compile_class=None, goal_satisfied=False, bt_status=3,
+                           failure_code=failures.OBJECT_UNKNOWN, failure_primitive="GRASP")
+    assert f.cls == "unknown_object"
+    f = T.classify_episode(compile_class=None, goal_satisfied=False, bt_status=1, ticks=10, max_ticks=10)
+    assert f.cls == "tick_limit"
+    f = T.classify_episode(compile_class=None, goal_satisfied=False, bt_status=2, unmet_terms=["open(a)"])
+    assert (f.cls, f.terms) == ("goal_unmet", ("open(a)",))
+    assert T.bt_valid("unknown_object") and not T.bt_valid("not_btcpp") and T.bt_valid(None)
+    with pytest.raises(ValueError):
+        T.Failure("made_up")
+
+
+def test_taxonomy_counts_have_every_class():
+    rows = [{"model": "a", "failure_class": "none"}, {"model": "a", "failure_class": "no_xml"},
+            {"model": "b", "failure_class": "no_xml"}, {"model": "b", "failure_class": "no_xml"}]
+    t = T.counts(rows).set_index("model")
+    assert t.loc["a", "none"] == 1 and t.loc["b", "no_xml"] == 2 and t.loc["b", "goal_unmet"] == 0
+    assert set(T.CLASSES) <= set(t.columns)

@@ -1,0 +1,364 @@
+"""Batched sampling of k outputs per task from a loaded VLM, each yielded as soon as its batch finishes.
+
+`sample(loaded, requests, k=..., ...)` expands every request (task, prompt, image) into k jobs, runs them
+in batches (left padding, across samples and tasks), and yields a `Sample` per job with its wall-clock
+time, prompt/completion token counts, seed, and the output parsed by `bt_compile.extract` (scene_analysis
+YAML + XML). Callers append each sample to `samples.jsonl` right away (`SampleCache`: flush + fsync) and,
+on a rerun, pass `skip=cache.done()` so finished (task, index) pairs are not sampled again.
+
+Images: a user-supplied image per task (`image=` or `--image-dir DIR` holding `TASK.png` / `ACTIVITY.png`), or
+else a MuJoCo render of the task's canonical instance (`mjx_world.render`). A placeholder image is never used:
+with neither, `ImageRequired` says which flag to pass.
+
+Seeds: each batch seeds torch with `seed + (index of its first job)`; a sample records that seed. Outputs
+are reproducible for the same (requests, k, seed, batch_size, skip) on the same device.
+
+CLI: `python -m vlm.sample --model F --weights DIR --tasks T1,T2 --k K --out DIR [--prompt cot|zero-shot]
+[--image-dir DIR] [--adapter A]` writes DIR/samples.jsonl (resumable).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Sequence
+
+from vlm.load import LoadedModel, WeightsNotFound, load_model  # noqa: F401  (WeightsNotFound re-exported)
+from vlm.prompts import build_prompt, chat_messages, render_chat
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
+
+
+class ImageRequired(RuntimeError):
+    """No image for a task: neither supplied nor renderable. str() is one line naming --image-dir."""
+
+
+@dataclass(frozen=True)
+class SampleRequest:
+    task: str
+    prompt: str  # the text the model is shown (Prompt.model_text)
+    image: Any  # PIL.Image, HxWx3 uint8 array, or a path
+    meta: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Sample:
+    task: str
+    index: int  # 0..k-1 within its task
+    text: str
+    inference_s: float  # wall clock of the batch it was generated in: tokenization to decoded text
+    prompt_tokens: int  # input tokens of this row (image tokens included, padding excluded)
+    completion_tokens: int  # generated tokens up to and including the first end-of-turn token
+    seed: int
+    batch_size: int = 1
+    amortized_s: float = 0.0  # inference_s / batch_size
+    finished: bool = True  # stopped on an end-of-turn token (False: hit max_new_tokens)
+    xml: str | None = None
+    scene_analysis: dict | None = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def tokens(self) -> int:  # the name bench.sources reads
+        return self.completion_tokens
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class SampleCache:
+    """`samples.jsonl` as an append-only, fsync'ed log keyed by (task, index); a torn last line is ignored."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._done: set[tuple[str, int]] = set()
+        self.rows: list[dict] = []
+        if self.path.exists():
+            with open(self.path, encoding="utf-8") as fh:
+                for line in fh:
+                    try:
+                        row = json.loads(line)
+                    except json.JSONDecodeError:
+                        continue
+                    self.rows.append(row)
+                    self._done.add((row["task"], int(row["index"])))
+
+    def done(self) -> set[tuple[str, int]]:
+        return set(self._done)
+
+    def append(self, sample: dict | Sample) -> None:
+        row = sample.as_dict() if isinstance(sample, Sample) else dict(sample)
+        with open(self.path, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(row, ensure_ascii=False) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        self._done.add((row["task"], int(row["index"])))
+        self.rows.append(row)
+
+
+# ----------------------------------------------------------------------------------------------- images
+
+
+def to_pil(image: Any):
+    from PIL import Image
+    import numpy as np
+
+    if isinstance(image, Image.Image):
+        return image.convert("RGB")
+    if isinstance(image, (str, os.PathLike)):
+        with Image.open(image) as im:
+            return im.convert("RGB")
+    arr = np.asarray(image)
+    if arr.dtype != np.uint8:
+        arr = np.clip(arr * (255.0 if arr.max() <= 1.0 else 1.0), 0, 255).astype(np.uint8)
+    return Image.fromarray(arr).convert("RGB")
+
+
+def find_image(image_dir: str | os.PathLike, *names: str) -> Path | None:
+    d = Path(image_dir)
+    for name in names:
+        for suf in IMAGE_SUFFIXES:
+            p = d / f"{name}{suf}"
+            if p.is_file():
+                return p
+    return None
+
+
+def render_task_image(activity: str, *, instance: int = 0, width: int = 320, height: int = 240):
+    """A MuJoCo render (robot camera) of the activity's canonical instance (mjx_world.render)."""
+    from mjx_world import render, scene
+    from mjx_world.task import load_task
+
+    task = load_task(activity)
+    return render.render(task, scene.initial_state(task, instance), width=width, height=height)
+
+
+def resolve_image(task: str, activity: str | None = None, *, image: Any = None, image_dir=None, render: bool = True):
+    """The image for a task: the one given, TASK/ACTIVITY.(png|jpg) in image_dir, else a render."""
+    if image is not None:
+        return to_pil(image)
+    names = [task] + ([activity] if activity and activity != task else [])
+    if image_dir is not None:
+        path = find_image(image_dir, *names)
+        if path is None:
+            raise ImageRequired(f"no image for task {task!r} in --image-dir {image_dir} (expected {task}.png)")
+        return to_pil(path)
+    if render:
+        try:
+            return to_pil(render_task_image(activity or task))
+        except Exception as exc:
+            raise ImageRequired(
+                f"cannot render task {task!r} ({type(exc).__name__}: {exc}); pass --image-dir DIR with {task}.png"
+            ) from None
+    raise ImageRequired(f"no image for task {task!r}: pass --image-dir DIR (one TASK.png per task)")
+
+
+# --------------------------------------------------------------------------------------------- sampling
+
+
+def _eos_ids(loaded: LoadedModel) -> set[int]:
+    ids: set[int] = set()
+    gen = getattr(loaded.model, "generation_config", None)
+    for src in (getattr(gen, "eos_token_id", None), loaded.tokenizer.eos_token_id):
+        if src is None:
+            continue
+        ids.update(src if isinstance(src, (list, tuple)) else [src])
+    return ids
+
+
+def _parse(text: str) -> tuple[str | None, dict | None]:
+    try:
+        from bt_compile.extract import extract
+    except ImportError:
+        return None, None
+    ex = extract(text, mode="thesis")
+    return ex.xml, ex.scene_analysis
+
+
+def prepare_inputs(loaded: LoadedModel, prompts: Sequence[str], images: Sequence[Any], answers=None):
+    """Processor inputs for a batch of (prompt, image) user turns, left-padded, as generation prompts."""
+    proc = loaded.processor
+    texts = [render_chat(proc, chat_messages(p), add_generation_prompt=True) for p in prompts]
+    batch = proc(text=texts, images=[[to_pil(im)] for im in images], return_tensors="pt", padding=True,
+                 padding_side="left")
+    return batch.to(loaded.device)
+
+
+def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_tokens, parse) -> list[Sample]:
+    import torch
+
+    t0 = time.perf_counter()
+    inputs = prepare_inputs(loaded, [r.prompt for r, _ in jobs], [r.image for r, _ in jobs])
+    if "pixel_values" in inputs and loaded.dtype is not None:
+        inputs["pixel_values"] = inputs["pixel_values"].to(loaded.dtype)
+    torch.manual_seed(seed)
+    tok = loaded.tokenizer
+    eos = _eos_ids(loaded)
+    gen_kwargs = dict(max_new_tokens=max_new_tokens, pad_token_id=tok.pad_token_id, eos_token_id=sorted(eos))
+    if temperature and temperature > 0:
+        gen_kwargs.update(do_sample=True, temperature=temperature, top_p=top_p, top_k=0)
+    else:
+        gen_kwargs.update(do_sample=False)
+    with torch.inference_mode():
+        out = loaded.model.generate(**inputs, **gen_kwargs)
+    new = out[:, inputs["input_ids"].shape[1]:].tolist()
+    texts, counts, finished = [], [], []
+    for row in new:
+        n = next((i + 1 for i, t in enumerate(row) if t in eos), None)
+        finished.append(n is not None)
+        n = len(row) if n is None else n
+        counts.append(n)
+        texts.append(tok.decode(row[:n], skip_special_tokens=True))
+    wall = time.perf_counter() - t0
+    prompt_tokens = inputs["attention_mask"].sum(dim=1).tolist()
+    samples = []
+    for (req, index), text, n, fin, pt in zip(jobs, texts, counts, finished, prompt_tokens):
+        xml, analysis = _parse(text) if parse else (None, None)
+        samples.append(Sample(task=req.task, index=index, text=text, inference_s=wall, prompt_tokens=int(pt),
+                              completion_tokens=int(n), seed=seed, batch_size=len(jobs),
+                              amortized_s=wall / len(jobs), finished=fin, xml=xml, scene_analysis=analysis,
+                              meta=dict(req.meta)))
+    return samples
+
+
+def sample_requests(
+    loaded: LoadedModel,
+    requests: Sequence[SampleRequest],
+    *,
+    k: int = 1,
+    temperature: float = 0.7,
+    top_p: float = 0.9,
+    seed: int = 0,
+    max_new_tokens: int = 1024,
+    batch_size: int = 8,
+    skip: Iterable[tuple[str, int]] = (),
+    parse: bool = True,
+) -> Iterator[Sample]:
+    """k samples per request, batched across samples and tasks; yields each batch's samples when done."""
+    if k < 1 or batch_size < 1:
+        raise ValueError("k and batch_size must be >= 1")
+    skip = set(skip)
+    jobs = [(r, i) for r in requests for i in range(k) if (r.task, i) not in skip]
+    for start in range(0, len(jobs), batch_size):
+        chunk = jobs[start:start + batch_size]
+        yield from _generate(loaded, chunk, temperature=temperature, top_p=top_p, seed=seed + start,
+                             max_new_tokens=max_new_tokens, parse=parse)
+
+
+@dataclass
+class Sampler:
+    """A loaded model plus sampling defaults and where images come from (what bench.sources opens)."""
+
+    loaded: LoadedModel
+    image_dir: str | None = None
+    render: bool = True
+    temperature: float = 0.7
+    top_p: float = 0.9
+    max_new_tokens: int = 1024
+    batch_size: int = 8
+
+    def request(self, task: str, activity: str | None = None, condition: str = "cot", image: Any = None):
+        from vlm.prompts import thesis_tasks
+
+        p = build_prompt(task if activity is None or task in thesis_tasks() else activity, condition)
+        img = resolve_image(task, activity or p.activity, image=image, image_dir=self.image_dir, render=self.render)
+        return SampleRequest(task=task, prompt=p.model_text, image=img,
+                             meta={"activity": p.activity, "condition": condition, "prompt_source": p.source})
+
+
+def open_sampler(family: str, weights: str | None = None, *, adapter: str | None = None, quant: str | None = None,
+                 device: str = "auto", image_dir: str | None = None, merge_adapter: bool = True, **defaults) -> Sampler:
+    """Load `family` (quant None = 4bit on a GPU with bitsandbytes, else bf16 on GPU / fp32 on CPU)."""
+    if quant is None:
+        quant = _default_quant(device)
+    loaded = load_model(family, weights, adapter=adapter, merge_adapter=merge_adapter, quant=quant, device=device)
+    image_dir = image_dir or os.environ.get("BTBATCH_IMAGE_DIR")
+    return Sampler(loaded=loaded, image_dir=image_dir, **defaults)
+
+
+def _default_quant(device: str) -> str:
+    import torch
+
+    cuda = torch.cuda.is_available() and device in ("auto", "cuda") or device.startswith("cuda")
+    if not cuda:
+        return "fp32"
+    try:
+        import bitsandbytes  # noqa: F401
+
+        return "4bit"
+    except ImportError:
+        return "bf16"
+
+
+def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | None = None,
+           temperature: float | None = None, top_p: float | None = None, seed: int = 0,
+           max_new_tokens: int | None = None, batch_size: int | None = None, skip=(), parse: bool = True,
+           task: str | None = None, activity: str | None = None, condition: str = "cot", n: int | None = None,
+           image: Any = None) -> Iterator[Sample]:
+    """Sample k outputs per request from a `LoadedModel` or `Sampler`.
+
+    Two call forms: `sample(loaded, requests, k=...)`, or (bench.sources) `sample(sampler, task=..., activity=...,
+    condition=..., n=..., seed=...)` which builds the request from the task's prompt and image.
+    """
+    sampler = loaded if isinstance(loaded, Sampler) else Sampler(loaded=loaded)
+    if requests is None:
+        if task is None:
+            raise ValueError("sample() needs requests or task=")
+        requests = [sampler.request(task, activity, condition, image=image)]
+        k = n if n is not None else (k or 1)
+    return sample_requests(
+        sampler.loaded, requests, k=k or 1,
+        temperature=sampler.temperature if temperature is None else temperature,
+        top_p=sampler.top_p if top_p is None else top_p, seed=seed,
+        max_new_tokens=sampler.max_new_tokens if max_new_tokens is None else max_new_tokens,
+        batch_size=sampler.batch_size if batch_size is None else batch_size, skip=skip, parse=parse,
+    )
+
+
+# -------------------------------------------------------------------------------------------------- CLI
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m vlm.sample", description="sample k BT outputs per task")
+    ap.add_argument("--model", required=True, choices=["qwen", "gemma", "smolvlm"])
+    ap.add_argument("--weights", default=None, help="model directory (default: the family's hub id)")
+    ap.add_argument("--adapter", default=None)
+    ap.add_argument("--quant", default=None, choices=["bf16", "fp32", "4bit"])
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--tasks", required=True, help="comma-separated thesis task ids or bddl activities")
+    ap.add_argument("--prompt", default="cot", choices=["cot", "zero-shot"])
+    ap.add_argument("--k", type=int, default=3)
+    ap.add_argument("--temperature", type=float, default=0.7)
+    ap.add_argument("--top-p", type=float, default=0.9)
+    ap.add_argument("--max-new-tokens", type=int, default=1024)
+    ap.add_argument("--batch-size", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--image-dir", default=None, help="TASK.png per task (default: MuJoCo render)")
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    try:
+        sampler = open_sampler(args.model, args.weights, adapter=args.adapter, quant=args.quant, device=args.device,
+                               image_dir=args.image_dir, temperature=args.temperature, top_p=args.top_p,
+                               max_new_tokens=args.max_new_tokens, batch_size=args.batch_size)
+        requests = [sampler.request(t.strip(), None, args.prompt) for t in args.tasks.split(",") if t.strip()]
+    except (WeightsNotFound, ImageRequired) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    cache = SampleCache(Path(args.out) / "samples.jsonl")
+    n = 0
+    for s in sample(sampler, requests, k=args.k, seed=args.seed, skip=cache.done()):
+        row = s.as_dict()
+        row.update(model=args.model, condition=args.prompt)
+        cache.append(row)
+        n += 1
+    print(json.dumps({"new_samples": n, "total": len(cache.rows), "out": str(cache.path)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
