@@ -287,6 +287,13 @@ def _pt_leaf(pt, slot: WorldSlot, node: TreeNode):
 
 
 # ------------------------------------------------------------------------------------------ episodes
+def reference_world(task, profile: str, state):
+    """A fresh :class:`mjx_world.reference.ReferenceWorld` of ``task`` under ``profile`` in ``state`` (a
+    ``WorldState``, e.g. one instance of the JAX generator): the baselines' reset."""
+    from mjx_world.reference import ReferenceWorld
+    return ReferenceWorld(task, profile, state)
+
+
 def make_driver(driver: str, program):
     """A driver (``btcpp`` or ``py_trees``) for one unbatched program."""
     if driver == "btcpp":

@@ -23,6 +23,7 @@ Output node types: Sequence, Fallback, RetryUntilSuccessful and Action only (the
 from __future__ import annotations
 
 import argparse
+import functools
 import heapq
 import itertools
 import json
@@ -216,6 +217,12 @@ class Expander:
         return jax.tree_util.tree_map(np.asarray, states), np.asarray(ok), np.asarray(sat)
 
 
+@functools.lru_cache(maxsize=32)
+def _expander(task, profile: str, candidates: tuple[tuple[str, int], ...]) -> Expander:
+    """Expanders are cached: the jitted expansion compiles once per (task, profile, candidate set)."""
+    return Expander(task, profile, list(candidates))
+
+
 # ------------------------------------------------------------------------------------------ search
 def _relevant(task, state) -> tuple[set[int], set[str]]:
     """Objects the goal mentions (constants, quantifier domains) plus their initial containers/supports, and
@@ -282,7 +289,7 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
     import jax
     state = jax.tree_util.tree_map(np.asarray, state)
     candidates = candidate_steps(task, profile, state)
-    expander = Expander(task, profile, candidates)
+    expander = _expander(task, profile, tuple(candidates))
     if expander.goal_satisfied(state):
         return (), 0
     args = np.array([o for _, o in candidates])
@@ -341,8 +348,7 @@ def _action(prim: str, name: str | None, indent: str) -> str:
     return f'{indent}<Action ID="{prim}"{obj}/>'
 
 
-def _wrap(prim: str, name: str | None, prev_place: tuple[str, str | None] | None, variant: str,
-          indent: str) -> list[str]:
+def _wrap(prim: str, name: str | None, held: str | None, variant: str, indent: str) -> list[str]:
     """One primitive as XML lines under ``variant``: plain, Retry around GRASP, or a Fallback recovery."""
     inner = indent + "  "
     if variant == "retry" and prim == "GRASP":
@@ -351,9 +357,8 @@ def _wrap(prim: str, name: str | None, prev_place: tuple[str, str | None] | None
     if variant == "fallback" and name is not None and prim != "NAVIGATE_TO":
         # alternative: navigate again and retry; a failed placement (object dropped) re-grasps it first
         alt = [_action("NAVIGATE_TO", name, inner + "  ")]
-        if prim.startswith("PLACE_") and prev_place is not None:
-            held_prim, held_name = prev_place
-            alt = [_action("NAVIGATE_TO", held_name, inner + "  "), _action(held_prim, held_name, inner + "  ")] + alt
+        if prim.startswith("PLACE_") and held is not None:
+            alt = [_action("NAVIGATE_TO", held, inner + "  "), _action("GRASP", held, inner + "  ")] + alt
         return [f"{indent}<Fallback>", _action(prim, name, inner), f"{inner}<Sequence>", *alt,
                 _action(prim, name, inner + "  "), f"{inner}</Sequence>", f"{indent}</Fallback>"]
     return [_action(prim, name, indent)]
@@ -365,11 +370,11 @@ def to_xml(named: list[tuple[str, str | None]], variant: str = "plain") -> str:
         raise ValueError(f"unknown variant {variant!r}; expected one of {VARIANTS}")
     lines = ['<root BTCPP_format="4" main_tree_to_execute="MainTree">', '  <BehaviorTree ID="MainTree">',
              "    <Sequence>"]
-    last_grasp: tuple[str, str | None] | None = None
+    held: str | None = None  # what the plan holds when a placement runs (re-grasped by its Fallback)
     for prim, name in named:
-        lines += _wrap(prim, name, last_grasp, variant, "      ")
+        lines += _wrap(prim, name, held, variant, "      ")
         if prim == "GRASP":
-            last_grasp = (prim, name)
+            held = name
     lines += ["    </Sequence>", "  </BehaviorTree>", "</root>"]
     return "\n".join(lines) + "\n"
 
@@ -392,3 +397,69 @@ def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain
         return PlanResult(None, (), expanded, False)
     named = [(p, None if s < 0 else object_name(task, s, profile)) for p, s in steps]
     return PlanResult(to_xml(named, variant), tuple(named), expanded, True, tuple(steps))
+
+
+# ------------------------------------------------------------------------------------------ CLI
+def solve_rate(n: int, seed: int = 0, *, profile: str = "omnigibson", exclude=(), max_expansions: int = 2000) -> dict:
+    """Plan a seeded sample of ``n`` runnable bddl activities (``mjx_world.coverage.classify``); per activity
+    ``solved``, plan length, expansions and seconds, plus the solve rate."""
+    import os
+    import random
+    import time
+
+    import bddl
+    from mjx_world.coverage import classify
+    from mjx_world.task import load_task
+
+    root = os.path.join(os.path.dirname(bddl.__file__), "activity_definitions")
+    pool = sorted(a for a in os.listdir(root) if a not in set(exclude))
+    random.Random(seed).shuffle(pool)
+    rows = {}
+    for act in pool:
+        if len(rows) >= n:
+            break
+        if not classify(act, trace=False).runnable:
+            continue
+        t0 = time.perf_counter()
+        try:
+            res = plan(load_task(act), profile=profile, max_expansions=max_expansions)
+            rows[act] = {"solved": res.solved, "actions": len(res.actions), "expanded": res.expanded_states}
+        except Exception as e:  # a planner crash on an exotic activity is a data point, not a stop
+            rows[act] = {"solved": False, "error": f"{type(e).__name__}: {e}"[:200]}
+        rows[act]["seconds"] = round(time.perf_counter() - t0, 2)
+    solved = sum(r["solved"] for r in rows.values())
+    return {"profile": profile, "seed": seed, "activities": len(rows), "solved": solved,
+            "solve_rate": solved / max(len(rows), 1), "per_activity": rows}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.planner", description=__doc__.splitlines()[0])
+    ap.add_argument("activity", nargs="?", help="bddl activity (or thesis task id) to plan; prints the XML")
+    ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
+    ap.add_argument("--variant", default="plain", choices=VARIANTS)
+    ap.add_argument("--max-expansions", type=int, default=5000)
+    ap.add_argument("--solve-rate", type=int, metavar="N", help="plan N seeded runnable activities; print JSON")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--exclude-thesis15", action="store_true", help="leave Table 9's activities out of the sample")
+    args = ap.parse_args(argv)
+    if args.solve_rate:
+        from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
+        excl = THESIS15_ACTIVITIES if args.exclude_thesis15 else ()
+        print(json.dumps(solve_rate(args.solve_rate, args.seed, profile=args.profile, exclude=excl,
+                                    max_expansions=args.max_expansions)))
+        return 0
+    if not args.activity:
+        ap.error("give an activity or --solve-rate N")
+    from mjx_world.task import load_task
+    from mjx_world.thesis_tasks import activity
+    res = plan(load_task(activity(args.activity)), profile=args.profile, variant=args.variant,
+               max_expansions=args.max_expansions)
+    if not res.solved:
+        print(f"no plan found ({res.expanded_states} states expanded)", file=sys.stderr)
+        return 1
+    sys.stdout.write(res.xml)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -99,7 +99,7 @@ def instance_states(instances, m: int) -> list:
 
 def reference_factory(task, profile: str):
     """``new_world(state) -> ReferenceWorld``: the baselines' reset."""
-    from bench.planner import reference_world
+    from bench.baselines import reference_world
     return lambda state: reference_world(task, profile, state)
 
 

@@ -58,13 +58,17 @@ class Compiled:
         return self.validation.expanded if self.validation is not None else None
 
 
-def make_resolve_leaf(lexical: str = "exact") -> Callable[[ast.Node], tuple[int, int]]:
+def make_resolve_leaf(lexical: str = "exact", dialect: str = "btcpp") -> Callable[[ast.Node], tuple[int, int]]:
     """``resolve_leaf(node) -> (Kind, leaf_id)`` for world leaves: primitives -> ACTION, conditions ->
-    CONDITION, anything else -> ACTION with ``UNKNOWN_LEAF`` (it fails when ticked)."""
+    CONDITION, anything else -> ACTION with ``UNKNOWN_LEAF`` (it fails when ticked). In the thesis executor
+    dialect a condition name can only appear as ``<Action ID="IS_OPEN">``, which the bridge does not know:
+    ACTION with ``UNKNOWN_LEAF``."""
 
     def resolve_leaf(node: ast.Node) -> tuple[int, int]:
         lid = library.leaf_id(node.id, lexical)
         if lid >= library.CONDITION_BASE:
+            if dialect == "thesis_executor":
+                return nodes.Kind.ACTION, library.UNKNOWN_LEAF
             return nodes.Kind.CONDITION, lid
         return nodes.Kind.ACTION, lid
 
@@ -110,7 +114,7 @@ def compile_output(text_or_xml: Any, *, allowed: Iterable[str] | None = None,
     except ImportError as exc:  # the compiler is another module; degrade to a verdict-less result
         diags.append(error("internal_error", f"bt_compile.program unavailable: {exc}"))
         return Compiled(ex.xml, ex, val, None, None, tuple(diags), pr)
-    kwargs = {"resolve_leaf": make_resolve_leaf(lexical), "bucket": bucket}
+    kwargs = {"resolve_leaf": make_resolve_leaf(lexical, val.dialect), "bucket": bucket}
     if resolve_arg is not None:
         kwargs["resolve_arg"] = resolve_arg
     try:

@@ -5,13 +5,16 @@ the compiler needs one self-contained tree (no SubTrees, canonical leaf names an
 
 Two dialects (the executor being modelled):
 
-* ``"btcpp"``: BehaviorTree.CPP v4 (docs/btcpp-semantics.md §2; ``src/xml_parsing.cpp`` of 4.10): structural
-  checks over EVERY ``<BehaviorTree>`` (registered node types, ID presence, child counts), main-tree
-  selection of §2.1, port checks only on the instantiated trees, typed literal checks as BT.CPP's
-  ``convertFromString`` (``num_attempts="abc"``, ``msec="-5"`` rejected; ``"1.5"`` accepted), SubTree
-  remapping (``{outer}`` references, literals, ``{=}``, ``_autoremap``, TreeNodesModel defaults). Every
+* ``"btcpp"``: BehaviorTree.CPP v4 (docs/btcpp-semantics.md §2; ``src/xml_parsing.cpp`` of 4.10): the
+  ``verifyXML`` checks over EVERY ``<BehaviorTree>`` (registered node types, ID presence, child counts,
+  the ReactiveSequence child rule), main-tree selection of §2.1, and only on the instantiated trees the
+  build-time checks (ports, ``ID`` on a compact element, typed literals as BT.CPP's ``convertFromString``:
+  ``num_attempts="abc"`` and ``msec="-5"`` rejected, ``"1.5"`` accepted) plus what BT.CPP checks at the
+  first tick (required ports, IfThenElse/WhileDoElse child counts) and what the interpreter does not
+  model (blackboard/script nodes and attributes). SubTree remapping per ``bt_compile.subtree``. Every
   error is blocking. The registered world leaves are the library's primitives and conditions (with
-  ``lexical="lenient"`` also their variants).
+  ``lexical="lenient"`` also their variants). tests/test_validate.py checks this dialect differentially
+  against BT.CPP 4.8.2 itself (behaviortreepy): whatever BT.CPP refuses to build is never runnable here.
 * ``"thesis_executor"``: the thesis' Python executor (docs/omnigibson-primitives.md §d): ``main_tree_to_execute``
   defaults to ``MainTree`` (an explicitly named tree), only the first child element is used, the factory
   accepts Sequence, Fallback, Parallel, RetryUntilSuccessful, Timeout, Action, SubTree and the 15 core
@@ -23,7 +26,9 @@ Two dialects (the executor being modelled):
   reported as non-blocking errors: the tree is runnable and the leaf fails when ticked.
   The expanded tree is rewritten into BT.CPP nodes with the executor's behaviour when actions complete
   synchronously (Timeout -> its child, Parallel -> ParallelAll / Sequence of ForceSuccess, empty
-  controls -> AlwaysSuccess/AlwaysFailure).
+  controls -> AlwaysSuccess/AlwaysFailure). Elements in an XML namespace fail (xml.etree sees
+  ``{uri}tag``). Its reference is the recorded verdicts: the trees it declares unrunnable are exactly the
+  60 recorded ``ticks == 0`` parse failures (tests/test_thesis_outputs.py).
 
 Lexical canonicalisation (``bt_compile.library``): synonyms (``GRAB`` -> GRASP), solitary variants,
 case variants and two-parameter placements (``<PUT_IN obj="bottle" dest="fridge"/>`` -> ``PLACE_INSIDE
@@ -38,13 +43,14 @@ Diagnostic codes: see the table in ``bt_compile.diagnostics`` (re-exported here 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 from . import ast, library, nodes
 from .diagnostics import (CODE_CLASS, Diagnostic, ERROR, INFO, WARNING, first_class, has_blocking,
                           has_errors)
 from .library import Rewrite
+from .subtree import ROOT, Scope, child_scope, is_ref
 
 __all__ = ["Diagnostic", "Limits", "Validation", "validate", "CODE_CLASS", "DIALECTS", "LEXICAL"]
 
@@ -103,11 +109,6 @@ class Validation:
 
     def codes(self) -> tuple[str, ...]:
         return tuple(d.code for d in self.diagnostics)
-
-
-def _is_ref(v: str) -> bool:
-    """BT.CPP's blackboard-pointer test: the whole value is ``{key}`` (at least 3 characters)."""
-    return len(v) >= 3 and v[0] == "{" and v[-1] == "}"
 
 
 class _Ctx:
@@ -272,35 +273,9 @@ def _py_float(v: str) -> float | None:
         return None
 
 
-# ----------------------------------------------------------------------------------------------------
-# SubTree scopes
-
-class _Scope:
-    """Blackboard scope of one tree instance: explicit remaps, autoremap fall-through to the parent."""
-
-    def __init__(self, values: dict[str, str] | None = None, parent: "_Scope | None" = None,
-                 autoremap: bool = False):
-        self.values = values or {}
-        self.parent = parent
-        self.autoremap = autoremap
-
-    def resolve(self, v: str) -> str:
-        """Value of an attribute inside this scope: literals unchanged, ``{k}`` through the remaps.
-
-        The top-level scope keeps ``{k}`` (a reference into the main tree's blackboard)."""
-        if not _is_ref(v):
-            return v
-        key = v[1:-1]
-        if key.startswith("@"):
-            return v
-        scope = self
-        while scope is not None:
-            if key in scope.values:
-                return scope.values[key]
-            if not scope.autoremap:
-                return v
-            scope = scope.parent
-        return v
+#: Parameters the thesis executor converts when it builds the node: tag -> (attribute, Python conversion).
+_THESIS_PARAM = {"RetryUntilSuccessful": ("num_attempts", _py_int), "Timeout": ("timeout_sec", _py_float),
+                 "Parallel": ("success_threshold", _py_int)}
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -311,7 +286,7 @@ def _leaf_attrs(n: ast.Node) -> list[tuple[str, str]]:
     return [(k, v) for k, v in n.attrs if k not in ("name", "ID") and not k.startswith("_")]
 
 
-def _expand(n: ast.Node, scope: _Scope, stack: tuple[str, ...], ctx: _Ctx, depth: int) -> ast.Node | None:
+def _expand(n: ast.Node, scope: Scope, stack: tuple[str, ...], ctx: _Ctx, depth: int) -> ast.Node | None:
     """The expanded copy of ``n`` in ``scope`` (``None`` when it cannot be built)."""
     if ctx.aborted:
         return None
@@ -331,31 +306,15 @@ def _expand(n: ast.Node, scope: _Scope, stack: tuple[str, ...], ctx: _Ctx, depth
     return _expand_btcpp(n, scope, stack, ctx, depth)
 
 
-def _subtree_scope(n: ast.Node, scope: _Scope, ctx: _Ctx) -> _Scope:
-    """Child scope of a ``<SubTree>`` instance (BT.CPP remapping rules, or the thesis executor's)."""
-    values: dict[str, str] = {}
-    if ctx.dialect == THESIS:
-        for k, v in n.attrs:
-            if k not in ("name",):
-                values[k] = scope.resolve(v)
-        return _Scope(values, scope, autoremap=True)
-    auto = (n.attr("_autoremap") or "").strip().lower() in ("true", "1")
-    for k, v in _leaf_attrs(n):
-        values[k] = scope.resolve("{%s}" % k if v == "{=}" else v)
-    model = ctx.models.get(n.id)
-    if model is not None:
-        for port, default in model.ports:
-            if port in values:
-                continue
-            if default is not None:
-                values[port] = scope.resolve(default) if _is_ref(default) else default
-            elif not auto:
-                ctx.err("subtree_missing_port", f"SubTree {n.id!r} defines the mandatory port [{port}], "
-                        "but it is not remapped", n.line)
-    return _Scope(values, scope, autoremap=auto)
+def _subtree_scope(n: ast.Node, scope: Scope, ctx: _Ctx) -> Scope:
+    """Child scope of a ``<SubTree>`` instance (``bt_compile.subtree``), diagnostics into ``ctx``."""
+    child, diags = child_scope(n, scope, dialect=ctx.dialect, model=ctx.models.get(n.id))
+    for d in diags:
+        ctx.err(d.code, d.message, d.line)
+    return child
 
 
-def _inline_subtree(n: ast.Node, scope: _Scope, stack: tuple[str, ...], ctx: _Ctx, depth: int):
+def _inline_subtree(n: ast.Node, scope: Scope, stack: tuple[str, ...], ctx: _Ctx, depth: int):
     tid = n.id if (n.id or ctx.dialect == BTCPP) else "SubTree"  # thesis: elem.get('ID', tag)
     if tid in stack:
         ctx.err("subtree_recursion", "recursive behavior tree cycle: " + " -> ".join(stack + (tid,)), n.line,
@@ -455,7 +414,7 @@ def _builtin_attrs(n, bt, scope, ctx):
             ctx.err("unexpected_parameter", f"{bt.name} has no port [{k}]{hint}", n.line)
             continue
         rv = scope.resolve(v)
-        if _is_ref(rv):
+        if is_ref(rv):
             ctx.err("blackboard_unsupported", f"{bt.name} {k}={v!r} reads the blackboard, which the interpreter "
                     "does not model yet", n.line)
         elif not _btcpp_literal_ok(p.type, rv):
@@ -475,67 +434,88 @@ def name_is_parallel(bt) -> bool:
     return bt.name in ("Parallel", "ParallelAll")
 
 
-def _leaf(n: ast.Node, written: str, scope: _Scope, ctx: _Ctx) -> ast.Node:
+def _leaf(n: ast.Node, written: str, scope: Scope, ctx: _Ctx) -> ast.Node:
     """Checks and canonical form of a world leaf (primitive / condition / unknown)."""
-    rw = library.canonicalize(written)
-    canon = None
-    if rw is not None:
-        if rw.kind != library.EXACT:
-            ctx.rewrites.append(rw)
-            applied = ctx.lexical == "lenient"
-            ctx.info("lexical_rewrite", f"{written} is the {rw.kind} variant of {rw.canonical}"
-                     + ("" if applied else " (not applied: lexical='exact')"), n.line)
-            canon = rw.canonical if applied else None
-        else:
-            canon = rw.canonical
+    canon = _leaf_name(n, written, ctx)
     resolved = [(k, scope.resolve(v)) for k, v in _leaf_attrs(n)]
-    name_attr = n.attr("name")
-    keep = (("name", name_attr),) if name_attr is not None else ()
+    keep = (("name", n.attr("name")),) if n.attr("name") is not None else ()
     if canon is None:
         if ctx.dialect == THESIS:
             ctx.err("unknown_leaf", f"unknown primitive {written!r}: the action fails when ticked", n.line)
         # btcpp: already reported by the structural pass
         return ast.Node(tag="Action", id=written, attrs=keep + tuple(resolved), line=n.line)
+    if ctx.dialect == THESIS and library.is_condition(canon):
+        ctx.err("unknown_leaf", f"{canon} is a condition, not a primitive of the thesis bridge: the action "
+                "fails when ticked", n.line)
     if ctx.allowed is not None and canon not in ctx.allowed:
         ctx.err("primitive_not_allowed", f"{canon} is not in the task's allowed set", n.line)
-    # two-parameter placement forms
+    resolved = _two_param(n, written, canon, resolved, ctx)
+    ports = _leaf_ports(n, canon, resolved, ctx)
+    _check_values(n, canon, ports, ctx)
+    tag = n.tag if n.tag in nodes.EXPLICIT_TAGS else canon
+    return ast.Node(tag=tag, id=canon, attrs=keep + tuple(ports), line=n.line)
+
+
+def _leaf_name(n: ast.Node, written: str, ctx: _Ctx) -> str | None:
+    """The canonical name the leaf runs as (``None``: unknown here), reporting lexical variants."""
+    rw = library.canonicalize(written)
+    if rw is None:
+        return None
+    if rw.kind == library.EXACT:
+        return rw.canonical
+    ctx.rewrites.append(rw)
+    applied = ctx.lexical == "lenient"
+    ctx.info("lexical_rewrite", f"{written} is the {rw.kind} variant of {rw.canonical}"
+             + ("" if applied else " (not applied: lexical='exact')"), n.line)
+    return rw.canonical if applied else None
+
+
+def _two_param(n, written, canon, resolved, ctx):
+    """Report (and with lexical='lenient' apply) a two-parameter placement form."""
     tp = library.two_param_rewrite(canon, tuple(resolved), written)
-    if tp is not None:
-        ctx.rewrites.append(tp)
-        applied = ctx.lexical == "lenient"
-        ctx.info("lexical_rewrite", f"{written}({', '.join(f'{k}={v}' for k, v in resolved)}) is the two-parameter "
-                 f"form of {canon}(obj={tp.params[0][1]})" + ("" if applied else " (not applied: lexical='exact')"),
-                 n.line)
-        if applied:
-            resolved = list(tp.params)
+    if tp is None:
+        return resolved
+    ctx.rewrites.append(tp)
+    applied = ctx.lexical == "lenient"
+    ctx.info("lexical_rewrite", f"{written}({', '.join(f'{k}={v}' for k, v in resolved)}) is the two-parameter "
+             f"form of {canon}(obj={tp.params[0][1]})" + ("" if applied else " (not applied: lexical='exact')"),
+             n.line)
+    return list(tp.params) if applied else resolved
+
+
+def _leaf_ports(n, canon, resolved, ctx) -> list[tuple[str, str]]:
+    """The leaf's parameters in canonical order (``obj``, ``dest``) after the bridge's fallbacks
+    (``target`` for ``obj``; ``dest`` alone for a PLACE_* target); missing/unexpected ones reported."""
     spec = library.params(canon)
     given = dict(resolved)
-    ports: list[tuple[str, str]] = []
-    for k, v in resolved:
+    for k, _v in resolved:
         if k not in spec.accepted:
             if ctx.dialect == THESIS:
                 ctx.warn("unexpected_parameter", f"{canon} ignores attribute [{k}]", n.line)
             else:
                 ctx.err("unexpected_parameter", f"{canon} has no parameter [{k}]", n.line)
     alias = dict(spec.aliases)
+    found: dict[str, str] = {}
     for p in spec.required + spec.optional:
         v = given.get(p)
         if v is None:
             v = next((given[a] for a, target in alias.items() if target == p and a in given), None)
-        if v is None:
-            if p in spec.required:
-                ctx.err("missing_parameter", f"{canon} needs parameter [{p}]", n.line)
-            continue
-        ports.append((p, v))
-    if canon in library.PLACE_PRIMITIVES and "obj" not in dict(ports) and "dest" in dict(ports):
-        # the bridge reads PLACE_* targets from ``dest`` as well
-        ctx.diags[:] = [d for d in ctx.diags if not (d.code == "missing_parameter" and d.line == n.line
-                                                     and "[obj]" in d.message)]
-        ports = [("obj", dict(ports)["dest"])]
+        if v is not None:
+            found[p] = v
+    if canon in library.PLACE_PRIMITIVES and "obj" not in found and "dest" in found:
+        found = {"obj": found["dest"]}  # the bridge reads a PLACE_* target from ``dest`` as well
+    for p in spec.required:
+        if p not in found:
+            ctx.err("missing_parameter", f"{canon} needs parameter [{p}]", n.line)
+    return [(p, found[p]) for p in spec.required + spec.optional if p in found]
+
+
+def _check_values(n, canon, ports, ctx) -> None:
+    """Empty values, unresolved blackboard references, objects not in the scene."""
     for p, v in ports:
         if not v.strip():
             ctx.err("empty_parameter", f"{canon} parameter [{p}] is empty", n.line)
-        elif _is_ref(v):
+        elif is_ref(v):
             if ctx.dialect == THESIS:
                 ctx.err("blackboard_unsupported", f"{canon} {p}={v!r} is an unsubstituted blackboard reference; "
                         "the action fails when ticked", n.line)
@@ -544,8 +524,6 @@ def _leaf(n: ast.Node, written: str, scope: _Scope, ctx: _Ctx) -> ast.Node:
                         "interpreter does not model yet", n.line)
         elif ctx.scene is not None and v.strip() not in ctx.scene:
             ctx.err("unknown_object", f"{canon} {p}={v!r} is not an object of the scene", n.line)
-    tag = n.tag if n.tag in nodes.EXPLICIT_TAGS else canon
-    return ast.Node(tag=tag, id=canon, attrs=keep + tuple(ports), line=n.line)
 
 
 def _thesis_param(n: ast.Node, key: str, conv, ctx: _Ctx):
@@ -587,17 +565,20 @@ def _expand_thesis(n, scope, stack, ctx, depth):
         ctx.err("unsupported_node", f"unknown node type <{tag}> for the thesis executor{hint}", n.line,
                 blocking=True)
         return None
-    if tag == "RetryUntilSuccessful":
-        attempts, ok = _thesis_param(n, "num_attempts", _py_int, ctx)
-    elif tag == "Timeout":
-        timeout, ok = _thesis_param(n, "timeout_sec", _py_float, ctx)
-    else:
-        thr, ok = _thesis_param(n, "success_threshold", _py_int, ctx) if tag == "Parallel" else (None, True)
+    value, ok = None, True
+    if tag in _THESIS_PARAM:
+        key, conv = _THESIS_PARAM[tag]
+        value, ok = _thesis_param(n, key, conv, ctx)
     kids, kids_ok = _expand_children(n, scope, stack, ctx, depth)
     if not (ok and kids_ok):
         return None
-    line = n.line
     keep = (("name", n.attr("name")),) if n.attr("name") is not None else ()
+    return _thesis_equivalent(tag, value, kids, keep, n.line, ctx)
+
+
+def _thesis_equivalent(tag, value, kids, keep, line, ctx) -> ast.Node:
+    """The BT.CPP node(s) behaving like the thesis executor's ``tag`` when every action completes
+    synchronously (its actions block the simulator), with ``value`` its converted parameter."""
     if tag in ("Sequence", "Fallback"):
         if not kids:
             ctx.warn("child_count", f"<{tag}> without children: the executor returns "
@@ -611,26 +592,25 @@ def _expand_thesis(n, scope, stack, ctx, depth):
         if len(kids) > 1:
             ctx.warn("ignored_children", f"<{tag}>: only the first child is ticked", line)
         if tag == "Timeout":
-            if timeout is not None and not (timeout > 0 or timeout != timeout):
-                ctx.warn("bad_parameter_value", f"Timeout timeout_sec={timeout}: fires before the child is "
-                         "ticked", line)
+            if value is not None and not (value > 0 or value != value):
+                ctx.warn("bad_parameter_value", f"Timeout timeout_sec={value}: fires before the child is ticked",
+                         line)
                 return _always(False, line)
             return kids[0]  # actions block, so the wall-clock check never fires: transparent
-        n_att = attempts if attempts is not None and attempts > 0 else -1
+        n_att = value if value is not None and value > 0 else -1
         return ast.Node(tag=tag, id=tag, attrs=keep + (("num_attempts", str(n_att)),), children=kids[:1], line=line)
     # Parallel: ticks every child (actions block), then compares successes with the threshold
-    if thr is None or thr <= 0:
+    forced = tuple(ast.Node(tag="ForceSuccess", id="ForceSuccess", children=(k,), line=k.line) for k in kids)
+    if value is None or value <= 0:
         ctx.warn("thesis_parallel_threshold", "Parallel without success_threshold: the executor counts children "
                  "before they exist, so it always succeeds", line)
-        wrapped = tuple(ast.Node(tag="ForceSuccess", id="ForceSuccess", children=(k,), line=k.line) for k in kids)
-        return ast.Node(tag="Sequence", id="Sequence", attrs=keep, children=wrapped or (_always(True, line),),
+        return ast.Node(tag="Sequence", id="Sequence", attrs=keep, children=forced or (_always(True, line),),
                         line=line)
-    if thr > len(kids):
-        wrapped = tuple(ast.Node(tag="ForceSuccess", id="ForceSuccess", children=(k,), line=k.line) for k in kids)
-        return ast.Node(tag="Sequence", id="Sequence", attrs=keep, children=wrapped + (_always(False, line),),
+    if value > len(kids):
+        return ast.Node(tag="Sequence", id="Sequence", attrs=keep, children=forced + (_always(False, line),),
                         line=line)
     return ast.Node(tag="ParallelAll", id="ParallelAll",
-                    attrs=keep + (("max_failures", str(len(kids) - thr + 1)),), children=kids, line=line)
+                    attrs=keep + (("max_failures", str(len(kids) - value + 1)),), children=kids, line=line)
 
 
 def _always(success: bool, line: int) -> ast.Node:
@@ -753,9 +733,9 @@ def validate(doc: ast.Document | None, *, allowed: Iterable[str] | None = None,
                     if len(tree.nodes) > 1:
                         ctx.warn("ignored_children", f"main tree {main!r} has {len(tree.nodes)} children; only "
                                  "the first is used", tree.line)
-                    expanded = _expand(tree.nodes[0], _Scope(), (main,), ctx, 1)
+                    expanded = _expand(tree.nodes[0], ROOT, (main,), ctx, 1)
             elif tree.root is not None:
-                expanded = _expand(tree.root, _Scope(), (main,), ctx, 1)
+                expanded = _expand(tree.root, ROOT, (main,), ctx, 1)
         if expanded is not None and _tree_depth(expanded) > limits.max_depth:
             ctx.err("too_deep", f"deeper than {limits.max_depth} levels after SubTree expansion", blocking=True)
             expanded = None

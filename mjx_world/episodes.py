@@ -1,7 +1,7 @@
 """Running compiled trees in the world: the world leaf function, batched episodes and verdicts.
 
-* :func:`make_leaf_fn` is the interpreter's leaf function over :class:`EpisodeLeafState` (the world plus the
-  first and last failing primitive). Primitive leaves step the world (:mod:`mjx_world.primitives`), condition
+* :func:`world_leaf` is the interpreter's leaf function over :class:`EpisodeLeafState` (the world, the task and
+  profile tables as arrays, and the first and last failing primitive). Primitive leaves step the world (:mod:`mjx_world.primitives`), condition
   leaves (ids >= 100) query it (:mod:`mjx_world.conditions`).
 * :func:`run_episodes` runs S programs x M instances under ``jit(vmap(vmap(...)))`` and evaluates the goal on
   every final state: :class:`EpisodeResult` arrays [S, M].
@@ -30,11 +30,70 @@ from mjx_world import conditions, failures as F
 from mjx_world.generator import canonical_state
 from mjx_world.goal import compile_goal
 from mjx_world.names import make_resolve_arg
-from mjx_world.primitives import NO_NOISE, PRIMITIVES, NoiseConfig, make_step, statics_from_task
+from mjx_world.primitives import (NO_NOISE, PRIMITIVES, NoiseConfig, ProfileTables, WorldStatics, compile_tables,
+                                  statics_from_task, step_with)
 from mjx_world.state import WorldState
 
 DIALECT = {"omnigibson": "thesis_executor", "strict": "btcpp"}
 DEFAULT_MAX_TICKS = 1000   # the thesis executor's --max-ticks default
+
+
+CAPACITY_BUCKETS = (32, 64, 128, 256)
+
+
+def capacity_bucket(n: int) -> int:
+    """The object capacity a world of ``n`` slots is padded to (one compiled runner per bucket)."""
+    return next(b for b in CAPACITY_BUCKETS if n <= b)
+
+
+def sample_bucket(n: int) -> int:
+    """The number of program rows S is padded to (powers of two from 8), so groups share one compile."""
+    b = 8
+    while b < n:
+        b *= 2
+    return b
+
+
+def pad_state(state: WorldState, capacity: int) -> WorldState:
+    """Pad a (possibly batched) state with absent slots up to ``capacity`` objects."""
+    extra = capacity - state.capacity
+    if extra == 0:
+        return state
+    lead = state.present.ndim - 1
+
+    def pad(x, axes, fill):
+        widths = [(0, 0)] * x.ndim
+        for ax in axes:
+            widths[lead + ax] = (0, extra)
+        return jnp.pad(x, widths, constant_values=fill)
+
+    return state.replace(present=pad(state.present, [0], False), binary=pad(state.binary, [1, 2], False),
+                         unary=pad(state.unary, [1], False), room=pad(state.room, [0], -1),
+                         pose=pad(state.pose, [0], 0.0))
+
+
+def unpad_state(state: WorldState, capacity: int) -> WorldState:
+    """Inverse of :func:`pad_state` (any leading batch axes)."""
+    return state.replace(present=state.present[..., :capacity], binary=state.binary[..., :capacity, :capacity],
+                         unary=state.unary[..., :capacity], room=state.room[..., :capacity],
+                         pose=state.pose[..., :capacity, :])
+
+
+@pytree_dataclass
+class WorldContext:
+    """Everything task- and profile-specific the world leaf needs, as arrays (traced, not closed over)."""
+
+    statics: WorldStatics
+    tables: ProfileTables
+    noise: jax.Array          # float32[P+1] action-failure probability per primitive row
+
+
+def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE,
+                 capacity: int | None = None) -> WorldContext:
+    st = statics_from_task(task)
+    if capacity is not None:
+        st = st.padded(capacity)
+    return WorldContext(st, compile_tables(profile), noise.table())
 
 
 @pytree_dataclass
@@ -42,6 +101,7 @@ class EpisodeLeafState:
     """The interpreter's leaf state for world episodes."""
 
     world: WorldState
+    ctx: WorldContext
     first_fail_node: jax.Array   # int32[] node of the first failing primitive (-1 none)
     first_fail_prim: jax.Array   # int32[] its primitive id
     first_fail_code: jax.Array   # int32[] its failure code
@@ -51,38 +111,34 @@ class EpisodeLeafState:
     n_actions: jax.Array         # int32[] primitive executions
 
 
-def init_leaf_state(world: WorldState) -> EpisodeLeafState:
+def init_leaf_state(world: WorldState, ctx: WorldContext) -> EpisodeLeafState:
     m = jnp.asarray(-1, jnp.int32)
     z = jnp.asarray(0, jnp.int32)
-    return EpisodeLeafState(world, m, m, z, m, m, z, z)
+    return EpisodeLeafState(world, ctx, m, m, z, m, m, z, z)
 
 
-def make_leaf_fn(statics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):
-    """``leaf_fn(leaf_state, node, primitive, args, key) -> (leaf_state, status)`` for the interpreter."""
-    step = make_step(statics, profile, noise)
-
-    def leaf_fn(ls: EpisodeLeafState, node, primitive, args, key):
-        args = jnp.asarray(args, jnp.int32)
-        obj = jnp.where(args[0] != -1, args[0], args[1])          # first given object port
-        world, st_p, code = step(ls.world, primitive, jnp.stack([obj, args[1]]), key)
-        is_cond = primitive >= conditions.CONDITION_BASE
-        st_c = conditions.condition_status(ls.world, primitive, args)
-        failed = ~is_cond & (code != F.NONE)
-        first = failed & (ls.first_fail_code == F.NONE)
-        pick = lambda c, new, old: jnp.where(c, new, old).astype(jnp.int32)
-        ls = EpisodeLeafState(
-            world=jax.tree_util.tree_map(lambda a, b: jnp.where(is_cond, a, b), ls.world, world),
-            first_fail_node=pick(first, node, ls.first_fail_node),
-            first_fail_prim=pick(first, primitive, ls.first_fail_prim),
-            first_fail_code=pick(first, code, ls.first_fail_code),
-            last_fail_node=pick(failed, node, ls.last_fail_node),
-            last_fail_prim=pick(failed, primitive, ls.last_fail_prim),
-            last_fail_code=pick(failed, code, ls.last_fail_code),
-            n_actions=ls.n_actions + (~is_cond).astype(jnp.int32),
-        )
-        return ls, jnp.where(is_cond, st_c, st_p).astype(jnp.int32)
-
-    return leaf_fn
+def world_leaf(ls: EpisodeLeafState, node, primitive, args, key):
+    """The world leaf function (interpreter protocol): primitives step the world, conditions query it."""
+    args = jnp.asarray(args, jnp.int32)
+    obj = jnp.where(args[0] != -1, args[0], args[1])          # first given object port
+    c = ls.ctx
+    world, st_p, code = step_with(ls.world, primitive, jnp.stack([obj, args[1]]), key, c.statics, c.tables, c.noise)
+    is_cond = primitive >= conditions.CONDITION_BASE
+    st_c = conditions.condition_status(ls.world, primitive, args)
+    failed = ~is_cond & (code != F.NONE)
+    first = failed & (ls.first_fail_code == F.NONE)
+    pick = lambda cnd, new, old: jnp.where(cnd, new, old).astype(jnp.int32)
+    ls = ls.replace(
+        world=jax.tree_util.tree_map(lambda a, b: jnp.where(is_cond, a, b), ls.world, world),
+        first_fail_node=pick(first, node, ls.first_fail_node),
+        first_fail_prim=pick(first, primitive, ls.first_fail_prim),
+        first_fail_code=pick(first, code, ls.first_fail_code),
+        last_fail_node=pick(failed, node, ls.last_fail_node),
+        last_fail_prim=pick(failed, primitive, ls.last_fail_prim),
+        last_fail_code=pick(failed, code, ls.last_fail_code),
+        n_actions=ls.n_actions + (~is_cond).astype(jnp.int32),
+    )
+    return ls, jnp.where(is_cond, st_c, st_p).astype(jnp.int32)
 
 
 @pytree_dataclass
@@ -100,52 +156,78 @@ class EpisodeResult:
     first_fail_code: jax.Array       # int32[S, M]
     n_actions: jax.Array       # int32[S, M]  primitive executions
     error: jax.Array           # int32[S, M]  interpreter ERR_* code
-    final: WorldState          # [S, M, ...]  final world states
+    final: WorldState          # [S, M, ...]  final world states (task capacity)
     trace_status: jax.Array    # int32[S, Tt]     root status per tick of the traced instance (-1 after)
     trace_ticked: jax.Array    # int32[S, Tt, L]  leaf nodes ticked per tick of the traced instance
 
 
-@functools.lru_cache(maxsize=64)
-def _episode_fns(task, profile: str, max_ticks: int, noise: NoiseConfig, mode: str):
-    """Cached jitted (batched run, traced single-instance run, goal on instances) for one configuration."""
-    leaf_fn = make_leaf_fn(statics_from_task(task), profile, noise)
+#: Number of times the batched episode runner has been traced (tests prove compiles are shared).
+TRACE_COUNT = {"batched": 0}
+
+
+def _one(program, world, ctx, key, *, max_ticks, mode, record_trace=False):
+    r = interpreter.run(program, init_leaf_state(world, ctx), key, leaf_fn=world_leaf, max_ticks=max_ticks,
+                        mode=mode, record_trace=record_trace)
+    ls = r.leaf_state
+    out = dict(status=r.status, ticks=r.ticks, fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code,
+               fail_node=ls.last_fail_node, first_fail_primitive=ls.first_fail_prim,
+               first_fail_code=ls.first_fail_code, n_actions=ls.n_actions, error=r.error, final=ls.world)
+    return out, (r.trace_status, r.trace_ticked)
+
+
+@functools.lru_cache(maxsize=None)
+def _runners(max_ticks: int, mode: str):
+    """Jitted runners shared by every task and profile (tables are arguments); jit caches per shape."""
+
+    def batched(programs, worlds, ctx, keys):
+        TRACE_COUNT["batched"] += 1
+        f = lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode)[0]
+        return jax.vmap(jax.vmap(f, in_axes=(None, 0, 0)), in_axes=(0, None, 0))(programs, worlds, keys)
+
+    def traced(programs, world, ctx, keys):
+        f = lambda p, k: _one(p, world, ctx, k, max_ticks=max_ticks, mode=mode, record_trace=True)[1]
+        return jax.vmap(f)(programs, keys)
+
+    return jax.jit(batched), jax.jit(traced)
+
+
+@functools.lru_cache(maxsize=None)
+def _goal_fns(task):
+    """Jitted goal over [S, M] final states and over [M] instances (per task: the goal is its structure)."""
     goal = compile_goal(task)
-
-    def one(program, world, key, record_trace=False):
-        r = interpreter.run(program, init_leaf_state(world), key, leaf_fn=leaf_fn, max_ticks=max_ticks,
-                            mode=mode, record_trace=record_trace)
-        sat, terms = goal(r.leaf_state.world)
-        ls = r.leaf_state
-        out = dict(status=r.status, goal_satisfied=sat, goal_terms=terms, ticks=r.ticks,
-                   fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code, fail_node=ls.last_fail_node,
-                   first_fail_primitive=ls.first_fail_prim, first_fail_code=ls.first_fail_code,
-                   n_actions=ls.n_actions, error=r.error, final=ls.world)
-        return out, (r.trace_status, r.trace_ticked)
-
-    batched = jax.jit(jax.vmap(jax.vmap(lambda p, w, k: one(p, w, k)[0], in_axes=(None, 0, 0)),
-                               in_axes=(0, None, 0)))
-    traced = jax.jit(jax.vmap(lambda p, w, k: one(p, w, k, record_trace=True)[1], in_axes=(0, None, 0)))
-    goal_only = jax.jit(jax.vmap(goal))
-    return batched, traced, goal_only
+    return jax.jit(jax.vmap(jax.vmap(goal))), jax.jit(jax.vmap(goal))
 
 
 def run_episodes(programs: program_mod.TickProgram, instances: WorldState, key, *, task, profile: str = "omnigibson",
                  max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, mode: str = "tick_once",
                  trace_instance: int | None = None) -> EpisodeResult:
-    """Run stacked ``programs`` [S] on every one of ``instances`` [M] (one batched, cached, jitted call).
+    """Run stacked ``programs`` [S] on every one of ``instances`` [M] in one batched, jitted call.
 
-    Keys are split per (sample, instance). ``trace_instance``: also record the per-tick trace (root status,
-    leaf nodes ticked) of that instance for every sample.
+    Worlds are padded to a capacity bucket and S to a sample bucket, and the task/profile tables are passed
+    as arrays, so one compiled runner serves every task, profile and tree of the same bucket. Keys are split
+    per (sample, instance). ``trace_instance``: also record the per-tick trace (root status, leaf nodes
+    ticked) of that instance for every sample. The goal is evaluated on every final state.
     """
     s = programs.kind.shape[0]
     m = instances.present.shape[0]
-    batched, traced, _ = _episode_fns(task, profile, int(max_ticks), noise, mode)
-    keys = jax.random.split(key, s * m)
-    keys = keys.reshape((s, m) + keys.shape[1:])
-    out = batched(programs, instances, keys)
+    cap = capacity_bucket(task.capacity)
+    sb = sample_bucket(s)
+    progs = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (sb - s,) + x.shape[1:])]),
+                                   programs) if sb > s else programs
+    worlds = pad_state(instances, cap)
+    ctx = make_context(task, profile, noise, cap)
+    keys = jax.random.split(key, sb * m)
+    keys = keys.reshape((sb, m) + keys.shape[1:])
+    batched, traced = _runners(int(max_ticks), mode)
+    out = batched(progs, worlds, ctx, keys)
+    out = {k: (v[:s] if k != "final" else jax.tree_util.tree_map(lambda x: x[:s], v)) for k, v in out.items()}
+    out["final"] = unpad_state(out["final"], task.capacity)
+    goal_sm, _ = _goal_fns(task)
+    out["goal_satisfied"], out["goal_terms"] = goal_sm(out["final"])
     if trace_instance is not None:
-        one = jax.tree_util.tree_map(lambda x: x[trace_instance], instances)
-        ts, tt = traced(programs, one, keys[:, trace_instance])
+        one = jax.tree_util.tree_map(lambda x: x[trace_instance], worlds)
+        ts, tt = traced(progs, one, ctx, keys[:, trace_instance])
+        ts, tt = ts[:s], tt[:s]
     else:
         ts, tt = jnp.zeros((s, 0), jnp.int32), jnp.zeros((s, 0, 0), jnp.int32)
     return EpisodeResult(trace_status=ts, trace_ticked=tt, **out)
@@ -153,8 +235,7 @@ def run_episodes(programs: program_mod.TickProgram, instances: WorldState, key, 
 
 def goal_on_instances(task, instances: WorldState):
     """(satisfied bool[M], terms bool[M, T]) of the untouched instances (the verdict of trees never run)."""
-    _, _, goal_only = _episode_fns(task, "omnigibson", 1, NO_NOISE, "tick_once")
-    return goal_only(instances)
+    return _goal_fns(task)[1](instances)
 
 
 # ---------------------------------------------------------------------------------------------- compiling
@@ -188,10 +269,12 @@ def _placeholder() -> program_mod.TickProgram:
     return program_mod.compile_tree(node, resolve_leaf=lambda n: (1, -1))
 
 
-def stack_samples(samples: Sequence[Sample]) -> program_mod.TickProgram:
-    """Stack the samples' programs [S] (placeholders for non-runnable ones), padded to one bucket."""
+def stack_samples(samples: Sequence[Sample], bucket: int | None = None) -> program_mod.TickProgram:
+    """Stack the samples' programs [S] (placeholders for non-runnable ones), padded to one bucket (at least
+    ``bucket``, so that several groups can share one compiled runner)."""
     progs = [s.compiled.program if s.runnable else _placeholder() for s in samples]
-    return program_mod.stack(progs)
+    size = max([p.size for p in progs] + [bucket or 0])
+    return program_mod.stack([program_mod.pad(p, size) for p in progs])
 
 
 # ---------------------------------------------------------------------------------------------- verdicts
@@ -232,9 +315,10 @@ def verdict(sample: Sample, task, r: Mapping[str, np.ndarray], goal0: tuple[bool
 
 
 def run_samples(samples: Sequence[Sample], task, instances: WorldState, key, *, profile: str = "omnigibson",
-                max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE) -> list[list[dict]]:
+                max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, bucket: int | None = None
+                ) -> list[list[dict]]:
     """Verdicts [S][M] of compiled samples on instances (one batched call for all runnable samples)."""
-    res = run_episodes(stack_samples(samples), instances, key, task=task, profile=profile, max_ticks=max_ticks,
+    res = run_episodes(stack_samples(samples, bucket), instances, key, task=task, profile=profile, max_ticks=max_ticks,
                        noise=noise)
     host = {k: np.asarray(v) for k, v in res.__dict__.items() if k not in ("final", "trace_status", "trace_ticked")}
     g_sat, g_terms = (np.asarray(x) for x in goal_on_instances(task, instances))

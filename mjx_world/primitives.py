@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bt_compile import status as S
+from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures as F
 from mjx_world import profiles
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
@@ -48,9 +49,10 @@ HAND_OFFSET = np.array([0.0, 0.0, 1.0], np.float32)   # held object relative to 
 ONTOP_DZ, NEXTTO_DX, UNDER_DZ = 0.5, 0.6, -0.3        # placement offsets relative to the support's pose
 
 
-@dataclass(frozen=True)
+@pytree_dataclass
 class WorldStatics:
-    """Static per-task object data (numpy bool[O] each): bddl abilities and object roles. Never traced."""
+    """Per-task object data (bool[O] each): bddl abilities and object roles. Built as numpy arrays; a pytree,
+    so a compiled episode runner takes it as an argument and serves every task of the same capacity."""
 
     openable: np.ndarray
     toggleable: np.ndarray
@@ -66,7 +68,12 @@ class WorldStatics:
 
     @property
     def capacity(self) -> int:
-        return int(self.openable.shape[0])
+        return int(self.openable.shape[-1])
+
+    def padded(self, capacity: int) -> "WorldStatics":
+        """The same statics with False padding slots up to ``capacity``."""
+        extra = capacity - self.capacity
+        return jax.tree_util.tree_map(lambda a: np.pad(np.asarray(a), (0, extra)), self)
 
 
 def make_statics(capacity: int, **masks) -> WorldStatics:
@@ -373,7 +380,7 @@ def evaluate_check(name: str, state: WorldState, st: WorldStatics, t, arg):
 
 
 # ---------------------------------------------------------------------------------------------- dispatch
-@dataclass(frozen=True)
+@pytree_dataclass
 class ProfileTables:
     """The table of one profile compiled to arrays over primitive ids (row P = unknown leaf)."""
 
@@ -399,34 +406,35 @@ def compile_tables(profile: str, names: tuple[str, ...] = PRIMITIVES) -> Profile
                          np.array([r.on_noise == "release" for r in rows]))
 
 
+def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: ProfileTables, probs):
+    """One primitive execution with every table a (possibly traced) argument, so one compiled program
+    serves every task and profile: ``-> (state, status, code)``. ``probs``: float32[P+1] noise per row."""
+    n = tb.retarget.shape[0] - 1
+    row = jnp.where((primitive >= 0) & (primitive < n), primitive, n)
+    arg = jnp.asarray(args, jnp.int32)[0]
+    t = jnp.where(jnp.asarray(tb.retarget)[row] & (arg == state.held) & (arg >= 0) & (state.agent_near >= 0),
+                  state.agent_near, arg)
+    oks_all = _all_checks(state, st, t, arg)                                       # bool[NC]
+    idx = jnp.asarray(tb.checks)[row]                                              # int32[K]
+    oks = jnp.where(idx >= 0, oks_all[jnp.clip(idx, 0)], True)                     # bool[K]
+    ok = jnp.all(oks)
+    first = jnp.argmin(oks)
+    noisy = jax.random.uniform(key) < jnp.asarray(probs)[row]
+    done = _effect(state, st, t, jnp.asarray(tb.effect)[row])
+    released = _release(state, st)
+    fail_release = jnp.where(ok, noisy & jnp.asarray(tb.noise_release)[row], jnp.asarray(tb.release)[row, first])
+    out = _select(ok & ~noisy, done, _select(fail_release, released, state))
+    code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
+    status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
+    return out, status, code
+
+
 def make_step(st: WorldStatics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):
     """``step(state, primitive_id, args, key) -> (state, status, code)`` for a traced primitive id (ids outside
     the library, e.g. ``UNKNOWN_LEAF``, fail as ``unknown_primitive``). One fused computation for all rows."""
     tb = compile_tables(profile)
-    probs = jnp.asarray(noise.table())
-    n = len(PRIMITIVES)
-
-    def step(state: WorldState, primitive, args, key):
-        row = jnp.where((primitive >= 0) & (primitive < n), primitive, n)
-        arg = jnp.asarray(args, jnp.int32)[0]
-        t = jnp.where(jnp.asarray(tb.retarget)[row] & (arg == state.held) & (arg >= 0) & (state.agent_near >= 0),
-                      state.agent_near, arg)
-        oks_all = _all_checks(state, st, t, arg)                                   # bool[NC]
-        idx = jnp.asarray(tb.checks)[row]                                          # int32[K]
-        oks = jnp.where(idx >= 0, oks_all[jnp.clip(idx, 0)], True)                 # bool[K]
-        ok = jnp.all(oks)
-        first = jnp.argmin(oks)
-        noisy = (jax.random.uniform(key) < probs[row]) if noise.active else jnp.asarray(False)
-        done = _effect(state, st, t, jnp.asarray(tb.effect)[row])
-        released = _release(state, st)
-        fail_release = jnp.where(ok, noisy & jnp.asarray(tb.noise_release)[row], jnp.asarray(tb.release)[row, first])
-        failed_state = _select(fail_release, released, state)
-        out = _select(ok & ~noisy, done, failed_state)
-        code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
-        status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
-        return out, status, code
-
-    return step
+    probs = noise.table()
+    return lambda state, primitive, args, key: step_with(state, primitive, args, key, st, tb, probs)
 
 
 def primitive_fn(name: str, st: WorldStatics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):

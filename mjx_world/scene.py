@@ -51,7 +51,8 @@ CAMERA_PITCH = 25.0      # degrees below horizontal
 HAND_OFFSET = (0.45, 0.0, 0.9)   # held object relative to the agent base, in the agent's heading frame
 APPROACH = 0.9           # m between the agent's base and the face of its target (layout_state)
 HIDDEN_X = -200.0        # absent objects are parked on the ground plane far out of view
-FLOOR_SPOT = 0.6         # m spacing of loose objects on a room's floor
+FLOOR_GAP = 0.4          # m between loose objects standing in a row on a room's floor
+FLOOR_ROW = 1.0          # m between such rows
 
 # Layout relations, highest priority first: an object takes its pose from the first one that holds.
 LAYOUT_RELATIONS = ("inside", "ontop", "overlaid", "draped", "under", "nextto", "attached", "touching")
@@ -384,7 +385,7 @@ def _mjcf(task, kind, gkind, ext, wall, home, hidden, openable, room_min, room_s
     <map znear="0.02" zfar="3"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
   </visual>
-  <default><geom density="300" friction="1 0.01 0.001" solref="0.01 1"/></default>
+  <default><geom density="300" friction="1 0.01 0.001" solref="0.01 1" margin="0.01" gap="0.01"/></default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.75 0.82 0.9" rgb2="0.35 0.4 0.5"
              width="64" height="64"/>
@@ -470,7 +471,7 @@ def layout_state(scene: Scene, state: WorldState, *, place_agent: bool = True, p
     relation in :data:`LAYOUT_RELATIONS` order: ``inside`` -> on the container's inner bottom, ``ontop``
     (/overlaid/draped) -> on the support's top, ``under`` -> on the floor below the parent, ``nextto``
     (/attached/touching) -> beside the parent; siblings of one parent spread on a grid over its footprint.
-    Loose objects and those ``ontop`` a floor stand in a row along the front of their room; the held object
+    Loose objects and those ``ontop`` a floor stand in rows along the front of their room; the held object
     is at :func:`hand_position`. Stacks resolve within ``passes`` iterations. ``place_agent`` also moves the
     agent to stand ``APPROACH`` m in front (-y) of ``agent_near`` (or the front of its room).
     """
@@ -504,11 +505,13 @@ def layout_state(scene: Scene, state: WorldState, *, place_agent: bool = True, p
     room = jnp.where(on_floor, floor_room, jnp.where(state.room >= 0, state.room, state.agent_room))
     room = jnp.clip(room, 0, n_rooms - 1)
     same_room = (room[:, None] == room[None, :]) & loose[:, None] & loose[None, :]
-    spot = jnp.sum(same_room & earlier, axis=1)
     centre, rhalf = jnp.asarray(scene.room_centre), jnp.asarray(scene.room_half)
-    per_row = jnp.maximum(jnp.floor((2 * rhalf[room, 0] - 1.0) / FLOOR_SPOT), 1)
-    floor_xy = jnp.stack([centre[room, 0] - rhalf[room, 0] + 0.5 + jnp.mod(spot, per_row) * FLOOR_SPOT,
-                          centre[room, 1] - rhalf[room, 1] + 0.6 + jnp.floor_divide(spot, per_row) * FLOOR_SPOT],
+    # cumulative width of the earlier loose objects of the room, wrapped into rows of the room's width
+    run = jnp.sum(jnp.where(same_room & earlier, size[None, :, 0] + FLOOR_GAP, 0.0), axis=1)
+    usable = jnp.maximum(2 * rhalf[room, 0] - 2 * FLOOR_GAP, 1.0)
+    row_idx = jnp.floor(run / usable)
+    floor_xy = jnp.stack([centre[room, 0] - rhalf[room, 0] + FLOOR_GAP + jnp.mod(run, usable) + half[:, 0],
+                          centre[room, 1] - rhalf[room, 1] + FLOOR_GAP + half[:, 1] + row_idx * FLOOR_ROW],
                          axis=1)
     floor_pos = jnp.concatenate([floor_xy, half[:, 2:3]], axis=1)
 
@@ -538,9 +541,11 @@ def layout_state(scene: Scene, state: WorldState, *, place_agent: bool = True, p
         front_of = pose[near] - jnp.array([0.0, 1.0, 0.0]) * (half[near, 1] + APPROACH)
         front_room = centre[ar] - jnp.array([0.0, 1.0, 0.0]) * (rhalf[ar, 1] - 1.0)
         agent_pos = jnp.where(state.agent_near >= 0, front_of, front_room) * jnp.array([1.0, 1.0, 0.0])
+    agent_slot = jnp.arange(o) == scene.agent_slot
+    pose = jnp.where(agent_slot[:, None], agent_pos + jnp.array([0.0, 0.0, 1.0]) * half[:, 2:3], pose)
     out = state.replace(pose=pose, agent_pos=agent_pos.astype(jnp.float32))
     held = state.held
-    hand = hand_position(scene, out) + jnp.array([0.0, 0.0, 0.0])
+    hand = hand_position(scene, out)
     is_held = (jnp.arange(o) == held) & (held >= 0)
     return out.replace(pose=jnp.where(is_held[:, None], hand[None, :], pose))
 
@@ -604,7 +609,8 @@ def data_to_poses(scene: Scene, data: mjx.Data, state: WorldState) -> WorldState
 
 # ------------------------------------------------------------------------------------------- instances
 def initial_state(task, instance: int = 0, seed: int = 0) -> WorldState:
-    """Instance ``instance`` of ``task``: ``mjx_world.generator``'s when it exists (instance 0 = canonical),
+    """Instance ``instance`` of ``task``: ``mjx_world.generator.sample_instances(task, PRNGKey(seed), I + 1)[I]``
+    when the generator exists (instance 0 = the canonical init),
     else the BDDL init applied literally (the seam until the generator lands)."""
     try:
         from mjx_world import generator as gen
@@ -613,8 +619,8 @@ def initial_state(task, instance: int = 0, seed: int = 0) -> WorldState:
     if gen is not None:
         if instance == 0:
             return gen.canonical_state(task)
-        keys = jax.random.split(jax.random.PRNGKey(seed), instance + 1)
-        return gen.make_generator(task)(keys[instance])
+        batch = gen.sample_instances(task, jax.random.PRNGKey(seed), instance + 1)
+        return jax.tree_util.tree_map(lambda x: x[instance], batch)
     return literal_init_state(task)
 
 

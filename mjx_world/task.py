@@ -288,7 +288,7 @@ def _expand_objects(parsed_objects: Mapping[str, list[str]], n_wildcard: int):
     wildcards: dict[str, tuple[int, ...]] = {}
     for synset, insts in parsed_objects.items():
         next_num = max((n for n in map(_instance_number, insts) if n is not None), default=0) + 1
-        for inst in insts:
+        for inst in dict.fromkeys(insts):   # a repeated instance is one object (bddl's scope is a dict)
             if not inst.endswith("_*"):
                 names.append(inst)
                 syns.append(synset)

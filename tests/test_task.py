@@ -309,3 +309,11 @@ def test_compile_condition_accepts_bddl_text_and_lists():
         compile_condition("(open no_such_object.n.01_1)", t)
     gm = t.goal_mask
     assert gm[car] and gm[f3] and not gm[t.slot("sack.n.01_1")] and not gm[t.is_distractor].any()
+
+
+def test_repeated_instance_is_one_slot():
+    """passing_out_drinks lists ``beer_bottle.n.01_1`` twice in :objects; bddl's scope holds it once."""
+    t = load_task("passing_out_drinks")
+    assert t.object_names.count("beer_bottle.n.01_1") == 1
+    assert t.object_names.count("wineglass.n.01_1") == 1
+    assert len(set(t.object_names[:t.n_objects])) == t.n_objects

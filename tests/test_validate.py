@@ -289,6 +289,13 @@ def test_namespaces_btcpp_ignores_thesis_rejects():
     assert not v.runnable and v.failure_class == "unsupported_node"
 
 
+def test_thesis_condition_as_action_fails_at_tick():
+    v = V(R('<Action ID="IS_OPEN" obj="fridge"/>'), **TH)
+    assert v.runnable and errors(v) == ["unknown_leaf"]
+    assert make_resolve_leaf("exact", "thesis_executor")(v.expanded) == (nodes.Kind.ACTION, -1)
+    assert make_resolve_leaf("exact", "btcpp")(v.expanded) == (nodes.Kind.CONDITION, 100)
+
+
 def test_thesis_unknown_action_is_an_error_but_runnable():
     v = V(R('<Action ID="SET_ON" obj="table"/>'), **TH)
     assert v.runnable and not v.ok and v.error_class == "unknown_primitive" and v.failure_class is None
@@ -522,3 +529,27 @@ def test_differential_against_btcpp(main, sub, main_attr):
 def test_documents_against_btcpp(xml):
     ours = V(xml)
     assert ours.runnable == btcpp_builds(xml), ours.diagnostics
+
+
+def test_builtin_registry_matches_btcpp():
+    """Every name nodes.BUILTINS registers is recognised by BT.CPP, and the v3 / later-version names are not."""
+    def recognised(name):
+        f = bt.BehaviorTreeFactory()
+        try:
+            f.create_tree_from_text(f'<root BTCPP_format="4"><BehaviorTree ID="M"><{name}/></BehaviorTree></root>')
+            return True
+        except Exception as exc:
+            return "not recognized" not in str(exc)
+    for name in nodes.BUILTINS:
+        assert recognised(name), name
+    for name in list(nodes.V3_NAMES) + ["TryCatch", "ManualSelector", "Switch7"]:
+        assert not recognised(name), name
+
+
+def test_code_table_documents_every_code():
+    import re as _re
+
+    import bt_compile.diagnostics as D
+    documented = set(_re.findall(r"^\| ``(\w+)`` \|", D.__doc__, _re.M))
+    assert documented == set(CODES)
+    assert set(CODE_CLASS.values()) - {None} <= set(D.CLASS_ORDER)

@@ -91,7 +91,7 @@ PREDICATE_ACTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 
 _PHRASE = {
     "inside": "inside", "ontop": "on top of", "nextto": "next to", "under": "under", "overlaid": "laid over",
-    "covered": "covered with", "filled": "filled with", "contains": "containing", "saturated": "soaked with",
+    "covered": "covered with", "filled": "filled with", "saturated": "soaked with",
     "attached": "attached to", "draped": "draped over",
 }
 _UNARY = {"toggled_on": ("turned on", "turned off"), "open": ("open", "closed"), "folded": ("folded", "unfolded"),
@@ -276,6 +276,10 @@ def _name(task, term: str, env: Mapping[str, str], names: Mapping[int, str]) -> 
 def _atom_text(task, atom: Sequence, env, names, positive: bool) -> str:
     pred, args = atom[0], atom[1:]
     a = _name(task, args[0], env, names) if args else ""
+    if pred == "real" and len(args) == 1:
+        return f"{a} {'exists' if positive else 'no longer exists'}"
+    if pred == "contains" and len(args) == 2:
+        return f"{a} {'contains' if positive else 'does not contain'} {_name(task, args[1], env, names)}"
     if len(args) == 1:
         if pred in _UNARY:
             return f"{a} is {_UNARY[pred][0 if positive else 1]}"

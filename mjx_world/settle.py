@@ -1,0 +1,173 @@
+"""Optional physics check: settle an instance's placements with ``mjx.step`` and re-check the predicates.
+
+The symbolic relations are the hot path; this mode asks whether the poses that realise them are physically
+plausible. ``settle_and_check(scene, state, n_steps)`` writes the instance into MJX data
+(:func:`mjx_world.scene.poses_to_data`), evaluates the geometric predicates as placed, steps the physics
+``n_steps`` (at least 1) times, reads the free bodies' poses back and evaluates them again. Everything is pure and
+fixed-shape, so ``jax.jit(jax.vmap(...))`` runs many instances at once (:func:`make_settle_batch`).
+
+Geometric predicates (axis-aligned boxes of the scene's sizes around the settled centres; rotation ignored):
+
+* ``ontop(a, b)``: a's bottom is within [-PENETRATION_TOL, GAP_TOL] of b's top, their footprints overlap,
+  and MJX reports a contact between them (for a floor: the ground plane, inside the floor's room);
+* ``inside(a, b)``: a's centre lies within b's box;
+* ``nextto(a, b)``: their footprints are at most ``NEXTTO_GAP`` apart horizontally (and do not overlap),
+  with overlapping height ranges.
+
+Checked pairs: a is a present, not-held free body; b is a present body (furniture, floor or free); a != b.
+"""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from bt_compile.pytree import pytree_dataclass
+from mjx_world import scene as scene_lib
+from mjx_world.predicates import BINARY_SLOT
+from mjx_world.state import WorldState
+
+CHECKED = ("ontop", "inside", "nextto")
+_CHECKED_SLOTS = np.array([BINARY_SLOT[r] for r in CHECKED])
+PENETRATION_TOL = 0.02   # m an object may sink into its support and still be "on" it
+GAP_TOL = 0.03           # m an object may hover above its support and still be "on" it
+CONTACT_TOL = 0.01       # m: a contact with dist below this counts as touching
+NEXTTO_GAP = 0.25        # m largest horizontal gap between footprints for "nextto"
+DEFAULT_STEPS = 200      # 1 s at the scene's 5 ms timestep
+# XLA options that cut the (large) compile time of mjx.step on CPU at a small runtime cost.
+FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+
+
+@pytree_dataclass
+class GeometricCheck:
+    """Agreement of the symbolic relations with the geometry. Relation axis R = len(CHECKED) = 3."""
+    geometric: jax.Array    # bool[R, O, O] predicates evaluated on the settled poses
+    placed: jax.Array       # bool[R, O, O] the same on the poses as placed (before stepping)
+    symbolic: jax.Array     # bool[R, O, O] state.binary of the CHECKED relations
+    checked: jax.Array      # bool[O, O]    pairs the check applies to
+    agree: jax.Array        # bool[R, O, O] geometric == symbolic on checked pairs (True elsewhere)
+    holds: jax.Array        # bool[R, O, O] symbolic -> geometric after settling (a claim is realised)
+    holds_placed: jax.Array  # bool[R, O, O] symbolic -> geometric as placed (floating / sunk placements fail)
+    displacement: jax.Array  # float32[O]   how far each free body moved while settling (m)
+
+    def relation(self, name: str) -> jax.Array:
+        """bool[..., O, O] agreement of one relation."""
+        return self.agree[..., CHECKED.index(name), :, :]
+
+
+def contacts(scene: scene_lib.Scene, data: mjx.Data) -> tuple[jax.Array, jax.Array]:
+    """(touching bool[O, O] between slots, on_ground bool[O]) from MJX's contact list of ``data``."""
+    o = scene.capacity
+    con = data._impl.contact
+    geom_slot = jnp.asarray(np.append(scene.geom_slot, -1))
+    g1, g2 = con.geom[:, 0], con.geom[:, 1]
+    s1 = jnp.where(geom_slot[g1] >= 0, geom_slot[g1], o)
+    s2 = jnp.where(geom_slot[g2] >= 0, geom_slot[g2], o)
+    close = con.dist < CONTACT_TOL
+    touch = jnp.zeros((o + 1, o + 1), bool).at[s1, s2].max(close)
+    touch = (touch | touch.T)[:o, :o]
+    ground = scene.ground_geom
+    on_ground = jnp.zeros((o + 1,), bool)
+    on_ground = on_ground.at[jnp.where(g1 == ground, s2, o)].max(close)
+    on_ground = on_ground.at[jnp.where(g2 == ground, s1, o)].max(close)
+    return touch, on_ground[:o]
+
+
+def geometric_relations(scene: scene_lib.Scene, pose, touch, on_ground) -> jax.Array:
+    """bool[3, O, O]: ontop / inside / nextto of the boxes centred at ``pose`` (float32[O, 3])."""
+    o = scene.capacity
+    half = jnp.asarray(scene.size) / 2
+    is_floor = jnp.asarray(scene.slot_kind == scene_lib.FLOOR)
+    lo, hi = pose - half, pose + half
+    a_bottom, b_top = lo[:, None, 2], hi[None, :, 2]
+    d = jnp.abs(pose[:, None, :] - pose[None, :, :])            # [O, O, 3]
+    reach = half[:, None, :] + half[None, :, :]
+    overlap_xy = jnp.all(d[..., :2] < reach[..., :2], axis=-1)
+    gap = a_bottom - b_top
+    resting = (gap >= -PENETRATION_TOL) & (gap <= GAP_TOL)
+    # floors: the ground plane at z = 0 inside the floor's room
+    room = jnp.clip(jnp.asarray(scene.room_of_slot), 0, scene.room_centre.shape[0] - 1)
+    centre, rhalf = jnp.asarray(scene.room_centre)[room], jnp.asarray(scene.room_half)[room]
+    in_room = jnp.all(jnp.abs(pose[:, None, :2] - centre[None, :, :2]) <= rhalf[None, :, :], axis=-1)
+    on_floor = (jnp.abs(lo[:, None, 2]) <= GAP_TOL) & in_room & on_ground[:, None]
+    ontop = jnp.where(is_floor[None, :], on_floor, resting & overlap_xy & touch)
+    inside = jnp.all(jnp.abs(pose[:, None, :] - pose[None, :, :]) <= half[None, :, :], axis=-1) & ~is_floor[None]
+    h_gap = jnp.max(d[..., :2] - reach[..., :2], axis=-1)
+    z_overlap = d[..., 2] < reach[..., 2]
+    nextto = (h_gap >= 0) & (h_gap <= NEXTTO_GAP) & z_overlap & ~is_floor[None] & ~is_floor[:, None]
+    off_diag = ~jnp.eye(o, dtype=bool)
+    return jnp.stack([ontop, inside, nextto]) & off_diag[None]
+
+
+def checked_pairs(scene: scene_lib.Scene, state: WorldState) -> jax.Array:
+    """bool[O, O]: pairs (a, b) the check covers (a a present, not-held free body; b a present body)."""
+    o = scene.capacity
+    kind = jnp.asarray(scene.slot_kind)
+    shown = scene_lib.visible(scene, state)
+    a_ok = shown & (kind == scene_lib.FREE) & (jnp.arange(o) != state.held)
+    b_ok = shown & (kind != scene_lib.AGENT)
+    return a_ok[:, None] & b_ok[None, :] & ~jnp.eye(o, dtype=bool)
+
+
+def settle_and_check(scene: scene_lib.Scene, state: WorldState, n_steps: int = DEFAULT_STEPS
+                     ) -> tuple[WorldState, GeometricCheck]:
+    """Settle ``state``'s placements for ``n_steps`` MJX steps; return the state with the settled poses and
+    the :class:`GeometricCheck` of its ontop/inside/nextto relations. Pure; jit/vmap it (``n_steps`` static)."""
+    m = scene.mjx_model
+    o = scene.capacity
+    d = scene_lib.poses_to_data(scene, state, kinematics=False)
+    placed_pose = _slot_positions(scene, d, state)
+
+    # one mjx.step graph: step i's contacts are those of the poses before it, so step 0's contacts are the
+    # placed poses' and the last step's are (one 5 ms step stale) the settled ones'
+    def body(i, carry):
+        x, touch0, ground0 = carry
+        x = mjx.step(m, x)
+        touch, ground = contacts(scene, x)
+        first = i == 0
+        return x, jnp.where(first, touch0 | touch, touch0), jnp.where(first, ground0 | ground, ground0)
+
+    init = (d, jnp.zeros((o, o), bool), jnp.zeros((o,), bool))
+    d, touch0, ground0 = jax.lax.fori_loop(0, max(n_steps, 1), body, init)
+    placed = geometric_relations(scene, placed_pose, touch0, ground0)
+    settled = scene_lib.data_to_poses(scene, d, state)
+    geometric = geometric_relations(scene, settled.pose, *contacts(scene, d))
+    symbolic = state.binary[_CHECKED_SLOTS]
+    checked = checked_pairs(scene, state)
+    agree = jnp.where(checked[None], geometric == symbolic, True)
+    holds = jnp.where(checked[None], ~symbolic | geometric, True)
+    holds_placed = jnp.where(checked[None], ~symbolic | placed, True)
+    moved = jnp.linalg.norm(settled.pose - state.pose, axis=-1)
+    free = jnp.asarray(scene.slot_kind == scene_lib.FREE) & state.present
+    report = GeometricCheck(geometric=geometric, placed=placed, symbolic=symbolic, checked=checked, agree=agree,
+                            holds=holds, holds_placed=holds_placed,
+                            displacement=jnp.where(free, moved, 0.0).astype(jnp.float32))
+    return settled, report
+
+
+def _slot_positions(scene, data, state):
+    """float32[O, 3] the poses the data shows (the held object at the hand, others at ``state.pose``)."""
+    return scene_lib.data_to_poses(scene, data, state.replace(held=jnp.asarray(-1, jnp.int32))).pose
+
+
+def make_settle_batch(scene: scene_lib.Scene, n_steps: int = DEFAULT_STEPS, *, fast_compile: bool = True):
+    """``fn(states) -> (states, GeometricCheck)`` over a leading instance axis: ``jit(vmap(settle_and_check))``.
+
+    ``fast_compile`` lowers XLA's CPU optimisation level (compiling ``mjx.step`` otherwise takes minutes on a
+    small CPU); the function compiles on first call for a batch shape."""
+    fn = jax.jit(jax.vmap(functools.partial(settle_and_check, scene, n_steps=n_steps)))
+    if not fast_compile:
+        return fn
+    compiled = {}
+
+    def run(states: WorldState):
+        shapes = jax.tree_util.tree_map(lambda x: (x.shape, x.dtype), states)
+        key = str(shapes)
+        if key not in compiled:
+            compiled[key] = fn.lower(states).compile(compiler_options=FAST_COMPILE)
+        return compiled[key](states)
+
+    return run
