@@ -64,12 +64,15 @@ class TreeNode:
 
 @dataclass(frozen=True)
 class Episode:
-    """Outcome of one episode: root status (``bt_compile.status`` int), goal, ticks, leaf executions."""
+    """Outcome of one episode: root status (``bt_compile.status`` int), goal, ticks, leaf calls (conditions
+    included), primitive executions (the JAX path's ``n_actions``) and the last failing primitive's code."""
 
     bt_status: int
     goal_satisfied: bool
     ticks: int
     leaf_executions: int
+    primitive_executions: int = 0
+    fail_code: int = 0
 
     @property
     def success(self) -> bool:
@@ -90,11 +93,17 @@ class BaselineRun:
 
     @property
     def leaf_executions_per_s(self) -> float:
+        """Primitive executions (world steps) per second: the JAX path's ``leaf_executions`` (``n_actions``)."""
+        return sum(e.primitive_executions for e in self.episodes) / self.seconds
+
+    @property
+    def leaf_calls_per_s(self) -> float:
+        """Leaf callbacks per second, condition leaves included."""
         return sum(e.leaf_executions for e in self.episodes) / self.seconds
 
     def figures(self) -> dict:
         return {"episodes_per_s": self.episodes_per_s, "leaf_executions_per_s": self.leaf_executions_per_s,
-                "instances": len(self.episodes), "seconds": self.seconds,
+                "leaf_calls_per_s": self.leaf_calls_per_s, "instances": len(self.episodes), "seconds": self.seconds,
                 "success_rate": float(np.mean([e.success for e in self.episodes])) if self.episodes else 0.0}
 
 
@@ -131,16 +140,32 @@ def leaves(root: TreeNode) -> list[TreeNode]:
 
 
 class WorldSlot:
-    """The world the leaves act on; the episode loop swaps it, the leaf callbacks read it."""
+    """The world the leaves act on; the episode loop swaps it (:meth:`start`), the leaf callbacks read it.
+    Counts leaf calls and primitive executions and keeps the last failing primitive's code, as the JAX world
+    leaf does."""
 
     def __init__(self):
-        self.world = None
+        self.start(None)
+
+    def start(self, world) -> None:
+        self.world = world
         self.leaf_executions = 0
+        self.primitive_executions = 0
+        self.fail_code = 0
 
     def execute(self, node: TreeNode) -> int:
         self.leaf_executions += 1
-        status, _code = self.world.execute(node.primitive, node.args)
+        status, code = self.world.execute(node.primitive, node.args)
+        if node.kind != int(Kind.CONDITION):
+            self.primitive_executions += 1
+            if code:
+                self.fail_code = int(code)
         return int(status)
+
+    def episode(self, bt_status: int, ticks: int) -> Episode:
+        """The finished episode's record (the goal is evaluated on the world now)."""
+        return Episode(bt_status, bool(self.world.goal_satisfied()), ticks, self.leaf_executions,
+                       self.primitive_executions, self.fail_code)
 
 
 # ------------------------------------------------------------------------------------------ BT.CPP
@@ -150,11 +175,10 @@ _PARAM_PORTS = {int(Kind.RETRY): ("num_attempts",), int(Kind.REPEAT): ("num_cycl
 
 
 def btcpp_xml(root: TreeNode) -> str:
-    """BT.CPP v4 XML of a rebuilt program: builtins with their parameters, leaves named ``L<index>``."""
+    """BT.CPP v4 XML of a rebuilt program: builtins with their parameters, leaves ``<ID name="L<index>"/>``."""
     def emit(node: TreeNode) -> str:
-        if node.is_leaf:
-            tag = "Condition" if node.kind == int(Kind.CONDITION) else "Action"
-            return f'<{tag} ID="{_leaf_type(node)}" name="L{node.index}"/>'
+        if node.is_leaf:   # compact v4 form (behaviortreepy rejects <Condition ID=..> under ReactiveSequence)
+            return f'<{_leaf_type(node)} name="L{node.index}"/>'
         name = _BUILTIN_NAME[node.kind]
         ports = _PARAM_PORTS.get(node.kind, ())
         if node.kind == int(Kind.RUN_ONCE):
@@ -205,14 +229,14 @@ class BtcppDriver:
                          bt.NodeStatus.SKIPPED: S.SKIPPED}
 
     def run(self, world, max_ticks: int) -> Episode:
-        self.slot.world, self.slot.leaf_executions = world, 0
+        self.slot.start(world)
         status, ticks = self._running, 0
         while status == self._running and ticks < max_ticks:
             status = self.tree.tick_once()
             ticks += 1
         if status == self._running:
             self.tree.halt_tree()
-        return Episode(self._from_bt[status], bool(world.goal_satisfied()), ticks, self.slot.leaf_executions)
+        return self.slot.episode(self._from_bt[status], ticks)
 
 
 # ------------------------------------------------------------------------------------------ py_trees
@@ -261,7 +285,7 @@ class PyTreesDriver:
         raise NotImplementedError(f"py_trees baseline: no mapping for {_BUILTIN_NAME.get(k, k)}")
 
     def run(self, world, max_ticks: int) -> Episode:
-        self.slot.world, self.slot.leaf_executions = world, 0
+        self.slot.start(world)
         running = self._pt.common.Status.RUNNING
         ticks = 0
         while ticks < max_ticks:
@@ -271,8 +295,7 @@ class PyTreesDriver:
                 break
         if self.root.status == running:
             self.root.stop(self._pt.common.Status.INVALID)
-        return Episode(self._from_pt[self.root.status], bool(world.goal_satisfied()), ticks,
-                       self.slot.leaf_executions)
+        return self.slot.episode(self._from_pt[self.root.status], ticks)
 
 
 def _pt_leaf(pt, slot: WorldSlot, node: TreeNode):

@@ -1,24 +1,34 @@
 """A classical symbolic planner over the btbatch world: the "full state knowledge" ceiling row.
 
-``plan(task, state=None, *, profile, variant, max_depth)`` runs greedy best-first search over primitive
-applications on the plain-Python reference world (:class:`mjx_world.reference.ReferenceWorld`, the same
-semantics table as the JAX world), with the world's own BDDL goal evaluation as the goal test, and emits a
-BehaviorTree.CPP v4 XML plan that names objects the way the thesis' models did (BDDL generic names such as
-``radio_receiver`` when the world's name resolution maps them back to the same object, else instance ids).
+``plan(task, state=None, *, profile, variant, max_depth, max_expansions)`` runs greedy best-first search on
+the symbolic world state. Successors apply primitives with the world's own step
+(:func:`mjx_world.primitives.step_with`, the function the episode runner ticks, under the same profile and
+no noise), so a plan found is valid in the simulator by construction; the goal test is the compiled BDDL
+goal (:func:`mjx_world.goal.compile_goal`). The plan is emitted as BehaviorTree.CPP v4 XML that names
+objects the way the thesis' models did (BDDL generic names such as ``radio_receiver`` when the world's name
+resolution maps them back to the same object, else instance ids).
+
+Speed: one expansion evaluates every candidate step of a state in two batched calls of one jitted, vmapped
+step whose task and profile tables are arguments (as in :func:`mjx_world.episodes.run_episodes`), padded to
+a capacity bucket and a candidate bucket, so every task of a bucket shares one compile.
 
 Search (why it scales to the thesis' 6-object container tasks):
 
 * **Relevance pruning.** Only objects the goal mentions (constants and quantifier domains) and the
-  containers/supports they start in are acted on; only the placement primitives whose relation occurs in the
-  goal are tried, plus RELEASE to free the hand.
+  containers/supports they start in are acted on; only the placement primitives that can change a goal
+  predicate (``mjx_world.coverage.PRIMITIVE_EFFECTS``) are tried, plus RELEASE to free the hand.
 * **Macro steps.** Each step is "NAVIGATE_TO(x) (unless already near x), then PRIMITIVE(x)", as the thesis'
   trees are written; under ``strict`` this also satisfies reachability.
 * **Only successful steps are edges** (a plan is a Sequence: any failure fails the tree); states are
   deduplicated on their symbolic facts (relations, hand, last navigation target).
 * **Heuristic**: a relaxed action count over the goal expression (:func:`goal_distance`), ties broken by
-  depth, so plateaus (grasp-then-place) are searched breadth-first.
+  depth, so plateaus (grasp-then-place) are searched breadth-first. Under ``strict`` a closed destination
+  costs one OPEN more (placing inside needs it open there), so the search opens containers before filling.
 
 Output node types: Sequence, Fallback, RetryUntilSuccessful and Action only (the thesis executor's set).
+
+CLI: ``python -m bench.planner ACTIVITY`` prints a plan; ``python -m bench.planner --tasks all --budget N
+[--limit K] --json`` reports how many runnable activities are solved within N expanded states each.
 """
 from __future__ import annotations
 
@@ -76,6 +86,7 @@ class StateView:
     unary: np.ndarray    # bool[NU, O]
     present: np.ndarray  # bool[O]
     held: int            # slot in hand, -1 if empty
+    closed: np.ndarray | None = None  # bool[O] closed openables, where placing inside needs them open (strict)
 
 
 def _slot(term, env: dict) -> int:
@@ -96,7 +107,9 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool) -> float:
         return 0.0
     if atom.pred in _PLACEMENT and len(atom.args) == 2:
         in_hand = _slot(atom.args[0], env) == view.held
-        return (1.0 if in_hand else 2.0) if want else (0.0 if in_hand else 1.0)
+        shut = (want and atom.pred == "inside" and view.closed is not None
+                and bool(view.closed[_slot(atom.args[1], env)]))
+        return ((1.0 if in_hand else 2.0) + shut) if want else (0.0 if in_hand else 1.0)
     return 1.0
 
 
@@ -157,9 +170,13 @@ def goal_distance(task, view: StateView) -> float:
 
 
 # ------------------------------------------------------------------------------------------ successors
-def _as_view(state) -> StateView:
-    return StateView(binary=np.asarray(state.binary, bool), unary=np.asarray(state.unary, bool),
-                     present=np.asarray(state.present, bool), held=int(state.held))
+def _as_view(state, openable: np.ndarray | None = None) -> StateView:
+    """The heuristic's view of ``state``; ``openable`` (bool[O], given where placing inside needs an open
+    container) makes a closed destination cost one OPEN more, so the search opens before it fills."""
+    unary = np.asarray(state.unary, bool)
+    closed = None if openable is None else openable & ~unary[predicates.UNARY_SLOT["open"]]
+    return StateView(binary=np.asarray(state.binary, bool), unary=unary,
+                     present=np.asarray(state.present, bool), held=int(state.held), closed=closed)
 
 
 def _state_key(state) -> bytes:
@@ -170,57 +187,75 @@ def _state_key(state) -> bytes:
                      np.asarray([int(state.held), int(state.agent_near)], np.int32).tobytes()))
 
 
+#: candidate counts are padded to these sizes, so one compiled expansion serves many tasks
+_K_BUCKETS = (64, 128, 256, 512, 1024)
+
+
+@functools.lru_cache(maxsize=None)
+def _batched_step():
+    """``step(states[K], primitive[K], args[K, 2], ctx) -> (states[K], status[K])``: the world's own
+    :func:`mjx_world.primitives.step_with`, vmapped and jitted once; the task and profile tables are traced
+    arguments (as in :func:`mjx_world.episodes.run_episodes`), so every task of a capacity bucket and every
+    candidate bucket share one compile."""
+    import jax
+    from mjx_world.primitives import step_with
+
+    def one(state, prim, args, ctx):
+        key = jax.random.PRNGKey(0)  # noise-free context: the key is never used for a draw that matters
+        out, status, _code = step_with(state, prim, args, key, ctx.statics, ctx.tables, ctx.noise)
+        return out, status
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, 0, None)))
+
+
+def _bucket(n: int) -> int:
+    return next((b for b in _K_BUCKETS if n <= b), n)
+
+
 class Expander:
-    """All candidate macro steps of one state in one jitted, vmapped call of the JAX world's primitives.
+    """All candidate macro steps of one state, evaluated with two batched calls of the world's step.
 
     A macro step is ``NAVIGATE_TO(x)`` (when ``navigate[k]``) then ``PRIMITIVE(x)``; it succeeds when both
-    do. The goal test is the compiled BDDL goal (:func:`mjx_world.goal.compile_goal`). Primitive semantics
-    are :func:`mjx_world.primitives.primitive_fn` under ``profile``: the semantics the trees are scored with.
+    do. Primitive semantics are :func:`mjx_world.primitives.step_with` under ``profile`` with no noise: the
+    semantics trees are scored with, so a plan found here is valid in the simulator by construction.
+    Worlds are padded to the episode runner's capacity bucket and candidates to a size bucket (padding rows
+    use primitive id -1, which the world fails as an unknown primitive).
     """
 
     def __init__(self, task, profile: str, candidates: list[tuple[str, int]]):
-        import jax
-        import jax.numpy as jnp
-        from bt_compile import status as S
-        from mjx_world.goal import compile_goal
-        from mjx_world.primitives import primitive_fn, statics_from_task
+        from mjx_world.episodes import capacity_bucket, make_context
+        from mjx_world.primitives import PRIMITIVE_ID
 
-        statics = statics_from_task(task)
-        goal = compile_goal(task)
-        names = sorted({p for p, _ in candidates})
-        branches = [primitive_fn(n, statics, profile) for n in names]
-        nav = primitive_fn("NAVIGATE_TO", statics, profile)
-        prim_idx = jnp.asarray([names.index(p) for p, _ in candidates], jnp.int32)
-        prim_arg = jnp.asarray([o for _, o in candidates], jnp.int32)
-        key = jax.random.PRNGKey(0)  # noise-free primitives ignore it
-
-        def one(state, pidx, arg, do_nav):
-            args = jnp.stack([arg, jnp.asarray(-1, jnp.int32)])
-            s_nav, st_nav, _ = nav(state, args, key)
-            s1 = jax.tree_util.tree_map(lambda a, b: jnp.where(do_nav, a, b), s_nav, state)
-            s2, st2, _ = jax.lax.switch(pidx, branches, s1, args, key)
-            ok = (~do_nav | (st_nav == S.SUCCESS)) & (st2 == S.SUCCESS)
-            return s2, ok, goal(s2)[0]
-
-        batched = jax.vmap(one, in_axes=(None, 0, 0, 0))
-        self._fn = jax.jit(lambda state, do_nav: batched(state, prim_idx, prim_arg, do_nav))
-        self.candidates = candidates
-        self._goal = jax.jit(lambda state: goal(state)[0])
-
-    def goal_satisfied(self, state) -> bool:
-        return bool(self._goal(state))
+        self.task, self.candidates = task, candidates
+        self.capacity = capacity_bucket(task.capacity)
+        self.ctx = make_context(task, profile, capacity=self.capacity)
+        k = _bucket(len(candidates))
+        self.prims = np.full(k, -1, np.int32)
+        self.prims[: len(candidates)] = [PRIMITIVE_ID[p] for p, _ in candidates]
+        self.args = np.full((k, 2), -1, np.int32)
+        self.args[: len(candidates), 0] = [o for _, o in candidates]
+        self.nav = np.full(k, PRIMITIVE_ID["NAVIGATE_TO"], np.int32)
 
     def __call__(self, state, navigate: np.ndarray):
-        """(successor states as a numpy pytree with a leading K axis, ok bool[K], goal bool[K])."""
+        """(successor states as a numpy pytree with a leading K axis, ok bool[K]) for ``state`` (numpy,
+        task capacity)."""
         import jax
-        states, ok, sat = self._fn(state, navigate)
-        return jax.tree_util.tree_map(np.asarray, states), np.asarray(ok), np.asarray(sat)
+        from bt_compile import status as S
+        from mjx_world.episodes import pad_state, unpad_state
 
-
-@functools.lru_cache(maxsize=32)
-def _expander(task, profile: str, candidates: tuple[tuple[str, int], ...]) -> Expander:
-    """Expanders are cached: the jitted expansion compiles once per (task, profile, candidate set)."""
-    return Expander(task, profile, list(candidates))
+        n, k = len(self.candidates), self.prims.shape[0]
+        nav = np.zeros(k, bool)
+        nav[:n] = navigate
+        step = _batched_step()
+        base = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (k,) + x.shape), pad_state(state, self.capacity))
+        s_nav, st_nav = step(base, self.nav, self.args, self.ctx)
+        s_nav = jax.tree_util.tree_map(np.asarray, s_nav)
+        pick = lambda a, b: np.where(nav.reshape((k,) + (1,) * (a.ndim - 1)), a, b)
+        s1 = jax.tree_util.tree_map(pick, s_nav, jax.tree_util.tree_map(np.asarray, base))
+        s2, st2 = step(s1, self.prims, self.args, self.ctx)
+        ok = (~nav | (np.asarray(st_nav) == S.SUCCESS)) & (np.asarray(st2) == S.SUCCESS)
+        states = jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], unpad_state(s2, self.task.capacity))
+        return states, ok[:n]
 
 
 # ------------------------------------------------------------------------------------------ search
@@ -259,6 +294,14 @@ def _quantifiers(expr):
         yield from _quantifiers(expr.consequent)
 
 
+def _establishers(preds: set[str]) -> set[str]:
+    """Placement primitives whose effects (``mjx_world.coverage.PRIMITIVE_EFFECTS``, the world's own table of
+    what each primitive can change) touch one of the goal's predicates: PLACE_ON_TOP for overlaid, draped,
+    attached and touching too."""
+    from mjx_world.coverage import PRIMITIVE_EFFECTS
+    return {q for q, effs in PRIMITIVE_EFFECTS.items() if q.startswith("PLACE_") and any(p in preds for p, _ in effs)}
+
+
 def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     """Every (primitive, slot) the search may apply (slot -1: no argument); which succeed in a given state is
     the world's business."""
@@ -270,7 +313,7 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         present = np.asarray(state.present, bool)
         movable += [o for o in range(task.n_objects) if present[o] and not task.is_fixed[o]
                     and not task.is_agent[o] and not task.is_substance[o] and o not in rel]
-    places = sorted({_PLACE_FOR[profile][p] for p in preds if p in _PLACE_FOR[profile]})
+    places = sorted({_PLACE_FOR[profile][p] for p in preds if p in _PLACE_FOR[profile]} | _establishers(preds))
     extra = sorted({q for p in preds for q in _STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")})
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in sorted(rel)]
@@ -278,6 +321,20 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     steps += [(p, o) for p in extra for o in sorted(rel)]
     steps.append(("RELEASE", -1))
     return list(dict.fromkeys(steps))
+
+
+@functools.lru_cache(maxsize=64)
+def _goal_fn(task):
+    import jax
+    from mjx_world.goal import compile_goal
+    return jax.jit(lambda s: compile_goal(task)(s)[0])
+
+
+def goal_reached(task, state) -> bool:
+    """The goal test: the compiled BDDL goal (:func:`mjx_world.goal.compile_goal`, what episodes are scored
+    with). The search calls it only where the heuristic is 0 (the relaxed goal holds), so it compiles once
+    per task and runs rarely."""
+    return bool(_goal_fn(task)(state))
 
 
 def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max_expansions: int = 5000):
@@ -289,19 +346,25 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
     import jax
     state = jax.tree_util.tree_map(np.asarray, state)
     candidates = candidate_steps(task, profile, state)
-    expander = _expander(task, profile, tuple(candidates))
-    if expander.goal_satisfied(state):
+    expander = Expander(task, profile, candidates)
+    if goal_reached(task, state):
         return (), 0
     args = np.array([o for _, o in candidates])
+    openable = None
+    if profile == "strict":  # strict places inside open containers only (mjx_world.profiles)
+        openable = np.zeros(task.capacity, bool)
+        ab = np.asarray(task.abilities.get("openable", openable), bool)[: task.capacity]
+        openable[: ab.shape[0]] = ab
+    view = functools.partial(_as_view, openable=openable)
     counter = itertools.count()
-    frontier = [(goal_distance(task, _as_view(state)), 0, next(counter), state, ())]
+    frontier = [(goal_distance(task, view(state)), 0, next(counter), state, ())]
     seen = {_state_key(state)}
     expanded = 0
     while frontier and expanded < max_expansions:
         _h, depth, _c, st, steps = heapq.heappop(frontier)
         expanded += 1
         navigate = (args >= 0) & (args != int(st.agent_near))
-        succ, ok, sat = expander(st, navigate)
+        succ, ok = expander(st, navigate)
         for k in np.flatnonzero(ok):
             length = 2 if navigate[k] else 1
             if depth + length > max_depth:
@@ -313,10 +376,10 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
             seen.add(key)
             prim, obj = candidates[k]
             new_steps = steps + ((("NAVIGATE_TO", obj),) if navigate[k] else ()) + ((prim, obj),)
-            if sat[k]:
+            h = goal_distance(task, view(nxt))
+            if h == 0 and goal_reached(task, nxt):
                 return new_steps, expanded
-            heapq.heappush(frontier, (goal_distance(task, _as_view(nxt)), depth + length, next(counter), nxt,
-                                      new_steps))
+            heapq.heappush(frontier, (h, depth + length, next(counter), nxt, new_steps))
     return None, expanded
 
 
@@ -400,60 +463,85 @@ def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain
 
 
 # ------------------------------------------------------------------------------------------ CLI
-def solve_rate(n: int, seed: int = 0, *, profile: str = "omnigibson", exclude=(), max_expansions: int = 2000) -> dict:
-    """Plan a seeded sample of ``n`` runnable bddl activities (``mjx_world.coverage.classify``); per activity
-    ``solved``, plan length, expansions and seconds, plus the solve rate."""
-    import os
-    import random
+def runnable_activities(problem: int = 0) -> list[str]:
+    """Every bddl activity ``mjx_world.coverage.classify`` calls runnable (loads, goal compiles, every goal
+    predicate is changeable by some primitive), sorted."""
+    from bddl.activity import get_all_activities, get_instance_count
+    from mjx_world.coverage import classify
+    acts = sorted(a for a in get_all_activities() if get_instance_count(a) > problem)
+    return [a for a in acts if classify(a, problem, trace=False).runnable]
+
+
+def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, log=None) -> dict:
+    """Plan each activity's canonical instance within ``budget`` expanded states: per activity ``solved``,
+    plan length, expansions and seconds, plus the solve rate. A planner crash on an exotic activity is a data
+    point (``error``), not a stop."""
     import time
 
-    import bddl
-    from mjx_world.coverage import classify
     from mjx_world.task import load_task
-
-    root = os.path.join(os.path.dirname(bddl.__file__), "activity_definitions")
-    pool = sorted(a for a in os.listdir(root) if a not in set(exclude))
-    random.Random(seed).shuffle(pool)
     rows = {}
-    for act in pool:
-        if len(rows) >= n:
-            break
-        if not classify(act, trace=False).runnable:
-            continue
+    for act in activities:
         t0 = time.perf_counter()
         try:
-            res = plan(load_task(act), profile=profile, max_expansions=max_expansions)
+            res = plan(load_task(act), profile=profile, max_expansions=budget)
             rows[act] = {"solved": res.solved, "actions": len(res.actions), "expanded": res.expanded_states}
-        except Exception as e:  # a planner crash on an exotic activity is a data point, not a stop
+        except Exception as e:  # noqa: BLE001 - reported per activity
             rows[act] = {"solved": False, "error": f"{type(e).__name__}: {e}"[:200]}
         rows[act]["seconds"] = round(time.perf_counter() - t0, 2)
+        if log:
+            log(f"{act}: {rows[act]}")
     solved = sum(r["solved"] for r in rows.values())
-    return {"profile": profile, "seed": seed, "activities": len(rows), "solved": solved,
-            "solve_rate": solved / max(len(rows), 1), "per_activity": rows}
+    return {"profile": profile, "budget": budget, "activities": len(rows), "solved": solved,
+            "solve_rate": solved / max(len(rows), 1), "unsolved": sorted(a for a, r in rows.items() if not r["solved"]),
+            "per_activity": rows}
+
+
+def _task_list(spec: str, limit: int | None, seed: int) -> list[str]:
+    """``thesis15`` | ``all`` (the runnable set) | a comma-separated list | a file of names; ``limit``: a
+    seeded sample of that many."""
+    import os
+    import random
+
+    from mjx_world.thesis_tasks import THESIS15_ACTIVITIES, activity
+    if spec == "thesis15":
+        acts = list(THESIS15_ACTIVITIES)
+    elif spec == "all":
+        acts = runnable_activities()
+    elif os.path.isfile(spec):
+        acts = [activity(t) for t in open(spec).read().split()]
+    else:
+        acts = [activity(t.strip()) for t in spec.split(",") if t.strip()]
+    if limit is not None and limit < len(acts):
+        acts = sorted(random.Random(seed).sample(acts, limit))
+    return acts
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.planner", description=__doc__.splitlines()[0])
     ap.add_argument("activity", nargs="?", help="bddl activity (or thesis task id) to plan; prints the XML")
+    ap.add_argument("--tasks", help="thesis15 | all (runnable activities) | a,b,c | FILE: report the solve rate")
+    ap.add_argument("--limit", type=int, help="with --tasks: a seeded sample of this many activities")
+    ap.add_argument("--budget", type=int, default=2000, help="expanded states per activity")
+    ap.add_argument("--json", action="store_true", help="with --tasks: print the full JSON report")
     ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
     ap.add_argument("--variant", default="plain", choices=VARIANTS)
-    ap.add_argument("--max-expansions", type=int, default=5000)
-    ap.add_argument("--solve-rate", type=int, metavar="N", help="plan N seeded runnable activities; print JSON")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--exclude-thesis15", action="store_true", help="leave Table 9's activities out of the sample")
     args = ap.parse_args(argv)
-    if args.solve_rate:
-        from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
-        excl = THESIS15_ACTIVITIES if args.exclude_thesis15 else ()
-        print(json.dumps(solve_rate(args.solve_rate, args.seed, profile=args.profile, exclude=excl,
-                                    max_expansions=args.max_expansions)))
+    if args.tasks:
+        rep = solve(_task_list(args.tasks, args.limit, args.seed), profile=args.profile, budget=args.budget,
+                    log=None if args.json else (lambda s: print(s, file=sys.stderr)))
+        if args.json:
+            print(json.dumps(rep))
+        else:
+            print(f"{rep['solved']}/{rep['activities']} solved ({rep['profile']}, budget {rep['budget']}); "
+                  f"unsolved: {', '.join(rep['unsolved']) or 'none'}")
         return 0
     if not args.activity:
-        ap.error("give an activity or --solve-rate N")
+        ap.error("give an activity or --tasks")
     from mjx_world.task import load_task
     from mjx_world.thesis_tasks import activity
     res = plan(load_task(activity(args.activity)), profile=args.profile, variant=args.variant,
-               max_expansions=args.max_expansions)
+               max_expansions=args.budget)
     if not res.solved:
         print(f"no plan found ({res.expanded_states} states expanded)", file=sys.stderr)
         return 1

@@ -165,6 +165,15 @@ def _first_k_success(g, k: int, column: str) -> tuple[bool, bool, int]:
     return metrics.sr(vals), metrics.pass_at_k_early_stop(vals, k), len(vals)
 
 
+def _first_valid(g, column: str) -> bool:
+    """BT Valid of one task x model x prompt: ``column`` of its first attempt (canonical row)."""
+    g = g[g["instance"] == 0].sort_values("index")
+    if column not in g or not len(g):
+        return False
+    v = g[column].iloc[0]
+    return bool(v) if v is not None and not (isinstance(v, float) and math.isnan(v)) else False
+
+
 def thesis_comparison(episodes, k: int = 3):
     """Per (model, prompt): the thesis' Table 10, our simulator over all tasks, the recorded verdicts of the
     released tasks, our simulator on those same tasks, and the thesis minus recorded (= the thesis on the
@@ -189,6 +198,8 @@ def thesis_comparison(episodes, k: int = 3):
                                             ["bt_valid"].iloc[0]) for t in tasks)),
                "sim_sr": sum(v[0] for v in sim.values()), "sim_pass": sum(v[1] for v in sim.values()),
                "recorded_tasks": len(rec_tasks),
+               "recorded_bt_valid": sum(_first_valid(g[g["task"] == t], "recorded_bt_valid") for t in rec_tasks),
+               "sim_bt_valid_on_recorded": sum(_first_valid(g[g["task"] == t], "bt_valid") for t in rec_tasks),
                "recorded_sr": sum(v[0] for v in rec.values()), "recorded_pass": sum(v[1] for v in rec.values()),
                "sim_sr_on_recorded": sum(sim[t][0] for t in rec_tasks),
                "sim_pass_on_recorded": sum(sim[t][1] for t in rec_tasks),
@@ -211,7 +222,7 @@ def disagreements(episodes):
     canon = episodes[(episodes["instance"] == 0) & episodes["recorded_available"].astype(bool)]
     d = canon[canon["success"].astype(bool) != canon["recorded_success"].astype(bool)]
     cols = [c for c in ("task", "model", "condition", "index", "record_id", "recorded_success", "success",
-                        "failure_label", "failure_primitive", "detail", "unmet_terms") if c in d.columns]
+                        "xml_edited", "failure_label", "failure_primitive", "detail", "unmet_terms") if c in d.columns]
     return d[cols].reset_index(drop=True)
 
 
@@ -274,7 +285,11 @@ def comparison_text(cmp, dis, short) -> str:
     if cmp is None or len(cmp) == 0:
         return ""
     lines = ["## Table 10 of the thesis against this run\n",
-             "SR = attempt 1 succeeds on the canonical instance; PASS@3 = one of attempts 1-3 succeeds. "
+             "As in the thesis, attempts are its experiments in recorded order with early stopping: SR = "
+             "attempt 1 succeeds on the canonical instance; PASS@3 = one of attempts 1-3 succeeds (the thesis "
+             "stopped after the first success, so missing later attempts do not change it; a group with fewer "
+             "than 3 attempts and no success lacks records). The simulator replays the XML the thesis executed, "
+             "hand edits included (4 episodes; `--text output` re-extracts the model's own text). "
              "`recorded` = OmniGibson's verdicts released with the outputs (8 tasks); `withheld` = the other "
              "tasks, where the thesis' count is Table 10 minus the recorded count (README: SR@1 over the 15 "
              "reproduces Table 10).\n"]
@@ -308,6 +323,15 @@ def comparison_text(cmp, dis, short) -> str:
                                       f"verdict to check it against)")
                 if d_rec == 0 and int(r[f"recorded_{key}"]) + int(r.get(f"thesis_{key}_on_withheld", 0) or 0) != int(th):
                     causes.append("the records")
+            if metric == "BT valid" and "recorded_bt_valid" in r:
+                d_rec = int(r["sim_bt_valid_on_recorded"]) - int(r["recorded_bt_valid"])
+                if d_rec:
+                    causes.append(f"{d_rec:+d} on the recorded tasks: bt_compile's BT.CPP validity of attempt 1 "
+                                  f"differs from the thesis' (the recorded run parsed the tree, ticks > 0)")
+                d_w = (int(sim) - int(r["sim_bt_valid_on_recorded"])) - (int(th) - int(r["recorded_bt_valid"]))
+                if d_w:
+                    causes.append(f"{d_w:+d} on the withheld tasks: bt_compile's validity check against the "
+                                  f"thesis' parse (no recorded verdict to check it against)")
             if metric == "PASS@3" and r.get("groups_short"):
                 causes.append(f"{int(r['groups_short'])} task(s) with fewer than 3 recorded attempts and no "
                               f"success among them (records)")
@@ -316,6 +340,11 @@ def comparison_text(cmp, dis, short) -> str:
     if not any_diff:
         lines.append("- none: every count equals Table 10.")
     lines.append("\n### Samples where the simulator disagrees with the recorded OmniGibson verdict\n")
+    if "xml_edited" in dis and len(dis):
+        n_ed = int(dis["xml_edited"].fillna(False).astype(bool).sum())
+        lines.append(f"{len(dis)} sample(s); {n_ed} of them replay XML that was edited by hand after the model "
+                     f"wrote it (`xml_edited`: the executed XML differs from the thesis' extraction of the output; "
+                     f"the records, not the model).\n")
     lines.append(md_table(dis))
     if short is not None and len(short):
         lines.append("\n### Groups with fewer than 3 recorded attempts and no success (simulator)\n")

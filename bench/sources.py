@@ -130,9 +130,21 @@ class ReplaySource(Source):
                 s = Sample(task=task.task, activity=task.activity, model=model, condition=condition, index=i,
                            text=rec.text(self.text), source=rec.source, record_id=rec.id, recorded=rec.recorded,
                            inference_s=rec.inference_s,
-                           meta={"experiment": rec.experiment, "is_xml": self._is_xml(rec)})
+                           meta={"experiment": rec.experiment, "is_xml": self._is_xml(rec),
+                                 "xml_edited": xml_edited(rec)})
                 if s.key not in done:
                     yield s
+
+
+def xml_edited(rec) -> bool | None:
+    """Whether the XML a record executed differs (whitespace aside) from what the thesis' extraction takes
+    from the model's output: the hand-edited episodes of the records (README: 4). None without both texts."""
+    import re
+    if not (isinstance(rec.output, str) and isinstance(rec.bt_xml, str)):
+        return None
+    from bt_compile.extract import extract
+    norm = lambda x: re.sub(r"\s+", "", x or "")
+    return norm(extract(rec.output, mode="thesis").xml) != norm(rec.bt_xml)
 
 
 class PlannerSource(Source):
@@ -226,12 +238,28 @@ class VLMSource(Source):
                 yield Sample(task=task.task, activity=task.activity, model=self.name, condition=condition, index=i,
                              text=text or "", source=f"vlm:{self.family}",
                              inference_s=getattr(out, "inference_s", None),
-                             meta={k2: getattr(out, k2) for k2 in ("seed", "tokens", "prompt_id")
+                             meta={k2: getattr(out, k2) for k2 in ("seed", "tokens", "prompt_id", "prompt_tokens",
+                                                                    "completion_tokens", "batch_size", "finished")
                                    if hasattr(out, k2)})
+        except _vlm_setup_error_types() as e:   # e.g. --quant 4bit without CUDA, a model that needs an image
+            raise SourceError(f"{self.name}: {e}") from e
         except not_found as e:
             raise SourceError(
                 f"weights for {self.name!r} are not on this machine ({e}). Pass --weights DIR (a local model "
                 f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR)") from e
+
+
+def _vlm_setup_error_types() -> tuple[type, ...]:
+    """vlm's errors that mean "this run cannot sample as configured": a clear one-line sweep error."""
+    types: list[type] = []
+    for mod, name in (("vlm.load", "QuantizationUnavailable"), ("vlm.sample", "ImageRequired")):
+        try:
+            t = getattr(__import__(mod, fromlist=[name]), name, None)
+        except ImportError:
+            continue
+        if isinstance(t, type):
+            types.append(t)
+    return tuple(types) or (SourceError,)
 
 
 def _weights_not_found_types() -> tuple[type, ...]:

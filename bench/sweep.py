@@ -16,12 +16,20 @@ OmniGibson verdicts recorded with the outputs (``--verdicts recorded``: instance
 Instance 0 is the canonical instance (BDDL init as OmniGibson samples it, never noised); instances 1..M-1
 come from the task's generator (with ``--noise P`` action-failure noise).
 
+Speed (the README command, 214 samples x 15 tasks, must finish in under a minute on a fresh 2-core CPU):
+almost all the time was per-task XLA compilation. Now :meth:`Simulator.prepare` compiles every sample first
+and fixes the sweep's largest program and capacity buckets, so ONE compiled episode runner (fixed-size chunks
+of flattened sample x instance rows, task tables as traced arguments; mjx_world.episodes) serves all tasks;
+it draws every task's instances in one jitted call; the goal is evaluated on the host (NumPy) on the final
+states. JAX's persistent compilation cache (``_persistent_cache``) is only an extra for repeated runs.
+
 Nothing a sample contains stops the sweep: compile errors are verdicts; a crash in btbatch's own code for
 one sample or task is recorded as the class ``error`` with its message.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -149,12 +157,13 @@ class SweepConfig:
 
 
 def default_instances() -> int:
-    """4096 on an accelerator, 64 on CPU."""
+    """4096 on an accelerator, 16 on CPU: the README command (``--model replay --k 3``, 214 samples x 15
+    tasks) then stays under a minute on a fresh 2-core CPU; pass ``--instances`` for finer robustness."""
     try:
         import jax
-        return 64 if jax.default_backend() == "cpu" else 4096
+        return 16 if jax.default_backend() == "cpu" else 4096
     except Exception:  # pragma: no cover
-        return 64
+        return 16
 
 
 # ------------------------------------------------------------------------------------------------ progress
@@ -240,6 +249,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
         rows: list[dict] = []
         bar = prog.bar("simulating", len(by_task))
         sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed)
+        if cfg.verdicts != "recorded":
+            sim.prepare([(t, by_task.get(t.task, [])) for t in tasks], instances)
         for tref in tasks:
             group = by_task.get(tref.task, [])
             if not group:
@@ -264,7 +275,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     result = {"summary": summary, "episodes": episodes, "table10": table10, "timings": timings, "out": out,
               "episodes_path": ep_path, "new_samples": new, "resumed_samples": resumed,
               "instances": instances, "source": source.name, "conditions": conditions,
-              "problems": list(getattr(source, "problems", []) or []), "torn_lines": store.torn_lines}
+              "problems": list(getattr(source, "problems", []) or []), "torn_lines": store.torn_lines,
+              "corpus": cfg.corpus}
     if cfg.report:
         from . import report
         t0 = time.perf_counter()
@@ -303,7 +315,10 @@ def _base_row(s: Sample, instance: int) -> dict:
     return {"task": s.task, "activity": s.activity, "model": s.model, "condition": s.condition, "index": s.index,
             "instance": instance, "sample_key": s.key, "record_id": s.record_id,
             "recorded_available": rec is not None,
-            "recorded_success": (bool(rec.get("success")) if rec is not None and instance == 0 else None)}
+            "xml_edited": s.meta.get("xml_edited"),
+            "recorded_success": (bool(rec.get("success")) if rec is not None and instance == 0 else None),
+            # the thesis' BT Valid of a released episode: the recorded run parsed the tree (README: ticks > 0)
+            "recorded_bt_valid": (int(rec.get("ticks") or 0) > 0 if rec is not None and instance == 0 else None)}
 
 
 def _verdict_row(s: Sample, instance: int, *, compile_class, bt_valid, failure: taxonomy.Failure, success,
@@ -371,6 +386,58 @@ class Simulator:
         self.timings: dict[str, float] = {"load_s": 0.0, "compile_s": 0.0, "episodes_s": 0.0, "verdict_s": 0.0}
         self._compiled: dict[tuple[str, str, bool], object] = {}
         self._tasks: dict[str, object] = {}
+        self._drawn: dict[tuple[str, int], object] = {}   # (activity, M) -> instances drawn by prepare
+        self.program_bucket: int | None = None   # common buckets of the sweep (prepare)
+        self.capacity: int | None = None
+
+    def prepare(self, groups: Sequence[tuple[TaskRef, Sequence[Sample]]], instances: int | None = None) -> None:
+        """Load every task and compile every sample up front, then fix the sweep's common program bucket
+        and capacity bucket (the largest ones), so that a single compiled episode runner serves all tasks.
+        With ``instances``, also draw every task's M instances in ONE jitted call (one XLA compile for all
+        the per-task generators instead of one each). Failures here are left for :meth:`run_task` to report
+        as verdicts."""
+        from mjx_world import episodes
+        sizes, caps, loaded = [], [], []
+        for tref, samples in groups:
+            try:
+                task = self.task_spec(tref)
+            except Exception:
+                continue
+            if samples:
+                loaded.append((tref, task))
+            caps.append(episodes.capacity_bucket(task.capacity))
+            for s in samples:
+                try:
+                    c = self.compile(tref, s)
+                except Exception:
+                    continue
+                if c.runnable:
+                    sizes.append(int(c.compiled.program.size))
+        self.program_bucket = max(sizes, default=None)
+        self.capacity = max(caps, default=None)
+        if instances and instances > 1 and loaded:
+            try:
+                self._draw_all(loaded, instances)
+            except Exception:   # run_task draws (and reports) per task
+                traceback.print_exc(file=sys.stderr)
+
+    def task_keys(self, tref: TaskRef):
+        """(instances, run, canonical-run) keys of a task: a function of the seed and the task id only."""
+        import jax
+        key = jax.random.fold_in(jax.random.PRNGKey(self.seed), _stable_hash(tref.task))
+        return jax.random.split(key, 3)
+
+    def _draw_all(self, loaded, m: int) -> None:
+        import jax
+        from mjx_world.generator import canonical_state, make_generator
+        gens = tuple(make_generator(task, randomize=True) for _, task in loaded)
+        keys = np.stack([np.asarray(jax.random.split(self.task_keys(tref)[0], m - 1)) for tref, _ in loaded])
+        fn = jax.jit(lambda ks: tuple(jax.vmap(g)(k) for g, k in zip(gens, ks)), compiler_options=_fast_compile())
+        rests = jax.device_get(fn(tuple(keys)))
+        for (tref, task), rest in zip(loaded, rests):
+            canon = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+            self._drawn[(task.activity, m)] = jax.tree_util.tree_map(
+                lambda c, r: np.concatenate([c[None], r]), canon, rest)
 
     def task_spec(self, tref: TaskRef):
         if tref.activity not in self._tasks:
@@ -401,8 +468,22 @@ class Simulator:
         return self._compiled[key]
 
     def instances(self, task, m: int, key):
-        from mjx_world.generator import sample_instances
-        return sample_instances(task, key, m)
+        """``mjx_world.generator.sample_instances(task, key, m)``, compiled without XLA's optimizations.
+
+        The generator is a per-task closure, so each task costs one XLA compile; it runs once for M
+        instances, so an unoptimized executable is as fast to run and ~1/3 cheaper to build (the sweep's
+        per-task cost on CPU). Same keys, same instances: instance 0 canonical, 1..M-1 from the generator.
+        """
+        import jax
+        import jax.numpy as jnp
+        from mjx_world.generator import canonical_state
+        if (task.activity, m) in self._drawn:
+            return self._drawn[(task.activity, m)]
+        canon = canonical_state(task)
+        if m == 1:
+            return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], canon)
+        rest = _instance_fn(task)(jax.random.split(key, m - 1))
+        return jax.tree_util.tree_map(lambda c, r: jnp.concatenate([jnp.asarray(c)[None], r]), canon, rest)
 
     def _noise(self):
         from mjx_world.primitives import NO_NOISE, NoiseConfig
@@ -414,8 +495,9 @@ class Simulator:
         import jax
         from mjx_world import episodes
         t0 = time.perf_counter()
-        res = episodes.run_episodes(episodes.stack_samples(comps), inst, key, task=task, profile=self.profile,
-                                    max_ticks=self.max_ticks, noise=noise)
+        res = episodes.run_episodes(episodes.stack_samples(comps, self.program_bucket), inst, key, task=task,
+                                    profile=self.profile, max_ticks=self.max_ticks, noise=noise,
+                                    program_bucket=self.program_bucket, capacity=self.capacity)
         host = {k: np.asarray(v) for k, v in res.__dict__.items()
                 if k not in ("final", "trace_status", "trace_ticked")}
         self.timings["episodes_s"] += time.perf_counter() - t0
@@ -439,8 +521,7 @@ class Simulator:
             except Exception as e:  # a crash in the compiler is this sample's verdict, not the sweep's end
                 comps.append(e)
         ok = [c for c in comps if not isinstance(c, Exception)]
-        key = jax.random.fold_in(jax.random.PRNGKey(self.seed), _stable_hash(tref.task))
-        k_inst, k_run, k_canon = jax.random.split(key, 3)
+        k_inst, k_run, k_canon = self.task_keys(tref)
         try:
             inst = self.instances(task, instances, k_inst)
             noise = self._noise()
@@ -472,6 +553,23 @@ class Simulator:
             j += 1
         self.timings["verdict_s"] += time.perf_counter() - t0
         return rows
+
+
+@functools.lru_cache(maxsize=64)
+def _instance_fn(task):
+    """The task's generator, vmapped and jitted once per process (``keys[M-1] -> WorldState[M-1]``)."""
+    import jax
+    from mjx_world.generator import make_generator
+    return jax.jit(jax.vmap(make_generator(task, randomize=True)), compiler_options=_fast_compile())
+
+
+def _fast_compile() -> dict | None:
+    """XLA options for executables that run once on little data (the per-task instance generators): no
+    backend optimization on CPU (where compiling dominates); the defaults elsewhere."""
+    import jax
+    if jax.default_backend() != "cpu":
+        return None
+    return {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 
 
 def _stable_hash(text: str) -> int:
@@ -578,17 +676,26 @@ def print_summary(result: dict, console=None) -> None:
     from rich.console import Console
     from rich.table import Table
     from .corpus import MODEL_NAMES
-    console = console or Console()
+    if console is None:
+        console = Console()
+        if not console.is_terminal:       # piped or captured: wide enough for every column
+            console = Console(width=170)
     t10 = result["table10"]
     k = int(result["summary"]["k"].iloc[0]) if len(result["summary"]) else 0
+    from .report import THESIS_TABLE10
+    thesis = str(result["source"]) .startswith("replay") and not result.get("corpus")
     table = Table(title=f"btbatch sweep ({result['source']}, {result['instances']} instances/sample)")
-    for c in ("model", "prompt", "BT valid", "SR", f"PASS@{k}", f"pass@{k} (unbiased)", "robustness",
-              "robust ≥95%"):
+    cols = ["model", "prompt", "BT valid", "SR", f"PASS@{k}"]
+    cols += ["thesis SR", "thesis PASS@3"] if thesis else []
+    cols += [f"pass@{k} (unbiased)", "robustness", "robust ≥95%"]
+    for c in cols:
         table.add_column(c, justify="left" if c in ("model", "prompt") else "right")
     for _, r in t10.iterrows():
         n = r["tasks"]
+        th = THESIS_TABLE10.get((r["model"], r["condition"])) if thesis else None
+        ref = ([f"{th[1]}/15", f"{th[2]}/15"] if th else ["-", "-"]) if thesis else []
         table.add_row(MODEL_NAMES.get(r["model"], r["model"]), r["condition"], f"{r['bt_valid']}/{n}",
-                      f"{r['sr']}/{n}", f"{r['pass_at_k']}/{n}",
+                      f"{r['sr']}/{n}", f"{r['pass_at_k']}/{n}", *ref,
                       "-" if _nan(r["pass_at_k_unbiased"]) else f"{r['pass_at_k_unbiased']:.2f}±{r['pass_at_k_se']:.2f}",
                       "-" if _nan(r["robustness_mean"]) else f"{r['robustness_mean']:.2f}",
                       "-" if _nan(r["robust_fraction"]) else f"{r['robust_fraction']:.2f}")
@@ -610,7 +717,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", required=True, help="output directory (a rerun with the same one resumes)")
     ap.add_argument("--prompt", action="append", choices=("cot", "zero-shot"),
                     help="prompt condition (repeatable); default both for replay, cot for live models")
-    ap.add_argument("--instances", type=int, default=None, help="instances per sample (default 4096 GPU / 64 CPU)")
+    ap.add_argument("--instances", type=int, default=None, help="instances per sample (default 4096 GPU / 16 CPU)")
     ap.add_argument("--noise", type=float, default=0.0, help="action-failure probability on instances 1..M-1")
     ap.add_argument("--profile", choices=("omnigibson", "strict"), default="omnigibson")
     ap.add_argument("--seed", type=int, default=0)
@@ -622,10 +729,25 @@ def build_parser() -> argparse.ArgumentParser:
                     help="replay: compile the executed XML (default) or re-extract from the full output")
     ap.add_argument("--weights", help="live models: local model directory")
     ap.add_argument("--adapter", help="live models: LoRA adapter directory")
-    ap.add_argument("--quant", choices=("none", "8bit", "4bit"), help="live models: quantization")
+    ap.add_argument("--quant", choices=("none", "4bit", "8bit", "bf16", "fp32"), help="live models: quantization")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--no-report", action="store_true")
     return ap
+
+
+def _persistent_cache() -> None:
+    """An extra for repeated runs on one machine (a fresh machine compiles once per sweep anyway): JAX's
+    persistent compilation cache in ``$BTBATCH_JAX_CACHE`` (default ``~/.cache/btbatch/jax``; ``off``
+    disables it)."""
+    path = os.environ.get("BTBATCH_JAX_CACHE", str(Path.home() / ".cache" / "btbatch" / "jax"))
+    if path.lower() == "off":
+        return
+    try:
+        import jax
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    except Exception:  # pragma: no cover - an old jax without the cache: run without it
+        pass
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -635,6 +757,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
                       weights=args.weights, adapter=args.adapter, quant=args.quant,
                       progress=not args.no_progress, report=not args.no_report)
+    _persistent_cache()
     try:
         result = run_sweep(cfg)
     except SourceError as e:

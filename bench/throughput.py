@@ -4,12 +4,16 @@ Measures one activity (or a suite): S compiled trees x M world instances through
 ``mjx_world.episodes.run_episodes`` (jit(vmap(vmap))). The first call (trace + XLA compile + one run) is
 reported as ``compile_s`` and never timed as throughput; then the call is repeated ``--repeats`` times, each
 ending with ``block_until_ready``, and the median wall time gives ``episodes_per_s`` (S*M / median) and
-``leaf_executions_per_s`` (leaf calls summed over the batch / median).
+``leaf_executions_per_s`` (primitive executions, i.e. world steps, summed over the batch / median; condition
+leaves are not counted, on either path).
 
-With ``--baselines`` the same compiled programs run one episode at a time on the plain-Python reference
+Unless ``--no-baselines``, the same compiled programs run one episode at a time on the plain-Python reference
 world under BehaviorTree.CPP (behaviortreepy) and py_trees (:mod:`bench.baselines`), on the first
 ``--baseline-instances`` of the same instances; their verdicts are compared with the JAX verdicts
-(``agreement``) and ``ratios`` gives JAX episodes/s over each baseline's.
+(``agreement``: goal, root status, primitive executions and last failure code all equal) and ``ratios`` gives
+JAX episodes/s (and leaf executions/s) over each baseline's. Baseline rates are per episode, measured on a
+subset of the M instances (``baseline_note`` in the JSON says so); ``--suite thesis15`` sums episodes and
+seconds over the 15 tasks for both paths.
 
 Default tree: the planner's plans for the activity (``--samples`` S cycles through its plain / retry /
 fallback variants); ``--tree FILE.xml`` measures a given tree instead (S copies of it).
@@ -38,13 +42,11 @@ def device_string() -> str:
 
 def planner_trees(task, samples: int, profile: str) -> list[str]:
     """S planner trees for ``task``'s canonical instance, cycling through the structural variants."""
-    from bench.planner import plan
-    out = []
-    for variant in VARIANT_CYCLE[: min(samples, len(VARIANT_CYCLE))]:
-        res = plan(task, profile=profile, variant=variant)
-        if not res.solved:
-            raise RuntimeError(f"planner found no plan for {task.activity} under {profile}")
-        out.append(res.xml)
+    from bench.planner import plan, to_xml
+    res = plan(task, profile=profile)          # one search; the variants only differ in their XML
+    if not res.solved:
+        raise RuntimeError(f"planner found no plan for {task.activity} under {profile}")
+    out = [to_xml(list(res.actions), v) for v in VARIANT_CYCLE[: min(samples, len(VARIANT_CYCLE))]]
     return [out[i % len(out)] for i in range(samples)]
 
 
@@ -105,24 +107,31 @@ def reference_factory(task, profile: str):
 
 def time_baselines(programs, instances, task, result, *, profile: str, max_ticks: int, m: int,
                    drivers=("btcpp", "py_trees")) -> dict:
-    """Each driver over the S programs x first ``m`` instances; figures plus verdict agreement with JAX."""
+    """Each driver over the S programs x first ``m`` instances: its figures, and ``agreement``, the fraction of
+    episodes whose verdict equals the JAX path's in every field (goal, root status, primitive executions,
+    last failure code)."""
     from bench.baselines import run_baseline
     states = instance_states(instances, m)
     new_world = reference_factory(task, profile)
-    jax_success = np.asarray(result.goal_satisfied)[:, :m]
-    jax_status = np.asarray(result.status)[:, :m]
+    jax_fields = np.stack([np.asarray(result.goal_satisfied, np.int64)[:, :m], np.asarray(result.status)[:, :m],
+                           np.asarray(result.n_actions)[:, :m], np.asarray(result.fail_code)[:, :m]])
     out = {}
     for driver in drivers:
         runs = [run_baseline(driver, p, states, new_world, max_ticks=max_ticks) for p in programs]
         seconds = sum(r.seconds for r in runs)
         episodes = [e for r in runs for e in r.episodes]
-        success = np.array([[e.success for e in r.episodes] for r in runs])
-        status = np.array([[e.bt_status for e in r.episodes] for r in runs])
+        fields = np.array([[[int(e.goal_satisfied) for e in r.episodes] for r in runs],
+                           [[e.bt_status for e in r.episodes] for r in runs],
+                           [[e.primitive_executions for e in r.episodes] for r in runs],
+                           [[e.fail_code for e in r.episodes] for r in runs]])
         out[driver] = {
             "episodes_per_s": len(episodes) / seconds,
-            "leaf_executions_per_s": sum(e.leaf_executions for e in episodes) / seconds,
-            "episodes": len(episodes), "seconds": seconds, "success_rate": float(success.mean()),
-            "agreement": float(((success == jax_success) & (status == jax_status)).mean()),
+            "leaf_executions_per_s": sum(e.primitive_executions for e in episodes) / seconds,
+            "leaf_calls_per_s": sum(e.leaf_executions for e in episodes) / seconds,
+            "episodes": len(episodes), "instances": m, "seconds": seconds,
+            "leaf_executions": sum(e.primitive_executions for e in episodes),
+            "success_rate": float(fields[0].mean()),
+            "agreement": float(np.all(fields == jax_fields, axis=0).mean()),
         }
     return out
 
@@ -143,8 +152,24 @@ def measure(task, xmls, *, instances: int, profile: str = "omnigibson", max_tick
     if baselines:
         m = min(instances, baseline_instances)
         out["baselines"] = time_baselines(programs, inst, task, result, profile=profile, max_ticks=max_ticks, m=m)
-        out["ratios"] = {f"jax_over_{d}": out["episodes_per_s"] / b["episodes_per_s"]
-                         for d, b in out["baselines"].items()}
+        out["baseline_instances"] = m
+        out["baseline_note"] = BASELINE_NOTE.format(m=m, M=instances)
+        out["ratios"] = ratios(out)
+    return out
+
+
+BASELINE_NOTE = ("baselines run one episode at a time on the first {m} of the {M} instances (same programs, same "
+                 "instances, same semantics); their rates are per episode, so they scale to M; ratios are JAX "
+                 "episodes/s over each baseline's")
+
+
+def ratios(fig: dict) -> dict:
+    """JAX over each baseline, for episodes/s and leaf executions/s."""
+    out = {}
+    for d, b in fig["baselines"].items():
+        out[f"jax_over_{d}"] = fig["episodes_per_s"] / b["episodes_per_s"]
+        leaf = b["leaf_executions_per_s"]
+        out[f"jax_over_{d}_leaf_executions"] = fig["leaf_executions_per_s"] / leaf if leaf else None
     return out
 
 
@@ -169,11 +194,19 @@ def run_cli(args) -> dict:
     common = dict(profile=args.profile, max_ticks=args.max_ticks, repeats=args.repeats, seed=args.seed,
                   baselines=args.baselines, baseline_instances=args.baseline_instances)
     if args.suite:
-        per = {}
+        per, skipped = {}, {}
         for act in _suite_activities(args.suite):
             task = load_task(act)
-            per[act] = measure(task, _trees_for(task, args), instances=args.instances, **common)
+            try:
+                trees = _trees_for(task, args)
+            except RuntimeError as e:          # the planner found no tree: say so, measure the others
+                skipped[act] = str(e)
+                continue
+            per[act] = measure(task, trees, instances=args.instances, **common)
+        if not per:
+            raise RuntimeError(f"no task of the suite could be measured: {skipped}")
         out = _aggregate(per)
+        out["skipped"] = skipped
     elif args.sweep_instances:
         task = load_task(args.activity)
         trees = _trees_for(task, args)
@@ -199,13 +232,16 @@ def _aggregate(per: dict) -> dict:
     if all("baselines" in r for r in per.values()):
         out["baselines"] = {}
         for d in first["baselines"]:
-            secs = sum(r["baselines"][d]["seconds"] for r in per.values())
-            eps = sum(r["baselines"][d]["episodes"] for r in per.values())
-            agree = np.mean([r["baselines"][d]["agreement"] for r in per.values()])
-            out["baselines"][d] = {"episodes_per_s": eps / secs, "episodes": eps, "seconds": secs,
-                                   "agreement": float(agree)}
-        out["ratios"] = {f"jax_over_{d}": out["episodes_per_s"] / b["episodes_per_s"]
-                         for d, b in out["baselines"].items()}
+            rows = [r["baselines"][d] for r in per.values()]
+            secs = sum(b["seconds"] for b in rows)
+            eps = sum(b["episodes"] for b in rows)
+            out["baselines"][d] = {"episodes_per_s": eps / secs,
+                                   "leaf_executions_per_s": sum(b["leaf_executions"] for b in rows) / secs,
+                                   "episodes": eps, "seconds": secs,
+                                   "agreement": float(sum(b["agreement"] * b["episodes"] for b in rows) / eps)}
+        out["baseline_instances"] = first["baseline_instances"]
+        out["baseline_note"] = first["baseline_note"]
+        out["ratios"] = ratios(out)
     return out
 
 
@@ -222,7 +258,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--samples", type=int, default=1)
     ap.add_argument("--suite", choices=("thesis15",))
     ap.add_argument("--sweep-instances", type=_int_list, metavar="M1,M2,...")
-    ap.add_argument("--baselines", action="store_true", help="also time BT.CPP and py_trees on the reference world")
+    ap.add_argument("--baselines", action=argparse.BooleanOptionalAction, default=True,
+                    help="also time BT.CPP and py_trees on the reference world (default; --no-baselines skips)")
     ap.add_argument("--baseline-instances", type=int, default=256,
                     help="instances the baselines run (the first of the same M; rates are per episode)")
     ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))

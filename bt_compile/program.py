@@ -192,12 +192,17 @@ def compile_tree(root: ast.Node, *, resolve_leaf: Callable[[ast.Node], tuple[int
 
 
 def compile_with_info(root: ast.Node, *, resolve_leaf, resolve_arg=lambda k, v: ARG_ABSENT,
-                      bucket: int | None = None) -> tuple[TickProgram, ProgramInfo]:
-    """``compile_tree`` plus the ``ProgramInfo`` (IDs, names) of the same pre-order layout."""
-    return _compile(root, resolve_leaf, resolve_arg, bucket)
+                      bucket: int | None = None, host: bool = False) -> tuple[TickProgram, ProgramInfo]:
+    """``compile_tree`` plus the ``ProgramInfo`` (IDs, names) of the same pre-order layout.
+
+    ``host=True`` leaves the arrays as numpy (no device transfer): batch builders that ``stack``
+    thousands of programs use it, since one transfer per stacked field is far cheaper than one per
+    program and field.
+    """
+    return _compile(root, resolve_leaf, resolve_arg, bucket, host=host)
 
 
-def _compile(root, resolve_leaf, resolve_arg, bucket):
+def _compile(root, resolve_leaf, resolve_arg, bucket, host=False):
     flat = _flatten(root)
     n = len(flat)
     size = bucket_for(n) if bucket is None else int(bucket)
@@ -249,10 +254,11 @@ def _compile(root, resolve_leaf, resolve_arg, bucket):
         while j < n and depth[j] > depth[i]:
             j += 1
         subtree_end[i] = j
-    prog = TickProgram(kind=jnp.asarray(kind), parent=jnp.asarray(parent), position=jnp.asarray(position),
-                       n_children=jnp.asarray(n_children), subtree_end=jnp.asarray(subtree_end),
-                       depth=jnp.asarray(depth), param=jnp.asarray(param), param_error=jnp.asarray(param_error),
-                       leaf_id=jnp.asarray(leaf_id), args=jnp.asarray(args), n_nodes=jnp.asarray(n, jnp.int32))
+    prog = TickProgram(kind=kind, parent=parent, position=position, n_children=n_children,
+                       subtree_end=subtree_end, depth=depth, param=param, param_error=param_error,
+                       leaf_id=leaf_id, args=args, n_nodes=np.asarray(n, np.int32))
+    if not host:
+        prog = jax.tree_util.tree_map(jnp.asarray, prog)
     info = ProgramInfo(tuple(ids), tuple(names), tuple(kinds), tuple(lines), size)
     return prog, info
 
@@ -268,7 +274,7 @@ def pad(program: TickProgram, size: int) -> TickProgram:
 
     def grow(x, fill):
         widths = [(0, extra)] + [(0, 0)] * (x.ndim - 1)
-        return jnp.pad(x, widths, constant_values=fill)
+        return (np.pad if isinstance(x, np.ndarray) else jnp.pad)(x, widths, constant_values=fill)
 
     return program.replace(kind=grow(program.kind, 0), parent=grow(program.parent, -1),
                            position=grow(program.position, 0), n_children=grow(program.n_children, 0),
@@ -283,7 +289,9 @@ def stack(programs: Sequence[TickProgram]) -> TickProgram:
         raise ValueError("stack() needs at least one program")
     size = max(p.size for p in programs)
     padded = [pad(p, size) for p in programs]
-    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *padded)
+    # host (numpy) programs stack on the host and transfer once per field
+    return jax.tree_util.tree_map(lambda *xs: jnp.asarray(np.stack(xs)) if all(isinstance(x, np.ndarray) for x in xs)
+                                  else jnp.stack(xs), *padded)
 
 
 def ticks_for_msec(msec, tick_ms: int):

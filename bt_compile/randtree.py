@@ -7,6 +7,7 @@ only get S/F (BT.CPP throws on RUNNING), conditions mostly S/F, stateful actions
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
@@ -109,6 +110,10 @@ def _attempt(rng, max_nodes, max_depth, max_children, ids, allow_infinite) -> Ra
             n = int(rng.integers(1, max_children + 1))
         n = max(1, min(n, budget[0])) if typ not in ("IfThenElse", "WhileDoElse") else n
         children = tuple(node(depth + 1) for _ in range(n))
+        if typ == "ReactiveSequence":  # BT.CPP rejects more than one AsyncSequence child at build time
+            first = next((i for i, c in enumerate(children) if c.tag == "AsyncSequence"), None)
+            children = tuple(dataclasses.replace(c, tag="Sequence", id="Sequence")
+                             if c.tag == "AsyncSequence" and i != first else c for i, c in enumerate(children))
         attrs = ()
         if typ == "Parallel":
             attrs = ()

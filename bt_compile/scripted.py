@@ -56,11 +56,12 @@ def parse_script(value) -> list[int]:
 
 
 def make_state(info: ProgramInfo, script: Mapping[str, Sequence | str], *, by: str = "id",
-               missing: Sequence[int] = (st.SUCCESS,), width: int | None = None) -> ScriptState:
+               missing: Sequence[int] = (st.SUCCESS,), width: int | None = None, host: bool = False) -> ScriptState:
     """Scripted leaf state for a compiled program.
 
     ``by="id"`` keys the script by registered leaf ID, ``by="name"`` by instance name; leaves absent
     from the script use ``missing`` (default: always SUCCESS). ``width`` pads scripts to a common L.
+    ``host=True`` keeps numpy arrays (for ``stack``ing many states with one device transfer).
     """
     if by not in ("id", "name"):
         raise ValueError("by must be 'id' or 'name'")
@@ -77,11 +78,13 @@ def make_state(info: ProgramInfo, script: Mapping[str, Sequence | str], *, by: s
         arr[i, :len(r)] = r
         arr[i, len(r):] = r[-1]
         length[i] = len(r)
-    return ScriptState(script=jnp.asarray(arr), length=jnp.asarray(length), cursor=jnp.zeros(info.bucket, jnp.int32))
+    out = ScriptState(script=arr, length=length, cursor=np.zeros(info.bucket, np.int32))
+    return out if host else jax.tree_util.tree_map(jnp.asarray, out)
 
 
 def widen(state: ScriptState, width: int, bucket: int | None = None) -> ScriptState:
-    """Pad a state's scripts to ``width`` columns (repeating each last status) and nodes to ``bucket``."""
+    """Pad a state's scripts to ``width`` columns (repeating each last status) and nodes to ``bucket``
+    (numpy arrays: a host-side step of ``stack``)."""
     arr = np.asarray(state.script)
     n, L = arr.shape
     bucket = n if bucket is None else bucket
@@ -92,15 +95,22 @@ def widen(state: ScriptState, width: int, bucket: int | None = None) -> ScriptSt
     out[:n, L:] = arr[:, -1:]
     length = np.zeros(bucket, np.int32)
     length[:n] = np.asarray(state.length)
-    return ScriptState(script=jnp.asarray(out), length=jnp.asarray(length), cursor=jnp.zeros(bucket, jnp.int32))
+    return ScriptState(script=out, length=length, cursor=np.zeros(bucket, np.int32))
+
+
+#: ``stack`` pads script widths to a power of two of at least this, so batches of short scripts share
+#: one shape (one compilation of a jitted runner).
+MIN_WIDTH = 8
 
 
 def stack(states: Sequence[ScriptState], bucket: int | None = None) -> ScriptState:
-    """Stack states along a new leading axis (common script width and bucket)."""
-    width = max(s.script.shape[1] for s in states)
+    """Stack states along a new leading axis (common bucket and script width, a power of two >= MIN_WIDTH)."""
+    width = MIN_WIDTH
+    while width < max(s.script.shape[1] for s in states):
+        width *= 2
     bucket = max([s.script.shape[0] for s in states] + [bucket or 0])
     wide = [widen(s, width, bucket) for s in states]
-    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *wide)
+    return jax.tree_util.tree_map(lambda *xs: jnp.asarray(np.stack(xs)), *wide)
 
 
 def leaf_fn(state: ScriptState, node, primitive, args, key):

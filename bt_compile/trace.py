@@ -114,8 +114,8 @@ def run_cases(cases: Iterable[Case], *, mode: str = "exactly_once", tick_ms: int
     for i, case in enumerate(cases):
         try:
             root = _xml_to_ast(case.xml)
-            prog, info = program.compile_with_info(root, resolve_leaf=resolve(case.leaf_kinds))
-            state = scripted.make_state(info, dict(case.script or {}), by=by)
+            prog, info = program.compile_with_info(root, resolve_leaf=resolve(case.leaf_kinds), host=True)
+            state = scripted.make_state(info, dict(case.script or {}), by=by, host=True)
         except (CaseError, program.CompileError) as exc:
             out[i] = {"id": case.id, "trace": [], "error": {"class": exc.code, "message": str(exc)}}
             continue

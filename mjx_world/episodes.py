@@ -3,8 +3,8 @@
 * :func:`world_leaf` is the interpreter's leaf function over :class:`EpisodeLeafState` (the world, the task and
   profile tables as arrays, and the first and last failing primitive). Primitive leaves step the world (:mod:`mjx_world.primitives`), condition
   leaves (ids >= 100) query it (:mod:`mjx_world.conditions`).
-* :func:`run_episodes` runs S programs x M instances under ``jit(vmap(vmap(...)))`` and evaluates the goal on
-  every final state: :class:`EpisodeResult` arrays [S, M].
+* :func:`run_episodes` runs S programs x M instances in fixed-size chunks of flattened
+  (sample, instance) rows under one ``jit(vmap(...))`` and evaluates the goal on every final state on the host: :class:`EpisodeResult` arrays [S, M].
 * :func:`compile_sample` turns raw model text (or an executed XML string) into a program with the front end
   (``bt_compile.pipeline.compile_output``), in the dialect of the profile: ``omnigibson`` = the thesis'
   executor, ``strict`` = BehaviorTree.CPP.
@@ -28,7 +28,7 @@ from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import conditions, failures as F
 from mjx_world.generator import canonical_state
-from mjx_world.goal import compile_goal
+from mjx_world.goal import compile_goal_host
 from mjx_world.names import make_resolve_arg
 from mjx_world.primitives import (NO_NOISE, PRIMITIVES, NoiseConfig, ProfileTables, WorldStatics, compile_tables,
                                   statics_from_task, step_with)
@@ -55,7 +55,7 @@ def sample_bucket(n: int) -> int:
 
 
 def pad_state(state: WorldState, capacity: int) -> WorldState:
-    """Pad a (possibly batched) state with absent slots up to ``capacity`` objects."""
+    """Pad a (possibly batched) state with absent slots up to ``capacity`` objects (NumPy or JAX arrays)."""
     extra = capacity - state.capacity
     if extra == 0:
         return state
@@ -65,7 +65,8 @@ def pad_state(state: WorldState, capacity: int) -> WorldState:
         widths = [(0, 0)] * x.ndim
         for ax in axes:
             widths[lead + ax] = (0, extra)
-        return jnp.pad(x, widths, constant_values=fill)
+        xp = np if isinstance(x, np.ndarray) else jnp        # host arrays stay on the host (no XLA op)
+        return xp.pad(x, widths, constant_values=fill)
 
     return state.replace(present=pad(state.present, [0], False), binary=pad(state.binary, [1, 2], False),
                          unary=pad(state.unary, [1], False), room=pad(state.room, [0], -1),
@@ -164,6 +165,15 @@ class EpisodeResult:
 #: Number of times the batched episode runner has been traced (tests prove compiles are shared).
 TRACE_COUNT = {"batched": 0}
 
+#: Episodes per call of the compiled runner: every call has exactly this many rows (the last chunk of a
+#: batch is padded), so the executable's shapes never depend on S, M or the task.
+CHUNK = {"cpu": 256, "default": 4096}
+
+
+def chunk_size() -> int:
+    """Rows per runner call on this backend (:data:`CHUNK`)."""
+    return CHUNK.get(jax.default_backend(), CHUNK["default"])
+
 
 def _one(program, world, ctx, key, *, max_ticks, mode, record_trace=False):
     r = interpreter.run(program, init_leaf_state(world, ctx), key, leaf_fn=world_leaf, max_ticks=max_ticks,
@@ -177,65 +187,101 @@ def _one(program, world, ctx, key, *, max_ticks, mode, record_trace=False):
 
 @functools.lru_cache(maxsize=None)
 def _runners(max_ticks: int, mode: str):
-    """Jitted runners shared by every task and profile (tables are arguments); jit caches per shape."""
+    """Jitted runners shared by every task, profile and batch size.
 
-    def batched(programs, worlds, ctx, keys):
+    ``flat(programs[B], worlds[B], ctx, key, rows[B])``: one vmap over B episode rows (program and world
+    already gathered per row on the host; the per-row key is ``fold_in(key, row)``). The task and profile
+    tables (``ctx``) are traced arguments, so the executable depends only on (B, program bucket, capacity
+    bucket, profile table shapes). A single vmap level (not vmap(vmap)) also keeps tracing cheap: batching
+    the interpreter's nested while loops is the dominant trace cost and it grows with every vmap level.
+    """
+
+    def flat(programs, worlds, ctx, key, rows):
         TRACE_COUNT["batched"] += 1
+        keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
         f = lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode)[0]
-        return jax.vmap(jax.vmap(f, in_axes=(None, 0, 0)), in_axes=(0, None, 0))(programs, worlds, keys)
+        return jax.vmap(f)(programs, worlds, keys)
 
     def traced(programs, world, ctx, keys):
         f = lambda p, k: _one(p, world, ctx, k, max_ticks=max_ticks, mode=mode, record_trace=True)[1]
         return jax.vmap(f)(programs, keys)
 
-    return jax.jit(batched), jax.jit(traced)
+    # On CPU, LLVM's expensive passes cost ~15 % of the runner's compile and nothing measurable at run time.
+    opts = {"xla_llvm_disable_expensive_passes": True} if jax.default_backend() == "cpu" else None
+    return jax.jit(flat, compiler_options=opts), jax.jit(traced)
 
 
 @functools.lru_cache(maxsize=None)
-def _goal_fns(task):
-    """Jitted goal over [S, M] final states and over [M] instances (per task: the goal is its structure)."""
-    goal = compile_goal(task)
-    return jax.jit(jax.vmap(jax.vmap(goal))), jax.jit(jax.vmap(goal))
+def _host_goal(task):
+    """The task's goal as a NumPy function of (batched) states (no per-task XLA compile)."""
+    return compile_goal_host(task)
+
+
+def _gather(tree, idx: np.ndarray):
+    """Rows ``idx`` of every leaf of a batched pytree, on the host (NumPy: no per-shape XLA gather)."""
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[idx], tree)
 
 
 def run_episodes(programs: program_mod.TickProgram, instances: WorldState, key, *, task, profile: str = "omnigibson",
                  max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, mode: str = "tick_once",
-                 trace_instance: int | None = None) -> EpisodeResult:
-    """Run stacked ``programs`` [S] on every one of ``instances`` [M] in one batched, jitted call.
+                 trace_instance: int | None = None, program_bucket: int | None = None,
+                 capacity: int | None = None, chunk: int | None = None) -> EpisodeResult:
+    """Run stacked ``programs`` [S] on every one of ``instances`` [M]: S x M episodes.
 
-    Worlds are padded to a capacity bucket and S to a sample bucket, and the task/profile tables are passed
-    as arrays, so one compiled runner serves every task, profile and tree of the same bucket. Keys are split
-    per (sample, instance). ``trace_instance``: also record the per-tick trace (root status, leaf nodes
-    ticked) of that instance for every sample. The goal is evaluated on every final state.
+    The S x M (sample, instance) pairs are flattened into rows and run in chunks of ``chunk`` rows (default
+    :func:`chunk_size`; the last chunk padded) by one jitted runner. Worlds are padded to a capacity bucket
+    (at least ``capacity``), programs to at least ``program_bucket`` nodes, and the task/profile tables are
+    passed as arrays, so ONE compiled executable serves every task, profile table, S and M of the same
+    buckets (a sweep passes its largest buckets to all tasks). Row r = i * M + j (sample i, instance j) gets
+    the key ``fold_in(key, r)``. The goal is evaluated on every final state on the host
+    (:func:`mjx_world.goal.compile_goal_host`). ``trace_instance``: also record the per-tick trace (root
+    status, leaf nodes ticked) of that instance for every sample.
     """
-    s = programs.kind.shape[0]
-    m = instances.present.shape[0]
-    cap = capacity_bucket(task.capacity)
-    sb = sample_bucket(s)
-    progs = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (sb - s,) + x.shape[1:])]),
-                                   programs) if sb > s else programs
+    s = int(programs.kind.shape[0])
+    m = int(instances.present.shape[0])
+    cap = capacity_bucket(max(task.capacity, capacity or 0))
+    size = max(int(programs.kind.shape[-1]), program_bucket or 0)
+    if size > programs.kind.shape[-1]:
+        programs = program_mod.stack([program_mod.pad(jax.tree_util.tree_map(lambda x: x[i], programs), size)
+                                      for i in range(s)])
     worlds = pad_state(instances, cap)
     ctx = make_context(task, profile, noise, cap)
-    keys = jax.random.split(key, sb * m)
-    keys = keys.reshape((sb, m) + keys.shape[1:])
-    batched, traced = _runners(int(max_ticks), mode)
-    out = batched(progs, worlds, ctx, keys)
-    out = {k: (v[:s] if k != "final" else jax.tree_util.tree_map(lambda x: x[:s], v)) for k, v in out.items()}
+    flat, traced = _runners(int(max_ticks), mode)
+    b = int(chunk or chunk_size())
+    n = s * m
+    n_pad = -(-n // b) * b
+    rows = np.arange(n_pad, dtype=np.int32)
+    rows_s = np.minimum(rows // max(m, 1), s - 1)        # padding rows repeat the last episode (discarded)
+    rows_m = np.where(rows < n, rows % max(m, 1), m - 1)
+    progs_np = jax.tree_util.tree_map(np.asarray, programs)
+    worlds_np = jax.tree_util.tree_map(np.asarray, worlds)
+    ctx_np = jax.tree_util.tree_map(np.asarray, ctx)
+    key = jnp.asarray(key)
+    parts = []
+    for lo in range(0, n_pad, b):
+        sl = slice(lo, lo + b)
+        parts.append(flat(_gather(progs_np, rows_s[sl]), _gather(worlds_np, rows_m[sl]), ctx_np, key, rows[sl]))
+    parts = jax.device_get(parts)
+    out = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:n].reshape((s, m) + xs[0].shape[1:]), *parts)
     out["final"] = unpad_state(out["final"], task.capacity)
-    goal_sm, _ = _goal_fns(task)
-    out["goal_satisfied"], out["goal_terms"] = goal_sm(out["final"])
+    out["goal_satisfied"], out["goal_terms"] = _host_goal(task)(out["final"])
     if trace_instance is not None:
+        sb = sample_bucket(s)
+        progs = jax.tree_util.tree_map(
+            lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (sb - s,) + x.shape[1:])]), programs) \
+            if sb > s else programs
         one = jax.tree_util.tree_map(lambda x: x[trace_instance], worlds)
-        ts, tt = traced(progs, one, ctx, keys[:, trace_instance])
+        tkeys = jax.vmap(lambda r: jax.random.fold_in(key, r))(jnp.arange(sb, dtype=jnp.int32) * m + trace_instance)
+        ts, tt = traced(progs, one, ctx, tkeys)
         ts, tt = ts[:s], tt[:s]
     else:
-        ts, tt = jnp.zeros((s, 0), jnp.int32), jnp.zeros((s, 0, 0), jnp.int32)
+        ts, tt = np.zeros((s, 0), np.int32), np.zeros((s, 0, 0), np.int32)
     return EpisodeResult(trace_status=ts, trace_ticked=tt, **out)
 
 
 def goal_on_instances(task, instances: WorldState):
     """(satisfied bool[M], terms bool[M, T]) of the untouched instances (the verdict of trees never run)."""
-    return _goal_fns(task)[1](instances)
+    return _host_goal(task)(instances)
 
 
 # ---------------------------------------------------------------------------------------------- compiling

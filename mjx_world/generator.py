@@ -6,11 +6,15 @@ wildcard is present, distractors stand on the floor of their room, the agent sta
 
 ``make_generator(task)`` returns ``generator(key) -> WorldState``, a pure JAX function that randomizes only what
 the init leaves open: extra wildcard instances, unspecified open/toggled states, distractor presence and
-support (floor or a piece of furniture of their room), the agent's start position within its room and the
-furniture layout. Every init literal holds in every instance (tested). ``sample_instances`` stacks M instances
-with instance 0 the canonical one.
+room (among those whose bddl inventory lists the category) and support (its floor or a piece of furniture),
+the agent's start position within its room and the furniture layout. Every init literal holds in every
+instance (tests/test_generator.py checks it with bddl's own evaluation). ``sample_instances`` stacks M
+instances with instance 0 the canonical one. Action-failure noise belongs to the dynamics
+(``primitives.NoiseConfig``), not to the instance.
 """
 from __future__ import annotations
+
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -56,6 +60,9 @@ def _canonical_numpy(task):
     unary[UNARY_SLOT["closed"]] = st.openable & ~unary[UNARY_SLOT["open"]]
     # distractors: on the floor of their room
     floors = np.flatnonzero(st.floor & present)
+    for ch in task.init_choices:   # structure (doors): fixed in their room, placed with the furniture below
+        if ch.kind == "structure":
+            room[ch.slots[0]] = ch.rooms[0]
     for ch in task.init_choices:
         if ch.kind == "distractor":
             d = ch.slots[0]
@@ -99,8 +106,10 @@ def _relative_pose(support, rel: str):
     return support
 
 
+@functools.lru_cache(maxsize=256)
 def canonical_state(task) -> WorldState:
-    """The BDDL init of ``task`` as one deterministic :class:`WorldState` (module docstring)."""
+    """The BDDL init of ``task`` as one deterministic :class:`WorldState` (module docstring; cached per task,
+    the state is immutable)."""
     st, present, binary, unary, room, pose = _canonical_numpy(task)
     agents = np.flatnonzero(np.asarray(task.is_agent, bool) & present)
     a = int(agents[0]) if agents.size else -1
@@ -117,81 +126,130 @@ def canonical_state(task) -> WorldState:
         agent_room=jnp.asarray(agent_room, jnp.int32))
 
 
-def make_generator(task, *, randomize: bool = True, noise: float = 0.0):
+def _distractor_tables(task, st, canon):
+    """Static tables for the distractors: slots int32[D], allowed rooms bool[D, R], the rooms' supports
+    (floor or furniture of the room, default-present) bool[R, O], and each distractor's canonical ontop row."""
+    dis = [c for c in task.init_choices if c.kind == "distractor"]
+    n_rooms = max(len(task.rooms), 1)
+    o = task.capacity
+    room_np, present_np = np.asarray(canon.room), np.asarray(canon.present)
+    supports = np.stack([(st.fixed | st.floor) & present_np & (room_np == r) & ~np.asarray(task.is_agent, bool)
+                         for r in range(n_rooms)])                                   # bool[R, O]
+    allowed = np.zeros((len(dis), n_rooms), bool)
+    for k, c in enumerate(dis):
+        for r in c.rooms:
+            allowed[k, r] = supports[r].any() or r == c.rooms[0]
+    slots = np.array([c.slots[0] for c in dis], np.int32)
+    canon_rows = np.asarray(canon.binary[BINARY_SLOT["ontop"]])[slots] if dis else np.zeros((0, o), bool)
+    return slots, allowed, supports, canon_rows
+
+
+def make_generator(task, *, randomize: bool = True, pose_jitter: float = 0.0):
     """``generator(key) -> WorldState`` for ``task``; ``randomize=False`` always gives the canonical state.
 
-    ``noise``: standard deviation (m) of a Gaussian jitter added to every movable object's position (visual
-    variety only; relations are unaffected).
+    What is sampled (everything else is the canonical state's): each optional wildcard instance is present
+    with probability :data:`P_WILDCARD_EXTRA`; every open/toggled_on state the init leaves free is a fair
+    coin; each distractor is present with probability :data:`P_DISTRACTOR`, in a room drawn uniformly among
+    the rooms its category may be in (``InitChoice.rooms``), ontop the floor or a piece of furniture of that
+    room; furniture slides along its wall (carrying what rests on it); the agent starts anywhere within
+    :data:`AGENT_JITTER_M` of its canonical spot. ``pose_jitter`` (m, std. dev.) adds Gaussian noise to movable
+    objects' positions (visual variety only; relations are unaffected).
+
+    Action-failure noise is a property of the dynamics, not of the instance: pass a
+    ``mjx_world.primitives.NoiseConfig`` (a failure probability per primitive) to ``run_episodes`` or
+    ``BehaviorEnv``; both draw it from the per-step key.
     """
     canon = canonical_state(task)
     if not randomize:
         return lambda key: canon
     st = statics_from_task(task)
     o = task.capacity
-    optional = np.asarray(task.optional, bool)
+    optional = jnp.asarray(task.optional, bool)
     free = [(UNARY_SLOT[c.pred], c.slots[0]) for c in task.init_choices if c.kind == "unary_free"]
     free_slot = np.array([p for p, _ in free], np.int32)
     free_obj = np.array([s for _, s in free], np.int32)
-    dis = [c for c in task.init_choices if c.kind == "distractor"]
-    dis_slots = np.array([c.slots[0] for c in dis], np.int32)
-    room_np = np.asarray(canon.room)
-    present_np = np.asarray(canon.present)
-    # candidate supports of each distractor: its room's floor + furniture of its room (bool[D, O])
-    cand = np.zeros((len(dis), o), bool)
-    for k, c in enumerate(dis):
-        r = c.rooms[0] if c.rooms else -1
-        cand[k] = (st.fixed | st.floor) & present_np & (room_np == r) & ~np.asarray(task.is_agent, bool)
-        if not cand[k].any():
-            cand[k] = np.asarray(canon.binary[BINARY_SLOT["ontop"], c.slots[0]])
+    dis_slots, allowed, supports, canon_rows = _distractor_tables(task, st, canon)
+    n_dis = len(dis_slots)
     agent = int(np.flatnonzero(np.asarray(task.is_agent, bool))[0]) if np.any(task.is_agent) else -1
-    fixed_free = st.fixed & ~st.floor & present_np
+    present_np = np.asarray(canon.present)
+    fixed_free = jnp.asarray(st.fixed & ~st.floor & present_np)
     movable = present_np & ~st.fixed & ~st.floor
-    ontop, open_slot, closed_slot = BINARY_SLOT["ontop"], UNARY_SLOT["open"], UNARY_SLOT["closed"]
-    openable = jnp.asarray(st.openable)
-    contained = np.any(np.asarray(canon.binary)[[BINARY_SLOT[p] for p in ("ontop", "inside", "under", "nextto")]], axis=(0, 2))
+    ontop, inside = BINARY_SLOT["ontop"], BINARY_SLOT["inside"]
+    open_slot, closed_slot = UNARY_SLOT["open"], UNARY_SLOT["closed"]
+    openable, floor = jnp.asarray(st.openable), jnp.asarray(st.floor)
+    rel_slots = [BINARY_SLOT[p] for p in ("ontop", "inside", "under", "nextto")]
+    supported = jnp.asarray(np.any(np.asarray(canon.binary)[rel_slots], axis=(0, 2)) & movable)
+    carried = (canon.binary[ontop] | canon.binary[inside]).astype(jnp.float32)        # float32[O, O]
+
+    # every draw is a slice of one uniform vector: a single threefry call keeps compile time small on CPU
+    n_free = len(free)
+    cuts = np.cumsum([0, o, n_free, n_dis, n_dis * allowed.shape[1], n_dis * o, o, 2])
+    n_uniform = int(cuts[-1])
+
+    def pick(u, mask):
+        """A uniformly random True entry of each row of ``mask`` (argmax of masked uniforms)."""
+        return jnp.argmax(jnp.where(mask, u + 1.0, 0.0), axis=-1)
+
+    def place_distractors(u_keep, u_room, u_support, present, binary, room, pose):
+        keep = u_keep < P_DISTRACTOR
+        r = pick(u_room.reshape(allowed.shape), jnp.asarray(allowed))                               # int32[D]
+        cand = jnp.asarray(supports)[r] & present                                                   # bool[D, O]
+        has = jnp.any(cand, axis=-1)
+        choice = pick(u_support.reshape(n_dis, o), cand)
+        rows = jnp.where(has[:, None], jax.nn.one_hot(choice, o, dtype=bool), jnp.asarray(canon_rows))
+        support = jnp.argmax(rows, axis=-1)
+        dz = jnp.where(floor[support], 0.0, ONTOP_DZ)
+        new_pose = pose[support] + jnp.stack([jnp.zeros(n_dis), jnp.zeros(n_dis), dz], -1)
+        return (present.at[dis_slots].set(keep), binary.at[ontop, dis_slots].set(rows),
+                room.at[dis_slots].set(r.astype(jnp.int32)), pose.at[dis_slots].set(new_pose))
 
     def generator(key) -> WorldState:
-        k_wild, k_free, k_dp, k_ds, k_agent, k_layout, k_jit = jax.random.split(key, 7)
-        present = canon.present | (jnp.asarray(optional) & jax.random.bernoulli(k_wild, P_WILDCARD_EXTRA, (o,)))
+        k_uniform, k_jit = jax.random.split(key)
+        u = jax.random.uniform(k_uniform, (n_uniform,))
+        u_wild, u_free, u_keep, u_room, u_support, u_layout, u_agent = (
+            u[a:b] for a, b in zip(cuts[:-1], cuts[1:]))
+        present = canon.present | (optional & (u_wild < P_WILDCARD_EXTRA))
         unary = canon.unary
         if free:
-            vals = jax.random.bernoulli(k_free, 0.5, (len(free),))
-            unary = unary.at[free_slot, free_obj].set(vals)
+            unary = unary.at[free_slot, free_obj].set(u_free < 0.5)
         unary = unary.at[closed_slot].set(openable & ~unary[open_slot])
-        binary, pose = canon.binary, canon.pose
-        # furniture layout: shift each piece of furniture (and what stands on it) along its room's wall
-        shift = jax.random.uniform(k_layout, (o,), minval=-0.8, maxval=0.8) * jnp.asarray(fixed_free)
-        pose = pose + jnp.stack([shift, jnp.zeros(o), jnp.zeros(o)], -1)
-        if dis:
-            keep = jax.random.bernoulli(k_dp, P_DISTRACTOR, (len(dis),))
-            present = present.at[dis_slots].set(keep)
-            logits = jnp.where(jnp.asarray(cand), 0.0, -jnp.inf)
-            choice = jax.random.categorical(k_ds, logits, axis=-1)                         # int32[D]
-            rows = jax.nn.one_hot(choice, o, dtype=bool) & jnp.asarray(cand)               # bool[D, O]
-            binary = binary.at[ontop, dis_slots].set(rows)
-            dz = jnp.where(jnp.asarray(st.floor)[choice], 0.0, ONTOP_DZ)
-            pose = pose.at[dis_slots].set(pose[choice] + jnp.stack([jnp.zeros(len(dis)), jnp.zeros(len(dis)), dz], -1))
-        # objects resting on shifted furniture move with it (one level)
-        sup_shift = jnp.einsum("po,o->p", canon.binary[ontop].astype(jnp.float32) +
-                               canon.binary[BINARY_SLOT["inside"]].astype(jnp.float32), shift)
-        pose = pose.at[:, 0].add(jnp.where(jnp.asarray(contained & movable), sup_shift, 0.0))
-        if noise > 0:
-            pose = pose + noise * jax.random.normal(k_jit, pose.shape) * jnp.asarray(movable)[:, None]
-        agent_pos = canon.agent_pos + jnp.concatenate(
-            [jax.random.uniform(k_agent, (2,), minval=-AGENT_JITTER_M, maxval=AGENT_JITTER_M), jnp.zeros(1)])
+        # furniture layout: each piece slides along its room's wall, with what rests on/in it (one level)
+        shift = (u_layout * 1.6 - 0.8) * fixed_free
+        shift = shift + jnp.where(supported, carried @ shift, 0.0)
+        pose = canon.pose.at[:, 0].add(shift)
+        binary, room = canon.binary, canon.room
+        if n_dis:
+            present, binary, room, pose = place_distractors(u_keep, u_room, u_support, present, binary, room, pose)
+        if pose_jitter > 0:
+            pose = pose + pose_jitter * jax.random.normal(k_jit, pose.shape) * jnp.asarray(movable)[:, None]
+        agent_pos = canon.agent_pos + jnp.concatenate([(u_agent * 2 - 1) * AGENT_JITTER_M, jnp.zeros(1)])
         if agent >= 0:
             pose = pose.at[agent].set(agent_pos)
-        return canon.replace(present=present, unary=unary, binary=binary, pose=pose.astype(jnp.float32),
-                             agent_pos=agent_pos.astype(jnp.float32))
+        return canon.replace(present=present, unary=unary, binary=binary, room=room,
+                             pose=pose.astype(jnp.float32), agent_pos=agent_pos.astype(jnp.float32))
 
     return generator
 
 
-def sample_instances(task, key, m: int, *, randomize: bool = True, noise: float = 0.0) -> WorldState:
-    """M instances stacked on a leading axis; instance 0 is the canonical state, 1..M-1 from the generator."""
+# XLA options that cut the generator's compile time on CPU; it runs once per batch of instances.
+FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+
+
+@functools.lru_cache(maxsize=64)
+def _batched_generator(task, m: int, pose_jitter: float):
+    gen = make_generator(task, randomize=True, pose_jitter=pose_jitter)
+    keys = jax.ShapeDtypeStruct((m, 2), jnp.uint32)
+    return jax.jit(jax.vmap(gen)).lower(keys).compile(compiler_options=FAST_COMPILE)
+
+
+def sample_instances(task, key, m: int, *, randomize: bool = True, pose_jitter: float = 0.0) -> WorldState:
+    """M instances stacked on a leading axis; instance 0 is the canonical state, 1..M-1 from the generator
+    (compiled once per (task, M); ``key``: a raw ``jax.random.PRNGKey``)."""
     canon = canonical_state(task)
     if m == 1 or not randomize:
         return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (m,) + x.shape), canon)
-    gen = jax.jit(make_generator(task, randomize=True, noise=noise))
-    rest = jax.vmap(gen)(jax.random.split(key, m - 1))
+    keys = jax.random.split(key, m - 1)
+    if jnp.issubdtype(keys.dtype, jax.dtypes.prng_key):
+        keys = jax.random.key_data(keys)
+    rest = _batched_generator(task, m - 1, float(pose_jitter))(keys)
     return jax.tree_util.tree_map(lambda c, r: jnp.concatenate([c[None], r]), canon, rest)

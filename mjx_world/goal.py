@@ -17,6 +17,7 @@ from typing import Callable, Mapping
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from bddl.parsing import scan_tokens
 
 from mjx_world import bddl_io, predicates
@@ -189,6 +190,105 @@ def compile_goal(task) -> GoalFn:
     return GoalFn(goal_fn, tuple(task.goal_terms))
 
 
+# ------------------------------------------------------------------------------------- host (NumPy) goal
+HostFn = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _host(expr: Expr, task) -> Callable[[np.ndarray, np.ndarray, np.ndarray, dict], np.ndarray]:
+    """Expression -> ``f(present, unary, binary, env) -> bool[...]`` over NumPy arrays with any leading batch
+    shape; ``env`` binds variables to Python ints (quantifiers are unrolled over the static domain slots)."""
+    if isinstance(expr, Atom):
+        if expr.pred in predicates.BINARY_SLOT and len(expr.args) == 2:
+            slot, binary = predicates.BINARY_SLOT[expr.pred], True
+        elif expr.pred in predicates.UNARY_SLOT and len(expr.args) == 1:
+            slot, binary = predicates.UNARY_SLOT[expr.pred], False
+        else:
+            raise UnsupportedPredicate(f"predicate not stored: {expr.pred}/{len(expr.args)}")
+        get = [(lambda env, s=a.slot: s) if isinstance(a, Const) else (lambda env, n=a.name: env[n])
+               for a in expr.args]
+        if binary:
+            return lambda pr, un, bi, env: bi[..., slot, get[0](env), get[1](env)]
+        return lambda pr, un, bi, env: un[..., slot, get[0](env)]
+    if isinstance(expr, Not):
+        f = _host(expr.child, task)
+        return lambda pr, un, bi, env: ~f(pr, un, bi, env)
+    if isinstance(expr, (And, Or)):
+        fs = [_host(c, task) for c in expr.children]
+        is_and = isinstance(expr, And)
+        red = np.logical_and.reduce if is_and else np.logical_or.reduce
+
+        def andor(pr, un, bi, env):
+            if not fs:
+                return np.full(pr.shape[:-1], is_and)
+            return red([f(pr, un, bi, env) for f in fs])
+        return andor
+    if isinstance(expr, Imply):
+        fa, fc = _host(expr.antecedent, task), _host(expr.consequent, task)
+        return lambda pr, un, bi, env: ~fa(pr, un, bi, env) | fc(pr, un, bi, env)
+    if isinstance(expr, Quant):
+        body = _host(expr.body, task)
+        dom = [int(i) for i in np.flatnonzero(np.asarray(task.domain(expr.type)))]
+
+        def quant(pr, un, bi, env):
+            vals = [body(pr, un, bi, {**env, expr.var: i}) & pr[..., i] for i in dom]    # present & body
+            if expr.kind == "forall":
+                return np.logical_and.reduce([v | ~pr[..., i] for v, i in zip(vals, dom)] or [np.full(pr.shape[:-1], True)])
+            count = np.sum(vals, axis=0) if vals else np.zeros(pr.shape[:-1], int)
+            return count > 0 if expr.kind == "exists" else count == expr.n             # forn: exactly n
+        return quant
+    if isinstance(expr, Pairs):
+        body = _host(expr.body, task)
+        d1 = np.flatnonzero(np.asarray(task.domain(expr.type1)))
+        d2 = np.flatnonzero(np.asarray(task.domain(expr.type2)))
+
+        def pairs(pr, un, bi, env):
+            batch = pr.shape[:-1]
+            m1, m2 = pr[..., d1], pr[..., d2]                                            # bool[..., n1], [..., n2]
+            hit = np.zeros(batch + (len(d1), len(d2)), bool)
+            for a, i in enumerate(d1):
+                for b, j in enumerate(d2):
+                    if i != j:
+                        hit[..., a, b] = body(pr, un, bi, {**env, expr.var1: int(i), expr.var2: int(j)})
+            hit &= m1[..., :, None] & m2[..., None, :]
+            rows = np.sum(hit.any(axis=-1), axis=-1)
+            cols = np.sum(hit.any(axis=-2), axis=-1)
+            if expr.kind == "forpairs":
+                # bddl: L = min(|S1|, |S2 minus the first object of S1|); the first is the lowest present slot
+                first = d1[np.argmax(m1, axis=-1)] if len(d1) else np.zeros(batch, int)
+                n_first_row = np.sum(m2 & (d2 != first[..., None]), axis=-1)
+                need = np.minimum(np.sum(m1, axis=-1), n_first_row)
+            else:
+                need = expr.n
+            return (rows >= need) & (cols >= need)
+        return pairs
+    raise TypeError(f"not an expression: {expr!r}")
+
+
+def compile_goal_host(task) -> Callable[[WorldState], tuple[np.ndarray, np.ndarray]]:
+    """The task's goal evaluated on the host with NumPy: ``fn(states) -> (satisfied bool[...], terms
+    bool[..., T])`` for states with any leading batch shape (arrays converted with ``np.asarray``).
+
+    Why: the same semantics as :func:`compile_goal` without an XLA compile per task. A sweep evaluates the
+    goal once per episode on the final states, outside the tick loop, so one compiled episode runner serves
+    every task and the per-task cost is a few NumPy reads per ground atom.
+    """
+    goal_reasons = [r for r in task.unsupported_reasons if r.startswith("goal")]
+    if goal_reasons or len(task.goal_conjuncts) != len(task.goal_terms):
+        raise UnsupportedPredicate("; ".join(goal_reasons) or "goal could not be parsed")
+    fs = [_host(c, task) for c in task.goal_conjuncts]
+
+    def fn(states: WorldState):
+        pr, un, bi = (np.asarray(x) for x in (states.present, states.unary, states.binary))
+        pr = pr.astype(bool)
+        if fs:
+            terms = np.stack([np.broadcast_to(f(pr, un, bi, {}), pr.shape[:-1]) for f in fs], axis=-1)
+        else:
+            terms = np.zeros(pr.shape[:-1] + (0,), bool)
+        return terms.all(axis=-1), terms
+
+    return fn
+
+
 def init_literal_fn(task, literals=None) -> CondFn:
     """``fn(state) -> bool[L]``: which init literals hold (``inroom`` via ``state.room``).
 
@@ -235,5 +335,5 @@ def used_predicates(task) -> set[str]:
     return bddl_io.predicates_of(task.goal)
 
 
-__all__ = ["GoalFn", "UnsupportedPredicate", "as_expr", "compile_goal", "compile_condition", "init_literal_fn",
+__all__ = ["GoalFn", "UnsupportedPredicate", "as_expr", "compile_goal", "compile_goal_host", "compile_condition", "init_literal_fn",
            "used_predicates"]

@@ -147,6 +147,31 @@ def all_rooms_inventory() -> tuple[tuple[str, int], ...]:
     return tuple(sorted(total.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
+#: Categories of a room's structure (its doors), present in every instance of a room type whose scenes
+#: usually have one; models name them ("NAVIGATE_TO door", "OPEN door") though BDDL never lists them.
+STRUCTURE_CATEGORIES = ("door",)
+
+
+@functools.lru_cache(maxsize=None)
+def structure_of_room(room_type: str) -> tuple[tuple[str, str], ...]:
+    """(category, synset) of :data:`STRUCTURE_CATEGORIES` found in at least half of the rooms of
+    ``room_type`` across bddl's scenes (``combined_room_object_list.json``): the doors OmniGibson's house
+    scene would contain around the activity."""
+    data = json.loads((GENERATED / "combined_room_object_list.json").read_text())
+    n_rooms: collections.Counter = collections.Counter()
+    with_cat: collections.Counter = collections.Counter()
+    for rooms in data["scenes"].values():
+        for room_inst, objs in rooms.items():
+            if _ROOM_INSTANCE.sub("", room_inst) != room_type:
+                continue
+            n_rooms[room_type] += 1
+            for cat in {cm.rsplit("-", 1)[0] for cm in objs}:
+                with_cat[cat] += 1
+    c2s = category_to_synset()
+    return tuple((cat, c2s[cat]) for cat in STRUCTURE_CATEGORIES
+                 if cat in c2s and n_rooms[room_type] and 2 * with_cat[cat] >= n_rooms[room_type])
+
+
 @functools.lru_cache(maxsize=None)
 def distractor_candidates(room_type: str | None) -> tuple[tuple[str, str], ...]:
     """Movable, non-substance (category, synset) pairs seen in rooms of ``room_type`` (``None``: any room),

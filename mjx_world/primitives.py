@@ -49,6 +49,11 @@ HAND_OFFSET = np.array([0.0, 0.0, 1.0], np.float32)   # held object relative to 
 ONTOP_DZ, NEXTTO_DX, UNDER_DZ = 0.5, 0.6, -0.3        # placement offsets relative to the support's pose
 
 
+#: Synset heads of walkable ground: what a released or floor-placed object lands on. Outdoor rooms (garden,
+#: yard) have a lawn or driveway instead of a floor (e.g. hiding_Easter_eggs: ``ontop ?egg ?lawn``).
+GROUND_CATEGORIES = ("floor", "lawn", "driveway")
+
+
 @pytree_dataclass
 class WorldStatics:
     """Per-task object data (bool[O] each): bddl abilities and object roles. Built as numpy arrays; a pytree,
@@ -110,7 +115,7 @@ def statics_from_task(task) -> WorldStatics:
     synsets = list(getattr(task, "synsets", ()))
     floor = np.zeros(o, bool)
     for i, s in enumerate(synsets[:o]):
-        floor[i] = bool(s) and s.split(".")[0] in ("floor",)
+        floor[i] = bool(s) and s.split(".")[0] in GROUND_CATEGORIES
     return WorldStatics(
         openable=ability("openable"), toggleable=ability("toggleable"),
         fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
@@ -163,7 +168,8 @@ def _valid(state: WorldState, i):
 
 def _contents(state: WorldState, a):
     """bool[O]: objects directly inside / on top of ``a``."""
-    return jnp.any(state.binary[_CONTAIN_SLOTS][:, :, jnp.clip(a, 0, state.capacity - 1)], axis=0) & _valid(state, a)
+    ac = jnp.clip(a, 0, state.capacity - 1)
+    return (state.binary[_INSIDE, :, ac] | state.binary[_ONTOP, :, ac]) & _valid(state, a)
 
 
 def _closed_container_of(state: WorldState, st: WorldStatics, a):
@@ -181,20 +187,10 @@ def floor_of_room(state: WorldState, st: WorldStatics, room):
     return jnp.where(jnp.any(in_room), first(in_room), first(floors)).astype(jnp.int32)
 
 
-def _clear_support(binary, a, o):
-    """Remove ``a``'s support relations (a inside/ontop/nextto/under/touching *, and * nextto/touching a)."""
-    row = _onehot(a, o)
-    keep_rows = ~row[None, :, None]
-    slot = np.zeros(binary.shape[0], bool)
-    slot[_SUPPORT_SLOTS] = True
-    binary = jnp.where(jnp.asarray(slot)[:, None, None] & ~keep_rows, False, binary)
-    sym = np.zeros(binary.shape[0], bool)
-    sym[[BINARY_SLOT["nextto"], BINARY_SLOT["touching"]]] = True
-    return jnp.where(jnp.asarray(sym)[:, None, None] & row[None, None, :], False, binary)
-
-
-def _set(binary, slot, a, b, value=True):
-    return binary.at[slot, a, b].set(value)
+def _at_index(i, o):
+    """The slot a ``.at[i]`` scatter writes for a traced ``i`` (negative indices wrap once; a result outside
+    [0, O) writes nothing, i.e. matches no :func:`_onehot` slot)."""
+    return jnp.where(i < 0, i + o, i)
 
 
 def _move(state: WorldState, a, new_pos, carry_mask):
@@ -207,6 +203,66 @@ def _move(state: WorldState, a, new_pos, carry_mask):
 
 def _hand_pos(state: WorldState):
     return state.agent_pos + jnp.asarray(HAND_OFFSET)
+
+
+# ---------------------------------------------------------------------------------------------- binary edits
+# An effect changes the relation tensor bool[NB, O, O] only in a few rows and columns, so it is described by
+# a small :class:`_Edit` (arrays of NB x O at most); a step selects among the edits of its possible outcomes
+# (effect / release on failure / nothing) and applies the chosen one in a single fused elementwise pass.
+_NB = len(BINARY_SLOT)
+_SUP = np.zeros(_NB, bool)
+_SUP[_SUPPORT_SLOTS] = True
+_NSUP = len(SUPPORT)
+assert list(_SUPPORT_SLOTS) == list(range(_NSUP))   # the support slots lead the binary axis
+_SYM = np.zeros(_NB, bool)
+_SYM[[BINARY_SLOT["nextto"], BINARY_SLOT["touching"]]] = True
+
+
+@pytree_dataclass
+class _Edit:
+    """``binary'[s, x, y]``: ((sup[s] & copy_rows[x]) ? template[s, y] : binary[s, x, y]) with
+    ``clear_rows[s, x]`` / ``clear_cols[s, y]`` cleared, then ``set_row[s, y]`` set in row ``set_x`` and
+    ``set_col[s, x]`` set in column ``set_y`` (``sup`` = the support slots :data:`SUPPORT`)."""
+
+    copy_rows: jax.Array   # bool[O]
+    template: jax.Array    # bool[NB, O]
+    clear_rows: jax.Array  # bool[NB, O]
+    clear_cols: jax.Array  # bool[NB, O]
+    set_x: jax.Array       # int32[]  (no slot when outside [0, O))
+    set_row: jax.Array     # bool[NB, O]
+    set_y: jax.Array       # int32[]
+    set_col: jax.Array     # bool[NB, O]
+
+
+def _edit(o, *, copy_rows=None, template=None, clear_rows=None, clear_cols=None, set_x=-1, set_row=None,
+          set_y=-1, set_col=None) -> _Edit:
+    z = jnp.zeros((_NB, o), bool)
+    pick = lambda v: z if v is None else jnp.broadcast_to(jnp.asarray(v, bool), (_NB, o))
+    return _Edit(jnp.zeros(o, bool) if copy_rows is None else copy_rows, pick(template), pick(clear_rows),
+                 pick(clear_cols), jnp.asarray(set_x, jnp.int32), pick(set_row), jnp.asarray(set_y, jnp.int32),
+                 pick(set_col))
+
+
+def _apply_edit(binary, e: _Edit):
+    """The edited relation tensor: one elementwise pass over bool[NB, O, O]."""
+    o = binary.shape[-1]
+    copy = jnp.asarray(_SUP)[:, None, None] & e.copy_rows[None, :, None]
+    b = jnp.where(copy, e.template[:, None, :], binary)
+    b = b & ~e.clear_rows[:, :, None] & ~e.clear_cols[:, None, :]
+    return (b | (_onehot(e.set_x, o)[None, :, None] & e.set_row[:, None, :])
+            | (_onehot(e.set_y, o)[None, None, :] & e.set_col[:, :, None]))
+
+
+def _support_clear(a, o):
+    """(clear_rows, clear_cols) removing ``a``'s support relations: a inside/ontop/nextto/under/touching *, and
+    * nextto/touching a."""
+    row = _onehot(a, o)[None, :]
+    return jnp.asarray(_SUP)[:, None] & row, jnp.asarray(_SYM)[:, None] & row
+
+
+def _slot_row(slot, i, o):
+    """bool[NB, O]: only (slot, i) (nothing when ``i`` is outside [0, O))."""
+    return (jnp.arange(_NB) == slot)[:, None] & _onehot(i, o)[None, :]
 
 
 # ---------------------------------------------------------------------------------------------- effects
@@ -246,9 +302,17 @@ def _select(c, a, b):
     return jax.tree_util.tree_map(lambda x, y: jnp.where(c, x, y), a, b)
 
 
+def _select_small(c, a: WorldState, b: WorldState) -> WorldState:
+    """``_select`` of every field but ``binary``, which must be the same array in ``a`` and ``b`` (the
+    relations are edited separately, see :class:`_Edit`); the result keeps ``a.binary``."""
+    assert a.binary is b.binary
+    return _select(c, a.replace(binary=None), b.replace(binary=None)).replace(binary=a.binary)
+
+
 def _navigate(state: WorldState, t, set_near):
     """Agent teleports APPROACH_M short of ``t`` on the line from its position; the held object (and its
-    contents) follow the hand. ``set_near`` (traced bool): record ``t`` as the agent's navigation target."""
+    contents) follow the hand. ``set_near`` (traced bool): record ``t`` as the agent's navigation target.
+    The relations are unchanged."""
     o = state.capacity
     tc = jnp.clip(t, 0, o - 1)
     d = (state.pose[tc] - state.agent_pos) * jnp.array([1.0, 1.0, 0.0])
@@ -263,40 +327,37 @@ def _navigate(state: WorldState, t, set_near):
     return s.replace(pose=jnp.where(h >= 0, pose, s.pose), room=room)
 
 
-def _support_slot_mask(nb):
-    m = np.zeros(nb, bool)
-    m[_SUPPORT_SLOTS] = True
-    return jnp.asarray(m)[:, None, None]
-
-
 def _grasp(state: WorldState, t, carry):
     """Take ``t`` into the hand. ``carry`` (traced bool): its contents come along; else they stay where they
-    were and take over ``t``'s former support relations."""
+    were and take over ``t``'s former support relations. -> (state without the relation change, edit)."""
     o = state.capacity
-    b = state.binary
     contents = _contents(state, t)
-    sup = _support_slot_mask(b.shape[0])
-    left = contents & ~carry                                                     # bool[O]
-    b = jnp.where(sup & left[None, :, None], b[:, jnp.clip(t, 0, o - 1), :][:, None, :], b)
-    b = jnp.where(sup & left[None, :, None] & _onehot(t, o)[None, None, :], False, b)
-    b = _clear_support(b, t, o)
+    trow = _onehot(t, o)
+    rows, cols = _support_clear(t, o)
+    # only the support slots (0 .. len(SUPPORT)-1) of the template are used
+    sup = jax.lax.dynamic_slice(state.binary, (0, jnp.clip(t, 0, o - 1), 0), (_NSUP, 1, o))[:, 0, :]
+    template = jnp.pad(sup, ((0, _NB - _NSUP), (0, 0))) & ~trow[None, :]
+    edit = _edit(o, copy_rows=contents & ~carry, template=template, clear_rows=rows, clear_cols=cols)
     carried = contents & carry
     pose = _move(state, t, _hand_pos(state), carried)
-    room = jnp.where(_onehot(t, o) | carried, state.agent_room, state.room)
-    return state.replace(binary=b, pose=pose, room=room, held=jnp.asarray(t, jnp.int32))
+    room = jnp.where(trow | carried, state.agent_room, state.room)
+    return state.replace(pose=pose, room=room, held=jnp.asarray(t, jnp.int32)), edit
 
 
 def _release(state: WorldState, st: WorldStatics):
-    """Let go of the held object: it drops onto the floor of the agent's room (if there is one)."""
+    """Let go of the held object: it drops onto the floor of the agent's room (if there is one).
+    -> (state without the relation change, edit)."""
     o = state.capacity
     h = state.held
     f = floor_of_room(state, st, state.agent_room)
-    b = _clear_support(state.binary, h, o)
-    b = jnp.where((f >= 0) & (h >= 0), _set(b, _ONTOP, h, f), b)
+    rows, cols = _support_clear(h, o)
+    held = h >= 0
+    edit = _edit(o, clear_rows=rows & held, clear_cols=cols & held, set_x=jnp.where(held, h, -1),
+                 set_row=_slot_row(_ONTOP, f, o) & (f >= 0))
     floor_pos = jnp.concatenate([state.agent_pos[:2], jnp.zeros((1,))])
     pose = _move(state, h, floor_pos, _contents(state, h))
-    s = state.replace(binary=b, pose=pose, held=jnp.asarray(NO_OBJECT, jnp.int32))
-    return _select(h >= 0, s, state)
+    s = state.replace(pose=pose, held=jnp.asarray(NO_OBJECT, jnp.int32))
+    return _select_small(held, s, state), edit
 
 
 _REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER], np.int32)
@@ -305,43 +366,58 @@ _REL_FLAT = np.array([0, 0, 1, 1], bool)   # nextto/under: at floor level, and o
 
 
 def _place(state: WorldState, st: WorldStatics, t, rel, carry):
-    """Release the held object and put it ``rel`` (REL_*, traced) ``t``; ``carry``: contents come along."""
+    """Release the held object and put it ``rel`` (REL_*, traced) ``t``; ``carry``: contents come along.
+    -> (state without the relation change, edit)."""
     o = state.capacity
     h = state.held
     tc = jnp.clip(t, 0, o - 1)
     contents = _contents(state, h) & carry
-    b = _clear_support(state.binary, h, o)
-    b = _set(b, jnp.asarray(_REL_SLOT)[rel], h, t)
-    b = jnp.where(rel == REL_NEXTTO, _set(b, _NEXTTO, t, h), b)
+    hx, tx = _at_index(h, o), _at_index(t, o)
     flat = jnp.asarray(_REL_FLAT)[rel]
     room_t = state.room[tc]
     f = floor_of_room(state, st, room_t)
-    b = jnp.where(flat & (f >= 0) & (f != t), _set(b, _ONTOP, h, f), b)
+    rows, cols = _support_clear(h, o)
+    set_row = _slot_row(jnp.asarray(_REL_SLOT)[rel], tx, o) | (_slot_row(_ONTOP, f, o) & flat & (f >= 0) & (f != t))
+    edit = _edit(o, clear_rows=rows, clear_cols=cols, set_x=hx, set_row=set_row, set_y=hx,
+                 set_col=_slot_row(_NEXTTO, tx, o) & (rel == REL_NEXTTO))
     base = jnp.where(flat, state.pose[tc] * jnp.array([1.0, 1.0, 0.0]), state.pose[tc])
     pose = _move(state, h, base + jnp.asarray(_REL_OFFSET)[rel], contents)
     room = jnp.where(_onehot(h, o) | contents, room_t, state.room)
-    return state.replace(binary=b, pose=pose, room=room, held=jnp.asarray(NO_OBJECT, jnp.int32))
+    return state.replace(pose=pose, room=room, held=jnp.asarray(NO_OBJECT, jnp.int32)), edit
+
+
+def _effect_parts(state: WorldState, st: WorldStatics, t, params):
+    """Effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``: (the state with every
+    field but ``binary`` updated, the :class:`_Edit` of ``binary``)."""
+    nav, set_near, op, rel, carry, uslot, uval = (params[i] for i in range(7))
+    o = state.capacity
+    carry = carry.astype(bool)
+    moved = _select_small(nav.astype(bool), _navigate(state, t, set_near.astype(bool)), state)
+    none = _edit(o)
+    g_state, g_edit = _grasp(moved, t, carry)
+    same = state.held == t
+    grasped = (_select_small(same, state, g_state), _select(same, none, g_edit))
+    released = _release(moved, st)
+    placed = _place(moved, st, t, rel, carry)
+    tc = jnp.clip(t, 0, o - 1)
+    nu = moved.unary.shape[0]
+    at_t = _onehot(tc, o)[None, :]
+    u = jnp.where((jnp.arange(nu) == _at_index(uslot, nu))[:, None] & at_t, uval.astype(bool), moved.unary)
+    u = jnp.where((jnp.arange(nu) == _CLOSED)[:, None] & at_t & (uslot == _OPEN), ~uval.astype(bool), u)
+    unaried = (moved.replace(unary=u), none)
+    wiped = (moved, _edit(o, clear_rows=_slot_row(_COVERED, tc, o)))
+    soaked = (moved, _edit(o, set_x=_at_index(moved.held, o), set_row=_slot_row(_SATURATED, _at_index(t, o), o)))
+    out_s, out_e = moved, none
+    for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),
+                                 (OP_UNARY, unaried), (OP_WIPE, wiped), (OP_SOAK, soaked)):
+        out_s, out_e = _select_small(op == code, res_s, out_s), _select(op == code, res_e, out_e)
+    return out_s, out_e
 
 
 def _effect(state: WorldState, st: WorldStatics, t, params):
     """Apply one effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``."""
-    nav, set_near, op, rel, carry, uslot, uval = (params[i] for i in range(7))
-    carry = carry.astype(bool)
-    moved = _select(nav.astype(bool), _navigate(state, t, set_near.astype(bool)), state)
-    grasped = _select(state.held == t, state, _grasp(moved, t, carry))
-    released = _release(moved, st)
-    placed = _place(moved, st, t, rel, carry)
-    tc = jnp.clip(t, 0, state.capacity - 1)
-    u = moved.unary.at[uslot, tc].set(uval.astype(bool))
-    u = jnp.where(uslot == _OPEN, u.at[_CLOSED, tc].set(~uval.astype(bool)), u)
-    unaried = moved.replace(unary=u)
-    wiped = moved.replace(binary=moved.binary.at[_COVERED, tc].set(False))
-    soaked = moved.replace(binary=_set(moved.binary, _SATURATED, moved.held, t))
-    out = moved
-    for code, res in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed), (OP_UNARY, unaried),
-                      (OP_WIPE, wiped), (OP_SOAK, soaked)):
-        out = _select(op == code, res, out)
-    return out
+    s, e = _effect_parts(state, st, t, params)
+    return s.replace(binary=_apply_edit(state.binary, e))
 
 
 def apply_effect(name: str, state: WorldState, st: WorldStatics, t):
@@ -393,8 +469,10 @@ class ProfileTables:
 
 
 def compile_tables(profile: str, names: tuple[str, ...] = PRIMITIVES) -> ProfileTables:
+    """The rows of ``profile`` as arrays. The check axis has the width of the longest row of *every* profile,
+    so the tables of all profiles have one shape and one compiled runner serves them all."""
     rows = [profiles.semantics(profile, p) for p in names] + [profiles.UNKNOWN]
-    k = max(1, max(len(r.checks) for r in rows))
+    k = max(1, max(len(profiles.semantics(q, p).checks) for q in profiles.PROFILES for p in names))
     checks = np.full((len(rows), k), -1, np.int32)
     codes = np.zeros((len(rows), k), np.int32)
     release = np.zeros((len(rows), k), bool)
@@ -408,7 +486,10 @@ def compile_tables(profile: str, names: tuple[str, ...] = PRIMITIVES) -> Profile
 
 def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: ProfileTables, probs):
     """One primitive execution with every table a (possibly traced) argument, so one compiled program
-    serves every task and profile: ``-> (state, status, code)``. ``probs``: float32[P+1] noise per row."""
+    serves every task and profile: ``-> (state, status, code)``. ``probs``: float32[P+1] noise per row.
+
+    The outcomes (effect / release on failure / unchanged) are chosen on the small fields and on the
+    :class:`_Edit` of the relations; the relation tensor is written once."""
     n = tb.retarget.shape[0] - 1
     row = jnp.where((primitive >= 0) & (primitive < n), primitive, n)
     arg = jnp.asarray(args, jnp.int32)[0]
@@ -419,11 +500,18 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     oks = jnp.where(idx >= 0, oks_all[jnp.clip(idx, 0)], True)                     # bool[K]
     ok = jnp.all(oks)
     first = jnp.argmin(oks)
-    noisy = jax.random.uniform(key) < jnp.asarray(probs)[row]
-    done = _effect(state, st, t, jnp.asarray(tb.effect)[row])
-    released = _release(state, st)
+    probs = jnp.asarray(probs)
+    # without noise (all probabilities 0, uniform < 0 never holds) skip the draw; a real branch whenever the
+    # table is not batched (the episode runner), else both sides are computed and selected
+    noisy = jax.lax.cond(jnp.any(probs > 0), lambda k: jax.random.uniform(k) < probs[row],
+                         lambda k: jnp.zeros((), bool), key)
+    done_s, done_e = _effect_parts(state, st, t, jnp.asarray(tb.effect)[row])
+    rel_s, rel_e = _release(state, st)
     fail_release = jnp.where(ok, noisy & jnp.asarray(tb.noise_release)[row], jnp.asarray(tb.release)[row, first])
-    out = _select(ok & ~noisy, done, _select(fail_release, released, state))
+    apply = ok & ~noisy
+    small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
+    edit = _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))
+    out = small.replace(binary=_apply_edit(state.binary, edit))
     code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code

@@ -187,3 +187,12 @@ def profile_table_markdown() -> str:
     lines += ["", "| effect | does |", "|---|---|"]
     lines += [f"| {n} | {d} |" for n, d in EFFECTS.items()]
     return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    """``python -m mjx_world.profiles``: print the primitive x profile table as Markdown (for the README)."""
+    print(profile_table_markdown(), end="")
+
+
+if __name__ == "__main__":
+    main()

@@ -13,6 +13,7 @@ CLI::
 
     python -m mjx_world.render ACTIVITY --instance I --out FILE.png [--width 320 --height 240 --seed 0]
                                [--camera robot|overview] [--problem 0] [--poses layout|state]
+                               [--near OBJECT]
 """
 from __future__ import annotations
 
@@ -29,12 +30,15 @@ if os.environ["MUJOCO_GL"] in ("osmesa", "egl"):
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 import argparse  # noqa: E402
+import functools  # noqa: E402
 import sys  # noqa: E402
 
+import jax  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjx_world import scene as scene_lib  # noqa: E402
+from mjx_world.generator import FAST_COMPILE  # noqa: E402
 from mjx_world.state import WorldState  # noqa: E402
 
 CAMERAS = ("robot", "overview")
@@ -44,9 +48,32 @@ class RenderUnavailable(RuntimeError):
     """No GL backend could create an offscreen context (e.g. libosmesa6 not installed)."""
 
 
+@functools.lru_cache(maxsize=32)
+def _jitted(scene: scene_lib.Scene):
+    """(layout, poses_to_data) of ``scene`` under jit, compiled once per scene with fast XLA options
+    (op-by-op execution of these small functions costs far more than one compile)."""
+    def layout(state):
+        return scene_lib.layout_state(scene, state)
+
+    def to_data(state):
+        return scene_lib.poses_to_data(scene, state, kinematics=False)
+
+    def compiled(fn):
+        cache = {}
+
+        def run(state):
+            key = str(jax.tree_util.tree_map(lambda x: (np.shape(x), np.asarray(x).dtype), state))
+            if key not in cache:
+                cache[key] = jax.jit(fn).lower(state).compile(compiler_options=FAST_COMPILE)
+            return cache[key](state)
+        return run
+
+    return compiled(layout), compiled(to_data)
+
+
 def host_data(scene: scene_lib.Scene, state: WorldState) -> mujoco.MjData:
     """A CPU ``MjData`` with ``state``'s poses (via :func:`scene.poses_to_data`), forward kinematics done."""
-    d = scene_lib.poses_to_data(scene, state, kinematics=False)
+    d = _jitted(scene)[1](state)
     data = mujoco.MjData(scene.model)
     data.qpos[:] = np.asarray(d.qpos)
     data.mocap_pos[:] = np.asarray(d.mocap_pos)
@@ -77,7 +104,7 @@ def render(task, state: WorldState, *, width: int = 320, height: int = 240, came
     camera facing ``agent_near``; ``overview``: the whole house from above the front)."""
     sc = scene_lib.build_scene(task) if scene is None else scene
     if relayout:
-        state = scene_lib.layout_state(sc, state)
+        state = _jitted(sc)[0](state)
     return render_data(sc.model, host_data(sc, state), width=width, height=height, camera=camera)
 
 
@@ -99,11 +126,15 @@ def main(argv=None) -> int:
     p.add_argument("--camera", choices=CAMERAS, default="robot")
     p.add_argument("--poses", choices=("layout", "state"), default="layout",
                    help="layout: poses from the symbolic relations; state: the instance's own poses")
+    p.add_argument("--near", default=None, metavar="OBJECT",
+                   help="BDDL instance the agent stands at and faces (as after NAVIGATE_TO OBJECT)")
     args = p.parse_args(argv)
     from mjx_world.task import load_task
 
     task = load_task(args.activity, args.problem)
     state = scene_lib.initial_state(task, args.instance, args.seed)
+    if args.near:
+        state = state.replace(agent_near=np.asarray(task.slot(args.near), np.int32))
     try:
         img = render(task, state, width=args.width, height=args.height, camera=args.camera,
                      relayout=args.poses == "layout")

@@ -12,7 +12,7 @@ other rigid object a free body, all with bddl's bounding-box sizes (:mod:`mjx_wo
   hollow boxes open at the top, or at the front (-y) for openable furniture; openable ones have a door/lid
   (a visual-only mocap body) shown while the container is not ``open``;
 * tables/desks are a top slab on four legs, so ``under`` has room;
-* the agent carries the ``robot`` camera (1.5 m high, 25 degrees down, turned to face its target as the
+* the agent carries the ``robot`` camera (1.5 m high, 35 degrees down, turned to face its target as the
   thesis' R1 base does); ``overview`` looks down on the whole house.
 
 Pose convention: ``WorldState.pose[i]`` is the centre of object i's bounding box (world frame, metres,
@@ -47,7 +47,7 @@ DOOR_GAP = 1.2           # m, doorway between neighbouring rooms
 AISLE = 1.4              # m of free floor around each piece of furniture
 MIN_ROOM = 5.0           # m, smallest room side
 CAMERA_HEIGHT = 1.5      # m above the floor
-CAMERA_PITCH = 25.0      # degrees below horizontal
+CAMERA_PITCH = 35.0      # degrees below horizontal
 HAND_OFFSET = (0.45, 0.0, 0.9)   # held object relative to the agent base, in the agent's heading frame
 APPROACH = 0.9           # m between the agent's base and the face of its target (layout_state)
 HIDDEN_X = -200.0        # absent objects are parked on the ground plane far out of view
@@ -105,6 +105,12 @@ class Scene:
     @property
     def capacity(self) -> int:
         return int(self.size.shape[0])
+
+    @property
+    def open_top(self) -> np.ndarray:
+        """bool[O]: hollow containers open at the top (openable furniture opens at the front instead)."""
+        openable = np.asarray(self.task.abilities.get("openable", np.zeros(self.capacity, bool)), bool)
+        return (self.geom_kind == HOLLOW) & ~((self.slot_kind == FURNITURE) & openable)
 
     def slots(self, kind: int) -> np.ndarray:
         """int[k]: the slots of one slot kind."""
@@ -232,8 +238,10 @@ def _grid_layout(extents: list[np.ndarray]) -> tuple[list[tuple[float, float]], 
 
 # ------------------------------------------------------------------------------------------- build
 @functools.lru_cache(maxsize=32)
+@functools.lru_cache(maxsize=32)
 def build_scene(task) -> Scene:
-    """The MJCF scene of ``task`` (a ``TaskSpec``), compiled to ``mujoco.MjModel`` and ``mjx.Model``."""
+    """The MJCF scene of ``task`` (a ``TaskSpec``), compiled to ``mujoco.MjModel`` and ``mjx.Model`` (cached
+    per task: a Scene is static)."""
     o = task.capacity
     ext, _ = sizes.slot_extents(task)
     used = np.array([bool(n) for n in task.object_names])
@@ -297,7 +305,7 @@ def build_scene(task) -> Scene:
     for i in range(o):
         if kind[i] == NONE:
             continue
-        body_name = f"floor_room{room_of[i]}" if kind[i] == FLOOR else names[i]
+        body_name = {FLOOR: f"floor_room{room_of[i]}", AGENT: "agent"}.get(int(kind[i]), names[i])
         b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body_name)
         body_of_slot[i] = b
         geom_slot[model.geom_bodyid == b] = i
@@ -469,7 +477,7 @@ def layout_state(scene: Scene, state: WorldState, *, place_agent: bool = True, p
 
     Furniture and floors sit at their build-time homes. A movable object takes its pose from its first
     relation in :data:`LAYOUT_RELATIONS` order: ``inside`` -> on the container's inner bottom, ``ontop``
-    (/overlaid/draped) -> on the support's top, ``under`` -> on the floor below the parent, ``nextto``
+    (/overlaid/draped) -> on the support's top (on the back rim of an open-top container), ``under`` -> on the floor below the parent, ``nextto``
     (/attached/touching) -> beside the parent; siblings of one parent spread on a grid over its footprint.
     Loose objects and those ``ontop`` a floor stand in rows along the front of their room; the held object
     is at :func:`hand_position`. Stacks resolve within ``passes`` iterations. ``place_agent`` also moves the
@@ -482,6 +490,7 @@ def layout_state(scene: Scene, state: WorldState, *, place_agent: bool = True, p
     kind = jnp.asarray(scene.slot_kind)
     movable = (kind == FREE) & state.present
     static = (kind == FURNITURE) | (kind == FLOOR)
+    open_top = jnp.asarray(scene.open_top)
     has, k, parent = _relation_parent(scene, state)
     on_floor = (k == _R_ONTOP) & (kind[parent] == FLOOR)
     has = has & movable & ~on_floor
@@ -526,7 +535,11 @@ def layout_state(scene: Scene, state: WorldState, *, place_agent: bool = True, p
         z = jnp.select([k == _R_INSIDE, k < _R_UNDER, k == _R_UNDER],
                        [p_bottom + wall[parent] + half[:, 2] + 0.002, p_top + half[:, 2] + 0.002, half[:, 2]],
                        beside_z)
-        xy = jnp.where((k >= _R_NEXTTO)[:, None], jnp.stack([beside_x, beside_y], axis=1), p[:, :2] + cell)
+        # ontop an open-top container: rest on its back rim (there is no lid to stand on)
+        rim_y = p[:, 1] + half[parent, 1] - wall[parent] / 2
+        on_rim = ((k > _R_INSIDE) & (k < _R_UNDER) & open_top[parent])
+        on_xy = jnp.where(on_rim[:, None], jnp.stack([p[:, 0] + cell[:, 0], rim_y], axis=1), p[:, :2] + cell)
+        xy = jnp.where((k >= _R_NEXTTO)[:, None], jnp.stack([beside_x, beside_y], axis=1), on_xy)
         rel_pos = jnp.concatenate([xy, z[:, None]], axis=1)
         new = jnp.where(has[:, None], rel_pos, jnp.where(loose[:, None], floor_pos, pose))
         return jnp.where(static[:, None], jnp.asarray(scene.home), new)

@@ -10,9 +10,11 @@ Geometric predicates (axis-aligned boxes of the scene's sizes around the settled
 
 * ``ontop(a, b)``: a's bottom is within [-PENETRATION_TOL, GAP_TOL] of b's top, their footprints overlap,
   and MJX reports a contact between them (for a floor: the ground plane, inside the floor's room);
-* ``inside(a, b)``: a's centre lies within b's box;
+* ``inside(a, b)``: b is a hollow container and a's centre lies within its box;
 * ``nextto(a, b)``: their footprints are at most ``NEXTTO_GAP`` apart horizontally (and do not overlap),
-  with overlapping height ranges.
+  with overlapping height ranges;
+* ``under(a, b)``: a's centre lies within b's footprint and a's top is below b's top surface (b's top minus
+  its panel/slab thickness), with a not inside b.
 
 Checked pairs: a is a present, not-held free body; b is a present body (furniture, floor or free); a != b.
 """
@@ -30,7 +32,7 @@ from mjx_world import scene as scene_lib
 from mjx_world.predicates import BINARY_SLOT
 from mjx_world.state import WorldState
 
-CHECKED = ("ontop", "inside", "nextto")
+CHECKED = ("ontop", "inside", "nextto", "under")
 _CHECKED_SLOTS = np.array([BINARY_SLOT[r] for r in CHECKED])
 PENETRATION_TOL = 0.02   # m an object may sink into its support and still be "on" it
 GAP_TOL = 0.03           # m an object may hover above its support and still be "on" it
@@ -43,7 +45,7 @@ FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive
 
 @pytree_dataclass
 class GeometricCheck:
-    """Agreement of the symbolic relations with the geometry. Relation axis R = len(CHECKED) = 3."""
+    """Agreement of the symbolic relations with the geometry. Relation axis R = len(CHECKED) = 4."""
     geometric: jax.Array    # bool[R, O, O] predicates evaluated on the settled poses
     placed: jax.Array       # bool[R, O, O] the same on the poses as placed (before stepping)
     symbolic: jax.Array     # bool[R, O, O] state.binary of the CHECKED relations
@@ -76,8 +78,29 @@ def contacts(scene: scene_lib.Scene, data: mjx.Data) -> tuple[jax.Array, jax.Arr
     return touch, on_ground[:o]
 
 
+def host_contacts(scene: scene_lib.Scene, data) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`contacts` from MuJoCo's C ``MjData`` after ``mj_forward`` (the reference the MJX one is tested
+    against, and the fast path for host-side checks)."""
+    o = scene.capacity
+    touch = np.zeros((o, o), bool)
+    on_ground = np.zeros(o, bool)
+    for c in data.contact[: data.ncon]:
+        if c.dist >= CONTACT_TOL:
+            continue
+        g1, g2 = int(c.geom1), int(c.geom2)
+        s1, s2 = scene.geom_slot[g1], scene.geom_slot[g2]
+        if s1 >= 0 and s2 >= 0:
+            touch[s1, s2] = touch[s2, s1] = True
+        if g1 == scene.ground_geom and s2 >= 0:
+            on_ground[s2] = True
+        if g2 == scene.ground_geom and s1 >= 0:
+            on_ground[s1] = True
+    return touch, on_ground
+
+
 def geometric_relations(scene: scene_lib.Scene, pose, touch, on_ground) -> jax.Array:
-    """bool[3, O, O]: ontop / inside / nextto of the boxes centred at ``pose`` (float32[O, 3])."""
+    """bool[4, O, O]: ontop / inside / nextto / under (:data:`CHECKED`) of the boxes centred at ``pose``
+    (float32[O, 3])."""
     o = scene.capacity
     half = jnp.asarray(scene.size) / 2
     is_floor = jnp.asarray(scene.slot_kind == scene_lib.FLOOR)
@@ -94,12 +117,16 @@ def geometric_relations(scene: scene_lib.Scene, pose, touch, on_ground) -> jax.A
     in_room = jnp.all(jnp.abs(pose[:, None, :2] - centre[None, :, :2]) <= rhalf[None, :, :], axis=-1)
     on_floor = (jnp.abs(lo[:, None, 2]) <= GAP_TOL) & in_room & on_ground[:, None]
     ontop = jnp.where(is_floor[None, :], on_floor, resting & overlap_xy & touch)
-    inside = jnp.all(jnp.abs(pose[:, None, :] - pose[None, :, :]) <= half[None, :, :], axis=-1) & ~is_floor[None]
+    hollow = jnp.asarray(scene.geom_kind == scene_lib.HOLLOW)
+    inside = jnp.all(jnp.abs(pose[:, None, :] - pose[None, :, :]) <= half[None, :, :], axis=-1) & hollow[None]
     h_gap = jnp.max(d[..., :2] - reach[..., :2], axis=-1)
     z_overlap = d[..., 2] < reach[..., 2]
     nextto = (h_gap >= 0) & (h_gap <= NEXTTO_GAP) & z_overlap & ~is_floor[None] & ~is_floor[:, None]
+    surface = b_top - jnp.asarray(scene.wall)[None, :]
+    centred = jnp.all(d[..., :2] <= half[None, :, :2], axis=-1)
+    under = centred & (hi[:, None, 2] <= surface + PENETRATION_TOL) & ~inside & ~is_floor[None]
     off_diag = ~jnp.eye(o, dtype=bool)
-    return jnp.stack([ontop, inside, nextto]) & off_diag[None]
+    return jnp.stack([ontop, inside, nextto, under]) & off_diag[None]
 
 
 def checked_pairs(scene: scene_lib.Scene, state: WorldState) -> jax.Array:

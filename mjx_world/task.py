@@ -47,8 +47,10 @@ class InitChoice:
     kind ``wildcard``: ``slots`` are the expansion of the wildcard instance ``detail`` (slot 0 on by default,
     the rest optional); ``rooms`` the rooms it is ``inroom``. kind ``unary_free``: ``pred`` of ``slots[0]``
     is not fixed by the init (e.g. whether a cabinet starts open). kind ``distractor``: ``slots[0]`` is a
-    distractor that may be present in one of ``rooms``. kind ``category``: ``slots[0]``'s synset is realised
-    by any of several OmniGibson categories (``options``; ``TaskSpec.categories`` holds the default).
+    distractor that may be present in one of ``rooms`` (the first is the canonical one; the others are the
+    activity's rooms whose bddl inventory lists its category). kind ``category``: ``slots[0]``'s synset is realised
+    by any of several OmniGibson categories (``options``; ``TaskSpec.categories`` holds the default). kind
+    ``structure``: ``slots[0]`` is a door of the scene, always present, fixed in room ``rooms[0]``.
     """
     kind: str
     slots: tuple[int, ...]
@@ -74,7 +76,7 @@ class TaskSpec:
     category_options: tuple[tuple[str, ...], ...]  # [O] every category of the synset (subtree if not a leaf)
     generic_names: tuple[str, ...]      # [O] "carton_of_milk" from carton__of__milk.n.01
     capacity: int
-    n_objects: int                      # slots in use (objects + wildcard extras + distractors)
+    n_objects: int                      # slots in use (objects + wildcard extras + distractors + doors)
     is_agent: np.ndarray                # bool[O]
     is_fixed: np.ndarray                # bool[O] sceneObject per taxonomy, or bound to a room by inroom
     is_substance: np.ndarray            # bool[O] particle systems (water, stain, ...)
@@ -117,7 +119,16 @@ class TaskSpec:
     def task_mask(self) -> np.ndarray:
         """bool[O]: BDDL slots (incl. wildcard expansions), not distractors or padding."""
         used = np.array([bool(n) for n in self.object_names])
-        return used & ~self.is_distractor
+        return used & ~self.is_distractor & ~self.is_structure
+
+    @property
+    def is_structure(self) -> np.ndarray:
+        """bool[O]: the scene's doors (``InitChoice`` kind ``structure``): present and fixed, not BDDL objects."""
+        out = np.zeros(self.capacity, bool)
+        for c in self.init_choices:
+            if c.kind == "structure":
+                out[c.slots[0]] = True
+        return out
 
     def domain(self, synset: str) -> np.ndarray:
         """bool[O]: the slots a quantifier over ``synset`` ranges over.
@@ -213,6 +224,12 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     names += [f"{syn}_1" for _, syn, _ in distractors]
     syns += [syn for _, syn, _ in distractors]
     optional += [False] * len(distractors)
+    structure = _scene_structure(set(syns), rooms)
+    n_extra = len(names)
+    names += [f"{syn}_{k + 1}" for k, (_, syn, _) in enumerate(structure)]
+    syns += [syn for _, syn, _ in structure]
+    optional += [False] * len(structure)
+    structure_slots = set(range(n_extra, len(names)))
     n_objects = len(names)
     capacity = _pad8(n_objects)
     names_p = tuple(names) + ("",) * (capacity - n_objects)
@@ -223,19 +240,22 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     wildcard_of = {s: w for w, slots in wildcards.items() for s in slots}
     room_types_of = [inroom_of.get(wildcard_of.get(i, n), rooms) for i, n in enumerate(names[:n_task])]
     room_types_of += [[rooms[r]] for _, _, r in distractors]
+    room_types_of += [[rooms[r]] for _, _, r in structure]
     cat_opts = tuple(knowledge.categories(s) or ((knowledge.generic_name(s),) if s else ()) for s in syns_p)
     cats = tuple(_choose_category(cat_opts[i], room_types_of[i]) if i < n_objects else ""
                  for i in range(capacity))
     generic = tuple(knowledge.generic_name(s) if s else "" for s in syns_p)
     in_room = {i for i, n in enumerate(names[:n_task]) if wildcard_of.get(i, n) in inroom_of}
-    is_fixed = np.array([bool(s) and s != AGENT_SYNSET and (knowledge.is_scene_object(s) or i in in_room)
+    is_fixed = np.array([bool(s) and s != AGENT_SYNSET and (knowledge.is_scene_object(s) or i in in_room
+                                                                  or i in structure_slots)
                          for i, s in enumerate(syns_p)], bool)
     is_distractor = np.zeros(capacity, bool)
-    is_distractor[n_task:n_objects] = True
+    is_distractor[n_task:n_extra] = True
     optional_a = np.zeros(capacity, bool)
     optional_a[:n_objects] = optional
     default_present = np.zeros(capacity, bool)
     default_present[:n_task] = ~optional_a[:n_task]
+    default_present[sorted(structure_slots)] = True
     abilities = _ability_masks(syns_p)
 
     init, fixed_unary = _init_literals(conds.parsed_initial_conditions, name_to_slot, wildcards, rooms, reasons)
@@ -246,8 +266,9 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
                 for i in range(n_objects) if abilities[ability][i] and (pred, i) not in fixed_unary]
     choices += [InitChoice("category", (i,), detail=cats[i], options=cat_opts[i])
                 for i in range(n_task) if len(cat_opts[i]) > 1]
-    choices += [InitChoice("distractor", (n_task + k,), rooms=(r,), detail=cats[n_task + k])
-                for k, (_, _, r) in enumerate(distractors)]
+    choices += [InitChoice("distractor", (n_task + k,), rooms=_distractor_rooms(cat, r, rooms), detail=cats[n_task + k])
+                for k, (cat, _, r) in enumerate(distractors)]
+    choices += [InitChoice("structure", (n_extra + k,), rooms=(r,), detail=cat) for k, (cat, _, r) in enumerate(structure)]
 
     goal, conjuncts, terms = _goal(conds.parsed_goal_conditions, name_to_slot, set(syns[:n_task]), reasons)
     reasons = list(dict.fromkeys(reasons))
@@ -303,6 +324,14 @@ def _expand_objects(parsed_objects: Mapping[str, list[str]], n_wildcard: int):
     return names, syns, optional, wildcards
 
 
+def _scene_structure(task_syns: set[str], rooms: list[str]) -> list[tuple[str, str, int]]:
+    """(category, synset, room index) of each room's structure (a door, :func:`knowledge.structure_of_room`),
+    unless the activity lists that synset itself. They are not BDDL objects: marked like distractors, but
+    always present and fixed in their room."""
+    return [(cat, syn, ri) for ri, room in enumerate(rooms) for cat, syn in knowledge.structure_of_room(room)
+            if syn not in task_syns]
+
+
 def _pick_distractors(task_syns: set[str], rooms: list[str], n: int) -> list[tuple[str, str, int]]:
     """``n`` (category, synset, room index): movable objects from bddl's room lists of the activity's rooms,
     round-robin over the rooms, most frequent first; rooms with too few fall back to all rooms' lists."""
@@ -328,6 +357,15 @@ def _pick_distractors(task_syns: set[str], rooms: list[str], n: int) -> list[tup
             taken.add(syn)
             out.append((cat, syn, len(out) % len(rooms)))
     return out
+
+
+def _distractor_rooms(category: str, default_room: int, rooms: list[str]) -> tuple[int, ...]:
+    """Rooms a distractor may stand in: its default room first, then every other room of the activity whose
+    bddl room inventory lists its category (the generator picks one)."""
+    inv = knowledge.room_inventories()
+    others = [r for r, name in enumerate(rooms)
+              if r != default_room and category in dict(inv.get(name, ()))]
+    return (default_room, *others)
 
 
 def _ability_masks(syns_p: tuple[str, ...]) -> dict[str, np.ndarray]:

@@ -1,5 +1,7 @@
-"""bench.baselines: the py_trees driver ticks like real BehaviorTree.CPP, and both baselines give the JAX
-path's verdicts on the same compiled trees and instances (so the throughput ratio compares like with like)."""
+"""bench.baselines: the py_trees driver ticks like real BehaviorTree.CPP call for call, both drivers are
+rebuilt faithfully from compiled programs, and an episode on the reference world gives OmniGibson's outcome.
+(That both baselines give the JAX path's verdicts on the same trees and instances is tested with the
+throughput CLI, tests/test_throughput.py, which runs both paths.)"""
 from __future__ import annotations
 
 import jax
@@ -12,6 +14,7 @@ from bt_compile import status as S
 from bt_compile.nodes import Kind
 from bt_compile.parse import parse
 from bt_compile.program import compile_tree
+from mjx_world import failures as F
 
 ACTIVITY = "carrying_in_groceries"
 M = 4
@@ -73,15 +76,17 @@ def test_py_trees_driver_matches_real_btcpp_call_for_call(body, script):
     for driver in baselines.DRIVERS:
         world = ScriptedWorld(SCRIPTS[script])
         ep = baselines.make_driver(driver, prog).run(world, max_ticks=20)
-        runs[driver] = (ep.bt_status, world.calls, ep.leaf_executions)
+        runs[driver] = (ep.bt_status, world.calls, ep.leaf_executions, ep.primitive_executions)
     assert runs["py_trees"] == runs["btcpp"]
-    assert runs["btcpp"][2] == len(runs["btcpp"][1])
+    calls = runs["btcpp"][1]
+    assert runs["btcpp"][2] == len(calls)
+    assert runs["btcpp"][3] == sum(name not in library.CONDITIONS for name, _ in calls)
 
 
 def test_btcpp_xml_carries_structure_and_parameters():
     prog = _program(TREES[1])
     xml = baselines.btcpp_xml(baselines.program_tree(prog))
-    assert '<RetryUntilSuccessful num_attempts="3"><Action ID="GRASP" name="L2"/></RetryUntilSuccessful>' in xml
+    assert '<RetryUntilSuccessful num_attempts="3"><GRASP name="L2"/></RetryUntilSuccessful>' in xml
     leaves = baselines.leaves(baselines.program_tree(prog))
     assert [(n.primitive, n.args) for n in leaves] == [("GRASP", (0, -1)), ("PLACE_ON_TOP", (2, -1))]
 
@@ -96,7 +101,7 @@ def test_a_driver_is_reusable_across_episodes():
         assert (second.bt_status, second.leaf_executions, second.goal_satisfied) == (S.SUCCESS, 3, True)
 
 
-# ------------------------------------------------------------------------------------------ vs the JAX path
+# ------------------------------------------------------------------------------------------ on the reference world
 WRONG_ORDER = """<root BTCPP_format="4" main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><Sequence>
   <Action ID="NAVIGATE_TO" obj="beefsteak_tomato"/><Action ID="GRASP" obj="beefsteak_tomato"/>
   <Action ID="NAVIGATE_TO" obj="electric_refrigerator"/><Action ID="OPEN" obj="electric_refrigerator"/>
@@ -106,25 +111,6 @@ HALLUCINATED = """<root BTCPP_format="4" main_tree_to_execute="MainTree"><Behavi
   <Action ID="GRASP" obj="carton_of_milk"/><Action ID="PLACE_INSIDE" obj="electric_refrigerator"/>
   <Action ID="GRASP" obj="trunk"/><Action ID="CLOSE" obj="car"/>
 </Sequence></BehaviorTree></root>"""
-
-
-@pytest.fixture(scope="module")
-def agreement():
-    from bench.planner import VARIANTS, plan
-    from bench.throughput import measure
-    from mjx_world.task import load_task
-    task = load_task(ACTIVITY)
-    xmls = [plan(task, variant=v).xml for v in VARIANTS] + [WRONG_ORDER, HALLUCINATED]
-    return measure(task, xmls, instances=M, repeats=1, baselines=True, baseline_instances=M)
-
-
-def test_baselines_give_the_jax_verdicts(agreement):
-    for driver in baselines.DRIVERS:
-        b = agreement["baselines"][driver]
-        assert b["episodes"] == 5 * M
-        assert b["agreement"] == 1.0, (driver, b)
-    # the comparison is not vacuous: planner trees succeed, the broken ones fail
-    assert 0.0 < agreement["success_rate"] < 1.0
 
 
 def test_reference_world_episode_of_the_wrong_order_tree_fails_like_omnigibson():
@@ -139,4 +125,5 @@ def test_reference_world_episode_of_the_wrong_order_tree_fails_like_omnigibson()
         (ep,) = run.episodes
         # OPEN while holding fails (OmniGibson: "cannot open while holding"): 4 leaves ran, goal unmet
         assert (ep.bt_status, ep.leaf_executions, ep.goal_satisfied) == (S.FAILURE, 4, False)
+        assert (ep.primitive_executions, ep.fail_code) == (4, F.HOLDING_BLOCKS_ACTION)
         assert run.episodes_per_s > 0

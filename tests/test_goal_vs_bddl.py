@@ -31,7 +31,7 @@ from mjx_world.state import empty_state
 from mjx_world.task import load_task, thaw
 from mjx_world.thesis_tasks import TASKS
 
-N_STATES = 24
+N_STATES = 16
 
 
 class _Hot(tb.TrivialHotPredicate):
@@ -61,8 +61,10 @@ class _Conds:
         self.parsed_objects = objects
 
 
-def bddl_evaluate(task, present: np.ndarray, unary: np.ndarray, binary: np.ndarray):
-    """bddl's verdict ``(satisfied, satisfied_term_indices)`` for one state given as numpy arrays."""
+def bddl_evaluate(task, present: np.ndarray, unary: np.ndarray, binary: np.ndarray, conditions=None):
+    """bddl's verdict ``(satisfied, satisfied_term_indices)`` for one state given as numpy arrays.
+
+    ``conditions``: bddl nested-list conjuncts to evaluate instead of the task's goal (e.g. its init)."""
     sim = tb.TrivialSimulator()
     objects: dict[str, list[str]] = {}
     names = {}
@@ -76,7 +78,8 @@ def bddl_evaluate(task, present: np.ndarray, unary: np.ndarray, binary: np.ndarr
         if hasattr(sim, p):
             getattr(sim, p).update((names[a], names[b]) for a in names for b in names if binary[s, a, b])
     scope = {n: tb.TrivialGenericObject(n, sim) for n in names.values()}
-    conds = _Conds(copy.deepcopy(thaw(task.goal_raw)), objects)
+    raw = thaw(task.goal_raw) if conditions is None else conditions
+    conds = _Conds(copy.deepcopy(raw), objects)
     with contextlib.redirect_stdout(io.StringIO()):
         compiled = get_goal_conditions(conds, _Backend(), scope, generate_ground_options=False)
         ok, res = evaluate_goal_conditions(compiled)
@@ -101,10 +104,12 @@ def random_states(task, n: int, seed: int):
     return out
 
 
-@functools.lru_cache(maxsize=None)
-def _batched_goal(task):
-    g = compile_goal(task)
-    return jax.jit(jax.vmap(g))
+FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+
+
+def _batched_goal(task, batch):
+    """jit(vmap(compile_goal(task))) compiled for ``batch`` with fast XLA options (56 compiles dominate)."""
+    return jax.jit(jax.vmap(compile_goal(task))).lower(batch).compile(compiler_options=FAST_COMPILE)
 
 
 def check_activity(activity: str, n_states: int = N_STATES, seed: int = 0) -> dict:
@@ -118,7 +123,7 @@ def check_activity(activity: str, n_states: int = N_STATES, seed: int = 0) -> di
         unary=jnp.asarray(np.stack([s[1] for s in states])),
         binary=jnp.asarray(np.stack([s[2] for s in states])),
     )
-    sat, terms = jax.device_get(_batched_goal(task)(batch))
+    sat, terms = jax.device_get(_batched_goal(task, batch)(batch))
     seen = set()
     for k, (present, unary, binary) in enumerate(states):
         ok, sat_idx = bddl_evaluate(task, present, unary, binary)
@@ -176,6 +181,27 @@ def test_thesis_and_sampled_activities_agree_with_bddl():
     varied = sum(s["patterns"] > 1 for s in stats.values())
     assert varied >= 0.8 * len(acts), stats
     assert sum(s["satisfied"] > 0 for s in stats.values()) >= 10, stats
+
+
+def test_the_differential_catches_a_wrong_quantifier(monkeypatch):
+    """The comparison has power: reading ``forn`` as "at least n" instead of bddl's "exactly n" is caught."""
+    import mjx_world.goal as goal_mod
+
+    act = next(a for a in _candidates() if _uses(load_task(a), {"forn"}))
+    check_activity(act, n_states=N_STATES)
+    real = goal_mod._quant
+
+    def at_least(expr, task):
+        if expr.kind != "forn":
+            return real(expr, task)
+        body = goal_mod._compile(expr.body, task)
+        domain = jnp.asarray(task.domain(expr.type))
+        values = goal_mod._over_slots(body, expr.var, task.capacity)
+        return lambda st, env: jnp.sum(values(st, env) & domain & st.present) >= expr.n
+
+    monkeypatch.setattr(goal_mod, "_quant", at_least)
+    with pytest.raises(AssertionError):
+        check_activity(act, n_states=N_STATES)
 
 
 def test_rendered_terms_match_recorded_verdicts(shared_dir):

@@ -58,6 +58,16 @@ GOLDEN = {
             ["R|r", "R|r", "R|r", "F|", "R|r r"]),
     "G15": ("exactly_once", '<Delay delay_msec="100"><R name="r"/></Delay>', {"r": "RS"},
             ["R|", "R|", "R|", "R|r", "S|r"]),
+    # Sleep / Timeout per sleep_node.cpp and timeout_node.h under the tick-clock model (§6): Sleep is R for
+    # K ticks, then S on the tick after expiry; msec=0 is S at once; a child finishing first passes through
+    "Gs-sleep": ("exactly_once", '<Sequence><Sleep msec="100"/><A name="a"/></Sequence>', {"a": "S"},
+                 ["R|", "R|", "R|", "S|a", "R|"]),
+    "Gs-sleep-zero": ("exactly_once", '<Sequence><Sleep msec="0"/><A name="a"/></Sequence>', {"a": "F"},
+                      ["F|a", "F|a"]),
+    "Gs-timeout-child-first": ("exactly_once", '<Timeout msec="200"><R name="r"/></Timeout>', {"r": "RRS"},
+                               ["R|r", "R|r", "S|r", "S|r"]),  # restarted: the script's last S repeats
+    "Gs-delay-zero": ("exactly_once", '<Delay delay_msec="0"><A name="a"/></Delay>', {"a": "S"},
+                      ["R|", "S|a", "R|"]),
     "Gx-nested-retry-exactly": ("exactly_once", '<RetryUntilSuccessful num_attempts="2"><RetryUntilSuccessful '
                                 'num_attempts="2"><A name="a"/></RetryUntilSuccessful></RetryUntilSuccessful>',
                                 {"a": "F"}, ["R|a", "R|a a", "F|a"]),
@@ -89,6 +99,20 @@ def observed():
         res = run_cases(cases, mode=mode, tick_ms=40, by="name", stop_at_done=False)
         out.update({r["id"]: r for r in res})
     return out
+
+
+#: cases BT.CPP runs deterministically (no timers): checked against behaviortreepy too, which shows the
+#: spec's observations and the harness agree
+UNTIMED = [k for k, v in GOLDEN.items() if not any(t in v[1] for t in ("Timeout", "Delay", "Sleep"))]
+
+
+@pytest.mark.parametrize("gid", UNTIMED)
+def test_golden_on_behaviortreepy(gid):
+    from btcpp_harness import Harness
+
+    mode, body, script, expected = GOLDEN[gid]
+    rows = Harness(KINDS).run(_xml(body), script, len(expected), mode=mode)
+    assert [f"{s[0]}|{' '.join(calls)}" for s, calls in rows] == expected
 
 
 @pytest.mark.parametrize("gid", list(GOLDEN))

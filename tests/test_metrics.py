@@ -117,3 +117,35 @@ def test_taxonomy_counts_have_every_class():
     t = T.counts(rows).set_index("model")
     assert t.loc["a", "none"] == 1 and t.loc["b", "no_xml"] == 2 and t.loc["b", "goal_unmet"] == 0
     assert set(T.CLASSES) <= set(t.columns)
+
+
+def test_bootstrap_ci_stage_one_hand_case():
+    # 10 samples, 5 with rate 1 and 5 with rate 0, no instance stage: the resampled mean is Binomial(10, .5)/10,
+    # P(X <= 1) = 11/1024 < .025 < P(X <= 2) = 56/1024, symmetric on top: the 95% CI is exactly (0.2, 0.8)
+    lo, hi = M.bootstrap_ci([1.0] * 5 + [0.0] * 5, 0, n_boot=20000, seed=3)
+    assert (lo, hi) == (pytest.approx(0.2), pytest.approx(0.8))
+    assert M.bootstrap_ci([0.25, 0.25], 0) == (0.25, 0.25)      # no variation, no width
+
+
+def test_sweep_summary_of_a_hand_built_group():
+    """bench.sweep.summarize on 4 attempts x 3 instances: every column against hand-computed values."""
+    import pandas as pd
+    from bench.sweep import summarize
+    success = {1: [False, False, False], 2: [True, True, True], 3: [True, False, True], 4: [False, False, False]}
+    klass = {1: "precondition", 2: "none", 3: "none", 4: "no_xml"}
+    rows = [{"task": "t", "activity": "a", "model": "m", "condition": "cot", "index": i, "instance": j,
+             "success": success[i][j], "bt_valid": i != 4,
+             "failure_class": klass[i] if j == 0 else ("none" if success[i][j] else "goal_unmet")}
+            for i in success for j in range(3)]
+    s = summarize(pd.DataFrame(rows), k=3, n_boot=500).iloc[0]
+    assert (s["n_samples"], s["n_instances"]) == (4, 3)
+    assert (s["bt_valid"], s["sr"], s["pass_at_k"], s["attempts_used"]) == (1, 0, 1, 2)   # early stop at 2
+    assert s["bt_valid_rate"] == 0.75 and s["success_rate"] == 0.5                      # canonical: 2 of 4
+    assert s["pass_at_k_unbiased"] == pytest.approx(1.0)         # n - c = 2 < k = 3
+    assert s["robustness_mean"] == pytest.approx((0 + 1 + 2 / 3 + 0) / 4)
+    assert s["robust_fraction"] == 0.25                           # only attempt 2 is >= 95 %
+    assert (s["fail_precondition"], s["fail_none"], s["fail_no_xml"], s["fail_goal_unmet"]) == (1, 2, 1, 0)
+    assert s["first_failure"] == "precondition"
+    s2 = summarize(pd.DataFrame(rows), k=2, n_boot=500).iloc[0]
+    assert s2["pass_at_k_unbiased"] == pytest.approx(1 - 1 / 6)   # 1 - C(2,2)/C(4,2)
+    assert s2["pass_at_k_se"] == pytest.approx(M.pass_at_k_se(4, 2, 2))

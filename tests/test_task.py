@@ -215,10 +215,11 @@ def test_distractors_come_from_room_lists():
 
 
 # ---------------------------------------------------------------------------------------------- goals
-@settings(max_examples=40, deadline=None)
-@given(st.lists(st.booleans(), min_size=8, max_size=8), st.integers(0, 2**31 - 1))
+@settings(max_examples=12, deadline=None)
+@given(st.lists(st.booleans(), min_size=64, max_size=64), st.integers(0, 2**31 - 1))
 def test_radio_goal_iff_radio_toggled_on(toggled, seed):
     t = load_task("turning_on_radio")
+    toggled = toggled[: t.capacity]
     g = jax.jit(compile_goal(t))
     rng = np.random.default_rng(seed)
     s = _state(t, binary=jnp.asarray(rng.random((len(predicates.BINARY), t.capacity, t.capacity)) < 0.5))

@@ -24,7 +24,7 @@ G1 = ('<root BTCPP_format="4"><BehaviorTree ID="Main"><Sequence><C/><RetryUntilS
 @pytest.fixture(scope="module")
 def cache_env(tmp_path_factory):
     env = dict(os.environ)
-    env["BTBATCH_JAX_CACHE"] = str(tmp_path_factory.mktemp("jaxcache"))
+    env["BTBATCH_JAX_CACHE"] = "0"  # one CLI process per test session: a persistent cache cannot help
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     return env
 
@@ -36,40 +36,60 @@ def _cli(args, env):
     return [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
 
 
-def test_single_tree_and_batch(tmp_path, cache_env):
+def _main(args, capsys, monkeypatch):
+    """The CLI's ``main`` in this process (same argument handling and output; shares the compiled runner
+    with the other tests, so only the --batch acceptance test pays for a fresh process). The persistent
+    XLA cache stays off: switching it on mid-session would change jit's configuration."""
+    from bt_compile import trace
+
+    monkeypatch.setenv("BTBATCH_JAX_CACHE", "0")
+    capsys.readouterr()
+    assert trace.main(args) == 0
+    return [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.strip()]
+
+
+def test_single_tree(tmp_path, capsys, monkeypatch):
     tree = tmp_path / "tree.xml"
     tree.write_text(G1)
     script = tmp_path / "script.json"
     script.write_text(json.dumps({"C": ["SUCCESS"], "A": ["FAILURE", "FAILURE", "SUCCESS"]}))
     # stateful leaves (the contract), tickExactlyOnce: A is retried after a yield each tick
-    (row,) = _cli([str(tree), "--script", str(script), "--max-ticks", "8"], cache_env)
+    (row,) = _main([str(tree), "--script", str(script), "--max-ticks", "8"], capsys, monkeypatch)
     assert row["id"] == "tree.xml"
     assert row["trace"] == [{"tick": 0, "status": "RUNNING", "ticked": ["C", "A"]},
                             {"tick": 1, "status": "RUNNING", "ticked": ["A"]},
                             {"tick": 2, "status": "SUCCESS", "ticked": ["A"]}]
-    (row,) = _cli([str(tree), "--script", str(script), "--max-ticks", "2"], cache_env)
+    (row,) = _main([str(tree), "--script", str(script), "--max-ticks", "2"], capsys, monkeypatch)
     assert len(row["trace"]) == 2 and row["trace"][-1]["status"] == "RUNNING"
-    cases = tmp_path / "cases.jsonl"
-    lines = [{"id": "g1", "xml": G1, "script": {"C": ["SUCCESS"], "A": ["FAILURE", "FAILURE", "SUCCESS"]},
-              "max_ticks": 8},
-             {"id": "bad", "xml": "<root><BehaviorTree>", "script": {}, "max_ticks": 3},
-             {"id": "fail", "xml": G1, "script": {"C": ["FAILURE"]}, "max_ticks": 8}]
-    cases.write_text("\n".join(json.dumps(x) for x in lines) + "\n")
-    rows = _cli(["--batch", str(cases)], cache_env)
+    (row,) = _main([str(tree), "--script", str(script), "--mode", "tick_once"], capsys, monkeypatch)
+    assert row["trace"] == [{"tick": 0, "status": "SUCCESS", "ticked": ["C", "A", "A", "A"]}]
+
+
+EXTRA = [{"id": "g1", "xml": G1, "script": {"C": ["SUCCESS"], "A": ["FAILURE", "FAILURE", "SUCCESS"]},
+          "max_ticks": 8},
+         {"id": "bad", "xml": "<root><BehaviorTree>", "script": {}, "max_ticks": 3},
+         {"id": "fail", "xml": G1, "script": {"C": ["FAILURE"]}, "max_ticks": 8}]
+
+
+def _check_extra(rows):
     assert [r["id"] for r in rows] == ["g1", "bad", "fail"]
     assert rows[0]["trace"][2] == {"tick": 2, "status": "SUCCESS", "ticked": ["A"]}
     assert rows[1]["trace"] == [] and rows[1]["error"]["class"] == "malformed_xml"
     assert rows[2]["trace"] == [{"tick": 0, "status": "FAILURE", "ticked": ["C"]}]
 
 
-def acceptance(n_trees: int, workdir: Path, env=None, max_ticks: int = 8):
+def acceptance(n_trees: int, workdir: Path, env=None, max_ticks: int = 8, extra=()):
     """Run ``n_trees`` random trees (stateful leaves with own IDs) through ``--batch`` and through
-    behaviortreepy; return (number agreeing, list of mismatches)."""
+    behaviortreepy; return (number agreeing, list of mismatches, the CLI rows of the ``extra`` lines,
+    which go first in the same batch file)."""
     cases = [randtree.random_case(50_000 + i, ids="id") for i in range(n_trees)]
     path = workdir / "random_cases.jsonl"
-    path.write_text("".join(json.dumps({"id": i, "xml": c.xml, "script": c.scripts, "max_ticks": max_ticks}) + "\n"
-                            for i, c in enumerate(cases)))
+    path.write_text("".join(json.dumps(x) + "\n" for x in extra)
+                    + "".join(json.dumps({"id": i, "xml": c.xml, "script": c.scripts, "max_ticks": max_ticks}) + "\n"
+                              for i, c in enumerate(cases)))
     rows = _cli(["--batch", str(path)], env or dict(os.environ, PYTHONPATH=str(ROOT)))
+    head, rows = rows[:len(extra)], rows[len(extra):]
+    assert len(rows) == n_trees
     types = {k: v for c in cases for k, v in c.leaf_kinds.items()}
     harness = Harness(types)
     bad = []
@@ -78,11 +98,13 @@ def acceptance(n_trees: int, workdir: Path, env=None, max_ticks: int = 8):
         ours = [(r["status"], r["ticked"]) for r in row["trace"]]
         if row["id"] != i or ours != theirs:
             bad.append((i, c.xml, c.scripts, theirs, ours))
-    return n_trees - len(bad), bad
+    return n_trees - len(bad), bad, head
 
 
-def test_acceptance_300_random_trees(tmp_path, cache_env):
-    ok, bad = acceptance(300, tmp_path, cache_env)
+def test_batch_acceptance_300_random_trees(tmp_path, cache_env):
+    """The acceptance check of issue #2, plus the batch contract (ids, order, error rows) in one process."""
+    ok, bad, head = acceptance(300, tmp_path, cache_env, extra=EXTRA)
+    _check_extra(head)
     assert not bad, f"{len(bad)} of 300 differ; first: {bad[0]}"
     assert ok == 300
 
@@ -92,5 +114,5 @@ if __name__ == "__main__":
 
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 300
     with tempfile.TemporaryDirectory() as d:
-        ok, bad = acceptance(n, Path(d))
+        ok, bad, _ = acceptance(n, Path(d))
     print(json.dumps({"trees": n, "identical": ok, "mismatches": len(bad), "first": bad[0] if bad else None}))

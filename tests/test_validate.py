@@ -553,3 +553,43 @@ def test_code_table_documents_every_code():
     documented = set(_re.findall(r"^\| ``(\w+)`` \|", D.__doc__, _re.M))
     assert documented == set(CODES)
     assert set(CODE_CLASS.values()) - {None} <= set(D.CLASS_ORDER)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# blackboard nodes and script attributes: not executed yet, rejected with one clear code (issue #2 §5)
+
+BLACKBOARD_BODIES = {
+    **{f"Switch{n}": f'<Switch{n} variable="{{v}}" ' + " ".join(f'case_{i}="{i}"' for i in range(1, n + 1))
+       + ">" + "<AlwaysSuccess/>" * (n + 1) + f"</Switch{n}>" for n in range(2, 7)},
+    "Script": '<Script code="x := 1"/>',
+    "ScriptCondition": '<ScriptCondition code="x == 1"/>',
+    "SetBlackboard": '<SetBlackboard value="1" output_key="x"/>',
+    "UnsetBlackboard": '<UnsetBlackboard key="x"/>',
+    "Precondition": '<Precondition if="x == 1" else="FAILURE"><AlwaysSuccess/></Precondition>',
+    "LoopInt": '<LoopInt queue="1;2" value="{x}"><AlwaysSuccess/></LoopInt>',
+    "SkipUnlessUpdated": '<SkipUnlessUpdated entry="x"><AlwaysSuccess/></SkipUnlessUpdated>',
+    "WasEntryUpdated": '<WasEntryUpdated entry="x"/>',
+    **{attr: f'<AlwaysSuccess {attr}="x == 1"/>' for attr in nodes.SCRIPT_ATTRS},
+}
+
+
+@pytest.mark.parametrize("what", list(BLACKBOARD_BODIES))
+def test_blackboard_constructs_are_rejected_clearly(what):
+    body = BLACKBOARD_BODIES[what]
+    c = compile_output(R(f"<Sequence>\n{body}</Sequence>"))
+    assert c.program is None and c.failure_class == "unsupported_node"
+    errs = [d for d in c.diagnostics if d.severity == "error"]
+    assert errs and all(d.code == "blackboard_unsupported" for d in errs), [str(d) for d in errs]
+    assert any(d.line == 2 and what in d.message for d in errs), [str(d) for d in errs]
+
+
+def test_blackboard_nodes_do_not_compile():
+    from bt_compile import program
+
+    for name, body in BLACKBOARD_BODIES.items():
+        if name.startswith("_"):
+            continue
+        root = parse(R(body)).doc.trees[0].root
+        with pytest.raises(program.CompileError) as exc:
+            program.compile_tree(root, resolve_leaf=lambda n: (1, 0))
+        assert exc.value.code == "unsupported_node"

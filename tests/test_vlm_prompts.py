@@ -138,8 +138,24 @@ def test_two_turn_format_round_trips_through_extract():
 
 
 def test_import_needs_no_torch():
-    code = "import sys, vlm.prompts, vlm.families; assert 'torch' not in sys.modules and 'transformers' not in sys.modules"
+    """vlm's text modules and bench's live-model source import without torch/transformers (lazy imports)."""
+    code = ("import sys, vlm.prompts, vlm.families, vlm.evaluate, vlm.bench_sampling, bench.sources; "
+            "bad = {'torch', 'transformers', 'peft'} & set(sys.modules); assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def test_torch_is_imported_only_inside_vlm():
+    """No module outside vlm/ imports torch, transformers or peft (style.md, habit 8)."""
+    import re
+
+    pattern = re.compile(r"^\s*(import|from)\s+(torch|transformers|peft|bitsandbytes)\b", re.M)
+    offenders = []
+    for pkg in ("bt_compile", "mjx_world", "bench"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            if pattern.search(path.read_text(encoding="utf-8")):
+                offenders.append(str(path.relative_to(ROOT)))
+    assert not offenders
+    assert pattern.search("    import torch\n") and pattern.search("from transformers import X\n")
 
 
 def test_unknown_condition_is_an_error():

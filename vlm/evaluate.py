@@ -23,27 +23,19 @@ from typing import Iterable
 from vlm.finetune import read_dataset, split_turns, user_text
 
 
-def _metrics_module():
-    """bench's offline metrics: `offline_scores` and `aggregate` (bench.offline, or bench.metrics if moved)."""
-    for name in ("bench.offline", "bench.metrics"):
-        try:
-            mod = __import__(name, fromlist=["offline_scores"])
-        except ImportError:
-            continue
-        if hasattr(mod, "offline_scores") and hasattr(mod, "aggregate"):
-            return mod
-    raise ImportError("bench.offline (offline_scores, aggregate) is not available")
-
-
 def score_rows(rows: Iterable[dict]) -> tuple[list[dict], dict]:
-    """Per-row offline scores and their aggregate for rows with `prediction`, `reference`, `inference_s`."""
-    m = _metrics_module()
+    """Per-row offline scores and their aggregate for rows with `prediction`, `reference`, `inference_s`.
+
+    The metrics are bench.offline's (shared with the sweep's reports), not recomputed here.
+    """
+    from bench import offline
+
     scored = []
     for r in rows:
-        s = m.offline_scores(r["prediction"], r["reference"], inference_s=r.get("inference_s"))
+        s = offline.offline_scores(r["prediction"], r["reference"], inference_s=r.get("inference_s"))
         s["id"] = r["id"]
         scored.append(s)
-    return scored, m.aggregate(scored)
+    return scored, offline.aggregate(scored)
 
 
 def table_markdown(agg: dict, *, title: str) -> str:
@@ -75,8 +67,8 @@ def evaluate(loaded, data: str | Path, out: str | Path, *, temperature: float = 
     cache = SampleCache(out / "predictions.jsonl")
     done = cache.done()
     refs = {r["id"]: split_turns(r)[1] for r in rows}
-    requests = [SampleRequest(task=r["id"], prompt=user_text(r), image=to_pil(r["image"])) for r in rows
-                if (r["id"], 0) not in done]
+    requests = [SampleRequest(task=r["id"], prompt=user_text(r), image=to_pil(r["image"]) if r.get("image") else None)
+                for r in rows if (r["id"], 0) not in done]
     for s in sample_requests(loaded, requests, k=1, temperature=temperature, top_p=top_p, seed=seed,
                              max_new_tokens=max_new_tokens, batch_size=batch_size, parse=False):
         cache.append({"task": s.task, "index": 0, "id": s.task, "prediction": s.text, "reference": refs[s.task],
@@ -105,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", required=True, choices=["qwen", "gemma", "smolvlm"])
     ap.add_argument("--weights", default=None)
     ap.add_argument("--adapter", default=None)
-    ap.add_argument("--quant", default=None, choices=["bf16", "fp32", "4bit"])
+    ap.add_argument("--quant", default=None, choices=["bf16", "fp32", "4bit", "8bit", "none"])
     ap.add_argument("--device", default="auto")
     ap.add_argument("--out", required=True)
     ap.add_argument("--temperature", type=float, default=0.0)
@@ -115,12 +107,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
-    from vlm.load import QuantizationUnavailable, WeightsNotFound, load_model
-    from vlm.sample import _default_quant
+    from vlm.load import QuantizationUnavailable, WeightsNotFound, default_quant, load_model
 
     try:
         loaded = load_model(args.model, args.weights, adapter=args.adapter, merge_adapter=True,
-                            quant=args.quant or _default_quant(args.device), device=args.device)
+                            quant=args.quant or default_quant(args.device), device=args.device)
     except (WeightsNotFound, QuantizationUnavailable) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -1,33 +1,47 @@
-"""QLoRA fine-tuning with the thesis' configuration (§4.2, Tables 5-6), through transformers' Trainer.
+"""QLoRA fine-tuning with the thesis' configuration (§4.2, Tables 5-6), through transformers' Trainer + peft.
 
     python -m vlm.finetune --model qwen|gemma|smolvlm --weights DIR --data TRAIN.jsonl --out ADAPTER_DIR
 
 Defaults are the thesis': LoRA r=16, alpha=16, dropout 0 on every linear layer of the language backbone,
 the vision encoder and the projector (vlm.families; Gemma 3's projector is a bare weight, adapted through
-peft's `target_parameters`); lr 2e-4, 3 epochs, effective batch 16 (per-device batch x gradient
-accumulation), weight decay 0.001, max grad norm 0.3, cosine schedule. On a GPU the base is loaded in 4-bit
-NF4 with bf16 compute (QLoRA); on CPU in fp32 (or --quant bf16). The loss covers the assistant turn only
+peft's `target_parameters`); lr 2e-4, 3 epochs, effective batch 16, weight decay 0.001, max grad norm 0.3,
+max length 2048, and per family Table 6's split of the batch, optimizer and schedule (`thesis_config`):
+Gemma 3 8 x 2, fused AdamW, cosine; Qwen2.5-VL 8 x 2, 8-bit AdamW, linear; SmolVLM2 4 x 4, AdamW, linear.
+On a GPU the base is loaded in 4-bit NF4 with bf16 compute (QLoRA); on CPU in fp32 (or --quant bf16),
+where the 8-bit optimizer (bitsandbytes) falls back to AdamW. The loss covers the assistant turn only
 (scene_analysis YAML + BT XML and its end-of-turn token); prompt, image and padding tokens are masked.
+TRL is not needed: the collator below does what its SFT trainer's assistant-only masking would.
 
-Data: the two-turn JSON lines that vlm.dataset writes: `{"id", "image": path (relative to the file),
-"messages": [{"role": "user", "content": [{"type": "image"}, {"type": "text", "text": PROMPT}]},
-{"role": "assistant", "content": [{"type": "text", "text": ANSWER}]}], ...}`.
+Data (the contract with vlm.dataset): JSON lines, one two-turn conversation each:
+
+    {"id": str,                       # unique; evaluate's resume key
+     "image": str | null,             # path, relative to the JSONL file's directory (or absolute);
+                                      # null: a text-only record (the user turn's image part is dropped;
+                                      # a training batch is all-image or all-text)
+     "messages": [
+       {"role": "user", "content": [{"type": "image"}, {"type": "text", "text": PROMPT}]},
+       {"role": "assistant", "content": [{"type": "text", "text": ANSWER}]}],
+     ...}                             # any further fields (activity, split, augmentation, ...) are ignored
+
+PROMPT is the model text of a `vlm.prompts.Prompt` (no `__RAW__` marker); ANSWER is
+`vlm.prompts.assistant_text(scene_analysis, xml)`: the scene_analysis YAML, `Plan:`, the BT XML. A content
+may also be a plain string. `vlm.prompts.chat_messages(prompt, answer)` builds exactly this `messages` list.
+
 The saved directory is a PEFT adapter (adapter_config.json + adapter_model.safetensors) that
-`load_model(family, weights, adapter=DIR)` loads; `train_log.json` beside it holds the losses.
+`load_model(family, weights, adapter=DIR)` (`--adapter DIR`) loads; `train_log.json` beside it holds the losses.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 from vlm.families import get_family
-from vlm.prompts import render_chat
+from vlm.prompts import render_chat, without_images
 
 
 @dataclass
@@ -55,11 +69,40 @@ class FinetuneConfig:
         return max(1, self.effective_batch // self.per_device_batch)
 
 
+# Table 6, per family: (per-device batch, optimizer, LR schedule); the rest is shared (FinetuneConfig defaults).
+THESIS_TABLE6 = {
+    "gemma": (8, "adamw_torch_fused", "cosine"),
+    "qwen": (8, "adamw_8bit", "linear"),
+    "smolvlm": (4, "adamw_torch", "linear"),
+}
+
+
+def thesis_config(family: str, **overrides) -> FinetuneConfig:
+    """The thesis' training configuration for `family` (Table 6), with `overrides` applied."""
+    get_family(family)
+    batch, optim, schedule = THESIS_TABLE6[family]
+    return FinetuneConfig(**{"per_device_batch": batch, "optim": optim, "lr_scheduler": schedule, **overrides})
+
+
+def _optimizer_for(optim: str, cuda: bool) -> str:
+    """bitsandbytes optimizers need CUDA and bitsandbytes; elsewhere the same AdamW in full precision."""
+    if "8bit" not in optim:
+        return optim
+    if cuda:
+        try:
+            import bitsandbytes  # noqa: F401
+
+            return optim
+        except ImportError:
+            pass
+    return "adamw_torch"
+
+
 # -------------------------------------------------------------------------------------------------- data
 
 
 def read_dataset(path: str | Path) -> list[dict]:
-    """Two-turn records; `image` paths are resolved against the file's directory."""
+    """Two-turn records (module docstring); `image` paths are resolved against the file's directory."""
     path = Path(path)
     rows = []
     with open(path, encoding="utf-8") as fh:
@@ -98,17 +141,20 @@ class Collator:
 
     def __call__(self, rows: Sequence[dict]) -> dict:
         import torch
-        from vlm.sample import to_pil
+
+        from vlm.sample import batch_images
 
         proc = self.processor
         pad_id = proc.tokenizer.pad_token_id
-        fulls, prompts, images = [], [], []
+        images = batch_images([row.get("image") for row in rows])
+        fulls, prompts = [], []
         for row in rows:
             users, answer = split_turns(row)
+            if images is None:
+                users = without_images(users)
             msgs = users + [{"role": "assistant", "content": [{"type": "text", "text": answer}]}]
             fulls.append(render_chat(proc, msgs, add_generation_prompt=False))
             prompts.append(render_chat(proc, users, add_generation_prompt=True))
-            images.append([to_pil(row["image"])])
         batch = proc(text=fulls, images=images, return_tensors="pt", padding=True, padding_side="right")
         prompt_batch = proc(text=prompts, images=images, return_tensors="pt", padding=True, padding_side="right")
         labels = batch["input_ids"].clone()
@@ -172,15 +218,15 @@ def finetune(family: str, weights: str, data: str | Path, out: str | Path, *, cf
     import torch
     from transformers import Trainer, TrainingArguments
 
-    cfg = cfg or FinetuneConfig()
-    cuda = torch.cuda.is_available() and device in ("auto", "cuda") or device.startswith("cuda")
+    cfg = cfg or thesis_config(family)
+    cuda = torch.cuda.is_available() and (device in ("auto", "cuda") or device.startswith("cuda"))
     quant = quant or ("4bit" if cuda else "fp32")
     loaded, model = prepare_model(family, weights, quant=quant, device=device, cfg=cfg)
     rows = read_dataset(data)
     if not rows:
         raise ValueError(f"{data}: no training records")
     pbs = min(cfg.per_device_batch, cfg.effective_batch)
-    cfg = FinetuneConfig(**{**asdict(cfg), "per_device_batch": pbs})
+    cfg = FinetuneConfig(**{**asdict(cfg), "per_device_batch": pbs, "optim": _optimizer_for(cfg.optim, cuda)})
     out = Path(out)
     args = TrainingArguments(
         output_dir=str(out / "checkpoints"),
@@ -192,7 +238,7 @@ def finetune(family: str, weights: str, data: str | Path, out: str | Path, *, cf
         weight_decay=cfg.weight_decay,
         max_grad_norm=cfg.max_grad_norm,
         lr_scheduler_type=cfg.lr_scheduler,
-        warmup_steps=cfg.warmup_ratio,
+        warmup_steps=cfg.warmup_ratio,  # transformers 5: a float below 1 is a fraction of the steps
         optim=cfg.optim,
         logging_steps=cfg.logging_steps,
         save_strategy="epoch" if cfg.save_each_epoch else "no",
@@ -231,7 +277,6 @@ def _param_counts(model) -> tuple[int, int]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    d = FinetuneConfig()
     ap = argparse.ArgumentParser(prog="python -m vlm.finetune", description="QLoRA fine-tuning (thesis §4.2)")
     ap.add_argument("--model", required=True, choices=["qwen", "gemma", "smolvlm"])
     ap.add_argument("--weights", default=None, help="base model directory (default: the family's hub id)")
@@ -240,25 +285,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="adapter directory to write")
     ap.add_argument("--quant", default=None, choices=["4bit", "bf16", "fp32"], help="default: 4bit on GPU, fp32 on CPU")
     ap.add_argument("--device", default="auto")
-    ap.add_argument("--lr", type=float, default=d.learning_rate)
-    ap.add_argument("--epochs", type=float, default=d.epochs)
-    ap.add_argument("--max-steps", type=int, default=d.max_steps)
-    ap.add_argument("--effective-batch", type=int, default=d.effective_batch)
-    ap.add_argument("--per-device-batch", type=int, default=d.per_device_batch)
-    ap.add_argument("--lora-r", type=int, default=d.lora_r)
-    ap.add_argument("--lora-alpha", type=int, default=d.lora_alpha)
-    ap.add_argument("--scheduler", default=d.lr_scheduler)
-    ap.add_argument("--optim", default=d.optim, help="e.g. adamw_torch, adamw_torch_fused, paged_adamw_8bit")
-    ap.add_argument("--max-length", type=int, default=d.max_length)
-    ap.add_argument("--seed", type=int, default=d.seed)
-    ap.add_argument("--save-each-epoch", action="store_true")
+    ap.add_argument("--lr", type=float, default=None, help="default 2e-4")
+    ap.add_argument("--epochs", type=float, default=None, help="default 3")
+    ap.add_argument("--max-steps", type=int, default=None, help="stop after N optimizer steps (default: epochs)")
+    ap.add_argument("--effective-batch", type=int, default=None, help="default 16")
+    ap.add_argument("--per-device-batch", type=int, default=None, help="default: Table 6 (8, 8, 4)")
+    ap.add_argument("--lora-r", type=int, default=None, help="default 16")
+    ap.add_argument("--lora-alpha", type=int, default=None, help="default 16")
+    ap.add_argument("--scheduler", default=None, help="default: Table 6 (cosine for gemma, linear otherwise)")
+    ap.add_argument("--optim", default=None, help="default: Table 6 (adamw_torch_fused / adamw_8bit / adamw_torch)")
+    ap.add_argument("--max-length", type=int, default=None, help="default 2048")
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--save-each-epoch", action="store_true", help="checkpoint at each epoch's end (as the thesis)")
     args = ap.parse_args(argv)
-    cfg = FinetuneConfig(
-        lora_r=args.lora_r, lora_alpha=args.lora_alpha, learning_rate=args.lr, epochs=args.epochs,
-        effective_batch=args.effective_batch, per_device_batch=args.per_device_batch, lr_scheduler=args.scheduler,
-        optim=args.optim, max_steps=args.max_steps, max_length=args.max_length, seed=args.seed,
-        save_each_epoch=args.save_each_epoch,
-    )
+    given = {"lora_r": args.lora_r, "lora_alpha": args.lora_alpha, "learning_rate": args.lr, "epochs": args.epochs,
+             "effective_batch": args.effective_batch, "per_device_batch": args.per_device_batch,
+             "lr_scheduler": args.scheduler, "optim": args.optim, "max_steps": args.max_steps,
+             "max_length": args.max_length, "seed": args.seed}
+    cfg = thesis_config(args.model, save_each_epoch=args.save_each_epoch,
+                        **{k: v for k, v in given.items() if v is not None})
     from vlm.load import QuantizationUnavailable, WeightsNotFound
 
     try:

@@ -2,8 +2,10 @@
 
 `load_model("qwen", "/path/to/weights")` is the same code for a tiny random checkpoint (vlm.tiny) and
 for the real Qwen2.5-VL-3B: only the directory differs. `trust_remote_code` is always False: every class
-comes from transformers itself. Quantization: "bf16" / "fp32" load the weights in that dtype; "4bit" is
-bitsandbytes NF4 with bf16 compute and double quantization (QLoRA), GPU only.
+comes from transformers itself. Quantization (`--quant`): "bf16" / "fp32" load the weights in that dtype;
+"4bit" is bitsandbytes NF4 with bf16 compute and double quantization (QLoRA) and "8bit" bitsandbytes
+LLM.int8, both GPU only; "none" (bench.sweep's spelling) is no quantization: bf16 on a GPU, fp32 on CPU.
+`default_quant(device)` is what a command uses when no --quant is given.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from typing import Any
 
 from vlm.families import Family, get_family
 
-QUANTS = ("bf16", "fp32", "4bit")
+QUANTS = ("bf16", "fp32", "4bit", "8bit", "none")
 
 
 class WeightsNotFound(RuntimeError):
@@ -85,17 +87,22 @@ def _torchvision_available() -> bool:
 def load_processor(family: Family | str, weights: str):
     """The family's processor for `weights`.
 
-    With torchvision installed this is `AutoProcessor.from_pretrained`. Without it, transformers cannot build
-    the video processor that Qwen2.5-VL's and SmolVLM's processors insist on, even for images; then the same
-    processor class is built from its saved parts (tokenizer, image processor, chat template, processor
+    With torchvision installed this is `AutoProcessor.from_pretrained`. Without it (or when that fails for
+    want of a video processor config), transformers cannot build the video processor that Qwen2.5-VL's and
+    SmolVLM's processors insist on, even for images; then the same processor class is built from its saved parts (tokenizer, image processor, chat template, processor
     kwargs) with the video processor left out. Image-only use is identical.
     """
     from transformers import AutoImageProcessor, AutoProcessor, AutoTokenizer
 
     fam = get_family(family) if isinstance(family, str) else family
     cls = fam.processor_class()
+    _allow_smolvlm_without_num2words(cls)
     if _torchvision_available() or "video_processor" not in cls.get_attributes():
-        return AutoProcessor.from_pretrained(weights, trust_remote_code=False)
+        try:
+            return AutoProcessor.from_pretrained(weights, trust_remote_code=False)
+        except Exception:  # e.g. a checkpoint without video_preprocessor_config.json: build from the parts
+            if "video_processor" not in cls.get_attributes():
+                raise
     tokenizer = AutoTokenizer.from_pretrained(weights, trust_remote_code=False)
     image_processor = AutoImageProcessor.from_pretrained(weights, trust_remote_code=False)
     kwargs = _processor_kwargs(weights)
@@ -104,6 +111,24 @@ def load_processor(family: Family | str, weights: str):
         image_processor=image_processor, tokenizer=tokenizer, video_processor=None, chat_template=chat_template,
         **kwargs,
     )
+
+
+def _video_intro_needs_num2words(*_args, **_kwargs):
+    raise ImportError("SmolVLM video prompts need num2words (pip install num2words); images do not")
+
+
+def _allow_smolvlm_without_num2words(cls: type) -> None:
+    """Let SmolVLM's processor be built without the `num2words` package.
+
+    transformers' SmolVLMProcessor refuses to construct when num2words is missing, although it only uses
+    it to spell out frame counts in video prompts. btbatch sends images only, so the missing function is
+    replaced by one that raises if a video prompt ever asks for it; images are processed identically.
+    """
+    import importlib
+
+    module = importlib.import_module(cls.__module__)
+    if hasattr(module, "num2words") and not module.num2words:
+        module.num2words = _video_intro_needs_num2words
 
 
 def _processor_kwargs(weights: str) -> dict:
@@ -160,25 +185,48 @@ def _pick_device(device: str) -> str:
     return device
 
 
+def _cuda_requested(device: str) -> bool:
+    import torch
+
+    return torch.cuda.is_available() and (device in ("auto", "cuda") or device.startswith("cuda"))
+
+
+def default_quant(device: str = "auto") -> str:
+    """4bit on a GPU with bitsandbytes, bf16 on a GPU without it, fp32 on CPU."""
+    if not _cuda_requested(device):
+        return "fp32"
+    try:
+        import bitsandbytes  # noqa: F401
+
+        return "4bit"
+    except ImportError:
+        return "bf16"
+
+
 def _quant_kwargs(quant: str, device: str) -> tuple[dict, Any]:
+    """from_pretrained kwargs and the compute dtype for a --quant value on `device` (already resolved)."""
     import torch
 
     if quant not in QUANTS:
         raise ValueError(f"unknown --quant {quant!r}; choose one of {QUANTS}")
+    if quant == "none":
+        quant = "bf16" if device.startswith("cuda") else "fp32"
     if quant == "fp32":
         return {"dtype": torch.float32}, torch.float32
     if quant == "bf16":
         return {"dtype": torch.bfloat16}, torch.bfloat16
     if not device.startswith("cuda") or not torch.cuda.is_available():
         raise QuantizationUnavailable(
-            "--quant 4bit (bitsandbytes NF4) needs a CUDA GPU; on CPU use --quant bf16 or --quant fp32"
+            f"--quant {quant} (bitsandbytes) needs a CUDA GPU; on CPU use --quant bf16 or --quant fp32"
         )
     try:
         import bitsandbytes  # noqa: F401
     except ImportError:
-        raise QuantizationUnavailable("--quant 4bit needs bitsandbytes (pip install 'btbatch[gpu]')") from None
+        raise QuantizationUnavailable(f"--quant {quant} needs bitsandbytes (pip install 'btbatch[gpu]')") from None
     from transformers import BitsAndBytesConfig
 
+    if quant == "8bit":
+        return {"quantization_config": BitsAndBytesConfig(load_in_8bit=True), "dtype": torch.bfloat16}, torch.bfloat16
     bnb = BitsAndBytesConfig(
         load_in_4bit=True,
         bnb_4bit_quant_type="nf4",
@@ -200,22 +248,25 @@ def load_model(
     """Load model + processor of `family` from `weights` (dir or hub id; None = the family's default id)."""
     fam = get_family(family)
     ref = resolve_weights(fam, weights)
+    if adapter is not None:
+        _check_adapter(adapter)  # before the (possibly long) base load
     dev = _pick_device(device)
     kwargs, dtype = _quant_kwargs(quant, dev)
     config_type = _config_model_type(ref)
     from transformers import AutoModelForImageTextToText
 
     cls = fam.model_class() if config_type in (None, fam.model_type) else AutoModelForImageTextToText
-    if quant == "4bit":
+    quantized = "quantization_config" in kwargs
+    if quantized:
         kwargs["device_map"] = {"": dev}
     model = cls.from_pretrained(ref, trust_remote_code=False, **kwargs)
-    if quant != "4bit":
+    if not quantized:
         model.to(dev)
     processor = load_processor(fam, ref)
     merged = False
-    if adapter is not None:
-        model = attach_adapter(model, adapter, merge=merge_adapter and quant != "4bit")
-        merged = merge_adapter and quant != "4bit"
+    if adapter is not None:  # a LoRA cannot be merged into bitsandbytes weights: it stays separate there
+        merged = merge_adapter and not quantized
+        model = attach_adapter(model, adapter, merge=merged)
     model.eval()
     return LoadedModel(model=model, processor=processor, family=fam, weights=ref,
                        adapter=str(adapter) if adapter else None, merged=merged, quant=quant, device=dev,
@@ -226,13 +277,18 @@ def attach_adapter(model, adapter: str | os.PathLike, *, merge: bool = False):
     """Attach a saved PEFT LoRA adapter; merge it into the base weights when `merge` (not for 4-bit bases)."""
     from peft import PeftModel
 
-    path = Path(adapter)
-    if not (path / "adapter_config.json").is_file():
-        raise WeightsNotFound(f"adapter directory {adapter} has no adapter_config.json (pass --adapter DIR)")
+    path = _check_adapter(adapter)
     peft_model = PeftModel.from_pretrained(model, str(path), is_trainable=False)
     if merge:
         return peft_model.merge_and_unload()
     return peft_model
+
+
+def _check_adapter(adapter: str | os.PathLike) -> Path:
+    path = Path(adapter)
+    if not (path / "adapter_config.json").is_file():
+        raise WeightsNotFound(f"adapter directory {adapter} has no adapter_config.json (pass --adapter DIR)")
+    return path
 
 
 def _config_model_type(ref: str) -> str | None:

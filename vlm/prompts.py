@@ -18,9 +18,9 @@ from __future__ import annotations
 import functools
 import json
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 DATA = Path(__file__).resolve().parent / "data"
 THESIS_PROMPTS = DATA / "thesis_prompts.jsonl"
@@ -535,12 +535,13 @@ def assistant_text(analysis: Mapping[str, Any], xml: str) -> str:
 
 
 def chat_messages(prompt_text: str, answer: str | None = None, *, family: str | None = None,
-                  system: str | None = None) -> list[dict]:
+                  system: str | None = None, image: bool = True) -> list[dict]:
     """The conversation as chat messages: user = [image, prompt text], then (training) assistant = answer.
 
     One structure for all three families; their chat templates apply the quirks (Qwen's default system
     turn, Gemma's 'model' role, trimming and system-into-first-user merge, SmolVLM's 'User:'/'Assistant:').
-    The image part comes first, as the thesis' user turn (and SmolVLM's template expects it there).
+    The image part comes first, as the thesis' user turn (and SmolVLM's template expects it there);
+    `image=False` leaves it out (a text-only conversation, for records without an image).
     """
     if family is not None:
         from vlm.families import get_family
@@ -549,10 +550,22 @@ def chat_messages(prompt_text: str, answer: str | None = None, *, family: str | 
     msgs: list[dict] = []
     if system:
         msgs.append({"role": "system", "content": [{"type": "text", "text": system}]})
-    msgs.append({"role": "user", "content": [{"type": "image"}, {"type": "text", "text": prompt_text}]})
+    parts = [{"type": "image"}] if image else []
+    msgs.append({"role": "user", "content": parts + [{"type": "text", "text": prompt_text}]})
     if answer is not None:
         msgs.append({"role": "assistant", "content": [{"type": "text", "text": answer}]})
     return msgs
+
+
+def without_images(messages: list[dict]) -> list[dict]:
+    """The messages with every image part removed (a record whose image is null is text-only)."""
+    out = []
+    for m in messages:
+        content = m["content"]
+        if not isinstance(content, str):
+            content = [c for c in content if c.get("type") != "image"]
+        out.append({**m, "content": content})
+    return out
 
 
 def render_chat(processor, messages: list[dict], *, add_generation_prompt: bool) -> str:

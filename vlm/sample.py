@@ -13,8 +13,13 @@ with neither, `ImageRequired` says which flag to pass.
 Seeds: each batch seeds torch with `seed + (index of its first job)`; a sample records that seed. Outputs
 are reproducible for the same (requests, k, seed, batch_size, skip) on the same device.
 
+Timing: `inference_s` is the wall clock of the sample's batch (tokenization to decoded text: the latency
+a caller waits for it), `amortized_s` that divided by the batch size (the throughput share); token counts
+are per sample (`prompt_tokens` without padding, `completion_tokens` up to its end-of-turn token).
+
 CLI: `python -m vlm.sample --model F --weights DIR --tasks T1,T2 --k K --out DIR [--prompt cot|zero-shot]
-[--image-dir DIR] [--adapter A]` writes DIR/samples.jsonl (resumable).
+[--image-dir DIR] [--adapter A] [--quant 4bit|bf16|fp32]` writes DIR/samples.jsonl (resumable: a rerun samples
+only the (task, index) pairs that are missing).
 """
 
 from __future__ import annotations
@@ -28,10 +33,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
-from vlm.load import LoadedModel, WeightsNotFound, load_model  # noqa: F401  (WeightsNotFound re-exported)
+from vlm.load import (  # noqa: F401  (WeightsNotFound, QuantizationUnavailable re-exported for bench.sources)
+    LoadedModel, QuantizationUnavailable, WeightsNotFound, default_quant, load_model,
+)
 from vlm.prompts import build_prompt, chat_messages, render_chat
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
+DEFAULT_MAX_NEW_TOKENS = 1024  # the thesis' answers are 300-900 tokens
 
 
 class ImageRequired(RuntimeError):
@@ -42,7 +50,7 @@ class ImageRequired(RuntimeError):
 class SampleRequest:
     task: str
     prompt: str  # the text the model is shown (Prompt.model_text)
-    image: Any  # PIL.Image, HxWx3 uint8 array, or a path
+    image: Any  # PIL.Image, HxWx3 uint8 array, or a path (None: text only, for image-less dataset records)
     meta: dict = field(default_factory=dict)
 
 
@@ -171,25 +179,39 @@ def _eos_ids(loaded: LoadedModel) -> set[int]:
     return ids
 
 
-def _parse(text: str) -> tuple[str | None, dict | None]:
-    try:
-        from bt_compile.extract import extract
-    except ImportError:
-        return None, None
+def parse_output(text: str) -> tuple[str | None, dict | None]:
+    """(XML, scene_analysis dict) of a model output, by bt_compile's extraction in the thesis' mode."""
+    from bt_compile.extract import extract
+
     ex = extract(text, mode="thesis")
     return ex.xml, ex.scene_analysis
 
 
-def prepare_inputs(loaded: LoadedModel, prompts: Sequence[str], images: Sequence[Any], answers=None):
+def batch_images(images: Sequence[Any]) -> list | None:
+    """The processor's `images=` for a batch: one image per row, or None when no row has one (text-only).
+
+    A batch mixing rows with and without an image is refused: the processors need one or the other.
+    """
+    present = [im is not None for im in images]
+    if not any(present):
+        return None
+    if not all(present):
+        raise ValueError("a batch mixes rows with and without an image; give every row an image or none")
+    return [[to_pil(im)] for im in images]
+
+
+def prepare_inputs(loaded: LoadedModel, prompts: Sequence[str], images: Sequence[Any]):
     """Processor inputs for a batch of (prompt, image) user turns, left-padded, as generation prompts."""
     proc = loaded.processor
-    texts = [render_chat(proc, chat_messages(p), add_generation_prompt=True) for p in prompts]
-    batch = proc(text=texts, images=[[to_pil(im)] for im in images], return_tensors="pt", padding=True,
-                 padding_side="left")
+    imgs = batch_images(images)
+    texts = [render_chat(proc, chat_messages(p, image=imgs is not None), add_generation_prompt=True)
+             for p in prompts]
+    batch = proc(text=texts, images=imgs, return_tensors="pt", padding=True, padding_side="left")
     return batch.to(loaded.device)
 
 
-def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_tokens, parse) -> list[Sample]:
+def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_tokens, parse,
+              min_new_tokens=None) -> list[Sample]:
     import torch
 
     t0 = time.perf_counter()
@@ -200,6 +222,8 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
     tok = loaded.tokenizer
     eos = _eos_ids(loaded)
     gen_kwargs = dict(max_new_tokens=max_new_tokens, pad_token_id=tok.pad_token_id, eos_token_id=sorted(eos))
+    if min_new_tokens:
+        gen_kwargs["min_new_tokens"] = min_new_tokens
     if temperature and temperature > 0:
         gen_kwargs.update(do_sample=True, temperature=temperature, top_p=top_p, top_k=0)
     else:
@@ -218,7 +242,7 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
     prompt_tokens = inputs["attention_mask"].sum(dim=1).tolist()
     samples = []
     for (req, index), text, n, fin, pt in zip(jobs, texts, counts, finished, prompt_tokens):
-        xml, analysis = _parse(text) if parse else (None, None)
+        xml, analysis = parse_output(text) if parse else (None, None)
         samples.append(Sample(task=req.task, index=index, text=text, inference_s=wall, prompt_tokens=int(pt),
                               completion_tokens=int(n), seed=seed, batch_size=len(jobs),
                               amortized_s=wall / len(jobs), finished=fin, xml=xml, scene_analysis=analysis,
@@ -238,8 +262,13 @@ def sample_requests(
     batch_size: int = 8,
     skip: Iterable[tuple[str, int]] = (),
     parse: bool = True,
+    min_new_tokens: int | None = None,
 ) -> Iterator[Sample]:
-    """k samples per request, batched across samples and tasks; yields each batch's samples when done."""
+    """k samples per request, batched across samples and tasks; yields each batch's samples when done.
+
+    `min_new_tokens` suppresses end-of-turn tokens until that many were generated (vlm.bench_sampling's
+    fixed-length runs); `parse=False` skips bt_compile's extraction.
+    """
     if k < 1 or batch_size < 1:
         raise ValueError("k and batch_size must be >= 1")
     skip = set(skip)
@@ -247,7 +276,7 @@ def sample_requests(
     for start in range(0, len(jobs), batch_size):
         chunk = jobs[start:start + batch_size]
         yield from _generate(loaded, chunk, temperature=temperature, top_p=top_p, seed=seed + start,
-                             max_new_tokens=max_new_tokens, parse=parse)
+                             max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens)
 
 
 @dataclass
@@ -259,8 +288,14 @@ class Sampler:
     render: bool = True
     temperature: float = 0.7
     top_p: float = 0.9
-    max_new_tokens: int = 1024
+    max_new_tokens: int | None = None  # None: the checkpoint's generation_config.max_new_tokens, else 1024
     batch_size: int = 8
+
+    def new_token_limit(self) -> int:
+        if self.max_new_tokens is not None:
+            return self.max_new_tokens
+        gen = getattr(self.loaded.model, "generation_config", None)
+        return int(getattr(gen, "max_new_tokens", None) or DEFAULT_MAX_NEW_TOKENS)
 
     def request(self, task: str, activity: str | None = None, condition: str = "cot", image: Any = None):
         from vlm.prompts import thesis_tasks
@@ -273,26 +308,15 @@ class Sampler:
 
 def open_sampler(family: str, weights: str | None = None, *, adapter: str | None = None, quant: str | None = None,
                  device: str = "auto", image_dir: str | None = None, merge_adapter: bool = True, **defaults) -> Sampler:
-    """Load `family` (quant None = 4bit on a GPU with bitsandbytes, else bf16 on GPU / fp32 on CPU)."""
+    """Load `family` (quant None = 4bit on a GPU with bitsandbytes, else bf16 on GPU / fp32 on CPU).
+
+    Image source: `image_dir`, else $BTBATCH_IMAGE_DIR, else a MuJoCo render of the task's canonical instance.
+    """
     if quant is None:
-        quant = _default_quant(device)
+        quant = default_quant(device)
     loaded = load_model(family, weights, adapter=adapter, merge_adapter=merge_adapter, quant=quant, device=device)
     image_dir = image_dir or os.environ.get("BTBATCH_IMAGE_DIR")
     return Sampler(loaded=loaded, image_dir=image_dir, **defaults)
-
-
-def _default_quant(device: str) -> str:
-    import torch
-
-    cuda = torch.cuda.is_available() and device in ("auto", "cuda") or device.startswith("cuda")
-    if not cuda:
-        return "fp32"
-    try:
-        import bitsandbytes  # noqa: F401
-
-        return "4bit"
-    except ImportError:
-        return "bf16"
 
 
 def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | None = None,
@@ -315,7 +339,7 @@ def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | 
         sampler.loaded, requests, k=k or 1,
         temperature=sampler.temperature if temperature is None else temperature,
         top_p=sampler.top_p if top_p is None else top_p, seed=seed,
-        max_new_tokens=sampler.max_new_tokens if max_new_tokens is None else max_new_tokens,
+        max_new_tokens=sampler.new_token_limit() if max_new_tokens is None else max_new_tokens,
         batch_size=sampler.batch_size if batch_size is None else batch_size, skip=skip, parse=parse,
     )
 
@@ -328,14 +352,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", required=True, choices=["qwen", "gemma", "smolvlm"])
     ap.add_argument("--weights", default=None, help="model directory (default: the family's hub id)")
     ap.add_argument("--adapter", default=None)
-    ap.add_argument("--quant", default=None, choices=["bf16", "fp32", "4bit"])
+    ap.add_argument("--quant", default=None, choices=["bf16", "fp32", "4bit", "8bit", "none"],
+                    help="default: 4bit on a GPU with bitsandbytes, fp32 on CPU")
     ap.add_argument("--device", default="auto")
     ap.add_argument("--tasks", required=True, help="comma-separated thesis task ids or bddl activities")
     ap.add_argument("--prompt", default="cot", choices=["cot", "zero-shot"])
     ap.add_argument("--k", type=int, default=3)
     ap.add_argument("--temperature", type=float, default=0.7)
     ap.add_argument("--top-p", type=float, default=0.9)
-    ap.add_argument("--max-new-tokens", type=int, default=1024)
+    ap.add_argument("--max-new-tokens", type=int, default=None, help="default: the checkpoint's, else 1024")
     ap.add_argument("--batch-size", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--image-dir", default=None, help="TASK.png per task (default: MuJoCo render)")
@@ -346,7 +371,7 @@ def main(argv: list[str] | None = None) -> int:
                                image_dir=args.image_dir, temperature=args.temperature, top_p=args.top_p,
                                max_new_tokens=args.max_new_tokens, batch_size=args.batch_size)
         requests = [sampler.request(t.strip(), None, args.prompt) for t in args.tasks.split(",") if t.strip()]
-    except (WeightsNotFound, ImageRequired) as exc:
+    except (WeightsNotFound, QuantizationUnavailable, ImageRequired) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     cache = SampleCache(Path(args.out) / "samples.jsonl")

@@ -1,0 +1,124 @@
+"""``python -m bt_compile.bench``: interpreter throughput, S random trees x M instances, scripted leaves.
+
+Why: the interpreter's speed is what bounds a sweep; this measures it alone (no world), with compile
+time (``jit(...).lower(...).compile()``) kept apart from run time (the compiled call up to
+``block_until_ready``; ``run_cpu_s`` is the process CPU time of the same run, which shows when the machine
+is shared). Trees come from ``bt_compile.randtree`` (every builtin control/decorator);
+each instance of a tree gets its own random leaf scripts (sync actions S/F, conditions S/F,
+stateful actions R/S/F), so the M instances of one tree take different paths. Trees are grouped by
+size bucket; each bucket is one ``jit(vmap(vmap(run)))`` call over programs [S_b] x instances [M].
+
+Output: one JSON line, e.g. ``{"trees": 64, "instances": 1024, "episodes": 65536, "compile_s": ...,
+"run_s": ..., "ticks": ..., "ticks_per_s": ..., "leaf_ticks_per_s": ..., ...}``. ``ticks`` counts the
+outer ticks episodes actually executed (an episode stops when its root is no longer RUNNING, or at
+``--max-ticks``); ``leaf_ticks`` counts leaf-function calls.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+
+import numpy as np
+
+from bt_compile import program, randtree, scripted
+from bt_compile import status as st
+from bt_compile.nodes import Kind
+
+_KINDS = {"A": Kind.ACTION, "C": Kind.CONDITION, "R": Kind.STATEFUL_ACTION}
+#: per leaf kind: the statuses its scripts draw from (BT.CPP forbids RUNNING from sync actions)
+_ALPHABET = {Kind.ACTION: (st.SUCCESS, st.FAILURE), Kind.CONDITION: (st.SUCCESS, st.FAILURE),
+             Kind.STATEFUL_ACTION: (st.RUNNING, st.RUNNING, st.SUCCESS, st.FAILURE)}
+
+
+def build(n_trees: int, n_instances: int, *, seed: int = 0, max_nodes: int = 16, script_len: int = 4):
+    """Random programs and per-instance scripted leaf states, grouped by bucket.
+
+    Returns ``{bucket: (programs [S_b], ScriptState [S_b, M])}`` with numpy-backed states.
+    """
+    rng = np.random.default_rng(seed)
+    groups: dict[int, tuple[list, list]] = {}
+    for t in range(n_trees):
+        case = randtree.random_case(seed * 1_000_003 + t, max_nodes=max_nodes)
+        prog, info = program.compile_with_info(
+            case.root, resolve_leaf=lambda n: (_KINDS[n.id], 0), host=True)
+        n = info.bucket
+        script = np.full((n_instances, n, script_len), st.SUCCESS, np.int32)
+        length = np.zeros((n_instances, n), np.int32)
+        for i in info.leaves:
+            alphabet = np.asarray(_ALPHABET[Kind(info.kinds[i])], np.int32)
+            script[:, i, :] = alphabet[rng.integers(len(alphabet), size=(n_instances, script_len))]
+            length[:, i] = rng.integers(1, script_len + 1, size=n_instances)
+        state = scripted.ScriptState(script=script, length=length, cursor=np.zeros((n_instances, n), np.int32))
+        progs, states = groups.setdefault(n, ([], []))
+        progs.append(prog)
+        states.append(state)
+    out = {}
+    for bucket, (progs, states) in groups.items():
+        stacked = scripted.ScriptState(**{f: np.stack([getattr(s, f) for s in states])
+                                          for f in ("script", "length", "cursor")})
+        out[bucket] = (program.stack(progs), stacked)
+    return out
+
+
+def measure(n_trees: int = 64, n_instances: int = 1024, *, max_ticks: int = 100, mode: str = "exactly_once",
+            seed: int = 0, max_nodes: int = 16, repeats: int = 3) -> dict:
+    """Compile and run every bucket; the run time is the best of ``repeats`` runs (summed over buckets)."""
+    import jax
+
+    from bt_compile import interpreter
+
+    groups = build(n_trees, n_instances, seed=seed, max_nodes=max_nodes)
+    fn = interpreter.runner(scripted.leaf_fn, batch="pm")
+    wake = interpreter.mode_wake(mode)
+    compile_s = run_s = run_cpu_s = 0.0
+    ticks = micro = leaf_calls = 0
+    statuses = np.zeros(6, np.int64)
+    for bucket, (progs, states) in sorted(groups.items()):
+        s = progs.kind.shape[0]
+        keys = jax.random.split(jax.random.key(seed), s * n_instances).reshape(s, n_instances)
+        args = (progs, jax.tree_util.tree_map(jax.numpy.asarray, states), keys, max_ticks, wake, False)
+        t0 = time.perf_counter()
+        compiled = fn.lower(*args).compile()
+        compile_s += time.perf_counter() - t0
+        best, best_cpu = float("inf"), float("inf")
+        for _ in range(max(1, repeats)):
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = jax.block_until_ready(compiled(*args))
+            best, best_cpu = min(best, time.perf_counter() - t0), min(best_cpu, time.process_time() - c0)
+        run_s += best
+        run_cpu_s += best_cpu
+        ticks += int(np.sum(res.ticks))
+        micro += int(np.sum(res.micro_ticks))
+        leaf_calls += int(np.sum(res.leaf_calls))
+        statuses += np.bincount(np.asarray(res.status).ravel(), minlength=6)[:6]
+    episodes = n_trees * n_instances
+    return {"trees": n_trees, "instances": n_instances, "episodes": episodes, "mode": mode,
+            "max_ticks": max_ticks, "buckets": sorted(groups), "compile_s": round(compile_s, 3),
+            "run_s": round(run_s, 4), "run_cpu_s": round(run_cpu_s, 4), "ticks": ticks, "micro_ticks": micro, "leaf_ticks": leaf_calls,
+            "ticks_per_s": round(ticks / run_s), "leaf_ticks_per_s": round(leaf_calls / run_s),
+            "episodes_per_s": round(episodes / run_s),
+            "final_status": {st.NAMES[i]: int(c) for i, c in enumerate(statuses) if c},
+            "device": f"{jax.devices()[0].platform} ({platform.processor() or platform.machine()})"}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bt_compile.bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trees", type=int, default=64, help="S random trees")
+    ap.add_argument("--instances", type=int, default=1024, help="M instances per tree")
+    ap.add_argument("--max-ticks", type=int, default=100)
+    ap.add_argument("--mode", choices=("exactly_once", "tick_once"), default="exactly_once")
+    ap.add_argument("--max-nodes", type=int, default=16, help="tree size bound (16 = one bucket)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args(argv)
+    out = measure(a.trees, a.instances, max_ticks=a.max_ticks, mode=a.mode, seed=a.seed, max_nodes=a.max_nodes,
+                  repeats=a.repeats)
+    sys.stdout.write(json.dumps(out) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

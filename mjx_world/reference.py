@@ -1,0 +1,428 @@
+"""The reference world: the JAX world's semantics once more, in plain Python over mutable numpy arrays.
+
+Two uses:
+
+* **test oracle** for :mod:`mjx_world.primitives` / :mod:`mjx_world.conditions` / :mod:`mjx_world.goal`: it is
+  written from the same specification (the primitive x profile table :data:`mjx_world.profiles.TABLE`, whose
+  check and effect *names* it interprets with its own code, and docs/omnigibson-primitives.md), not from the
+  JAX code's arrays, so a divergence between the two shows up as a differing status, failure code or state
+  (tests/test_reference_world.py);
+* **throughput baseline**: what a conventional Python simulator driven by BehaviorTree.CPP or py_trees costs
+  per episode (:mod:`bench.baselines`). It is written to be reasonably fast for plain Python (scalar reads,
+  in-place updates, goal quantifiers as loops over the few slots of a type), not handicapped.
+
+A world is reset from one instance of the JAX generator (a :class:`mjx_world.state.WorldState`, unbatched,
+any array type) and then stepped primitive by primitive: ``step(primitive, args) -> (status, failure_code)``.
+``execute(name, args)`` is the leaf-level call (conditions too) with the port convention of the JAX world
+leaf: a primitive acts on the first given object port. The goal is the task's BDDL goal expression
+(``task.goal_conjuncts``) evaluated in Python with bddl's semantics (quantifiers over the present slots of the
+declared type, ``forn`` = exactly n, pairs as bddl counts them).
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from bt_compile import library
+from bt_compile import status as S
+from mjx_world import failures as F
+from mjx_world import profiles
+from mjx_world.bddl_io import And, Atom, Const, Imply, Not, Or, Pairs, Quant
+from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
+from mjx_world.primitives import (APPROACH_M, HAND_OFFSET, NEXTTO_DX, NO_NOISE, ONTOP_DZ, PRIMITIVE_ID, PRIMITIVES,
+                                  NoiseConfig, statics_from_task)
+from mjx_world.state import NO_OBJECT, WorldState
+
+_INSIDE, _ONTOP, _NEXTTO, _UNDER, _TOUCHING = (BINARY_SLOT[p] for p in ("inside", "ontop", "nextto", "under",
+                                                                        "touching"))
+_COVERED, _SATURATED = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
+_OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "toggled_on", "sliced"))
+#: an object's support relations (cleared when it is picked up or placed elsewhere); nextto/touching are
+#: symmetric, so they are also cleared where the object is the second argument
+_SUPPORT = (_INSIDE, _ONTOP, _NEXTTO, _UNDER, _TOUCHING)
+_SYMMETRIC = (_NEXTTO, _TOUCHING)
+
+#: placement effect -> (relation slot, position offset from the support, flat: at floor level and also ontop
+#: the floor of the support's room)
+_PLACEMENT = {
+    "ontop": (_ONTOP, (0.0, 0.0, ONTOP_DZ), False),
+    "inside": (_INSIDE, (0.0, 0.0, 0.0), False),
+    "nextto": (_NEXTTO, (NEXTTO_DX, 0.0, 0.0), True),
+    "under": (_UNDER, (0.0, 0.0, 0.0), True),
+}
+#: effect name (profiles.EFFECTS) -> (navigate first, navigation records agent_near, operation, operand)
+_EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
+    "none": (False, False, "none", None),
+    "navigate": (True, True, "none", None),
+    "grasp": (True, False, "grasp", False),              # operand: contents come along
+    "grasp_carry": (True, True, "grasp", True),
+    "release": (False, False, "release", None),
+    "release_if_held": (False, False, "release", None),
+    "place_ontop": (False, False, "place", ("ontop", False)),   # operand: (relation, contents come along)
+    "place_ontop_nav": (True, True, "place", ("ontop", True)),
+    "place_inside": (False, False, "place", ("inside", False)),
+    "place_inside_nav": (True, True, "place", ("inside", True)),
+    "place_nextto": (False, False, "place", ("nextto", False)),
+    "place_nextto_nav": (True, True, "place", ("nextto", True)),
+    "place_under_nav": (True, True, "place", ("under", True)),
+    "place_near_heat": (False, False, "place", ("nextto", False)),
+    "open": (False, False, "unary", (_OPEN, True)),
+    "close": (False, False, "unary", (_OPEN, False)),
+    "toggle_on": (False, False, "unary", (_TOGGLED, True)),
+    "toggle_off": (False, False, "unary", (_TOGGLED, False)),
+    "cut": (False, False, "unary", (_SLICED, True)),
+    "wipe": (False, False, "wipe", None),
+    "soak": (False, False, "soak", None),
+}
+assert set(_EFFECTS) == set(profiles.EFFECTS), "reference world: an effect of profiles.EFFECTS is not implemented"
+
+_RELATION_CONDITIONS = {"IS_INSIDE": _INSIDE, "IS_ON_TOP": _ONTOP, "IS_NEXT_TO": _NEXTTO, "IS_UNDER": _UNDER}
+
+
+class ReferenceWorld:
+    """One mutable world instance of ``task`` under ``profile`` (``omnigibson`` | ``strict``).
+
+    ``state``: the initial :class:`WorldState` (one instance). ``noise``: action-failure noise drawn from
+    ``rng`` (numpy; its draws are not the JAX world's, only the probabilities are the same).
+    """
+
+    def __init__(self, task, profile: str, state: WorldState, *, noise: NoiseConfig = NO_NOISE, rng=None,
+                 statics=None):
+        if profile not in profiles.TABLE:
+            raise ValueError(f"unknown profile {profile!r}; expected one of {profiles.PROFILES}")
+        self.task = task
+        self.profile = profile
+        st = statics if statics is not None else statics_from_task(task)
+        self._openable, self._toggleable = np.asarray(st.openable, bool), np.asarray(st.toggleable, bool)
+        self._fixed, self._agent, self._floor = (np.asarray(st.fixed, bool), np.asarray(st.agent, bool),
+                                                 np.asarray(st.floor, bool))
+        self._slicer, self._sliceable = np.asarray(st.slicer, bool), np.asarray(st.sliceable, bool)
+        self._remover, self._source = np.asarray(st.particle_remover, bool), np.asarray(st.particle_source, bool)
+        self._fillable, self._heat = np.asarray(st.fillable, bool), np.asarray(st.heat_source, bool)
+        self._rows = {p: profiles.semantics(profile, p) for p in PRIMITIVES}
+        self._noise = noise.table() if noise.active else None
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._goal = _GoalEvaluator(task)
+        self.reset(state)
+
+    # ------------------------------------------------------------------------------------------ state
+    def reset(self, state: WorldState) -> None:
+        """Start from ``state`` (copied; the caller's arrays are never modified)."""
+        self.present = np.array(state.present, bool)
+        self.binary = np.array(state.binary, bool)
+        self.unary = np.array(state.unary, bool)
+        self.room = np.array(state.room, np.int32)
+        self.pose = np.array(state.pose, np.float32)
+        self.held = int(state.held)
+        self.agent_near = int(state.agent_near)
+        self.agent_pos = np.array(state.agent_pos, np.float32)
+        self.agent_room = int(state.agent_room)
+        self.capacity = int(self.present.shape[0])
+
+    def state(self) -> WorldState:
+        """The current state as a :class:`WorldState` of numpy arrays (copies)."""
+        return WorldState(present=self.present.copy(), binary=self.binary.copy(), unary=self.unary.copy(),
+                          room=self.room.copy(), pose=self.pose.copy(), held=np.int32(self.held),
+                          agent_near=np.int32(self.agent_near), agent_pos=self.agent_pos.copy(),
+                          agent_room=np.int32(self.agent_room))
+
+    def _valid(self, i: int) -> bool:
+        return 0 <= i < self.capacity and bool(self.present[i])
+
+    @staticmethod
+    def _has(mask: np.ndarray, i: int) -> bool:
+        return 0 <= i < mask.shape[0] and bool(mask[i])
+
+    def _contents(self, a: int) -> np.ndarray:
+        """bool[O]: objects directly inside or on top of ``a``."""
+        if not self._valid(a):
+            return np.zeros(self.capacity, bool)
+        return self.binary[_INSIDE, :, a] | self.binary[_ONTOP, :, a]
+
+    # ------------------------------------------------------------------------------------------ leaves
+    def execute(self, name: str, args: Sequence[int]) -> tuple[int, int]:
+        """A tree leaf: condition ``name`` (IS_*) -> (SUCCESS/FAILURE, NONE), else the primitive on the first
+        given object port (``args[0]``, else ``args[1]``), as the JAX world leaf does."""
+        if name in library.CONDITIONS:
+            return (S.SUCCESS if self.condition(name, args) else S.FAILURE), F.NONE
+        a0 = int(args[0]) if len(args) else -1
+        a1 = int(args[1]) if len(args) > 1 else -1
+        return self.step(name, (a0 if a0 != -1 else a1, a1))
+
+    def condition(self, name: str, args: Sequence[int]) -> bool:
+        """Condition ``name`` for ``args`` (``args[1]`` = -1: any object; IS_NEAR: the agent is near)."""
+        a = int(args[0]) if len(args) else -1
+        b = int(args[1]) if len(args) > 1 else -1
+        if name == "IS_HAND_EMPTY":
+            return self.held < 0
+        if name == "IS_NEAR":
+            target = a if b == -1 else b
+            return self._valid(target) and self.agent_near == target
+        if not self._valid(a):
+            return False
+        if name == "IS_OPEN":
+            return bool(self.unary[_OPEN, a])
+        if name == "IS_CLOSED":
+            return not self.unary[_OPEN, a]
+        if name == "IS_TOGGLED_ON":
+            return bool(self.unary[_TOGGLED, a])
+        if name == "IS_HOLDING":
+            return self.held == a
+        if name in _RELATION_CONDITIONS:
+            row = self.binary[_RELATION_CONDITIONS[name], a]
+            if b == -1:
+                return bool(np.any(row & self.present))
+            return self._valid(b) and bool(row[b])
+        return False
+
+    def step(self, primitive, args: Sequence[int]) -> tuple[int, int]:
+        """Execute primitive ``primitive`` (name or library id; anything else is an unknown primitive) on
+        ``args[0]``: its preconditions in table order, then its effect. Returns (status, failure_code)."""
+        name = primitive if isinstance(primitive, str) else (
+            PRIMITIVES[primitive] if 0 <= int(primitive) < len(PRIMITIVES) else None)
+        row = self._rows.get(name, profiles.UNKNOWN) if name is not None else profiles.UNKNOWN
+        arg = int(args[0]) if len(args) else -1
+        t = arg
+        if row.retarget_held and arg == self.held and arg >= 0 and self.agent_near >= 0:
+            t = self.agent_near   # the bridge: "place X" on the held X means "place at the last target"
+        for check, on_fail in row.checks:
+            if not self._check(check, t, arg):
+                if on_fail == "release":
+                    self._release()
+                return S.FAILURE, profiles.CHECKS[check][0]
+        if self._noise is not None and name is not None:
+            if self._rng.random() < self._noise[PRIMITIVE_ID[name]]:
+                if row.on_noise == "release":
+                    self._release()
+                return S.FAILURE, F.NOISE
+        self._apply(row.effect, t)
+        return S.SUCCESS, F.NONE
+
+    # ------------------------------------------------------------------------------------------ checks
+    def _closed_container_of(self, t: int) -> bool:
+        if not self._valid(t):
+            return False
+        closed = self._openable & ~self.unary[_OPEN] & self.present
+        return bool(np.any(self.binary[_INSIDE, t] & closed))
+
+    def _check(self, check: str, t: int, arg: int) -> bool:
+        """Does precondition ``check`` (profiles.CHECKS) hold for target ``t`` (raw argument ``arg``)?"""
+        h = self.held
+        if check in ("known", "implemented"):
+            return False
+        if check == "has_argument":
+            return arg != -1
+        if check == "resolved":
+            return self._valid(t)
+        if check == "holding":
+            return h >= 0
+        if check == "hand_free_or_same":
+            return h < 0 or h == t
+        if check == "hand_free":
+            return h < 0
+        if check == "openable":
+            return self._has(self._openable, t)
+        if check == "toggleable":
+            return self._has(self._toggleable, t)
+        if check == "graspable":
+            return not self._has(self._fixed, t) and not self._has(self._agent, t)
+        if check == "not_in_closed":
+            return not self._closed_container_of(t)
+        if check == "target_open":
+            return not self._has(self._openable, t) or self._has(self.unary[_OPEN], t)
+        if check == "near":
+            return self.agent_near == t
+        if check == "target_not_held":
+            return t != h
+        if check == "tool_slicer":
+            return self._has(self._slicer, h)
+        if check == "tool_remover":
+            return self._has(self._remover, h)
+        if check == "sliceable":
+            return self._has(self._sliceable, t)
+        if check == "particle_source":
+            return self._has(self._source, t)
+        if check == "fillable":
+            return self._has(self._fillable, t)
+        if check == "heat_source":
+            return self._has(self._heat, t)
+        raise KeyError(f"reference world: check {check!r} of profiles.CHECKS is not implemented")
+
+    # ------------------------------------------------------------------------------------------ effects
+    def _apply(self, effect: str, t: int) -> None:
+        nav, set_near, op, operand = _EFFECTS[effect]
+        if op == "grasp" and self.held == t:
+            return                       # grasping the held object again changes nothing (not even position)
+        if nav:
+            self._navigate(t, set_near)
+        if op == "grasp":
+            self._grasp(t, carry=operand)
+        elif op == "release":
+            self._release()
+        elif op == "place":
+            self._place(t, *operand)
+        elif op == "unary":
+            slot, value = operand
+            self.unary[slot, t] = value
+            if slot == _OPEN:
+                self.unary[_CLOSED, t] = not value
+        elif op == "wipe":
+            self.binary[_COVERED, t, :] = False
+        elif op == "soak":
+            self.binary[_SATURATED, self.held, t] = True
+
+    def _move(self, a: int, new_pos, carried: np.ndarray) -> None:
+        """``a`` to ``new_pos``; the ``carried`` objects keep their offset to it."""
+        delta = np.asarray(new_pos, np.float32) - self.pose[a]
+        self.pose[carried] += delta
+        self.pose[a] = new_pos
+
+    def _hand_pos(self) -> np.ndarray:
+        return self.agent_pos + HAND_OFFSET
+
+    def _clear_support(self, a: int) -> None:
+        for p in _SUPPORT:
+            self.binary[p, a, :] = False
+        for p in _SYMMETRIC:
+            self.binary[p, :, a] = False
+
+    def _floor_of_room(self, room: int) -> int:
+        floors = self._floor & self.present
+        in_room = np.flatnonzero(floors & (self.room == room))
+        if in_room.size:
+            return int(in_room[0])
+        anywhere = np.flatnonzero(floors)
+        return int(anywhere[0]) if anywhere.size else NO_OBJECT
+
+    def _navigate(self, t: int, set_near: bool) -> None:
+        """Teleport APPROACH_M short of ``t`` (in the plane); the held object and its contents follow."""
+        d = (self.pose[t] - self.agent_pos) * np.array([1.0, 1.0, 0.0], np.float32)
+        dist = float(np.linalg.norm(d))
+        if dist > APPROACH_M:
+            self.agent_pos = (self.agent_pos + d * np.float32((dist - APPROACH_M) / max(dist, 1e-6))).astype(np.float32)
+        self.agent_room = int(self.room[t])
+        if set_near:
+            self.agent_near = t
+        h = self.held
+        if h >= 0:
+            carried = self._contents(h)
+            self._move(h, self._hand_pos(), carried)
+            self.room[carried] = self.agent_room
+            self.room[h] = self.agent_room
+
+    def _grasp(self, t: int, carry: bool) -> None:
+        """``t`` into the hand; its contents come along (``carry``) or stay, taking over ``t``'s support."""
+        contents = self._contents(t)
+        if not carry:
+            for x in np.flatnonzero(contents):
+                for p in _SUPPORT:
+                    self.binary[p, x, :] = self.binary[p, t, :]
+                    self.binary[p, x, t] = False
+        self._clear_support(t)
+        carried = contents if carry else np.zeros(self.capacity, bool)
+        self._move(t, self._hand_pos(), carried)
+        self.room[carried] = self.agent_room
+        self.room[t] = self.agent_room
+        self.held = t
+
+    def _release(self) -> None:
+        """Let go: the held object drops onto the floor of the agent's room, its contents with it."""
+        h = self.held
+        if h < 0:
+            return
+        f = self._floor_of_room(self.agent_room)
+        contents = self._contents(h)
+        self._clear_support(h)
+        if f >= 0:
+            self.binary[_ONTOP, h, f] = True
+        self._move(h, np.array([self.agent_pos[0], self.agent_pos[1], 0.0], np.float32), contents)
+        self.held = NO_OBJECT
+
+    def _place(self, t: int, relation: str, carry: bool) -> None:
+        """Release the held object ``relation`` ``t`` (its contents come along with ``carry``)."""
+        h = self.held
+        slot, offset, flat = _PLACEMENT[relation]
+        contents = self._contents(h) if carry else np.zeros(self.capacity, bool)
+        self._clear_support(h)
+        self.binary[slot, h, t] = True
+        if slot == _NEXTTO:
+            self.binary[_NEXTTO, t, h] = True
+        room_t = int(self.room[t])
+        if flat:
+            f = self._floor_of_room(room_t)
+            if f >= 0 and f != t:
+                self.binary[_ONTOP, h, f] = True
+            base = self.pose[t] * np.array([1.0, 1.0, 0.0], np.float32)
+        else:
+            base = self.pose[t]
+        self._move(h, base + np.asarray(offset, np.float32), contents)
+        self.room[contents] = room_t
+        self.room[h] = room_t
+        self.held = NO_OBJECT
+
+    # ------------------------------------------------------------------------------------------ goal
+    def goal(self) -> tuple[bool, tuple[bool, ...]]:
+        """(satisfied, per top-level conjunct) of the task's BDDL goal in the current state."""
+        terms = tuple(self._goal.holds(c, self) for c in self.task.goal_conjuncts)
+        return all(terms), terms
+
+    def goal_satisfied(self) -> bool:
+        """The thesis' success rule: the BDDL goal holds."""
+        return all(self._goal.holds(c, self) for c in self.task.goal_conjuncts)
+
+
+class _GoalEvaluator:
+    """bddl's ``condition_evaluation`` over a :class:`ReferenceWorld`, for ``mjx_world.bddl_io`` expressions."""
+
+    def __init__(self, task):
+        self.task = task
+        self._domains: dict[str, np.ndarray] = {}
+
+    def _domain(self, synset: str, w: ReferenceWorld) -> list[int]:
+        if synset not in self._domains:   # the task's slots, padded to the world's capacity
+            d = np.asarray(self.task.domain(synset), bool)
+            self._domains[synset] = np.pad(d, (0, max(0, w.capacity - d.shape[0])))[: w.capacity]
+        return [int(i) for i in np.flatnonzero(self._domains[synset] & w.present)]
+
+    def holds(self, expr, w: ReferenceWorld, env: dict | None = None) -> bool:
+        env = {} if env is None else env
+        if isinstance(expr, Atom):
+            slots = [a.slot if isinstance(a, Const) else env[a.name] for a in expr.args]
+            if len(slots) == 2:
+                return bool(w.binary[BINARY_SLOT[expr.pred], slots[0], slots[1]])
+            return bool(w.unary[UNARY_SLOT[expr.pred], slots[0]])
+        if isinstance(expr, Not):
+            return not self.holds(expr.child, w, env)
+        if isinstance(expr, And):
+            return all(self.holds(c, w, env) for c in expr.children)
+        if isinstance(expr, Or):
+            return any(self.holds(c, w, env) for c in expr.children)
+        if isinstance(expr, Imply):
+            return (not self.holds(expr.antecedent, w, env)) or self.holds(expr.consequent, w, env)
+        if isinstance(expr, Quant):
+            dom = self._domain(expr.type, w)
+            vals = (self.holds(expr.body, w, {**env, expr.var: i}) for i in dom)
+            if expr.kind == "forall":
+                return all(vals)
+            if expr.kind == "exists":
+                return any(vals)
+            return sum(vals) == expr.n                      # forn: exactly n
+        if isinstance(expr, Pairs):
+            return self._pairs(expr, w, env)
+        raise TypeError(f"not an expression: {expr!r}")
+
+    def _pairs(self, expr: Pairs, w: ReferenceWorld, env: dict) -> bool:
+        """forpairs / fornpairs: enough rows and enough columns with a satisfied pair (no object with itself)."""
+        d1, d2 = self._domain(expr.type1, w), self._domain(expr.type2, w)
+        rows, cols = set(), set()
+        for i in d1:
+            for j in d2:
+                if i != j and self.holds(expr.body, w, {**env, expr.var1: i, expr.var2: j}):
+                    rows.add(i)
+                    cols.add(j)
+        if expr.kind == "forpairs":
+            need = min(len(d1), len([j for j in d2 if not d1 or j != d1[0]]))
+        else:
+            need = expr.n
+        return len(rows) >= need and len(cols) >= need

@@ -1,0 +1,29 @@
+"""``python -m bt_compile.bench``: its inputs are what it claims, its figures add up (tiny run, slow marker:
+it compiles its own programs x instances executable)."""
+import json
+
+import numpy as np
+import pytest
+
+from bt_compile import bench
+from bt_compile import status as st
+
+
+def test_build_groups_and_scripts():
+    groups = bench.build(5, 3, seed=2, max_nodes=40)
+    assert sum(p.kind.shape[0] for p, _ in groups.values()) == 5
+    for bucket, (progs, states) in groups.items():
+        assert progs.size == bucket and states.script.shape[:3] == (progs.kind.shape[0], 3, bucket)
+        leaves = np.isin(np.asarray(progs.kind), (1, 2, 3))
+        assert ((states.length > 0) == leaves[:, None, :]).all()  # every user leaf has a script
+        sync = np.asarray(progs.kind) == 1  # sync actions never script RUNNING (BT.CPP would throw)
+        assert not (states.script[np.broadcast_to(sync[:, None, :], states.length.shape)] == st.RUNNING).any()
+
+
+@pytest.mark.slow
+def test_measure_counts(capsys):
+    assert bench.main(["--trees", "3", "--instances", "4", "--max-ticks", "5", "--repeats", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["episodes"] == 12 and sum(out["final_status"].values()) == 12
+    assert out["ticks"] <= 12 * 5 and out["micro_ticks"] == out["ticks"]  # exactly_once: one per tick
+    assert out["ticks_per_s"] == round(out["ticks"] / out["run_s"]) and out["compile_s"] > 0

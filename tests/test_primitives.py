@@ -1,0 +1,365 @@
+"""Every primitive's preconditions, effects and failure codes in both profiles, from hand-built states.
+
+The expectations are docs/omnigibson-primitives.md's (§b): e.g. OmniGibson's GRASP auto-navigates and never
+checks containers, its PLACE_* release before positioning, OPEN/TOGGLE fail while holding, PLACE_UNDER is no
+primitive there; ``strict`` enforces open containers, reachability and fixedness. Also: the step function
+gives the same results eagerly, under ``jit`` and under ``vmap``, and the profile table renders as Markdown.
+"""
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from bt_compile import status as S
+from mjx_world import failures as F
+from mjx_world import profiles
+from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
+from mjx_world.primitives import (APPROACH_M, PRIMITIVE_ID, PRIMITIVES, NoiseConfig, compile_tables, make_statics,
+                                  make_step, step_with)
+from mjx_world.state import empty_state
+
+FLOOR, TABLE, APPLE, FRIDGE, RADIO, CUP, KNIFE, TRAY, SPONGE, SINK, STOVE, BUCKET, ABSENT = range(13)
+O = 16
+KEY = jax.random.PRNGKey(0)
+PROFILES = ("omnigibson", "strict")
+
+
+def world():
+    """A kitchen: apple and tray on the table, cup inside the closed fridge, knife and sponge on the floor, a
+    sink, a stove and a bucket; the table is covered with (a stand-in substance) CUP. The agent stands 5 m away
+    on the floor. Slot ABSENT (and the padding) is not present."""
+    s = empty_state(O)
+    present = np.zeros(O, bool)
+    present[:ABSENT] = True
+    b = np.zeros(s.binary.shape, bool)
+    for a, rel, c in ((APPLE, "ontop", TABLE), (TRAY, "ontop", TABLE), (CUP, "inside", FRIDGE), (KNIFE, "ontop", FLOOR),
+                      (TABLE, "ontop", FLOOR), (FRIDGE, "ontop", FLOOR), (RADIO, "ontop", TABLE), (SPONGE, "ontop", FLOOR),
+                      (TABLE, "covered", CUP)):
+        b[BINARY_SLOT[rel], a, c] = True
+    pose = np.zeros((O, 3), np.float32)
+    pose[:ABSENT, 0] = np.arange(ABSENT) * 0.5 + 5.0
+    u = np.zeros(s.unary.shape, bool)
+    u[UNARY_SLOT["closed"], FRIDGE] = True
+    return s.replace(present=jnp.asarray(present), binary=jnp.asarray(b), unary=jnp.asarray(u),
+                     room=jnp.where(jnp.asarray(present), 0, -1).astype(jnp.int32), pose=jnp.asarray(pose),
+                     agent_room=jnp.asarray(0, jnp.int32))
+
+
+STATICS = make_statics(O, openable=[FRIDGE], toggleable=[RADIO], fixed=[FLOOR, TABLE, FRIDGE, SINK, STOVE],
+                       floor=[FLOOR], slicer=[KNIFE], sliceable=[APPLE], particle_remover=[SPONGE],
+                       particle_source=[SINK], fillable=[BUCKET], heat_source=[STOVE])
+TABLES = {p: compile_tables(p) for p in PROFILES}
+NO_NOISE_P = NoiseConfig().table()
+#: One compiled step for every profile and noise setting: the tables are arguments, as in the episode runner.
+STEP = jax.jit(step_with)
+
+
+def act(state, name, obj=-1, profile="omnigibson", noise=NO_NOISE_P):
+    """Execute primitive ``name`` (or a raw int id) on ``obj``: (state, status, code) as Python values."""
+    pid = PRIMITIVE_ID[name] if isinstance(name, str) else name
+    s, st, code = STEP(state, jnp.asarray(pid, jnp.int32), jnp.asarray([obj, -1], jnp.int32), KEY, STATICS,
+                       TABLES[profile], noise)
+    return s, int(st), int(code)
+
+
+def run(state, plan, profile):
+    """Run (name, obj) steps; every one must succeed."""
+    for name, obj in plan:
+        state, st, code = act(state, name, obj, profile)
+        assert (st, F.name(code)) == (S.SUCCESS, "none"), (name, obj, F.name(code))
+    return state
+
+
+def rel(state, pred, a, b) -> bool:
+    return bool(state.binary[BINARY_SLOT[pred], a, b])
+
+
+def same(a, b) -> bool:
+    return all(bool(jnp.array_equal(x, y)) for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+
+
+# ------------------------------------------------------------------------------------------- naming
+@pytest.mark.parametrize("profile", PROFILES)
+@pytest.mark.parametrize("name", ["NAVIGATE_TO", "GRASP", "OPEN", "TOGGLE_ON", "PLACE_ON_TOP"])
+def test_unknown_and_missing_objects_fail_with_their_codes(profile, name):
+    w = run(world(), [("GRASP", APPLE)], profile) if name.startswith("PLACE") else world()
+    for obj, code in ((-2, "object_unknown"), (ABSENT, "object_unknown"), (O + 3, "object_unknown"),
+                      (-1, "missing_argument")):
+        s, st, c = act(w, name, obj, profile)
+        assert (st, F.name(c)) == (S.FAILURE, code), (name, obj)
+        assert same(s, w), "a naming failure changes nothing"
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_unknown_primitive_ids_and_ghost_primitives_have_their_own_codes(profile):
+    w = world()
+    for pid in (-1, len(PRIMITIVES), 999):
+        s, st, c = act(w, pid, APPLE, profile)
+        assert (st, F.name(c)) == (S.FAILURE, "unknown_primitive") and same(s, w)
+    for ghost in profiles.GHOST_PRIMITIVES:
+        if ghost in PRIMITIVE_ID:
+            s, st, c = act(w, ghost, APPLE, profile)
+            assert (st, F.name(c)) == (S.FAILURE, "not_implemented") and same(s, w), ghost
+
+
+# ------------------------------------------------------------------------------------------- NAVIGATE_TO
+@pytest.mark.parametrize("profile", PROFILES)
+def test_navigate_teleports_short_of_the_target_and_carries_the_held_object(profile):
+    w = world().replace(agent_pos=jnp.asarray([0.0, 3.0, 0.0]))
+    s, st, c = act(w, "NAVIGATE_TO", FRIDGE, profile)
+    assert st == S.SUCCESS and int(s.agent_near) == FRIDGE
+    d = np.linalg.norm(np.asarray(s.pose[FRIDGE] - s.agent_pos)[:2])
+    assert d == pytest.approx(APPROACH_M, abs=1e-4)
+    s = run(s, [("GRASP", APPLE), ("NAVIGATE_TO", KNIFE)], profile)
+    assert int(s.held) == APPLE
+    assert np.linalg.norm(np.asarray(s.pose[APPLE] - s.agent_pos)[:2]) < 1e-4, "held object follows the hand"
+
+
+# ------------------------------------------------------------------------------------------- GRASP
+@pytest.mark.parametrize("profile", PROFILES)
+def test_grasp_takes_the_object_and_clears_its_support(profile):
+    s = run(world(), [("GRASP", APPLE)], profile)
+    assert int(s.held) == APPLE and not rel(s, "ontop", APPLE, TABLE)
+    s2, st, c = act(s, "GRASP", APPLE, profile)                 # the held object again: no-op success
+    assert (st, c) == (S.SUCCESS, F.NONE) and same(s2, s)
+    s3, st, c = act(s, "GRASP", KNIFE, profile)                 # a different object: hand full
+    assert (st, F.name(c)) == (S.FAILURE, "hand_full") and same(s3, s)
+
+
+def test_grasp_auto_navigates_in_both_profiles():
+    for profile in PROFILES:
+        s = run(world().replace(agent_pos=jnp.asarray([-10.0, 0.0, 0.0])), [("GRASP", KNIFE)], profile)
+        assert np.linalg.norm(np.asarray(s.pose[KNIFE] - s.agent_pos)[:2]) < 1e-4 + 1.0 + 1e-3
+
+
+def test_grasp_from_a_closed_container_and_of_furniture():
+    og = run(world(), [("GRASP", CUP)], "omnigibson")            # OG: no container check
+    assert int(og.held) == CUP and not rel(og, "inside", CUP, FRIDGE)
+    s, st, c = act(world(), "GRASP", CUP, "strict")
+    assert (st, F.name(c)) == (S.FAILURE, "container_closed") and int(s.held) == -1
+    og = run(world(), [("GRASP", TABLE)], "omnigibson")          # OG: no fixedness check
+    assert int(og.held) == TABLE
+    s, st, c = act(world(), "GRASP", TABLE, "strict")
+    assert (st, F.name(c)) == (S.FAILURE, "not_graspable")
+
+
+def test_contents_stay_behind_in_omnigibson_and_come_along_in_strict():
+    w = world()
+    w = w.replace(binary=w.binary.at[BINARY_SLOT["ontop"], APPLE, TABLE].set(False)
+                  .at[BINARY_SLOT["ontop"], APPLE, TRAY].set(True))
+    og = run(w, [("GRASP", TRAY), ("NAVIGATE_TO", FRIDGE), ("PLACE_ON_TOP", FRIDGE)], "omnigibson")
+    assert not rel(og, "ontop", APPLE, TRAY) and rel(og, "ontop", APPLE, TABLE), "apple stays where the tray was"
+    st = run(w, [("GRASP", TRAY), ("NAVIGATE_TO", FRIDGE), ("PLACE_ON_TOP", FRIDGE)], "strict")
+    assert rel(st, "ontop", APPLE, TRAY) and rel(st, "ontop", TRAY, FRIDGE)
+    moved = lambda s, i: np.asarray(s.pose[i] - w.pose[i])
+    assert np.allclose(moved(st, APPLE), moved(st, TRAY), atol=1e-4), "contents move with the container"
+    assert np.allclose(moved(og, APPLE), 0.0) and not np.allclose(moved(og, TRAY), 0.0)
+
+
+# ------------------------------------------------------------------------------------------- RELEASE
+def test_release():
+    for profile in PROFILES:
+        s = run(world(), [("GRASP", APPLE), ("RELEASE", -1)], profile)
+        assert int(s.held) == -1 and rel(s, "ontop", APPLE, FLOOR)
+    s, st, c = act(world(), "RELEASE", -1, "omnigibson")
+    assert (st, c) == (S.SUCCESS, F.NONE), "the bridge: RELEASE with an empty hand succeeds"
+    s, st, c = act(world(), "RELEASE", -1, "strict")
+    assert (st, F.name(c)) == (S.FAILURE, "hand_empty")
+
+
+# ------------------------------------------------------------------------------------------- PLACE_*
+@pytest.mark.parametrize("profile", PROFILES)
+@pytest.mark.parametrize("name", ["PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEXT_TO"])
+def test_place_needs_a_held_object(profile, name):
+    w = world()
+    s, st, c = act(w, name, TABLE, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "hand_empty") and same(s, w)
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_place_on_top_and_next_to(profile):
+    s = run(world(), [("GRASP", APPLE), ("PLACE_ON_TOP", FRIDGE)], profile)
+    assert int(s.held) == -1 and rel(s, "ontop", APPLE, FRIDGE) and not rel(s, "ontop", APPLE, TABLE)
+    s = run(world(), [("GRASP", APPLE), ("PLACE_NEXT_TO", FRIDGE)], profile)
+    assert rel(s, "nextto", APPLE, FRIDGE) and rel(s, "nextto", FRIDGE, APPLE) and rel(s, "ontop", APPLE, FLOOR)
+
+
+def test_place_inside_a_closed_container():
+    og = run(world(), [("GRASP", APPLE), ("PLACE_INSIDE", FRIDGE)], "omnigibson")   # OG never checks open
+    assert rel(og, "inside", APPLE, FRIDGE) and int(og.held) == -1
+    held = run(world(), [("GRASP", APPLE)], "strict")
+    s, st, c = act(held, "PLACE_INSIDE", FRIDGE, "strict")
+    assert (st, F.name(c)) == (S.FAILURE, "container_closed") and int(s.held) == APPLE
+    s = run(world(), [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", APPLE), ("PLACE_INSIDE", FRIDGE)], "strict")
+    assert rel(s, "inside", APPLE, FRIDGE)
+
+
+def test_place_on_the_held_object_retargets_or_fails():
+    # the bridge: an argument that is the held object means the last NAVIGATE_TO target
+    og = run(world(), [("NAVIGATE_TO", FRIDGE), ("GRASP", APPLE), ("PLACE_INSIDE", APPLE)], "omnigibson")
+    assert rel(og, "inside", APPLE, FRIDGE)
+    held = run(world(), [("NAVIGATE_TO", FRIDGE), ("GRASP", APPLE)], "strict")
+    s, st, c = act(held, "PLACE_ON_TOP", APPLE, "strict")
+    assert (st, F.name(c)) == (S.FAILURE, "placement_failed") and int(s.held) == APPLE
+    # no navigation target to fall back on: OmniGibson has already released the object when it fails
+    held = run(world(), [("GRASP", APPLE)], "omnigibson")
+    s, st, c = act(held, "PLACE_ON_TOP", APPLE, "omnigibson")
+    assert (st, F.name(c)) == (S.FAILURE, "placement_failed") and int(s.held) == -1
+
+
+def test_place_under_is_no_primitive_in_omnigibson():
+    held = run(world(), [("GRASP", APPLE)], "omnigibson")
+    s, st, c = act(held, "PLACE_UNDER", TABLE, "omnigibson")
+    assert (st, F.name(c)) == (S.FAILURE, "unknown_primitive") and same(s, held)
+    s = run(world(), [("GRASP", APPLE), ("PLACE_UNDER", TABLE)], "strict")
+    assert rel(s, "under", APPLE, TABLE) and int(s.held) == -1
+
+
+def test_noise_fails_a_place_after_the_release_in_omnigibson():
+    noise = NoiseConfig(per_primitive=(("PLACE_ON_TOP", 1.0),)).table()
+    for p, released in (("omnigibson", True), ("strict", False)):
+        held = run(world(), [("GRASP", APPLE)], p)
+        s, st, c = act(held, "PLACE_ON_TOP", FRIDGE, p, noise)
+        assert (st, F.name(c)) == (S.FAILURE, "noise") and not rel(s, "ontop", APPLE, FRIDGE)
+        assert (int(s.held) == -1) == released
+        s, st, c = act(held, "GRASP", APPLE, p, noise)         # other primitives keep their zero probability
+        assert (st, c) == (S.SUCCESS, F.NONE)
+
+
+# ------------------------------------------------------------------------------------------- OPEN / CLOSE / TOGGLE
+@pytest.mark.parametrize("profile", PROFILES)
+@pytest.mark.parametrize("name,target,slot", [("OPEN", FRIDGE, "open"), ("TOGGLE_ON", RADIO, "toggled_on")])
+def test_open_and_toggle(profile, name, target, slot):
+    held = run(world(), [("NAVIGATE_TO", target), ("GRASP", APPLE)], profile)
+    s, st, c = act(held, name, target, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "holding_blocks_action") and same(s, held)
+    w = world()
+    s, st, c = act(w, name, APPLE, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "not_openable" if name == "OPEN" else "not_toggleable")
+    s, st, c = act(w, name, target, profile)                    # from 5 m away, never navigated
+    if profile == "omnigibson":
+        assert st == S.SUCCESS and bool(s.unary[UNARY_SLOT[slot], target]), "OG: no distance check"
+    else:
+        assert (st, F.name(c)) == (S.FAILURE, "not_reachable") and same(s, w)
+    s = run(w, [("NAVIGATE_TO", target), (name, target), (name, target)], profile)   # already so: no-op success
+    assert bool(s.unary[UNARY_SLOT[slot], target])
+    if name == "OPEN":
+        assert not bool(s.unary[UNARY_SLOT["closed"], target])
+        s = run(s, [("CLOSE", FRIDGE)], profile)
+        assert not bool(s.unary[UNARY_SLOT["open"], FRIDGE]) and bool(s.unary[UNARY_SLOT["closed"], FRIDGE])
+    else:
+        s = run(s, [("TOGGLE_OFF", RADIO)], profile)
+        assert not bool(s.unary[UNARY_SLOT["toggled_on"], RADIO])
+
+
+# ------------------------------------------------------------------------------------------- tools
+@pytest.mark.parametrize("profile", PROFILES)
+def test_cut_needs_a_slicer_and_a_sliceable_target(profile):
+    s, st, c = act(run(world(), [("GRASP", CUP)], profile) if profile == "omnigibson" else
+                   run(world(), [("GRASP", TRAY)], profile), "CUT", APPLE, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "tool_required")
+    held = run(world(), [("GRASP", KNIFE), ("NAVIGATE_TO", APPLE)], profile)
+    s, st, c = act(held, "CUT", TABLE, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "target_lacks_ability")
+    s = run(held, [("CUT", APPLE)], profile)
+    assert bool(s.unary[UNARY_SLOT["sliced"], APPLE])
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+@pytest.mark.parametrize("name,target,wrong", [("WIPE", TABLE, None), ("SOAK_UNDER", SINK, BUCKET),
+                                               ("SOAK_INSIDE", BUCKET, SINK)])
+def test_wipe_and_soak_need_a_particle_remover(profile, name, target, wrong):
+    s, st, c = act(world(), name, target, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "hand_empty")
+    s, st, c = act(run(world(), [("GRASP", APPLE)], profile), name, target, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "tool_required")
+    held = run(world(), [("GRASP", SPONGE)], profile)
+    if wrong is not None:
+        s, st, c = act(run(held, [("NAVIGATE_TO", wrong)], profile), name, wrong, profile)
+        assert (st, F.name(c)) == (S.FAILURE, "target_lacks_ability")
+    s, st, c = act(held, name, target, profile)                 # never navigated to the target
+    if profile == "strict":
+        assert (st, F.name(c)) == (S.FAILURE, "not_reachable")
+        held = run(held, [("NAVIGATE_TO", target)], profile)
+    s = run(held, [(name, target)], profile)
+    if name == "WIPE":
+        assert not rel(s, "covered", TABLE, CUP) and rel(world(), "covered", TABLE, CUP)
+    else:
+        assert rel(s, "saturated", SPONGE, target)
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_place_near_heating_element(profile):
+    held = run(world(), [("GRASP", APPLE), ("NAVIGATE_TO", STOVE)], profile)
+    s, st, c = act(held, "PLACE_NEAR_HEATING_ELEMENT", FRIDGE, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "target_lacks_ability")
+    s = run(held, [("PLACE_NEAR_HEATING_ELEMENT", STOVE)], profile)
+    assert rel(s, "nextto", APPLE, STOVE) and int(s.held) == -1
+    s, st, c = act(world(), "PLACE_NEAR_HEATING_ELEMENT", STOVE, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "hand_empty")
+
+
+# ------------------------------------------------------------------------------------------- jit / vmap
+PLAN = [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", CUP), ("PLACE_ON_TOP", TABLE), ("GRASP", APPLE),
+        ("GRASP", KNIFE), ("PLACE_INSIDE", FRIDGE), ("TOGGLE_ON", RADIO), ("RELEASE", -1), ("PUSH", TABLE),
+        ("PLACE_UNDER", TABLE), ("CLOSE", FRIDGE)]
+
+
+def close(a, b) -> bool:
+    """Equal pytrees: ints and bools exactly, floats to 1e-5 (XLA may fuse float ops differently)."""
+    def eq(x, y):
+        x, y = np.asarray(x), np.asarray(y)
+        return np.allclose(x, y, atol=1e-5) if x.dtype.kind == "f" else np.array_equal(x, y)
+    return all(eq(x, y) for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+
+
+VSTEP = jax.jit(jax.vmap(step_with, in_axes=(0, None, None, 0, None, None, None)))
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_step_is_the_same_eagerly_under_jit_and_under_vmap(profile):
+    raw = make_step(STATICS, profile)
+    worlds = [world(), world().replace(agent_pos=jnp.asarray([9.0, -2.0, 0.0])),
+              run(world(), [("GRASP", APPLE)], profile)]
+    batch = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *worlds)
+    keys = jax.random.split(KEY, len(worlds))
+    singles = list(worlds)
+    codes = set()
+    for n, (name, obj) in enumerate(PLAN):
+        pid, args = jnp.asarray(PRIMITIVE_ID[name], jnp.int32), jnp.asarray([obj, -1], jnp.int32)
+        if n < 2:   # op-by-op (no jit) on the first world for two steps: slow, so only a few
+            eager = raw(singles[0], pid, args, keys[0])
+        batch, vst, vcode = VSTEP(batch, pid, args, keys, STATICS, TABLES[profile], NO_NOISE_P)
+        for i in range(len(singles)):
+            j = STEP(singles[i], pid, args, keys[i], STATICS, TABLES[profile], NO_NOISE_P)
+            if n < 2 and i == 0:
+                assert close(eager, j), (name, "eager vs jit")
+            assert close(j[0], jax.tree_util.tree_map(lambda x: x[i], batch)), (name, i, "jit vs vmap")
+            assert (int(j[1]), int(j[2])) == (int(vst[i]), int(vcode[i]))
+            singles[i] = j[0]
+            codes.add(int(j[2]))
+    assert len(codes) > 3, "the plan exercises several outcomes"
+
+
+# ------------------------------------------------------------------------------------------- the table
+def test_compiled_tables_follow_the_profile_table():
+    for profile in PROFILES:
+        tb = compile_tables(profile)
+        for i, name in enumerate(PRIMITIVES):
+            row = profiles.semantics(profile, name)
+            got = [int(c) for c in tb.codes[i][: len(row.checks)]]
+            assert got == [profiles.CHECKS[c][0] for c, _ in row.checks], (profile, name)
+            assert bool(tb.retarget[i]) == row.retarget_held
+
+
+def test_profile_table_markdown_is_printed_by_the_module():
+    md = profiles.profile_table_markdown()
+    out = subprocess.run([sys.executable, "-m", "mjx_world.profiles"], capture_output=True, text=True, check=True).stdout
+    assert out == md
+    rows = [l for l in md.splitlines() if l.startswith("| ") and not l.startswith("| primitive")]
+    for name in PRIMITIVES:
+        assert any(l.startswith(f"| {name} |") for l in rows), name
+    assert "| PLACE_UNDER |" in md and "unknown_primitive" in md and "not_reachable" in md

@@ -1,0 +1,236 @@
+"""The plain-Python reference world (mjx_world.reference) and the JAX world (mjx_world.primitives,
+mjx_world.conditions, mjx_world.goal) are two implementations of one specification (the profiles table):
+on seeded random action sequences over randomized instances of real activities, both profiles, with and
+without action noise, and with random ability masks (so that every check of the table is reached), they must
+give identical statuses, failure codes, condition values and symbolic states after every step, and the same
+goal verdict at the end. A divergence points at one of the two (the message names the step and the action)."""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from bt_compile import library
+from bt_compile import status as S
+from mjx_world import conditions, failures as F
+from mjx_world.goal import compile_goal
+from mjx_world.generator import sample_instances
+from mjx_world.primitives import (NO_NOISE, PRIMITIVES, NoiseConfig, WorldStatics, compile_tables,
+                                  statics_from_task, step_with)
+from mjx_world.reference import ReferenceWorld
+from mjx_world.state import WorldState
+from mjx_world.task import load_task
+
+ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "setting_mousetraps")
+CAPACITY = 32          # every activity is padded to it (absent slots), so one compiled program serves all
+SEQUENCES = 24         # random action sequences per (activity, configuration)
+STEPS = 40
+CORE = ("NAVIGATE_TO", "GRASP", "RELEASE", "PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEXT_TO", "OPEN", "CLOSE",
+        "TOGGLE_ON", "TOGGLE_OFF", "WIPE", "CUT", "SOAK_UNDER", "SOAK_INSIDE", "PLACE_NEAR_HEATING_ELEMENT",
+        "PLACE_UNDER")
+NOISE = NoiseConfig(per_primitive=(("PLACE_ON_TOP", 1.0), ("PLACE_INSIDE", 1.0), ("OPEN", 1.0),
+                                   ("NAVIGATE_TO", 1.0)))
+#: (profile, noise, random ability masks)
+CONFIGS = [("omnigibson", NO_NOISE, False), ("strict", NO_NOISE, False), ("omnigibson", NOISE, False),
+           ("strict", NO_NOISE, True), ("omnigibson", NO_NOISE, True)]
+SYMBOLIC = ("present", "binary", "unary", "room", "held", "agent_near", "agent_room")
+
+
+# ------------------------------------------------------------------------------------------ inputs
+def _pad(x: np.ndarray, axes, fill, extra: int) -> np.ndarray:
+    widths = [(0, 0)] * x.ndim
+    for ax in axes:
+        widths[ax] = (0, extra)
+    return np.pad(x, widths, constant_values=fill)
+
+
+def padded_state(state: WorldState, capacity: int) -> WorldState:
+    """One numpy instance padded with absent slots up to ``capacity``."""
+    s = jax.tree_util.tree_map(np.asarray, state)
+    e = capacity - s.present.shape[0]
+    return s.replace(present=_pad(s.present, [0], False, e), binary=_pad(s.binary, [1, 2], False, e),
+                     unary=_pad(s.unary, [1], False, e), room=_pad(s.room, [0], -1, e),
+                     pose=_pad(s.pose, [0], 0.0, e))
+
+
+def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
+    """The task's fixedness/agent/floor with random ability masks (each ability on a third of the slots)."""
+    abilities = {f: rng.random(capacity) < 1 / 3 for f in WorldStatics.__dataclass_fields__
+                 if f not in ("fixed", "agent", "floor")}
+    return base.replace(**abilities)
+
+
+def random_argument(rng, world: ReferenceWorld) -> int:
+    """Mostly a present object; sometimes the held object, the agent's target, no object, an unresolvable
+    name (-2) or an absent slot."""
+    u = rng.random()
+    present = np.flatnonzero(world.present)
+    if u < 0.6 or not present.size:
+        return int(rng.choice(present)) if present.size else -1
+    if u < 0.72:
+        return world.held
+    if u < 0.8:
+        return world.agent_near
+    if u < 0.87:
+        return -1
+    if u < 0.93:
+        return -2
+    absent = np.flatnonzero(~world.present)
+    return int(rng.choice(absent)) if absent.size else -2
+
+
+def random_primitive(rng) -> int:
+    """A core primitive mostly; sometimes a ghost primitive or an unknown leaf (-1)."""
+    u = rng.random()
+    if u < 0.9:
+        return PRIMITIVES.index(CORE[rng.integers(len(CORE))])
+    if u < 0.96:
+        return int(rng.integers(len(PRIMITIVES)))
+    return -1
+
+
+def reference_rollout(world: ReferenceWorld, rng, steps: int):
+    """Drive the reference world with random actions chosen from its own state; after each step also query a
+    random condition. Returns the actions (the JAX world replays them) and the per-step outcomes."""
+    prims, args, cids, cargs = [], [], [], []
+    out = {k: [] for k in ("status", "code", "cond", *SYMBOLIC)}
+    for _ in range(steps):
+        p = random_primitive(rng)
+        a = (random_argument(rng, world), random_argument(rng, world) if rng.random() < 0.3 else -1)
+        status, code = world.step(p, a)
+        c = int(rng.integers(len(library.CONDITIONS)))
+        ca = (random_argument(rng, world), random_argument(rng, world) if rng.random() < 0.5 else -1)
+        cond = world.condition(library.CONDITIONS[c], ca)
+        prims.append(p), args.append(a), cids.append(library.CONDITION_BASE + c), cargs.append(ca)
+        out["status"].append(status), out["code"].append(code)
+        out["cond"].append(S.SUCCESS if cond else S.FAILURE)
+        s = world.state()
+        for k in SYMBOLIC:
+            out[k].append(np.asarray(getattr(s, k)))
+    actions = tuple(np.asarray(x, np.int32) for x in (prims, args, cids, cargs))
+    return actions, {k: np.stack(v) for k, v in out.items()}, world.state()
+
+
+# ------------------------------------------------------------------------------------------ JAX side
+@functools.lru_cache(maxsize=None)
+def _jax_rollout():
+    """jit(vmap(scan)): the JAX world replaying [B, L] actions from [B] initial states."""
+
+    def one(state, prims, args, cids, cargs, keys, st, tb, probs):
+        def body(s, x):
+            p, a, c, ca, k = x
+            s, status, code = step_with(s, p, a, k, st, tb, probs)
+            cond = conditions.condition_status(s, c, ca)
+            rec = dict(status=status, code=code, cond=cond, present=s.present, binary=s.binary, unary=s.unary,
+                       room=s.room, held=s.held, agent_near=s.agent_near, agent_room=s.agent_room)
+            return s, rec
+
+        return jax.lax.scan(body, state, (prims, args, cids, cargs, keys))
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, 0, 0, 0, 0, None, None, None)))
+
+
+def _stack(items):
+    return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *items)
+
+
+@functools.lru_cache(maxsize=None)
+def _instances(activity: str, n: int):
+    task = load_task(activity)
+    inst = sample_instances(task, jax.random.PRNGKey(7), n)
+    return task, [padded_state(jax.tree_util.tree_map(lambda x, i=i: x[i], inst), CAPACITY) for i in range(n)]
+
+
+def _compare(activity, config, ref, jx, actions):
+    """Assert step-by-step equality; the message names the first diverging step, action and field."""
+    prims, args = actions[0], actions[1]
+    for k in ("status", "code", "cond", *SYMBOLIC):
+        a, b = ref[k], np.asarray(jx[k])
+        if a.shape != b.shape or not np.array_equal(a, b):
+            bad = np.argwhere((a != b).reshape(a.shape[0], a.shape[1], -1).any(-1))
+            seq, step = (int(v) for v in bad[0])
+            p = int(prims[seq, step])
+            name = PRIMITIVES[p] if 0 <= p < len(PRIMITIVES) else f"leaf {p}"
+            pytest.fail(f"{activity} {config}: sequence {seq} step {step} {name}{tuple(args[seq, step])}: "
+                        f"{k} differs (reference {a[seq, step].tolist() if a[seq, step].size < 8 else '...'}, "
+                        f"jax {b[seq, step].tolist() if b[seq, step].size < 8 else '...'}; reference code "
+                        f"{F.name(ref['code'][seq, step])}, jax code {F.name(int(np.asarray(jx['code'])[seq, step]))})")
+
+
+@pytest.fixture(scope="module")
+def rollouts():
+    """Every (activity, configuration): the reference rollouts, the JAX replay and the final states."""
+    out = []
+    for ai, activity in enumerate(ACTIVITIES):
+        task, states = _instances(activity, SEQUENCES)
+        base = statics_from_task(task).padded(CAPACITY)
+        for ci, (profile, noise, random_masks) in enumerate(CONFIGS):
+            rng = np.random.default_rng(1000 * ai + ci)
+            st = random_statics(rng, CAPACITY, base) if random_masks else base
+            worlds = [ReferenceWorld(task, profile, s, noise=noise, statics=st) for s in states]
+            runs = [reference_rollout(w, rng, STEPS) for w in worlds]
+            actions = tuple(np.stack(x) for x in zip(*(r[0] for r in runs)))
+            ref = {k: np.stack([r[1][k] for r in runs]) for k in runs[0][1]}
+            keys = jax.random.split(jax.random.PRNGKey(ci), SEQUENCES * STEPS).reshape(SEQUENCES, STEPS, -1)
+            final_j, jx = _jax_rollout()(_stack(states), *actions, keys, st, compile_tables(profile),
+                                         jnp.asarray(noise.table()))
+            out.append(dict(activity=activity, task=task, config=(profile, noise.active, random_masks),
+                            ref=ref, jax=jx, actions=actions, worlds=worlds, final_jax=final_j))
+    return out
+
+
+def test_reference_and_jax_world_agree_step_by_step(rollouts):
+    for r in rollouts:
+        _compare(r["activity"], r["config"], r["ref"], r["jax"], r["actions"])
+
+
+def test_final_poses_agree(rollouts):
+    """Positions follow the relations in both worlds (agent and objects, float32 tolerance)."""
+    for r in rollouts:
+        for i, w in enumerate(r["worlds"]):
+            np.testing.assert_allclose(w.pose, np.asarray(r["final_jax"].pose[i]), atol=1e-4,
+                                       err_msg=f"{r['activity']} {r['config']} sequence {i}")
+            np.testing.assert_allclose(w.agent_pos, np.asarray(r["final_jax"].agent_pos[i]), atol=1e-4)
+
+
+def test_goal_of_the_reference_world_is_the_compiled_goal(rollouts):
+    """The reference world's Python goal evaluation gives the JAX goal's terms on every final state."""
+    for r in rollouts:
+        task = r["task"]
+        o = task.capacity
+        goal = jax.jit(jax.vmap(compile_goal(task)))
+        finals = _stack([jax.tree_util.tree_map(np.asarray, w.state()) for w in r["worlds"]])
+        finals = finals.replace(present=finals.present[:, :o], binary=finals.binary[:, :, :o, :o],
+                                unary=finals.unary[:, :, :o], room=finals.room[:, :o], pose=finals.pose[:, :o])
+        sat, terms = (np.asarray(x) for x in goal(finals))
+        ref = [w.goal() for w in r["worlds"]]
+        assert sat.tolist() == [g[0] for g in ref], r["activity"]
+        assert terms.tolist() == [list(g[1]) for g in ref], r["activity"]
+
+
+def test_the_random_sequences_reach_the_whole_table(rollouts):
+    """Not vacuous: every core primitive succeeds somewhere, and most failure codes occur."""
+    succeeded, codes = set(), set()
+    for r in rollouts:
+        prims, ref = r["actions"][0], r["ref"]
+        succeeded |= {PRIMITIVES[p] for p in prims[ref["status"] == S.SUCCESS] if p >= 0}
+        codes |= set(ref["code"].ravel().tolist())
+    assert set(CORE) - {"PLACE_UNDER"} <= succeeded, set(CORE) - succeeded
+    assert {F.name(c) for c in codes} >= {
+        "none", "hand_full", "hand_empty", "not_openable", "not_toggleable", "container_closed", "object_unknown",
+        "not_reachable", "holding_blocks_action", "unknown_primitive", "not_implemented", "missing_argument",
+        "not_graspable", "noise", "placement_failed", "tool_required", "target_lacks_ability"}
+
+
+def test_reference_world_reset_copies_and_restarts():
+    task, (state, *_) = _instances(ACTIVITIES[1], SEQUENCES)
+    before = np.array(state.binary)
+    w = ReferenceWorld(task, "omnigibson", state)
+    movable = int(np.flatnonzero(w.present & ~np.asarray(statics_from_task(task).padded(CAPACITY).fixed))[0])
+    assert w.step("GRASP", (movable, -1)) == (S.SUCCESS, F.NONE) and w.held == movable
+    assert np.array_equal(np.asarray(state.binary), before)          # the caller's instance is untouched
+    w.reset(state)
+    assert w.held == -1 and np.array_equal(w.binary, before)

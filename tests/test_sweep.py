@@ -1,0 +1,126 @@
+"""bench.sweep end to end on 2 tasks x few instances: every output file and its columns, resume, robustness to
+corrupt sample lines and garbage outputs, and the one-line error of a live model without weights.
+
+The two tasks (00, 01) have recorded OmniGibson verdicts; their programs and capacity fall in the same buckets
+as tests/test_episodes.py, so both files share one compiled episode runner in a pytest process.
+"""
+import io
+import json
+
+import pandas as pd
+import pytest
+
+from bench import sweep
+from bench.sweep import SweepConfig, run_sweep
+
+TASKS = "00_turning_on_radio,01_picking_up_trash"
+M = 4
+
+
+def _cfg(out, **kw):
+    return SweepConfig(model=kw.pop("model", "replay"), k=3, tasks=TASKS, out=str(out), instances=M,
+                       progress=False, n_boot=200, **kw)
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep")
+    return out, run_sweep(_cfg(out))
+
+
+def test_every_output_file_and_its_columns(first_run):
+    out, res = first_run
+    for name in ("samples.jsonl", "episodes.parquet", "summary.csv", "table10.csv", "report.md", "report.html",
+                 "config.json", "timings.json", "success_by_task.png", "failures.png", "robustness.png",
+                 "pass_at_k.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    samples = [json.loads(x) for x in (out / "samples.jsonl").read_text().splitlines()]
+    assert {"key", "task", "activity", "model", "condition", "index", "text", "recorded"} <= set(samples[0])
+    assert {s["task"] for s in samples} == set(TASKS.split(","))
+    assert {s["model"] for s in samples} == {"adapter", "qwen25", "smolvlm2", "gpt5"}
+    assert all(1 <= s["index"] <= 3 for s in samples)
+
+    ep = pd.read_parquet(out / "episodes.parquet")
+    assert len(ep) == len(samples) * M
+    assert {"task", "activity", "model", "condition", "index", "instance", "sample_key", "success", "bt_valid",
+            "failure_class", "failure_label", "compile_class", "recorded_success", "recorded_bt_valid",
+            "ticks", "xml_edited"} <= set(ep.columns)
+    assert sorted(ep["instance"].unique().tolist()) == list(range(M))
+    assert ep["failure_class"].isin(list(sweep.taxonomy.CLASSES)).all()
+    assert (ep["success"] == (ep["failure_class"] == "none")).all()
+
+    summ = pd.read_csv(out / "summary.csv")
+    assert list(summ.columns[:4]) == list(sweep.SUMMARY_KEYS)
+    assert {"bt_valid", "sr", "pass_at_k", "pass_at_k_unbiased", "pass_at_k_se", "robustness_mean",
+            "robustness_ci_low", "robustness_ci_high", "robust_fraction"} <= set(summ.columns)
+    assert len(summ) == ep.groupby(list(sweep.SUMMARY_KEYS)).ngroups
+    assert (summ["n_instances"] == M).all()
+    assert ((summ["robustness_ci_low"] <= summ["robustness_mean"] + 1e-12)
+            & (summ["robustness_mean"] <= summ["robustness_ci_high"] + 1e-12)).all()
+    # summary rows are recomputable from the episodes: SR is attempt 1's canonical verdict
+    canon = ep[(ep["instance"] == 0)].sort_values("index").groupby(list(sweep.SUMMARY_KEYS))["success"].first()
+    got = summ.set_index(list(sweep.SUMMARY_KEYS))["sr"].astype(bool)
+    assert canon.astype(bool).reindex(got.index).tolist() == got.tolist()
+
+    t10 = pd.read_csv(out / "table10.csv")
+    assert {"model", "condition", "tasks", "bt_valid", "sr", "pass_at_k", "robustness_mean"} <= set(t10.columns)
+    assert (t10["tasks"] == 2).all() and len(t10) == 8
+    report = (out / "report.md").read_text()
+    assert "Table 10 of the thesis against this run" in report and "pass_at_k.png" in report
+    assert "<table" in (out / "report.html").read_text()
+
+
+def test_printed_summary_has_thesis_numbers_next_to_ours(first_run):
+    from rich.console import Console
+    _, res = first_run
+    buf = io.StringIO()
+    sweep.print_summary(res, console=Console(file=buf, width=220))
+    text = buf.getvalue()
+    assert "thesis SR" in text and "thesis PASS@3" in text and "robustness" in text
+    assert "13/15" in text and "14/15" in text      # Gemma FT CoT in the thesis' Table 10
+
+
+def test_resume_appends_nothing_and_gives_the_same_summary(first_run):
+    out, res = first_run
+    lines = (out / "samples.jsonl").read_text().splitlines()
+    again = run_sweep(_cfg(out, report=False))
+    assert again["new_samples"] == 0 and again["resumed_samples"] == len(lines)
+    assert (out / "samples.jsonl").read_text().splitlines() == lines
+    pd.testing.assert_frame_equal(again["summary"].reset_index(drop=True), res["summary"].reset_index(drop=True))
+
+
+def test_corrupt_lines_and_garbage_outputs_never_stop_the_sweep(first_run, tmp_path):
+    out, res = first_run
+    d = tmp_path / "corrupt"
+    d.mkdir()
+    good = (out / "samples.jsonl").read_text().splitlines()
+    (d / "samples.jsonl").write_text("\n".join(good[:5] + ["{not json", '{"task": 1}', "\x00\x01garbage"] + good[5:])
+                                     + '\n{"key": "torn')
+    r = run_sweep(_cfg(d, report=False))
+    assert r["torn_lines"] == 4 and r["new_samples"] == 0
+    pd.testing.assert_frame_equal(r["summary"].reset_index(drop=True), res["summary"].reset_index(drop=True))
+
+    corpus = tmp_path / "garbage.jsonl"
+    rows = [{"task": "00_turning_on_radio", "model": "junk", "output": "\x00\xff<<<root>>>"},
+            {"task": "00_turning_on_radio", "model": "junk", "bt_xml": "<root><BehaviorTree><Sequence>"},
+            {"task": "00_turning_on_radio", "model": "junk", "bt_xml": '<root BTCPP_format="4"><BehaviorTree>'
+             '<Action ID="FLY_TO_MOON" obj="radio_receiver"/></BehaviorTree></root>'},
+            {"task": "01_picking_up_trash", "model": "junk", "output": ""}]
+    corpus.write_text("\n".join(json.dumps(x) for x in rows) + "\nnot json either\n")
+    g = run_sweep(SweepConfig(model="replay", k=3, tasks=TASKS, out=str(tmp_path / "g"), instances=M,
+                              corpus=str(corpus), progress=False, report=False))
+    ep = g["episodes"]
+    assert len(ep) == 4 * M and not ep["success"].any()
+    assert set(ep["failure_class"]) <= set(sweep.taxonomy.CLASSES) - {"none", "error"}
+    assert len(g["problems"]) >= 1                   # the non-JSON corpus line is reported, not fatal
+
+
+def test_live_model_without_weights_fails_with_one_line_naming_the_flag(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("TRANSFORMERS_OFFLINE", "1")
+    monkeypatch.setenv("BTBATCH_JAX_CACHE", "off")   # keep this process's JAX config as it is
+    rc = sweep.main(["--model", "qwen", "--k", "1", "--tasks", "00_turning_on_radio", "--out", str(tmp_path / "q"),
+                     "--weights", str(tmp_path / "no-such-weights"), "--no-progress", "--no-report"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert err.startswith("error:") and "\n" not in err and "--weights" in err
