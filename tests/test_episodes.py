@@ -32,9 +32,9 @@ PLANS = {   # hand-written trees (inputs, not expected results): one reaches the
         '</Sequence></BehaviorTree></root>',
         '<root BTCPP_format="4"><BehaviorTree ID="MainTree"><Sequence>'
         '<Action ID="NAVIGATE_TO" obj="radio_receiver"/></Sequence></BehaviorTree></root>'),
-    "picking_up_trash": (
+    "putting_away_Halloween_decorations": (   # 24 slots: a different capacity from the radio's 16
         '<root BTCPP_format="4"><BehaviorTree ID="MainTree"><Sequence>'
-        '<Action ID="NAVIGATE_TO" obj="ashcan"/><Action ID="OPEN" obj="ashcan"/></Sequence></BehaviorTree></root>',
+        '<Action ID="NAVIGATE_TO" obj="cabinet"/><Action ID="OPEN" obj="cabinet"/></Sequence></BehaviorTree></root>',
         '<root BTCPP_format="4"><BehaviorTree ID="MainTree"><Sequence>'
         '<Action ID="NAVIGATE_TO" obj="nowhere_object"/></Sequence></BehaviorTree></root>'),
 }
@@ -114,7 +114,7 @@ def test_final_states_goal_matches_bddl_and_flattening_keeps_sample_instance_ord
 
 def test_verdicts_of_run_samples_follow_the_episodes(two_tasks):
     out, _ = two_tasks
-    task, smp, inst, _progs, res = out["picking_up_trash"]
+    task, smp, inst, _progs, res = out["putting_away_Halloween_decorations"]
     v = E.run_samples(smp, task, inst, jax.random.PRNGKey(0), bucket=16)
     assert len(v) == 2 and all(len(r) == 5 for r in v)
     assert [x["success"] for x in v[0]] == np.asarray(res.goal_satisfied)[0].tolist()

@@ -44,8 +44,8 @@ def test_primitive_ids_follow_pal_order():
         assert L.leaf_id(p) == i and L.name_of(i) == p
 
 
-def test_core_primitives_are_the_documented_15():
-    doc = (SHARED / "docs" / "omnigibson-primitives.md").read_text()
+def test_core_primitives_are_the_documented_15(shared_dir):
+    doc = (shared_dir / "docs" / "omnigibson-primitives.md").read_text()
     m = re.search(r"There are 15:\s*\n(.*?)\.\n", doc, re.S)
     listed = [s.strip() for s in m.group(1).replace("\n", " ").split(",")]
     assert set(L.CORE_PRIMITIVES) == set(listed) == set(nodes.THESIS_EXECUTOR_COMPACT)

@@ -27,7 +27,7 @@ from mjx_world.task import load_task
 ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "setting_mousetraps")
 CAPACITY = 32          # every activity is padded to it (absent slots), so one compiled program serves all
 SEQUENCES = 24         # random action sequences per (activity, configuration)
-STEPS = 40
+STEPS = 64
 CORE = ("NAVIGATE_TO", "GRASP", "RELEASE", "PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEXT_TO", "OPEN", "CLOSE",
         "TOGGLE_ON", "TOGGLE_OFF", "WIPE", "CUT", "SOAK_UNDER", "SOAK_INSIDE", "PLACE_NEAR_HEATING_ELEMENT",
         "PLACE_UNDER")
