@@ -122,36 +122,60 @@ def init_state(program: TickProgram) -> TreeState:
 # exact BT.CPP reset / halt
 
 
-def _reset(program: TickProgram, tree: TreeState, roots: jax.Array) -> TreeState:
+class _Topo(NamedTuple):
+    """Loop-invariant tables of a program used by ``_reset`` (computed once per ``run``)."""
+
+    anc: jax.Array  # bool[N, N]  anc[i, a]: a is i or an ancestor of i
+    dep1: jax.Array  # int32[N]   depth + 1
+    par: jax.Array  # bool[N, N]  par[i, a]: a is the parent of i
+    clear: jax.Array  # bool[N, 4]  _HALT_CLEAR[kind]
+    default: jax.Array  # int32[N, 4] _DEFAULT_MEM[kind]
+
+
+def _topo(program: TickProgram) -> _Topo:
+    n = program.size
+    idx = jnp.arange(n)
+    par = program.parent[:, None] == idx[None, :]  # parent -1 matches nothing
+    anc = par | (idx[:, None] == idx[None, :])
+    for _ in range(max(1, math.ceil(math.log2(max(n, 2))))):
+        anc = jnp.matmul(anc.astype(jnp.int32), anc.astype(jnp.int32)) > 0
+    dep1 = jnp.sum(anc, axis=1).astype(jnp.int32)
+    return _Topo(anc=anc, dep1=dep1, par=par, clear=jnp.asarray(_HALT_CLEAR)[program.kind],
+                 default=jnp.asarray(_DEFAULT_MEM)[program.kind])
+
+
+def _reset(program: TickProgram, tree: TreeState, roots: jax.Array, topo: _Topo | None = None) -> TreeState:
     """``resetChild`` on every node of the mask ``roots`` (bool[N]), as BT.CPP does it.
 
     A root that is RUNNING is halted: halted nodes get their halt-resettable memory reset, and each of
     their children is reset by the same rule. Every root and every child of a halted node ends IDLE.
+
+    The halted set is every RUNNING node with a RUNNING root among its ancestors-or-self such that all
+    nodes between are RUNNING: the deepest such root is deeper than the deepest non-RUNNING
+    ancestor-or-self (masked maxima over the ancestor matrix of ``_topo``).
     """
-    n = program.size
-    parent = program.parent
+    topo = _topo(program) if topo is None else topo
     good = tree.status == RUNNING
-    found = roots & good  # in the halted set, looking at most 2^i - 1 steps up
-    allgood = good
-    jump = parent
-    for _ in range(max(1, math.ceil(math.log2(n)))):
-        has = jump >= 0
-        j = jnp.clip(jump, 0)
-        found = found | (allgood & has & found[j])
-        allgood = allgood & (~has | allgood[j])
-        jump = jnp.where(has, jump[j], -1)
-    halted = found
-    parent_halted = (parent >= 0) & halted[jnp.clip(parent, 0)]
+    r = roots & good
+    rd = jnp.max(jnp.where(topo.anc & r[None, :], topo.dep1[None, :], 0), axis=1)
+    bd = jnp.max(jnp.where(topo.anc & ~good[None, :], topo.dep1[None, :], 0), axis=1)
+    halted = good & (rd > bd)
+    parent_halted = jnp.any(topo.par & halted[None, :], axis=1)
     to_idle = roots | halted | parent_halted
-    clear = jnp.asarray(_HALT_CLEAR)[program.kind] & halted[:, None]
-    mem = jnp.where(clear, jnp.asarray(_DEFAULT_MEM)[program.kind], tree.mem)
-    del n
+    clear = topo.clear & halted[:, None]
+    mem = jnp.where(clear, topo.default, tree.mem)
     return tree.replace(status=jnp.where(to_idle, IDLE, tree.status), mem=mem,
                         completed=jnp.where(parent_halted, 0, tree.completed))
 
 
-def _expire_timers(program: TickProgram, tree: TreeState) -> TreeState:
+def _expire_timers(program: TickProgram, tree: TreeState, topo: _Topo | None = None) -> TreeState:
     """Fire every timer whose deadline has come (they run "between ticks" in BT.CPP)."""
+    tree, roots = _expire_marks(program, tree)
+    return _reset(program, tree, roots, topo)
+
+
+def _expire_marks(program: TickProgram, tree: TreeState):
+    """``_expire_timers`` without its final ``_reset``: returns ``(tree, roots to reset)``."""
     kind = program.kind
     dl = tree.mem[:, 1]
     is_timer = jnp.asarray(_KIND_FLAGS)[kind, 2]
@@ -165,7 +189,7 @@ def _expire_timers(program: TickProgram, tree: TreeState) -> TreeState:
     mem = jnp.stack([tree.mem[:, 0], jnp.where(expired, -1, dl), col2, tree.mem[:, 3]], axis=1)
     tree = tree.replace(mem=mem, wake=tree.wake | jnp.any(expired))
     roots = jnp.concatenate([jnp.zeros(1, bool), fire_halt[:-1]])  # a decorator's child is n + 1
-    return _reset(program, tree, roots)
+    return tree, roots
 
 
 # ------------------------------------------------------------------------------------------------
@@ -482,6 +506,21 @@ class _Loop(NamedTuple):
 
 def _event(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop) -> _Loop:
     """Handle one event: enter or resume node ``s.cur``."""
+    out, call = _event_step(program, leaf_fn, tick_ms, key, s)
+    slots = jnp.arange(s.ticked.shape[0])
+    ticked = jnp.where(call & (slots == s.n_ticked), s.cur, s.ticked)
+    return out._replace(ticked=ticked)
+
+
+def _event_step(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop, topo: _Topo | None = None,
+                extra_roots=None):
+    """``_event`` without the leaf-call buffer write: returns ``(loop, call)`` (``loop.ticked`` unchanged).
+
+    ``extra_roots`` (bool[N]) are reset together with the node's own child resets. ``run`` passes the
+    timer-expiry resets of a tick start there: the first event of a tick enters the root, which reads
+    nothing those resets touch (they never reach node 0 or its children's completed flags), and the
+    halted set of one reset over the union equals that of the two resets in sequence (a reset only
+    turns nodes IDLE, and every RUNNING node it turns IDLE is in its own halted set)."""
     tree, cur = s.tree, s.cur
     n = program.size
     kind = program.kind[cur]
@@ -511,7 +550,9 @@ def _event(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop) -> _Loop:
 
     # children resets requested by the node, then its own memory and status
     roots = is_child & (pos >= d.lo) & (pos < d.hi) & (pos != d.exc)
-    tree = _reset(program, tree, roots)
+    if extra_roots is not None:
+        roots = roots | extra_roots
+    tree = _reset(program, tree, roots, topo)
     idx = jnp.arange(n)
     completed = jnp.where(d.mark & (idx == s.ret_from) & ~s.enter, 1, tree.completed)
     completed = jnp.where(d.clear & is_child, 0, completed)
@@ -530,15 +571,13 @@ def _event(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop) -> _Loop:
     tree = tree.replace(status=status, entry=entry, mem=mem, completed=completed,
                         wake=tree.wake | d.wake, error=jnp.where(tree.error == 0, err, tree.error))
 
-    slots = jnp.arange(s.ticked.shape[0])
-    ticked = jnp.where(call & (slots == s.n_ticked), cur, s.ticked)
     root_done = returning & (cur == 0)
     parent = program.parent[cur]
     return _Loop(tree=tree, leaf_state=leaf_state,
                  cur=jnp.where(returning, jnp.where(root_done, cur, parent), child),
                  enter=~returning, ret=d.rstat, ret_from=cur,
                  done=root_done | (err != 0), root=jnp.where(err != 0, ERROR, d.rstat), events=s.events + 1,
-                 ticked=ticked, n_ticked=s.n_ticked + call.astype(jnp.int32))
+                 ticked=s.ticked, n_ticked=s.n_ticked + call.astype(jnp.int32)), call
 
 
 def micro_tick(program: TickProgram, tree: TreeState, leaf_state, key, ticked, n_ticked, *, leaf_fn,
@@ -631,6 +670,38 @@ class RunResult:
     trace_count: jax.Array  # int32[T]    leaf calls per outer tick (> L: overflow, truncated)
 
 
+_PH_TICK, _PH_MICRO, _PH_EVENT, _PH_DONE = 0, 1, 2, 3
+
+
+class _Flat(NamedTuple):
+    """Carry of the flattened episode loop (one iteration = one event of every live lane)."""
+
+    phase: jax.Array  # _PH_*: start an outer tick / start a micro-tick / within events / finished
+    tree: TreeState
+    leaf_state: Any
+    key: jax.Array  # the episode key (split once per outer tick)
+    k_tick: jax.Array  # this outer tick's key
+    k_micro: jax.Array  # this micro-tick's key (fold_in(k_tick, i))
+    cur: jax.Array
+    enter: jax.Array
+    ret: jax.Array
+    ret_from: jax.Array
+    events: jax.Array  # events in this micro-tick
+    i: jax.Array  # micro-ticks started in this outer tick
+    cnt: jax.Array  # leaf calls in this outer tick
+    root: jax.Array  # last outer tick's root status
+    t: jax.Array
+    micro: jax.Array
+    calls: jax.Array
+    ts: jax.Array
+    tt: jax.Array
+    tc: jax.Array
+
+
+def _tsel(cond, a, b):
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(cond, x, y), a, b)
+
+
 def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str = "exactly_once",
         record_trace: bool = False, tick_ms: int = DEFAULT_TICK_MS, trace_len: int | None = None,
         trace_ticks: int | None = None, max_events: int | None = None, max_wake=64,
@@ -643,6 +714,12 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
     ``max_ticks``, ``max_wake`` and ``continue_after_done`` may be traced scalars; ``mode`` then only
     says whether ``max_wake`` applies. The trace has ``trace_ticks`` rows (default ``max_ticks``, which
     must then be a Python int). See ``runner`` for a cached jitted version.
+
+    Implementation: the outer-tick / micro-tick / event loops of ``outer_tick`` and ``micro_tick`` are
+    flattened into ONE ``lax.while_loop`` whose carry holds each lane's phase, so under ``vmap`` one
+    iteration is one event of every live lane and lanes never wait for each other at inner-loop
+    boundaries. Tick-boundary work (timer expiry, micro-tick start and end, clock advance, trace rows)
+    is done by masked updates in the same iteration; results are identical to nesting ``outer_tick``.
     """
     wake = jnp.asarray(0 if mode == "exactly_once" else max_wake, jnp.int32) if mode in MODES else _max_wake(mode, 0)
     n = program.size
@@ -650,28 +727,95 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
     T = (int(max_ticks) if trace_ticks is None else trace_ticks) if record_trace else 1
     max_ticks = jnp.asarray(max_ticks, jnp.int32)
     until_error = jnp.asarray(continue_after_done, bool)
-    tick = functools.partial(outer_tick, leaf_fn=leaf_fn, tick_ms=tick_ms, max_events=max_events)
+    max_ev = 16 * n if max_events is None else max_events
+    static_ev = isinstance(max_ev, (int, np.integer)) and int(max_ev) >= 1
+    first = jnp.arange(n) == 0
+    topo = _topo(program)
 
-    def cond(c):
-        live = jnp.where(until_error, c[3] != ERROR, c[3] == RUNNING)
-        return live & (c[4] < max_ticks)
+    def live(root, t):
+        return jnp.where(until_error, root != ERROR, root == RUNNING) & (t < max_ticks)
 
-    def body(c):
-        tree, ls, key, _, t, micro, calls, ts, tt, tc = c
-        key, k_tick = jax.random.split(key)
-        buf = jnp.full(L, -1, jnp.int32)
-        tree, ls, root, buf, cnt, m = tick(program, tree, ls, k_tick, buf, jnp.zeros((), jnp.int32), wake)
+    def body(c: _Flat) -> _Flat:
+        tree = c.tree
+        # --- outer tick start: split the key, fire due timers
+        start_tick = c.phase == _PH_TICK
+        key2, k_tick_new = jax.random.split(c.key)
+        key = jnp.where(start_tick, key2, c.key)
+        k_tick = jnp.where(start_tick, k_tick_new, c.k_tick)
+        if static_ev:  # the expiry's reset joins the first event's reset (see _event_step)
+            exp_tree, exp_roots = _expire_marks(program, tree)
+            tree = _tsel(start_tick, exp_tree, tree)
+            extra = start_tick & exp_roots
+        else:
+            tree = _tsel(start_tick, _expire_timers(program, tree, topo), tree)
+            extra = None
+        i = jnp.where(start_tick, 0, c.i)
+        cnt = jnp.where(start_tick, 0, c.cnt)
+        # --- micro-tick start (reading the wake flag clears it, except before the first micro-tick)
+        start_micro = c.phase <= _PH_MICRO
+        k_micro = jnp.where(start_micro, jax.random.fold_in(k_tick, i), c.k_micro)
+        tree = tree.replace(wake=tree.wake & ~(start_micro & (i != 0)),
+                            entry=jnp.where(start_micro & first, tree.status, tree.entry))
+        s = _Loop(tree=tree, leaf_state=c.leaf_state, cur=jnp.where(start_micro, 0, c.cur),
+                  enter=start_micro | c.enter, ret=jnp.where(start_micro, RUNNING, c.ret),
+                  ret_from=jnp.where(start_micro, 0, c.ret_from), done=jnp.zeros((), bool),
+                  root=jnp.asarray(RUNNING, jnp.int32), events=jnp.where(start_micro, 0, c.events),
+                  ticked=jnp.zeros(1, jnp.int32), n_ticked=cnt)
+        # --- one event
+        if static_ev:
+            e, call = _event_step(program, leaf_fn, tick_ms, k_micro, s, topo, extra)
+        else:  # max_events may be traced or < 1: an exhausted micro-tick skips its event
+            ok = s.events < max_ev
+            e, call = _event_step(program, leaf_fn, tick_ms, k_micro, s, topo)
+            e = _tsel(ok, e, s._replace(events=s.events))
+            call = call & ok
         if record_trace:
-            row = jnp.arange(T) == t
-            ts, tt, tc = jnp.where(row, root, ts), jnp.where(row[:, None], buf[None, :], tt), jnp.where(row, cnt, tc)
-        return tree, ls, key, root, t + 1, micro + m, calls + cnt, ts, tt, tc
+            row = jnp.where(call & (cnt < L) & (c.t < T), c.t, T)
+            tt = c.tt.at[row, jnp.clip(cnt, 0, L - 1)].set(s.cur, mode="drop")
+        else:
+            tt = c.tt
+        cnt = cnt + call.astype(jnp.int32)
+        events = e.events
+        tree = e.tree
+        # --- micro-tick end
+        mdone = e.done | (events >= max_ev)
+        overflow = ~e.done
+        err_now = jnp.where(overflow & (tree.error == 0), ERR_EVENT_LIMIT, tree.error)
+        mroot = jnp.where(overflow | (err_now != 0), ERROR, e.root)
+        completed = (mroot == SUCCESS) | (mroot == FAILURE)
+        tree = tree.replace(error=jnp.where(mdone, err_now, tree.error),
+                            status=jnp.where(mdone & completed & first, IDLE, tree.status))
+        i = i + mdone.astype(jnp.int32)
+        more = (mroot == RUNNING) & tree.wake & (i <= wake)
+        # --- outer tick end
+        tend = mdone & ~more
+        tree = tree.replace(clock=tree.clock + tend.astype(jnp.int32))
+        root = jnp.where(tend, mroot, c.root)
+        if record_trace:
+            rowm = tend & (jnp.arange(T) == c.t)
+            ts, tc = jnp.where(rowm, mroot, c.ts), jnp.where(rowm, cnt, c.tc)
+        else:
+            ts, tc = c.ts, c.tc
+        t = c.t + tend.astype(jnp.int32)
+        micro = c.micro + jnp.where(tend, i, 0)
+        calls = c.calls + jnp.where(tend, cnt, 0)
+        phase = jnp.where(mdone, jnp.where(more, _PH_MICRO, jnp.where(live(root, t), _PH_TICK, _PH_DONE)),
+                          _PH_EVENT)
+        return _Flat(phase=phase.astype(jnp.int32), tree=tree, leaf_state=e.leaf_state, key=key, k_tick=k_tick,
+                     k_micro=k_micro, cur=e.cur, enter=e.enter, ret=e.ret, ret_from=e.ret_from, events=events,
+                     i=i, cnt=cnt, root=root, t=t, micro=micro, calls=calls, ts=ts, tt=tt, tc=tc)
 
     z = jnp.zeros((), jnp.int32)
-    init = (init_state(program), leaf_state, key, jnp.asarray(RUNNING, jnp.int32), z, z, z,
-            jnp.full(T, -1, jnp.int32), jnp.full((T, L), -1, jnp.int32), jnp.zeros(T, jnp.int32))
-    tree, ls, _, root, t, micro, calls, ts, tt, tc = lax.while_loop(cond, body, init)
-    return RunResult(status=root, ticks=t, micro_ticks=micro, leaf_calls=calls, error=tree.error, leaf_state=ls,
-                     tree=tree, trace_status=ts, trace_ticked=tt, trace_count=tc)
+    running = jnp.asarray(RUNNING, jnp.int32)
+    k0, k1 = jax.random.split(key)  # placeholders with the key's type (overwritten before use)
+    init = _Flat(phase=jnp.where(live(running, z), _PH_TICK, _PH_DONE).astype(jnp.int32), tree=init_state(program),
+                 leaf_state=leaf_state, key=key, k_tick=k0, k_micro=k1, cur=z, enter=jnp.ones((), bool), ret=running,
+                 ret_from=z, events=z, i=z, cnt=z, root=running, t=z, micro=z, calls=z,
+                 ts=jnp.full(T, -1, jnp.int32), tt=jnp.full((T, L), -1, jnp.int32), tc=jnp.zeros(T, jnp.int32))
+    out = lax.while_loop(lambda c: c.phase != _PH_DONE, body, init)
+    return RunResult(status=out.root, ticks=out.t, micro_ticks=out.micro, leaf_calls=out.calls, error=out.tree.error,
+                     leaf_state=out.leaf_state, tree=out.tree, trace_status=out.ts, trace_ticked=out.tt,
+                     trace_count=out.tc)
 
 
 #: Number of times a cached runner has been traced (tests use it to prove "no retrace per tree").
