@@ -139,7 +139,7 @@ def test_plan_fails_honestly_within_a_too_small_depth(groceries):
 #: The world has no way to put an egg both next to a tree and on the lawn: PLACE_NEXT_TO sets ontop(floor of
 #: the room), and mjx_world.primitives.statics_from_task counts only ``floor.n.*`` as floors, not ``lawn.n.01``
 #: (OmniGibson's garden ground). Remove the mark once the world treats the lawn as the garden's floor.
-_WORLD_GAPS = {"hiding_Easter_eggs": "world: PLACE_NEXT_TO(tree) does not put the egg ontop the lawn"}
+_WORLD_GAPS: dict[str, str] = {}   # activity -> why the world cannot reach its goal yet (none left)
 _BUDGET = 120  # expanded states; every solvable Table 9 task needs at most 20
 
 

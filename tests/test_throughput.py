@@ -15,18 +15,10 @@ import pytest
 from bench import baselines, throughput
 from bench.planner import VARIANTS, plan, to_xml
 from mjx_world.task import load_task
+from tests.test_baselines import HALLUCINATED, WRONG_ORDER
 
 ACTIVITY = "carrying_in_groceries"
 N_INSTANCES = 6           # instance 0 is the canonical one; each runs alone (M = 1 keeps the compiled shape shared)
-WRONG_ORDER = """<root BTCPP_format="4" main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><Sequence>
-  <Action ID="NAVIGATE_TO" obj="beefsteak_tomato"/><Action ID="GRASP" obj="beefsteak_tomato"/>
-  <Action ID="NAVIGATE_TO" obj="electric_refrigerator"/><Action ID="OPEN" obj="electric_refrigerator"/>
-  <Action ID="PLACE_INSIDE" obj="electric_refrigerator"/>
-</Sequence></BehaviorTree></root>"""
-HALLUCINATED = """<root BTCPP_format="4" main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><Sequence>
-  <Action ID="GRASP" obj="carton_of_milk"/><Action ID="PLACE_INSIDE" obj="electric_refrigerator"/>
-  <Action ID="GRASP" obj="trunk"/><Action ID="CLOSE" obj="car"/>
-</Sequence></BehaviorTree></root>"""
 RECOVERING = """<root BTCPP_format="4" main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><Sequence>
   <Fallback><Action ID="OPEN" obj="car"/><Sequence><Action ID="RELEASE"/><Action ID="OPEN" obj="car"/></Sequence>
   </Fallback><RetryUntilSuccessful num_attempts="3"><Action ID="GRASP" obj="sack"/></RetryUntilSuccessful>

@@ -15,15 +15,14 @@ torch.set_num_threads(1)  # tiny matrices: threads only contend on a 2-core CI m
 
 from vlm import prompts as P  # noqa: E402
 from vlm.load import load_model  # noqa: E402
-from vlm.tiny import build_tiny  # noqa: E402
+from tests.conftest import noise_image  # noqa: E402
 
 FAMS = ("qwen", "gemma", "smolvlm")
 
 
 @pytest.fixture(scope="session")
-def tiny_dirs(tmp_path_factory):
-    root = tmp_path_factory.mktemp("tiny_finetune")
-    return {f: build_tiny(f, root / f) for f in FAMS}
+def tiny_dirs(tiny_model_dirs):
+    return tiny_model_dirs
 
 
 @pytest.fixture(scope="session")
@@ -31,8 +30,7 @@ def loaded(tiny_dirs):
     return {f: load_model(f, tiny_dirs[f], quant="fp32", device="cpu") for f in FAMS}
 
 
-def _image(seed=0, h=70, w=90):
-    return (np.random.RandomState(seed).rand(h, w, 3) * 255).astype("uint8")
+_image = noise_image
 
 
 def _dataset(tmp_path, n=4, images=True):
