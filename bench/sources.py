@@ -249,30 +249,28 @@ class VLMSource(Source):
                 f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR)") from e
 
 
-def _vlm_setup_error_types() -> tuple[type, ...]:
-    """vlm's errors that mean "this run cannot sample as configured": a clear one-line sweep error."""
-    types: list[type] = []
-    for mod, name in (("vlm.load", "QuantizationUnavailable"), ("vlm.sample", "ImageRequired")):
-        try:
-            t = getattr(__import__(mod, fromlist=[name]), name, None)
-        except ImportError:
-            continue
-        if isinstance(t, type):
-            types.append(t)
-    return tuple(types) or (SourceError,)
-
-
-def _weights_not_found_types() -> tuple[type, ...]:
+def _vlm_error_types(*names: str) -> tuple[type, ...]:
+    """The exception classes ``names`` of vlm.load / vlm.sample / vlm that exist (vlm may be absent)."""
     types: list[type] = []
     for mod in ("vlm.load", "vlm.sample", "vlm"):
         try:
-            m = __import__(mod, fromlist=["WeightsNotFound"])
+            m = __import__(mod, fromlist=list(names))
         except ImportError:
             continue
-        t = getattr(m, "WeightsNotFound", None)
-        if isinstance(t, type) and t not in types:
-            types.append(t)
-    return tuple(types) or (FileNotFoundError,)
+        for name in names:
+            t = getattr(m, name, None)
+            if isinstance(t, type) and t not in types:
+                types.append(t)
+    return tuple(types)
+
+
+def _vlm_setup_error_types() -> tuple[type, ...]:
+    """vlm's errors that mean "this run cannot sample as configured": a clear one-line sweep error."""
+    return _vlm_error_types("QuantizationUnavailable", "ImageRequired") or (SourceError,)
+
+
+def _weights_not_found_types() -> tuple[type, ...]:
+    return _vlm_error_types("WeightsNotFound") or (FileNotFoundError,)
 
 
 def make_source(model: str, *, corpus: str | None = None, text: str = "executed", profile: str = "omnigibson",

@@ -120,18 +120,26 @@ _ROOM_INSTANCE = re.compile(r"_\d+$")
 
 
 @functools.lru_cache(maxsize=1)
-def room_inventories() -> dict[str, tuple[tuple[str, int], ...]]:
-    """Room type -> ((category, count summed over every scene's rooms of that type), ...), most frequent first.
-
-    Read from bddl's ``combined_room_object_list.json`` (scene -> room instance -> ``category-model`` -> count).
-    """
+def scene_rooms() -> tuple[tuple[str, dict[str, int]], ...]:
+    """(room type, category -> count) for every room of every scene in bddl's
+    ``combined_room_object_list.json`` (scene -> room instance -> ``category-model`` -> count)."""
     data = json.loads((GENERATED / "combined_room_object_list.json").read_text())
-    counts: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+    out = []
     for rooms in data["scenes"].values():
         for room_inst, objs in rooms.items():
-            room_type = _ROOM_INSTANCE.sub("", room_inst)
+            cats: collections.Counter = collections.Counter()
             for cat_model, n in objs.items():
-                counts[room_type][cat_model.rsplit("-", 1)[0]] += int(n)
+                cats[cat_model.rsplit("-", 1)[0]] += int(n)
+            out.append((_ROOM_INSTANCE.sub("", room_inst), dict(cats)))
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=1)
+def room_inventories() -> dict[str, tuple[tuple[str, int], ...]]:
+    """Room type -> ((category, count summed over every scene's rooms of that type), ...), most frequent first."""
+    counts: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+    for room_type, cats in scene_rooms():
+        counts[room_type].update(cats)
     return {
         room: tuple(sorted(c.items(), key=lambda kv: (-kv[1], kv[0])))
         for room, c in sorted(counts.items())
@@ -157,19 +165,10 @@ def structure_of_room(room_type: str) -> tuple[tuple[str, str], ...]:
     """(category, synset) of :data:`STRUCTURE_CATEGORIES` found in at least half of the rooms of
     ``room_type`` across bddl's scenes (``combined_room_object_list.json``): the doors OmniGibson's house
     scene would contain around the activity."""
-    data = json.loads((GENERATED / "combined_room_object_list.json").read_text())
-    n_rooms: collections.Counter = collections.Counter()
-    with_cat: collections.Counter = collections.Counter()
-    for rooms in data["scenes"].values():
-        for room_inst, objs in rooms.items():
-            if _ROOM_INSTANCE.sub("", room_inst) != room_type:
-                continue
-            n_rooms[room_type] += 1
-            for cat in {cm.rsplit("-", 1)[0] for cm in objs}:
-                with_cat[cat] += 1
+    rooms = [cats for rt, cats in scene_rooms() if rt == room_type]
     c2s = category_to_synset()
     return tuple((cat, c2s[cat]) for cat in STRUCTURE_CATEGORIES
-                 if cat in c2s and n_rooms[room_type] and 2 * with_cat[cat] >= n_rooms[room_type])
+                 if cat in c2s and rooms and 2 * sum(cat in r for r in rooms) >= len(rooms))
 
 
 @functools.lru_cache(maxsize=None)

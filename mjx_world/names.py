@@ -70,10 +70,9 @@ def _head_tokens(generic: str) -> list[str]:
 
 def _bddl_slots(task) -> list[int]:
     """Slots of the task's numbered BDDL instances (no padding, distractors or wildcard expansions)."""
-    return [i for i, n in enumerate(task.object_names)
-            if n and not task.is_distractor[i] and not task.is_structure[i] and not task.optional[i]
-            and not task.is_agent[i]
-            and not any(i in s for s in task.wildcards.values())]
+    expanded = {i for slots in task.wildcards.values() for i in slots}
+    return [i for i, bddl in enumerate(task.task_mask)
+            if bddl and not task.optional[i] and not task.is_agent[i] and i not in expanded]
 
 
 @lru_cache(maxsize=None)

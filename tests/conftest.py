@@ -19,17 +19,30 @@ def shared_dir() -> Path:
     return SHARED
 
 
+
 VLM_FAMILIES = ("qwen", "gemma", "smolvlm")
 
 
-@pytest.fixture(scope="session")
-def tiny_model_dirs(tmp_path_factory):
-    """family -> a tiny random-weight model directory built offline by ``vlm.tiny`` (once per session)."""
-    for mod in ("torch", "transformers", "peft"):
+def require_vlm(*modules: str):
+    """Skip the calling test module unless torch, transformers, peft (and ``modules``) import; then run the hub
+    offline and torch on one thread (tiny matrices: threads only contend on a 2-core CI machine). -> torch"""
+    os.environ["HF_HUB_OFFLINE"] = "1"
+    os.environ["TRANSFORMERS_OFFLINE"] = "1"
+    torch = pytest.importorskip("torch")
+    for mod in ("transformers", "peft", *modules):
         pytest.importorskip(mod)
-    from vlm.tiny import build_tiny
-    root = tmp_path_factory.mktemp("tiny_models")
-    return {f: build_tiny(f, root / f) for f in VLM_FAMILIES}
+    torch.set_num_threads(1)
+    return torch
+
+
+@pytest.fixture(scope="session")
+def tiny_dirs(tmp_path_factory):
+    """Each family's tiny checkpoint, built once per session (qwen through the CLI's main, the others directly)."""
+    require_vlm()
+    from vlm import tiny
+    root = tmp_path_factory.mktemp("tiny")
+    assert tiny.main(["--family", "qwen", "--out", str(root / "qwen")]) == 0
+    return {"qwen": root / "qwen", **{f: tiny.build_tiny(f, root / f) for f in VLM_FAMILIES[1:]}}
 
 
 def noise_image(seed=0, h=70, w=90):

@@ -1,28 +1,16 @@
 """vlm.finetune (LoRA/QLoRA through transformers' Trainer) and vlm.evaluate on tiny random-weight models (CPU)."""
 import json
-import os
 
 import numpy as np
 import pytest
 
-os.environ["HF_HUB_OFFLINE"] = "1"
-os.environ["TRANSFORMERS_OFFLINE"] = "1"
+from tests.conftest import VLM_FAMILIES as FAMS, noise_image, require_vlm
 
-torch = pytest.importorskip("torch")
-pytest.importorskip("transformers")
-pytest.importorskip("peft")
-torch.set_num_threads(1)  # tiny matrices: threads only contend on a 2-core CI machine
+torch = require_vlm()
 
 from vlm import prompts as P  # noqa: E402
 from vlm.load import load_model  # noqa: E402
-from tests.conftest import noise_image  # noqa: E402
 
-FAMS = ("qwen", "gemma", "smolvlm")
-
-
-@pytest.fixture(scope="session")
-def tiny_dirs(tiny_model_dirs):
-    return tiny_model_dirs
 
 
 @pytest.fixture(scope="session")

@@ -3,30 +3,20 @@
 CI has no GPU, so these skip there; run them on a CUDA machine with bitsandbytes installed.
 """
 import json
-import os
 
 import numpy as np
 import pytest
 
-os.environ["HF_HUB_OFFLINE"] = "1"
+from tests.conftest import VLM_FAMILIES as FAMS, require_vlm
 
-torch = pytest.importorskip("torch")
-pytest.importorskip("transformers")
+torch = require_vlm()
 if not torch.cuda.is_available():
     pytest.skip("needs a CUDA GPU", allow_module_level=True)
 pytest.importorskip("bitsandbytes")
 
 from vlm import prompts as P  # noqa: E402
 from vlm.load import load_model  # noqa: E402
-from vlm.tiny import build_tiny  # noqa: E402
 
-FAMS = ("qwen", "gemma", "smolvlm")
-
-
-@pytest.fixture(scope="module")
-def tiny_dirs(tmp_path_factory):
-    root = tmp_path_factory.mktemp("tiny_gpu")
-    return {f: build_tiny(f, root / f) for f in FAMS}
 
 
 @pytest.mark.parametrize("fam", FAMS)

@@ -3,18 +3,12 @@
 Sampling is tested in test_vlm_sampling.py, fine-tuning and offline evaluation in test_vlm_finetune.py.
 """
 import hashlib
-import os
 
-import numpy as np
 import pytest
 
-os.environ["HF_HUB_OFFLINE"] = "1"
-os.environ["TRANSFORMERS_OFFLINE"] = "1"
+from tests.conftest import VLM_FAMILIES as FAMS, noise_image, require_vlm
 
-torch = pytest.importorskip("torch")
-pytest.importorskip("transformers")
-pytest.importorskip("peft")
-torch.set_num_threads(1)  # tiny matrices: threads only contend on a 2-core CI machine
+torch = require_vlm()
 
 from vlm import prompts as P  # noqa: E402
 from vlm import tiny  # noqa: E402
@@ -22,20 +16,8 @@ from vlm.families import FAMILIES  # noqa: E402
 from vlm.load import QuantizationUnavailable, WeightsNotFound, load_model  # noqa: E402
 from vlm.tiny import build_tiny  # noqa: E402
 
-FAMS = ("qwen", "gemma", "smolvlm")
 MODEL_CLASSES = {"qwen": "Qwen2_5_VLForConditionalGeneration", "gemma": "Gemma3ForConditionalGeneration",
                  "smolvlm": "SmolVLMForConditionalGeneration"}
-
-
-@pytest.fixture(scope="session")
-def tiny_dirs(tmp_path_factory):
-    """Each family's tiny checkpoint, built once per session (qwen through the CLI's main, the others directly)."""
-    root = tmp_path_factory.mktemp("tiny")
-    assert tiny.main(["--family", "qwen", "--out", str(root / "qwen")]) == 0
-    out = {"qwen": root / "qwen"}
-    for fam in ("gemma", "smolvlm"):
-        out[fam] = build_tiny(fam, root / fam)
-    return out
 
 
 @pytest.fixture(scope="session")
@@ -43,8 +25,7 @@ def loaded(tiny_dirs):
     return {f: load_model(f, tiny_dirs[f], quant="fp32", device="cpu") for f in FAMS}
 
 
-def _image(seed=0, h=70, w=90):
-    return (np.random.RandomState(seed).rand(h, w, 3) * 255).astype("uint8")
+_image = noise_image
 
 
 # ------------------------------------------------------------------------------------------------ tiny + load

@@ -1,33 +1,21 @@
 """vlm.sample, vlm.bench_sampling and the bench.sources live-model source on tiny random-weight models (CPU)."""
 import json
-import os
 
-import numpy as np
 import pytest
 
-os.environ["HF_HUB_OFFLINE"] = "1"
-os.environ["TRANSFORMERS_OFFLINE"] = "1"
+from tests.conftest import VLM_FAMILIES as FAMS, noise_image, require_vlm
 
-torch = pytest.importorskip("torch")
-pytest.importorskip("transformers")
-torch.set_num_threads(1)  # tiny matrices: threads only contend on a 2-core CI machine
+torch = require_vlm()
 
 from vlm import prompts as P  # noqa: E402
 from vlm.load import load_model  # noqa: E402
-from tests.conftest import noise_image  # noqa: E402
 
-FAMS = ("qwen", "gemma", "smolvlm")
 TASKS = ("00_turning_on_radio", "13_loading_the_car")
 
 
 @pytest.fixture(scope="session")
-def sampling_dirs(tiny_model_dirs):
-    return tiny_model_dirs
-
-
-@pytest.fixture(scope="session")
-def loaded(sampling_dirs):
-    return {f: load_model(f, sampling_dirs[f], quant="fp32", device="cpu") for f in FAMS}
+def loaded(tiny_dirs):
+    return {f: load_model(f, tiny_dirs[f], quant="fp32", device="cpu") for f in FAMS}
 
 
 _image = noise_image
@@ -125,13 +113,13 @@ def test_outputs_are_parsed_with_bt_compile_extraction():
     assert any(parse_output(t)[1] for t in texts)
 
 
-def test_generation_limit_comes_from_the_checkpoint(sampling_dirs, tmp_path):
+def test_generation_limit_comes_from_the_checkpoint(tiny_dirs, tmp_path):
     import shutil
 
     from vlm.sample import DEFAULT_MAX_NEW_TOKENS, Sampler
 
     d = tmp_path / "q"
-    shutil.copytree(sampling_dirs["qwen"], d)
+    shutil.copytree(tiny_dirs["qwen"], d)
     lm = load_model("qwen", d, quant="fp32", device="cpu")
     assert Sampler(loaded=lm).new_token_limit() == DEFAULT_MAX_NEW_TOKENS
     assert Sampler(loaded=lm, max_new_tokens=3).new_token_limit() == 3
@@ -139,11 +127,11 @@ def test_generation_limit_comes_from_the_checkpoint(sampling_dirs, tmp_path):
     assert Sampler(loaded=lm).new_token_limit() == 5
 
 
-def test_sample_cli_writes_and_resumes(sampling_dirs, tmp_path, capsys):
+def test_sample_cli_writes_and_resumes(tiny_dirs, tmp_path, capsys):
     from vlm.sample import main
 
     images = _image_dir(tmp_path / "img")
-    argv = ["--model", "gemma", "--weights", str(sampling_dirs["gemma"]), "--quant", "fp32", "--device", "cpu",
+    argv = ["--model", "gemma", "--weights", str(tiny_dirs["gemma"]), "--quant", "fp32", "--device", "cpu",
             "--tasks", ",".join(TASKS), "--k", "2", "--max-new-tokens", "4", "--batch-size", "4",
             "--image-dir", str(images), "--out", str(tmp_path / "out"), "--prompt", "zero-shot"]
     assert main(argv) == 0
@@ -161,10 +149,10 @@ def test_sample_cli_writes_and_resumes(sampling_dirs, tmp_path, capsys):
     assert out["new_samples"] == 2 and out["total"] == 6
 
 
-def test_bench_sampling_runs_on_cpu(sampling_dirs, capsys):
+def test_bench_sampling_runs_on_cpu(tiny_dirs, capsys):
     from vlm.bench_sampling import main
 
-    assert main(["--family", "smolvlm", "--weights", str(sampling_dirs["smolvlm"]), "--quant", "fp32",
+    assert main(["--family", "smolvlm", "--weights", str(tiny_dirs["smolvlm"]), "--quant", "fp32",
                  "--device", "cpu", "--k", "2", "--max-new-tokens", "3", "--prompt", "zero-shot"]) == 0
     rep = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert rep["samples"] == 4 and rep["batches"] == 1 and rep["batch_size"] == 4
@@ -174,14 +162,14 @@ def test_bench_sampling_runs_on_cpu(sampling_dirs, capsys):
     assert rep["device"].startswith("cpu") and rep["quant"] == "fp32" and rep["params"] < 2_000_000
 
 
-def test_bench_sources_live_model(sampling_dirs, tmp_path, monkeypatch):
+def test_bench_sources_live_model(tiny_dirs, tmp_path, monkeypatch):
     """The interface bench.sweep's `--model qwen --weights DIR` source uses: k samples per task, resumable."""
     import shutil
 
     from bench.sources import TaskRef, make_source, sample_key
 
     d = tmp_path / "qwen"
-    shutil.copytree(sampling_dirs["qwen"], d)
+    shutil.copytree(tiny_dirs["qwen"], d)
     gen = json.loads((d / "generation_config.json").read_text())
     (d / "generation_config.json").write_text(json.dumps({**gen, "max_new_tokens": 5}))
     monkeypatch.setenv("BTBATCH_IMAGE_DIR", str(_image_dir(tmp_path / "img")))

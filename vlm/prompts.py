@@ -239,10 +239,10 @@ def display_names(task) -> dict[int, str]:
     Fixed scenery that repeats (two floors) is listed once under its generic name. Every name is in the
     task's alias table, so `mjx_world.names` resolves it back to its slot.
     """
-    structure = getattr(task, "is_structure", ())   # the scene's doors: not BDDL objects, not listed
+    structure = task.is_structure   # the scene's doors: not BDDL objects, not listed
     present = [i for i in range(task.n_objects)
                if task.object_names[i] and bool(task.default_present[i]) and not bool(task.is_agent[i])
-               and not (len(structure) and bool(structure[i]))]
+               and not bool(structure[i])]
     counts: dict[str, int] = {}
     for i in present:
         counts[task.generic_names[i]] = counts.get(task.generic_names[i], 0) + 1
