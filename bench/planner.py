@@ -45,6 +45,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from mjx_world import predicates
+from mjx_world.particles import tables_from_task
 from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
 
 VARIANTS = ("plain", "retry", "fallback")
@@ -61,6 +62,7 @@ _STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled
                 "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE",), "saturated": ("SOAK_UNDER", "SOAK_INSIDE"),
                 "hot": ("PLACE_NEAR_HEATING_ELEMENT",), "cooked": ("PLACE_NEAR_HEATING_ELEMENT",)}
 _NEEDS_HAND_TOOL = frozenset({"CUT", "WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
+_PARTICLE_PREDS = frozenset({"covered", "saturated"})
 #: binary relations a placement primitive can establish (heuristic cost: grasp + place)
 _PLACEMENT = frozenset({"inside", "ontop", "nextto", "under", "touching", "overlaid", "draped", "attached"})
 
@@ -315,10 +317,27 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
                     and not task.is_agent[o] and not task.is_substance[o] and o not in rel]
     places = sorted({_PLACE_FOR[profile][p] for p in preds if p in _PLACE_FOR[profile]} | _establishers(preds))
     extra = sorted({q for p in preds for q in _STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")})
+    if preds & _PARTICLE_PREDS:
+        # cleaning: the tool may first have to be soaked (a cleaner from a bottle, water from a sink that must be
+        # on) and a vacuum switched on, so sources, filled containers and toggleable tools join the search
+        present = np.asarray(state.present, bool)
+        b = np.asarray(state.binary, bool)
+        holders = np.zeros(task.capacity, bool)
+        for p in ("contains", "filled", "insource"):
+            holders |= b[predicates.BINARY_SLOT[p]].any(axis=1)
+        holders |= np.asarray(tables_from_task(task).makes).any(axis=1)
+        rel = rel | {int(o) for o in np.flatnonzero(holders & present) if not task.is_substance[o]}
+        toggleable = task.abilities.get("toggleable", none)
+        extra = sorted(set(extra) | {"WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
+        tools = [o for o in movable if task.abilities.get("particleRemover", none)[o]]
+        steps_toggle = [("TOGGLE_ON", o) for o in sorted(rel | set(tools)) if toggleable[o]]
+    else:
+        steps_toggle = []
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in sorted(rel)]
     steps += [(p, o) for o in sorted(rel) if openable[o] for p in ("OPEN", "CLOSE")]
     steps += [(p, o) for p in extra for o in sorted(rel)]
+    steps += steps_toggle
     steps.append(("RELEASE", -1))
     return list(dict.fromkeys(steps))
 

@@ -19,6 +19,7 @@ import json
 import sys
 
 import jax
+import numpy as np
 
 from mjx_world import bddl_io
 from mjx_world.goal import UnsupportedPredicate, compile_goal
@@ -42,6 +43,9 @@ PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "CLOSE": (("open", False),),
     "TOGGLE_ON": (("toggled_on", True),),
     "TOGGLE_OFF": (("toggled_on", False),),
+    "WIPE": (("covered", False),),
+    "SOAK_UNDER": (("saturated", True),),
+    "SOAK_INSIDE": (("saturated", True),),
 }
 CHANGEABLE: frozenset[tuple[str, bool]] = frozenset(e for effs in PRIMITIVE_EFFECTS.values() for e in effs)
 RELATIONAL_TARGET = frozenset({"inside", "ontop", "nextto", "under", "open", "toggled_on", "touching",
@@ -56,6 +60,72 @@ class Verdict:
     runnable: bool
     reasons: tuple[str, ...]
     goal_predicates: tuple[str, ...] = ()
+
+
+def _atoms_with_domains(expr, task, env=None, positive=True):
+    """Yield (atom, polarity, per-argument slot lists): a constant's slot, a variable's quantifier domain."""
+    env = env or {}
+    if isinstance(expr, bddl_io.Atom):
+        yield expr, positive, [[a.slot] if isinstance(a, bddl_io.Const) else env.get(a.name, []) for a in expr.args]
+    elif isinstance(expr, bddl_io.Not):
+        yield from _atoms_with_domains(expr.child, task, env, not positive)
+    elif isinstance(expr, (bddl_io.And, bddl_io.Or)):
+        for c in expr.children:
+            yield from _atoms_with_domains(c, task, env, positive)
+    elif isinstance(expr, bddl_io.Imply):
+        yield from _atoms_with_domains(expr.antecedent, task, env, not positive)
+        yield from _atoms_with_domains(expr.consequent, task, env, positive)
+    elif isinstance(expr, bddl_io.Quant):
+        inner = {**env, expr.var: [int(i) for i in np.flatnonzero(task.domain(expr.type))]}
+        yield from _atoms_with_domains(expr.body, task, inner, positive)
+        if expr.kind == "forn":
+            yield from _atoms_with_domains(expr.body, task, inner, not positive)
+    elif isinstance(expr, bddl_io.Pairs):
+        inner = {**env, expr.var1: [int(i) for i in np.flatnonzero(task.domain(expr.type1))],
+                 expr.var2: [int(i) for i in np.flatnonzero(task.domain(expr.type2))]}
+        yield from _atoms_with_domains(expr.body, task, inner, positive)
+
+
+def particle_reasons(task) -> list[str]:
+    """Why the task's own objects cannot clean / soak what its goal asks (empty if they can): every system a
+    goal says must stop covering something needs a tool of the task that removes it, and a cleaner it must
+    be soaked in first needs a bottle, container or source of the task that holds it; every system a goal
+    says must saturate a tool needs that tool to take it up and a holder of it. A static check on bddl's
+    ability parameters (:mod:`mjx_world.particles`) and the init; the planner checks real plans."""
+    from mjx_world.particles import tables_from_task
+    pt = tables_from_task(task)
+    o = task.capacity
+    # holder x system: a fillable container that contains / is filled with it in the init (SOAK_INSIDE), or a
+    # particle source of it (SOAK_UNDER; an atomizer that is "insource" of a spray is a particle *applier*,
+    # which no symbolic primitive uses)
+    none = np.zeros(o, bool)
+    can_hold = {"contains": task.abilities.get("fillable", none), "filled": task.abilities.get("fillable", none),
+                "insource": task.abilities.get("particleSource", none)}
+    holds = np.zeros((o, o), bool)
+    for lit in task.init:
+        if lit.positive and lit.pred in can_hold and len(lit.args) == 2 and can_hold[lit.pred][lit.args[0]]:
+            holds[lit.args[0], lit.args[1]] = True
+    available = (holds | pt.makes).any(axis=0)                       # systems some object can give a tool
+    tools = np.flatnonzero(pt.support.any(axis=1))
+
+    def soakable(t, k):                                               # tool t can take up system k
+        return available[k] and pt.support[t, k] and not pt.needs_sat[t, k]
+
+    def can_remove(t, s):
+        return pt.support[t, s] and (not pt.needs_sat[t, s]
+                                     or any(soakable(t, k) for k in np.flatnonzero(pt.sat_with[t, s])))
+
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if atom.pred == "covered" and not pol and len(doms) == 2:
+            for s in doms[1]:
+                if not any(can_remove(t, s) for t in tools):
+                    out.append(f"no tool of the task removes {task.synsets[s]}")
+        elif atom.pred == "saturated" and pol and len(doms) == 2:
+            for s in doms[1]:
+                if not any(soakable(t, s) for t in doms[0]):
+                    out.append(f"nothing of the task soaks a tool with {task.synsets[s]}")
+    return out
 
 
 def goal_needs(task) -> set[tuple[str, bool]]:
@@ -82,6 +152,8 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
     for pred, pol in sorted(needs):
         if (pred, pol) not in CHANGEABLE:
             reasons.append(f"no primitive makes {'' if pol else 'not '}{pred}")
+    if not reasons:
+        reasons += particle_reasons(task)
     preds = tuple(sorted({p for p, _ in needs}))
     return Verdict(activity, True, not reasons, tuple(dict.fromkeys(reasons)), preds)
 

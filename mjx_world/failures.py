@@ -25,6 +25,11 @@ _CODES = (
     ("placement_failed", "the placement target is the held object itself (nowhere to place)"),
     ("tool_required", "WIPE/CUT/SOAK_*: the held object is not a suitable tool"),
     ("target_lacks_ability", "WIPE/CUT/SOAK_*/PLACE_NEAR_HEATING_ELEMENT: the target lacks the ability"),
+    ("no_particles", "WIPE: nothing covers the target; SOAK_UNDER: the source produces nothing now (toggle it "
+                     "on); SOAK_INSIDE: the container holds no particles"),
+    ("tool_cannot_remove", "WIPE/SOAK_*: the held tool cannot remove any of those particles"),
+    ("tool_not_ready", "WIPE/SOAK_*: the tool could remove them but not in its current state (it must be "
+                       "toggled on, or saturated with a cleaner first, or is already saturated with them)"),
 )
 
 NAMES: tuple[str, ...] = tuple(n for n, _ in _CODES)
@@ -49,6 +54,9 @@ NOISE = BY_NAME["noise"]
 PLACEMENT_FAILED = BY_NAME["placement_failed"]
 TOOL_REQUIRED = BY_NAME["tool_required"]
 TARGET_LACKS_ABILITY = BY_NAME["target_lacks_ability"]
+NO_PARTICLES = BY_NAME["no_particles"]
+TOOL_CANNOT_REMOVE = BY_NAME["tool_cannot_remove"]
+TOOL_NOT_READY = BY_NAME["tool_not_ready"]
 
 
 def name(code: int) -> str:

@@ -185,3 +185,78 @@ def distractor_candidates(room_type: str | None) -> tuple[tuple[str, str], ...]:
         seen.add(syn)
         out.append((cat, syn))
     return tuple(out)
+
+
+# ---------------------------------------------------------------------------------------------- particles
+#: A particle modifier's requirement for one system, read from bddl's ``particleRemover`` /
+#: ``particleSource`` ability parameters: ``toggled`` (the modifier must be toggled on) and ``saturated``
+#: (the modifier must be saturated with one of these systems; empty: no such condition).
+@functools.lru_cache(maxsize=None)
+def _ability_params(synset: str, ability: str) -> tuple[dict, ...]:
+    """The parameter dicts of ``ability`` on ``synset``: its own, else (for a non-leaf synset, which
+    OmniGibson instantiates as one of its leaf categories) those of every descendant that has them."""
+    t = taxonomy()
+    if not t.is_valid_synset(synset):
+        return ()
+    g = t.taxonomy
+    own = g.nodes[synset]["abilities"].get(ability)
+    if own is None:
+        return ()
+    if "conditions" in own:
+        return (own,)
+    return tuple(g.nodes[d]["abilities"][ability] for d in sorted(t.get_descendants(synset))
+                 if "conditions" in g.nodes[d]["abilities"].get(ability, {}))
+
+
+def _substance_kind(system: str) -> str:
+    ab = abilities(system)
+    return ("default_fluid_conditions" if "liquid" in ab else
+            "default_non_fluid_conditions" if "physicalSubstance" in ab else "default_visual_conditions")
+
+
+def _requirement(conds) -> tuple[bool, frozenset[str]] | None:
+    """bddl condition list -> (needs toggled on, saturated-with alternatives); None when the list is None
+    ("never"). bddl writes the annotation "saturated with A or B" as one ``["saturated", X]`` entry per
+    alternative (its ``parse_conditions_entry`` splits on " or "), so the saturated entries are alternatives;
+    OmniGibson's ``check_conditions_for_system`` ANDs every entry, which would require a tool saturated with
+    all eleven cleaners at once to remove a stain. We follow the annotation (see docs/internals.md)."""
+    if conds is None:
+        return None
+    toggled = any(k == "toggled_on" and bool(v) for k, v in conds)
+    sat = frozenset(v for k, v in conds if k == "saturated")
+    return toggled, sat
+
+
+@functools.lru_cache(maxsize=None)
+def remover_requirement(tool: str, system: str) -> tuple[bool, frozenset[str]] | None:
+    """What ``tool`` (a ``particleRemover``) needs to remove ``system`` (WIPE, SOAK_*): (toggled on,
+    saturated-with alternatives), or None if it cannot remove it at all. Systems the tool does not list use
+    its default for the system's kind (liquid / physical / visual substance), as OmniGibson does. For a
+    non-leaf synset every leaf category must support the system (toggle and saturation needs are merged)."""
+    params = _ability_params(tool, "particleRemover")
+    if not params:
+        return None
+    reqs = []
+    for p in params:
+        conds = p["conditions"][system] if system in p["conditions"] else p.get(_substance_kind(system))
+        r = _requirement(conds)
+        if r is None:
+            return None
+        reqs.append(r)
+    toggled = any(t for t, _ in reqs)
+    sats = [s for _, s in reqs if s]
+    sat = frozenset.intersection(*sats) if sats else frozenset()
+    if sats and not sat:
+        return None          # the leaves need disjoint saturations: no single tool state serves them all
+    return toggled, sat
+
+
+@functools.lru_cache(maxsize=None)
+def source_requirement(source: str, system: str) -> tuple[bool, frozenset[str]] | None:
+    """What ``source`` (a ``particleSource``, e.g. a sink) needs to produce ``system`` (SOAK_UNDER), or None
+    if it never produces it."""
+    params = _ability_params(source, "particleSource")
+    reqs = [_requirement(p["conditions"][system]) for p in params if system in p["conditions"]]
+    if not params or len(reqs) < len(params) or any(r is None for r in reqs):
+        return None
+    return any(t for t, _ in reqs), frozenset()

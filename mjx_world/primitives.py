@@ -20,6 +20,7 @@ import numpy as np
 from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures as F
+from mjx_world import particles as P
 from mjx_world import profiles
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.state import NO_OBJECT, WorldState
@@ -42,6 +43,7 @@ _SUPPORT_SLOTS = np.array([BINARY_SLOT[p] for p in SUPPORT])
 _CONTAIN_SLOTS = np.array([BINARY_SLOT["inside"], BINARY_SLOT["ontop"]])
 _INSIDE, _ONTOP, _NEXTTO, _UNDER = (BINARY_SLOT[p] for p in ("inside", "ontop", "nextto", "under"))
 _COVERED, _SATURATED = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
+_CONTAINS, _FILLED, _INSOURCE = BINARY_SLOT["contains"], BINARY_SLOT["filled"], BINARY_SLOT["insource"]
 _OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "toggled_on", "sliced"))
 
 APPROACH_M = 1.0      # NAVIGATE_TO stops this far short of the object (the bridge's default approach distance)
@@ -70,19 +72,21 @@ class WorldStatics:
     particle_source: np.ndarray
     fillable: np.ndarray
     heat_source: np.ndarray
+    particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
 
     @property
     def capacity(self) -> int:
         return int(self.openable.shape[-1])
 
     def padded(self, capacity: int) -> "WorldStatics":
-        """The same statics with False padding slots up to ``capacity``."""
+        """The same statics with False padding slots up to ``capacity`` (every object axis)."""
         extra = capacity - self.capacity
-        return jax.tree_util.tree_map(lambda a: np.pad(np.asarray(a), (0, extra)), self)
+        return jax.tree_util.tree_map(lambda a: np.pad(np.asarray(a), [(0, extra)] * np.ndim(a)), self)
 
 
-def make_statics(capacity: int, **masks) -> WorldStatics:
-    """Statics with every mask False except those given (index lists or bool arrays); for hand-built worlds."""
+def make_statics(capacity: int, particles: P.ParticleStatics | None = None, **masks) -> WorldStatics:
+    """Statics with every mask False except those given (index lists or bool arrays); for hand-built worlds.
+    ``particles``: the particle tables (default: none)."""
     def arr(v):
         a = np.zeros(capacity, bool)
         if v is not None:
@@ -92,11 +96,12 @@ def make_statics(capacity: int, **masks) -> WorldStatics:
             else:
                 a[v.astype(int)] = True
         return a
-    names = [f for f in WorldStatics.__dataclass_fields__]
+    names = [f for f in WorldStatics.__dataclass_fields__ if f != "particles"]
     unknown = set(masks) - set(names)
     if unknown:
         raise TypeError(f"unknown statics {sorted(unknown)}")
-    return WorldStatics(**{n: arr(masks.get(n)) for n in names})
+    return WorldStatics(**{n: arr(masks.get(n)) for n in names},
+                        particles=P.empty_tables(capacity) if particles is None else particles)
 
 
 def statics_from_task(task) -> WorldStatics:
@@ -122,6 +127,7 @@ def statics_from_task(task) -> WorldStatics:
         floor=floor, slicer=ability("slicer"), sliceable=ability("sliceable", "diceable"),
         particle_remover=ability("particleRemover"), particle_source=ability("particleSource"),
         fillable=ability("fillable"), heat_source=ability("heatSource"),
+        particles=P.tables_from_task(task),
     )
 
 
@@ -232,15 +238,17 @@ class _Edit:
     set_row: jax.Array     # bool[NB, O]
     set_y: jax.Array       # int32[]
     set_col: jax.Array     # bool[NB, O]
+    unset_x: jax.Array     # int32[]  row whose entries ``unset_row[s, y]`` are cleared
+    unset_row: jax.Array   # bool[NB, O]
 
 
 def _edit(o, *, copy_rows=None, template=None, clear_rows=None, clear_cols=None, set_x=-1, set_row=None,
-          set_y=-1, set_col=None) -> _Edit:
+          set_y=-1, set_col=None, unset_x=-1, unset_row=None) -> _Edit:
     z = jnp.zeros((_NB, o), bool)
     pick = lambda v: z if v is None else jnp.broadcast_to(jnp.asarray(v, bool), (_NB, o))
     return _Edit(jnp.zeros(o, bool) if copy_rows is None else copy_rows, pick(template), pick(clear_rows),
                  pick(clear_cols), jnp.asarray(set_x, jnp.int32), pick(set_row), jnp.asarray(set_y, jnp.int32),
-                 pick(set_col))
+                 pick(set_col), jnp.asarray(unset_x, jnp.int32), pick(unset_row))
 
 
 def _apply_edit(binary, e: _Edit):
@@ -249,6 +257,7 @@ def _apply_edit(binary, e: _Edit):
     copy = jnp.asarray(_SUP)[:, None, None] & e.copy_rows[None, :, None]
     b = jnp.where(copy, e.template[:, None, :], binary)
     b = b & ~e.clear_rows[:, :, None] & ~e.clear_cols[:, None, :]
+    b = b & ~(_onehot(e.unset_x, o)[None, :, None] & e.unset_row[:, None, :])
     return (b | (_onehot(e.set_x, o)[None, :, None] & e.set_row[:, None, :])
             | (_onehot(e.set_y, o)[None, None, :] & e.set_col[:, :, None]))
 
@@ -268,7 +277,7 @@ def _slot_row(slot, i, o):
 # ---------------------------------------------------------------------------------------------- effects
 # Every effect of profiles.EFFECTS is one row of these parameters, so one traced computation serves all
 # primitives: optional navigation first, then one operation.
-OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK = range(7)
+OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK_UNDER, OP_SOAK_INSIDE = range(8)
 REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER = range(4)
 
 #: effect -> (navigate first, navigation sets agent_near, op, relation, carry contents, unary slot, value)
@@ -293,7 +302,8 @@ EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
     "toggle_off": (0, 0, OP_UNARY, 0, 0, _TOGGLED, 0),
     "cut": (0, 0, OP_UNARY, 0, 0, _SLICED, 1),
     "wipe": (0, 0, OP_WIPE, 0, 0, 0, 0),
-    "soak": (0, 0, OP_SOAK, 0, 0, 0, 0),
+    "soak_under": (0, 0, OP_SOAK_UNDER, 0, 0, 0, 0),
+    "soak_inside": (0, 0, OP_SOAK_INSIDE, 0, 0, 0, 0),
 }
 assert set(EFFECT_PARAMS) == set(profiles.EFFECTS)
 
@@ -405,11 +415,15 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params):
     u = jnp.where((jnp.arange(nu) == _at_index(uslot, nu))[:, None] & at_t, uval.astype(bool), moved.unary)
     u = jnp.where((jnp.arange(nu) == _CLOSED)[:, None] & at_t & (uslot == _OPEN), ~uval.astype(bool), u)
     unaried = (moved.replace(unary=u), none)
-    wiped = (moved, _edit(o, clear_rows=_slot_row(_COVERED, tc, o)))
-    soaked = (moved, _edit(o, set_x=_at_index(moved.held, o), set_row=_slot_row(_SATURATED, _at_index(t, o), o)))
+    _, _, rem = particle_sets(moved, st, t, op)
+    sys_row = (jnp.arange(_NB) == _COVERED)[:, None] & rem[None, :]
+    wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=sys_row))
+    soaked = (moved, _edit(o, set_x=_at_index(moved.held, o),
+                           set_row=(jnp.arange(_NB) == _SATURATED)[:, None] & rem[None, :]))
     out_s, out_e = moved, none
     for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),
-                                 (OP_UNARY, unaried), (OP_WIPE, wiped), (OP_SOAK, soaked)):
+                                 (OP_UNARY, unaried), (OP_WIPE, wiped), (OP_SOAK_UNDER, soaked),
+                                 (OP_SOAK_INSIDE, soaked)):
         out_s, out_e = _select_small(op == code, res_s, out_s), _select(op == code, res_e, out_e)
     return out_s, out_e
 
@@ -430,10 +444,34 @@ CHECK_NAMES: tuple[str, ...] = tuple(profiles.CHECKS)
 CHECK_INDEX = {n: i for i, n in enumerate(CHECK_NAMES)}
 
 
-def _all_checks(state: WorldState, st: WorldStatics, t, arg):
-    """bool[NC]: every precondition of :data:`profiles.CHECKS` for target ``t`` (raw argument ``arg``)."""
+def particle_sets(state: WorldState, st: WorldStatics, t, op):
+    """(candidates, supported, removable) bool[O] each: the systems the particle op ``op`` (traced OP_*) could
+    act on at target ``t`` (WIPE: those covering it; SOAK_UNDER: those it produces now; SOAK_INSIDE: those it
+    contains or is filled with), those of them the held tool supports, and those it removes right now
+    (:func:`mjx_world.particles.removable`). All False without a held tool or a valid target."""
+    o = state.capacity
+    tc, h = jnp.clip(t, 0, o - 1), state.held
+    hc = jnp.clip(h, 0, o - 1)
+    pt = st.particles
+    row = lambda a, i: jnp.asarray(a)[i]
+    toggled = state.unary[_TOGGLED]
+    src = P.produced(row(pt.makes, tc), row(pt.makes_needs_toggle, tc), toggled[tc], state.binary[_INSOURCE, tc])
+    inside = state.binary[_CONTAINS, tc] | state.binary[_FILLED, tc]
+    cand = jnp.where(op == OP_SOAK_UNDER, src, jnp.where(op == OP_SOAK_INSIDE, inside, state.binary[_COVERED, tc]))
+    cand = cand & state.present & _valid(state, t)
+    tool = (h >= 0)
+    supported = cand & row(pt.support, hc) & tool
+    rem = P.removable(jnp, row(pt.support, hc), row(pt.needs_toggle, hc), row(pt.needs_sat, hc),
+                      row(pt.sat_with, hc), toggled[hc], state.binary[_SATURATED, hc], cand) & tool
+    return cand, supported, rem
+
+
+def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE):
+    """bool[NC]: every precondition of :data:`profiles.CHECKS` for target ``t`` (raw argument ``arg``);
+    ``op`` (the row's effect op) selects which particles the particle checks look at."""
     h = state.held
     tc = jnp.clip(t, 0, state.capacity - 1)
+    cand, supported, rem = particle_sets(state, st, t, op)
     vals = {
         "known": jnp.asarray(False), "implemented": jnp.asarray(False),
         "has_argument": arg != -1, "resolved": _valid(state, t), "holding": h >= 0,
@@ -446,13 +484,17 @@ def _all_checks(state: WorldState, st: WorldStatics, t, arg):
         "tool_slicer": _take(st.slicer, h), "tool_remover": _take(st.particle_remover, h),
         "sliceable": _take(st.sliceable, t), "particle_source": _take(st.particle_source, t),
         "fillable": _take(st.fillable, t), "heat_source": _take(st.heat_source, t),
+        "coverable": _take(st.particles.coverable, t), "has_particles": jnp.any(cand),
+        "tool_supports": jnp.any(supported), "tool_ready": jnp.any(rem),
     }
     return jnp.stack([jnp.asarray(vals[n], bool) for n in CHECK_NAMES])
 
 
-def evaluate_check(name: str, state: WorldState, st: WorldStatics, t, arg):
-    """bool[]: does precondition ``name`` (:data:`profiles.CHECKS`) hold for target ``t``?"""
-    return _all_checks(state, st, jnp.asarray(t, jnp.int32), jnp.asarray(arg, jnp.int32))[CHECK_INDEX[name]]
+def evaluate_check(name: str, state: WorldState, st: WorldStatics, t, arg, effect: str = "none"):
+    """bool[]: does precondition ``name`` (:data:`profiles.CHECKS`) hold for target ``t``? ``effect``: the
+    row's effect (:data:`profiles.EFFECTS`), which the particle checks depend on."""
+    op = jnp.asarray(EFFECT_PARAMS[effect][2], jnp.int32)
+    return _all_checks(state, st, jnp.asarray(t, jnp.int32), jnp.asarray(arg, jnp.int32), op)[CHECK_INDEX[name]]
 
 
 # ---------------------------------------------------------------------------------------------- dispatch
@@ -495,7 +537,7 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     arg = jnp.asarray(args, jnp.int32)[0]
     t = jnp.where(jnp.asarray(tb.retarget)[row] & (arg == state.held) & (arg >= 0) & (state.agent_near >= 0),
                   state.agent_near, arg)
-    oks_all = _all_checks(state, st, t, arg)                                       # bool[NC]
+    oks_all = _all_checks(state, st, t, arg, jnp.asarray(tb.effect)[row, 2])      # bool[NC]
     idx = jnp.asarray(tb.checks)[row]                                              # int32[K]
     oks = jnp.where(idx >= 0, oks_all[jnp.clip(idx, 0)], True)                     # bool[K]
     ok = jnp.all(oks)

@@ -49,6 +49,12 @@ CHECKS: dict[str, tuple[int, str]] = {
     "particle_source": (F.TARGET_LACKS_ABILITY, "the target is a particle source"),
     "fillable": (F.TARGET_LACKS_ABILITY, "the target is fillable"),
     "heat_source": (F.TARGET_LACKS_ABILITY, "the target is a heat source"),
+    "coverable": (F.TARGET_LACKS_ABILITY, "the target can be covered by particles (not a substance, not the agent)"),
+    "has_particles": (F.NO_PARTICLES, "WIPE: some system covers the target; SOAK_UNDER: the source produces one "
+                                      "now; SOAK_INSIDE: the container contains / is filled with one"),
+    "tool_supports": (F.TOOL_CANNOT_REMOVE, "the held tool can remove one of those systems (bddl particleRemover)"),
+    "tool_ready": (F.TOOL_NOT_READY, "...in its current state: toggled on / saturated with a cleaner as bddl "
+                                     "requires, and not saturated with that system already"),
 }
 
 #: effect name -> what it does to the state
@@ -72,8 +78,9 @@ EFFECTS: dict[str, str] = {
     "toggle_on": "toggled_on(target) (no-op if already on)",
     "toggle_off": "not toggled_on(target) (no-op if already off)",
     "cut": "sliced(target)",
-    "wipe": "covered(target, *) cleared",
-    "soak": "saturated(held, target)",
+    "wipe": "covered(target, s) cleared for every system s the tool removes now",
+    "soak_under": "saturated(held, s) for every system s the source produces that the tool takes up now",
+    "soak_inside": "saturated(held, s) for every system s in the container that the tool takes up now",
 }
 
 
@@ -105,6 +112,11 @@ def _c(*names: str, release_after: str | None = None) -> tuple[tuple[str, str], 
 
 
 _OBJ = ("has_argument", "resolved")
+# OmniGibson's _wipe / _soak_under / _soak_inside checks, in their order
+_PARTICLE_TOOL = ("tool_remover", "tool_supports", "tool_ready")
+_WIPE = ("holding", "coverable", "has_particles", *_PARTICLE_TOOL)
+_SOAK_UNDER = ("holding", "particle_source", "has_particles", *_PARTICLE_TOOL)
+_SOAK_INSIDE = ("holding", "fillable", "has_particles", *_PARTICLE_TOOL)
 _UNKNOWN = Semantics(_c("known"), "none", note="fails when ticked (the thesis' executor parses it, the bridge raises)")
 _GHOST = Semantics(_c("implemented"), "none", note="declared in PAL v1 but 'not yet implemented' / unknown to the bridge")
 
@@ -124,9 +136,9 @@ _OG = {
     "TOGGLE_ON": Semantics(_c(*_OBJ, "hand_free", "toggleable"), "toggle_on"),
     "TOGGLE_OFF": Semantics(_c(*_OBJ, "hand_free", "toggleable"), "toggle_off"),
     "CUT": Semantics(_c(*_OBJ, "holding", "tool_slicer", "sliceable"), "cut"),
-    "WIPE": Semantics(_c(*_OBJ, "holding", "tool_remover"), "wipe"),
-    "SOAK_UNDER": Semantics(_c(*_OBJ, "holding", "tool_remover", "particle_source"), "soak"),
-    "SOAK_INSIDE": Semantics(_c(*_OBJ, "holding", "tool_remover", "fillable"), "soak"),
+    "WIPE": Semantics(_c(*_OBJ, *_WIPE), "wipe", note="OG _wipe: no navigation, no distance check"),
+    "SOAK_UNDER": Semantics(_c(*_OBJ, *_SOAK_UNDER), "soak_under"),
+    "SOAK_INSIDE": Semantics(_c(*_OBJ, *_SOAK_INSIDE), "soak_inside"),
     "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source"), "place_near_heat", on_noise="release"),
     "PLACE_UNDER": _UNKNOWN,
 }
@@ -146,9 +158,10 @@ _STRICT = {
     "TOGGLE_ON": Semantics(_c(*_OBJ, "hand_free", "toggleable", "near"), "toggle_on", note="must be near"),
     "TOGGLE_OFF": Semantics(_c(*_OBJ, "hand_free", "toggleable", "near"), "toggle_off", note="must be near"),
     "CUT": Semantics(_c(*_OBJ, "holding", "tool_slicer", "sliceable", "near"), "cut"),
-    "WIPE": Semantics(_c(*_OBJ, "holding", "tool_remover", "near"), "wipe"),
-    "SOAK_UNDER": Semantics(_c(*_OBJ, "holding", "tool_remover", "particle_source", "near"), "soak"),
-    "SOAK_INSIDE": Semantics(_c(*_OBJ, "holding", "tool_remover", "fillable", "near"), "soak"),
+    "WIPE": Semantics(_c(*_OBJ, *_WIPE, "near"), "wipe"),
+    "SOAK_UNDER": Semantics(_c(*_OBJ, *_SOAK_UNDER, "near"), "soak_under"),
+    "SOAK_INSIDE": Semantics(_c(*_OBJ, *_SOAK_INSIDE, "target_open", "near"), "soak_inside",
+                             note="an openable container must be open"),
     "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source", "near"), "place_near_heat"),
 }
 

@@ -27,6 +27,7 @@ import numpy as np
 from bt_compile import library
 from bt_compile import status as S
 from mjx_world import failures as F
+from mjx_world import particles as P
 from mjx_world import profiles
 from mjx_world.bddl_io import And, Atom, Const, Imply, Not, Or, Pairs, Quant
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
@@ -37,6 +38,7 @@ from mjx_world.state import NO_OBJECT, WorldState
 _INSIDE, _ONTOP, _NEXTTO, _UNDER, _TOUCHING = (BINARY_SLOT[p] for p in ("inside", "ontop", "nextto", "under",
                                                                         "touching"))
 _COVERED, _SATURATED = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
+_CONTAINS, _FILLED, _INSOURCE = BINARY_SLOT["contains"], BINARY_SLOT["filled"], BINARY_SLOT["insource"]
 _OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "toggled_on", "sliced"))
 #: an object's support relations (cleared when it is picked up or placed elsewhere); nextto/touching are
 #: symmetric, so they are also cleared where the object is the second argument
@@ -73,7 +75,8 @@ _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
     "toggle_off": (False, False, "unary", (_TOGGLED, False)),
     "cut": (False, False, "unary", (_SLICED, True)),
     "wipe": (False, False, "wipe", None),
-    "soak": (False, False, "soak", None),
+    "soak_under": (False, False, "soak", None),
+    "soak_inside": (False, False, "soak", None),
 }
 assert set(_EFFECTS) == set(profiles.EFFECTS), "reference world: an effect of profiles.EFFECTS is not implemented"
 
@@ -100,6 +103,9 @@ class ReferenceWorld:
         self._slicer, self._sliceable = np.asarray(st.slicer, bool), np.asarray(st.sliceable, bool)
         self._remover, self._source = np.asarray(st.particle_remover, bool), np.asarray(st.particle_source, bool)
         self._fillable, self._heat = np.asarray(st.fillable, bool), np.asarray(st.heat_source, bool)
+        self._pt = type(st.particles)(*(np.asarray(a, bool) for a in (
+            st.particles.coverable, st.particles.support, st.particles.needs_toggle, st.particles.needs_sat,
+            st.particles.sat_with, st.particles.makes, st.particles.makes_needs_toggle)))
         self._rows = {p: profiles.semantics(profile, p) for p in PRIMITIVES}
         self._noise = noise.table() if noise.active else None
         self._rng = rng if rng is not None else np.random.default_rng(0)
@@ -187,7 +193,7 @@ class ReferenceWorld:
         if row.retarget_held and arg == self.held and arg >= 0 and self.agent_near >= 0:
             t = self.agent_near   # the bridge: "place X" on the held X means "place at the last target"
         for check, on_fail in row.checks:
-            if not self._check(check, t, arg):
+            if not self._check(check, t, arg, row.effect):
                 if on_fail == "release":
                     self._release()
                 return S.FAILURE, profiles.CHECKS[check][0]
@@ -206,8 +212,32 @@ class ReferenceWorld:
         closed = self._openable & ~self.unary[_OPEN] & self.present
         return bool(np.any(self.binary[_INSIDE, t] & closed))
 
-    def _check(self, check: str, t: int, arg: int) -> bool:
-        """Does precondition ``check`` (profiles.CHECKS) hold for target ``t`` (raw argument ``arg``)?"""
+    def _particles(self, t: int, effect: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(candidates, supported, removable) systems of a particle effect at ``t`` with the held tool:
+        WIPE looks at what covers ``t``, SOAK_UNDER at what the source ``t`` produces now, SOAK_INSIDE at what
+        the container ``t`` contains or is filled with."""
+        none = np.zeros(self.capacity, bool)
+        if not self._valid(t):
+            return none, none, none
+        pt = self._pt
+        if effect == "soak_under":
+            cand = P.produced(pt.makes[t], pt.makes_needs_toggle[t], bool(self.unary[_TOGGLED, t]),
+                              self.binary[_INSOURCE, t])
+        elif effect == "soak_inside":
+            cand = self.binary[_CONTAINS, t] | self.binary[_FILLED, t]
+        else:
+            cand = self.binary[_COVERED, t].copy()
+        cand = cand & self.present
+        h = self.held
+        if h < 0:
+            return cand, none, none
+        rem = P.removable(np, pt.support[h], pt.needs_toggle[h], pt.needs_sat[h], pt.sat_with[h],
+                          bool(self.unary[_TOGGLED, h]), self.binary[_SATURATED, h], cand)
+        return cand, cand & pt.support[h], rem
+
+    def _check(self, check: str, t: int, arg: int, effect: str = "none") -> bool:
+        """Does precondition ``check`` (profiles.CHECKS) hold for target ``t`` (raw argument ``arg``) in a row
+        whose effect is ``effect``?"""
         h = self.held
         if check in ("known", "implemented"):
             return False
@@ -247,6 +277,11 @@ class ReferenceWorld:
             return self._has(self._fillable, t)
         if check == "heat_source":
             return self._has(self._heat, t)
+        if check == "coverable":
+            return self._has(self._pt.coverable, t)
+        if check in ("has_particles", "tool_supports", "tool_ready"):
+            sets = self._particles(t, effect)
+            return bool(sets[("has_particles", "tool_supports", "tool_ready").index(check)].any())
         raise KeyError(f"reference world: check {check!r} of profiles.CHECKS is not implemented")
 
     # ------------------------------------------------------------------------------------------ effects
@@ -268,9 +303,9 @@ class ReferenceWorld:
             if slot == _OPEN:
                 self.unary[_CLOSED, t] = not value
         elif op == "wipe":
-            self.binary[_COVERED, t, :] = False
+            self.binary[_COVERED, t] &= ~self._particles(t, effect)[2]
         elif op == "soak":
-            self.binary[_SATURATED, self.held, t] = True
+            self.binary[_SATURATED, self.held] |= self._particles(t, effect)[2]
 
     def _move(self, a: int, new_pos, carried: np.ndarray) -> None:
         """``a`` to ``new_pos``; the ``carried`` objects keep their offset to it."""

@@ -45,7 +45,8 @@ def test_issue_targets_reached(rep):
 
 def test_runnable_is_consistent_with_bddl_goals(rep):
     """Recount from bddl's raw parse: an activity is runnable iff its goal atoms (with polarity) are all
-    producible by the primitive set."""
+    producible by the primitive set, and (for cleaning / soaking goals) its own objects include a tool and
+    cleaner that can do it."""
     runnable = set(rep["runnable_activities"])
 
     def atoms(e, pol, out):
@@ -74,9 +75,13 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
         need = set()
         for g in Conditions(a, 0, "omnigibson").parsed_goal_conditions:
             atoms(g, True, need)
-        if (need <= coverage.CHANGEABLE) != (a in runnable):
+        particle_only = all(r.startswith(("no tool of the task", "nothing of the task"))
+                            for r in rep["kept_out"].get(a, ()))
+        if (need <= coverage.CHANGEABLE) != (a in runnable) and not (a not in runnable and particle_only):
             mismatch.append(a)
     assert not mismatch
+    tool_less = [a for a, r in rep["kept_out"].items() if any(x.startswith("no tool of the task") for x in r)]
+    assert tool_less and all(("covered", False) in coverage.goal_needs(load_task(a)) for a in tool_less)
 
 
 def test_reasons_name_the_blocking_state():
@@ -93,9 +98,20 @@ def test_reasons_name_the_blocking_state():
 def test_negative_goal_needs_the_inverse_primitive():
     t = load_task("carrying_in_groceries")
     assert ("open", False) in coverage.goal_needs(t) and ("inside", True) in coverage.goal_needs(t)
-    cleaning = next(a for a in sorted(get_all_activities())
-                    if ("covered", False) in coverage.goal_needs(load_task(a)))
-    assert "no primitive makes not covered" in coverage.classify(cleaning).reasons
+    drying = next(a for a in sorted(get_all_activities())
+                  if ("saturated", False) in coverage.goal_needs(load_task(a)))
+    assert "no primitive makes not saturated" in coverage.classify(drying).reasons
+
+
+def test_cleaning_needs_a_tool_and_cleaner_of_the_task():
+    """WIPE / SOAK_* make cleaning goals runnable when the task's objects can do it (bddl's particleRemover
+    parameters): a sponge and a detergent bottle clean a stained tent; a glass pipe's stain needs a rag soaked
+    in rubbing alcohol, which only comes from an atomizer (a particle applier: no symbolic primitive soaks
+    from it)."""
+    assert coverage.classify("clean_a_dirty_tent").runnable
+    v = coverage.classify("clean_a_glass_pipe")
+    assert not v.runnable and v.reasons == ("no tool of the task removes stain.n.01",)
+    assert coverage.particle_reasons(load_task("clean_a_computer_monitor")) == []
 
 
 def test_classify_traces_the_goal():

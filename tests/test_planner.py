@@ -170,7 +170,10 @@ def test_planner_solves_every_thesis15_task_on_the_canonical_instance(thesis_pla
 
 
 #: runnable (mjx_world.coverage) activities outside the thesis, with containers, toggles and doors
-NON_THESIS = ("collecting_berries", "installing_a_printer", "lighting_fireplace", "opening_doors")
+NON_THESIS = ("collecting_berries", "installing_a_printer", "lighting_fireplace", "opening_doors",
+              # cleaning (WIPE / SOAK_*): soak the sponge in the detergent bottle first; wipe a crumb, soak the
+              # rag in liquid soap, wipe the stain; switch the vacuum on before taking it
+              "clean_a_dirty_tent", "clean_a_baking_stone", "clean_a_rug")
 
 
 @pytest.mark.parametrize("activity", NON_THESIS)

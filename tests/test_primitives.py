@@ -19,25 +19,34 @@ from mjx_world import profiles
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.primitives import (APPROACH_M, PRIMITIVE_ID, PRIMITIVES, NoiseConfig, compile_tables, make_statics,
                                   make_step, step_with)
+from mjx_world.particles import particle_tables
 from mjx_world.state import empty_state
 
-FLOOR, TABLE, APPLE, FRIDGE, RADIO, CUP, KNIFE, TRAY, SPONGE, SINK, STOVE, BUCKET, ABSENT = range(13)
-O = 16
+(FLOOR, TABLE, APPLE, FRIDGE, RADIO, CUP, KNIFE, TRAY, SPONGE, SINK, STOVE, BUCKET, DUST, WATER, STAIN, DETERGENT,
+ VACUUM, ABSENT) = range(18)
+O = 24
+#: the slots' synsets: the particle tables (what the sponge / vacuum can remove, what the sink produces) come from
+#: bddl's ability parameters through mjx_world.particles, as for a loaded task
+SYNSETS = ("floor.n.01", "table.n.02", "apple.n.01", "electric_refrigerator.n.01", "radio_receiver.n.01", "cup.n.01",
+           "carving_knife.n.01", "tray.n.01", "sponge.n.01", "sink.n.01", "stove.n.01", "bucket.n.01", "dust.n.01",
+           "water.n.06", "stain.n.01", "detergent.n.02", "vacuum.n.04")
+SUBSTANCES = (DUST, WATER, STAIN, DETERGENT)
 KEY = jax.random.PRNGKey(0)
 PROFILES = ("omnigibson", "strict")
 
 
 def world():
     """A kitchen: apple and tray on the table, cup inside the closed fridge, knife and sponge on the floor, a
-    sink, a stove and a bucket; the table is covered with (a stand-in substance) CUP. The agent stands 5 m away
-    on the floor. Slot ABSENT (and the padding) is not present."""
+    sink, a stove, a bucket holding detergent, and a vacuum; the table is covered with dust, the tray with a
+    stain. The agent stands 5 m away on the floor. Slot ABSENT (and the padding) is not present."""
     s = empty_state(O)
     present = np.zeros(O, bool)
     present[:ABSENT] = True
     b = np.zeros(s.binary.shape, bool)
     for a, rel, c in ((APPLE, "ontop", TABLE), (TRAY, "ontop", TABLE), (CUP, "inside", FRIDGE), (KNIFE, "ontop", FLOOR),
                       (TABLE, "ontop", FLOOR), (FRIDGE, "ontop", FLOOR), (RADIO, "ontop", TABLE), (SPONGE, "ontop", FLOOR),
-                      (TABLE, "covered", CUP)):
+                      (TABLE, "covered", DUST), (TRAY, "covered", STAIN), (BUCKET, "contains", DETERGENT),
+                      (VACUUM, "ontop", FLOOR)):
         b[BINARY_SLOT[rel], a, c] = True
     pose = np.zeros((O, 3), np.float32)
     pose[:ABSENT, 0] = np.arange(ABSENT) * 0.5 + 5.0
@@ -48,9 +57,11 @@ def world():
                      agent_room=jnp.asarray(0, jnp.int32))
 
 
-STATICS = make_statics(O, openable=[FRIDGE], toggleable=[RADIO], fixed=[FLOOR, TABLE, FRIDGE, SINK, STOVE],
-                       floor=[FLOOR], slicer=[KNIFE], sliceable=[APPLE], particle_remover=[SPONGE],
-                       particle_source=[SINK], fillable=[BUCKET], heat_source=[STOVE])
+_SUB_MASK = np.isin(np.arange(len(SYNSETS)), SUBSTANCES)
+STATICS = make_statics(O, openable=[FRIDGE], toggleable=[RADIO, SINK, VACUUM], fixed=[FLOOR, TABLE, FRIDGE, SINK, STOVE],
+                       floor=[FLOOR], slicer=[KNIFE], sliceable=[APPLE], particle_remover=[SPONGE, VACUUM],
+                       particle_source=[SINK], fillable=[BUCKET], heat_source=[STOVE],
+                       particles=particle_tables(SYNSETS, _SUB_MASK, np.zeros(len(SYNSETS), bool), O))
 TABLES = {p: compile_tables(p) for p in PROFILES}
 NO_NOISE_P = NoiseConfig().table()
 #: One compiled step for every profile and noise setting: the tables are arguments, as in the episode runner.
@@ -268,27 +279,82 @@ def test_cut_needs_a_slicer_and_a_sliceable_target(profile):
     assert bool(s.unary[UNARY_SLOT["sliced"], APPLE])
 
 
+def test_particle_tables_come_from_bddl():
+    pt = STATICS.particles
+    assert pt.support[SPONGE, DUST] and pt.support[SPONGE, STAIN] and pt.support[SPONGE, WATER]
+    assert not pt.needs_sat[SPONGE, DUST] and pt.needs_sat[SPONGE, STAIN] and pt.sat_with[SPONGE, STAIN, DETERGENT]
+    assert not pt.sat_with[SPONGE, STAIN, WATER]                      # water alone does not lift a stain
+    assert pt.support[VACUUM, DUST] and pt.needs_toggle[VACUUM, DUST] and not pt.support[VACUUM, WATER]
+    assert pt.makes[SINK, WATER] and pt.makes_needs_toggle[SINK, WATER] and not pt.makes[SINK, DUST]
+    assert pt.coverable[TABLE] and not pt.coverable[DUST] and not pt.support[APPLE].any()
+
+
 @pytest.mark.parametrize("profile", PROFILES)
-@pytest.mark.parametrize("name,target,wrong", [("WIPE", TABLE, None), ("SOAK_UNDER", SINK, BUCKET),
+@pytest.mark.parametrize("name,target,wrong", [("WIPE", TABLE, DUST), ("SOAK_UNDER", SINK, BUCKET),
                                                ("SOAK_INSIDE", BUCKET, SINK)])
 def test_wipe_and_soak_need_a_particle_remover(profile, name, target, wrong):
+    """OmniGibson's order: a held object, the target's ability, particles there, a remover, one it supports."""
     s, st, c = act(world(), name, target, profile)
     assert (st, F.name(c)) == (S.FAILURE, "hand_empty")
-    s, st, c = act(run(world(), [("GRASP", APPLE)], profile), name, target, profile)
+    prep = [("NAVIGATE_TO", SINK), ("TOGGLE_ON", SINK)] if name == "SOAK_UNDER" else []   # water only when on
+    s, st, c = act(run(world(), prep + [("GRASP", APPLE)], profile), name, target, profile)
     assert (st, F.name(c)) == (S.FAILURE, "tool_required")
-    held = run(world(), [("GRASP", SPONGE)], profile)
-    if wrong is not None:
-        s, st, c = act(run(held, [("NAVIGATE_TO", wrong)], profile), name, wrong, profile)
-        assert (st, F.name(c)) == (S.FAILURE, "target_lacks_ability")
+    held = run(world(), [("NAVIGATE_TO", SINK), ("TOGGLE_ON", SINK), ("GRASP", SPONGE)], profile)
+    s, st, c = act(run(held, [("NAVIGATE_TO", wrong)], profile), name, wrong, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "target_lacks_ability")
     s, st, c = act(held, name, target, profile)                 # never navigated to the target
     if profile == "strict":
         assert (st, F.name(c)) == (S.FAILURE, "not_reachable")
         held = run(held, [("NAVIGATE_TO", target)], profile)
     s = run(held, [(name, target)], profile)
     if name == "WIPE":
-        assert not rel(s, "covered", TABLE, CUP) and rel(world(), "covered", TABLE, CUP)
+        assert not rel(s, "covered", TABLE, DUST) and rel(world(), "covered", TABLE, DUST)
+        assert not rel(s, "saturated", SPONGE, DUST)             # OG's _wipe does not soak the tool
+    elif name == "SOAK_UNDER":
+        assert rel(s, "saturated", SPONGE, WATER) and not rel(s, "saturated", SPONGE, SINK)
     else:
-        assert rel(s, "saturated", SPONGE, target)
+        assert rel(s, "saturated", SPONGE, DETERGENT) and rel(s, "contains", BUCKET, DETERGENT)
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_particles_need_to_be_there(profile):
+    held = run(world(), [("GRASP", SPONGE), ("NAVIGATE_TO", SINK)], profile)
+    for name, target in (("WIPE", APPLE), ("SOAK_UNDER", SINK)):      # apple is clean; the sink is off
+        s = run(held, [("NAVIGATE_TO", target)], profile)
+        s, st, c = act(s, name, target, profile)
+        assert (st, F.name(c)) == (S.FAILURE, "no_particles"), name
+    empty = run(world(), [("GRASP", BUCKET)], profile)                   # pour nothing: a bucket holding nothing
+    s, st, c = act(empty.replace(binary=empty.binary.at[BINARY_SLOT["contains"], BUCKET, DETERGENT].set(False)),
+                   "RELEASE", -1, profile)
+    s = run(s, [("GRASP", SPONGE), ("NAVIGATE_TO", BUCKET)], profile)
+    s, st, c = act(s, "SOAK_INSIDE", BUCKET, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "no_particles")
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_stain_needs_a_cleaner_and_vacuum_needs_power(profile):
+    """bddl: a sponge lifts a stain only saturated with a cleaner (detergent, ...), never with water alone; a
+    vacuum removes dust only when toggled on, and never water."""
+    sponge = run(world(), [("NAVIGATE_TO", TRAY), ("GRASP", SPONGE), ("NAVIGATE_TO", TRAY)], profile)
+    s, st, c = act(sponge, "WIPE", TRAY, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "tool_not_ready")
+    wet = run(sponge, [("NAVIGATE_TO", SINK), ("RELEASE", -1), ("TOGGLE_ON", SINK), ("GRASP", SPONGE),
+                       ("NAVIGATE_TO", SINK), ("SOAK_UNDER", SINK), ("NAVIGATE_TO", TRAY)], profile)
+    s, st, c = act(wet, "WIPE", TRAY, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "tool_not_ready") and rel(wet, "saturated", SPONGE, WATER)
+    soapy = run(sponge, [("NAVIGATE_TO", BUCKET), ("SOAK_INSIDE", BUCKET), ("NAVIGATE_TO", TRAY), ("WIPE", TRAY)],
+                profile)
+    assert not rel(soapy, "covered", TRAY, STAIN) and rel(soapy, "saturated", SPONGE, DETERGENT)
+    s, st, c = act(run(soapy, [("NAVIGATE_TO", BUCKET)], profile), "SOAK_INSIDE", BUCKET, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "tool_not_ready")          # already saturated with detergent
+    vac = run(world(), [("NAVIGATE_TO", VACUUM), ("GRASP", VACUUM), ("NAVIGATE_TO", TABLE)], profile)
+    s, st, c = act(vac, "WIPE", TABLE, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "tool_not_ready")          # off
+    s, st, c = act(run(world(), [("GRASP", VACUUM), ("NAVIGATE_TO", TRAY)], profile), "WIPE", TRAY, profile)
+    assert (st, F.name(c)) == (S.FAILURE, "tool_cannot_remove")      # a vacuum never lifts a stain
+    on = vac.replace(unary=vac.unary.at[UNARY_SLOT["toggled_on"], VACUUM].set(True))
+    s = run(on, [("WIPE", TABLE)], profile)
+    assert not rel(s, "covered", TABLE, DUST)
 
 
 @pytest.mark.parametrize("profile", PROFILES)

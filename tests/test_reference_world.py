@@ -24,7 +24,8 @@ from mjx_world.reference import ReferenceWorld
 from mjx_world.state import WorldState
 from mjx_world.task import load_task
 
-ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "setting_mousetraps")
+ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "setting_mousetraps",
+              "clean_a_baking_stone")     # the last one: WIPE / SOAK_* on real particle systems
 CAPACITY = 32          # every activity is padded to it (absent slots), so one compiled program serves all
 SEQUENCES = 24         # random action sequences per (activity, configuration)
 STEPS = 64
@@ -59,8 +60,10 @@ def padded_state(state: WorldState, capacity: int) -> WorldState:
 def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
     """The task's fixedness/agent/floor with random ability masks (each ability on a third of the slots)."""
     abilities = {f: rng.random(capacity) < 1 / 3 for f in WorldStatics.__dataclass_fields__
-                 if f not in ("fixed", "agent", "floor")}
-    return base.replace(**abilities)
+                 if f not in ("fixed", "agent", "floor", "particles")}
+    # particle tables: random tool/system abilities, so every particle check passes and fails somewhere
+    parts = jax.tree_util.tree_map(lambda a: rng.random(np.shape(a)) < 1 / 3, base.particles)
+    return base.replace(**abilities, particles=parts)
 
 
 def random_argument(rng, world: ReferenceWorld) -> int:
@@ -92,7 +95,27 @@ def random_primitive(rng) -> int:
     return -1
 
 
-def reference_rollout(world: ReferenceWorld, rng, steps: int):
+_PARTICLE_ROWS = {"WIPE": ("covered",), "SOAK_INSIDE": ("contains", "filled"), "SOAK_UNDER": ("insource",)}
+
+
+def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
+    """A particle-directed action, so that WIPE / SOAK_* also get past their first checks: grasp a particle
+    remover, or a particle primitive on an object that has particles of its kind (None if there is none)."""
+    from mjx_world.predicates import BINARY_SLOT
+    removers = np.flatnonzero(np.asarray(st.particle_remover) & world.present)
+    if rng.random() < 0.35 and removers.size:
+        return PRIMITIVES.index("GRASP"), int(rng.choice(removers))
+    name = ("WIPE", "SOAK_INSIDE", "SOAK_UNDER")[rng.integers(3)]
+    has = np.zeros(world.capacity, bool)
+    for rel in _PARTICLE_ROWS[name]:
+        has |= world.binary[BINARY_SLOT[rel]].any(axis=1)
+    if name == "SOAK_UNDER":
+        has |= np.asarray(st.particles.makes).any(axis=1)
+    cands = np.flatnonzero(has & world.present)
+    return (PRIMITIVES.index(name), int(rng.choice(cands))) if cands.size else None
+
+
+def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics):
     """Drive the reference world with random actions chosen from its own state; after each step also query a
     random condition. Returns the actions (the JAX world replays them) and the per-step outcomes."""
     prims, args, cids, cargs = [], [], [], []
@@ -100,6 +123,9 @@ def reference_rollout(world: ReferenceWorld, rng, steps: int):
     for _ in range(steps):
         p = random_primitive(rng)
         a = (random_argument(rng, world), random_argument(rng, world) if rng.random() < 0.3 else -1)
+        guided = particle_action(rng, world, st) if rng.random() < 0.15 else None
+        if guided is not None:
+            p, a = guided[0], (guided[1], -1)
         status, code = world.step(p, a)
         c = int(rng.integers(len(library.CONDITIONS)))
         ca = (random_argument(rng, world), random_argument(rng, world) if rng.random() < 0.5 else -1)
@@ -171,7 +197,7 @@ def rollouts():
             rng = np.random.default_rng(1000 * ai + ci)
             st = random_statics(rng, CAPACITY, base) if random_masks else base
             worlds = [ReferenceWorld(task, profile, s, noise=noise, statics=st) for s in states]
-            runs = [reference_rollout(w, rng, STEPS) for w in worlds]
+            runs = [reference_rollout(w, rng, STEPS, st) for w in worlds]
             actions = tuple(np.stack(x) for x in zip(*(r[0] for r in runs)))
             ref = {k: np.stack([r[1][k] for r in runs]) for k in runs[0][1]}
             keys = jax.random.split(jax.random.PRNGKey(ci), SEQUENCES * STEPS).reshape(SEQUENCES, STEPS, -1)
@@ -222,7 +248,8 @@ def test_the_random_sequences_reach_the_whole_table(rollouts):
     assert {F.name(c) for c in codes} >= {
         "none", "hand_full", "hand_empty", "not_openable", "not_toggleable", "container_closed", "object_unknown",
         "not_reachable", "holding_blocks_action", "unknown_primitive", "not_implemented", "missing_argument",
-        "not_graspable", "noise", "placement_failed", "tool_required", "target_lacks_ability"}
+        "not_graspable", "noise", "placement_failed", "tool_required", "target_lacks_ability", "no_particles",
+        "tool_cannot_remove", "tool_not_ready"}
 
 
 def test_reference_world_reset_copies_and_restarts():

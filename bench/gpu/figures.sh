@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# One device call that produces every GPU figure the README quotes (see README "GPU figures").
+# Usage: bench/gpu/figures.sh [world|vlm|all]. Run from the repository root on a CUDA machine with .wheels-gpu carried (README: how to build it).
+# Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
+set -u
+OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
+python3 -m pip install -q --no-deps --no-compile .wheels-gpu/*.whl >"$OUT/pip.log" 2>&1 || echo "pip failed (see pip.log)"
+export PYTHONPATH=$PWD:$PWD/.wheels-gpu/site HF_HUB_OFFLINE=1 BTBATCH_JAX_CACHE=off PYTHONUNBUFFERED=1
+step() { local name=$1 lim=$2; shift 2; echo "== $name"; local t0=$(date +%s)
+  timeout "$lim" "$@" >"$OUT/$name.out" 2>"$OUT/$name.err"; local rc=$?
+  echo "   rc=$rc $(( $(date +%s) - t0 ))s"; tail -c 600 "$OUT/$name.out"; [ $rc -ne 0 ] && tail -c 1500 "$OUT/$name.err"; }
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+part=${1:-all}
+if [ "$part" = world ] || [ "$part" = all ]; then
+step throughput4k 200 python3 -m bench.throughput --json --instances 4096
+step throughput_scale 150 python3 -m bench.throughput --json --sweep-instances 1024,4096,16384,65536 --no-baselines --repeats 3
+step btbench 90 python3 -m bt_compile.bench --instances 4096
+step sweep 120 python3 -m bench.sweep --model qwen --k 3
+fi
+if [ "$part" = vlm ] || [ "$part" = all ]; then
+for f in qwen gemma smolvlm; do
+  step tiny_$f 60 python3 -m vlm.tiny --family $f --out /tmp/t_$f
+  step samp4_$f 60 python3 -m vlm.bench_sampling --family $f --weights /tmp/t_$f --quant 4bit --k 8
+  step sampbf_$f 60 python3 -m vlm.bench_sampling --family $f --weights /tmp/t_$f --quant bf16 --k 8
+done
+step pytest_gpu 150 python3 -m pytest -q -p no:cacheprovider tests/test_vlm_gpu.py
+fi

@@ -1,0 +1,103 @@
+"""Particle systems (dust, stains, water, ...) for WIPE, SOAK_UNDER and SOAK_INSIDE, as OmniGibson models them.
+
+BEHAVIOR-1K has no per-particle state in its symbolic layer: a system is an object slot (``dust.n.01_1``) and
+the relations ``covered(obj, system)``, ``saturated(tool, system)``, ``contains``/``filled(container, system)``
+say where it is. What a tool can do with a system comes from bddl's ability parameters
+(:func:`mjx_world.knowledge.remover_requirement` / :func:`~mjx_world.knowledge.source_requirement`); this module
+turns them into fixed-shape tables over a task's slots, and :func:`removable` evaluates OmniGibson's
+``ParticleRemover.check_conditions_for_system`` on them:
+
+* ``support[tool, s]``: the tool can ever remove ``s`` (OmniGibson's ``supports_system``: the system is in its
+  conditions, or the tool's default for that kind of substance is not "never");
+* ``needs_toggle[tool, s]``: it must be toggled on (a vacuum);
+* ``needs_sat[tool, s]`` / ``sat_with[tool, s, k]``: it must be saturated with one of the systems ``k`` (a rag
+  needs detergent, vinegar, ... for a stain);
+* and, always, the tool must not be saturated with ``s`` already (OmniGibson's limit condition).
+
+``makes[src, s]`` / ``makes_needs_toggle[src, s]``: a particle source (a sink) produces ``s`` (water), when
+toggled on. ``coverable[o]``: ``o`` can be covered (any object that is not a substance or the agent).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from bt_compile.pytree import pytree_dataclass
+from mjx_world import knowledge
+
+TABLE_NAMES = ("coverable", "support", "needs_toggle", "needs_sat", "sat_with", "makes", "makes_needs_toggle")
+
+
+@pytree_dataclass
+class ParticleStatics:
+    """The tables of :func:`particle_tables` as a pytree (part of ``primitives.WorldStatics``)."""
+
+    coverable: np.ndarray           # bool[O]
+    support: np.ndarray             # bool[O, O]     tool x system
+    needs_toggle: np.ndarray        # bool[O, O]
+    needs_sat: np.ndarray           # bool[O, O]
+    sat_with: np.ndarray            # bool[O, O, O]  tool x system x saturating system
+    makes: np.ndarray               # bool[O, O]     source x system
+    makes_needs_toggle: np.ndarray  # bool[O, O]
+
+
+def empty_tables(capacity: int) -> ParticleStatics:
+    """No particle abilities anywhere (hand-built worlds)."""
+    o = int(capacity)
+    return ParticleStatics(np.zeros(o, bool), *(np.zeros((o, o), bool) for _ in range(3)), np.zeros((o, o, o), bool),
+                           np.zeros((o, o), bool), np.zeros((o, o), bool))
+
+
+def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleStatics:
+    """The particle tables of a task's slots (``synsets[i]``, "" for padding), as numpy arrays of ``capacity``."""
+    o = int(capacity)
+    syn = list(synsets)[:o] + [""] * max(0, o - len(synsets))
+    sub = np.zeros(o, bool)
+    sub[: len(is_substance)] = np.asarray(is_substance, bool)[:o]
+    agent = np.zeros(o, bool)
+    agent[: len(is_agent)] = np.asarray(is_agent, bool)[:o]
+    systems = [i for i in range(o) if sub[i] and syn[i]]
+    out = {
+        "coverable": np.array([bool(s) for s in syn], bool) & ~sub & ~agent,
+        "support": np.zeros((o, o), bool), "needs_toggle": np.zeros((o, o), bool),
+        "needs_sat": np.zeros((o, o), bool), "sat_with": np.zeros((o, o, o), bool),
+        "makes": np.zeros((o, o), bool), "makes_needs_toggle": np.zeros((o, o), bool),
+    }
+    removers = [i for i in range(o) if syn[i] and not sub[i] and "particleRemover" in knowledge.abilities(syn[i])]
+    sources = [i for i in range(o) if syn[i] and not sub[i] and "particleSource" in knowledge.abilities(syn[i])]
+    for t in removers:
+        for s in systems:
+            req = knowledge.remover_requirement(syn[t], syn[s])
+            if req is None:
+                continue
+            toggled, sat = req
+            out["support"][t, s] = True
+            out["needs_toggle"][t, s] = toggled
+            out["needs_sat"][t, s] = bool(sat)
+            for k in systems:
+                out["sat_with"][t, s, k] = any(knowledge.is_a(syn[k], alt) for alt in sat)
+    for src in sources:
+        for s in systems:
+            req = knowledge.source_requirement(syn[src], syn[s])
+            if req is not None:
+                out["makes"][src, s] = True
+                out["makes_needs_toggle"][src, s] = req[0]
+    return ParticleStatics(**out)
+
+
+def tables_from_task(task) -> ParticleStatics:
+    return particle_tables(task.synsets, task.is_substance, task.is_agent, task.capacity)
+
+
+def removable(xp, support, needs_toggle, needs_sat, sat_with, tool_toggled, tool_saturated, candidates):
+    """bool[O]: the systems among ``candidates`` (bool[O]) that a tool removes right now, from the tool's rows of
+    the tables (``support[tool]`` ... ``sat_with[tool]``: bool[O] each, ``sat_with`` bool[O, O]), whether it is
+    toggled on (bool) and its row of ``saturated`` (bool[O]). ``xp``: numpy or jax.numpy."""
+    sat_ok = ~needs_sat | xp.any(sat_with & tool_saturated[None, :], axis=-1)
+    return candidates & support & (~needs_toggle | tool_toggled) & sat_ok & ~tool_saturated
+
+
+def produced(makes, makes_needs_toggle, source_toggled, insource_row):
+    """bool[O]: the systems a source produces right now (SOAK_UNDER's candidates), from its rows of ``makes`` /
+    ``makes_needs_toggle``: those its abilities make, or that the state says it is a source of
+    (``insource(source, s)``, ``insource_row``), when the toggle they need is on."""
+    return (makes | insource_row) & (~makes_needs_toggle | source_toggled)
