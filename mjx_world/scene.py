@@ -15,12 +15,22 @@ other rigid object a free body, all with bddl's bounding-box sizes (:mod:`mjx_wo
 * the agent carries the ``robot`` camera (1.5 m high, 35 degrees down, turned to face its target as the
   thesis' R1 base does); ``overview`` looks down on the whole house.
 
+Contact margin: the MJCF's geoms have ``margin`` 1 cm so that MuJoCo C's ``mj_forward`` (``Scene.model``)
+reports near contacts (a pair up to 2 cm apart, with its exact distance) for the host-side geometric checks.
+The stepped model ``Scene.mjx_model`` is :func:`physics_model` of it, with margin 0: in this MuJoCo (4.0.1)
+and MJX (3.17) a contact's ``includemargin`` is the *sum* of its geoms' margins and ``gap`` is not
+subtracted (MJX never reads ``geom_gap``; C's ``mj_forward`` gives the same), so with 1 cm margins every
+contact within 2 cm is active and the solver drives its distance to 2 cm: resting bodies would float 2 cm
+above their supports, and a box-box contact (which MJX only reports once the boxes overlap) would launch
+the upper box. MJX computes every candidate pair's distance whatever the margin, so margin 0 loses it nothing.
+
 Pose convention: ``WorldState.pose[i]`` is the centre of object i's bounding box (world frame, metres,
 z up, floor top at z = 0); objects stay axis aligned. :func:`layout_state` derives such poses from the
 symbolic relations (jittable), :func:`poses_to_data` writes them into ``mjx.Data`` (jittable).
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import math
@@ -77,8 +87,8 @@ class Scene:
     """
     task: object                 # the TaskSpec it was built from
     mjcf_xml: str
-    model: mujoco.MjModel
-    mjx_model: mjx.Model
+    model: mujoco.MjModel        # MuJoCo C model (1 cm geom margins: near contacts for host-side checks)
+    mjx_model: mjx.Model         # the stepped MJX model: physics_model(model) (margins 0)
     body_of_slot: np.ndarray     # int32[O]  body id of each slot (-1: no body: substance / padding)
     slot_kind: np.ndarray        # int32[O]  NONE / FREE / FURNITURE / FLOOR / AGENT
     geom_kind: np.ndarray        # int32[O]  SOLID / HOLLOW / TABLE
@@ -319,7 +329,7 @@ def build_scene(task) -> Scene:
             door_offset[i] = _door_offset(kind[i], ext[i], wall[i])
     agent_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "agent")
     agent_slots = np.flatnonzero(kind == AGENT)
-    mjx_model = mjx.put_model(model)
+    mjx_model = mjx.put_model(physics_model(model))
     return Scene(
         task=task, mjcf_xml=xml, model=model, mjx_model=mjx_model, body_of_slot=body_of_slot, slot_kind=kind,
         geom_kind=gkind, size=ext.astype(np.float32), wall=wall, home=home, room_of_slot=room_of,
@@ -330,6 +340,14 @@ def build_scene(task) -> Scene:
         agent_slot=int(agent_slots[0]) if agent_slots.size else -1,
         agent_mocap=int(model.body_mocapid[agent_body]), data0=mjx.make_data(mjx_model),
     )
+
+
+def physics_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of ``model`` for stepping: every geom's contact margin 0, so contacts act only on touching or
+    overlapping geoms (a margin makes MuJoCo/MJX hold bodies that far off their supports; module docstring)."""
+    phys = copy.copy(model)
+    phys.geom_margin[:] = 0.0
+    return phys
 
 
 def _door_offset(kind: int, ext: np.ndarray, t: float) -> tuple:
@@ -393,7 +411,7 @@ def _mjcf(task, kind, gkind, ext, wall, home, hidden, openable, room_min, room_s
     <map znear="0.02" zfar="3"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
   </visual>
-  <default><geom density="300" friction="1 0.01 0.001" solref="0.01 1" margin="0.01" gap="0.01"/></default>
+  <default><geom density="300" friction="1 0.01 0.001" solref="0.01 1" margin="0.01"/></default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.75 0.82 0.9" rgb2="0.35 0.4 0.5"
              width="64" height="64"/>

@@ -9,7 +9,7 @@ fixed-shape, so ``jax.jit(jax.vmap(...))`` runs many instances at once (:func:`m
 Geometric predicates (axis-aligned boxes of the scene's sizes around the settled centres; rotation ignored):
 
 * ``ontop(a, b)``: a's bottom is within [-PENETRATION_TOL, GAP_TOL] of b's top, their footprints overlap,
-  and MJX reports a contact between them (for a floor: the ground plane, inside the floor's room);
+  and a geom of a touches a geom of b (for a floor: the ground plane, inside the floor's room);
 * ``inside(a, b)``: b is a hollow container and a's centre lies within its box;
 * ``nextto(a, b)``: their footprints are at most ``NEXTTO_GAP`` apart horizontally (and do not overlap),
   with overlapping height ranges;
@@ -17,6 +17,16 @@ Geometric predicates (axis-aligned boxes of the scene's sizes around the settled
   its panel/slab thickness), with a not inside b.
 
 Checked pairs: a is a present, not-held free body; b is a present body (furniture, floor or free); a != b.
+
+Touching (:func:`contacts`): two geoms whose distance is below ``CONTACT_TOL``. MuJoCo C's ``mj_forward``
+reports such contacts with their exact distance (:func:`host_contacts`; the scene's 1 cm margins make it
+report pairs up to 2 cm apart). MJX's contact list is fixed-size (every candidate pair, inactive ones with a
+large ``dist``) and its distances are exact for the ground plane against a box at any distance, but its
+box-box collider (separating axes, then clipping the incident face) keeps only points behind the reference
+face: boxes that are apart, even by 1 mm, get ``dist`` 1 whatever the margin, so a box placed 2 mm above a
+table top has no MJX contact with it. Box-box pairs are therefore judged geometrically from the geoms' world
+poses (:func:`box_gaps`, the largest separation along the 15 separating axes: exact for face-to-face
+contact, a lower bound on the distance otherwise, <= 0 when the boxes overlap).
 """
 from __future__ import annotations
 
@@ -24,6 +34,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 from mujoco import mjx
 
@@ -61,7 +72,8 @@ class GeometricCheck:
 
 
 def contacts(scene: scene_lib.Scene, data: mjx.Data) -> tuple[jax.Array, jax.Array]:
-    """(touching bool[O, O] between slots, on_ground bool[O]) from MJX's contact list of ``data``."""
+    """(touching bool[O, O] between slots, on_ground bool[O]) of the geom poses in ``data``: MJX's contact
+    list (the ground plane, and overlapping boxes) and :func:`box_gaps` for box-box pairs (module docstring)."""
     o = scene.capacity
     con = data._impl.contact
     geom_slot = jnp.asarray(np.append(scene.geom_slot, -1))
@@ -70,12 +82,54 @@ def contacts(scene: scene_lib.Scene, data: mjx.Data) -> tuple[jax.Array, jax.Arr
     s2 = jnp.where(geom_slot[g2] >= 0, geom_slot[g2], o)
     close = con.dist < CONTACT_TOL
     touch = jnp.zeros((o + 1, o + 1), bool).at[s1, s2].max(close)
+    b1, b2 = box_pairs(scene)
+    if b1.size:
+        gap = box_gaps(scene, data.geom_xpos, data.geom_xmat)
+        touch = touch.at[scene.geom_slot[b1], scene.geom_slot[b2]].max(gap < CONTACT_TOL)
     touch = (touch | touch.T)[:o, :o]
     ground = scene.ground_geom
     on_ground = jnp.zeros((o + 1,), bool)
     on_ground = on_ground.at[jnp.where(g1 == ground, s2, o)].max(close)
     on_ground = on_ground.at[jnp.where(g2 == ground, s1, o)].max(close)
     return touch, on_ground[:o]
+
+
+@functools.lru_cache(maxsize=32)
+def box_pairs(scene: scene_lib.Scene) -> tuple[np.ndarray, np.ndarray]:
+    """(geom1 int[P], geom2 int[P]): the box geoms of different slots that can collide (their contype and
+    conaffinity share a bit): the pairs :func:`box_gaps` measures. Static, per scene."""
+    m = scene.model
+    g = np.flatnonzero((m.geom_type == mujoco.mjtGeom.mjGEOM_BOX) & (scene.geom_slot >= 0))
+    i, j = np.triu_indices(g.size, 1)
+    g1, g2 = g[i], g[j]
+    ct, ca = m.geom_contype, m.geom_conaffinity
+    keep = (scene.geom_slot[g1] != scene.geom_slot[g2]) & (((ct[g1] & ca[g2]) | (ct[g2] & ca[g1])) != 0)
+    return g1[keep], g2[keep]
+
+
+def box_gaps(scene: scene_lib.Scene, geom_xpos, geom_xmat) -> jax.Array:
+    """float[P]: separating-axis gap of each :func:`box_pairs` pair at the geom poses ``geom_xpos`` ([G, 3])
+    and ``geom_xmat`` ([G, 3, 3] or [G, 9]): the largest separation of the two boxes' projections over their
+    face normals and edge cross products. Exact for face-to-face contact (an object resting on a top), a
+    lower bound on the distance otherwise; <= 0 when the boxes overlap. Pure, fixed shape."""
+    g1, g2 = box_pairs(scene)
+    half = jnp.asarray(scene.model.geom_size, jnp.float32)
+    pos = jnp.asarray(geom_xpos)
+    rot = jnp.asarray(geom_xmat).reshape(-1, 3, 3)
+    a1, a2 = jnp.swapaxes(rot[g1], 1, 2), jnp.swapaxes(rot[g2], 1, 2)     # [P, 3, 3]: rows are box axes
+    edge = jnp.cross(a1[:, :, None, :], a2[:, None, :, :]).reshape(-1, 9, 3)
+    norm = jnp.linalg.norm(edge, axis=-1)
+    valid = jnp.concatenate([jnp.ones((g1.size, 6), bool), norm > 1e-6], axis=1)   # parallel edges: no axis
+    axes = jnp.concatenate([a1, a2, edge / jnp.maximum(norm, 1e-6)[..., None]], axis=1)   # [P, 15, 3]
+
+    # elementwise products, not matmuls (which may run in reduced precision on accelerators)
+    def radius(a, h):   # half extent of each box's projection on each axis: [P, 15]
+        dots = jnp.sum(axes[:, :, None, :] * a[:, None, :, :], axis=-1)        # [P, 15, 3]
+        return jnp.sum(h[:, None, :] * jnp.abs(dots), axis=-1)
+
+    centre = jnp.abs(jnp.sum(axes * (pos[g2] - pos[g1])[:, None, :], axis=-1))
+    sep = centre - radius(a1, half[g1]) - radius(a2, half[g2])
+    return jnp.max(jnp.where(valid, sep, -jnp.inf), axis=1)
 
 
 def host_contacts(scene: scene_lib.Scene, data) -> tuple[np.ndarray, np.ndarray]:
