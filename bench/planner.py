@@ -46,6 +46,7 @@ import numpy as np
 
 from mjx_world import predicates
 from mjx_world.particles import tables_from_task
+from mjx_world.thermal import tables_from_task as thermal_tables
 from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
 
 VARIANTS = ("plain", "retry", "fallback")
@@ -60,9 +61,11 @@ _PLACE_FOR = {
 #: goal predicate -> further primitives that can change it (target = the atom's object)
 _STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled_on": ("TOGGLE_ON", "TOGGLE_OFF"),
                 "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE",), "saturated": ("SOAK_UNDER", "SOAK_INSIDE"),
-                "hot": ("PLACE_NEAR_HEATING_ELEMENT",), "cooked": ("PLACE_NEAR_HEATING_ELEMENT",)}
+                "hot": ("PLACE_NEAR_HEATING_ELEMENT",), "cooked": ("PLACE_NEAR_HEATING_ELEMENT",),
+                "frozen": ()}
 _NEEDS_HAND_TOOL = frozenset({"CUT", "WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
 _PARTICLE_PREDS = frozenset({"covered", "saturated"})
+_THERMAL_PREDS = frozenset({"hot", "cooked", "frozen"})
 #: binary relations a placement primitive can establish (heuristic cost: grasp + place)
 _PLACEMENT = frozenset({"inside", "ontop", "nextto", "under", "touching", "overlaid", "draped", "attached"})
 
@@ -333,6 +336,13 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         steps_toggle = [("TOGGLE_ON", o) for o in sorted(rel | set(tools)) if toggleable[o]]
     else:
         steps_toggle = []
+    if preds & _THERMAL_PREDS:
+        # heating / cooling happens where a source acts: on its burner or inside it, switched on / closed
+        sources = np.asarray(thermal_tables(task).source) & np.asarray(state.present, bool)
+        rel = rel | {int(o) for o in np.flatnonzero(sources)}
+        places = sorted(set(places) | {"PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEAR_HEATING_ELEMENT"})
+        toggleable = task.abilities.get("toggleable", none)
+        steps_toggle += [(p, o) for o in np.flatnonzero(sources) for p in ("TOGGLE_ON", "TOGGLE_OFF") if toggleable[o]]
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in sorted(rel)]
     steps += [(p, o) for o in sorted(rel) if openable[o] for p in ("OPEN", "CLOSE")]

@@ -47,7 +47,13 @@ PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "SOAK_UNDER": (("saturated", True),),
     "SOAK_INSIDE": (("saturated", True),),
 }
-CHANGEABLE: frozenset[tuple[str, bool]] = frozenset(e for effs in PRIMITIVE_EFFECTS.values() for e in effs)
+#: What the world's transitions change without a primitive of their own (mjx_world.thermal): heat sources and
+#: sinks act on whatever is placed on or in them.
+TRANSITION_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
+    "heat sources and sinks": (("hot", True), ("hot", False), ("cooked", True), ("frozen", True), ("frozen", False)),
+}
+CHANGEABLE: frozenset[tuple[str, bool]] = frozenset(
+    e for table in (PRIMITIVE_EFFECTS, TRANSITION_EFFECTS) for effs in table.values() for e in effs)
 RELATIONAL_TARGET = frozenset({"inside", "ontop", "nextto", "under", "open", "toggled_on", "touching",
                                "overlaid", "attached", "draped"})
 
@@ -128,6 +134,32 @@ def particle_reasons(task) -> list[str]:
     return out
 
 
+def thermal_reasons(task) -> list[str]:
+    """Why the task's own heat sources and sinks cannot give its goal objects the hot / cooked / frozen state
+    the goal asks (empty if they can): cooking needs a source at or above the object's cook temperature,
+    freezing one at or below its freeze temperature, and so on (bddl's parameters, :mod:`mjx_world.thermal`)."""
+    from mjx_world.thermal import tables_from_task
+    th = tables_from_task(task)
+    temps = th.source_c[th.source & task.task_mask]
+    wants = {("cooked", True): ("cookable", lambda o: (temps >= th.cook_c[o]).any(), "cooks"),
+             ("hot", True): ("heatable", lambda o: (temps >= th.heat_c[o]).any(), "heats"),
+             ("hot", False): ("heatable", lambda o: (temps < th.heat_c[o]).any(), "cools"),
+             ("frozen", True): ("freezable", lambda o: (temps <= th.freeze_c[o]).any(), "freezes"),
+             ("frozen", False): ("freezable", lambda o: (temps > th.freeze_c[o]).any(), "thaws")}
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        key = (atom.pred, pol)
+        if key not in wants or len(doms) != 1:
+            continue
+        ability, ok, verb = wants[key]
+        for o in doms[0]:
+            if not getattr(th, ability)[o]:
+                out.append(f"{task.synsets[o]} is not {ability}")
+            elif not ok(o):
+                out.append(f"no heat source or sink of the task {verb} {task.synsets[o]}")
+    return out
+
+
 def goal_needs(task) -> set[tuple[str, bool]]:
     """(predicate, polarity) pairs the goal can require; polarity flips under not / imply's antecedent."""
     return set((a.pred, pol) for a, pol in bddl_io.atoms_with_polarity(task.goal))
@@ -153,7 +185,7 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         if (pred, pol) not in CHANGEABLE:
             reasons.append(f"no primitive makes {'' if pol else 'not '}{pred}")
     if not reasons:
-        reasons += particle_reasons(task)
+        reasons += particle_reasons(task) + thermal_reasons(task)
     preds = tuple(sorted({p for p, _ in needs}))
     return Verdict(activity, True, not reasons, tuple(dict.fromkeys(reasons)), preds)
 

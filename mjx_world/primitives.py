@@ -22,6 +22,7 @@ from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures as F
 from mjx_world import particles as P
 from mjx_world import profiles
+from mjx_world import thermal as TH
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.state import NO_OBJECT, WorldState
 
@@ -71,8 +72,8 @@ class WorldStatics:
     particle_remover: np.ndarray
     particle_source: np.ndarray
     fillable: np.ndarray
-    heat_source: np.ndarray
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
+    thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
 
     @property
     def capacity(self) -> int:
@@ -84,9 +85,10 @@ class WorldStatics:
         return jax.tree_util.tree_map(lambda a: np.pad(np.asarray(a), [(0, extra)] * np.ndim(a)), self)
 
 
-def make_statics(capacity: int, particles: P.ParticleStatics | None = None, **masks) -> WorldStatics:
+def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
+                 thermal: TH.ThermalStatics | None = None, **masks) -> WorldStatics:
     """Statics with every mask False except those given (index lists or bool arrays); for hand-built worlds.
-    ``particles``: the particle tables (default: none)."""
+    ``particles`` / ``thermal``: the particle and thermal tables (default: none)."""
     def arr(v):
         a = np.zeros(capacity, bool)
         if v is not None:
@@ -96,12 +98,13 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None, **ma
             else:
                 a[v.astype(int)] = True
         return a
-    names = [f for f in WorldStatics.__dataclass_fields__ if f != "particles"]
+    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal")]
     unknown = set(masks) - set(names)
     if unknown:
         raise TypeError(f"unknown statics {sorted(unknown)}")
     return WorldStatics(**{n: arr(masks.get(n)) for n in names},
-                        particles=P.empty_tables(capacity) if particles is None else particles)
+                        particles=P.empty_tables(capacity) if particles is None else particles,
+                        thermal=TH.empty_thermal(capacity) if thermal is None else thermal)
 
 
 def statics_from_task(task) -> WorldStatics:
@@ -126,8 +129,8 @@ def statics_from_task(task) -> WorldStatics:
         fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
         floor=floor, slicer=ability("slicer"), sliceable=ability("sliceable", "diceable"),
         particle_remover=ability("particleRemover"), particle_source=ability("particleSource"),
-        fillable=ability("fillable"), heat_source=ability("heatSource"),
-        particles=P.tables_from_task(task),
+        fillable=ability("fillable"),
+        particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
     )
 
 
@@ -295,7 +298,7 @@ EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
     "place_nextto": (0, 0, OP_PLACE, REL_NEXTTO, 0, 0, 0),
     "place_nextto_nav": (1, 1, OP_PLACE, REL_NEXTTO, 1, 0, 0),
     "place_under_nav": (1, 1, OP_PLACE, REL_UNDER, 1, 0, 0),
-    "place_near_heat": (0, 0, OP_PLACE, REL_NEXTTO, 0, 0, 0),
+    "place_near_heat": (0, 0, OP_PLACE, REL_ONTOP, 0, 0, 0),
     "open": (0, 0, OP_UNARY, 0, 0, _OPEN, 1),
     "close": (0, 0, OP_UNARY, 0, 0, _OPEN, 0),
     "toggle_on": (0, 0, OP_UNARY, 0, 0, _TOGGLED, 1),
@@ -483,7 +486,8 @@ def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE):
         "near": state.agent_near == t, "target_not_held": t != h,
         "tool_slicer": _take(st.slicer, h), "tool_remover": _take(st.particle_remover, h),
         "sliceable": _take(st.sliceable, t), "particle_source": _take(st.particle_source, t),
-        "fillable": _take(st.fillable, t), "heat_source": _take(st.heat_source, t),
+        "fillable": _take(st.fillable, t), "heat_source": _take(st.thermal.source, t),
+        "heat_element": ~_take(st.thermal.needs_inside, t),
         "coverable": _take(st.particles.coverable, t), "has_particles": jnp.any(cand),
         "tool_supports": jnp.any(supported), "tool_ready": jnp.any(rem),
     }
@@ -554,6 +558,7 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
     edit = _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))
     out = small.replace(binary=_apply_edit(state.binary, edit))
+    out = out.replace(unary=TH.settle(jnp, st.thermal, out.present, out.binary, out.unary))   # sources act
     code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code

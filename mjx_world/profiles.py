@@ -48,7 +48,9 @@ CHECKS: dict[str, tuple[int, str]] = {
     "sliceable": (F.TARGET_LACKS_ABILITY, "the target is sliceable"),
     "particle_source": (F.TARGET_LACKS_ABILITY, "the target is a particle source"),
     "fillable": (F.TARGET_LACKS_ABILITY, "the target is fillable"),
-    "heat_source": (F.TARGET_LACKS_ABILITY, "the target is a heat source"),
+    "heat_source": (F.TARGET_LACKS_ABILITY, "the target is a heat source or sink (bddl heatSource / coldSource)"),
+    "heat_element": (F.TARGET_LACKS_ABILITY, "it has a heating element to place near (it does not heat only what "
+                                             "is inside it, like an oven)"),
     "coverable": (F.TARGET_LACKS_ABILITY, "the target can be covered by particles (not a substance, not the agent)"),
     "has_particles": (F.NO_PARTICLES, "WIPE: some system covers the target; SOAK_UNDER: the source produces one "
                                       "now; SOAK_INSIDE: the container contains / is filled with one"),
@@ -72,7 +74,7 @@ EFFECTS: dict[str, str] = {
     "place_nextto": "release; nextto(held, target) both ways; ontop(held, floor of the target's room)",
     "place_nextto_nav": "navigate to target, then place_nextto; contents come along",
     "place_under_nav": "navigate; release; under(held, target); ontop(held, floor of the target's room)",
-    "place_near_heat": "release; nextto(held, target) both ways",
+    "place_near_heat": "release; ontop(held, target) (at its heating element)",
     "open": "open(target) (no-op if already open)",
     "close": "not open(target) (no-op if already closed)",
     "toggle_on": "toggled_on(target) (no-op if already on)",
@@ -139,7 +141,8 @@ _OG = {
     "WIPE": Semantics(_c(*_OBJ, *_WIPE), "wipe", note="OG _wipe: no navigation, no distance check"),
     "SOAK_UNDER": Semantics(_c(*_OBJ, *_SOAK_UNDER), "soak_under"),
     "SOAK_INSIDE": Semantics(_c(*_OBJ, *_SOAK_INSIDE), "soak_inside"),
-    "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source"), "place_near_heat", on_noise="release"),
+    "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source", "heat_element"), "place_near_heat",
+                                            on_noise="release", note="OG: place-with-predicate OnTop near the element"),
     "PLACE_UNDER": _UNKNOWN,
 }
 
@@ -162,7 +165,8 @@ _STRICT = {
     "SOAK_UNDER": Semantics(_c(*_OBJ, *_SOAK_UNDER, "near"), "soak_under"),
     "SOAK_INSIDE": Semantics(_c(*_OBJ, *_SOAK_INSIDE, "target_open", "near"), "soak_inside",
                              note="an openable container must be open"),
-    "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source", "near"), "place_near_heat"),
+    "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source", "heat_element", "near"),
+                                            "place_near_heat"),
 }
 
 GHOST_PRIMITIVES = ("PUSH", "POUR", "FOLD", "UNFOLD", "SCREW", "HANG", "FLIP", "ATTACH")

@@ -27,8 +27,8 @@ import numpy as np
 from bt_compile import library
 from bt_compile import status as S
 from mjx_world import failures as F
-from mjx_world import particles as P
 from mjx_world import profiles
+from mjx_world import thermal as TH
 from mjx_world.bddl_io import And, Atom, Const, Imply, Not, Or, Pairs, Quant
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.primitives import (APPROACH_M, HAND_OFFSET, NEXTTO_DX, NO_NOISE, ONTOP_DZ, PRIMITIVE_ID, PRIMITIVES,
@@ -40,6 +40,7 @@ _INSIDE, _ONTOP, _NEXTTO, _UNDER, _TOUCHING = (BINARY_SLOT[p] for p in ("inside"
 _COVERED, _SATURATED = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
 _CONTAINS, _FILLED, _INSOURCE = BINARY_SLOT["contains"], BINARY_SLOT["filled"], BINARY_SLOT["insource"]
 _OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "toggled_on", "sliced"))
+_HOT, _COOKED, _FROZEN = (UNARY_SLOT[p] for p in ("hot", "cooked", "frozen"))
 #: an object's support relations (cleared when it is picked up or placed elsewhere); nextto/touching are
 #: symmetric, so they are also cleared where the object is the second argument
 _SUPPORT = (_INSIDE, _ONTOP, _NEXTTO, _UNDER, _TOUCHING)
@@ -68,7 +69,7 @@ _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
     "place_nextto": (False, False, "place", ("nextto", False)),
     "place_nextto_nav": (True, True, "place", ("nextto", True)),
     "place_under_nav": (True, True, "place", ("under", True)),
-    "place_near_heat": (False, False, "place", ("nextto", False)),
+    "place_near_heat": (False, False, "place", ("ontop", False)),
     "open": (False, False, "unary", (_OPEN, True)),
     "close": (False, False, "unary", (_OPEN, False)),
     "toggle_on": (False, False, "unary", (_TOGGLED, True)),
@@ -97,12 +98,16 @@ class ReferenceWorld:
         self.task = task
         self.profile = profile
         st = statics if statics is not None else statics_from_task(task)
+        cap = int(np.asarray(state.present).shape[0])
+        if st.capacity < cap:                      # an instance padded to a capacity bucket
+            st = st.padded(cap)
         self._openable, self._toggleable = np.asarray(st.openable, bool), np.asarray(st.toggleable, bool)
         self._fixed, self._agent, self._floor = (np.asarray(st.fixed, bool), np.asarray(st.agent, bool),
                                                  np.asarray(st.floor, bool))
         self._slicer, self._sliceable = np.asarray(st.slicer, bool), np.asarray(st.sliceable, bool)
         self._remover, self._source = np.asarray(st.particle_remover, bool), np.asarray(st.particle_source, bool)
-        self._fillable, self._heat = np.asarray(st.fillable, bool), np.asarray(st.heat_source, bool)
+        self._fillable = np.asarray(st.fillable, bool)
+        self._th = type(st.thermal)(*(np.asarray(getattr(st.thermal, f)) for f in st.thermal.__dataclass_fields__))
         self._pt = type(st.particles)(*(np.asarray(a, bool) for a in (
             st.particles.coverable, st.particles.support, st.particles.needs_toggle, st.particles.needs_sat,
             st.particles.sat_with, st.particles.makes, st.particles.makes_needs_toggle)))
@@ -184,7 +189,39 @@ class ReferenceWorld:
 
     def step(self, primitive, args: Sequence[int]) -> tuple[int, int]:
         """Execute primitive ``primitive`` (name or library id; anything else is an unknown primitive) on
-        ``args[0]``: its preconditions in table order, then its effect. Returns (status, failure_code)."""
+        ``args[0]``: its preconditions in table order, then its effect; then the heat sources act
+        (docs: :mod:`mjx_world.thermal`). Returns (status, failure_code)."""
+        out = self._step(primitive, args)
+        self._heat_and_cool()
+        return out
+
+    def _heat_and_cool(self) -> None:
+        """Every active heat source / sink brings what it affects to its temperature: hot / frozen follow it,
+        cooked is set once reached (the source farthest from room temperature wins; unexposed objects keep
+        their states)."""
+        th = self._th
+        if not (th.source & self.present).any():
+            return
+        inside, ontop = self.binary[_INSIDE], self.binary[_ONTOP]
+        best = np.full(self.capacity, -1)
+        for h in np.flatnonzero(th.source & self.present):
+            if (th.needs_toggle[h] and not self.unary[_TOGGLED, h]) or (th.needs_closed[h] and self.unary[_OPEN, h]):
+                continue
+            holder = inside | ontop
+            in_h = inside[:, h] | holder[:, inside[:, h]].any(axis=1)      # in it, or in / on something in it
+            on_h = ontop[:, h] | holder[:, ontop[:, h]].any(axis=1)        # on it, or in / on a pan on it
+            exposed = in_h if th.needs_inside[h] else (in_h | on_h)
+            for o in np.flatnonzero(exposed & self.present):
+                if best[o] < 0 or abs(th.source_c[h] - TH.ROOM_C) > abs(th.source_c[best[o]] - TH.ROOM_C):
+                    best[o] = h
+        for o in np.flatnonzero(best >= 0):
+            c = th.source_c[best[o]]
+            self.unary[_HOT, o] = bool(th.heatable[o] and c >= th.heat_c[o])
+            self.unary[_FROZEN, o] = bool(th.freezable[o] and c <= th.freeze_c[o])
+            if th.cookable[o] and c >= th.cook_c[o]:
+                self.unary[_COOKED, o] = True
+
+    def _step(self, primitive, args: Sequence[int]) -> tuple[int, int]:
         name = primitive if isinstance(primitive, str) else (
             PRIMITIVES[primitive] if 0 <= int(primitive) < len(PRIMITIVES) else None)
         row = self._rows.get(name, profiles.UNKNOWN) if name is not None else profiles.UNKNOWN
@@ -221,8 +258,8 @@ class ReferenceWorld:
             return none, none, none
         pt = self._pt
         if effect == "soak_under":
-            cand = P.produced(pt.makes[t], pt.makes_needs_toggle[t], bool(self.unary[_TOGGLED, t]),
-                              self.binary[_INSOURCE, t])
+            on = bool(self.unary[_TOGGLED, t])
+            cand = (pt.makes[t] | self.binary[_INSOURCE, t]) & (on | ~pt.makes_needs_toggle[t])
         elif effect == "soak_inside":
             cand = self.binary[_CONTAINS, t] | self.binary[_FILLED, t]
         else:
@@ -231,8 +268,11 @@ class ReferenceWorld:
         h = self.held
         if h < 0:
             return cand, none, none
-        rem = P.removable(np, pt.support[h], pt.needs_toggle[h], pt.needs_sat[h], pt.sat_with[h],
-                          bool(self.unary[_TOGGLED, h]), self.binary[_SATURATED, h], cand)
+        rem = np.zeros(self.capacity, bool)
+        for s in np.flatnonzero(cand & pt.support[h]):   # OmniGibson's check_conditions_for_system, per system
+            toggled_ok = not pt.needs_toggle[h, s] or bool(self.unary[_TOGGLED, h])
+            soaked_ok = not pt.needs_sat[h, s] or bool((pt.sat_with[h, s] & self.binary[_SATURATED, h]).any())
+            rem[s] = toggled_ok and soaked_ok and not self.binary[_SATURATED, h, s]
         return cand, cand & pt.support[h], rem
 
     def _check(self, check: str, t: int, arg: int, effect: str = "none") -> bool:
@@ -276,7 +316,9 @@ class ReferenceWorld:
         if check == "fillable":
             return self._has(self._fillable, t)
         if check == "heat_source":
-            return self._has(self._heat, t)
+            return self._has(self._th.source, t)
+        if check == "heat_element":
+            return not self._has(self._th.needs_inside, t)
         if check == "coverable":
             return self._has(self._pt.coverable, t)
         if check in ("has_particles", "tool_supports", "tool_ready"):

@@ -75,7 +75,8 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
         need = set()
         for g in Conditions(a, 0, "omnigibson").parsed_goal_conditions:
             atoms(g, True, need)
-        particle_only = all(r.startswith(("no tool of the task", "nothing of the task"))
+        particle_only = all(r.startswith(("no tool of the task", "nothing of the task", "no heat source"))
+                            or r.endswith(("not cookable", "not heatable", "not freezable"))
                             for r in rep["kept_out"].get(a, ()))
         if (need <= coverage.CHANGEABLE) != (a in runnable) and not (a not in runnable and particle_only):
             mismatch.append(a)
@@ -87,10 +88,10 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
 def test_reasons_name_the_blocking_state():
     v = coverage.classify("turning_on_radio")
     assert v.loaded and v.runnable and v.reasons == () and v.goal_predicates == ("toggled_on",)
-    cooked = next(a for a in sorted(get_all_activities())
-                  if {p for p, _ in coverage.goal_needs(load_task(a))} == {"cooked"})
-    v = coverage.classify(cooked)
-    assert not v.runnable and "no primitive makes cooked" in v.reasons
+    folded = next(a for a in sorted(get_all_activities())
+                  if {p for p, _ in coverage.goal_needs(load_task(a))} == {"folded"})
+    v = coverage.classify(folded)
+    assert not v.runnable and "no primitive makes folded" in v.reasons
     missing = coverage.classify("no_such_activity_xyz")
     assert not missing.loaded and missing.reasons[0].startswith("load:")
 
@@ -112,6 +113,15 @@ def test_cleaning_needs_a_tool_and_cleaner_of_the_task():
     v = coverage.classify("clean_a_glass_pipe")
     assert not v.runnable and v.reasons == ("no tool of the task removes stain.n.01",)
     assert coverage.particle_reasons(load_task("clean_a_computer_monitor")) == []
+
+
+def test_heating_and_freezing_need_a_source_of_the_task_hot_or_cold_enough():
+    """cooked / hot / frozen goals are reachable through the task's heat sources and sinks (mjx_world.thermal):
+    an oven cooks a pie; a toaster (149 °C) never reaches a bread slice's cook temperature (180 °C, bddl)."""
+    assert coverage.classify("cook_a_frozen_pie").runnable
+    v = coverage.classify("make_toast")
+    assert not v.runnable and "no heat source or sink of the task cooks bread_slice.n.01" in v.reasons
+    assert coverage.thermal_reasons(load_task("thaw_frozen_fish")) == []
 
 
 def test_classify_traces_the_goal():

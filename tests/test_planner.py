@@ -173,7 +173,10 @@ def test_planner_solves_every_thesis15_task_on_the_canonical_instance(thesis_pla
 NON_THESIS = ("collecting_berries", "installing_a_printer", "lighting_fireplace", "opening_doors",
               # cleaning (WIPE / SOAK_*): soak the sponge in the detergent bottle first; wipe a crumb, soak the
               # rag in liquid soap, wipe the stain; switch the vacuum on before taking it
-              "clean_a_dirty_tent", "clean_a_baking_stone", "clean_a_rug")
+              "clean_a_dirty_tent", "clean_a_baking_stone", "clean_a_rug",
+              # heating / cooling (mjx_world.thermal): a pie into the oven, which is then switched on; a frozen
+              # fish warmed through
+              "cook_a_frozen_pie", "thaw_frozen_fish")
 
 
 @pytest.mark.parametrize("activity", NON_THESIS)

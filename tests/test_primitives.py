@@ -20,6 +20,7 @@ from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.primitives import (APPROACH_M, PRIMITIVE_ID, PRIMITIVES, NoiseConfig, compile_tables, make_statics,
                                   make_step, step_with)
 from mjx_world.particles import particle_tables
+from mjx_world.thermal import thermal_tables
 from mjx_world.state import empty_state
 
 (FLOOR, TABLE, APPLE, FRIDGE, RADIO, CUP, KNIFE, TRAY, SPONGE, SINK, STOVE, BUCKET, DUST, WATER, STAIN, DETERGENT,
@@ -52,16 +53,18 @@ def world():
     pose[:ABSENT, 0] = np.arange(ABSENT) * 0.5 + 5.0
     u = np.zeros(s.unary.shape, bool)
     u[UNARY_SLOT["closed"], FRIDGE] = True
+    u[UNARY_SLOT["frozen"], CUP] = True          # settled: the closed fridge has frozen the cup in it
     return s.replace(present=jnp.asarray(present), binary=jnp.asarray(b), unary=jnp.asarray(u),
                      room=jnp.where(jnp.asarray(present), 0, -1).astype(jnp.int32), pose=jnp.asarray(pose),
                      agent_room=jnp.asarray(0, jnp.int32))
 
 
 _SUB_MASK = np.isin(np.arange(len(SYNSETS)), SUBSTANCES)
-STATICS = make_statics(O, openable=[FRIDGE], toggleable=[RADIO, SINK, VACUUM], fixed=[FLOOR, TABLE, FRIDGE, SINK, STOVE],
+STATICS = make_statics(O, openable=[FRIDGE], toggleable=[RADIO, SINK, VACUUM, STOVE], fixed=[FLOOR, TABLE, FRIDGE, SINK, STOVE],
                        floor=[FLOOR], slicer=[KNIFE], sliceable=[APPLE], particle_remover=[SPONGE, VACUUM],
-                       particle_source=[SINK], fillable=[BUCKET], heat_source=[STOVE],
-                       particles=particle_tables(SYNSETS, _SUB_MASK, np.zeros(len(SYNSETS), bool), O))
+                       particle_source=[SINK], fillable=[BUCKET],
+                       particles=particle_tables(SYNSETS, _SUB_MASK, np.zeros(len(SYNSETS), bool), O),
+                       thermal=thermal_tables(SYNSETS, _SUB_MASK, O))
 TABLES = {p: compile_tables(p) for p in PROFILES}
 NO_NOISE_P = NoiseConfig().table()
 #: One compiled step for every profile and noise setting: the tables are arguments, as in the episode runner.
@@ -363,7 +366,44 @@ def test_place_near_heating_element(profile):
     s, st, c = act(held, "PLACE_NEAR_HEATING_ELEMENT", FRIDGE, profile)
     assert (st, F.name(c)) == (S.FAILURE, "target_lacks_ability")
     s = run(held, [("PLACE_NEAR_HEATING_ELEMENT", STOVE)], profile)
-    assert rel(s, "nextto", APPLE, STOVE) and int(s.held) == -1
+    assert rel(s, "ontop", APPLE, STOVE) and int(s.held) == -1       # OG: OnTop, at the heating element
+    assert not un(s, "hot", APPLE) and not un(s, "cooked", APPLE)     # the stove is off
+    on = run(s, [("NAVIGATE_TO", STOVE), ("TOGGLE_ON", STOVE)], profile)
+    assert un(on, "hot", APPLE) and un(on, "cooked", APPLE) and not un(on, "frozen", APPLE)
+    away = run(on, [("GRASP", APPLE), ("NAVIGATE_TO", TABLE), ("PLACE_ON_TOP", TABLE)], profile)
+    assert un(away, "cooked", APPLE) and un(away, "hot", APPLE)       # cooked stays; no ambient cooling
+
+
+def un(state, pred, a) -> bool:
+    return bool(state.unary[UNARY_SLOT[pred], a])
+
+
+def test_thermal_tables_come_from_bddl():
+    th = STATICS.thermal
+    assert th.source[STOVE] and th.needs_toggle[STOVE] and not th.needs_inside[STOVE] and th.source_c[STOVE] > 1000
+    assert th.source[FRIDGE] and th.needs_inside[FRIDGE] and th.needs_closed[FRIDGE] and th.source_c[FRIDGE] < 0
+    assert th.cookable[APPLE] and th.cook_c[APPLE] == 58.0 and th.freezable[APPLE] and th.heatable[APPLE]
+    assert not th.source[TABLE] and not th.cookable[DUST]
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_a_closed_fridge_freezes_and_a_pan_on_a_burner_heats_its_contents(profile):
+    """Sources act after every primitive: a fridge (requires_inside, requires_closed) freezes what is inside
+    it while closed; a burner heats what is on it and what is on or in that (a pan); nothing else changes."""
+    s = world()
+    b, u = np.array(s.binary), np.array(s.unary)
+    b[BINARY_SLOT["inside"], APPLE, FRIDGE], b[BINARY_SLOT["ontop"], APPLE, TABLE] = True, False
+    b[BINARY_SLOT["ontop"], TRAY, STOVE], b[BINARY_SLOT["ontop"], TRAY, TABLE] = True, False
+    b[BINARY_SLOT["ontop"], RADIO, TRAY], b[BINARY_SLOT["ontop"], RADIO, TABLE] = True, False
+    u[UNARY_SLOT["toggled_on"], STOVE] = True
+    s = run(s.replace(binary=jnp.asarray(b), unary=jnp.asarray(u)), [("NAVIGATE_TO", TABLE)], profile)
+    assert un(s, "frozen", APPLE) and not un(s, "hot", APPLE)         # the fridge is closed in world()
+    assert un(s, "frozen", CUP) and not un(s, "frozen", KNIFE)        # the cup is in the fridge too
+    assert un(s, "hot", TRAY) and not un(s, "hot", RADIO)             # on the burner; on the tray, not heatable
+    opened = run(s, [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE)], profile)
+    assert un(opened, "frozen", APPLE)                                # an open fridge stops acting; no thawing
+    warm = run(opened, [("GRASP", APPLE), ("NAVIGATE_TO", STOVE), ("PLACE_NEAR_HEATING_ELEMENT", STOVE)], profile)
+    assert not un(warm, "frozen", APPLE) and un(warm, "cooked", APPLE)
     s, st, c = act(world(), "PLACE_NEAR_HEATING_ELEMENT", STOVE, profile)
     assert (st, F.name(c)) == (S.FAILURE, "hand_empty")
 

@@ -60,10 +60,15 @@ def padded_state(state: WorldState, capacity: int) -> WorldState:
 def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
     """The task's fixedness/agent/floor with random ability masks (each ability on a third of the slots)."""
     abilities = {f: rng.random(capacity) < 1 / 3 for f in WorldStatics.__dataclass_fields__
-                 if f not in ("fixed", "agent", "floor", "particles")}
+                 if f not in ("fixed", "agent", "floor", "particles", "thermal")}
     # particle tables: random tool/system abilities, so every particle check passes and fails somewhere
     parts = jax.tree_util.tree_map(lambda a: rng.random(np.shape(a)) < 1 / 3, base.particles)
-    return base.replace(**abilities, particles=parts)
+    # thermal: random sources (stove-, oven- and fridge-like temperatures) and thresholds
+    temps = np.array([-18.0, 4.0, 45.0, 100.0, 250.0, 1980.0], np.float32)
+    therm = jax.tree_util.tree_map(
+        lambda a: (rng.random(np.shape(a)) < 1 / 3) if np.asarray(a).dtype == bool
+        else rng.choice(temps, np.shape(a)).astype(np.float32), base.thermal)
+    return base.replace(**abilities, particles=parts, thermal=therm)
 
 
 def random_argument(rng, world: ReferenceWorld) -> int:

@@ -1,0 +1,118 @@
+"""Heating and cooling: ``hot``, ``cooked`` and ``frozen`` from heat sources and sinks, as OmniGibson models them.
+
+OmniGibson gives every object a temperature. A ``HeatSourceOrSink`` (bddl ``heatSource`` / ``coldSource``: a
+stove, an oven, a fridge) pulls the temperature of the objects it affects towards its own ``temperature`` at
+``heating_rate`` per simulation step while it is active: toggled on if it ``requires_toggled_on``, closed if
+it ``requires_closed``. It affects the objects inside it if it ``requires_inside`` (oven, microwave, fridge),
+else those near its heating element (a stove's burners). ``Heated`` (bddl ``hot``) holds at or above the
+object's ``heat_temperature`` (default 40 °C), ``Frozen`` at or below its ``freeze_temperature`` (default
+0 °C), and ``Cooked`` once its temperature has reached ``cook_temperature`` (default 70 °C; cooked stays).
+
+The symbolic world has no temperature field. Its model: a primitive takes long enough (OmniGibson's bridge
+settles every action for tens of steps) for an affected object to reach its source's temperature, so after
+every executed primitive (:func:`settle`)
+
+* an object is *exposed* to an active source when it is inside it (``requires_inside``: an oven, a fridge),
+  or else on top of or inside it; either directly or through one holder it is in or on (fruit in a box in
+  the fridge, a pan on a burner, food on a sheet in the oven) — OmniGibson's geometric Inside / distance
+  tests see through such nesting;
+* an exposed object takes the temperature of its source (of the one farthest from room temperature when
+  several apply): ``hot`` and ``frozen`` are set from it, ``cooked`` is set once reached and never cleared;
+* an object that is not exposed keeps its states (no ambient cooling or thawing).
+
+Every temperature and requirement comes from bddl's ability parameters; the defaults are OmniGibson's
+(``object_states/heated.py``, ``frozen.py``, ``cooked.py`` macros).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from bt_compile.pytree import pytree_dataclass
+from mjx_world import knowledge
+from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
+
+DEFAULT_HEAT_C, DEFAULT_FREEZE_C, DEFAULT_COOK_C = 40.0, 0.0, 70.0   # OmniGibson's macros
+ROOM_C = 23.0
+_INSIDE, _ONTOP = BINARY_SLOT["inside"], BINARY_SLOT["ontop"]
+_OPEN, _TOGGLED = UNARY_SLOT["open"], UNARY_SLOT["toggled_on"]
+_HOT, _COOKED, _FROZEN = UNARY_SLOT["hot"], UNARY_SLOT["cooked"], UNARY_SLOT["frozen"]
+
+
+@pytree_dataclass
+class ThermalStatics:
+    """Per-slot thermal data of a task (part of ``primitives.WorldStatics``); O entries each."""
+
+    source: np.ndarray          # bool: a heat source or sink
+    source_c: np.ndarray        # float32: its temperature (°C)
+    needs_toggle: np.ndarray    # bool: active only when toggled on
+    needs_closed: np.ndarray    # bool: active only when closed
+    needs_inside: np.ndarray    # bool: affects only what is inside it (no heating element to place near)
+    heatable: np.ndarray        # bool: has a ``hot`` state
+    heat_c: np.ndarray          # float32
+    freezable: np.ndarray       # bool
+    freeze_c: np.ndarray        # float32
+    cookable: np.ndarray        # bool
+    cook_c: np.ndarray          # float32
+
+
+def empty_thermal(capacity: int) -> ThermalStatics:
+    """Nothing heats, nothing can be heated (hand-built worlds)."""
+    b, f = np.zeros(capacity, bool), np.zeros(capacity, np.float32)
+    return ThermalStatics(b, f, b, b, b, b, f, b, f, b, f)
+
+
+def thermal_tables(synsets, is_substance, capacity: int) -> ThermalStatics:
+    """The thermal data of a task's slots from bddl's ``heatSource`` / ``coldSource`` / ``heatable`` /
+    ``freezable`` / ``cookable`` parameters (substances are left out: a system has no pose to heat)."""
+    o = int(capacity)
+    out = {k: np.zeros(o, bool) for k in ("source", "needs_toggle", "needs_closed", "needs_inside", "heatable",
+                                           "freezable", "cookable")}
+    out.update({k: np.full(o, v, np.float32) for k, v in (("source_c", ROOM_C), ("heat_c", DEFAULT_HEAT_C),
+                                                          ("freeze_c", DEFAULT_FREEZE_C), ("cook_c", DEFAULT_COOK_C))})
+    tax = knowledge.taxonomy()
+    for i, syn in enumerate(list(synsets)[:o]):
+        if not syn or (i < len(is_substance) and is_substance[i]) or not tax.is_valid_synset(syn):
+            continue
+        ab = tax.get_abilities(syn)
+        src = ab.get("heatSource", ab.get("coldSource"))
+        if src is not None and "temperature" in src:
+            out["source"][i] = True
+            out["source_c"][i] = float(src["temperature"])
+            out["needs_toggle"][i] = bool(src.get("requires_toggled_on", 0))
+            out["needs_closed"][i] = bool(src.get("requires_closed", 0))
+            out["needs_inside"][i] = bool(src.get("requires_inside", 0))
+        for flag, key, name in (("heatable", "heat_c", "heat_temperature"), ("freezable", "freeze_c", "freeze_temperature"),
+                                ("cookable", "cook_c", "cook_temperature")):
+            p = ab.get(flag)
+            if p is not None:
+                out[flag][i] = True
+                if name in p:
+                    out[key][i] = float(p[name])
+    return ThermalStatics(**out)
+
+
+def tables_from_task(task) -> ThermalStatics:
+    return thermal_tables(task.synsets, task.is_substance, task.capacity)
+
+
+def settle(xp, th: ThermalStatics, present, binary, unary):
+    """The unary states after the sources have acted (``xp``: numpy or jax.numpy; returns the new ``unary``).
+    ``present`` bool[O], ``binary`` bool[NB, O, O], ``unary`` bool[NU, O]."""
+    inside, ontop = binary[_INSIDE], binary[_ONTOP]
+    active = th.source & present & (~th.needs_toggle | unary[_TOGGLED]) & (~th.needs_closed | ~unary[_OPEN])
+    holder = inside | ontop                                                              # o in / on c
+    in_h = inside | xp.any(holder[:, :, None] & inside[None, :, :], axis=1)             # o in h, or via c
+    on_h = ontop | xp.any(holder[:, :, None] & ontop[None, :, :], axis=1)               # o on h, or via a pan
+    exposed = xp.where(th.needs_inside[None, :], in_h, on_h | in_h) & active[None, :] & present[:, None]
+    delta = xp.where(exposed, xp.abs(th.source_c - ROOM_C)[None, :], -1.0)              # [o, h]
+    best = xp.argmax(delta, axis=1)
+    hit = xp.any(exposed, axis=1)
+    temp = xp.asarray(th.source_c)[best]
+    hot = xp.where(hit, th.heatable & (temp >= th.heat_c), unary[_HOT])
+    frozen = xp.where(hit, th.freezable & (temp <= th.freeze_c), unary[_FROZEN])
+    cooked = unary[_COOKED] | (hit & th.cookable & (temp >= th.cook_c))
+    nu = unary.shape[0]
+    rows = xp.arange(nu)[:, None]
+    out = xp.where(rows == _HOT, hot[None, :], unary)
+    out = xp.where(rows == _FROZEN, frozen[None, :], out)
+    return xp.where(rows == _COOKED, cooked[None, :], out)
