@@ -119,7 +119,7 @@ def particle_reasons(task) -> list[str]:
 
     def can_remove(t, s):
         return pt.support[t, s] and (not pt.needs_sat[t, s]
-                                     or any(soakable(t, k) for k in np.flatnonzero(pt.sat_with[t, s])))
+                                     or any(soakable(t, k) for k in np.flatnonzero(pt.sat_with[s])))
 
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):

@@ -99,10 +99,12 @@ def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOIS
 
 @pytree_dataclass
 class EpisodeLeafState:
-    """The interpreter's leaf state for world episodes."""
+    """The interpreter's leaf state for world episodes. The task tables (:class:`WorldContext`) are not part
+    of it: the leaf closes over them (:func:`make_world_leaf`), still traced arguments of the runner, so they
+    stay unbatched constants of the interpreter loop (a carried table would be selected per event and,
+    under ``vmap``, batched: a ``lax.cond`` on static data would then run both branches)."""
 
     world: WorldState
-    ctx: WorldContext
     first_fail_node: jax.Array   # int32[] node of the first failing primitive (-1 none)
     first_fail_prim: jax.Array   # int32[] its primitive id
     first_fail_code: jax.Array   # int32[] its failure code
@@ -112,17 +114,22 @@ class EpisodeLeafState:
     n_actions: jax.Array         # int32[] primitive executions
 
 
-def init_leaf_state(world: WorldState, ctx: WorldContext) -> EpisodeLeafState:
+def init_leaf_state(world: WorldState) -> EpisodeLeafState:
     m = jnp.asarray(-1, jnp.int32)
     z = jnp.asarray(0, jnp.int32)
-    return EpisodeLeafState(world, ctx, m, m, z, m, m, z, z)
+    return EpisodeLeafState(world, m, m, z, m, m, z, z)
 
 
-def world_leaf(ls: EpisodeLeafState, node, primitive, args, key):
-    """The world leaf function (interpreter protocol): primitives step the world, conditions query it."""
+def make_world_leaf(ctx: WorldContext):
+    """The world leaf function (interpreter protocol) for the task tables ``ctx``."""
+    return functools.partial(world_leaf, ctx)
+
+
+def world_leaf(c: WorldContext, ls: EpisodeLeafState, node, primitive, args, key):
+    """The world leaf (``c`` bound by :func:`make_world_leaf`): primitives step the world, conditions query
+    it."""
     args = jnp.asarray(args, jnp.int32)
     obj = jnp.where(args[0] != -1, args[0], args[1])          # first given object port
-    c = ls.ctx
     world, st_p, code = step_with(ls.world, primitive, jnp.stack([obj, args[1]]), key, c.statics, c.tables, c.noise)
     is_cond = primitive >= conditions.CONDITION_BASE
     st_c = conditions.condition_status(ls.world, primitive, args)
@@ -176,7 +183,7 @@ def chunk_size() -> int:
 
 
 def _one(program, world, ctx, key, *, max_ticks, mode, record_trace=False):
-    r = interpreter.run(program, init_leaf_state(world, ctx), key, leaf_fn=world_leaf, max_ticks=max_ticks,
+    r = interpreter.run(program, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx), max_ticks=max_ticks,
                         mode=mode, record_trace=record_trace)
     ls = r.leaf_state
     out = dict(status=r.status, ticks=r.ticks, fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code,

@@ -10,8 +10,10 @@ turns them into fixed-shape tables over a task's slots, and :func:`removable` ev
 * ``support[tool, s]``: the tool can ever remove ``s`` (OmniGibson's ``supports_system``: the system is in its
   conditions, or the tool's default for that kind of substance is not "never");
 * ``needs_toggle[tool, s]``: it must be toggled on (a vacuum);
-* ``needs_sat[tool, s]`` / ``sat_with[tool, s, k]``: it must be saturated with one of the systems ``k`` (a rag
-  needs detergent, vinegar, ... for a stain);
+* ``needs_sat[tool, s]`` / ``sat_with[s, k]``: it must be saturated with one of the systems ``k`` (a rag
+  needs detergent, vinegar, ... for a stain). In bddl the alternatives depend on the system only (every tool
+  that needs a saturation for a stain lists the same eleven cleaners), so ``sat_with`` has no tool axis;
+  :func:`particle_tables` checks that this holds for the task;
 * and, always, the tool must not be saturated with ``s`` already (OmniGibson's limit condition).
 
 ``makes[src, s]`` / ``makes_needs_toggle[src, s]``: a particle source (a sink) produces ``s`` (water), when
@@ -35,7 +37,7 @@ class ParticleStatics:
     support: np.ndarray             # bool[O, O]     tool x system
     needs_toggle: np.ndarray        # bool[O, O]
     needs_sat: np.ndarray           # bool[O, O]
-    sat_with: np.ndarray            # bool[O, O, O]  tool x system x saturating system
+    sat_with: np.ndarray            # bool[O, O]     system x saturating system
     makes: np.ndarray               # bool[O, O]     source x system
     makes_needs_toggle: np.ndarray  # bool[O, O]
 
@@ -43,8 +45,7 @@ class ParticleStatics:
 def empty_tables(capacity: int) -> ParticleStatics:
     """No particle abilities anywhere (hand-built worlds)."""
     o = int(capacity)
-    return ParticleStatics(np.zeros(o, bool), *(np.zeros((o, o), bool) for _ in range(3)), np.zeros((o, o, o), bool),
-                           np.zeros((o, o), bool), np.zeros((o, o), bool))
+    return ParticleStatics(np.zeros(o, bool), *(np.zeros((o, o), bool) for _ in range(6)))
 
 
 def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleStatics:
@@ -59,7 +60,7 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
     out = {
         "coverable": np.array([bool(s) for s in syn], bool) & ~sub & ~agent,
         "support": np.zeros((o, o), bool), "needs_toggle": np.zeros((o, o), bool),
-        "needs_sat": np.zeros((o, o), bool), "sat_with": np.zeros((o, o, o), bool),
+        "needs_sat": np.zeros((o, o), bool), "sat_with": np.zeros((o, o), bool),
         "makes": np.zeros((o, o), bool), "makes_needs_toggle": np.zeros((o, o), bool),
     }
     removers = [i for i in range(o) if syn[i] and not sub[i] and "particleRemover" in knowledge.abilities(syn[i])]
@@ -73,8 +74,11 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
             out["support"][t, s] = True
             out["needs_toggle"][t, s] = toggled
             out["needs_sat"][t, s] = bool(sat)
-            for k in systems:
-                out["sat_with"][t, s, k] = any(knowledge.is_a(syn[k], alt) for alt in sat)
+            if sat:
+                row = np.array([k in systems and any(knowledge.is_a(syn[k], alt) for alt in sat) for k in range(o)])
+                if out["sat_with"][s].any() and not np.array_equal(out["sat_with"][s], row):
+                    raise ValueError(f"tools of this task need different saturations to remove {syn[s]}")
+                out["sat_with"][s] = row
     for src in sources:
         for s in systems:
             req = knowledge.source_requirement(syn[src], syn[s])
@@ -89,9 +93,10 @@ def tables_from_task(task) -> ParticleStatics:
 
 
 def removable(xp, support, needs_toggle, needs_sat, sat_with, tool_toggled, tool_saturated, candidates):
-    """bool[O]: the systems among ``candidates`` (bool[O]) that a tool removes right now, from the tool's rows of
-    the tables (``support[tool]`` ... ``sat_with[tool]``: bool[O] each, ``sat_with`` bool[O, O]), whether it is
-    toggled on (bool) and its row of ``saturated`` (bool[O]). ``xp``: numpy or jax.numpy."""
+    """bool[O]: the systems among ``candidates`` (bool[O]) that a tool removes right now, from the tool's rows
+    ``support[tool]``, ``needs_toggle[tool]``, ``needs_sat[tool]`` (bool[O] each), the table ``sat_with``
+    (bool[O, O]), whether it is toggled on (bool) and its row of ``saturated`` (bool[O]). ``xp``: numpy or
+    jax.numpy."""
     sat_ok = ~needs_sat | xp.any(sat_with & tool_saturated[None, :], axis=-1)
     return candidates & support & (~needs_toggle | tool_toggled) & sat_ok & ~tool_saturated
 

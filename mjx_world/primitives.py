@@ -399,7 +399,7 @@ def _place(state: WorldState, st: WorldStatics, t, rel, carry):
     return state.replace(pose=pose, room=room, held=jnp.asarray(NO_OBJECT, jnp.int32)), edit
 
 
-def _effect_parts(state: WorldState, st: WorldStatics, t, params):
+def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     """Effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``: (the state with every
     field but ``binary`` updated, the :class:`_Edit` of ``binary``)."""
     nav, set_near, op, rel, carry, uslot, uval = (params[i] for i in range(7))
@@ -418,7 +418,8 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params):
     u = jnp.where((jnp.arange(nu) == _at_index(uslot, nu))[:, None] & at_t, uval.astype(bool), moved.unary)
     u = jnp.where((jnp.arange(nu) == _CLOSED)[:, None] & at_t & (uslot == _OPEN), ~uval.astype(bool), u)
     unaried = (moved.replace(unary=u), none)
-    _, _, rem = particle_sets(moved, st, t, op)
+    # particle ops never navigate, so the sets of the unmoved state (computed once in step_with) apply
+    _, _, rem = particle_sets(moved, st, t, op) if psets is None else psets
     sys_row = (jnp.arange(_NB) == _COVERED)[:, None] & rem[None, :]
     wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=sys_row))
     soaked = (moved, _edit(o, set_x=_at_index(moved.held, o),
@@ -453,28 +454,40 @@ def particle_sets(state: WorldState, st: WorldStatics, t, op):
     contains or is filled with), those of them the held tool supports, and those it removes right now
     (:func:`mjx_world.particles.removable`). All False without a held tool or a valid target."""
     o = state.capacity
-    tc, h = jnp.clip(t, 0, o - 1), state.held
-    hc = jnp.clip(h, 0, o - 1)
+    h = state.held
     pt = st.particles
+    tc, hc = jnp.clip(t, 0, o - 1), jnp.clip(h, 0, o - 1)
     row = lambda a, i: jnp.asarray(a)[i]
     toggled = state.unary[_TOGGLED]
-    src = P.produced(row(pt.makes, tc), row(pt.makes_needs_toggle, tc), toggled[tc], state.binary[_INSOURCE, tc])
-    inside = state.binary[_CONTAINS, tc] | state.binary[_FILLED, tc]
-    cand = jnp.where(op == OP_SOAK_UNDER, src, jnp.where(op == OP_SOAK_INSIDE, inside, state.binary[_COVERED, tc]))
+    b = state.binary
+    none = jnp.zeros(o, bool)
+    # the per-task tables only matter when the task has a remover or a source; ``lax.cond`` on static data
+    # stays a branch under vmap, so tasks without particles skip them
+    src = jax.lax.cond(jnp.any(jnp.asarray(pt.makes)),
+                       lambda: P.produced(row(pt.makes, tc), row(pt.makes_needs_toggle, tc), toggled[tc], b[_INSOURCE, tc]),
+                       lambda: b[_INSOURCE, tc])
+    inside = b[_CONTAINS, tc] | b[_FILLED, tc]
+    cand = jnp.where(op == OP_SOAK_UNDER, src, jnp.where(op == OP_SOAK_INSIDE, inside, b[_COVERED, tc]))
     cand = cand & state.present & _valid(state, t)
     tool = (h >= 0)
-    supported = cand & row(pt.support, hc) & tool
-    rem = P.removable(jnp, row(pt.support, hc), row(pt.needs_toggle, hc), row(pt.needs_sat, hc),
-                      row(pt.sat_with, hc), toggled[hc], state.binary[_SATURATED, hc], cand) & tool
+
+    def with_tool():
+        support = row(pt.support, hc)
+        rem = P.removable(jnp, support, row(pt.needs_toggle, hc), row(pt.needs_sat, hc), jnp.asarray(pt.sat_with),
+                          toggled[hc], b[_SATURATED, hc], cand)
+        return cand & support & tool, rem & tool
+
+    supported, rem = jax.lax.cond(jnp.any(jnp.asarray(pt.support)), with_tool, lambda: (none, none))
     return cand, supported, rem
 
 
-def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE):
+def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE, psets=None):
     """bool[NC]: every precondition of :data:`profiles.CHECKS` for target ``t`` (raw argument ``arg``);
-    ``op`` (the row's effect op) selects which particles the particle checks look at."""
+    ``op`` (the row's effect op) selects which particles the particle checks look at (``psets``: those sets
+    if already computed)."""
     h = state.held
     tc = jnp.clip(t, 0, state.capacity - 1)
-    cand, supported, rem = particle_sets(state, st, t, op)
+    cand, supported, rem = particle_sets(state, st, t, op) if psets is None else psets
     vals = {
         "known": jnp.asarray(False), "implemented": jnp.asarray(False),
         "has_argument": arg != -1, "resolved": _valid(state, t), "holding": h >= 0,
@@ -541,7 +554,8 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     arg = jnp.asarray(args, jnp.int32)[0]
     t = jnp.where(jnp.asarray(tb.retarget)[row] & (arg == state.held) & (arg >= 0) & (state.agent_near >= 0),
                   state.agent_near, arg)
-    oks_all = _all_checks(state, st, t, arg, jnp.asarray(tb.effect)[row, 2])      # bool[NC]
+    psets = particle_sets(state, st, t, jnp.asarray(tb.effect)[row, 2])          # once for checks and effect
+    oks_all = _all_checks(state, st, t, arg, psets=psets)                          # bool[NC]
     idx = jnp.asarray(tb.checks)[row]                                              # int32[K]
     oks = jnp.where(idx >= 0, oks_all[jnp.clip(idx, 0)], True)                     # bool[K]
     ok = jnp.all(oks)
@@ -551,14 +565,14 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     # table is not batched (the episode runner), else both sides are computed and selected
     noisy = jax.lax.cond(jnp.any(probs > 0), lambda k: jax.random.uniform(k) < probs[row],
                          lambda k: jnp.zeros((), bool), key)
-    done_s, done_e = _effect_parts(state, st, t, jnp.asarray(tb.effect)[row])
+    done_s, done_e = _effect_parts(state, st, t, jnp.asarray(tb.effect)[row], psets)
     rel_s, rel_e = _release(state, st)
     fail_release = jnp.where(ok, noisy & jnp.asarray(tb.noise_release)[row], jnp.asarray(tb.release)[row, first])
     apply = ok & ~noisy
     small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
     edit = _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))
     out = small.replace(binary=_apply_edit(state.binary, edit))
-    out = out.replace(unary=TH.settle(jnp, st.thermal, out.present, out.binary, out.unary))   # sources act
+    out = out.replace(unary=TH.settle(st.thermal, out.present, out.binary, out.unary))   # sources act
     code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code

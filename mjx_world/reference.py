@@ -271,7 +271,7 @@ class ReferenceWorld:
         rem = np.zeros(self.capacity, bool)
         for s in np.flatnonzero(cand & pt.support[h]):   # OmniGibson's check_conditions_for_system, per system
             toggled_ok = not pt.needs_toggle[h, s] or bool(self.unary[_TOGGLED, h])
-            soaked_ok = not pt.needs_sat[h, s] or bool((pt.sat_with[h, s] & self.binary[_SATURATED, h]).any())
+            soaked_ok = not pt.needs_sat[h, s] or bool((pt.sat_with[s] & self.binary[_SATURATED, h]).any())
             rem[s] = toggled_ok and soaked_ok and not self.binary[_SATURATED, h, s]
         return cand, cand & pt.support[h], rem
 

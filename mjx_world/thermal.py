@@ -33,6 +33,7 @@ from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 
 DEFAULT_HEAT_C, DEFAULT_FREEZE_C, DEFAULT_COOK_C = 40.0, 0.0, 70.0   # OmniGibson's macros
 ROOM_C = 23.0
+MAX_SOURCES = 4      # heat sources / sinks per task the dynamics consider (bddl 3.6: at most 3)
 _INSIDE, _ONTOP = BINARY_SLOT["inside"], BINARY_SLOT["ontop"]
 _OPEN, _TOGGLED = UNARY_SLOT["open"], UNARY_SLOT["toggled_on"]
 _HOT, _COOKED, _FROZEN = UNARY_SLOT["hot"], UNARY_SLOT["cooked"], UNARY_SLOT["frozen"]
@@ -88,6 +89,8 @@ def thermal_tables(synsets, is_substance, capacity: int) -> ThermalStatics:
                 out[flag][i] = True
                 if name in p:
                     out[key][i] = float(p[name])
+    if out["source"].sum() > MAX_SOURCES:
+        raise ValueError(f"{int(out['source'].sum())} heat sources / sinks; the world handles {MAX_SOURCES}")
     return ThermalStatics(**out)
 
 
@@ -95,24 +98,35 @@ def tables_from_task(task) -> ThermalStatics:
     return thermal_tables(task.synsets, task.is_substance, task.capacity)
 
 
-def settle(xp, th: ThermalStatics, present, binary, unary):
-    """The unary states after the sources have acted (``xp``: numpy or jax.numpy; returns the new ``unary``).
-    ``present`` bool[O], ``binary`` bool[NB, O, O], ``unary`` bool[NU, O]."""
-    inside, ontop = binary[_INSIDE], binary[_ONTOP]
-    active = th.source & present & (~th.needs_toggle | unary[_TOGGLED]) & (~th.needs_closed | ~unary[_OPEN])
-    holder = inside | ontop                                                              # o in / on c
-    in_h = inside | xp.any(holder[:, :, None] & inside[None, :, :], axis=1)             # o in h, or via c
-    on_h = ontop | xp.any(holder[:, :, None] & ontop[None, :, :], axis=1)               # o on h, or via a pan
-    exposed = xp.where(th.needs_inside[None, :], in_h, on_h | in_h) & active[None, :] & present[:, None]
-    delta = xp.where(exposed, xp.abs(th.source_c - ROOM_C)[None, :], -1.0)              # [o, h]
-    best = xp.argmax(delta, axis=1)
-    hit = xp.any(exposed, axis=1)
-    temp = xp.asarray(th.source_c)[best]
-    hot = xp.where(hit, th.heatable & (temp >= th.heat_c), unary[_HOT])
-    frozen = xp.where(hit, th.freezable & (temp <= th.freeze_c), unary[_FROZEN])
-    cooked = unary[_COOKED] | (hit & th.cookable & (temp >= th.cook_c))
-    nu = unary.shape[0]
-    rows = xp.arange(nu)[:, None]
-    out = xp.where(rows == _HOT, hot[None, :], unary)
-    out = xp.where(rows == _FROZEN, frozen[None, :], out)
-    return xp.where(rows == _COOKED, cooked[None, :], out)
+def settle(th: ThermalStatics, present, binary, unary):
+    """The unary states after the sources have acted (JAX; returns the new ``unary``). ``present`` bool[O],
+    ``binary`` bool[NB, O, O], ``unary`` bool[NU, O].
+
+    Cost: the task's sources are the first :data:`MAX_SOURCES` set slots of ``th.source`` (static data, so
+    the gather is not per instance), which keeps the exposure test O·O·K instead of O³; a task without
+    sources skips the whole pass (``lax.cond`` on static data stays a branch under ``vmap``)."""
+    import jax
+    import jax.numpy as jnp
+
+    def act(u):
+        idx = jnp.nonzero(jnp.asarray(th.source), size=MAX_SOURCES, fill_value=0)[0]          # int32[K]
+        valid = jnp.arange(MAX_SOURCES) < jnp.sum(jnp.asarray(th.source))
+        take = lambda a: jnp.asarray(a)[idx]
+        temp_k = take(th.source_c)
+        active = (valid & present[idx] & (~take(th.needs_toggle) | u[_TOGGLED, idx])
+                  & (~take(th.needs_closed) | ~u[_OPEN, idx]))
+        inside, ontop = binary[_INSIDE], binary[_ONTOP]
+        holder = inside | ontop                                                           # o in / on c
+        ins, ont = inside[:, idx], ontop[:, idx]                                           # [O, K]
+        in_h = ins | jnp.any(holder[:, :, None] & ins[None, :, :], axis=1)               # o in h, or via c
+        on_h = ont | jnp.any(holder[:, :, None] & ont[None, :, :], axis=1)               # o on h, or via a pan
+        exposed = jnp.where(take(th.needs_inside)[None, :], in_h, on_h | in_h) & active[None, :] & present[:, None]
+        delta = jnp.where(exposed, jnp.abs(temp_k - ROOM_C)[None, :], -1.0)
+        temp = temp_k[jnp.argmax(delta, axis=1)]
+        hit = jnp.any(exposed, axis=1)
+        hot = jnp.where(hit, th.heatable & (temp >= th.heat_c), u[_HOT])
+        frozen = jnp.where(hit, th.freezable & (temp <= th.freeze_c), u[_FROZEN])
+        cooked = u[_COOKED] | (hit & th.cookable & (temp >= th.cook_c))
+        return u.at[_HOT].set(hot).at[_FROZEN].set(frozen).at[_COOKED].set(cooked)
+
+    return jax.lax.cond(jnp.any(jnp.asarray(th.source)), act, lambda u: u, unary)

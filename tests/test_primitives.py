@@ -285,8 +285,8 @@ def test_cut_needs_a_slicer_and_a_sliceable_target(profile):
 def test_particle_tables_come_from_bddl():
     pt = STATICS.particles
     assert pt.support[SPONGE, DUST] and pt.support[SPONGE, STAIN] and pt.support[SPONGE, WATER]
-    assert not pt.needs_sat[SPONGE, DUST] and pt.needs_sat[SPONGE, STAIN] and pt.sat_with[SPONGE, STAIN, DETERGENT]
-    assert not pt.sat_with[SPONGE, STAIN, WATER]                      # water alone does not lift a stain
+    assert not pt.needs_sat[SPONGE, DUST] and pt.needs_sat[SPONGE, STAIN] and pt.sat_with[STAIN, DETERGENT]
+    assert not pt.sat_with[STAIN, WATER]                      # water alone does not lift a stain
     assert pt.support[VACUUM, DUST] and pt.needs_toggle[VACUUM, DUST] and not pt.support[VACUUM, WATER]
     assert pt.makes[SINK, WATER] and pt.makes_needs_toggle[SINK, WATER] and not pt.makes[SINK, DUST]
     assert pt.coverable[TABLE] and not pt.coverable[DUST] and not pt.support[APPLE].any()

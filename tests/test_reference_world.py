@@ -22,6 +22,7 @@ from mjx_world.primitives import (NO_NOISE, PRIMITIVES, NoiseConfig, WorldStatic
                                   statics_from_task, step_with)
 from mjx_world.reference import ReferenceWorld
 from mjx_world.state import WorldState
+from mjx_world.thermal import MAX_SOURCES
 from mjx_world.task import load_task
 
 ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "setting_mousetraps",
@@ -68,7 +69,9 @@ def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
     therm = jax.tree_util.tree_map(
         lambda a: (rng.random(np.shape(a)) < 1 / 3) if np.asarray(a).dtype == bool
         else rng.choice(temps, np.shape(a)).astype(np.float32), base.thermal)
-    return base.replace(**abilities, particles=parts, thermal=therm)
+    src = np.asarray(therm.source).copy()
+    src[np.flatnonzero(src)[MAX_SOURCES:]] = False          # the dynamics consider at most MAX_SOURCES
+    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src))
 
 
 def random_argument(rng, world: ReferenceWorld) -> int:
