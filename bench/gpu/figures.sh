@@ -11,17 +11,18 @@ step() { local name=$1 lim=$2; shift 2; echo "== $name"; local t0=$(date +%s)
   echo "   rc=$rc $(( $(date +%s) - t0 ))s"; tail -c 600 "$OUT/$name.out"; [ $rc -ne 0 ] && tail -c 1500 "$OUT/$name.err"; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 part=${1:-all}
-if [ "$part" = world ] || [ "$part" = all ]; then
-step throughput4k 200 python3 -m bench.throughput --json --instances 4096
-step throughput_scale 150 python3 -m bench.throughput --json --sweep-instances 1024,4096,16384,65536 --no-baselines --repeats 3
-step btbench 90 python3 -m bt_compile.bench --instances 4096
-step sweep 120 python3 -m bench.sweep --model qwen --k 3
-fi
+# VLM first (issue 5's only GPU item), then the world; each step has its own limit so that the whole call
+# stays inside one 10-minute device command and whatever finished comes back.
 if [ "$part" = vlm ] || [ "$part" = all ]; then
 for f in qwen gemma smolvlm; do
   step tiny_$f 60 python3 -m vlm.tiny --family $f --out /tmp/t_$f
   step samp4_$f 60 python3 -m vlm.bench_sampling --family $f --weights /tmp/t_$f --quant 4bit --k 8
-  step sampbf_$f 60 python3 -m vlm.bench_sampling --family $f --weights /tmp/t_$f --quant bf16 --k 8
+  step sampbf_$f 45 python3 -m vlm.bench_sampling --family $f --weights /tmp/t_$f --quant bf16 --k 8
 done
-step pytest_gpu 150 python3 -m pytest -q -p no:cacheprovider tests/test_vlm_gpu.py
+step pytest_gpu 120 python3 -m pytest -q -p no:cacheprovider tests/test_vlm_gpu.py
+fi
+if [ "$part" = world ] || [ "$part" = all ]; then
+step throughput4k 100 python3 -m bench.throughput --json --instances 4096
+step throughput_scale 100 python3 -m bench.throughput --json --sweep-instances 4096,16384,65536 --no-baselines --repeats 3
+step btbench 60 python3 -m bt_compile.bench --instances 4096
 fi
