@@ -6,7 +6,9 @@ iteration handles one event, *enter node n* or *resume node n with its child's r
 returning a status simply moves to ``parent[n]``. Node handlers only compute scalars (what to do next,
 the node's new memory, which children to reset); the array work (resetting/halting children, writing
 statuses, calling the leaf function) happens once per event outside the switch, so ``vmap`` over
-programs stays cheap.
+programs stays cheap. Under ``vmap`` a ``lax.cond`` is a select that computes both sides, so work that most
+events skip (the leaf call, child resets, tick and micro-tick starts) goes through ``_when``, a while loop of
+at most one iteration, which runs only when some lane needs it.
 
 Halting follows BT.CPP exactly (control_node.cpp / decorator_node.cpp): resetting a child halts it
 recursively only if it is RUNNING (its node-specific memory is reset and its own children are reset the
@@ -122,6 +124,12 @@ def init_state(program: TickProgram) -> TreeState:
 # exact BT.CPP reset / halt
 
 
+def _when(pred, fn, x):
+    """``fn(x)`` where ``pred`` holds, else ``x``: a while loop of at most one iteration, so under ``vmap`` (where
+    ``lax.cond`` becomes a select that always runs both sides) ``fn`` runs only when some lane needs it."""
+    return lax.while_loop(lambda c: c[1], lambda c: (fn(c[0]), jnp.zeros((), bool)), (x, jnp.asarray(pred, bool)))[0]
+
+
 class _Topo(NamedTuple):
     """Loop-invariant tables of a program used by ``_reset`` (computed once per ``run``)."""
 
@@ -136,9 +144,15 @@ def _topo(program: TickProgram) -> _Topo:
     n = program.size
     idx = jnp.arange(n)
     par = program.parent[:, None] == idx[None, :]  # parent -1 matches nothing
+    # pointer doubling with row gathers (O(N^2 log N), no matmul): anc = ancestors within distance k and
+    # up = the ancestor at distance exactly k (-1 none), for k = 1, 2, 4, ...
     anc = par | (idx[:, None] == idx[None, :])
+    up = program.parent
     for _ in range(max(1, math.ceil(math.log2(max(n, 2))))):
-        anc = jnp.matmul(anc.astype(jnp.int32), anc.astype(jnp.int32)) > 0
+        has = up >= 0
+        upc = jnp.clip(up, 0)
+        anc = anc | (has[:, None] & anc[upc])
+        up = jnp.where(has, up[upc], -1)
     dep1 = jnp.sum(anc, axis=1).astype(jnp.int32)
     return _Topo(anc=anc, dep1=dep1, par=par, clear=jnp.asarray(_HALT_CLEAR)[program.kind],
                  default=jnp.asarray(_DEFAULT_MEM)[program.kind])
@@ -512,9 +526,37 @@ def _event(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop) -> _Loop:
     return out._replace(ticked=ticked)
 
 
+def _calls(program: TickProgram, cur, enter, status):
+    """bool[]: whether the event at node ``cur`` (``status``: the stored statuses) calls the leaf function:
+    entering a user leaf that is not a StatefulAction with a stored SUCCESS/FAILURE."""
+    kind = program.kind[cur]
+    own = status[cur]
+    stored_done = (own == SUCCESS) | (own == FAILURE)
+    return jnp.asarray(_KIND_FLAGS)[kind, 0] & enter & ~((kind == Kind.STATEFUL_ACTION) & stored_done)
+
+
+def _leaf_call(program: TickProgram, leaf_fn, key, s: _Loop, call):
+    """The leaf function on the event ``s``: ``(leaf_state, status)``, the state kept where ``~call``."""
+    cur = s.cur
+    new_leaf_state, leaf_status = leaf_fn(s.leaf_state, cur, program.leaf_id[cur], program.args[cur],
+                                          jax.random.fold_in(key, s.events))
+    leaf_state = jax.tree_util.tree_map(lambda a, b: jnp.where(call, a, b), new_leaf_state, s.leaf_state)
+    return leaf_state, jnp.asarray(leaf_status, jnp.int32)
+
+
 def _event_step(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop, topo: _Topo | None = None,
                 extra_roots=None):
-    """``_event`` without the leaf-call buffer write: returns ``(loop, call)`` (``loop.ticked`` unchanged).
+    """``_event`` without the leaf-call buffer write: returns ``(loop, call)`` (``loop.ticked`` unchanged)."""
+    call = _calls(program, s.cur, s.enter, s.tree.status)
+    leaf_state, leaf_status = _leaf_call(program, leaf_fn, key, s, call)
+    out, call = _event_core(program, tick_ms, s, leaf_status, topo, extra_roots)
+    return out._replace(leaf_state=leaf_state), call
+
+
+def _event_core(program: TickProgram, tick_ms: int, s: _Loop, leaf_status, topo: _Topo | None = None,
+                extra_roots=None):
+    """One event given the leaf function's result ``leaf_status`` (only read when the event calls the leaf,
+    see ``_calls``): returns ``(loop, call)``; ``loop.leaf_state`` and ``loop.ticked`` are ``s``'s.
 
     ``extra_roots`` (bool[N]) are reset together with the node's own child resets. ``run`` passes the
     timer-expiry resets of a tick start there: the first event of a tick enters the root, which reads
@@ -535,11 +577,7 @@ def _event_step(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop, topo
     n_completed = jnp.sum(is_child & (tree.completed == 1))
 
     flags = jnp.asarray(_KIND_FLAGS)[kind]
-    stored_done = (own == SUCCESS) | (own == FAILURE)
-    call = flags[0] & s.enter & ~((kind == Kind.STATEFUL_ACTION) & stored_done)
-    new_leaf_state, leaf_status = leaf_fn(s.leaf_state, cur, program.leaf_id[cur], program.args[cur],
-                                          jax.random.fold_in(key, s.events))
-    leaf_state = jax.tree_util.tree_map(lambda a, b: jnp.where(call, a, b), new_leaf_state, s.leaf_state)
+    call = _calls(program, cur, s.enter, tree.status)
 
     ctx = Ctx(kind=kind, enter=s.enter, ret=s.ret, rpos=rpos, rentry=tree.entry[s.ret_from], own=own, m=tree.mem[cur],
               nch=nch, p0=program.param[cur, 0], p1=program.param[cur, 1],
@@ -552,7 +590,7 @@ def _event_step(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop, topo
     roots = is_child & (pos >= d.lo) & (pos < d.hi) & (pos != d.exc)
     if extra_roots is not None:
         roots = roots | extra_roots
-    tree = _reset(program, tree, roots, topo)
+    tree = _when(jnp.any(roots), lambda t: _reset(program, t, roots, topo), tree)  # most events reset nothing
     idx = jnp.arange(n)
     completed = jnp.where(d.mark & (idx == s.ret_from) & ~s.enter, 1, tree.completed)
     completed = jnp.where(d.clear & is_child, 0, completed)
@@ -573,7 +611,7 @@ def _event_step(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop, topo
 
     root_done = returning & (cur == 0)
     parent = program.parent[cur]
-    return _Loop(tree=tree, leaf_state=leaf_state,
+    return _Loop(tree=tree, leaf_state=s.leaf_state,
                  cur=jnp.where(returning, jnp.where(root_done, cur, parent), child),
                  enter=~returning, ret=d.rstat, ret_from=cur,
                  done=root_done | (err != 0), root=jnp.where(err != 0, ERROR, d.rstat), events=s.events + 1,
@@ -674,11 +712,10 @@ _PH_TICK, _PH_MICRO, _PH_EVENT, _PH_DONE = 0, 1, 2, 3
 
 
 class _Flat(NamedTuple):
-    """Carry of the flattened episode loop (one iteration = one event of every live lane)."""
+    """The tree side of the episode loop's carry (everything but the leaf state)."""
 
     phase: jax.Array  # _PH_*: start an outer tick / start a micro-tick / within events / finished
     tree: TreeState
-    leaf_state: Any
     key: jax.Array  # the episode key (split once per outer tick)
     k_tick: jax.Array  # this outer tick's key
     k_micro: jax.Array  # this micro-tick's key (fold_in(k_tick, i))
@@ -705,7 +742,7 @@ def _tsel(cond, a, b):
 def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str = "exactly_once",
         record_trace: bool = False, tick_ms: int = DEFAULT_TICK_MS, trace_len: int | None = None,
         trace_ticks: int | None = None, max_events: int | None = None, max_wake=64,
-        continue_after_done=False) -> RunResult:
+        continue_after_done=False, sync_leaves: bool = False) -> RunResult:
     """Tick one program from a fresh state until the root is not RUNNING or ``max_ticks`` outer ticks.
 
     Pure and traceable: use under ``jit`` and ``vmap`` (over programs and/or leaf states). Finished
@@ -716,10 +753,21 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
     must then be a Python int). See ``runner`` for a cached jitted version.
 
     Implementation: the outer-tick / micro-tick / event loops of ``outer_tick`` and ``micro_tick`` are
-    flattened into ONE ``lax.while_loop`` whose carry holds each lane's phase, so under ``vmap`` one
-    iteration is one event of every live lane and lanes never wait for each other at inner-loop
-    boundaries. Tick-boundary work (timer expiry, micro-tick start and end, clock advance, trace rows)
-    is done by masked updates in the same iteration; results are identical to nesting ``outer_tick``.
+    flattened into one event loop whose carry holds each lane's phase, so lanes never wait for each other
+    at tick boundaries. Tick-boundary work (timer expiry, micro-tick start and end, clock advance, trace
+    rows) is done by masked updates of the event's iteration; results are identical to nesting
+    ``outer_tick``. The leaf state is carried apart from the tree state and is only touched by the leaf
+    call. ``sync_leaves`` (static) picks the loop shape, which matters under ``vmap`` only:
+
+    * ``False``: ONE ``lax.while_loop``, one event of every live lane per iteration; the leaf function runs
+      (through ``_when``) in iterations where some lane calls it. Best for cheap leaves and lanes that
+      diverge (different trees in one batch), e.g. scripted leaves.
+    * ``True``: an outer loop whose iteration makes the pending leaf call of every lane at once and then
+      runs an inner loop over the events up to each lane's next leaf call; the inner loop does not carry
+      the leaf state, so control-node events never copy or select it. Best when the leaf function is
+      expensive (a world step): it runs once per leaf call of the slowest lane. Lanes that diverge wait
+      for each other at every leaf call, which makes cheap-leaf batches slower (about 2x on
+      ``bt_compile.bench``).
     """
     wake = jnp.asarray(0 if mode == "exactly_once" else max_wake, jnp.int32) if mode in MODES else _max_wake(mode, 0)
     n = program.size
@@ -735,38 +783,52 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
     def live(root, t):
         return jnp.where(until_error, root != ERROR, root == RUNNING) & (t < max_ticks)
 
-    def body(c: _Flat) -> _Flat:
+    def prelude(c: _Flat):
+        """Tick and micro-tick start of ``c``'s next event: ``(c, s, k_micro, extra, call)`` (``s`` is the
+        event, ``call`` whether it calls the leaf function)."""
         tree = c.tree
         # --- outer tick start: split the key, fire due timers
+        # (tick and micro-tick starts are rare events: _when skips their work unless some lane has one)
         start_tick = c.phase == _PH_TICK
-        key2, k_tick_new = jax.random.split(c.key)
-        key = jnp.where(start_tick, key2, c.key)
-        k_tick = jnp.where(start_tick, k_tick_new, c.k_tick)
-        if static_ev:  # the expiry's reset joins the first event's reset (see _event_step)
-            exp_tree, exp_roots = _expire_marks(program, tree)
-            tree = _tsel(start_tick, exp_tree, tree)
-            extra = start_tick & exp_roots
+        key, k_tick = _when(start_tick, lambda kk: tuple(jax.random.split(kk[0])), (c.key, c.k_tick))
+        if static_ev:  # the expiry's reset joins the first event's reset (see _event_core)
+            tree, extra = _when(start_tick, lambda x: _expire_marks(program, x[0]), (tree, jnp.zeros(n, bool)))
         else:
-            tree = _tsel(start_tick, _expire_timers(program, tree, topo), tree)
+            tree = _when(start_tick, lambda t: _expire_timers(program, t, topo), tree)
             extra = None
         i = jnp.where(start_tick, 0, c.i)
         cnt = jnp.where(start_tick, 0, c.cnt)
         # --- micro-tick start (reading the wake flag clears it, except before the first micro-tick)
         start_micro = c.phase <= _PH_MICRO
-        k_micro = jnp.where(start_micro, jax.random.fold_in(k_tick, i), c.k_micro)
+        k_micro = _when(start_micro, lambda _: jax.random.fold_in(k_tick, i), c.k_micro)
         tree = tree.replace(wake=tree.wake & ~(start_micro & (i != 0)),
                             entry=jnp.where(start_micro & first, tree.status, tree.entry))
-        s = _Loop(tree=tree, leaf_state=c.leaf_state, cur=jnp.where(start_micro, 0, c.cur),
+        s = _Loop(tree=tree, leaf_state=None, cur=jnp.where(start_micro, 0, c.cur),
                   enter=start_micro | c.enter, ret=jnp.where(start_micro, RUNNING, c.ret),
                   ret_from=jnp.where(start_micro, 0, c.ret_from), done=jnp.zeros((), bool),
                   root=jnp.asarray(RUNNING, jnp.int32), events=jnp.where(start_micro, 0, c.events),
                   ticked=jnp.zeros(1, jnp.int32), n_ticked=cnt)
+        return c._replace(key=key, k_tick=k_tick, i=i, cnt=cnt), s, k_micro, extra, calls(c)
+
+    def calls(c: _Flat):
+        """Whether ``c``'s next event calls the leaf function (tick starts change no status that it reads:
+        timer expiry never resets node 0, the event of a (micro-)tick start)."""
+        start = c.phase <= _PH_MICRO
+        call = _calls(program, jnp.where(start, 0, c.cur), start | c.enter, c.tree.status) & (c.phase != _PH_DONE)
+        if not static_ev:  # max_events may be traced or < 1: an exhausted micro-tick skips its event
+            call = call & (jnp.where(start, 0, c.events) < max_ev)
+        return call
+
+    def step(c: _Flat, leaf_status) -> _Flat:
+        """One event of ``c`` (``leaf_status``: the leaf function's result, read only if the event calls it)."""
+        c, s, k_micro, extra, _ = prelude(c)
+        i, cnt = c.i, c.cnt
         # --- one event
         if static_ev:
-            e, call = _event_step(program, leaf_fn, tick_ms, k_micro, s, topo, extra)
-        else:  # max_events may be traced or < 1: an exhausted micro-tick skips its event
+            e, call = _event_core(program, tick_ms, s, leaf_status, topo, extra)
+        else:
             ok = s.events < max_ev
-            e, call = _event_step(program, leaf_fn, tick_ms, k_micro, s, topo)
+            e, call = _event_core(program, tick_ms, s, leaf_status, topo)
             e = _tsel(ok, e, s._replace(events=s.events))
             call = call & ok
         if record_trace:
@@ -798,23 +860,47 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
             ts, tc = c.ts, c.tc
         t = c.t + tend.astype(jnp.int32)
         micro = c.micro + jnp.where(tend, i, 0)
-        calls = c.calls + jnp.where(tend, cnt, 0)
+        calls_ = c.calls + jnp.where(tend, cnt, 0)
         phase = jnp.where(mdone, jnp.where(more, _PH_MICRO, jnp.where(live(root, t), _PH_TICK, _PH_DONE)),
                           _PH_EVENT)
-        return _Flat(phase=phase.astype(jnp.int32), tree=tree, leaf_state=e.leaf_state, key=key, k_tick=k_tick,
+        return _Flat(phase=phase.astype(jnp.int32), tree=tree, key=c.key, k_tick=c.k_tick,
                      k_micro=k_micro, cur=e.cur, enter=e.enter, ret=e.ret, ret_from=e.ret_from, events=events,
-                     i=i, cnt=cnt, root=root, t=t, micro=micro, calls=calls, ts=ts, tt=tt, tc=tc)
+                     i=i, cnt=cnt, root=root, t=t, micro=micro, calls=calls_, ts=ts, tt=tt, tc=tc)
+
+    no_leaf = jnp.asarray(SUCCESS, jnp.int32)  # a status never read (see _event_core)
+
+    def leaf(c: _Flat, leaf_state):
+        """The leaf call of ``c``'s next event, if it has one: ``(leaf_state, status)`` (under ``vmap``, run
+        only when some lane calls)."""
+        _, s, k_micro, _, call = prelude(c)
+        return _when(call, lambda x: _leaf_call(program, leaf_fn, k_micro, s._replace(leaf_state=x[0]), call),
+                     (leaf_state, no_leaf))
+
+    if sync_leaves:
+        def body(carry):
+            """The pending leaf call, then that event and every event up to the next leaf call."""
+            c, leaf_state = carry
+            leaf_state, status = leaf(c, leaf_state)
+            c, _ = lax.while_loop(lambda cf: (cf[0].phase != _PH_DONE) & (cf[1] | ~calls(cf[0])),
+                                  lambda cf: (step(cf[0], status), jnp.zeros((), bool)), (c, jnp.ones((), bool)))
+            return c, leaf_state
+    else:
+        def body(carry):
+            """One event (with its leaf call, if any)."""
+            c, leaf_state = carry
+            leaf_state, status = leaf(c, leaf_state)
+            return step(c, status), leaf_state
 
     z = jnp.zeros((), jnp.int32)
     running = jnp.asarray(RUNNING, jnp.int32)
     k0, k1 = jax.random.split(key)  # placeholders with the key's type (overwritten before use)
     init = _Flat(phase=jnp.where(live(running, z), _PH_TICK, _PH_DONE).astype(jnp.int32), tree=init_state(program),
-                 leaf_state=leaf_state, key=key, k_tick=k0, k_micro=k1, cur=z, enter=jnp.ones((), bool), ret=running,
+                 key=key, k_tick=k0, k_micro=k1, cur=z, enter=jnp.ones((), bool), ret=running,
                  ret_from=z, events=z, i=z, cnt=z, root=running, t=z, micro=z, calls=z,
                  ts=jnp.full(T, -1, jnp.int32), tt=jnp.full((T, L), -1, jnp.int32), tc=jnp.zeros(T, jnp.int32))
-    out = lax.while_loop(lambda c: c.phase != _PH_DONE, body, init)
+    out, leaf_state = lax.while_loop(lambda c: c[0].phase != _PH_DONE, body, (init, leaf_state))
     return RunResult(status=out.root, ticks=out.t, micro_ticks=out.micro, leaf_calls=out.calls, error=out.tree.error,
-                     leaf_state=out.leaf_state, tree=out.tree, trace_status=out.ts, trace_ticked=out.tt,
+                     leaf_state=leaf_state, tree=out.tree, trace_status=out.ts, trace_ticked=out.tt,
                      trace_count=out.tc)
 
 
@@ -824,21 +910,22 @@ TRACE_COUNT = {"run": 0}
 
 @functools.lru_cache(maxsize=None)
 def runner(leaf_fn, *, trace_ticks: int = 8, record_trace: bool = False, tick_ms: int = DEFAULT_TICK_MS,
-           trace_len: int | None = None, max_events: int | None = None, batch: str = ""):
+           trace_len: int | None = None, max_events: int | None = None, batch: str = "", sync_leaves: bool = False):
     """A cached, jitted ``fn(program, leaf_state, key, max_ticks, mode_wake, continue_after_done)``.
 
     The last three are runtime scalars (no recompilation when they change): ``mode_wake`` is the
     ``tick_once`` wake cap (0 = ``exactly_once``; see ``mode_wake``). Static: the leaf function, the trace
     buffer (``trace_ticks`` rows of ``trace_len`` leaf calls), the timer model ``tick_ms`` and the event cap.
     ``batch`` adds vmaps: ``""`` none, ``"p"`` programs, leaf states and keys batched together (one
-    axis), ``"pm"`` programs [S] x instances [M] (leaf states and keys [S, M]).
+    axis), ``"pm"`` programs [S] x instances [M] (leaf states and keys [S, M]). ``sync_leaves``: see ``run``.
     """
 
     def one(program, leaf_state, key, max_ticks, max_wake, continue_after_done):
         TRACE_COUNT["run"] += 1
         return run(program, leaf_state, key, leaf_fn=leaf_fn, max_ticks=max_ticks, mode="tick_once",
                    record_trace=record_trace, tick_ms=tick_ms, trace_len=trace_len, trace_ticks=trace_ticks,
-                   max_events=max_events, max_wake=max_wake, continue_after_done=continue_after_done)
+                   max_events=max_events, max_wake=max_wake, continue_after_done=continue_after_done,
+                   sync_leaves=sync_leaves)
 
     fn = one
     knobs = (None, None, None)

@@ -11,7 +11,9 @@
 * :func:`verdicts` turns both into per-episode verdict dicts (architecture.md's replay contract).
 
 Ticking uses BT.CPP ``tick_once`` per episode tick (the thesis executor ran a whole plan inside one tick);
-``ticks`` counts those calls.
+``ticks`` counts those calls. The interpreter runs with ``sync_leaves=True``: a world step costs far more than a
+control-node event, so under ``vmap`` every lane first runs its control events (which never touch the world
+state) up to its next leaf call, and then all lanes step the world together, once per leaf call.
 """
 from __future__ import annotations
 
@@ -177,7 +179,7 @@ def chunk_size() -> int:
 
 def _one(program, world, ctx, key, *, max_ticks, mode, record_trace=False):
     r = interpreter.run(program, init_leaf_state(world, ctx), key, leaf_fn=world_leaf, max_ticks=max_ticks,
-                        mode=mode, record_trace=record_trace)
+                        mode=mode, record_trace=record_trace, sync_leaves=True)
     ls = r.leaf_state
     out = dict(status=r.status, ticks=r.ticks, fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code,
                fail_node=ls.last_fail_node, first_fail_primitive=ls.first_fail_prim,

@@ -5,6 +5,8 @@
   state, leaf state), in both tick modes.
 - jit == no jit: ``interpreter.run`` executed op by op under ``jax.disable_jit`` (slow marker only:
   eager execution of the event loop costs seconds of CPU per tick).
+- ``sync_leaves=True`` (the loop shape of world episodes: all lanes' leaf calls together) == the default
+  flat loop under vmap, every field, on random trees (including timers and Parallel nodes).
 - a second batch of different trees of the same bucket hits the compiled executable: the runner's trace
   counter (``interpreter.TRACE_COUNT``) and jit's cache do not grow; a program of another bucket does
   retrace (so the counter can fail).
@@ -78,6 +80,16 @@ def test_vmap_equals_python_loop_and_no_retrace(batched, single, wake):
     # (the mode and tick limit are runtime arguments): one executable for the bucket
     assert interpreter.TRACE_COUNT["run"] - traces_before == (1 if fresh else 0)
     assert single._cache_size() == 1
+
+
+@pytest.mark.parametrize("wake", [0, 64], ids=["exactly_once", "tick_once"])
+def test_sync_leaves_equals_flat_loop(batched, wake):
+    progs, states, keys = _batch(range(71_000, 71_000 + 64), allow_infinite=wake == 0)
+    sync = interpreter.runner(scripted.leaf_fn, trace_ticks=TICKS, record_trace=True, tick_ms=40, batch="p",
+                              sync_leaves=True)
+    want = batched(progs, states, keys, TICKS, wake, True)
+    assert int(np.sum(want.leaf_calls)) >= 64 * 4
+    _assert_same(want, sync(progs, states, keys, TICKS, wake, True), "sync_leaves vs flat")
 
 
 def _eager_vs_jit(single, prog, state, key, ticks, wake):
