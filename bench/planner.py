@@ -320,6 +320,8 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
                     and not task.is_agent[o] and not task.is_substance[o] and o not in rel]
     places = sorted({_PLACE_FOR[profile][p] for p in preds if p in _PLACE_FOR[profile]} | _establishers(preds))
     extra = sorted({q for p in preds for q in _STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")})
+    toggleable = task.abilities.get("toggleable", none)
+    steps_toggle: list[tuple[str, int]] = []
     if preds & _PARTICLE_PREDS:
         # cleaning: the tool may first have to be soaked (a cleaner from a bottle, water from a sink that must be
         # on) and a vacuum switched on, so sources, filled containers and toggleable tools join the search
@@ -330,18 +332,14 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
             holders |= b[predicates.BINARY_SLOT[p]].any(axis=1)
         holders |= np.asarray(tables_from_task(task).makes).any(axis=1)
         rel = rel | {int(o) for o in np.flatnonzero(holders & present) if not task.is_substance[o]}
-        toggleable = task.abilities.get("toggleable", none)
         extra = sorted(set(extra) | {"WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
         tools = [o for o in movable if task.abilities.get("particleRemover", none)[o]]
-        steps_toggle = [("TOGGLE_ON", o) for o in sorted(rel | set(tools)) if toggleable[o]]
-    else:
-        steps_toggle = []
+        steps_toggle += [("TOGGLE_ON", o) for o in sorted(rel | set(tools)) if toggleable[o]]
     if preds & _THERMAL_PREDS:
         # heating / cooling happens where a source acts: on its burner or inside it, switched on / closed
         sources = np.asarray(thermal_tables(task).source) & np.asarray(state.present, bool)
         rel = rel | {int(o) for o in np.flatnonzero(sources)}
         places = sorted(set(places) | {"PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEAR_HEATING_ELEMENT"})
-        toggleable = task.abilities.get("toggleable", none)
         steps_toggle += [(p, o) for o in np.flatnonzero(sources) for p in ("TOGGLE_ON", "TOGGLE_OFF") if toggleable[o]]
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in sorted(rel)]

@@ -26,9 +26,6 @@ import numpy as np
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import knowledge
 
-TABLE_NAMES = ("coverable", "support", "needs_toggle", "needs_sat", "sat_with", "makes", "makes_needs_toggle")
-
-
 @pytree_dataclass
 class ParticleStatics:
     """The tables of :func:`particle_tables` as a pytree (part of ``primitives.WorldStatics``)."""

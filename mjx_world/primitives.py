@@ -272,9 +272,14 @@ def _support_clear(a, o):
     return jnp.asarray(_SUP)[:, None] & row, jnp.asarray(_SYM)[:, None] & row
 
 
+def _slot_mask(slot, mask):
+    """bool[NB, O]: ``mask`` (bool[O]) in row ``slot``, nothing elsewhere."""
+    return (jnp.arange(_NB) == slot)[:, None] & mask[None, :]
+
+
 def _slot_row(slot, i, o):
     """bool[NB, O]: only (slot, i) (nothing when ``i`` is outside [0, O))."""
-    return (jnp.arange(_NB) == slot)[:, None] & _onehot(i, o)[None, :]
+    return _slot_mask(slot, _onehot(i, o))
 
 
 # ---------------------------------------------------------------------------------------------- effects
@@ -420,10 +425,8 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     unaried = (moved.replace(unary=u), none)
     # particle ops never navigate, so the sets of the unmoved state (computed once in step_with) apply
     _, _, rem = particle_sets(moved, st, t, op) if psets is None else psets
-    sys_row = (jnp.arange(_NB) == _COVERED)[:, None] & rem[None, :]
-    wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=sys_row))
-    soaked = (moved, _edit(o, set_x=_at_index(moved.held, o),
-                           set_row=(jnp.arange(_NB) == _SATURATED)[:, None] & rem[None, :]))
+    wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=_slot_mask(_COVERED, rem)))
+    soaked = (moved, _edit(o, set_x=_at_index(moved.held, o), set_row=_slot_mask(_SATURATED, rem)))
     out_s, out_e = moved, none
     for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),
                                  (OP_UNARY, unaried), (OP_WIPE, wiped), (OP_SOAK_UNDER, soaked),
@@ -452,7 +455,8 @@ def particle_sets(state: WorldState, st: WorldStatics, t, op):
     """(candidates, supported, removable) bool[O] each: the systems the particle op ``op`` (traced OP_*) could
     act on at target ``t`` (WIPE: those covering it; SOAK_UNDER: those it produces now; SOAK_INSIDE: those it
     contains or is filled with), those of them the held tool supports, and those it removes right now
-    (:func:`mjx_world.particles.removable`). All False without a held tool or a valid target."""
+    (:func:`mjx_world.particles.removable`). All False without a valid target; the last two also without a
+    held tool."""
     o = state.capacity
     h = state.held
     pt = st.particles

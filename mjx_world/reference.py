@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
+import jax
 import numpy as np
 
 from bt_compile import library
@@ -107,10 +108,8 @@ class ReferenceWorld:
         self._slicer, self._sliceable = np.asarray(st.slicer, bool), np.asarray(st.sliceable, bool)
         self._remover, self._source = np.asarray(st.particle_remover, bool), np.asarray(st.particle_source, bool)
         self._fillable = np.asarray(st.fillable, bool)
-        self._th = type(st.thermal)(*(np.asarray(getattr(st.thermal, f)) for f in st.thermal.__dataclass_fields__))
-        self._pt = type(st.particles)(*(np.asarray(a, bool) for a in (
-            st.particles.coverable, st.particles.support, st.particles.needs_toggle, st.particles.needs_sat,
-            st.particles.sat_with, st.particles.makes, st.particles.makes_needs_toggle)))
+        self._th = jax.tree_util.tree_map(np.asarray, st.thermal)      # numpy tables, read element-wise
+        self._pt = jax.tree_util.tree_map(np.asarray, st.particles)
         self._rows = {p: profiles.semantics(profile, p) for p in PRIMITIVES}
         self._noise = noise.table() if noise.active else None
         self._rng = rng if rng is not None else np.random.default_rng(0)
@@ -203,11 +202,11 @@ class ReferenceWorld:
         if not (th.source & self.present).any():
             return
         inside, ontop = self.binary[_INSIDE], self.binary[_ONTOP]
+        holder = inside | ontop
         best = np.full(self.capacity, -1)
         for h in np.flatnonzero(th.source & self.present):
             if (th.needs_toggle[h] and not self.unary[_TOGGLED, h]) or (th.needs_closed[h] and self.unary[_OPEN, h]):
                 continue
-            holder = inside | ontop
             in_h = inside[:, h] | holder[:, inside[:, h]].any(axis=1)      # in it, or in / on something in it
             on_h = ontop[:, h] | holder[:, ontop[:, h]].any(axis=1)        # on it, or in / on a pan on it
             exposed = in_h if th.needs_inside[h] else (in_h | on_h)
