@@ -54,17 +54,18 @@ VARIANTS = ("plain", "retry", "fallback")
 #: goal relation -> the placement primitive that establishes it, per profile
 _PLACE_FOR = {
     "omnigibson": {"inside": "PLACE_INSIDE", "ontop": "PLACE_ON_TOP", "nextto": "PLACE_NEXT_TO",
-                   "under": "PLACE_NEXT_TO", "touching": "PLACE_NEXT_TO"},
+                   "under": "PLACE_NEXT_TO", "touching": "PLACE_ON_TOP"},
     "strict": {"inside": "PLACE_INSIDE", "ontop": "PLACE_ON_TOP", "nextto": "PLACE_NEXT_TO",
-               "under": "PLACE_UNDER", "touching": "PLACE_NEXT_TO"},
+               "under": "PLACE_UNDER", "touching": "PLACE_ON_TOP"},
 }
 #: goal predicate -> further primitives that can change it (target = the atom's object)
 _STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled_on": ("TOGGLE_ON", "TOGGLE_OFF"),
-                "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE",), "saturated": ("SOAK_UNDER", "SOAK_INSIDE"),
+                "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE", "POUR"),
+                "saturated": ("SOAK_UNDER", "SOAK_INSIDE"), "filled": ("POUR",), "contains": ("POUR",),
                 "hot": ("PLACE_NEAR_HEATING_ELEMENT",), "cooked": ("PLACE_NEAR_HEATING_ELEMENT",),
-                "frozen": ()}
+                "frozen": (), "folded": ("FOLD", "UNFOLD"), "unfolded": ("FOLD", "UNFOLD")}
 _NEEDS_HAND_TOOL = frozenset({"CUT", "WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
-_PARTICLE_PREDS = frozenset({"covered", "saturated"})
+_PARTICLE_PREDS = frozenset({"covered", "saturated", "filled", "contains"})
 _THERMAL_PREDS = frozenset({"hot", "cooked", "frozen"})
 #: binary relations a placement primitive can establish (heuristic cost: grasp + place)
 _PLACEMENT = frozenset({"inside", "ontop", "nextto", "under", "touching", "overlaid", "draped", "attached"})
@@ -318,20 +319,30 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         present = np.asarray(state.present, bool)
         movable += [o for o in range(task.n_objects) if present[o] and not task.is_fixed[o]
                     and not task.is_agent[o] and not task.is_substance[o] and o not in rel]
+    from mjx_world.profiles import IMPLEMENTED
     places = sorted({_PLACE_FOR[profile][p] for p in preds if p in _PLACE_FOR[profile]} | _establishers(preds))
-    extra = sorted({q for p in preds for q in _STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")})
+    extra = sorted({q for p in preds for q in _STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")
+                    and q in IMPLEMENTED[profile]})
     toggleable = task.abilities.get("toggleable", none)
     steps_toggle: list[tuple[str, int]] = []
     if preds & _PARTICLE_PREDS:
         # cleaning: the tool may first have to be soaked (a cleaner from a bottle, water from a sink that must be
-        # on) and a vacuum switched on, so sources, filled containers and toggleable tools join the search
+        # on) and a vacuum switched on; pouring needs something that holds the system, or a container filled
+        # in a running sink; so sources, filled containers and toggleable tools join the search
         present = np.asarray(state.present, bool)
         b = np.asarray(state.binary, bool)
+        pt = tables_from_task(task)
         holders = np.zeros(task.capacity, bool)
         for p in ("contains", "filled", "insource"):
             holders |= b[predicates.BINARY_SLOT[p]].any(axis=1)
-        holders |= np.asarray(tables_from_task(task).makes).any(axis=1)
-        rel = rel | {int(o) for o in np.flatnonzero(holders & present) if not task.is_substance[o]}
+        sources = np.asarray(pt.makes).any(axis=1)
+        holders |= sources | np.asarray(pt.applies).any(axis=1)
+        held_ok = [int(o) for o in np.flatnonzero(holders & present) if not task.is_substance[o]]
+        rel = rel | set(held_ok)
+        if "POUR" in extra:
+            movable = sorted(set(movable) | {o for o in held_ok if not task.is_fixed[o] and not task.is_agent[o]})
+            if (sources & present).any():
+                places = sorted(set(places) | {"PLACE_INSIDE"})
         extra = sorted(set(extra) | {"WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
         tools = [o for o in movable if task.abilities.get("particleRemover", none)[o]]
         steps_toggle += [("TOGGLE_ON", o) for o in sorted(rel | set(tools)) if toggleable[o]]

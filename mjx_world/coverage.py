@@ -2,8 +2,12 @@
 
 ``python -m mjx_world.coverage [--json] [--problem N]`` loads every activity in the bddl package and classifies
 it. An activity is *runnable* when it loads, its goal compiles (and traces) to a JAX predicate, its init is
-representable in ``WorldState``, and every goal atom can be driven to the polarity the goal needs by some
-primitive of the world's current primitive set (:data:`PRIMITIVE_EFFECTS`). The JSON object carries
+representable in ``WorldState``, every goal atom can be driven to the polarity the goal needs by some
+primitive of the world's primitive set (:data:`PRIMITIVE_EFFECTS`) or a transition (:data:`TRANSITION_EFFECTS`),
+and the task's own objects can do it (a tool that removes the stain, a source hot enough, something that
+holds the system to pour). ``runnable`` counts the ``strict`` profile, which implements every primitive the
+``omnigibson`` profile does and more (POUR, FOLD, UNFOLD, PLACE_UNDER; the thesis' bridge fails those);
+``runnable_by_profile`` gives both. The JSON object carries
 ``activities``, ``loaded``, ``runnable``, ``reasons`` (reason -> number of activities it keeps out),
 ``sole_reasons`` (the same for activities kept out by that reason alone), ``runnable_activities``,
 ``kept_out`` (activity -> its reasons) and the
@@ -46,14 +50,28 @@ PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "WIPE": (("covered", False),),
     "SOAK_UNDER": (("saturated", True),),
     "SOAK_INSIDE": (("saturated", True),),
+    "POUR": (("contains", True), ("filled", True), ("covered", True)),
+    "FOLD": (("folded", True), ("unfolded", False)),
+    "UNFOLD": (("unfolded", True), ("folded", False)),
 }
 #: What the world's transitions change without a primitive of their own (mjx_world.thermal): heat sources and
 #: sinks act on whatever is placed on or in them.
 TRANSITION_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "heat sources and sinks": (("hot", True), ("hot", False), ("cooked", True), ("frozen", True), ("frozen", False)),
+    "running particle sources": (("filled", True), ("contains", True)),
 }
-CHANGEABLE: frozenset[tuple[str, bool]] = frozenset(
-    e for table in (PRIMITIVE_EFFECTS, TRANSITION_EFFECTS) for effs in table.values() for e in effs)
+
+
+def changeable(profile: str) -> frozenset[tuple[str, bool]]:
+    """(predicate, value) pairs the primitives ``profile`` implements, or a transition, can produce."""
+    from mjx_world import profiles
+    prims = [p for p in PRIMITIVE_EFFECTS if p in profiles.IMPLEMENTED[profile]]
+    return frozenset(e for effs in [*(PRIMITIVE_EFFECTS[p] for p in prims), *TRANSITION_EFFECTS.values()] for e in effs)
+
+
+#: What the most capable profile (``strict``) can change; ``omnigibson``'s set is a subset.
+CHANGEABLE: frozenset[tuple[str, bool]] = changeable("strict")
+assert changeable("omnigibson") <= CHANGEABLE
 RELATIONAL_TARGET = frozenset({"inside", "ontop", "nextto", "under", "open", "toggled_on", "touching",
                                "overlaid", "attached", "draped"})
 
@@ -63,9 +81,14 @@ class Verdict:
     """The classification of one activity problem."""
     activity: str
     loaded: bool
-    runnable: bool
-    reasons: tuple[str, ...]
+    runnable: bool                      # in the ``strict`` profile
+    reasons: tuple[str, ...]            # ``strict``'s
     goal_predicates: tuple[str, ...] = ()
+    omnigibson_reasons: tuple[str, ...] = ()   # what keeps it out of the ``omnigibson`` profile
+
+    @property
+    def runnable_omnigibson(self) -> bool:
+        return self.loaded and not self.omnigibson_reasons
 
 
 def _atoms_with_domains(expr, task, env=None, positive=True):
@@ -134,6 +157,50 @@ def particle_reasons(task) -> list[str]:
     return out
 
 
+def pour_reasons(task, profile: str = "strict") -> list[str]:
+    """Why the task's own objects cannot give its goal the ``contains`` / ``filled`` / ``covered`` it asks
+    (empty if they can): a static check on the init and bddl's abilities (:mod:`mjx_world.particles`).
+
+    A system reaches a container by POUR (``strict``) from something graspable that holds it (contains /
+    filled / insource in the init, or a source / applier ability; filling needs one that is filled with it or
+    makes it), or from a particle source that produces it (a sink: the container is put in it, or a graspable
+    container is filled there and poured). A system covers an object only by POUR onto it, which needs an
+    object that is not fillable (pouring into a fillable one fills it)."""
+    from mjx_world import profiles
+    from mjx_world.particles import tables_from_task
+    pt = tables_from_task(task)
+    o = task.capacity
+    none = np.zeros(o, bool)
+    fillable = np.asarray(task.abilities.get("fillable", none), bool)
+    graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
+    holds, fills = np.array(pt.makes | pt.applies), np.array(pt.makes)          # holder x system
+    for lit in task.init:
+        if lit.positive and lit.pred in ("contains", "filled", "insource") and len(lit.args) == 2:
+            holds[lit.args[0], lit.args[1]] = True
+            fills[lit.args[0], lit.args[1]] |= lit.pred == "filled"
+    sources = pt.makes.any(axis=0)                                 # systems some running source produces
+    pour = "POUR" in profiles.IMPLEMENTED[profile]
+    carrier = pour and bool((graspable & fillable).any())          # fill something in the sink, pour it on
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if not pol or atom.pred not in ("contains", "filled", "covered") or len(doms) != 2:
+            continue
+        for x in doms[0]:
+            for s in doms[1]:
+                via_pour = pour and bool(((fills if atom.pred == "filled" else holds)[:, s] & graspable).any())
+                if atom.pred == "covered":
+                    if fillable[x]:
+                        out.append(f"{task.synsets[x]} is fillable: pouring fills it, nothing covers it")
+                    elif not (via_pour or (sources[s] and carrier)):
+                        out.append(f"nothing of the task pours {task.synsets[s]}")
+                elif not fillable[x]:
+                    out.append(f"{task.synsets[x]} is not fillable")
+                elif not (via_pour or (sources[s] and (graspable[x] or carrier))):
+                    out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
+                               f"{task.synsets[x]} with {task.synsets[s]}")
+    return out
+
+
 def thermal_reasons(task) -> list[str]:
     """Why the task's own heat sources and sinks cannot give its goal objects the hot / cooked / frozen state
     the goal asks (empty if they can): cooking needs a source at or above the object's cook temperature,
@@ -173,21 +240,26 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         task = load_task(activity, problem)
     except Exception as e:  # a broken or missing bddl file is data here
         return Verdict(activity, False, False, (f"load: {type(e).__name__}",))
-    reasons = [r for r in task.unsupported_reasons if not r.startswith("distractors:")]
+    base = [r for r in task.unsupported_reasons if not r.startswith("distractors:")]
     try:
         goal_fn = compile_goal(task)
         if trace:
             jax.eval_shape(goal_fn, empty_state(task.capacity))
     except UnsupportedPredicate as e:
-        reasons.append(f"goal: {e}")
+        base.append(f"goal: {e}")
     needs = goal_needs(task)
-    for pred, pol in sorted(needs):
-        if (pred, pol) not in CHANGEABLE:
-            reasons.append(f"no primitive makes {'' if pol else 'not '}{pred}")
-    if not reasons:
-        reasons += particle_reasons(task) + thermal_reasons(task)
+
+    def reasons_in(profile):
+        can = changeable(profile)
+        out = base + [f"no primitive makes {'' if pol else 'not '}{pred}" for pred, pol in sorted(needs)
+                      if (pred, pol) not in can]
+        if not out:
+            out += particle_reasons(task) + pour_reasons(task, profile) + thermal_reasons(task)
+        return tuple(dict.fromkeys(out))
+
+    reasons = reasons_in("strict")
     preds = tuple(sorted({p for p, _ in needs}))
-    return Verdict(activity, True, not reasons, tuple(dict.fromkeys(reasons)), preds)
+    return Verdict(activity, True, not reasons, reasons, preds, omnigibson_reasons=reasons_in("omnigibson"))
 
 
 def report(problem: int = 0, *, trace: bool = True) -> dict:
@@ -210,6 +282,8 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
         "activities": len(verdicts),
         "loaded": sum(v.loaded for v in verdicts),
         "runnable": sum(v.runnable for v in verdicts),
+        "runnable_by_profile": {"omnigibson": sum(v.runnable_omnigibson for v in verdicts),
+                                "strict": sum(v.runnable for v in verdicts)},
         "reasons": dict(reasons.most_common()),
         "sole_reasons": dict(sole.most_common()),   # activities that this one reason alone keeps out
         "target_relational": {"activities": len(target), "runnable": sum(v.runnable for v in target)},
@@ -221,9 +295,10 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
 
 
 def _table(rep: dict) -> str:
+    by = rep["runnable_by_profile"]
     lines = [
         f"bddl problem{rep['problem']}: {rep['activities']} activities, {rep['loaded']} load, "
-        f"{rep['runnable']} runnable",
+        f"{rep['runnable']} runnable (profile strict; omnigibson: {by['omnigibson']})",
         f"relational target (goal uses only {', '.join(sorted(RELATIONAL_TARGET))}): "
         f"{rep['target_relational']['runnable']} / {rep['target_relational']['activities']} runnable",
         f"thesis Table 9: {rep['thesis15']['runnable']} / {rep['thesis15']['activities']} runnable",

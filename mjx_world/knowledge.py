@@ -252,10 +252,11 @@ def remover_requirement(tool: str, system: str) -> tuple[bool, frozenset[str]] |
 
 
 @functools.lru_cache(maxsize=None)
-def source_requirement(source: str, system: str) -> tuple[bool, frozenset[str]] | None:
+def source_requirement(source: str, system: str, ability: str = "particleSource") -> tuple[bool, frozenset[str]] | None:
     """What ``source`` (a ``particleSource``, e.g. a sink) needs to produce ``system`` (SOAK_UNDER), or None
-    if it never produces it."""
-    params = _ability_params(source, "particleSource")
+    if it never produces it. ``ability="particleApplier"``: the same for an applier (a salt shaker, a
+    sprayer), which applies the system to what it is pointed at."""
+    params = _ability_params(source, ability)
     reqs = [_requirement(p["conditions"][system]) for p in params if system in p["conditions"]]
     if not params or len(reqs) < len(params) or any(r is None for r in reqs):
         return None

@@ -38,14 +38,19 @@ except ImportError:  # pragma: no cover - only while bt_compile.library is being
 PRIMITIVES: tuple[str, ...] = tuple(_LIB_PRIMITIVES)
 PRIMITIVE_ID: dict[str, int] = {p: i for i, p in enumerate(PRIMITIVES)}
 
-#: Support relations of an object (cleared when it is grasped or placed elsewhere).
-SUPPORT = ("inside", "ontop", "nextto", "under", "touching")
+#: Support and contact relations of an object (cleared when it is grasped or placed elsewhere).
+SUPPORT = ("inside", "ontop", "nextto", "under", "touching", "overlaid", "attached", "draped")
 _SUPPORT_SLOTS = np.array([BINARY_SLOT[p] for p in SUPPORT])
 _CONTAIN_SLOTS = np.array([BINARY_SLOT["inside"], BINARY_SLOT["ontop"]])
 _INSIDE, _ONTOP, _NEXTTO, _UNDER = (BINARY_SLOT[p] for p in ("inside", "ontop", "nextto", "under"))
+_TOUCHING, _OVERLAID, _ATTACHED, _DRAPED = (BINARY_SLOT[p] for p in ("touching", "overlaid", "attached", "draped"))
 _COVERED, _SATURATED = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
 _CONTAINS, _FILLED, _INSOURCE = BINARY_SLOT["contains"], BINARY_SLOT["filled"], BINARY_SLOT["insource"]
 _OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "toggled_on", "sliced"))
+_FOLDED, _UNFOLDED = UNARY_SLOT["folded"], UNARY_SLOT["unfolded"]
+#: unary slot -> the slot a unary effect sets to the opposite value (open/closed, folded/unfolded), -1: none
+_MIRROR = np.full(len(UNARY_SLOT), -1, np.int32)
+_MIRROR[[_OPEN, _FOLDED, _UNFOLDED]] = [_CLOSED, _UNFOLDED, _FOLDED]
 
 APPROACH_M = 1.0      # NAVIGATE_TO stops this far short of the object (the bridge's default approach distance)
 HAND_OFFSET = np.array([0.0, 0.0, 1.0], np.float32)   # held object relative to the agent base
@@ -72,6 +77,9 @@ class WorldStatics:
     particle_remover: np.ndarray
     particle_source: np.ndarray
     fillable: np.ndarray
+    cloth: np.ndarray              # bddl ``cloth``: has Folded / Unfolded states; overlays what it is put on
+    drapeable: np.ndarray          # bddl ``drapeable``: drapes over what it is put on
+    attachable: np.ndarray         # bddl ``attachable``: attaches to an attachable it is put on
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
     thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
 
@@ -129,7 +137,8 @@ def statics_from_task(task) -> WorldStatics:
         fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
         floor=floor, slicer=ability("slicer"), sliceable=ability("sliceable", "diceable"),
         particle_remover=ability("particleRemover"), particle_source=ability("particleSource"),
-        fillable=ability("fillable"),
+        fillable=ability("fillable"), cloth=ability("cloth"), drapeable=ability("drapeable"),
+        attachable=ability("attachable"),
         particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
     )
 
@@ -285,7 +294,7 @@ def _slot_row(slot, i, o):
 # ---------------------------------------------------------------------------------------------- effects
 # Every effect of profiles.EFFECTS is one row of these parameters, so one traced computation serves all
 # primitives: optional navigation first, then one operation.
-OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK_UNDER, OP_SOAK_INSIDE = range(8)
+OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK_UNDER, OP_SOAK_INSIDE, OP_POUR = range(9)
 REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER = range(4)
 
 #: effect -> (navigate first, navigation sets agent_near, op, relation, carry contents, unary slot, value)
@@ -312,6 +321,9 @@ EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
     "wipe": (0, 0, OP_WIPE, 0, 0, 0, 0),
     "soak_under": (0, 0, OP_SOAK_UNDER, 0, 0, 0, 0),
     "soak_inside": (0, 0, OP_SOAK_INSIDE, 0, 0, 0, 0),
+    "pour": (0, 0, OP_POUR, 0, 0, 0, 0),
+    "fold": (0, 0, OP_UNARY, 0, 0, _FOLDED, 1),
+    "unfold": (0, 0, OP_UNARY, 0, 0, _UNFOLDED, 1),
 }
 assert set(EFFECT_PARAMS) == set(profiles.EFFECTS)
 
@@ -370,8 +382,9 @@ def _release(state: WorldState, st: WorldStatics):
     f = floor_of_room(state, st, state.agent_room)
     rows, cols = _support_clear(h, o)
     held = h >= 0
-    edit = _edit(o, clear_rows=rows & held, clear_cols=cols & held, set_x=jnp.where(held, h, -1),
-                 set_row=_slot_row(_ONTOP, f, o) & (f >= 0))
+    on_floor = (_slot_row(_ONTOP, f, o) | _slot_row(_TOUCHING, f, o)) & (f >= 0)
+    edit = _edit(o, clear_rows=rows & held, clear_cols=cols & held, set_x=jnp.where(held, h, -1), set_row=on_floor,
+                 set_y=jnp.where(held, h, -1), set_col=_slot_row(_TOUCHING, f, o) & (f >= 0))
     floor_pos = jnp.concatenate([state.agent_pos[:2], jnp.zeros((1,))])
     pose = _move(state, h, floor_pos, _contents(state, h))
     s = state.replace(pose=pose, held=jnp.asarray(NO_OBJECT, jnp.int32))
@@ -395,9 +408,16 @@ def _place(state: WorldState, st: WorldStatics, t, rel, carry):
     room_t = state.room[tc]
     f = floor_of_room(state, st, room_t)
     rows, cols = _support_clear(h, o)
-    set_row = _slot_row(jnp.asarray(_REL_SLOT)[rel], tx, o) | (_slot_row(_ONTOP, f, o) & flat & (f >= 0) & (f != t))
+    on_floor = flat & (f >= 0) & (f != t)
+    ontop = rel == REL_ONTOP
+    # an object put on another touches it; cloth overlays it, a drapeable drapes over it, two attachables attach
+    contact = ((_slot_row(_TOUCHING, tx, o) & ontop) | (_slot_row(_TOUCHING, f, o) & on_floor))
+    set_row = (_slot_row(jnp.asarray(_REL_SLOT)[rel], tx, o) | (_slot_row(_ONTOP, f, o) & on_floor) | contact
+               | (_slot_row(_OVERLAID, tx, o) & ontop & _take(st.cloth, h))
+               | (_slot_row(_DRAPED, tx, o) & ontop & _take(st.drapeable, h))
+               | (_slot_row(_ATTACHED, tx, o) & ontop & _take(st.attachable, h) & _take(st.attachable, t)))
     edit = _edit(o, clear_rows=rows, clear_cols=cols, set_x=hx, set_row=set_row, set_y=hx,
-                 set_col=_slot_row(_NEXTTO, tx, o) & (rel == REL_NEXTTO))
+                 set_col=(_slot_row(_NEXTTO, tx, o) & (rel == REL_NEXTTO)) | contact)
     base = jnp.where(flat, state.pose[tc] * jnp.array([1.0, 1.0, 0.0]), state.pose[tc])
     pose = _move(state, h, base + jnp.asarray(_REL_OFFSET)[rel], contents)
     room = jnp.where(_onehot(h, o) | contents, room_t, state.room)
@@ -421,16 +441,21 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     nu = moved.unary.shape[0]
     at_t = _onehot(tc, o)[None, :]
     u = jnp.where((jnp.arange(nu) == _at_index(uslot, nu))[:, None] & at_t, uval.astype(bool), moved.unary)
-    u = jnp.where((jnp.arange(nu) == _CLOSED)[:, None] & at_t & (uslot == _OPEN), ~uval.astype(bool), u)
+    mirror = jnp.asarray(_MIRROR)[jnp.clip(uslot, 0, nu - 1)]
+    u = jnp.where((jnp.arange(nu) == mirror)[:, None] & at_t, ~uval.astype(bool), u)
     unaried = (moved.replace(unary=u), none)
     # particle ops never navigate, so the sets of the unmoved state (computed once in step_with) apply
-    _, _, rem = particle_sets(moved, st, t, op) if psets is None else psets
+    cand, fills, rem = particle_sets(moved, st, t, op) if psets is None else psets
     wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=_slot_mask(_COVERED, rem)))
     soaked = (moved, _edit(o, set_x=_at_index(moved.held, o), set_row=_slot_mask(_SATURATED, rem)))
+    into = _take(st.fillable, t)
+    poured = (moved, _edit(o, set_x=_at_index(t, o), set_row=(_slot_mask(_CONTAINS, cand & into)
+                                                              | _slot_mask(_FILLED, fills & into)
+                                                              | _slot_mask(_COVERED, cand & ~into))))
     out_s, out_e = moved, none
     for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),
                                  (OP_UNARY, unaried), (OP_WIPE, wiped), (OP_SOAK_UNDER, soaked),
-                                 (OP_SOAK_INSIDE, soaked)):
+                                 (OP_SOAK_INSIDE, soaked), (OP_POUR, poured)):
         out_s, out_e = _select_small(op == code, res_s, out_s), _select(op == code, res_e, out_e)
     return out_s, out_e
 
@@ -456,7 +481,8 @@ def particle_sets(state: WorldState, st: WorldStatics, t, op):
     act on at target ``t`` (WIPE: those covering it; SOAK_UNDER: those it produces now; SOAK_INSIDE: those it
     contains or is filled with), those of them the held tool supports, and those it removes right now
     (:func:`mjx_world.particles.removable`). All False without a valid target; the last two also without a
-    held tool."""
+    held tool. For POUR: (what the held object pours, what of it fills a fillable target, nothing)
+    (:func:`mjx_world.particles.pourable`)."""
     o = state.capacity
     h = state.held
     pt = st.particles
@@ -471,9 +497,12 @@ def particle_sets(state: WorldState, st: WorldStatics, t, op):
                        lambda: P.produced(row(pt.makes, tc), row(pt.makes_needs_toggle, tc), toggled[tc], b[_INSOURCE, tc]),
                        lambda: b[_INSOURCE, tc])
     inside = b[_CONTAINS, tc] | b[_FILLED, tc]
+    pours, fills = P.pourable(b[_CONTAINS, hc], b[_FILLED, hc], b[_INSOURCE, hc], row(pt.makes, hc),
+                              row(pt.applies, hc))
     cand = jnp.where(op == OP_SOAK_UNDER, src, jnp.where(op == OP_SOAK_INSIDE, inside, b[_COVERED, tc]))
-    cand = cand & state.present & _valid(state, t)
     tool = (h >= 0)
+    pouring = (op == OP_POUR) & tool
+    cand = jnp.where(op == OP_POUR, pours & tool, cand) & state.present & _valid(state, t)
 
     def with_tool():
         support = row(pt.support, hc)
@@ -482,7 +511,8 @@ def particle_sets(state: WorldState, st: WorldStatics, t, op):
         return cand & support & tool, rem & tool
 
     supported, rem = jax.lax.cond(jnp.any(jnp.asarray(pt.support)), with_tool, lambda: (none, none))
-    return cand, supported, rem
+    # POUR has no tool conditions: its second set is the systems that fill a fillable target
+    return cand, jnp.where(pouring, cand & fills, supported), jnp.where(pouring, none, rem)
 
 
 def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE, psets=None):
@@ -506,6 +536,7 @@ def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE, psets=N
         "fillable": _take(st.fillable, t), "heat_source": _take(st.thermal.source, t),
         "heat_element": ~_take(st.thermal.needs_inside, t),
         "coverable": _take(st.particles.coverable, t), "has_particles": jnp.any(cand),
+        "pour_target": _take(st.fillable, t) | _take(st.particles.coverable, t), "cloth": _take(st.cloth, t),
         "tool_supports": jnp.any(supported), "tool_ready": jnp.any(rem),
     }
     return jnp.stack([jnp.asarray(vals[n], bool) for n in CHECK_NAMES])
@@ -577,6 +608,8 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     edit = _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))
     out = small.replace(binary=_apply_edit(state.binary, edit))
     out = out.replace(unary=TH.settle(st.thermal, out.present, out.binary, out.unary))   # sources act
+    out = out.replace(binary=P.fill_from_sources(st.particles, st.fillable, out.present, out.binary, out.unary,
+                                                 _INSIDE, _FILLED, _CONTAINS, _TOGGLED))
     code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code

@@ -53,8 +53,12 @@ CHECKS: dict[str, tuple[int, str]] = {
                                              "is inside it, like an oven)"),
     "coverable": (F.TARGET_LACKS_ABILITY, "the target can be covered by particles (not a substance, not the agent)"),
     "has_particles": (F.NO_PARTICLES, "WIPE: some system covers the target; SOAK_UNDER: the source produces one "
-                                      "now; SOAK_INSIDE: the container contains / is filled with one"),
+                                      "now; SOAK_INSIDE: the container contains / is filled with one; POUR: the "
+                                      "held object contains / is filled with one, or is a source or applier of one"),
     "tool_supports": (F.TOOL_CANNOT_REMOVE, "the held tool can remove one of those systems (bddl particleRemover)"),
+    "pour_target": (F.TARGET_LACKS_ABILITY, "POUR: the target is fillable (it receives the systems) or can be "
+                                            "covered (they cover it)"),
+    "cloth": (F.TARGET_LACKS_ABILITY, "the target is cloth (bddl `cloth`: OmniGibson's Folded / Unfolded states)"),
     "tool_ready": (F.TOOL_NOT_READY, "...in its current state: toggled on / saturated with a cleaner as bddl "
                                      "requires, and not saturated with that system already"),
 }
@@ -65,16 +69,17 @@ EFFECTS: dict[str, str] = {
     "navigate": "agent moves next to the target; agent_near = target; the held object moves with the hand",
     "grasp": "auto-navigates (agent_pos only); target in hand; its support relations cleared; contents stay behind",
     "grasp_carry": "auto-navigates (agent_near = target); target in hand; support relations cleared; contents come along",
-    "release": "hand empty; the object drops onto the floor of the agent's room",
+    "release": "hand empty; the object drops onto (and touches) the floor of the agent's room",
     "release_if_held": "RELEASE with an empty hand is a no-op success, else like release",
-    "place_ontop": "release; ontop(held, target); previous support relations cleared",
+    "place_ontop": "release; ontop(held, target) and touching (both ways); cloth also overlaid, a drapeable also "
+                   "draped, two attachables also attached; previous support and contact relations cleared",
     "place_ontop_nav": "navigate to target, then place_ontop; contents come along",
     "place_inside": "release; inside(held, target); previous support relations cleared",
     "place_inside_nav": "navigate to target, then place_inside; contents come along",
-    "place_nextto": "release; nextto(held, target) both ways; ontop(held, floor of the target's room)",
+    "place_nextto": "release; nextto(held, target) both ways; ontop (and touching) the floor of the target's room",
     "place_nextto_nav": "navigate to target, then place_nextto; contents come along",
     "place_under_nav": "navigate; release; under(held, target); ontop(held, floor of the target's room)",
-    "place_near_heat": "release; ontop(held, target) (at its heating element)",
+    "place_near_heat": "release; ontop(held, target) (at its heating element), with place_ontop's contacts",
     "open": "open(target) (no-op if already open)",
     "close": "not open(target) (no-op if already closed)",
     "toggle_on": "toggled_on(target) (no-op if already on)",
@@ -83,6 +88,11 @@ EFFECTS: dict[str, str] = {
     "wipe": "covered(target, s) cleared for every system s the tool removes now",
     "soak_under": "saturated(held, s) for every system s the source produces that the tool takes up now",
     "soak_inside": "saturated(held, s) for every system s in the container that the tool takes up now",
+    "pour": "every system s the held object holds or applies: into a fillable target contains(target, s), and "
+            "filled(target, s) if the held object is filled with s or a source of it; onto any other target "
+            "covered(target, s); the held object keeps its contents (the symbolic state has no quantities)",
+    "fold": "folded(target), not unfolded(target)",
+    "unfold": "unfolded(target), not folded(target)",
 }
 
 
@@ -169,13 +179,25 @@ _STRICT = {
                                             "place_near_heat"),
 }
 
+# PAL v1 declares these; the thesis' bridge raises "not yet implemented" for them (docs §a), so the
+# ``omnigibson`` profile fails them. ``strict`` evaluates plans as written against the physical model and
+# implements those that BEHAVIOR-1K goals need (folded / unfolded, contains / filled / covered by pouring).
 GHOST_PRIMITIVES = ("PUSH", "POUR", "FOLD", "UNFOLD", "SCREW", "HANG", "FLIP", "ATTACH")
 for _g in GHOST_PRIMITIVES:
     _OG[_g] = _GHOST
     _STRICT[_g] = _GHOST
+_STRICT["POUR"] = Semantics(_c(*_OBJ, "holding", "target_not_held", "has_particles", "pour_target", "target_open",
+                               "near"), "pour",
+                            note="pours / sprays what the held object holds; operating it (tilt, trigger) is part "
+                                 "of the action; an openable target must be open")
+_STRICT["FOLD"] = Semantics(_c(*_OBJ, "hand_free", "cloth", "near"), "fold", note="both hands, the cloth lies somewhere")
+_STRICT["UNFOLD"] = Semantics(_c(*_OBJ, "hand_free", "cloth", "near"), "unfold")
+#: primitives a profile implements (not a ghost, not unknown)
+IMPLEMENTED: dict[str, frozenset[str]] = {}
 
 #: TABLE[profile][primitive name] -> Semantics
 TABLE: dict[str, dict[str, Semantics]] = {"omnigibson": _OG, "strict": _STRICT}
+IMPLEMENTED.update({p: frozenset(n for n, s in t.items() if s not in (_GHOST, _UNKNOWN)) for p, t in TABLE.items()})
 #: Semantics of a leaf id that is no primitive at all (``UNKNOWN_LEAF``), both profiles.
 UNKNOWN = _UNKNOWN
 

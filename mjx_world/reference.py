@@ -42,9 +42,11 @@ _COVERED, _SATURATED = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
 _CONTAINS, _FILLED, _INSOURCE = BINARY_SLOT["contains"], BINARY_SLOT["filled"], BINARY_SLOT["insource"]
 _OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "toggled_on", "sliced"))
 _HOT, _COOKED, _FROZEN = (UNARY_SLOT[p] for p in ("hot", "cooked", "frozen"))
+_FOLDED, _UNFOLDED = UNARY_SLOT["folded"], UNARY_SLOT["unfolded"]
 #: an object's support relations (cleared when it is picked up or placed elsewhere); nextto/touching are
 #: symmetric, so they are also cleared where the object is the second argument
-_SUPPORT = (_INSIDE, _ONTOP, _NEXTTO, _UNDER, _TOUCHING)
+_OVERLAID, _ATTACHED, _DRAPED = (BINARY_SLOT[p] for p in ("overlaid", "attached", "draped"))
+_SUPPORT = (_INSIDE, _ONTOP, _NEXTTO, _UNDER, _TOUCHING, _OVERLAID, _ATTACHED, _DRAPED)
 _SYMMETRIC = (_NEXTTO, _TOUCHING)
 
 #: placement effect -> (relation slot, position offset from the support, flat: at floor level and also ontop
@@ -79,7 +81,12 @@ _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
     "wipe": (False, False, "wipe", None),
     "soak_under": (False, False, "soak", None),
     "soak_inside": (False, False, "soak", None),
+    "pour": (False, False, "pour", None),
+    "fold": (False, False, "unary", (_FOLDED, True)),
+    "unfold": (False, False, "unary", (_UNFOLDED, True)),
 }
+#: a unary effect on one of these slots sets the other to the opposite value
+_OPPOSITE = {_OPEN: _CLOSED, _FOLDED: _UNFOLDED, _UNFOLDED: _FOLDED}
 assert set(_EFFECTS) == set(profiles.EFFECTS), "reference world: an effect of profiles.EFFECTS is not implemented"
 
 _RELATION_CONDITIONS = {"IS_INSIDE": _INSIDE, "IS_ON_TOP": _ONTOP, "IS_NEXT_TO": _NEXTTO, "IS_UNDER": _UNDER}
@@ -107,7 +114,8 @@ class ReferenceWorld:
                                                  np.asarray(st.floor, bool))
         self._slicer, self._sliceable = np.asarray(st.slicer, bool), np.asarray(st.sliceable, bool)
         self._remover, self._source = np.asarray(st.particle_remover, bool), np.asarray(st.particle_source, bool)
-        self._fillable = np.asarray(st.fillable, bool)
+        self._fillable, self._cloth = np.asarray(st.fillable, bool), np.asarray(st.cloth, bool)
+        self._drapeable, self._attachable = np.asarray(st.drapeable, bool), np.asarray(st.attachable, bool)
         self._th = jax.tree_util.tree_map(np.asarray, st.thermal)      # numpy tables, read element-wise
         self._pt = jax.tree_util.tree_map(np.asarray, st.particles)
         self._rows = {p: profiles.semantics(profile, p) for p in PRIMITIVES}
@@ -192,7 +200,22 @@ class ReferenceWorld:
         (docs: :mod:`mjx_world.thermal`). Returns (status, failure_code)."""
         out = self._step(primitive, args)
         self._heat_and_cool()
+        self._run_sources()
         return out
+
+    def _run_sources(self) -> None:
+        """Every particle source producing a system now fills the fillable objects directly inside it."""
+        pt = self._pt
+        for src in np.flatnonzero(pt.makes.any(axis=1) & self.present):
+            on = bool(self.unary[_TOGGLED, src])
+            for sys in np.flatnonzero(self.present):
+                if not (pt.makes[src, sys] or self.binary[_INSOURCE, src, sys]):
+                    continue
+                if pt.makes_needs_toggle[src, sys] and not on:
+                    continue
+                for x in np.flatnonzero(self.binary[_INSIDE, :, src] & self.present & self._fillable):
+                    if x != src:
+                        self.binary[_FILLED, x, sys] = self.binary[_CONTAINS, x, sys] = True
 
     def _heat_and_cool(self) -> None:
         """Every active heat source / sink brings what it affects to its temperature: hot / frozen follow it,
@@ -256,6 +279,14 @@ class ReferenceWorld:
         if not self._valid(t):
             return none, none, none
         pt = self._pt
+        h = self.held
+        if effect == "pour":                # what the held object pours, and what of it fills a container
+            if h < 0:
+                return none, none, none
+            b = self.binary
+            fills = (b[_FILLED, h] | pt.makes[h]) & self.present
+            pours = (b[_CONTAINS, h] | b[_INSOURCE, h] | pt.applies[h]) & self.present | fills
+            return pours, fills, none
         if effect == "soak_under":
             on = bool(self.unary[_TOGGLED, t])
             cand = (pt.makes[t] | self.binary[_INSOURCE, t]) & (on | ~pt.makes_needs_toggle[t])
@@ -264,7 +295,6 @@ class ReferenceWorld:
         else:
             cand = self.binary[_COVERED, t].copy()
         cand = cand & self.present
-        h = self.held
         if h < 0:
             return cand, none, none
         rem = np.zeros(self.capacity, bool)
@@ -320,6 +350,10 @@ class ReferenceWorld:
             return not self._has(self._th.needs_inside, t)
         if check == "coverable":
             return self._has(self._pt.coverable, t)
+        if check == "pour_target":
+            return self._has(self._fillable, t) or self._has(self._pt.coverable, t)
+        if check == "cloth":
+            return self._has(self._cloth, t)
         if check in ("has_particles", "tool_supports", "tool_ready"):
             sets = self._particles(t, effect)
             return bool(sets[("has_particles", "tool_supports", "tool_ready").index(check)].any())
@@ -341,12 +375,19 @@ class ReferenceWorld:
         elif op == "unary":
             slot, value = operand
             self.unary[slot, t] = value
-            if slot == _OPEN:
-                self.unary[_CLOSED, t] = not value
+            if slot in _OPPOSITE:
+                self.unary[_OPPOSITE[slot], t] = not value
         elif op == "wipe":
             self.binary[_COVERED, t] &= ~self._particles(t, effect)[2]
         elif op == "soak":
             self.binary[_SATURATED, self.held] |= self._particles(t, effect)[2]
+        elif op == "pour":
+            pours, fills, _ = self._particles(t, effect)
+            if self._fillable[t]:
+                self.binary[_CONTAINS, t] |= pours
+                self.binary[_FILLED, t] |= fills
+            else:
+                self.binary[_COVERED, t] |= pours
 
     def _move(self, a: int, new_pos, carried: np.ndarray) -> None:
         """``a`` to ``new_pos``; the ``carried`` objects keep their offset to it."""
@@ -411,9 +452,14 @@ class ReferenceWorld:
         contents = self._contents(h)
         self._clear_support(h)
         if f >= 0:
-            self.binary[_ONTOP, h, f] = True
+            self._rest_on(h, f)
         self._move(h, np.array([self.agent_pos[0], self.agent_pos[1], 0.0], np.float32), contents)
         self.held = NO_OBJECT
+
+    def _rest_on(self, a: int, support: int) -> None:
+        """``a`` lies on ``support``: ontop, and touching both ways."""
+        self.binary[_ONTOP, a, support] = True
+        self.binary[_TOUCHING, a, support] = self.binary[_TOUCHING, support, a] = True
 
     def _place(self, t: int, relation: str, carry: bool) -> None:
         """Release the held object ``relation`` ``t`` (its contents come along with ``carry``)."""
@@ -424,11 +470,16 @@ class ReferenceWorld:
         self.binary[slot, h, t] = True
         if slot == _NEXTTO:
             self.binary[_NEXTTO, t, h] = True
+        if slot == _ONTOP:
+            self._rest_on(h, t)
+            self.binary[_OVERLAID, h, t] = bool(self._cloth[h])
+            self.binary[_DRAPED, h, t] = bool(self._drapeable[h])
+            self.binary[_ATTACHED, h, t] = bool(self._attachable[h] and self._attachable[t])
         room_t = int(self.room[t])
         if flat:
             f = self._floor_of_room(room_t)
             if f >= 0 and f != t:
-                self.binary[_ONTOP, h, f] = True
+                self._rest_on(h, f)
             base = self.pose[t] * np.array([1.0, 1.0, 0.0], np.float32)
         else:
             base = self.pose[t]

@@ -76,7 +76,8 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
         for g in Conditions(a, 0, "omnigibson").parsed_goal_conditions:
             atoms(g, True, need)
         particle_only = all(r.startswith(("no tool of the task", "nothing of the task", "no heat source"))
-                            or r.endswith(("not cookable", "not heatable", "not freezable"))
+                            or r.endswith(("not cookable", "not heatable", "not freezable", "not fillable",
+                                           "nothing covers it"))
                             for r in rep["kept_out"].get(a, ()))
         if (need <= coverage.CHANGEABLE) != (a in runnable) and not (a not in runnable and particle_only):
             mismatch.append(a)
@@ -90,8 +91,8 @@ def test_reasons_name_the_blocking_state():
     assert v.loaded and v.runnable and v.reasons == () and v.goal_predicates == ("toggled_on",)
     folded = next(a for a in sorted(get_all_activities())
                   if {p for p, _ in coverage.goal_needs(load_task(a))} == {"folded"})
-    v = coverage.classify(folded)
-    assert not v.runnable and "no primitive makes folded" in v.reasons
+    v = coverage.classify(folded)       # FOLD: a ghost primitive of the thesis' bridge, implemented in strict
+    assert v.runnable and not v.runnable_omnigibson and "no primitive makes folded" in v.omnigibson_reasons
     missing = coverage.classify("no_such_activity_xyz")
     assert not missing.loaded and missing.reasons[0].startswith("load:")
 
@@ -122,6 +123,23 @@ def test_heating_and_freezing_need_a_source_of_the_task_hot_or_cold_enough():
     v = coverage.classify("make_toast")
     assert not v.runnable and "no heat source or sink of the task cooks bread_slice.n.01" in v.reasons
     assert coverage.thermal_reasons(load_task("thaw_frozen_fish")) == []
+
+
+def test_pouring_needs_something_that_holds_the_system():
+    """contains / filled / covered goals (strict: POUR; both profiles: a running sink fills what is in it): wine
+    is poured from the filled bucket into the bottles; a lawn is sprayed from the fertilizer atomizer (insource)
+    and the herbicide bottle; a pool fills with water only from a source, and none of adding_chemicals_to_pool's
+    objects holds water to pour (it is already filled)."""
+    for a in ("bottling_wine", "adding_chemicals_to_lawn", "adding_chemicals_to_pool"):
+        v = coverage.classify(a)
+        assert v.runnable and not v.runnable_omnigibson, (a, v.reasons)
+        assert v.omnigibson_reasons, a
+    t = load_task("bottling_wine")
+    assert coverage.pour_reasons(t, "strict") == []
+    assert coverage.pour_reasons(t, "omnigibson") == ["nothing of the task fills wine_bottle.n.01 with red_wine.n.01"] * 4, \
+        "no sink makes red wine, and POUR is a ghost there"
+    rep = coverage.report(trace=False)
+    assert rep["runnable_by_profile"]["strict"] == rep["runnable"] >= rep["runnable_by_profile"]["omnigibson"]
 
 
 def test_classify_traces_the_goal():

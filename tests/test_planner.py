@@ -190,6 +190,27 @@ def test_planner_solves_non_thesis_runnable_activities(activity):
     assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
 
 
+#: strict-profile activities: POUR (wine from the bucket into four bottles, corked: attached; fertilizer and
+#: herbicide sprayed on a lawn; beans ladled into canisters), FOLD, and the contact relations a placement makes
+#: (a fitted sheet overlaid on the bed; a quilt draped over a rail)
+STRICT = ("adding_chemicals_to_lawn", "can_beans", "fold_bandanas", "changing_sheets", "clean_a_quilt")
+
+
+@pytest.mark.parametrize("activity", STRICT)
+def test_planner_solves_pouring_folding_and_contact_activities_in_strict(activity):
+    from mjx_world.coverage import classify
+    v = classify(activity, trace=False)
+    assert v.runnable, v.reasons
+    task = load_task(activity)
+    res = planner.plan(task, profile="strict", max_expansions=2000)
+    assert res.solved, (activity, res.expanded_states)
+    goal, status = _run_canonical(task, [res.xml], profile="strict")
+    assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
+    if not v.runnable_omnigibson:      # the same plan fails under the thesis' bridge (a ghost primitive)
+        goal, status = _run_canonical(task, [res.xml], profile="omnigibson")
+        assert goal.tolist() == [False], activity
+
+
 def test_thesis15_plans_are_short_and_navigate_before_acting(thesis_plans):
     """Plans are the thesis' shape: NAVIGATE_TO before each manipulation of a new object, no wasted steps
     beyond one navigation + action per goal atom changed (the relaxed goal distance bounds the length)."""

@@ -24,22 +24,24 @@ from mjx_world.thermal import thermal_tables
 from mjx_world.state import empty_state
 
 (FLOOR, TABLE, APPLE, FRIDGE, RADIO, CUP, KNIFE, TRAY, SPONGE, SINK, STOVE, BUCKET, DUST, WATER, STAIN, DETERGENT,
- VACUUM, ABSENT) = range(18)
+ VACUUM, TOWEL, SHAKER, SESAME, ABSENT) = range(21)
 O = 24
 #: the slots' synsets: the particle tables (what the sponge / vacuum can remove, what the sink produces) come from
 #: bddl's ability parameters through mjx_world.particles, as for a loaded task
 SYNSETS = ("floor.n.01", "table.n.02", "apple.n.01", "electric_refrigerator.n.01", "radio_receiver.n.01", "cup.n.01",
            "carving_knife.n.01", "tray.n.01", "sponge.n.01", "sink.n.01", "stove.n.01", "bucket.n.01", "dust.n.01",
-           "water.n.06", "stain.n.01", "detergent.n.02", "vacuum.n.04")
-SUBSTANCES = (DUST, WATER, STAIN, DETERGENT)
+           "water.n.06", "stain.n.01", "detergent.n.02", "vacuum.n.04", "dishtowel.n.01", "sesame_seed__shaker.n.01",
+           "sesame_seed.n.01")
+SUBSTANCES = (DUST, WATER, STAIN, DETERGENT, SESAME)
 KEY = jax.random.PRNGKey(0)
 PROFILES = ("omnigibson", "strict")
 
 
 def world():
     """A kitchen: apple and tray on the table, cup inside the closed fridge, knife and sponge on the floor, a
-    sink, a stove, a bucket holding detergent, and a vacuum; the table is covered with dust, the tray with a
-    stain. The agent stands 5 m away on the floor. Slot ABSENT (and the padding) is not present."""
+    sink, a stove, a bucket holding detergent, and a vacuum; a dish towel and a sesame shaker on the table; the
+    table is covered with dust, the tray with a stain. The agent stands 5 m away on the floor. Slot ABSENT (and
+    the padding) is not present."""
     s = empty_state(O)
     present = np.zeros(O, bool)
     present[:ABSENT] = True
@@ -47,7 +49,7 @@ def world():
     for a, rel, c in ((APPLE, "ontop", TABLE), (TRAY, "ontop", TABLE), (CUP, "inside", FRIDGE), (KNIFE, "ontop", FLOOR),
                       (TABLE, "ontop", FLOOR), (FRIDGE, "ontop", FLOOR), (RADIO, "ontop", TABLE), (SPONGE, "ontop", FLOOR),
                       (TABLE, "covered", DUST), (TRAY, "covered", STAIN), (BUCKET, "contains", DETERGENT),
-                      (VACUUM, "ontop", FLOOR)):
+                      (VACUUM, "ontop", FLOOR), (TOWEL, "ontop", TABLE), (SHAKER, "ontop", TABLE)):
         b[BINARY_SLOT[rel], a, c] = True
     pose = np.zeros((O, 3), np.float32)
     pose[:ABSENT, 0] = np.arange(ABSENT) * 0.5 + 5.0
@@ -62,7 +64,8 @@ def world():
 _SUB_MASK = np.isin(np.arange(len(SYNSETS)), SUBSTANCES)
 STATICS = make_statics(O, openable=[FRIDGE], toggleable=[RADIO, SINK, VACUUM, STOVE], fixed=[FLOOR, TABLE, FRIDGE, SINK, STOVE],
                        floor=[FLOOR], slicer=[KNIFE], sliceable=[APPLE], particle_remover=[SPONGE, VACUUM],
-                       particle_source=[SINK], fillable=[BUCKET],
+                       particle_source=[SINK], fillable=[BUCKET, CUP, SINK], cloth=[TOWEL],
+                       drapeable=[TOWEL], attachable=[CUP, TRAY],
                        particles=particle_tables(SYNSETS, _SUB_MASK, np.zeros(len(SYNSETS), bool), O),
                        thermal=thermal_tables(SYNSETS, _SUB_MASK, O))
 TABLES = {p: compile_tables(p) for p in PROFILES}
@@ -114,7 +117,7 @@ def test_unknown_primitive_ids_and_ghost_primitives_have_their_own_codes(profile
         s, st, c = act(w, pid, APPLE, profile)
         assert (st, F.name(c)) == (S.FAILURE, "unknown_primitive") and same(s, w)
     for ghost in profiles.GHOST_PRIMITIVES:
-        if ghost in PRIMITIVE_ID:
+        if ghost in PRIMITIVE_ID and ghost not in profiles.IMPLEMENTED[profile]:
             s, st, c = act(w, ghost, APPLE, profile)
             assert (st, F.name(c)) == (S.FAILURE, "not_implemented") and same(s, w), ghost
 
@@ -243,6 +246,24 @@ def test_noise_fails_a_place_after_the_release_in_omnigibson():
         assert (st, c) == (S.SUCCESS, F.NONE)
 
 
+@pytest.mark.parametrize("profile", PROFILES)
+def test_placing_on_top_makes_the_contact_relations_bddl_goals_ask_for(profile):
+    """OmniGibson reports Touching for an object resting on another, Overlaid / Draped for cloth put over it,
+    AttachedTo for two attachables put together; grasping it again ends them all."""
+    s = run(world(), [("GRASP", TOWEL), ("NAVIGATE_TO", TABLE), ("PLACE_ON_TOP", TABLE)], profile)
+    assert all(rel(s, r, TOWEL, TABLE) for r in ("ontop", "touching", "overlaid", "draped"))
+    assert rel(s, "touching", TABLE, TOWEL) and not rel(s, "attached", TOWEL, TABLE)
+    s = run(s, [("GRASP", TOWEL)], profile)
+    assert not any(rel(s, r, TOWEL, TABLE) or rel(s, r, TABLE, TOWEL) for r in ("ontop", "touching", "overlaid", "draped"))
+    s = run(s, [("RELEASE", -1)], profile)
+    assert rel(s, "ontop", TOWEL, FLOOR) and rel(s, "touching", TOWEL, FLOOR) and rel(s, "touching", FLOOR, TOWEL)
+    s = run(world(), [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", CUP), ("NAVIGATE_TO", TRAY),
+                      ("PLACE_ON_TOP", TRAY)], profile)
+    assert rel(s, "attached", CUP, TRAY) and not rel(s, "overlaid", CUP, TRAY)
+    s = run(s, [("GRASP", KNIFE), ("NAVIGATE_TO", TRAY), ("PLACE_NEXT_TO", TRAY)], profile)
+    assert rel(s, "touching", KNIFE, FLOOR) and not rel(s, "touching", KNIFE, TRAY)
+
+
 # ------------------------------------------------------------------------------------------- OPEN / CLOSE / TOGGLE
 @pytest.mark.parametrize("profile", PROFILES)
 @pytest.mark.parametrize("name,target,slot", [("OPEN", FRIDGE, "open"), ("TOGGLE_ON", RADIO, "toggled_on")])
@@ -294,7 +315,7 @@ def test_particle_tables_come_from_bddl():
 
 @pytest.mark.parametrize("profile", PROFILES)
 @pytest.mark.parametrize("name,target,wrong", [("WIPE", TABLE, DUST), ("SOAK_UNDER", SINK, BUCKET),
-                                               ("SOAK_INSIDE", BUCKET, SINK)])
+                                               ("SOAK_INSIDE", BUCKET, TABLE)])
 def test_wipe_and_soak_need_a_particle_remover(profile, name, target, wrong):
     """OmniGibson's order: a held object, the target's ability, particles there, a remover, one it supports."""
     s, st, c = act(world(), name, target, profile)
@@ -406,6 +427,71 @@ def test_a_closed_fridge_freezes_and_a_pan_on_a_burner_heats_its_contents(profil
     assert not un(warm, "frozen", APPLE) and un(warm, "cooked", APPLE)
     s, st, c = act(world(), "PLACE_NEAR_HEATING_ELEMENT", STOVE, profile)
     assert (st, F.name(c)) == (S.FAILURE, "hand_empty")
+
+
+# ------------------------------------------------------------------------------------------- POUR / FOLD / sources
+def test_pour_fold_and_unfold_are_ghosts_in_omnigibson_and_implemented_in_strict():
+    assert {"POUR", "FOLD", "UNFOLD"} <= profiles.IMPLEMENTED["strict"]
+    assert not {"POUR", "FOLD", "UNFOLD"} & profiles.IMPLEMENTED["omnigibson"]
+    held = run(world(), [("GRASP", BUCKET), ("NAVIGATE_TO", CUP)], "omnigibson")
+    for name in ("POUR", "FOLD", "UNFOLD"):
+        s, st, c = act(held, name, CUP if name == "POUR" else TOWEL, "omnigibson")
+        assert (st, F.name(c)) == (S.FAILURE, "not_implemented") and same(s, held), name
+
+
+def test_pour_checks_in_order():
+    """strict POUR: a held object, not the target itself, something to pour, a target that takes it, an open
+    container, and the agent at the target."""
+    p = "strict"
+    assert F.name(act(world(), "POUR", CUP, p)[2]) == "hand_empty"
+    apple = run(world(), [("GRASP", APPLE), ("NAVIGATE_TO", TABLE)], p)
+    assert F.name(act(apple, "POUR", TABLE, p)[2]) == "no_particles"          # an apple holds no system
+    bucket = run(world(), [("GRASP", BUCKET)], p)
+    assert F.name(act(bucket, "POUR", BUCKET, p)[2]) == "placement_failed"    # onto itself
+    assert F.name(act(run(bucket, [("NAVIGATE_TO", DETERGENT)], p), "POUR", DETERGENT, p)[2]) == "target_lacks_ability"
+    assert F.name(act(run(bucket, [("NAVIGATE_TO", FRIDGE)], p), "POUR", FRIDGE, p)[2]) == "container_closed"
+    s, st, c = act(bucket, "POUR", TABLE, p)                                   # never went to the table
+    assert (st, F.name(c)) == (S.FAILURE, "not_reachable") and same(s, bucket)
+
+
+def test_pour_fills_containers_and_covers_everything_else():
+    p = "strict"
+    # the bucket merely *contains* detergent: the cup it is poured into contains it too, but is not filled
+    s = run(world(), [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", BUCKET), ("NAVIGATE_TO", CUP), ("POUR", CUP)], p)
+    assert rel(s, "contains", CUP, DETERGENT) and not rel(s, "filled", CUP, DETERGENT)
+    assert rel(s, "contains", BUCKET, DETERGENT), "the symbolic state has no quantities: the bucket keeps it"
+    s = run(s, [("NAVIGATE_TO", TABLE), ("POUR", TABLE)], p)                   # a table is not fillable
+    assert rel(s, "covered", TABLE, DETERGENT) and not rel(s, "contains", TABLE, DETERGENT)
+    # a shaker is an applier (bddl particleApplier of sesame): operating it is part of POUR
+    s = run(world(), [("GRASP", SHAKER), ("NAVIGATE_TO", APPLE), ("POUR", APPLE)], p)
+    assert rel(s, "covered", APPLE, SESAME) and not rel(world(), "covered", APPLE, SESAME)
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_a_running_sink_fills_what_is_inside_it(profile):
+    """OmniGibson's ParticleSource: a toggled-on sink fills the fillable objects in it (not itself)."""
+    off = run(world(), [("GRASP", BUCKET), ("NAVIGATE_TO", SINK), ("PLACE_INSIDE", SINK)], profile)
+    assert not rel(off, "filled", BUCKET, WATER) and not rel(off, "filled", SINK, WATER)
+    on = run(off, [("TOGGLE_ON", SINK)], profile)
+    assert rel(on, "filled", BUCKET, WATER) and rel(on, "contains", BUCKET, WATER)
+    assert not rel(on, "filled", SINK, WATER) and not rel(on, "filled", APPLE, WATER)
+    if profile == "strict":       # a filled bucket fills the cup it is poured into
+        s = run(on, [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", BUCKET), ("NAVIGATE_TO", CUP),
+                     ("POUR", CUP)], profile)
+        assert rel(s, "filled", CUP, WATER) and rel(s, "contains", CUP, DETERGENT)
+
+
+def test_fold_and_unfold_cloth():
+    p = "strict"
+    s, st, c = act(run(world(), [("GRASP", TOWEL)], p), "FOLD", TOWEL, p)
+    assert F.name(c) == "holding_blocks_action"
+    assert F.name(act(run(world(), [("NAVIGATE_TO", APPLE)], p), "FOLD", APPLE, p)[2]) == "target_lacks_ability"
+    assert F.name(act(world(), "FOLD", TOWEL, p)[2]) == "not_reachable"
+    folded = run(world(), [("NAVIGATE_TO", TOWEL), ("FOLD", TOWEL)], p)
+    u = lambda s, k: bool(s.unary[UNARY_SLOT[k], TOWEL])
+    assert u(folded, "folded") and not u(folded, "unfolded") and rel(folded, "ontop", TOWEL, TABLE)
+    flat = run(folded, [("UNFOLD", TOWEL)], p)
+    assert u(flat, "unfolded") and not u(flat, "folded")
 
 
 # ------------------------------------------------------------------------------------------- jit / vmap

@@ -22,17 +22,19 @@ from mjx_world.primitives import (NO_NOISE, PRIMITIVES, NoiseConfig, WorldStatic
                                   statics_from_task, step_with)
 from mjx_world.reference import ReferenceWorld
 from mjx_world.state import WorldState
+from mjx_world.particles import MAX_SOURCES as PARTICLE_SOURCES
 from mjx_world.thermal import MAX_SOURCES
 from mjx_world.task import load_task
 
 ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "setting_mousetraps",
-              "clean_a_baking_stone")     # the last one: WIPE / SOAK_* on real particle systems
+              "clean_a_baking_stone",     # WIPE / SOAK_* on real particle systems
+              "can_beans")                # POUR from a filled stockpot, a sink that fills what is in it
 CAPACITY = 32          # every activity is padded to it (absent slots), so one compiled program serves all
 SEQUENCES = 24         # random action sequences per (activity, configuration)
 STEPS = 64
 CORE = ("NAVIGATE_TO", "GRASP", "RELEASE", "PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEXT_TO", "OPEN", "CLOSE",
         "TOGGLE_ON", "TOGGLE_OFF", "WIPE", "CUT", "SOAK_UNDER", "SOAK_INSIDE", "PLACE_NEAR_HEATING_ELEMENT",
-        "PLACE_UNDER")
+        "PLACE_UNDER", "POUR", "FOLD", "UNFOLD")
 NOISE = NoiseConfig(per_primitive=(("PLACE_ON_TOP", 1.0), ("PLACE_INSIDE", 1.0), ("OPEN", 1.0),
                                    ("NAVIGATE_TO", 1.0)))
 #: (profile, noise, random ability masks)
@@ -64,6 +66,9 @@ def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
                  if f not in ("fixed", "agent", "floor", "particles", "thermal")}
     # particle tables: random tool/system abilities, so every particle check passes and fails somewhere
     parts = jax.tree_util.tree_map(lambda a: rng.random(np.shape(a)) < 1 / 3, base.particles)
+    makes = np.asarray(parts.makes).copy()
+    makes[np.flatnonzero(makes.any(axis=1))[PARTICLE_SOURCES:]] = False   # sources that fill, at most K
+    parts = parts.replace(makes=makes)
     # thermal: random sources (stove-, oven- and fridge-like temperatures) and thresholds
     temps = np.array([-18.0, 4.0, 45.0, 100.0, 250.0, 1980.0], np.float32)
     therm = jax.tree_util.tree_map(
@@ -103,17 +108,29 @@ def random_primitive(rng) -> int:
     return -1
 
 
-_PARTICLE_ROWS = {"WIPE": ("covered",), "SOAK_INSIDE": ("contains", "filled"), "SOAK_UNDER": ("insource",)}
+_PARTICLE_ROWS = {"WIPE": ("covered",), "SOAK_INSIDE": ("contains", "filled"), "SOAK_UNDER": ("insource",),
+                  "POUR": ("contains", "filled", "insource")}
 
 
 def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     """A particle-directed action, so that WIPE / SOAK_* also get past their first checks: grasp a particle
-    remover, or a particle primitive on an object that has particles of its kind (None if there is none)."""
+    remover or something that holds particles, or a particle primitive on an object that has particles of its
+    kind (POUR: onto a random object; None if there is none)."""
     from mjx_world.predicates import BINARY_SLOT
     removers = np.flatnonzero(np.asarray(st.particle_remover) & world.present)
     if rng.random() < 0.35 and removers.size:
         return PRIMITIVES.index("GRASP"), int(rng.choice(removers))
-    name = ("WIPE", "SOAK_INSIDE", "SOAK_UNDER")[rng.integers(3)]
+    name = ("WIPE", "SOAK_INSIDE", "SOAK_UNDER", "POUR")[rng.integers(4)]
+    if name == "POUR":
+        holders = np.zeros(world.capacity, bool)
+        for rel in _PARTICLE_ROWS[name]:
+            holders |= world.binary[BINARY_SLOT[rel]].any(axis=1)
+        holders |= np.asarray(st.particles.makes).any(axis=1) | np.asarray(st.particles.applies).any(axis=1)
+        holders &= world.present
+        if world.held < 0 or not holders[world.held]:
+            return (PRIMITIVES.index("GRASP"), int(rng.choice(np.flatnonzero(holders)))) if holders.any() else None
+        near = world.agent_near >= 0 and rng.random() < 0.6          # strict: POUR needs the agent there
+        return PRIMITIVES.index(name), int(world.agent_near if near else rng.choice(np.flatnonzero(world.present)))
     has = np.zeros(world.capacity, bool)
     for rel in _PARTICLE_ROWS[name]:
         has |= world.binary[BINARY_SLOT[rel]].any(axis=1)
