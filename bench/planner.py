@@ -126,6 +126,8 @@ def _domain(task, synset: str, view: StateView) -> list[int]:
 def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool = True) -> float:
     """Estimated primitive count to give ``expr`` the truth value ``want`` in ``view`` (negation pushed in)."""
     env = env or {}
+    if isinstance(expr, Atom) and expr.pred == "real" and want and len(expr.args) == 1:
+        return _real_cost(task, _slot(expr.args[0], env), view)
     if isinstance(expr, Atom):
         return _atom_cost(expr, env, view, want)
     if isinstance(expr, Not):
@@ -143,6 +145,39 @@ def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool 
     if isinstance(expr, Pairs):
         return _pairs_cost(expr, view, task, env, want)
     return 0.0
+
+
+@functools.lru_cache(maxsize=64)
+def _transitions(task):
+    from mjx_world.transitions import tables_from_task as transition_tables
+    return transition_tables(task)
+
+
+def _real_cost(task, x: int, view: StateView) -> float:
+    """Relaxed steps until a transition rule makes ``x`` real: for the cheapest rule that makes it, two steps
+    (grasp, place / pour) per input still missing from its best vessel, plus one to start it (toggle on,
+    heat, stir, cut)."""
+    from mjx_world.transitions import KIND_CUT
+    if view.unary[predicates.UNARY_SLOT["real"], x]:
+        return 0.0
+    ts = _transitions(task)
+    inside = view.binary[predicates.BINARY_SLOT["inside"]]
+    hold = view.binary[predicates.BINARY_SLOT["contains"]] | view.binary[predicates.BINARY_SLOT["filled"]]
+    exists = view.present & ~view.unary[predicates.UNARY_SLOT["future"]]
+    best = float("inf")
+    for r in np.flatnonzero((ts.out_obj[:, :, x].any(axis=1) | ts.out_sys[:, x]) & (ts.kind != 0)):
+        if ts.kind[r] == KIND_CUT:
+            best = min(best, 2.0 if (ts.inp[r, 0] & exists).any() else float("inf"))
+            continue
+        for v in np.flatnonzero(ts.vessel[r] & exists):
+            miss = 0.0
+            for g in np.flatnonzero(ts.inp_used[r]):
+                if ts.inp_sys[r, g]:
+                    miss += 0.0 if (hold[v] & ts.inp[r, g]).any() else 2.0
+                else:
+                    miss += 2.0 * max(0, int(ts.count[r, g]) - int((ts.inp[r, g] & exists & inside[:, v]).sum()))
+            best = min(best, miss + 1.0)
+    return best if best < float("inf") else 1.0
 
 
 def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> float:
@@ -339,6 +374,11 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         holders |= sources | np.asarray(pt.applies).any(axis=1)
         held_ok = [int(o) for o in np.flatnonzero(holders & present) if not task.is_substance[o]]
         rel = rel | set(held_ok)
+        machines = (np.asarray(pt.washer) | np.asarray(pt.dryer)) & present     # wash / dry what is inside
+        if machines.any():
+            rel = rel | {int(o) for o in np.flatnonzero(machines)}
+            places = sorted(set(places) | {"PLACE_INSIDE"})
+            steps_toggle += [(p, int(o)) for o in np.flatnonzero(machines) for p in ("TOGGLE_ON", "TOGGLE_OFF")]
         if "POUR" in extra:
             movable = sorted(set(movable) | {o for o in held_ok if not task.is_fixed[o] and not task.is_agent[o]})
             if (sources & present).any():
@@ -352,6 +392,31 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         rel = rel | {int(o) for o in np.flatnonzero(sources)}
         places = sorted(set(places) | {"PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEAR_HEATING_ELEMENT"})
         steps_toggle += [(p, o) for o in np.flatnonzero(sources) for p in ("TOGGLE_ON", "TOGGLE_OFF") if toggleable[o]]
+    if "real" in preds:
+        # transition rules: inputs go into a vessel (or are cut with a slicer), which is then toggled on,
+        # heated or stirred; systems are poured in
+        ts = _transitions(task)
+        present = np.asarray(state.present, bool)
+        rows = ts.kind != 0
+        inputs = ts.inp[rows].any(axis=(0, 1)) & present
+        vessels = ts.vessel[rows].any(axis=0) & present
+        tools = (np.asarray(task.abilities.get("slicer", none), bool) | np.asarray(ts.mixing_tool, bool)) & present
+        b = np.asarray(state.binary, bool)
+        holders = np.zeros(task.capacity, bool)
+        for p in ("contains", "filled", "insource"):
+            holders |= (b[predicates.BINARY_SLOT[p]] & ts.inp[rows].any(axis=(0, 1))[None, :]).any(axis=1)
+        new = {int(o) for o in np.flatnonzero(inputs | vessels | tools | (holders & present))
+               if not task.is_substance[o] and not task.is_agent[o]}
+        rel = rel | new
+        movable = sorted(set(movable) | {o for o in new if not task.is_fixed[o]})
+        places = sorted(set(places) | {"PLACE_INSIDE"})
+        extra = sorted(set(extra) | ({"CUT", "POUR"} & IMPLEMENTED[profile]))
+        steps_toggle += [("TOGGLE_ON", o) for o in np.flatnonzero(vessels) if toggleable[o]]
+        if (ts.kind == 3).any():
+            sources = np.asarray(thermal_tables(task).source) & present
+            rel = rel | {int(o) for o in np.flatnonzero(sources)}
+            places = sorted(set(places) | {"PLACE_ON_TOP", "PLACE_NEAR_HEATING_ELEMENT"})
+            steps_toggle += [("TOGGLE_ON", o) for o in np.flatnonzero(sources) if toggleable[o]]
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in sorted(rel)]
     steps += [(p, o) for o in sorted(rel) if openable[o] for p in ("OPEN", "CLOSE")]
@@ -501,13 +566,14 @@ def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain
 
 
 # ------------------------------------------------------------------------------------------ CLI
-def runnable_activities(problem: int = 0) -> list[str]:
-    """Every bddl activity ``mjx_world.coverage.classify`` calls runnable (loads, goal compiles, every goal
-    predicate is changeable by some primitive), sorted."""
+def runnable_activities(problem: int = 0, profile: str = "strict") -> list[str]:
+    """Every bddl activity ``mjx_world.coverage.classify`` calls runnable under ``profile`` (loads, goal
+    compiles, every goal predicate is changeable by a primitive of that profile), sorted."""
     from bddl.activity import get_all_activities, get_instance_count
     from mjx_world.coverage import classify
     acts = sorted(a for a in get_all_activities() if get_instance_count(a) > problem)
-    return [a for a in acts if classify(a, problem, trace=False).runnable]
+    ok = (lambda v: v.runnable) if profile == "strict" else (lambda v: v.runnable_omnigibson)
+    return [a for a in acts if ok(classify(a, problem, trace=False))]
 
 
 def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, log=None) -> dict:
@@ -534,9 +600,9 @@ def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, log=No
             "per_activity": rows}
 
 
-def _task_list(spec: str, limit: int | None, seed: int) -> list[str]:
-    """``thesis15`` | ``all`` (the runnable set) | a comma-separated list | a file of names; ``limit``: a
-    seeded sample of that many."""
+def _task_list(spec: str, limit: int | None, seed: int, profile: str = "strict") -> list[str]:
+    """``thesis15`` | ``all`` (the set runnable under ``profile``) | a comma-separated list | a file of names;
+    ``limit``: a seeded sample of that many."""
     import os
     import random
 
@@ -544,7 +610,7 @@ def _task_list(spec: str, limit: int | None, seed: int) -> list[str]:
     if spec == "thesis15":
         acts = list(THESIS15_ACTIVITIES)
     elif spec == "all":
-        acts = runnable_activities()
+        acts = runnable_activities(profile=profile)
     elif os.path.isfile(spec):
         acts = [activity(t) for t in open(spec).read().split()]
     else:
@@ -566,8 +632,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     if args.tasks:
-        rep = solve(_task_list(args.tasks, args.limit, args.seed), profile=args.profile, budget=args.budget,
-                    log=None if args.json else (lambda s: print(s, file=sys.stderr)))
+        rep = solve(_task_list(args.tasks, args.limit, args.seed, args.profile), profile=args.profile,
+                    budget=args.budget, log=None if args.json else (lambda s: print(s, file=sys.stderr)))
         if args.json:
             print(json.dumps(rep))
         else:

@@ -25,8 +25,10 @@ CONDITION_ID = {c: CONDITION_BASE + i for i, c in enumerate(CONDITIONS)}
 
 
 def _valid(state: WorldState, i):
+    """In the scene: present and not ``future`` (as ``mjx_world.primitives``)."""
     o = state.capacity
-    return (i >= 0) & (i < o) & state.present[jnp.clip(i, 0, o - 1)]
+    ic = jnp.clip(i, 0, o - 1)
+    return (i >= 0) & (i < o) & state.present[ic] & ~state.unary[UNARY_SLOT["future"], ic]
 
 
 def _relation(state: WorldState, pred: str, a, b):

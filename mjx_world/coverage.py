@@ -59,6 +59,8 @@ PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
 TRANSITION_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "heat sources and sinks": (("hot", True), ("hot", False), ("cooked", True), ("frozen", True), ("frozen", False)),
     "running particle sources": (("filled", True), ("contains", True)),
+    "transition rules": (("real", True), ("real", False)),
+    "washers and dryers": (("covered", False), ("covered", True), ("saturated", True), ("saturated", False)),
 }
 
 
@@ -115,7 +117,7 @@ def _atoms_with_domains(expr, task, env=None, positive=True):
         yield from _atoms_with_domains(expr.body, task, inner, positive)
 
 
-def particle_reasons(task) -> list[str]:
+def particle_reasons(task, profile: str = "strict") -> list[str]:
     """Why the task's own objects cannot clean / soak what its goal asks (empty if they can): every system a
     goal says must stop covering something needs a tool of the task that removes it, and a cleaner it must
     be soaked in first needs a bottle, container or source of the task that holds it; every system a goal
@@ -144,12 +146,25 @@ def particle_reasons(task) -> list[str]:
         return pt.support[t, s] and (not pt.needs_sat[t, s]
                                      or any(soakable(t, k) for k in np.flatnonzero(pt.sat_with[s])))
 
+    # a washer lifts what it lists, with a cleaner in it: poured in (strict) or already there
+    from mjx_world import profiles
+    washers = np.flatnonzero(pt.washer)
+    in_washer = holds[washers].any(axis=0) if washers.size else np.zeros(o, bool)
+    cleaners = in_washer | (available if "POUR" in profiles.IMPLEMENTED[profile] else np.zeros(o, bool))
+
+    def washable(s):
+        return bool(washers.size) and pt.wash_removes[s] and (not pt.wash_needs[s].any()
+                                                              or bool((pt.wash_needs[s] & cleaners).any()))
+
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):
         if atom.pred == "covered" and not pol and len(doms) == 2:
             for s in doms[1]:
-                if not any(can_remove(t, s) for t in tools):
+                if not any(can_remove(t, s) for t in tools) and not washable(s):
                     out.append(f"no tool of the task removes {task.synsets[s]}")
+        elif atom.pred == "saturated" and not pol and len(doms) == 2:
+            if not pt.dryer.any():
+                out.append("nothing of the task dries " + ", ".join(task.synsets[x] for x in doms[0]))
         elif atom.pred == "saturated" and pol and len(doms) == 2:
             for s in doms[1]:
                 if not any(soakable(t, s) for t in doms[0]):
@@ -164,8 +179,7 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
     A system reaches a container by POUR (``strict``) from something graspable that holds it (contains /
     filled / insource in the init, or a source / applier ability; filling needs one that is filled with it or
     makes it), or from a particle source that produces it (a sink: the container is put in it, or a graspable
-    container is filled there and poured). A system covers an object only by POUR onto it, which needs an
-    object that is not fillable (pouring into a fillable one fills it)."""
+    container is filled there and poured). A system covers an object only by POUR onto it."""
     from mjx_world import profiles
     from mjx_world.particles import tables_from_task
     pt = tables_from_task(task)
@@ -178,6 +192,7 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
         if lit.positive and lit.pred in ("contains", "filled", "insource") and len(lit.args) == 2:
             holds[lit.args[0], lit.args[1]] = True
             fills[lit.args[0], lit.args[1]] |= lit.pred == "filled"
+    holds |= _rule_holders(task, fillable & graspable)           # what transition rules make, where
     sources = pt.makes.any(axis=0)                                 # systems some running source produces
     pour = "POUR" in profiles.IMPLEMENTED[profile]
     carrier = pour and bool((graspable & fillable).any())          # fill something in the sink, pour it on
@@ -189,15 +204,57 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
             for s in doms[1]:
                 via_pour = pour and bool(((fills if atom.pred == "filled" else holds)[:, s] & graspable).any())
                 if atom.pred == "covered":
-                    if fillable[x]:
-                        out.append(f"{task.synsets[x]} is fillable: pouring fills it, nothing covers it")
-                    elif not (via_pour or (sources[s] and carrier)):
+                    if not (via_pour or (sources[s] and carrier)):
                         out.append(f"nothing of the task pours {task.synsets[s]}")
                 elif not fillable[x]:
                     out.append(f"{task.synsets[x]} is not fillable")
                 elif not (via_pour or (sources[s] and (graspable[x] or carrier))):
                     out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
                                f"{task.synsets[x]} with {task.synsets[s]}")
+    return out
+
+
+def _rule_holders(task, carriers) -> np.ndarray:
+    """bool[holder, system]: the systems the task's transition rules make, in their vessels (a blender's
+    smoothie) or, for a cut, in a container the object can be cut in (``carriers``)."""
+    from mjx_world import transitions as TR
+    ts = TR.tables_from_task(task)
+    o = task.capacity
+    out = np.zeros((o, o), bool)
+    for r in np.flatnonzero(ts.kind != TR.KIND_NONE):
+        where = carriers if ts.kind[r] == TR.KIND_CUT else ts.vessel[r]
+        out |= where[:, None] & ts.out_sys[r][None, :]
+    return out
+
+
+def transition_reasons(task) -> list[str]:
+    """Why the task's transition rules (:mod:`mjx_world.transitions`) cannot make what its goal asks to be
+    ``real`` (empty if they can): a future object or system needs a rule that makes it, a cutting rule a
+    slicer of the task, a mixing rule a mixing tool."""
+    from mjx_world import transitions as TR
+    try:
+        ts = TR.tables_from_task(task)
+    except ValueError as e:
+        return [f"transition rules: {e}"]
+    o = task.capacity
+    future = np.zeros(o, bool)
+    for lit in task.init:
+        if lit.positive and lit.pred == "future":
+            future[lit.args[0]] = True
+    slicer = np.asarray(task.abilities.get("slicer", np.zeros(o, bool)), bool) & ~np.asarray(task.is_fixed, bool)[:o]
+    usable = np.array([(k == TR.KIND_CUT and slicer.any()) or (k == TR.KIND_MIX and ts.mixing_tool.any())
+                       or k in (TR.KIND_MACHINE, TR.KIND_HEAT) for k in ts.kind])
+    makes = ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
+    used = (ts.inp.any(axis=1) & usable[:, None]).any(axis=0)
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if atom.pred != "real" or len(doms) != 1:
+            continue
+        for x in doms[0]:
+            if pol and future[x] and not makes[x]:
+                out.append(f"no transition rule of the task makes {task.synsets[x]}")
+            elif not pol and not future[x] and not used[x]:
+                out.append(f"no transition rule of the task uses up {task.synsets[x]}")
     return out
 
 
@@ -254,7 +311,8 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         out = base + [f"no primitive makes {'' if pol else 'not '}{pred}" for pred, pol in sorted(needs)
                       if (pred, pol) not in can]
         if not out:
-            out += particle_reasons(task) + pour_reasons(task, profile) + thermal_reasons(task)
+            out += (particle_reasons(task, profile) + pour_reasons(task, profile) + thermal_reasons(task)
+                    + transition_reasons(task))
         return tuple(dict.fromkeys(out))
 
     reasons = reasons_in("strict")

@@ -58,6 +58,8 @@ def _canonical_numpy(task):
         elif lit.pred in UNARY_SLOT and len(lit.args) == 1:
             unary[UNARY_SLOT[lit.pred], lit.args[0]] = True
     unary[UNARY_SLOT["closed"]] = st.openable & ~unary[UNARY_SLOT["open"]]
+    # every object in the scene is bddl-``real``; ``future`` ones appear when a transition rule makes them
+    unary[UNARY_SLOT["real"]] = present & ~unary[UNARY_SLOT["future"]]
     # distractors: on the floor of their room
     floors = np.flatnonzero(st.floor & present)
     for ch in task.init_choices:   # structure (doors): fixed in their room, placed with the furniture below
@@ -225,6 +227,7 @@ def make_generator(task, *, randomize: bool = True, pose_jitter: float = 0.0):
         agent_pos = canon.agent_pos + jnp.concatenate([(u_agent * 2 - 1) * AGENT_JITTER_M, jnp.zeros(1)])
         if agent >= 0:
             pose = pose.at[agent].set(agent_pos)
+        unary = unary.at[UNARY_SLOT["real"]].set(present & ~unary[UNARY_SLOT["future"]])
         return canon.replace(present=present, unary=unary, binary=binary, room=room,
                              pose=pose.astype(jnp.float32), agent_pos=agent_pos.astype(jnp.float32))
 

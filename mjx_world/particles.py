@@ -24,13 +24,22 @@ Two more ways particles move, beyond OmniGibson's symbolic primitives (which hav
 
 * **POUR** (``strict`` profile; :func:`pourable`): the held object pours or sprays every system it holds
   (contains / filled / insource in the state) or makes (source / applier abilities) into a fillable target
-  (``contains``, and ``filled`` when it is filled with the system or a source of it) or onto any other
-  coverable target (``covered``). Its own contents are not used up: the symbolic state has no quantities.
+  (``contains``, and ``filled`` when it is filled with the system or a source of it) and onto its surface
+  (``covered``, as OmniGibson's contact-based Covered reports for liquid in a bowl too). Its own contents are
+  not used up: the symbolic state has no quantities.
 * **Running sources fill containers** (both profiles, like OmniGibson's ``ParticleSource`` under physics;
   :func:`fill_from_sources`): after every primitive, a source that produces a system now fills every
   fillable object inside it (a pot in a running sink), i.e. sets ``filled`` and ``contains``.
+* **Washers and dryers** (both profiles, OmniGibson's ``WasherRule`` / ``DryerRule``; :func:`launder`): a
+  toggled-on washer (the machines of bddl's ``washer_*`` recipes) removes from what is inside it every
+  system bddl's ``washer.json`` lists, when the washer contains one of the cleaners listed for it (none for
+  dust or dirt, a detergent for a stain), and leaves it wet: saturated with water if it is a particle remover
+  (cloth), else covered with it. A toggled-on clothes dryer (OmniGibson's DryerRule category) dries what is
+  inside it.
 """
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -39,6 +48,8 @@ from mjx_world import knowledge
 from mjx_world.predicates import BINARY_SLOT
 
 _INSOURCE_SLOT = BINARY_SLOT["insource"]
+_INSIDE_SLOT, _CONTAINS_SLOT, _FILLED_SLOT = BINARY_SLOT["inside"], BINARY_SLOT["contains"], BINARY_SLOT["filled"]
+_COVERED_SLOT, _SATURATED_SLOT = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
 #: particle sources per task that :func:`fill_from_sources` considers (bddl 3.6 tasks have at most 2 sinks)
 MAX_SOURCES = 4
 
@@ -54,12 +65,18 @@ class ParticleStatics:
     makes: np.ndarray               # bool[O, O]     source x system
     makes_needs_toggle: np.ndarray  # bool[O, O]
     applies: np.ndarray             # bool[O, O]     applier x system
+    washer: np.ndarray              # bool[O]        a washing machine
+    dryer: np.ndarray               # bool[O]        a clothes dryer
+    water: np.ndarray               # bool[O]        water systems (what a washer wets with, a dryer removes)
+    wash_removes: np.ndarray        # bool[O]        systems a washer removes ...
+    wash_needs: np.ndarray          # bool[O, O]     ... if it contains one of these cleaners (system x cleaner)
 
 
 def empty_tables(capacity: int) -> ParticleStatics:
     """No particle abilities anywhere (hand-built worlds)."""
     o = int(capacity)
-    return ParticleStatics(np.zeros(o, bool), *(np.zeros((o, o), bool) for _ in range(7)))
+    z1, z2 = (lambda: np.zeros(o, bool)), (lambda: np.zeros((o, o), bool))
+    return ParticleStatics(z1(), *(z2() for _ in range(7)), z1(), z1(), z1(), z1(), z2())
 
 
 def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleStatics:
@@ -78,6 +95,7 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
         "makes": np.zeros((o, o), bool), "makes_needs_toggle": np.zeros((o, o), bool),
         "applies": np.zeros((o, o), bool),
     }
+    out.update(_laundry_tables(syn, sub))
     removers = [i for i in range(o) if syn[i] and not sub[i] and "particleRemover" in knowledge.abilities(syn[i])]
     sources = [i for i in range(o) if syn[i] and not sub[i] and "particleSource" in knowledge.abilities(syn[i])]
     for t in removers:
@@ -107,6 +125,80 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
             for s in systems:
                 out["applies"][a, s] = knowledge.source_requirement(syn[a], syn[s], "particleApplier") is not None
     return ParticleStatics(**out)
+
+
+@functools.lru_cache(maxsize=1)
+def _washer_data() -> tuple[tuple[str, ...], dict[str, tuple[str, ...]]]:
+    """(washer machine synsets, system -> cleaners it needs) from bddl's transition map."""
+    import json
+    import pathlib
+
+    import bddl
+    tm = pathlib.Path(bddl.__file__).parent / "generated_data" / "transition_map" / "tm_jsons"
+    machines = set()
+    for name in ("washer_particleremover.json", "washer_nonparticleremover.json"):
+        for r in json.loads((tm / name).read_text()):
+            machines.update((r.get("machine") or {}).keys())
+    # None: a washer never removes it (rust, tarnish, wrinkles); []: no cleaner needed
+    needs = {s: tuple(c) for s, c in json.loads((tm / "washer.json").read_text()).items() if c is not None}
+    return tuple(sorted(machines)), needs
+
+
+#: OmniGibson's DryerRule acts on this category (bddl has no dryer recipe file)
+DRYER_SYNSET = "clothes_dryer.n.01"
+
+
+def _laundry_tables(syn, sub) -> dict:
+    o = len(syn)
+    machines, needs = _washer_data()
+    is_a = lambda x, s: bool(x) and knowledge.is_a(x, s)
+    out = {"washer": np.array([not sub[i] and any(is_a(syn[i], m) for m in machines) for i in range(o)]),
+           "dryer": np.array([not sub[i] and is_a(syn[i], DRYER_SYNSET) for i in range(o)]),
+           "water": np.array([bool(sub[i]) and is_a(syn[i], "water.n.06") for i in range(o)]),
+           "wash_removes": np.zeros(o, bool), "wash_needs": np.zeros((o, o), bool)}
+    for i in range(o):
+        if not sub[i]:
+            continue
+        key = next((k for k in needs if is_a(syn[i], k)), None)
+        if key is None:
+            continue
+        out["wash_removes"][i] = True
+        out["wash_needs"][i] = [bool(sub[k]) and any(is_a(syn[k], c) for c in needs[key]) for k in range(o)]
+    return out
+
+
+def launder(pt: ParticleStatics, present, binary, unary, toggled_slot, remover, real_slot, future_slot):
+    """The state after running washers and dryers have acted (JAX; ``-> (binary, unary)``); ``remover``:
+    bool[O], particle removers (they get saturated with water, other objects covered); the water a washer
+    wets with becomes ``real`` (bddl declares it ``future``). A task without a washer or dryer skips the pass
+    (``lax.cond`` on static data)."""
+    import jax
+    import jax.numpy as jnp
+
+    def act(carry):
+        b, u = carry
+        on = u[toggled_slot] & present
+        ins = b[_INSIDE_SLOT]                                                              # x in m
+        hold = b[_CONTAINS_SLOT] | b[_FILLED_SLOT]                                         # m holds k
+        washing = ins & (jnp.asarray(pt.washer) & on)[None, :]                             # [x, w]
+        needs = jnp.asarray(pt.wash_needs)
+        cleaner_ok = ~jnp.any(needs, axis=1)[None, :] | jnp.any(hold[:, None, :] & needs[None, :, :], axis=2)
+        removes = cleaner_ok & jnp.asarray(pt.wash_removes)[None, :]                       # [w, s]
+        washed = jnp.einsum("xw,ws->xs", washing.astype(jnp.int32), removes.astype(jnp.int32)) > 0
+        in_washer = jnp.any(washing, axis=1) & present
+        water = jnp.asarray(pt.water) & present
+        wet = in_washer[:, None] & water[None, :]
+        drying = jnp.any(ins & (jnp.asarray(pt.dryer) & on)[None, :], axis=1) & present
+        dry = drying[:, None] & water[None, :]
+        rem = jnp.asarray(remover)[:, None]
+        cov = (b[_COVERED_SLOT] & ~washed | (wet & ~rem)) & ~dry
+        sat = (b[_SATURATED_SLOT] | (wet & rem)) & ~dry
+        made = water & jnp.any(in_washer)
+        u = u.at[real_slot].set(u[real_slot] | made).at[future_slot].set(u[future_slot] & ~made)
+        return b.at[_COVERED_SLOT].set(cov).at[_SATURATED_SLOT].set(sat), u
+
+    active = jnp.any(jnp.asarray(pt.washer)) | jnp.any(jnp.asarray(pt.dryer))
+    return jax.lax.cond(active, act, lambda c: c, (binary, unary))
 
 
 def tables_from_task(task) -> ParticleStatics:

@@ -23,6 +23,7 @@ from mjx_world import failures as F
 from mjx_world import particles as P
 from mjx_world import profiles
 from mjx_world import thermal as TH
+from mjx_world import transitions as TR
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.state import NO_OBJECT, WorldState
 
@@ -47,7 +48,7 @@ _TOUCHING, _OVERLAID, _ATTACHED, _DRAPED = (BINARY_SLOT[p] for p in ("touching",
 _COVERED, _SATURATED = BINARY_SLOT["covered"], BINARY_SLOT["saturated"]
 _CONTAINS, _FILLED, _INSOURCE = BINARY_SLOT["contains"], BINARY_SLOT["filled"], BINARY_SLOT["insource"]
 _OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "toggled_on", "sliced"))
-_FOLDED, _UNFOLDED = UNARY_SLOT["folded"], UNARY_SLOT["unfolded"]
+_FOLDED, _UNFOLDED, _FUTURE = UNARY_SLOT["folded"], UNARY_SLOT["unfolded"], UNARY_SLOT["future"]
 #: unary slot -> the slot a unary effect sets to the opposite value (open/closed, folded/unfolded), -1: none
 _MIRROR = np.full(len(UNARY_SLOT), -1, np.int32)
 _MIRROR[[_OPEN, _FOLDED, _UNFOLDED]] = [_CLOSED, _UNFOLDED, _FOLDED]
@@ -82,6 +83,7 @@ class WorldStatics:
     attachable: np.ndarray         # bddl ``attachable``: attaches to an attachable it is put on
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
     thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
+    transitions: TR.TransitionStatics  # the task's recipes (slicing, cooking, blending, ...)
 
     @property
     def capacity(self) -> int:
@@ -90,13 +92,16 @@ class WorldStatics:
     def padded(self, capacity: int) -> "WorldStatics":
         """The same statics with False padding slots up to ``capacity`` (every object axis)."""
         extra = capacity - self.capacity
-        return jax.tree_util.tree_map(lambda a: np.pad(np.asarray(a), [(0, extra)] * np.ndim(a)), self)
+        rest = jax.tree_util.tree_map(lambda a: np.pad(np.asarray(a), [(0, extra)] * np.ndim(a)),
+                                      self.replace(transitions=None))
+        return rest.replace(transitions=TR.padded(self.transitions, capacity))   # only its object axes
 
 
 def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
-                 thermal: TH.ThermalStatics | None = None, **masks) -> WorldStatics:
+                 thermal: TH.ThermalStatics | None = None, transitions: TR.TransitionStatics | None = None,
+                 **masks) -> WorldStatics:
     """Statics with every mask False except those given (index lists or bool arrays); for hand-built worlds.
-    ``particles`` / ``thermal``: the particle and thermal tables (default: none)."""
+    ``particles`` / ``thermal`` / ``transitions``: the particle, thermal and rule tables (default: none)."""
     def arr(v):
         a = np.zeros(capacity, bool)
         if v is not None:
@@ -106,13 +111,14 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
             else:
                 a[v.astype(int)] = True
         return a
-    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal")]
+    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions")]
     unknown = set(masks) - set(names)
     if unknown:
         raise TypeError(f"unknown statics {sorted(unknown)}")
     return WorldStatics(**{n: arr(masks.get(n)) for n in names},
                         particles=P.empty_tables(capacity) if particles is None else particles,
-                        thermal=TH.empty_thermal(capacity) if thermal is None else thermal)
+                        thermal=TH.empty_thermal(capacity) if thermal is None else thermal,
+                        transitions=TR.empty_transitions(capacity) if transitions is None else transitions)
 
 
 def statics_from_task(task) -> WorldStatics:
@@ -140,6 +146,7 @@ def statics_from_task(task) -> WorldStatics:
         fillable=ability("fillable"), cloth=ability("cloth"), drapeable=ability("drapeable"),
         attachable=ability("attachable"),
         particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
+        transitions=TR.tables_from_task(task),
     )
 
 
@@ -180,8 +187,11 @@ def _take(mask: np.ndarray, i):
 
 
 def _valid(state: WorldState, i):
+    """Slot ``i`` holds an object that is in the scene now: present, and not ``future`` (not made yet by a
+    transition rule, or used up by one)."""
     o = state.capacity
-    return (i >= 0) & (i < o) & state.present[jnp.clip(i, 0, o - 1)]
+    ic = jnp.clip(i, 0, o - 1)
+    return (i >= 0) & (i < o) & state.present[ic] & ~state.unary[_FUTURE, ic]
 
 
 def _contents(state: WorldState, a):
@@ -451,7 +461,7 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     into = _take(st.fillable, t)
     poured = (moved, _edit(o, set_x=_at_index(t, o), set_row=(_slot_mask(_CONTAINS, cand & into)
                                                               | _slot_mask(_FILLED, fills & into)
-                                                              | _slot_mask(_COVERED, cand & ~into))))
+                                                              | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t)))))
     out_s, out_e = moved, none
     for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),
                                  (OP_UNARY, unaried), (OP_WIPE, wiped), (OP_SOAK_UNDER, soaked),
@@ -610,6 +620,10 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     out = out.replace(unary=TH.settle(st.thermal, out.present, out.binary, out.unary))   # sources act
     out = out.replace(binary=P.fill_from_sources(st.particles, st.fillable, out.present, out.binary, out.unary,
                                                  _INSIDE, _FILLED, _CONTAINS, _TOGGLED))
+    b, u = P.launder(st.particles, out.present, out.binary, out.unary, _TOGGLED, st.particle_remover,
+                     UNARY_SLOT["real"], _FUTURE)                                            # washers, dryers
+    b, u, pose = TR.fire(st.transitions, st.thermal, out.present, b, u, out.pose)             # recipes
+    out = out.replace(binary=b, unary=u, pose=pose)
     code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code

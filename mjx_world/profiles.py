@@ -8,7 +8,8 @@ Two profiles (docs/omnigibson-primitives.md):
   holding, PLACE_UNDER is an unknown primitive, ghost primitives fail.
 * ``strict`` enforces the physical preconditions the pipeline skipped: containers must be open to place in or
   grasp from, the agent must be near what it opens/toggles (GRASP and PLACE_* navigate by themselves, as
-  upstream OmniGibson's do), contents move with their container, fixed objects cannot be grasped.
+  upstream OmniGibson's do), contents move with their container, fixed objects cannot be grasped. It also
+  implements the PAL v1 primitives BEHAVIOR-1K goals need that the bridge left as ghosts: POUR, FOLD, UNFOLD.
 
 The table is data: both the JAX world (:mod:`mjx_world.primitives`) and the plain-Python reference world
 (:mod:`mjx_world.reference`) are driven by it, and :func:`profile_table_markdown` renders it for the README.
@@ -84,13 +85,15 @@ EFFECTS: dict[str, str] = {
     "close": "not open(target) (no-op if already closed)",
     "toggle_on": "toggled_on(target) (no-op if already on)",
     "toggle_off": "not toggled_on(target) (no-op if already off)",
-    "cut": "sliced(target)",
+    "cut": "sliced(target); a cutting rule of the task then turns it into its halves / diced system "
+           "(mjx_world.transitions)",
     "wipe": "covered(target, s) cleared for every system s the tool removes now",
     "soak_under": "saturated(held, s) for every system s the source produces that the tool takes up now",
     "soak_inside": "saturated(held, s) for every system s in the container that the tool takes up now",
     "pour": "every system s the held object holds or applies: into a fillable target contains(target, s), and "
-            "filled(target, s) if the held object is filled with s or a source of it; onto any other target "
-            "covered(target, s); the held object keeps its contents (the symbolic state has no quantities)",
+            "filled(target, s) if the held object is filled with s or a source of it; and covered(target, s) "
+            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); the held object keeps "
+            "its contents (the symbolic state has no quantities)",
     "fold": "folded(target), not unfolded(target)",
     "unfold": "unfolded(target), not folded(target)",
 }

@@ -98,29 +98,35 @@ def tables_from_task(task) -> ThermalStatics:
     return thermal_tables(task.synsets, task.is_substance, task.capacity)
 
 
+def exposure(th: ThermalStatics, present, binary, unary):
+    """Which objects the active sources act on (JAX): ``(idx int32[K], temp float32[K], exposed bool[O, K])``
+    for the task's first :data:`MAX_SOURCES` sources (static data, so the gather is not per instance; the
+    exposure test is O·O·K instead of O³)."""
+    import jax.numpy as jnp
+
+    idx = jnp.nonzero(jnp.asarray(th.source), size=MAX_SOURCES, fill_value=0)[0]              # int32[K]
+    valid = jnp.arange(MAX_SOURCES) < jnp.sum(jnp.asarray(th.source))
+    take = lambda a: jnp.asarray(a)[idx]
+    active = (valid & present[idx] & (~take(th.needs_toggle) | unary[_TOGGLED, idx])
+              & (~take(th.needs_closed) | ~unary[_OPEN, idx]))
+    inside, ontop = binary[_INSIDE], binary[_ONTOP]
+    holder = inside | ontop                                                               # o in / on c
+    ins, ont = inside[:, idx], ontop[:, idx]                                               # [O, K]
+    in_h = ins | jnp.any(holder[:, :, None] & ins[None, :, :], axis=1)                   # o in h, or via c
+    on_h = ont | jnp.any(holder[:, :, None] & ont[None, :, :], axis=1)                   # o on h, or via a pan
+    exposed = jnp.where(take(th.needs_inside)[None, :], in_h, on_h | in_h) & active[None, :] & present[:, None]
+    return idx, take(th.source_c), exposed
+
+
 def settle(th: ThermalStatics, present, binary, unary):
     """The unary states after the sources have acted (JAX; returns the new ``unary``). ``present`` bool[O],
-    ``binary`` bool[NB, O, O], ``unary`` bool[NU, O].
-
-    Cost: the task's sources are the first :data:`MAX_SOURCES` set slots of ``th.source`` (static data, so
-    the gather is not per instance), which keeps the exposure test O·O·K instead of O³; a task without
-    sources skips the whole pass (``lax.cond`` on static data stays a branch under ``vmap``)."""
+    ``binary`` bool[NB, O, O], ``unary`` bool[NU, O]. A task without sources skips the whole pass
+    (``lax.cond`` on static data stays a branch under ``vmap``); the exposure test is :func:`exposure`."""
     import jax
     import jax.numpy as jnp
 
     def act(u):
-        idx = jnp.nonzero(jnp.asarray(th.source), size=MAX_SOURCES, fill_value=0)[0]          # int32[K]
-        valid = jnp.arange(MAX_SOURCES) < jnp.sum(jnp.asarray(th.source))
-        take = lambda a: jnp.asarray(a)[idx]
-        temp_k = take(th.source_c)
-        active = (valid & present[idx] & (~take(th.needs_toggle) | u[_TOGGLED, idx])
-                  & (~take(th.needs_closed) | ~u[_OPEN, idx]))
-        inside, ontop = binary[_INSIDE], binary[_ONTOP]
-        holder = inside | ontop                                                           # o in / on c
-        ins, ont = inside[:, idx], ontop[:, idx]                                           # [O, K]
-        in_h = ins | jnp.any(holder[:, :, None] & ins[None, :, :], axis=1)               # o in h, or via c
-        on_h = ont | jnp.any(holder[:, :, None] & ont[None, :, :], axis=1)               # o on h, or via a pan
-        exposed = jnp.where(take(th.needs_inside)[None, :], in_h, on_h | in_h) & active[None, :] & present[:, None]
+        _, temp_k, exposed = exposure(th, present, binary, u)
         delta = jnp.where(exposed, jnp.abs(temp_k - ROOM_C)[None, :], -1.0)
         temp = temp_k[jnp.argmax(delta, axis=1)]
         hit = jnp.any(exposed, axis=1)

@@ -76,8 +76,8 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
         for g in Conditions(a, 0, "omnigibson").parsed_goal_conditions:
             atoms(g, True, need)
         particle_only = all(r.startswith(("no tool of the task", "nothing of the task", "no heat source"))
-                            or r.endswith(("not cookable", "not heatable", "not freezable", "not fillable",
-                                           "nothing covers it"))
+                            or r.startswith("no transition rule of the task")
+                            or r.endswith(("not cookable", "not heatable", "not freezable", "not fillable"))
                             for r in rep["kept_out"].get(a, ()))
         if (need <= coverage.CHANGEABLE) != (a in runnable) and not (a not in runnable and particle_only):
             mismatch.append(a)
@@ -100,9 +100,14 @@ def test_reasons_name_the_blocking_state():
 def test_negative_goal_needs_the_inverse_primitive():
     t = load_task("carrying_in_groceries")
     assert ("open", False) in coverage.goal_needs(t) and ("inside", True) in coverage.goal_needs(t)
-    drying = next(a for a in sorted(get_all_activities())
-                  if ("saturated", False) in coverage.goal_needs(load_task(a)))
-    assert "no primitive makes not saturated" in coverage.classify(drying).reasons
+    # drying needs a clothes dryer of the task (OmniGibson's DryerRule, mjx_world.particles.launder)
+    from mjx_world.particles import tables_from_task
+    drying = [a for a in sorted(get_all_activities()) if ("saturated", False) in coverage.goal_needs(load_task(a))]
+    dried = {a: bool(tables_from_task(load_task(a)).dryer.any()) for a in drying}
+    assert dried and coverage.classify("clean_a_sauna_suit", trace=False).runnable
+    for a, has_dryer in dried.items():
+        reasons = coverage.classify(a, trace=False).reasons
+        assert has_dryer != any(r.startswith("nothing of the task dries") for r in reasons), (a, reasons)
 
 
 def test_cleaning_needs_a_tool_and_cleaner_of_the_task():

@@ -196,6 +196,18 @@ def test_planner_solves_non_thesis_runnable_activities(activity):
 STRICT = ("adding_chemicals_to_lawn", "can_beans", "fold_bandanas", "changing_sheets", "clean_a_quilt")
 
 
+@pytest.mark.parametrize("activity,profile", [("halve_an_egg", "omnigibson"), ("halve_an_egg", "strict"),
+                                              ("slicing_vegetables", "strict")])
+def test_planner_uses_transition_rules(activity, profile):
+    """real(...) goals (mjx_world.transitions): take the knife, cut the egg into its halves; dice three
+    vegetables (the rule composed through halves the task does not declare)."""
+    task = load_task(activity)
+    res = planner.plan(task, profile=profile, max_expansions=2000)
+    assert res.solved and ("CUT", res.actions[-1][1]) in res.actions, (activity, res.expanded_states)
+    goal, status = _run_canonical(task, [res.xml], profile=profile)
+    assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
+
+
 @pytest.mark.parametrize("activity", STRICT)
 def test_planner_solves_pouring_folding_and_contact_activities_in_strict(activity):
     from mjx_world.coverage import classify

@@ -459,6 +459,7 @@ def test_pour_fills_containers_and_covers_everything_else():
     # the bucket merely *contains* detergent: the cup it is poured into contains it too, but is not filled
     s = run(world(), [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", BUCKET), ("NAVIGATE_TO", CUP), ("POUR", CUP)], p)
     assert rel(s, "contains", CUP, DETERGENT) and not rel(s, "filled", CUP, DETERGENT)
+    assert rel(s, "covered", CUP, DETERGENT), "liquid in a cup touches it: OmniGibson's Covered holds too"
     assert rel(s, "contains", BUCKET, DETERGENT), "the symbolic state has no quantities: the bucket keeps it"
     s = run(s, [("NAVIGATE_TO", TABLE), ("POUR", TABLE)], p)                   # a table is not fillable
     assert rel(s, "covered", TABLE, DETERGENT) and not rel(s, "contains", TABLE, DETERGENT)

@@ -28,7 +28,9 @@ from mjx_world.task import load_task
 
 ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "setting_mousetraps",
               "clean_a_baking_stone",     # WIPE / SOAK_* on real particle systems
-              "can_beans")                # POUR from a filled stockpot, a sink that fills what is in it
+              "can_beans",                # POUR from a filled stockpot, a sink that fills what is in it
+              "slicing_vegetables",       # transition rules: CUT dices (slicing + dicing composed)
+              "make_a_strawberry_slushie")  # a blender that blends what is in it when toggled on
 CAPACITY = 32          # every activity is padded to it (absent slots), so one compiled program serves all
 SEQUENCES = 24         # random action sequences per (activity, configuration)
 STEPS = 64
@@ -63,7 +65,7 @@ def padded_state(state: WorldState, capacity: int) -> WorldState:
 def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
     """The task's fixedness/agent/floor with random ability masks (each ability on a third of the slots)."""
     abilities = {f: rng.random(capacity) < 1 / 3 for f in WorldStatics.__dataclass_fields__
-                 if f not in ("fixed", "agent", "floor", "particles", "thermal")}
+                 if f not in ("fixed", "agent", "floor", "particles", "thermal", "transitions")}
     # particle tables: random tool/system abilities, so every particle check passes and fails somewhere
     parts = jax.tree_util.tree_map(lambda a: rng.random(np.shape(a)) < 1 / 3, base.particles)
     makes = np.asarray(parts.makes).copy()
@@ -112,6 +114,31 @@ _PARTICLE_ROWS = {"WIPE": ("covered",), "SOAK_INSIDE": ("contains", "filled"), "
                   "POUR": ("contains", "filled", "insource")}
 
 
+def transition_action(rng, world: ReferenceWorld, st: WorldStatics):
+    """An action toward a transition rule: grasp a slicer or a rule input, CUT an input of a cutting rule,
+    put the held object into a rule's vessel, or toggle a vessel (a blender) on."""
+    tr = jax.tree_util.tree_map(np.asarray, st.transitions)
+    r = int(rng.choice(np.flatnonzero(tr.kind != 0)))
+    inputs = np.flatnonzero(tr.inp[r].any(axis=0) & world.present)
+    vessels = np.flatnonzero(tr.vessel[r] & world.present)
+    u = rng.random()
+    if tr.kind[r] == 1:                         # cut: hold a slicer, cut an input (near it in strict)
+        slicers = np.flatnonzero(np.asarray(st.slicer) & world.present)
+        if (world.held < 0 or not st.slicer[world.held]) and slicers.size:
+            return PRIMITIVES.index("GRASP"), int(rng.choice(slicers))
+        if inputs.size:
+            t = world.agent_near if (u < 0.4 and world.agent_near in inputs) else int(rng.choice(inputs))
+            return (PRIMITIVES.index("CUT") if u < 0.4 or world.agent_near == t else PRIMITIVES.index("NAVIGATE_TO")), int(t)
+        return None
+    if world.held >= 0 and vessels.size and u < 0.5:
+        return PRIMITIVES.index(("PLACE_INSIDE", "POUR")[int(rng.random() < 0.3)]), int(rng.choice(vessels))
+    if u < 0.75 and inputs.size:
+        return PRIMITIVES.index("GRASP"), int(rng.choice(inputs))
+    if vessels.size:
+        return PRIMITIVES.index(("TOGGLE_ON", "OPEN", "NAVIGATE_TO")[rng.integers(3)]), int(rng.choice(vessels))
+    return None
+
+
 def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     """A particle-directed action, so that WIPE / SOAK_* also get past their first checks: grasp a particle
     remover or something that holds particles, or a particle primitive on an object that has particles of its
@@ -148,7 +175,9 @@ def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics):
     for _ in range(steps):
         p = random_primitive(rng)
         a = (random_argument(rng, world), random_argument(rng, world) if rng.random() < 0.3 else -1)
-        guided = particle_action(rng, world, st) if rng.random() < 0.15 else None
+        u = rng.random()
+        guided = (particle_action(rng, world, st) if u < 0.15 else
+                  transition_action(rng, world, st) if u < 0.3 and st.transitions.active else None)
         if guided is not None:
             p, a = guided[0], (guided[1], -1)
         status, code = world.step(p, a)
@@ -275,6 +304,20 @@ def test_the_random_sequences_reach_the_whole_table(rollouts):
         "not_reachable", "holding_blocks_action", "unknown_primitive", "not_implemented", "missing_argument",
         "not_graspable", "noise", "placement_failed", "tool_required", "target_lacks_ability", "no_particles",
         "tool_cannot_remove", "tool_not_ready"}
+
+
+def test_the_random_sequences_fire_transition_rules(rollouts):
+    """Not vacuous for transitions: in the rule activities some future slot becomes real (a blended smoothie,
+    a diced vegetable) and some input leaves the scene."""
+    from mjx_world.predicates import UNARY_SLOT
+    made = used = 0
+    for r in rollouts:
+        if r["activity"] not in ("slicing_vegetables", "make_a_strawberry_slushie"):
+            continue
+        fut = r["ref"]["unary"][:, :, UNARY_SLOT["future"]]            # [sequences, steps, O]
+        made += int((fut[:, :-1] & ~fut[:, 1:]).sum())
+        used += int((~fut[:, :-1] & fut[:, 1:]).sum())
+    assert made > 0 and used > 0, (made, used)
 
 
 def test_reference_world_reset_copies_and_restarts():

@@ -1,0 +1,133 @@
+"""Transition rules (mjx_world.transitions): bddl's recipes chosen per task, and fired by the world's step.
+
+The rules come from bddl's transition map; the expectations are OmniGibson's (a blender toggled on with the
+recipe's inputs in it makes the smoothie and uses them up; a sliced object becomes its halves where it was)."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from bt_compile import status as S
+from mjx_world import failures as F
+from mjx_world import transitions as T
+from mjx_world.generator import canonical_state
+from mjx_world.goal import compile_goal
+from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
+from mjx_world.primitives import PRIMITIVE_ID, make_step, statics_from_task
+from mjx_world.reference import ReferenceWorld
+from mjx_world.task import load_task
+
+
+def test_rules_come_from_bddls_transition_map():
+    rules = T.all_rules()
+    fams = {r.family for r in rules}
+    assert set(T.FAMILIES) <= fams
+    smoothie = [r for r in rules if r.name == "smoothie_0"][0]
+    assert smoothie.vessels == ("blender.n.01",) and ("strawberry.n.01", 3) in smoothie.inputs
+    cookies = [r for r in rules if r.family == "heat_cook" and r.sources]
+    assert cookies and all(r.vessels for r in cookies)
+
+
+def test_a_task_keeps_the_rules_that_make_its_future_objects():
+    t = load_task("make_a_strawberry_slushie")
+    assert [r.name for r in T.select_rules(t)] == ["smoothie_0"]
+    ts = T.tables_from_task(t)
+    n = {nm: i for i, nm in enumerate(t.object_names)}
+    assert ts.kind[0] == T.KIND_MACHINE and (ts.kind[1:] == T.KIND_NONE).all()
+    assert ts.vessel[0, n["blender.n.01_1"]] and ts.out_sys[0, n["smoothie.n.02_1"]]
+    assert ts.inp[0].any(axis=0)[n["strawberry.n.01_3"]] and ts.inp_sys[0].sum() == 1   # lemon juice
+    assert not T.tables_from_task(load_task("putting_away_Halloween_decorations")).active
+
+
+def test_a_missing_intermediate_is_composed_away():
+    """slicing_vegetables declares diced vegetables but no halves: cutting a whole one dices it."""
+    rules = T.select_rules(load_task("slicing_vegetables"))
+    assert len(rules) == 3 and all(r.family == "dicing" and "+" in r.name for r in rules)
+    assert all(len(r.inputs) == 1 and not r.inputs[0][0].startswith("half__") for r in rules)
+
+
+def test_padding_keeps_the_rule_axes():
+    t = load_task("halve_an_egg")
+    p = statics_from_task(t).padded(t.capacity + 8).transitions
+    assert p.vessel.shape == (T.MAX_RULES, t.capacity + 8) and p.count.shape == (T.MAX_RULES, T.MAX_INPUTS)
+
+
+def _run(task, plan, profile="strict"):
+    st = statics_from_task(task)
+    step = jax.jit(make_step(st, profile))
+    s = canonical_state(task)
+    ref = ReferenceWorld(task, profile, s, statics=st)
+    n = {nm: i for i, nm in enumerate(task.object_names)}
+    for p, o in plan:
+        arg = n[o] if o else -1
+        s, st_, code = step(s, jnp.int32(PRIMITIVE_ID[p]), jnp.array([arg, -1], jnp.int32), jax.random.PRNGKey(0))
+        assert (int(st_), F.name(int(code))) == (S.SUCCESS, "none"), (p, o, F.name(int(code)))
+        assert ref.step(p, (arg, -1)) == (S.SUCCESS, F.NONE), (p, o)
+        assert np.array_equal(np.asarray(s.binary), ref.binary) and np.array_equal(np.asarray(s.unary), ref.unary)
+    return s, n
+
+
+def test_a_blender_makes_a_smoothie_from_what_is_in_it():
+    t = load_task("make_a_strawberry_slushie")
+    fruit = ["strawberry.n.01_1", "strawberry.n.01_2", "strawberry.n.01_3"]
+    ice = [f"ice_cube.n.01_{i}" for i in range(1, 5)]
+    plan = [("NAVIGATE_TO", "blender.n.01_1"), ("OPEN", "blender.n.01_1"),
+            ("NAVIGATE_TO", "electric_refrigerator.n.01_1"), ("OPEN", "electric_refrigerator.n.01_1")]
+    plan += [x for o in fruit + ice for x in (("GRASP", o), ("PLACE_INSIDE", "blender.n.01_1"))]
+    plan += [("GRASP", "lemon_juice__bottle.n.01_1"), ("NAVIGATE_TO", "blender.n.01_1"), ("POUR", "blender.n.01_1"),
+             ("RELEASE", None)]
+    before, n = _run(t, plan[:-1] + [("RELEASE", None)])
+    u = lambda s, p, o: bool(np.asarray(s.unary)[UNARY_SLOT[p], n[o]])
+    assert not u(before, "real", "smoothie.n.02_1") and u(before, "future", "smoothie.n.02_1")
+    s, _ = _run(t, plan + [("TOGGLE_ON", "blender.n.01_1")])
+    assert u(s, "real", "smoothie.n.02_1") and not u(s, "future", "smoothie.n.02_1")
+    assert bool(np.asarray(s.binary)[BINARY_SLOT["contains"], n["blender.n.01_1"], n["smoothie.n.02_1"]])
+    assert all(u(s, "future", o) and not u(s, "real", o) for o in fruit + ice), "the inputs are used up"
+    assert not np.asarray(s.binary)[:, n["strawberry.n.01_1"]].any()
+    # the used-up strawberries are gone: grasping one fails as an unknown object
+    st = statics_from_task(t)
+    _, status, code = make_step(st, "strict")(s, jnp.int32(PRIMITIVE_ID["GRASP"]),
+                                              jnp.array([n["strawberry.n.01_1"], -1], jnp.int32), jax.random.PRNGKey(0))
+    assert F.name(int(code)) == "object_unknown"
+    s, _ = _run(t, plan + [("TOGGLE_ON", "blender.n.01_1"), ("GRASP", "blender.n.01_1"),
+                           ("NAVIGATE_TO", "water_glass.n.02_1"), ("POUR", "water_glass.n.02_1")])
+    assert bool(compile_goal(t)(s)[0])
+
+
+@pytest.mark.parametrize("profile", ["omnigibson", "strict"])
+def test_cutting_an_egg_leaves_its_halves_where_it_was(profile):
+    t = load_task("halve_an_egg")
+    n = {nm: i for i, nm in enumerate(t.object_names)}
+    egg = next(o for o in n if o.startswith("hard-boiled_egg"))
+    knife = next(o for o in n if "knife" in o)
+    s0 = canonical_state(t)
+    support = np.asarray(s0.binary)[:, n[egg]].copy()
+    s, _ = _run(t, [("GRASP", knife), ("NAVIGATE_TO", egg), ("CUT", egg)], profile)
+    halves = [o for o in n if o.startswith("half__hard-boiled_egg")]
+    for h in halves:
+        assert bool(np.asarray(s.unary)[UNARY_SLOT["real"], n[h]])
+        rows = np.asarray(s.binary)[:, n[h]]
+        assert (rows[BINARY_SLOT["ontop"]] == support[BINARY_SLOT["ontop"]]).all()
+    assert bool(np.asarray(s.unary)[UNARY_SLOT["future"], n[egg]])
+    assert bool(compile_goal(t)(s)[0])
+
+
+def test_a_washer_cleans_with_detergent_and_a_dryer_dries():
+    """OmniGibson's WasherRule / DryerRule (mjx_world.particles.launder): a stain needs a detergent in the
+    washer (bddl's washer.json); the washed sheet comes out saturated with water, which the dryer removes."""
+    t = load_task("clean_sheets")
+    cloth = ["sheet.n.03_1", "case.n.19_1"]
+    wash = [("NAVIGATE_TO", "washer.n.03_1"), ("OPEN", "washer.n.03_1")]
+    wash += [x for o in cloth for x in (("GRASP", o), ("PLACE_INSIDE", "washer.n.03_1"))]
+    s, n = _run(t, wash + [("TOGGLE_ON", "washer.n.03_1")])
+    b = lambda s, p, x, y: bool(np.asarray(s.binary)[BINARY_SLOT[p], n[x], n[y]])
+    assert b(s, "covered", "sheet.n.03_1", "stain.n.01_1"), "no detergent: the stain stays"
+    soap = [("TOGGLE_OFF", "washer.n.03_1"), ("GRASP", "detergent__bottle.n.01_1"), ("NAVIGATE_TO", "washer.n.03_1"),
+            ("POUR", "washer.n.03_1"), ("RELEASE", None), ("TOGGLE_ON", "washer.n.03_1")]
+    s, _ = _run(t, wash + soap)
+    assert not b(s, "covered", "sheet.n.03_1", "stain.n.01_1") and b(s, "saturated", "sheet.n.03_1", "water.n.06_1")
+    assert bool(np.asarray(s.unary)[UNARY_SLOT["real"], n["water.n.06_1"]]), "the washer's water is made real"
+    dry = [("TOGGLE_OFF", "washer.n.03_1"), ("NAVIGATE_TO", "clothes_dryer.n.01_1"), ("OPEN", "clothes_dryer.n.01_1")]
+    dry += [x for o in cloth for x in (("GRASP", o), ("PLACE_INSIDE", "clothes_dryer.n.01_1"))]
+    s, _ = _run(t, wash + soap + dry + [("TOGGLE_ON", "clothes_dryer.n.01_1")])
+    assert not b(s, "saturated", "sheet.n.03_1", "water.n.06_1") and bool(compile_goal(t)(s)[0])
