@@ -2,7 +2,8 @@
 
 ``canonical_state(task)`` is the ``:init`` as OmniGibson would sample it, deterministically: every literal
 holds, what the init leaves open takes OmniGibson's load defaults (closed, off), the first instance of a
-wildcard is present, distractors stand on the floor of their room, the agent stands on its floor.
+wildcard is present, distractors stand on the floor of their room, the agent stands on its floor, and fixed
+furniture bound to a room by ``inroom`` stands on that room's ground (:func:`_ground_pairs`).
 
 ``make_generator(task)`` returns ``generator(key) -> WorldState``, a pure JAX function that randomizes only what
 the init leaves open: extra wildcard instances, unspecified open/toggled states, distractor presence and
@@ -20,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_world import knowledge
 from mjx_world.predicates import BINARY, BINARY_SLOT, UNARY, UNARY_SLOT
 from mjx_world.primitives import NEXTTO_DX, ONTOP_DZ, statics_from_task
 from mjx_world.state import NO_OBJECT, WorldState
@@ -41,6 +43,40 @@ def _support_of(task, init_pos) -> dict[int, tuple[str, int]]:
     return sup
 
 
+def _ground_pairs(task, st, init_lits) -> list[tuple[int, int]]:
+    """(object, ground) pairs: fixed furniture ``ontop`` the ground of the room it is ``inroom``.
+
+    In OmniGibson every scene object stands in its room, on its floor, so bddl's ``ontop ?x ?floor`` holds for
+    it (``(ontop ?car ?floor)`` in vacuuming_vehicles' goal, ``(ontop ?car ?driveway)`` in
+    packing_cleaning_suppies_into_car's); the BDDL init only says ``inroom``. An object qualifies when an
+    ``inroom`` literal binds it, it is fixed, it is not ground itself nor part of the room's shell (walls,
+    doors, windows: :func:`mjx_world.knowledge.is_room_shell`), and the init gives it no support of its own (a
+    positive ``ontop`` / ``inside``: a microwave on a countertop). It stands on every default-present ground
+    object (``WorldStatics.floor``) of its room, e.g. a garden's floor and driveway (the world does not say
+    where in a room a piece stands), except one a negative init literal says it is not on; a room without a
+    ground object in the task gives none (a floor of another room is not under it).
+    """
+    rooms_of: dict[int, set[int]] = {}
+    supported: set[int] = set()
+    not_on: set[tuple[int, int]] = set()
+    for lit in init_lits:
+        if lit.pred == "inroom" and lit.positive:
+            rooms_of.setdefault(lit.args[0], set()).add(lit.args[1])
+        elif lit.pred in ("ontop", "inside") and lit.positive:
+            supported.add(lit.args[0])
+        elif lit.pred == "ontop" and not lit.positive:
+            not_on.add(tuple(lit.args))
+    grounds = [g for g in range(task.capacity) if st.floor[g] and task.default_present[g]]
+    ground_rooms = {g: rooms_of.get(g, set()) for g in grounds}
+    pairs = []
+    for i, rooms in sorted(rooms_of.items()):
+        if (st.floor[i] or not st.fixed[i] or i in supported or task.is_agent[i]
+                or knowledge.is_room_shell(task.synsets[i])):
+            continue
+        pairs += [(i, g) for g in grounds if g != i and ground_rooms[g] & rooms and (i, g) not in not_on]
+    return pairs
+
+
 def _canonical_numpy(task):
     """Numpy arrays of the canonical state (see module docstring)."""
     o = task.capacity
@@ -58,6 +94,8 @@ def _canonical_numpy(task):
         elif lit.pred in UNARY_SLOT and len(lit.args) == 1:
             unary[UNARY_SLOT[lit.pred], lit.args[0]] = True
     unary[UNARY_SLOT["closed"]] = st.openable & ~unary[UNARY_SLOT["open"]]
+    for obj, ground in _ground_pairs(task, st, task.init):
+        binary[BINARY_SLOT["ontop"], obj, ground] = True
     # distractors: on the floor of their room
     floors = np.flatnonzero(st.floor & present)
     for ch in task.init_choices:   # structure (doors): fixed in their room, placed with the furniture below

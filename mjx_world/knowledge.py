@@ -160,6 +160,16 @@ def all_rooms_inventory() -> tuple[tuple[str, int], ...]:
 STRUCTURE_CATEGORIES = ("door",)
 
 
+#: Hypernyms of a room's shell: walls and partitions, doors, gates and fences, windows, ceilings, roofs. They
+#: are parts of the building, not furniture standing in the room (and so not ``ontop`` its floor).
+ROOM_SHELL_SYNSETS = ("partition.n.01", "barrier.n.01", "window.n.01", "ceiling.n.01", "roof.n.01")
+
+
+def is_room_shell(synset: str) -> bool:
+    """``synset`` is part of a room's shell (:data:`ROOM_SHELL_SYNSETS` or below it in the taxonomy)."""
+    return any(is_a(synset, h) for h in ROOM_SHELL_SYNSETS)
+
+
 @functools.lru_cache(maxsize=None)
 def structure_of_room(room_type: str) -> tuple[tuple[str, str], ...]:
     """(category, synset) of :data:`STRUCTURE_CATEGORIES` found in at least half of the rooms of

@@ -172,3 +172,49 @@ def test_single_instance_equals_its_batch_row():
     assert one.pose.dtype == jnp.float32 and one.present.shape == (task.capacity,)
     again = gen.sample_instances(task, jax.random.PRNGKey(7), M)
     np.testing.assert_array_equal(np.asarray(again.binary), batch.binary)
+
+
+def _ontop(state, task, a: str, b: str) -> bool:
+    return bool(np.asarray(state.binary)[BINARY_SLOT["ontop"], task.slot(a), task.slot(b)])
+
+
+def test_fixed_furniture_stands_on_its_rooms_ground():
+    """An inroom-bound piece of furniture is ontop every ground object of its room (a garden's floor and
+    driveway), in the canonical and in every sampled instance, as bddl judges it; a goal that says so
+    (``ontop ?car ?driveway``) holds from the start. No ground of another room, none for the room's shell."""
+    task = load_task("packing_cleaning_suppies_into_car")   # car, floor, driveway: all inroom garden
+    batch = jax.tree_util.tree_map(np.asarray, gen.sample_instances(task, jax.random.PRNGKey(1), 8))
+    for k in range(8):
+        s = _at(batch, k)
+        assert _ontop(s, task, "car.n.01_1", "driveway.n.01_1") and _ontop(s, task, "car.n.01_1", "floor.n.01_1")
+        ok, _ = bddl_evaluate(task, s.present, s.unary, s.binary,
+                              conditions=[["ontop", "car.n.01_1", "driveway.n.01_1"]])
+        assert ok and _bddl_holds(task, s)[0]
+    assert bool(np.asarray(jax.jit(init_literal_fn(task))(_at(batch, 0))).all())
+    # vacuuming_vehicles binds the car to the garden and its only floor to the garage: the car is not on it
+    task = load_task("vacuuming_vehicles")
+    assert not _ontop(gen.canonical_state(task), task, "car.n.01_1", "floor.n.01_1")
+    # opening_windows: windows and doors are the room's shell, not furniture on its floor
+    task = load_task("opening_windows")
+    st = statics_from_task(task)
+    pairs = gen._ground_pairs(task, st, task.init)
+    shell = [i for i in range(task.n_objects) if "window" in task.synsets[i] or "door" in task.synsets[i]]
+    assert shell and not {i for i, _ in pairs} & set(shell)
+
+
+def test_ground_support_yields_to_the_init():
+    """A piece the init puts on or in something else is not also on the floor, and a negative init literal
+    ``(not (ontop x floor))`` keeps it off that floor (bddl's activities have neither for inroom furniture
+    today; the rule must not contradict one that did)."""
+    from mjx_world.task import Literal
+    task = load_task("putting_food_in_fridge")
+    st = statics_from_task(task)
+    pairs = gen._ground_pairs(task, st, task.init)
+    fridge, floor = task.slot("electric_refrigerator.n.01_1"), task.slot("floor.n.01_1")
+    cabinet = task.slot("cabinet.n.01_1")
+    assert (fridge, floor) in pairs and (cabinet, floor) in pairs
+    on_cabinet = gen._ground_pairs(task, st, task.init + (Literal("ontop", (fridge, cabinet), True),))
+    assert (fridge, floor) not in on_cabinet and (cabinet, floor) in on_cabinet
+    negated = gen._ground_pairs(task, st, task.init + (Literal("ontop", (fridge, floor), False),))
+    assert (fridge, floor) not in negated and (cabinet, floor) in negated
+    assert not any(task.is_agent[i] or st.floor[i] or not st.fixed[i] for i, _ in pairs)
