@@ -24,6 +24,12 @@ Search (why it scales to the thesis' 6-object container tasks):
 * **Heuristic**: a relaxed action count over the goal expression (:func:`goal_distance`), ties broken by
   depth, so plateaus (grasp-then-place) are searched breadth-first. Under ``strict`` a closed destination
   costs one OPEN more (placing inside needs it open there), so the search opens containers before filling.
+  A thermal atom (hot / cooked / frozen) costs the placement that exposes the object to a suitable heat
+  source or sink plus the source's activation (toggle on, close), not one action; a relation that holds but
+  must be redone counts as undone (its object still has to make a thermal detour, or, where a grasp leaves
+  contents behind, its container still has to move: :func:`_pending`), so the search freezes the food and
+  takes the box to the fridge before it fills the box; ``forpairs`` costs a minimum-cost assignment (distinct
+  partners), not each row's cheapest partner.
 
 Output node types: Sequence, Fallback, RetryUntilSuccessful and Action only (the thesis executor's set).
 
@@ -33,6 +39,7 @@ CLI: ``python -m bench.planner ACTIVITY`` prints a plan; ``python -m bench.plann
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import heapq
 import itertools
@@ -92,6 +99,8 @@ class StateView:
     present: np.ndarray  # bool[O]
     held: int            # slot in hand, -1 if empty
     closed: np.ndarray | None = None  # bool[O] closed openables, where placing inside needs them open (strict)
+    carry: bool = True   # a grasped container takes its contents along (the profile's GRASP effect)
+    pending: frozenset[int] | None = None  # objects that still have to move (:func:`_pending`); None: not yet known
 
 
 def _slot(term, env: dict) -> int:
@@ -107,14 +116,21 @@ def _holds(atom: Atom, env: dict, view: StateView) -> bool:
     return False
 
 
-def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool) -> float:
-    if _holds(atom, env, view) == want:
-        return 0.0
+def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) -> float:
+    holds = _holds(atom, env, view)
     if atom.pred in _PLACEMENT and len(atom.args) == 2:
-        in_hand = _slot(atom.args[0], env) == view.held
+        x = _slot(atom.args[0], env)
+        if holds == want and not (want and view.pending and x in view.pending):
+            return 0.0
+        # a relation that holds but will have to be redone (_pending) is as good as undone
+        in_hand = x == view.held
         shut = (want and atom.pred == "inside" and view.closed is not None
                 and bool(view.closed[_slot(atom.args[1], env)]))
         return ((1.0 if in_hand else 2.0) + shut) if want else (0.0 if in_hand else 1.0)
+    if holds == want:
+        return 0.0
+    if atom.pred in _THERMAL_PREDS and len(atom.args) == 1 and task is not None:
+        return _thermal_cost(task, atom.pred, _slot(atom.args[0], env), view, want)
     return 1.0
 
 
@@ -126,7 +142,7 @@ def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool 
     """Estimated primitive count to give ``expr`` the truth value ``want`` in ``view`` (negation pushed in)."""
     env = env or {}
     if isinstance(expr, Atom):
-        return _atom_cost(expr, env, view, want)
+        return _atom_cost(expr, env, view, want, task)
     if isinstance(expr, Not):
         return cost(expr.child, view, task, env, not want)
     if isinstance(expr, Imply):
@@ -159,29 +175,234 @@ def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> fl
 
 
 def _pairs_cost(expr: Pairs, view: StateView, task, env: dict, want: bool) -> float:
+    """forpairs / fornpairs: bddl counts the rows *and* the columns with a satisfied pair, so ``need`` pairs
+    must hold on distinct objects of both types (two apples in one box leave the second box empty). The
+    estimate is the cheapest such set of pairs: a minimum-cost assignment (each row's cheapest column alone
+    would send every apple to the same box)."""
     d1, d2 = _domain(task, expr.type1, view), _domain(task, expr.type2, view)
-    rows = sorted(
-        min((cost(expr.body, view, task, {**env, expr.var1: a, expr.var2: b}, True) for b in d2 if b != a),
-            default=float("inf"))
-        for a in d1)
-    need = len(rows) if expr.kind == "forpairs" else min(expr.n, len(rows))
-    est = sum(rows[:need])
+    if not d1 or not d2:
+        est = 0.0 if expr.kind == "forpairs" else (float("inf") if expr.n > 0 else 0.0)
+        return est if want else (0.0 if est > 0 else 1.0)
+    c = np.array([[cost(expr.body, view, task, {**env, expr.var1: a, expr.var2: b}, True) if b != a else np.inf
+                   for b in d2] for a in d1])
+    need = min(len(d1), len(d2)) if expr.kind == "forpairs" else expr.n
+    done = c == 0
+    if done.any(axis=1).sum() >= need and done.any(axis=0).sum() >= need:
+        est = 0.0   # bddl's test holds (rows and columns covered) even where no matching of that size does
+    else:
+        est = _assignment_cost(c, need)
     return est if want else (0.0 if est > 0 else 1.0)
+
+
+def _assignment_cost(c: np.ndarray, need: int) -> float:
+    """Sum of the ``need`` cheapest pairs of a minimum-cost assignment of rows to distinct columns of ``c``
+    (inf where no pair can hold); inf when fewer than ``need`` pairs can."""
+    from scipy.optimize import linear_sum_assignment  # scipy comes with jax
+    if need <= 0:
+        return 0.0
+    finite = np.isfinite(c)
+    big = (np.max(c[finite]) if finite.any() else 0.0) * c.size + 1.0
+    rows, cols = linear_sum_assignment(np.where(finite, c, big))
+    picked = np.sort(c[rows, cols])
+    return float(np.sum(picked[:need])) if len(picked) >= need else float("inf")
 
 
 def goal_distance(task, view: StateView) -> float:
     """The heuristic value of ``view`` for ``task.goal`` (0 when the relaxed goal holds)."""
+    if view.pending is None:
+        view = dataclasses.replace(view, pending=_pending(task, view))
     return cost(task.goal, view, task)
 
 
+# ------------------------------------------------------------------------------------------ heating / cooling
+# A thermal goal (hot / cooked / frozen) is reached where a source acts (mjx_world.thermal.settle): the object
+# must be in or on a suitable source (directly or through one holder), which must be active. Counting such an
+# atom as one action (as any other unary state) hides that detour: the search would put the food into its box
+# first and then face a valley (take it out again, freeze it, put it back). So a thermal atom costs the
+# placement that exposes the object plus what activates the source, and a relation of an object that still has
+# to make that detour does not count as done.
+def _suits(th, pred: str, x: int, s: int, want: bool) -> bool:
+    """Source ``s`` gives object ``x`` the value ``want`` of ``pred`` when it acts on it (thermal.settle)."""
+    t = float(th.source_c[s])
+    if pred == "hot":
+        return bool(th.heatable[x]) and (t >= float(th.heat_c[x])) == want
+    if pred == "frozen":
+        return bool(th.freezable[x]) and (t <= float(th.freeze_c[x])) == want
+    return want and bool(th.cookable[x]) and t >= float(th.cook_c[x])   # cooked: never undone
+
+
+def _at_source(th, view: StateView, x: int, s: int) -> bool:
+    """``x`` is where ``s`` acts on it: inside it (or also on it, without ``needs_inside``), directly or
+    through one holder it is in or on (thermal.settle's exposure test, activity aside)."""
+    inside, ontop = view.binary[predicates.BINARY_SLOT["inside"]], view.binary[predicates.BINARY_SLOT["ontop"]]
+    rel = inside[:, s] if th.needs_inside[s] else inside[:, s] | ontop[:, s]
+    return bool(rel[x] or np.any((inside[x] | ontop[x]) & rel))
+
+
+def _activation_cost(th, view: StateView, s: int, placing: bool) -> float:
+    """Actions that make ``s`` act: TOGGLE_ON if it must be on; CLOSE if it must be closed and is open; under
+    strict, placing into a closed source needs an OPEN first and then the CLOSE."""
+    u = view.unary
+    toggle = bool(th.needs_toggle[s]) and not bool(u[predicates.UNARY_SLOT["toggled_on"], s])
+    close = bool(th.needs_closed[s]) and bool(u[predicates.UNARY_SLOT["open"], s])
+    if placing and th.needs_inside[s] and view.closed is not None and view.closed[s]:
+        return float(toggle) + 1.0 + float(th.needs_closed[s])     # OPEN, place, CLOSE again if it must be
+    return float(toggle) + float(close)
+
+
+def _thermal_cost(task, pred: str, x: int, view: StateView, want: bool) -> float:
+    """Cheapest way to give ``x`` the value ``want`` of ``pred``: over the suitable present sources, (grasp +)
+    place it there unless it already is, plus the source's activation. One action when no source suits (the
+    coverage check keeps such goals out; the old unit cost)."""
+    th = _thermal(task)
+    best = float("inf")
+    for s in np.flatnonzero(th.source & view.present):
+        if s == x or not _suits(th, pred, x, s, want):
+            continue
+        there = _at_source(th, view, x, s)
+        # the placement the goal already asks for (the food into its box, the box into the fridge) exposes it:
+        # that placement is counted by its own atom
+        on_the_way = not there and want and _destination_at_source(task, th, view, x, s)
+        move = 0.0 if there or on_the_way else (1.0 if x == view.held else 2.0)
+        best = min(best, move + _activation_cost(th, view, s, not there))
+    return best if np.isfinite(best) else 1.0
+
+
+def _destination_at_source(task, th, view: StateView, x: int, s: int) -> bool:
+    """Some goal destination ``d`` of ``x`` (``inside`` / ``ontop`` ``x d``, :func:`_goal_requirements`) is, or
+    by its own goal will be, where ``s`` acts on what it holds: ``d`` directly in ``s`` (or on it, for a source
+    with a heating element)."""
+    rels = ("inside",) if th.needs_inside[s] else ("inside", "ontop")
+    places = _goal_places(task)
+    for d in _goal_destinations(task).get(x, ()):
+        if d == s or not view.present[d]:
+            continue
+        if any(view.binary[predicates.BINARY_SLOT[r], d, s] or (r, s) in places.get(d, ()) for r in rels):
+            return True
+    return False
+
+
+@functools.lru_cache(maxsize=256)
+def _goal_places(task) -> dict[int, frozenset[tuple[str, int]]]:
+    """object -> the (relation, support) pairs a single-alternative goal requirement (:func:`_goal_requirements`)
+    allows it: ``forall ?tupperware: inside ?tupperware ?fridge`` gives each tupperware {(inside, fridge)}."""
+    out: dict[int, set] = {}
+    for xs, alts in _goal_requirements(task):
+        if len(alts) == 1 and alts[0][0] in ("inside", "ontop"):
+            for x in xs:
+                out.setdefault(x, set()).update((alts[0][0], y) for y in alts[0][1])
+    return {x: frozenset(v) for x, v in out.items()}
+
+
+@functools.lru_cache(maxsize=256)
+def _goal_destinations(task) -> dict[int, frozenset[int]]:
+    """object -> the supports it must end up in or on (any of them), from :func:`_goal_places`."""
+    return {x: frozenset(y for _r, y in v) for x, v in _goal_places(task).items()}
+
+
+@functools.lru_cache(maxsize=256)
+def _thermal(task):
+    return thermal_tables(task)
+
+
+# ------------------------------------------------------------------------------------------ relations to redo
+def _pending(task, view: StateView) -> frozenset[int]:
+    """Objects whose goal relations (inside / ontop / ... them as first argument) cannot stay as they are:
+
+    * an object with a thermal goal it lacks, which is not where a suitable source acts on it: it must make the
+      detour to the source and come back;
+    * where a grasp leaves contents behind (``view.carry`` False: the omnigibson profile), the contents of an
+      object that must still move itself (its own positive placement goal does not hold): taking the box to
+      the fridge empties it, so filling it first is wasted.
+    """
+    th = _thermal(task)
+    out: set[int] = set()
+    for xs, alts in _goal_requirements(task):
+        if len(alts) != 1 or alts[0][0] not in _THERMAL_PREDS:
+            continue
+        pred = alts[0][0]
+        u = view.unary[predicates.UNARY_SLOT[pred]]
+        for x in xs:
+            if view.present[x] and not u[x] and not any(
+                    _suits(th, pred, x, s, True) and _at_source(th, view, x, s)
+                    for s in np.flatnonzero(th.source & view.present) if s != x):
+                out.add(int(x))
+    if not view.carry:
+        inside, ontop = view.binary[predicates.BINARY_SLOT["inside"]], view.binary[predicates.BINARY_SLOT["ontop"]]
+        movers = set()
+        for xs, alts in _goal_requirements(task):
+            if all(p in _PLACEMENT and p in predicates.BINARY_SLOT and ys for p, ys in alts):
+                movers |= {int(x) for x in xs if view.present[x] and not task.is_fixed[x] and not any(
+                    view.binary[predicates.BINARY_SLOT[p], x, list(ys)].any() for p, ys in alts)}
+        for m in movers:
+            out |= {int(c) for c in np.flatnonzero((inside[:, m] | ontop[:, m]) & view.present)}
+    return frozenset(out)
+
+
+@functools.lru_cache(maxsize=256)
+def _goal_requirements(task) -> tuple[tuple[tuple[int, ...], tuple[tuple[str, tuple[int, ...]], ...]], ...]:
+    """What every way of satisfying the goal needs of single objects: (first-argument slots, alternatives
+    ((predicate, second-argument slots), ...)); each of those slots must satisfy one alternative with some slot
+    of its second argument (none for a unary predicate).
+
+    Collected through ``and`` / ``forall`` / ``forpairs`` / ``exists`` only, from atoms whose first argument is
+    a constant or a universally quantified variable; the second argument may be any slot of its domain
+    (``exists ?p - platter: ontop ?muffin ?p``); an ``or`` of atoms about the same first argument gives one
+    requirement with several alternatives (``ontop ?platter ?tray or ontop ?platter ?table``). Atoms under
+    ``not`` / ``imply`` / ``forn`` or other disjunctions, or about an existentially chosen object, are left
+    out: no single object is bound to them."""
+    out = []
+
+    def slots(term, types):
+        if isinstance(term, Const):
+            return (term.slot,)
+        return tuple(int(i) for i in np.flatnonzero(task.domain(types[term.name]))) if term.name in types else ()
+
+    def bound(atom, universal):
+        return bool(atom.args) and (isinstance(atom.args[0], Const) or atom.args[0].name in universal)
+
+    def alt(atom, types):
+        return atom.pred, (slots(atom.args[1], types) if len(atom.args) > 1 else ())
+
+    def walk(expr, types, universal):
+        if isinstance(expr, Atom) and bound(expr, universal):
+            out.append((slots(expr.args[0], types), (alt(expr, types),)))
+        elif isinstance(expr, Or) and expr.children and all(
+                isinstance(c, Atom) and bound(c, universal) and c.args[0] == expr.children[0].args[0]
+                for c in expr.children):
+            out.append((slots(expr.children[0].args[0], types), tuple(alt(c, types) for c in expr.children)))
+        elif isinstance(expr, And):
+            for c in expr.children:
+                walk(c, types, universal)
+        elif isinstance(expr, Quant) and expr.kind in ("forall", "exists"):
+            walk(expr.body, {**types, expr.var: expr.type},
+                 universal | {expr.var} if expr.kind == "forall" else universal - {expr.var})
+        elif isinstance(expr, Pairs) and expr.kind == "forpairs":
+            # bddl covers min(|S1|, |S2|) rows and columns: every object of the smaller type has a partner
+            n1, n2 = int(task.domain(expr.type1).sum()), int(task.domain(expr.type2).sum())
+            every = {v for v, ok in ((expr.var1, n1 <= n2), (expr.var2, n2 <= n1)) if ok}
+            walk(expr.body, {**types, expr.var1: expr.type1, expr.var2: expr.type2},
+                 (universal - {expr.var1, expr.var2}) | every)
+
+    walk(task.goal, {}, frozenset())
+    return tuple(out)
+
+
 # ------------------------------------------------------------------------------------------ successors
-def _as_view(state, openable: np.ndarray | None = None) -> StateView:
+def _as_view(state, openable: np.ndarray | None = None, carry: bool = True) -> StateView:
     """The heuristic's view of ``state``; ``openable`` (bool[O], given where placing inside needs an open
-    container) makes a closed destination cost one OPEN more, so the search opens before it fills."""
+    container) makes a closed destination cost one OPEN more, so the search opens before it fills; ``carry``:
+    whether a grasp takes the contents along (else filling a container that must still move is wasted)."""
     unary = np.asarray(state.unary, bool)
     closed = None if openable is None else openable & ~unary[predicates.UNARY_SLOT["open"]]
     return StateView(binary=np.asarray(state.binary, bool), unary=unary,
-                     present=np.asarray(state.present, bool), held=int(state.held), closed=closed)
+                     present=np.asarray(state.present, bool), held=int(state.held), closed=closed, carry=carry)
+
+
+def _grasp_carries(profile: str) -> bool:
+    """Under ``profile``, GRASP takes a container's contents along (``mjx_world.profiles``: ``grasp_carry``)."""
+    from mjx_world.profiles import semantics
+    return semantics(profile, "GRASP").effect == "grasp_carry"
 
 
 def _state_key(state) -> bytes:
@@ -382,7 +603,7 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
         openable = np.zeros(task.capacity, bool)
         ab = np.asarray(task.abilities.get("openable", openable), bool)[: task.capacity]
         openable[: ab.shape[0]] = ab
-    view = functools.partial(_as_view, openable=openable)
+    view = functools.partial(_as_view, openable=openable, carry=_grasp_carries(profile))
     counter = itertools.count()
     frontier = [(goal_distance(task, view(state)), 0, next(counter), state, ())]
     seen = {_state_key(state)}

@@ -11,7 +11,8 @@ from bt_compile.parse import parse
 from mjx_world import names
 from mjx_world.generator import canonical_state
 from mjx_world.goal import compile_goal
-from mjx_world.predicates import UNARY_SLOT
+from mjx_world.bddl_io import Atom, Const, Pairs
+from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.task import load_task
 from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
 
@@ -115,6 +116,73 @@ def test_strict_heuristic_charges_for_a_closed_destination():
     assert planner.goal_distance(task, planner._as_view(opened, openable)) == plain + 1.0
 
 
+def _view(task, state, profile="omnigibson"):
+    return planner._as_view(jax.tree_util.tree_map(np.asarray, state), carry=planner._grasp_carries(profile))
+
+
+def _apply(task, state, steps):
+    """``state`` after the macro steps ``steps`` ((primitive, instance id), ...), each through the world's step."""
+    cands = [(p, task.slot(o)) for p, o in steps]
+    expander = planner.Expander(task, "omnigibson", cands)
+    state = jax.tree_util.tree_map(np.asarray, state)
+    for k, (_p, o) in enumerate(cands):
+        succ, ok = expander(state, np.array([c != int(state.agent_near) for _, c in cands]))
+        assert ok[k], steps[k]
+        state = jax.tree_util.tree_map(lambda x, k=k: x[k], succ)
+    return state
+
+
+def test_thermal_atoms_cost_the_detour_through_a_source():
+    """frozen(x) costs what exposes x to the fridge (grasp + place inside it), not one action; nothing extra
+    once the placement the goal asks for anyway (the steak into a box) exposes it, or once it is frozen."""
+    task = load_task("freeze_meat")
+    canon = canonical_state(task)
+    steak = task.slot("steak.n.01_1")
+    frozen = Atom("frozen", (Const(steak, "steak.n.01_1"),))
+    assert planner.cost(frozen, _view(task, canon), task) == 2.0
+    held = _apply(task, canon, [("GRASP", "steak.n.01_1")])
+    assert planner.cost(frozen, _view(task, held), task) == 1.0           # in hand: one placement
+    box_in_fridge = _apply(task, canon, [("GRASP", "tupperware.n.01_1"),
+                                         ("PLACE_INSIDE", "electric_refrigerator.n.01_1")])
+    assert planner.cost(frozen, _view(task, box_in_fridge), task) == 0.0  # the steak's box: on the way
+    done = _apply(task, box_in_fridge, [("GRASP", "steak.n.01_1"), ("PLACE_INSIDE", "tupperware.n.01_1")])
+    assert bool(done.unary[UNARY_SLOT["frozen"], steak]) and planner.cost(frozen, _view(task, done), task) == 0.0
+    assert planner.goal_distance(task, _view(task, done)) == planner.goal_distance(task, _view(task, box_in_fridge)) - 2
+
+
+def test_relations_that_must_be_redone_do_not_count():
+    """A steak put into a box in the cabinet must still go to the fridge (and, under omnigibson, a box taken
+    to the fridge leaves its contents behind): the relaxed cost does not drop for that placement."""
+    task = load_task("freeze_meat")
+    canon = canonical_state(task)
+    boxed = _apply(task, canon, [("GRASP", "steak.n.01_1"), ("PLACE_INSIDE", "tupperware.n.01_1")])
+    steak = task.slot("steak.n.01_1")
+    assert steak in planner._pending(task, _view(task, boxed))
+    assert planner.goal_distance(task, _view(task, boxed)) == planner.goal_distance(task, _view(task, canon))
+    # the world agrees: under omnigibson the steak stays behind when the box is taken
+    moved = _apply(task, boxed, [("GRASP", "tupperware.n.01_1")])
+    assert not moved.binary[BINARY_SLOT["inside"], steak, task.slot("tupperware.n.01_1")]
+    # where a grasp carries the contents (strict) the steak still has its thermal detour to make
+    assert steak in planner._pending(task, _view(task, boxed, "strict"))
+
+
+def test_forpairs_cost_is_an_assignment():
+    """forpairs needs distinct partners: two apples in one tupperware leave the other box's pair to do."""
+    task = load_task("freeze_fruit")
+    fridge = "electric_refrigerator.n.01_1"
+    both = _apply(task, canonical_state(task), [
+        ("GRASP", "tupperware.n.01_1"), ("PLACE_INSIDE", fridge), ("GRASP", "tupperware.n.01_2"),
+        ("PLACE_INSIDE", fridge), ("GRASP", "apple.n.01_1"), ("PLACE_INSIDE", "tupperware.n.01_1"),
+        ("GRASP", "apple.n.01_2"), ("PLACE_INSIDE", "tupperware.n.01_1")])
+    pairs = task.goal.children[0]
+    assert isinstance(pairs, Pairs) and pairs.type1 == "apple.n.01"
+    assert planner.cost(pairs, _view(task, both), task) == 2.0
+    apart = _apply(task, both, [("GRASP", "apple.n.01_2"), ("PLACE_INSIDE", "tupperware.n.01_2")])
+    assert planner.cost(pairs, _view(task, apart), task) == 0.0
+    assert planner._assignment_cost(np.array([[0.0, 2.0], [0.0, 2.0]]), 2) == 2.0
+    assert planner._assignment_cost(np.array([[np.inf, np.inf], [0.0, 1.0]]), 2) == float("inf")
+
+
 def test_plan_carrying_in_groceries_solves_it_through_the_pipeline(groceries):
     results = [planner.plan(groceries, variant=v) for v in planner.VARIANTS]
     assert all(r.solved and r.xml for r in results)
@@ -176,7 +244,11 @@ NON_THESIS = ("collecting_berries", "installing_a_printer", "lighting_fireplace"
               "clean_a_dirty_tent", "clean_a_baking_stone", "clean_a_rug",
               # heating / cooling (mjx_world.thermal): a pie into the oven, which is then switched on; a frozen
               # fish warmed through
-              "cook_a_frozen_pie", "thaw_frozen_fish")
+              "cook_a_frozen_pie", "thaw_frozen_fish",
+              # thermal detours the relaxed cost used to hide (unsolved at budget 2000 before): the tupperware
+              # goes into the fridge before the pies go into it, one pie per box (forpairs); fries and burger go
+              # through the microwave before they go onto the platter
+              "freeze_pies", "preparing_food_or_drink_for_sale")
 
 
 @pytest.mark.parametrize("activity", NON_THESIS)
