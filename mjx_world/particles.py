@@ -58,6 +58,7 @@ class ParticleStatics:
     """The tables of :func:`particle_tables` as a pytree (part of ``primitives.WorldStatics``)."""
 
     coverable: np.ndarray           # bool[O]
+    systems: np.ndarray             # bool[O]        particle-system slots (none: every particle set is empty)
     support: np.ndarray             # bool[O, O]     tool x system
     needs_toggle: np.ndarray        # bool[O, O]
     needs_sat: np.ndarray           # bool[O, O]
@@ -76,7 +77,7 @@ def empty_tables(capacity: int) -> ParticleStatics:
     """No particle abilities anywhere (hand-built worlds)."""
     o = int(capacity)
     z1, z2 = (lambda: np.zeros(o, bool)), (lambda: np.zeros((o, o), bool))
-    return ParticleStatics(z1(), *(z2() for _ in range(7)), z1(), z1(), z1(), z1(), z2())
+    return ParticleStatics(z1(), z1(), *(z2() for _ in range(7)), z1(), z1(), z1(), z1(), z2())
 
 
 def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleStatics:
@@ -90,6 +91,7 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
     systems = [i for i in range(o) if sub[i] and syn[i]]
     out = {
         "coverable": np.array([bool(s) for s in syn], bool) & ~sub & ~agent,
+        "systems": np.array([bool(s) for s in syn], bool) & sub,
         "support": np.zeros((o, o), bool), "needs_toggle": np.zeros((o, o), bool),
         "needs_sat": np.zeros((o, o), bool), "sat_with": np.zeros((o, o), bool),
         "makes": np.zeros((o, o), bool), "makes_needs_toggle": np.zeros((o, o), bool),

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bt_compile import status as S
-from bt_compile.pytree import pytree_dataclass
+from bt_compile.pytree import pytree_dataclass, static_field
 from mjx_world import failures as F
 from mjx_world import particles as P
 from mjx_world import profiles
@@ -84,6 +84,10 @@ class WorldStatics:
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
     thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
     transitions: TR.TransitionStatics  # the task's recipes (slicing, cooking, blending, ...)
+    #: static: the task has something that acts after every primitive (a heat source, a particle source, a
+    #: washer or dryer, a transition rule). Part of the treedef, so a runner for tasks without any is compiled
+    #: without those passes (a skipped ``lax.cond`` inside the interpreter loop still cost ~30 %).
+    dynamic: bool = static_field(default=True)
 
     @property
     def capacity(self) -> int:
@@ -111,14 +115,22 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
             else:
                 a[v.astype(int)] = True
         return a
-    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions")]
+    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions", "dynamic")]
     unknown = set(masks) - set(names)
     if unknown:
         raise TypeError(f"unknown statics {sorted(unknown)}")
-    return WorldStatics(**{n: arr(masks.get(n)) for n in names},
-                        particles=P.empty_tables(capacity) if particles is None else particles,
-                        thermal=TH.empty_thermal(capacity) if thermal is None else thermal,
-                        transitions=TR.empty_transitions(capacity) if transitions is None else transitions)
+    st = WorldStatics(**{n: arr(masks.get(n)) for n in names},
+                      particles=P.empty_tables(capacity) if particles is None else particles,
+                      thermal=TH.empty_thermal(capacity) if thermal is None else thermal,
+                      transitions=TR.empty_transitions(capacity) if transitions is None else transitions)
+    return st.replace(dynamic=has_dynamics(st))
+
+
+def has_dynamics(st: WorldStatics) -> bool:
+    """Does anything act after a primitive in this task (see ``WorldStatics.dynamic``)? Concrete tables only."""
+    pt = st.particles
+    return bool(np.any(st.thermal.source) or np.any(pt.makes) or np.any(pt.washer) or np.any(pt.dryer)
+                or np.any(np.asarray(st.transitions.kind) != TR.KIND_NONE))
 
 
 def statics_from_task(task) -> WorldStatics:
@@ -138,7 +150,7 @@ def statics_from_task(task) -> WorldStatics:
     floor = np.zeros(o, bool)
     for i, s in enumerate(synsets[:o]):
         floor[i] = bool(s) and s.split(".")[0] in GROUND_CATEGORIES
-    return WorldStatics(
+    st = WorldStatics(
         openable=ability("openable"), toggleable=ability("toggleable"),
         fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
         floor=floor, slicer=ability("slicer"), sliceable=ability("sliceable", "diceable"),
@@ -148,6 +160,7 @@ def statics_from_task(task) -> WorldStatics:
         particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
         transitions=TR.tables_from_task(task),
     )
+    return st.replace(dynamic=has_dynamics(st))
 
 
 @dataclass(frozen=True)
@@ -493,6 +506,14 @@ def particle_sets(state: WorldState, st: WorldStatics, t, op):
     (:func:`mjx_world.particles.removable`). All False without a valid target; the last two also without a
     held tool. For POUR: (what the held object pours, what of it fills a fillable target, nothing)
     (:func:`mjx_world.particles.pourable`)."""
+    none = jnp.zeros(state.capacity, bool)
+    # a task without particle systems has only empty sets; ``lax.cond`` on static data stays a branch under
+    # vmap, so such tasks skip the row gathers below (what this function costs)
+    return jax.lax.cond(jnp.any(jnp.asarray(st.particles.systems)), lambda: _particle_sets(state, st, t, op),
+                        lambda: (none, none, none))
+
+
+def _particle_sets(state: WorldState, st: WorldStatics, t, op):
     o = state.capacity
     h = state.held
     pt = st.particles
@@ -617,16 +638,25 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
     edit = _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))
     out = small.replace(binary=_apply_edit(state.binary, edit))
-    out = out.replace(unary=TH.settle(st.thermal, out.present, out.binary, out.unary))   # sources act
-    out = out.replace(binary=P.fill_from_sources(st.particles, st.fillable, out.present, out.binary, out.unary,
-                                                 _INSIDE, _FILLED, _CONTAINS, _TOGGLED))
-    b, u = P.launder(st.particles, out.present, out.binary, out.unary, _TOGGLED, st.particle_remover,
-                     UNARY_SLOT["real"], _FUTURE)                                            # washers, dryers
-    b, u, pose = TR.fire(st.transitions, st.thermal, out.present, b, u, out.pose)             # recipes
-    out = out.replace(binary=b, unary=u, pose=pose)
+    out = out.replace(**dict(zip(("binary", "unary", "pose"), _after_step(st, out.present, out.binary, out.unary,
+                                                                         out.pose))))
     code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code
+
+
+def _after_step(st: WorldStatics, present, binary, unary, pose):
+    """What the world does by itself after a primitive: heat sources and sinks act (:mod:`mjx_world.thermal`),
+    running particle sources fill what is in them, washers and dryers run (:mod:`mjx_world.particles`), and
+    the task's transition rules fire (:mod:`mjx_world.transitions`). Skipped at trace time for a task without
+    any (``st.dynamic``, static); otherwise each pass skips itself when its own tables are empty."""
+    if not st.dynamic:
+        return binary, unary, pose
+    pt = st.particles
+    u = TH.settle(st.thermal, present, binary, unary)
+    b = P.fill_from_sources(pt, st.fillable, present, binary, u, _INSIDE, _FILLED, _CONTAINS, _TOGGLED)
+    b, u = P.launder(pt, present, b, u, _TOGGLED, st.particle_remover, UNARY_SLOT["real"], _FUTURE)
+    return TR.fire(st.transitions, st.thermal, present, b, u, pose)
 
 
 def make_step(st: WorldStatics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):

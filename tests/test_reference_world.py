@@ -65,7 +65,7 @@ def padded_state(state: WorldState, capacity: int) -> WorldState:
 def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
     """The task's fixedness/agent/floor with random ability masks (each ability on a third of the slots)."""
     abilities = {f: rng.random(capacity) < 1 / 3 for f in WorldStatics.__dataclass_fields__
-                 if f not in ("fixed", "agent", "floor", "particles", "thermal", "transitions")}
+                 if f not in ("fixed", "agent", "floor", "particles", "thermal", "transitions", "dynamic")}
     # particle tables: random tool/system abilities, so every particle check passes and fails somewhere
     parts = jax.tree_util.tree_map(lambda a: rng.random(np.shape(a)) < 1 / 3, base.particles)
     makes = np.asarray(parts.makes).copy()
@@ -78,7 +78,7 @@ def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
         else rng.choice(temps, np.shape(a)).astype(np.float32), base.thermal)
     src = np.asarray(therm.source).copy()
     src[np.flatnonzero(src)[MAX_SOURCES:]] = False          # the dynamics consider at most MAX_SOURCES
-    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src))
+    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src), dynamic=True)
 
 
 def random_argument(rng, world: ReferenceWorld) -> int:
