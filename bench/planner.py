@@ -633,7 +633,8 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         places = sorted(set(places) | {"PLACE_INSIDE"})
         extra = sorted(set(extra) | ({"CUT", "POUR"} & IMPLEMENTED[profile]))
         steps_toggle += [("TOGGLE_ON", o) for o in np.flatnonzero(vessels) if toggleable[o]]
-        if (ts.kind == 3).any():
+        from mjx_world.transitions import KIND_HEAT
+        if (ts.kind == KIND_HEAT).any():
             sources = np.asarray(thermal_tables(task).source) & present
             rel = rel | {int(o) for o in np.flatnonzero(sources)}
             places = sorted(set(places) | {"PLACE_ON_TOP", "PLACE_NEAR_HEATING_ELEMENT"})
