@@ -638,8 +638,8 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
     edit = _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))
     out = small.replace(binary=_apply_edit(state.binary, edit))
-    out = out.replace(**dict(zip(("binary", "unary", "pose"), _after_step(st, out.present, out.binary, out.unary,
-                                                                         out.pose))))
+    b, u, pose = _after_step(st, out.present, out.binary, out.unary, out.pose)    # sources, washers, recipes
+    out = out.replace(binary=b, unary=u, pose=pose)
     code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code
