@@ -163,10 +163,9 @@ def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool 
     return 0.0
 
 
-@functools.lru_cache(maxsize=64)
 def _transitions(task):
-    from mjx_world.transitions import tables_from_task as transition_tables
-    return transition_tables(task)
+    from mjx_world.transitions import tables_from_task   # cached per task there
+    return tables_from_task(task)
 
 
 def _real_cost(task, x: int, view: StateView) -> float:

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from bt_compile import status as S
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
-from mjx_world.state import WorldState
+from mjx_world.state import WorldState, in_scene
 
 try:
     from bt_compile.library import CONDITION_BASE, CONDITIONS
@@ -24,11 +24,7 @@ except ImportError:  # pragma: no cover
 CONDITION_ID = {c: CONDITION_BASE + i for i, c in enumerate(CONDITIONS)}
 
 
-def _valid(state: WorldState, i):
-    """In the scene: present and not ``future`` (as ``mjx_world.primitives``)."""
-    o = state.capacity
-    ic = jnp.clip(i, 0, o - 1)
-    return (i >= 0) & (i < o) & state.present[ic] & ~state.unary[UNARY_SLOT["future"], ic]
+_valid = in_scene
 
 
 def _relation(state: WorldState, pred: str, a, b):

@@ -25,7 +25,7 @@ from mjx_world import profiles
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
-from mjx_world.state import NO_OBJECT, WorldState
+from mjx_world.state import NO_OBJECT, WorldState, in_scene
 
 try:  # the library fixes primitive ids; fall back to its documented order until it exists
     from bt_compile.library import PRIMITIVES as _LIB_PRIMITIVES
@@ -130,7 +130,7 @@ def has_dynamics(st: WorldStatics) -> bool:
     """Does anything act after a primitive in this task (see ``WorldStatics.dynamic``)? Concrete tables only."""
     pt = st.particles
     return bool(np.any(st.thermal.source) or np.any(pt.makes) or np.any(pt.washer) or np.any(pt.dryer)
-                or np.any(np.asarray(st.transitions.kind) != TR.KIND_NONE))
+                or st.transitions.active)
 
 
 def statics_from_task(task) -> WorldStatics:
@@ -199,12 +199,7 @@ def _take(mask: np.ndarray, i):
     return jnp.where((i >= 0) & (i < m.shape[0]), m[jnp.clip(i, 0, m.shape[0] - 1)], False)
 
 
-def _valid(state: WorldState, i):
-    """Slot ``i`` holds an object that is in the scene now: present, and not ``future`` (not made yet by a
-    transition rule, or used up by one)."""
-    o = state.capacity
-    ic = jnp.clip(i, 0, o - 1)
-    return (i >= 0) & (i < o) & state.present[ic] & ~state.unary[_FUTURE, ic]
+_valid = in_scene
 
 
 def _contents(state: WorldState, a):

@@ -32,6 +32,14 @@ class WorldState:
         return self.present.shape[-1]
 
 
+def in_scene(state: WorldState, i):
+    """bool[]: slot ``i`` (traced) holds an object that is in the scene now: in range, present, and not
+    ``future`` (not made yet by a transition rule, or used up by one; ``mjx_world.transitions``)."""
+    o = state.capacity
+    ic = jnp.clip(i, 0, o - 1)
+    return (i >= 0) & (i < o) & state.present[ic] & ~state.unary[predicates.UNARY_SLOT["future"], ic]
+
+
 def empty_state(capacity: int) -> WorldState:
     """A state with no objects, no relations and an empty hand."""
     o = capacity

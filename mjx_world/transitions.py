@@ -267,7 +267,9 @@ def transition_tables(task) -> TransitionStatics:
     return TransitionStatics(**a)
 
 
+@functools.lru_cache(maxsize=64)
 def tables_from_task(task) -> TransitionStatics:
+    """:func:`transition_tables`, cached per task (coverage, the planner and the statics all ask for it)."""
     return transition_tables(task)
 
 
@@ -291,7 +293,7 @@ def fire(ts: TransitionStatics, th, present, binary, unary, pose):
     import jax
     import jax.numpy as jnp
 
-    def one(r, carry):
+    def one(r, carry, hot):
         b, u, p = carry
         o = present.shape[0]
         ex = present & ~u[_FUTURE]                                                    # exists now
@@ -347,10 +349,7 @@ def fire(ts: TransitionStatics, th, present, binary, unary, pose):
         return jax.tree_util.tree_map(lambda x, y: jnp.where(fire_r, x, y), (nb, nu, np_), (b, u, p))
 
     def run(carry):
-        nonlocal hot
-        hot = heated(ts, th, present, *carry[:2])
-        return jax.lax.fori_loop(0, MAX_RULES, one, carry)      # one compiled body for every rule
-
-    hot = None
+        hot = heated(ts, th, present, *carry[:2])             # once, before any rule fires
+        return jax.lax.fori_loop(0, MAX_RULES, lambda r, c: one(r, c, hot), carry)   # one compiled body
 
     return jax.lax.cond(jnp.any(jnp.asarray(ts.kind) != KIND_NONE), run, lambda c: c, (binary, unary, pose))
