@@ -284,6 +284,23 @@ def thermal_reasons(task) -> list[str]:
     return out
 
 
+def preds_true_at_init(task) -> set[str]:
+    """Predicates of which some atom the goal negates is true in the init. A negated atom that no init
+    literal makes true (a bowl that must not contain what is not made yet) asks the plan to avoid it, not to
+    undo it, so it needs no primitive that makes it false."""
+    init = {}
+    for lit in task.init:
+        if lit.positive:
+            init.setdefault(lit.pred, set()).add(tuple(lit.args))
+    init["contains"] = init.get("contains", set()) | init.get("filled", set())     # filled implies contains
+    out = set()
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if not pol and any(len(args) == len(doms) and all(a in d for a, d in zip(args, doms))
+                           for args in init.get(atom.pred, ())):
+            out.add(atom.pred)
+    return out
+
+
 def goal_needs(task) -> set[tuple[str, bool]]:
     """(predicate, polarity) pairs the goal can require; polarity flips under not / imply's antecedent."""
     return set((a.pred, pol) for a, pol in bddl_io.atoms_with_polarity(task.goal))
@@ -306,10 +323,12 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         base.append(f"goal: {e}")
     needs = goal_needs(task)
 
+    true_at_init = preds_true_at_init(task)
+
     def reasons_in(profile):
         can = changeable(profile)
         out = base + [f"no primitive makes {'' if pol else 'not '}{pred}" for pred, pol in sorted(needs)
-                      if (pred, pol) not in can]
+                      if (pred, pol) not in can and (pol or pred in true_at_init)]
         if not out:
             out += (particle_reasons(task, profile) + pour_reasons(task, profile) + thermal_reasons(task)
                     + transition_reasons(task))

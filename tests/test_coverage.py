@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from bddl.activity import Conditions, get_all_activities
@@ -68,13 +69,24 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
         elif e[0] == "fornpairs":
             atoms(e[4], pol, out)
         else:
-            out.add((e[0], pol))
+            out.add((e[0], pol, tuple(e[1:])))
+
+    def matches(arg, name):     # a goal argument ("?bowl.n.01" variable or "?bowl.n.01_1" constant)
+        arg = arg.lstrip("?")
+        return name == arg or (re.fullmatch(r".*\.n\.\d+", arg) is not None and name.rsplit("_", 1)[0] == arg)
 
     mismatch = []
     for a in sorted(get_all_activities()):
+        cond = Conditions(a, 0, "omnigibson")
+        init = [tuple(x) for x in cond.parsed_initial_conditions if x[0] != "not"]
+        init += [("contains", *x[1:]) for x in init if x[0] == "filled"]
         need = set()
-        for g in Conditions(a, 0, "omnigibson").parsed_goal_conditions:
+        for g in cond.parsed_goal_conditions:
             atoms(g, True, need)
+        # a negated atom no init literal makes true is avoided, not undone: it needs no primitive
+        need = {(p, pol) for p, pol, args in need
+                if pol or any(x[0] == p and len(x) == len(args) + 1 and all(map(matches, args, x[1:]))
+                              for x in init)}
         particle_only = all(r.startswith(("no tool of the task", "nothing of the task", "no heat source"))
                             or r.startswith("no transition rule of the task")
                             or r.endswith(("not cookable", "not heatable", "not freezable", "not fillable"))
@@ -100,6 +112,14 @@ def test_reasons_name_the_blocking_state():
 def test_negative_goal_needs_the_inverse_primitive():
     t = load_task("carrying_in_groceries")
     assert ("open", False) in coverage.goal_needs(t) and ("inside", True) in coverage.goal_needs(t)
+    # nothing empties a container, so a pill bottle filled in the init cannot end up without pills; a goal
+    # that a vessel must not contain what nothing puts there in the init only asks the plan to avoid it
+    pills = coverage.classify("dispose_of_medication", trace=False)
+    assert "no primitive makes not contains" in pills.reasons
+    for a in ("set_up_a_bird_cage", "make_a_small_vegetable_garden"):
+        t = load_task(a)
+        assert ("contains", False) in coverage.goal_needs(t) and "contains" not in coverage.preds_true_at_init(t)
+        assert coverage.classify(a, trace=False).runnable
     # drying needs a clothes dryer of the task (OmniGibson's DryerRule, mjx_world.particles.launder)
     from mjx_world.particles import tables_from_task
     drying = [a for a in sorted(get_all_activities()) if ("saturated", False) in coverage.goal_needs(load_task(a))]
