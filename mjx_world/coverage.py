@@ -127,16 +127,19 @@ def particle_reasons(task, profile: str = "strict") -> list[str]:
     pt = tables_from_task(task)
     o = task.capacity
     # holder x system: a fillable container that contains / is filled with it in the init (SOAK_INSIDE), or a
-    # particle source of it (SOAK_UNDER; an atomizer that is "insource" of a spray is a particle *applier*,
-    # which no symbolic primitive uses)
+    # particle source of it (SOAK_UNDER); an atomizer that is "insource" of a spray is a particle *applier*,
+    # which soaks a tool held in front of it in ``strict`` only (OmniGibson's _soak_under takes sources)
+    from mjx_world import profiles
     none = np.zeros(o, bool)
+    sprayers = any(c == "source_or_applier" for c, _ in profiles.semantics(profile, "SOAK_UNDER").checks)
     can_hold = {"contains": task.abilities.get("fillable", none), "filled": task.abilities.get("fillable", none),
-                "insource": task.abilities.get("particleSource", none)}
+                "insource": task.abilities.get("particleSource", none) | (pt.applier if sprayers else none)}
     holds = np.zeros((o, o), bool)
     for lit in task.init:
         if lit.positive and lit.pred in can_hold and len(lit.args) == 2 and can_hold[lit.pred][lit.args[0]]:
             holds[lit.args[0], lit.args[1]] = True
-    available = (holds | pt.makes).any(axis=0)                       # systems some object can give a tool
+    gives = pt.makes | (pt.applies if sprayers else np.zeros_like(pt.applies))
+    available = (holds | gives).any(axis=0)                          # systems some object can give a tool
     tools = np.flatnonzero(pt.support.any(axis=1))
 
     def soakable(t, k):                                               # tool t can take up system k
@@ -147,7 +150,6 @@ def particle_reasons(task, profile: str = "strict") -> list[str]:
                                      or any(soakable(t, k) for k in np.flatnonzero(pt.sat_with[s])))
 
     # a washer lifts what it lists, with a cleaner in it: poured in (strict) or already there
-    from mjx_world import profiles
     washers = np.flatnonzero(pt.washer)
     in_washer = holds[washers].any(axis=0) if washers.size else np.zeros(o, bool)
     cleaners = in_washer | (available if "POUR" in profiles.IMPLEMENTED[profile] else np.zeros(o, bool))

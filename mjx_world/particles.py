@@ -17,7 +17,10 @@ turns them into fixed-shape tables over a task's slots, and :func:`removable` ev
 * and, always, the tool must not be saturated with ``s`` already (OmniGibson's limit condition).
 
 ``makes[src, s]`` / ``makes_needs_toggle[src, s]``: a particle source (a sink) produces ``s`` (water), when
-toggled on. ``applies[a, s]``: a particle applier (a salt shaker, a sprayer) applies ``s``.
+toggled on. ``applies[a, s]``: a particle applier (a salt shaker, a sprayer) applies ``s`` (``applier[a]``,
+``applier_needs_toggle[a]``: it is one, and sprays only when toggled on). In ``strict``, SOAK_UNDER also takes a
+tool held in front of a running sprayer (:func:`sprayed`); OmniGibson's ``_soak_under`` takes particle sources
+only.
 ``coverable[o]``: ``o`` can be covered (any object that is not a substance or the agent).
 
 Two more ways particles move, beyond OmniGibson's symbolic primitives (which have none for them):
@@ -71,13 +74,15 @@ class ParticleStatics:
     water: np.ndarray               # bool[O]        water systems (what a washer wets with, a dryer removes)
     wash_removes: np.ndarray        # bool[O]        systems a washer removes ...
     wash_needs: np.ndarray          # bool[O, O]     ... if it contains one of these cleaners (system x cleaner)
+    applier: np.ndarray             # bool[O]        a particle applier (bddl particleApplier: a sprayer)
+    applier_needs_toggle: np.ndarray  # bool[O]      it applies only when toggled on
 
 
 def empty_tables(capacity: int) -> ParticleStatics:
     """No particle abilities anywhere (hand-built worlds)."""
     o = int(capacity)
     z1, z2 = (lambda: np.zeros(o, bool)), (lambda: np.zeros((o, o), bool))
-    return ParticleStatics(z1(), z1(), *(z2() for _ in range(7)), z1(), z1(), z1(), z1(), z2())
+    return ParticleStatics(z1(), z1(), *(z2() for _ in range(7)), z1(), z1(), z1(), z1(), z2(), z1(), z1())
 
 
 def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleStatics:
@@ -122,10 +127,14 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
                 out["makes_needs_toggle"][src, s] = req[0]
     if len(sources) > MAX_SOURCES:
         raise ValueError(f"{len(sources)} particle sources; the world handles {MAX_SOURCES}")
+    out["applier"], out["applier_needs_toggle"] = np.zeros(o, bool), np.zeros(o, bool)
     for a in range(o):
         if syn[a] and not sub[a] and "particleApplier" in knowledge.abilities(syn[a]):
+            out["applier"][a] = True
             for s in systems:
-                out["applies"][a, s] = knowledge.source_requirement(syn[a], syn[s], "particleApplier") is not None
+                req = knowledge.source_requirement(syn[a], syn[s], "particleApplier")
+                out["applies"][a, s] = req is not None
+                out["applier_needs_toggle"][a] |= req is not None and req[0]
     return ParticleStatics(**out)
 
 
@@ -221,6 +230,13 @@ def produced(makes, makes_needs_toggle, source_toggled, insource_row):
     ``makes_needs_toggle``: those its abilities make, or that the state says it is a source of
     (``insource(source, s)``, ``insource_row``), when the toggle they need is on."""
     return (makes | insource_row) & (~makes_needs_toggle | source_toggled)
+
+
+def sprayed(applies, applier_needs_toggle, applier_toggled, insource_row):
+    """bool[O]: the systems an applier sprays right now (``strict`` SOAK_UNDER's candidates when the tool is held
+    in front of a sprayer): those it applies or the state says it holds (``insource``), when it is toggled on
+    if it needs to be."""
+    return (applies | insource_row) & (~applier_needs_toggle | applier_toggled)
 
 
 def pourable(held_contains, held_filled, held_insource, held_makes, held_applies):

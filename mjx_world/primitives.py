@@ -522,6 +522,9 @@ def _particle_sets(state: WorldState, st: WorldStatics, t, op):
     src = jax.lax.cond(jnp.any(jnp.asarray(pt.makes)),
                        lambda: P.produced(row(pt.makes, tc), row(pt.makes_needs_toggle, tc), toggled[tc], b[_INSOURCE, tc]),
                        lambda: b[_INSOURCE, tc])
+    src = jnp.where(row(pt.applier, tc),
+                    P.sprayed(row(pt.applies, tc), row(pt.applier_needs_toggle, tc), toggled[tc], b[_INSOURCE, tc]),
+                    src)
     inside = b[_CONTAINS, tc] | b[_FILLED, tc]
     pours, fills = P.pourable(b[_CONTAINS, hc], b[_FILLED, hc], b[_INSOURCE, hc], row(pt.makes, hc),
                               row(pt.applies, hc))
@@ -559,6 +562,7 @@ def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE, psets=N
         "near": state.agent_near == t, "target_not_held": t != h,
         "tool_slicer": _take(st.slicer, h), "tool_remover": _take(st.particle_remover, h),
         "sliceable": _take(st.sliceable, t), "particle_source": _take(st.particle_source, t),
+        "source_or_applier": _take(st.particle_source, t) | _take(st.particles.applier, t),
         "fillable": _take(st.fillable, t), "heat_source": _take(st.thermal.source, t),
         "heat_element": ~_take(st.thermal.needs_inside, t),
         "coverable": _take(st.particles.coverable, t), "has_particles": jnp.any(cand),

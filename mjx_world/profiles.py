@@ -48,13 +48,15 @@ CHECKS: dict[str, tuple[int, str]] = {
     "tool_remover": (F.TOOL_REQUIRED, "the held object is a particle remover"),
     "sliceable": (F.TARGET_LACKS_ABILITY, "the target is sliceable"),
     "particle_source": (F.TARGET_LACKS_ABILITY, "the target is a particle source"),
+    "source_or_applier": (F.TARGET_LACKS_ABILITY, "the target is a particle source or applier (a sprayer the tool "
+                                                  "is held in front of)"),
     "fillable": (F.TARGET_LACKS_ABILITY, "the target is fillable"),
     "heat_source": (F.TARGET_LACKS_ABILITY, "the target is a heat source or sink (bddl heatSource / coldSource)"),
     "heat_element": (F.TARGET_LACKS_ABILITY, "it has a heating element to place near (it does not heat only what "
                                              "is inside it, like an oven)"),
     "coverable": (F.TARGET_LACKS_ABILITY, "the target can be covered by particles (not a substance, not the agent)"),
-    "has_particles": (F.NO_PARTICLES, "WIPE: some system covers the target; SOAK_UNDER: the source produces one "
-                                      "now; SOAK_INSIDE: the container contains / is filled with one; POUR: the "
+    "has_particles": (F.NO_PARTICLES, "WIPE: some system covers the target; SOAK_UNDER: the source produces (the "
+                                      "sprayer sprays) one now; SOAK_INSIDE: the container contains / is filled with one; POUR: the "
                                       "held object contains / is filled with one, or is a source or applier of one"),
     "tool_supports": (F.TOOL_CANNOT_REMOVE, "the held tool can remove one of those systems (bddl particleRemover)"),
     "pour_target": (F.TARGET_LACKS_ABILITY, "POUR: the target is fillable (it receives the systems) or can be "
@@ -88,7 +90,8 @@ EFFECTS: dict[str, str] = {
     "cut": "sliced(target); a cutting rule of the task then turns it into its halves / diced system "
            "(mjx_world.transitions)",
     "wipe": "covered(target, s) cleared for every system s the tool removes now",
-    "soak_under": "saturated(held, s) for every system s the source produces that the tool takes up now",
+    "soak_under": "saturated(held, s) for every system s the source produces (or the sprayer sprays) that the "
+                  "tool takes up now",
     "soak_inside": "saturated(held, s) for every system s in the container that the tool takes up now",
     "pour": "every system s the held object holds or applies: into a fillable target contains(target, s), and "
             "filled(target, s) if the held object is filled with s or a source of it; and covered(target, s) "
@@ -131,6 +134,7 @@ _OBJ = ("has_argument", "resolved")
 _PARTICLE_TOOL = ("tool_remover", "tool_supports", "tool_ready")
 _WIPE = ("holding", "coverable", "has_particles", *_PARTICLE_TOOL)
 _SOAK_UNDER = ("holding", "particle_source", "has_particles", *_PARTICLE_TOOL)
+_SOAK_UNDER_STRICT = ("holding", "source_or_applier", "has_particles", *_PARTICLE_TOOL)
 _SOAK_INSIDE = ("holding", "fillable", "has_particles", *_PARTICLE_TOOL)
 _UNKNOWN = Semantics(_c("known"), "none", note="fails when ticked (the thesis' executor parses it, the bridge raises)")
 _GHOST = Semantics(_c("implemented"), "none", note="declared in PAL v1 but 'not yet implemented' / unknown to the bridge")
@@ -175,7 +179,8 @@ _STRICT = {
     "TOGGLE_OFF": Semantics(_c(*_OBJ, "hand_free", "toggleable", "near"), "toggle_off", note="must be near"),
     "CUT": Semantics(_c(*_OBJ, "holding", "tool_slicer", "sliceable", "near"), "cut"),
     "WIPE": Semantics(_c(*_OBJ, *_WIPE, "near"), "wipe"),
-    "SOAK_UNDER": Semantics(_c(*_OBJ, *_SOAK_UNDER, "near"), "soak_under"),
+    "SOAK_UNDER": Semantics(_c(*_OBJ, *_SOAK_UNDER_STRICT, "near"), "soak_under",
+                            note="a running sprayer (atomizer) soaks the tool too"),
     "SOAK_INSIDE": Semantics(_c(*_OBJ, *_SOAK_INSIDE, "target_open", "near"), "soak_inside",
                              note="an openable container must be open"),
     "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source", "heat_element", "near"),

@@ -413,6 +413,8 @@ class ReferenceWorld:
         if effect == "soak_under":
             on = bool(self.unary[_TOGGLED, t])
             cand = (pt.makes[t] | self.binary[_INSOURCE, t]) & (on | ~pt.makes_needs_toggle[t])
+            if pt.applier[t]:                   # a sprayer (strict): what it holds, when on if it needs to be
+                cand = (pt.applies[t] | self.binary[_INSOURCE, t]) & (on | ~pt.applier_needs_toggle[t])
         elif effect == "soak_inside":
             cand = self.binary[_CONTAINS, t] | self.binary[_FILLED, t]
         else:
@@ -465,6 +467,8 @@ class ReferenceWorld:
             return self._has(self._sliceable, t)
         if check == "particle_source":
             return self._has(self._source, t)
+        if check == "source_or_applier":
+            return self._has(self._source, t) or self._has(self._pt.applier, t)
         if check == "fillable":
             return self._has(self._fillable, t)
         if check == "heat_source":

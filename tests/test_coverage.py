@@ -133,10 +133,13 @@ def test_negative_goal_needs_the_inverse_primitive():
 def test_cleaning_needs_a_tool_and_cleaner_of_the_task():
     """WIPE / SOAK_* make cleaning goals runnable when the task's objects can do it (bddl's particleRemover
     parameters): a sponge and a detergent bottle clean a stained tent; a glass pipe's stain needs a rag soaked
-    in rubbing alcohol, which only comes from an atomizer (a particle applier: no symbolic primitive soaks
-    from it)."""
+    in rubbing alcohol, which only comes from an atomizer (a particle applier: strict's SOAK_UNDER soaks a
+    tool in front of it, OmniGibson's takes particle sources only); saddle soap is none of the cleaners bddl
+    lists for a stain."""
     assert coverage.classify("clean_a_dirty_tent").runnable
     v = coverage.classify("clean_a_glass_pipe")
+    assert v.runnable and v.omnigibson_reasons == ("no tool of the task removes stain.n.01",)
+    v = coverage.classify("clean_a_purse")
     assert not v.runnable and v.reasons == ("no tool of the task removes stain.n.01",)
     assert coverage.particle_reasons(load_task("clean_a_computer_monitor")) == []
 

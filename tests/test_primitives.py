@@ -24,14 +24,14 @@ from mjx_world.thermal import thermal_tables
 from mjx_world.state import empty_state
 
 (FLOOR, TABLE, APPLE, FRIDGE, RADIO, CUP, KNIFE, TRAY, SPONGE, SINK, STOVE, BUCKET, DUST, WATER, STAIN, DETERGENT,
- VACUUM, TOWEL, SHAKER, SESAME, ABSENT) = range(21)
+ VACUUM, TOWEL, SHAKER, SESAME, ATOMIZER, ABSENT) = range(22)
 O = 24
 #: the slots' synsets: the particle tables (what the sponge / vacuum can remove, what the sink produces) come from
 #: bddl's ability parameters through mjx_world.particles, as for a loaded task
 SYNSETS = ("floor.n.01", "table.n.02", "apple.n.01", "electric_refrigerator.n.01", "radio_receiver.n.01", "cup.n.01",
            "carving_knife.n.01", "tray.n.01", "sponge.n.01", "sink.n.01", "stove.n.01", "bucket.n.01", "dust.n.01",
            "water.n.06", "stain.n.01", "detergent.n.02", "vacuum.n.04", "dishtowel.n.01", "sesame_seed__shaker.n.01",
-           "sesame_seed.n.01")
+           "sesame_seed.n.01", "detergent__atomizer.n.01")
 SUBSTANCES = (DUST, WATER, STAIN, DETERGENT, SESAME)
 KEY = jax.random.PRNGKey(0)
 PROFILES = ("omnigibson", "strict")
@@ -39,7 +39,8 @@ PROFILES = ("omnigibson", "strict")
 
 def world():
     """A kitchen: apple and tray on the table, cup inside the closed fridge, knife and sponge on the floor, a
-    sink, a stove, a bucket holding detergent, and a vacuum; a dish towel and a sesame shaker on the table; the
+    sink, a stove, a bucket holding detergent, and a vacuum; a dish towel, a sesame shaker and a detergent
+    sprayer (an atomizer, off) on the table; the
     table is covered with dust, the tray with a stain. The agent stands 5 m away on the floor. Slot ABSENT (and
     the padding) is not present."""
     s = empty_state(O)
@@ -49,7 +50,8 @@ def world():
     for a, rel, c in ((APPLE, "ontop", TABLE), (TRAY, "ontop", TABLE), (CUP, "inside", FRIDGE), (KNIFE, "ontop", FLOOR),
                       (TABLE, "ontop", FLOOR), (FRIDGE, "ontop", FLOOR), (RADIO, "ontop", TABLE), (SPONGE, "ontop", FLOOR),
                       (TABLE, "covered", DUST), (TRAY, "covered", STAIN), (BUCKET, "contains", DETERGENT),
-                      (VACUUM, "ontop", FLOOR), (TOWEL, "ontop", TABLE), (SHAKER, "ontop", TABLE)):
+                      (VACUUM, "ontop", FLOOR), (TOWEL, "ontop", TABLE), (SHAKER, "ontop", TABLE),
+                      (ATOMIZER, "ontop", TABLE), (ATOMIZER, "insource", DETERGENT)):
         b[BINARY_SLOT[rel], a, c] = True
     pose = np.zeros((O, 3), np.float32)
     pose[:ABSENT, 0] = np.arange(ABSENT) * 0.5 + 5.0
@@ -62,7 +64,7 @@ def world():
 
 
 _SUB_MASK = np.isin(np.arange(len(SYNSETS)), SUBSTANCES)
-STATICS = make_statics(O, openable=[FRIDGE], toggleable=[RADIO, SINK, VACUUM, STOVE], fixed=[FLOOR, TABLE, FRIDGE, SINK, STOVE],
+STATICS = make_statics(O, openable=[FRIDGE], toggleable=[RADIO, SINK, VACUUM, STOVE, ATOMIZER], fixed=[FLOOR, TABLE, FRIDGE, SINK, STOVE],
                        floor=[FLOOR], slicer=[KNIFE], sliceable=[APPLE], particle_remover=[SPONGE, VACUUM],
                        particle_source=[SINK], fillable=[BUCKET, CUP, SINK], cloth=[TOWEL],
                        drapeable=[TOWEL], attachable=[CUP, TRAY],
@@ -338,6 +340,24 @@ def test_wipe_and_soak_need_a_particle_remover(profile, name, target, wrong):
         assert rel(s, "saturated", SPONGE, WATER) and not rel(s, "saturated", SPONGE, SINK)
     else:
         assert rel(s, "saturated", SPONGE, DETERGENT) and rel(s, "contains", BUCKET, DETERGENT)
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_soak_under_a_running_sprayer_only_in_strict(profile):
+    """OmniGibson's _soak_under takes particle sources (a sink) only; ``strict`` also soaks a tool held in front
+    of a sprayer (bddl particleApplier), which sprays what it holds when toggled on."""
+    assert STATICS.particles.applier[ATOMIZER] and STATICS.particles.applier_needs_toggle[ATOMIZER]
+    held = run(world(), [("GRASP", SPONGE), ("NAVIGATE_TO", ATOMIZER)], profile)
+    s, st, c = act(held, "SOAK_UNDER", ATOMIZER, profile)
+    if profile == "omnigibson":
+        assert (st, F.name(c)) == (S.FAILURE, "target_lacks_ability") and same(s, held)
+        return
+    assert (st, F.name(c)) == (S.FAILURE, "no_particles") and same(s, held)       # it is off
+    s = run(world(), [("NAVIGATE_TO", ATOMIZER), ("TOGGLE_ON", ATOMIZER), ("GRASP", SPONGE),
+                      ("NAVIGATE_TO", ATOMIZER), ("SOAK_UNDER", ATOMIZER)], profile)
+    assert rel(s, "saturated", SPONGE, DETERGENT) and not rel(s, "saturated", SPONGE, WATER)
+    s = run(s, [("NAVIGATE_TO", TRAY), ("WIPE", TRAY)], profile)                  # detergent lifts the stain
+    assert not rel(s, "covered", TRAY, STAIN)
 
 
 @pytest.mark.parametrize("profile", PROFILES)

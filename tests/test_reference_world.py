@@ -30,7 +30,8 @@ ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "se
               "clean_a_baking_stone",     # WIPE / SOAK_* on real particle systems
               "can_beans",                # POUR from a filled stockpot, a sink that fills what is in it
               "slicing_vegetables",       # transition rules: CUT dices (slicing + dicing composed)
-              "make_a_strawberry_slushie")  # a blender that blends what is in it when toggled on
+              "make_a_strawberry_slushie",  # a blender that blends what is in it when toggled on
+              "clean_a_flat_panel_monitor")  # a rag soaked in front of a sprayer (strict)
 CAPACITY = 32          # every activity is padded to it (absent slots), so one compiled program serves all
 SEQUENCES = 24         # random action sequences per (activity, configuration)
 STEPS = 64
@@ -143,7 +144,7 @@ def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     """A particle-directed action, so that WIPE / SOAK_* also get past their first checks: grasp a particle
     remover or something that holds particles, or a particle primitive on an object that has particles of its
     kind (POUR: onto a random object; None if there is none)."""
-    from mjx_world.predicates import BINARY_SLOT
+    from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
     removers = np.flatnonzero(np.asarray(st.particle_remover) & world.present)
     if rng.random() < 0.35 and removers.size:
         return PRIMITIVES.index("GRASP"), int(rng.choice(removers))
@@ -164,7 +165,18 @@ def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     if name == "SOAK_UNDER":
         has |= np.asarray(st.particles.makes).any(axis=1)
     cands = np.flatnonzero(has & world.present)
-    return (PRIMITIVES.index(name), int(rng.choice(cands))) if cands.size else None
+    if not cands.size:
+        return None
+    t = int(rng.choice(cands))
+    if name == "SOAK_UNDER":          # a sink / sprayer runs only when on, with a tool in hand; strict: go there
+        off = np.asarray(st.toggleable)[t] and not world.unary[UNARY_SLOT["toggled_on"], t]
+        if off and world.held < 0:
+            return PRIMITIVES.index("TOGGLE_ON"), t
+        if removers.size and world.held not in removers:
+            return PRIMITIVES.index("GRASP"), int(rng.choice(removers))
+        if world.agent_near != t:
+            return PRIMITIVES.index("NAVIGATE_TO"), t
+    return PRIMITIVES.index(name), t
 
 
 def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics):
@@ -329,3 +341,20 @@ def test_reference_world_reset_copies_and_restarts():
     assert np.array_equal(np.asarray(state.binary), before)          # the caller's instance is untouched
     w.reset(state)
     assert w.held == -1 and np.array_equal(w.binary, before)
+
+
+def test_the_random_sequences_soak_tools_at_sprayers(rollouts):
+    """Not vacuous for sprayers: in strict, some SOAK_UNDER aimed at an atomizer succeeds (and none does in
+    omnigibson)."""
+    from mjx_world.particles import tables_from_task
+    done = {}
+    for r in rollouts:
+        if r["activity"] != "clean_a_flat_panel_monitor":
+            continue
+        applier = np.zeros(CAPACITY, bool)
+        applier[: r["task"].capacity] = tables_from_task(r["task"]).applier
+        prims, args = r["actions"][0], r["actions"][1]
+        hit = (prims == PRIMITIVES.index("SOAK_UNDER")) & applier[np.clip(args[..., 0], 0, CAPACITY - 1)] \
+            & (args[..., 0] >= 0) & (r["ref"]["status"] == S.SUCCESS)
+        done[r["config"][0]] = done.get(r["config"][0], 0) + int(hit.sum())
+    assert done["strict"] > 0 and done["omnigibson"] == 0, done
