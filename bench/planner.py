@@ -34,7 +34,8 @@ Search (why it scales to the thesis' 6-object container tasks):
 Output node types: Sequence, Fallback, RetryUntilSuccessful and Action only (the thesis executor's set).
 
 CLI: ``python -m bench.planner ACTIVITY`` prints a plan; ``python -m bench.planner --tasks all --budget N
-[--limit K] --json`` reports how many runnable activities are solved within N expanded states each.
+[--limit K] [--seconds S] [--out ROWS.jsonl] --json`` reports how many runnable activities are solved within N
+expanded states (and S seconds) each; ``--out`` keeps a row per activity as it finishes and resumes from it.
 """
 from __future__ import annotations
 
@@ -661,13 +662,17 @@ def goal_reached(task, state) -> bool:
     return bool(_goal_fn(task)(state))
 
 
-def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max_expansions: int = 5000):
+def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max_expansions: int = 5000,
+           max_seconds: float | None = None):
     """Greedy best-first search from ``state``: ``(steps or None, expanded_states)``.
 
     ``steps`` are (primitive, slot) pairs including the NAVIGATE_TO of each macro step; ``max_depth`` bounds
-    the primitive count of a plan.
+    the primitive count of a plan; ``max_seconds`` (wall clock, checked between expansions) the search time.
     """
+    import time
+
     import jax
+    deadline = None if max_seconds is None else time.perf_counter() + max_seconds
     state = jax.tree_util.tree_map(np.asarray, state)
     candidates = candidate_steps(task, profile, state)
     expander = Expander(task, profile, candidates)
@@ -684,7 +689,7 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
     frontier = [(goal_distance(task, view(state)), 0, next(counter), state, ())]
     seen = {_state_key(state)}
     expanded = 0
-    while frontier and expanded < max_expansions:
+    while frontier and expanded < max_expansions and (deadline is None or time.perf_counter() < deadline):
         _h, depth, _c, st, steps = heapq.heappop(frontier)
         expanded += 1
         navigate = (args >= 0) & (args != int(st.agent_near))
@@ -767,7 +772,7 @@ def to_xml(named: list[tuple[str, str | None]], variant: str = "plain") -> str:
 
 
 def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain", max_depth: int = 96,
-         max_expansions: int = 5000) -> PlanResult:
+         max_expansions: int = 5000, max_seconds: float | None = None) -> PlanResult:
     """Plan ``task`` from ``state`` (its canonical instance when ``None``) under ``profile``.
 
     ``variant``: ``plain`` (a flat Sequence), ``retry`` (RetryUntilSuccessful num_attempts=3 around each
@@ -779,7 +784,8 @@ def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain
     if state is None:
         from mjx_world.generator import canonical_state
         state = canonical_state(task)
-    steps, expanded = search(task, state, profile=profile, max_depth=max_depth, max_expansions=max_expansions)
+    steps, expanded = search(task, state, profile=profile, max_depth=max_depth, max_expansions=max_expansions,
+                             max_seconds=max_seconds)
     if steps is None:
         return PlanResult(None, (), expanded, False)
     named = [(p, None if s < 0 else object_name(task, s, profile)) for p, s in steps]
@@ -797,28 +803,58 @@ def runnable_activities(problem: int = 0, profile: str = "strict") -> list[str]:
     return [a for a in acts if ok(classify(a, problem, trace=False))]
 
 
-def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, log=None) -> dict:
-    """Plan each activity's canonical instance within ``budget`` expanded states: per activity ``solved``,
-    plan length, expansions and seconds, plus the solve rate. A planner crash on an exotic activity is a data
-    point (``error``), not a stop."""
+def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_seconds: float | None = None,
+          log=None, out: str | None = None) -> dict:
+    """Plan each activity's canonical instance within ``budget`` expanded states (and ``max_seconds`` of wall
+    clock each, if given): per activity ``solved``, plan length, expansions and seconds, plus the solve rate.
+    A planner crash on an exotic activity is a data point (``error``), not a stop.
+
+    ``out``: a JSON-lines file that gets one row per activity as soon as it is planned (``{"activity", ...}``);
+    activities already in it (from an interrupted run with the same profile and budget) are not planned again,
+    so a long run that is killed keeps what it found and resumes."""
+    import json
+    import os
     import time
 
     from mjx_world.task import load_task
     rows = {}
-    for act in activities:
-        t0 = time.perf_counter()
-        try:
-            res = plan(load_task(act), profile=profile, max_expansions=budget)
-            rows[act] = {"solved": res.solved, "actions": len(res.actions), "expanded": res.expanded_states}
-        except Exception as e:  # noqa: BLE001 - reported per activity
-            rows[act] = {"solved": False, "error": f"{type(e).__name__}: {e}"[:200]}
-        rows[act]["seconds"] = round(time.perf_counter() - t0, 2)
-        if log:
-            log(f"{act}: {rows[act]}")
+    if out and os.path.exists(out):
+        with open(out) as f:
+            for line in f:
+                try:
+                    r = json.loads(line)
+                except json.JSONDecodeError:       # a line cut off by a kill
+                    continue
+                if r.get("profile") == profile and r.get("budget") == budget and r.get("activity") in activities:
+                    rows[r["activity"]] = {k: v for k, v in r.items() if k not in ("activity", "profile", "budget")}
+    sink = open(out, "a") if out else None
+    try:
+        for act in activities:
+            if act in rows:
+                continue
+            t0 = time.perf_counter()
+            try:
+                res = plan(load_task(act), profile=profile, max_expansions=budget, max_seconds=max_seconds)
+                rows[act] = {"solved": res.solved, "actions": len(res.actions), "expanded": res.expanded_states}
+            except Exception as e:  # noqa: BLE001 - reported per activity
+                rows[act] = {"solved": False, "error": f"{type(e).__name__}: {e}"[:200]}
+            rows[act]["seconds"] = round(time.perf_counter() - t0, 2)
+            if max_seconds is not None and not rows[act]["solved"] and "error" not in rows[act]:
+                rows[act]["timed_out"] = rows[act]["expanded"] < budget
+            if sink:
+                sink.write(json.dumps({"activity": act, "profile": profile, "budget": budget, **rows[act]}) + "\n")
+                sink.flush()
+            if log:
+                log(f"{act}: {rows[act]}")
+    finally:
+        if sink:
+            sink.close()
+    rows = {a: rows[a] for a in activities if a in rows}
     solved = sum(r["solved"] for r in rows.values())
-    return {"profile": profile, "budget": budget, "activities": len(rows), "solved": solved,
-            "solve_rate": solved / max(len(rows), 1), "unsolved": sorted(a for a, r in rows.items() if not r["solved"]),
-            "per_activity": rows}
+    return {"profile": profile, "budget": budget, "max_seconds": max_seconds, "activities": len(rows),
+            "solved": solved, "solve_rate": solved / max(len(rows), 1),
+            "timed_out": sorted(a for a, r in rows.items() if r.get("timed_out")),
+            "unsolved": sorted(a for a, r in rows.items() if not r["solved"]), "per_activity": rows}
 
 
 def _task_list(spec: str, limit: int | None, seed: int, profile: str = "strict") -> list[str]:
@@ -847,6 +883,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tasks", help="thesis15 | all (runnable activities) | a,b,c | FILE: report the solve rate")
     ap.add_argument("--limit", type=int, help="with --tasks: a seeded sample of this many activities")
     ap.add_argument("--budget", type=int, default=2000, help="expanded states per activity")
+    ap.add_argument("--seconds", type=float, help="with --tasks: wall-clock limit per activity (timed_out rows)")
+    ap.add_argument("--out", help="with --tasks: append one JSON line per activity as it is planned; resume from it")
     ap.add_argument("--json", action="store_true", help="with --tasks: print the full JSON report")
     ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
     ap.add_argument("--variant", default="plain", choices=VARIANTS)
@@ -854,7 +892,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.tasks:
         rep = solve(_task_list(args.tasks, args.limit, args.seed, args.profile), profile=args.profile,
-                    budget=args.budget, log=None if args.json else (lambda s: print(s, file=sys.stderr)))
+                    budget=args.budget, max_seconds=args.seconds, out=args.out,
+                    log=None if args.json else (lambda s: print(s, file=sys.stderr)))
         if args.json:
             print(json.dumps(rep))
         else:

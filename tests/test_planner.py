@@ -324,3 +324,22 @@ def test_strict_profile_plans_solve_under_strict(activity):
     assert res.solved
     goal, status = _run_canonical(task, [res.xml], profile="strict")
     assert goal.tolist() == [True] and status.tolist() == [2]
+
+
+def test_solve_keeps_a_row_per_activity_resumes_and_times_out(tmp_path, monkeypatch):
+    """``--out``: a JSON line per activity as it finishes; a rerun (after a kill cut the last line off) plans
+    only what is missing; ``--seconds`` stops a search and says so."""
+    import json
+    out = tmp_path / "rows.jsonl"
+    rep = planner.solve(["turning_on_radio"], budget=200, out=str(out))
+    assert rep["solved"] == 1 and rep["timed_out"] == []
+    rows = [json.loads(x) for x in out.read_text().splitlines()]
+    assert [(r["activity"], r["solved"], r["budget"]) for r in rows] == [("turning_on_radio", True, 200)]
+    out.write_text(out.read_text() + '{"activity": "picking_up_tr')
+    monkeypatch.setattr(planner, "plan", lambda *a, **k: (_ for _ in ()).throw(AssertionError("planned again")))
+    rep = planner.solve(["turning_on_radio", "no_such_activity_xyz"], budget=200, out=str(out))
+    assert rep["per_activity"]["turning_on_radio"]["solved"], "kept from the file, not planned again"
+    assert "error" in rep["per_activity"]["no_such_activity_xyz"] and rep["activities"] == 2
+    monkeypatch.undo()
+    rep = planner.solve(["turning_on_radio"], budget=200, max_seconds=0.0)
+    assert rep["solved"] == 0 and rep["timed_out"] == ["turning_on_radio"]
