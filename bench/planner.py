@@ -840,7 +840,8 @@ def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_se
                 rows[act] = {"solved": False, "error": f"{type(e).__name__}: {e}"[:200]}
             rows[act]["seconds"] = round(time.perf_counter() - t0, 2)
             if max_seconds is not None and not rows[act]["solved"] and "error" not in rows[act]:
-                rows[act]["timed_out"] = rows[act]["expanded"] < budget
+                # the search stops at the deadline; an exhausted frontier or budget is no time-out
+                rows[act]["timed_out"] = rows[act]["seconds"] >= max_seconds and rows[act]["expanded"] < budget
             if sink:
                 sink.write(json.dumps({"activity": act, "profile": profile, "budget": budget, **rows[act]}) + "\n")
                 sink.flush()

@@ -20,6 +20,7 @@ import numpy as np
 from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass, static_field
 from mjx_world import failures as F
+from mjx_world import knowledge
 from mjx_world import particles as P
 from mjx_world import profiles
 from mjx_world import thermal as TH
@@ -61,6 +62,10 @@ ONTOP_DZ, NEXTTO_DX, UNDER_DZ = 0.5, 0.6, -0.3        # placement offsets relati
 #: Synset heads of walkable ground: what a released or floor-placed object lands on. Outdoor rooms (garden,
 #: yard) have a lawn or driveway instead of a floor (e.g. hiding_Easter_eggs: ``ontop ?egg ?lawn``).
 GROUND_CATEGORIES = ("floor", "lawn", "driveway")
+#: bddl's taxonomy root of containers: with ``fillable``, what has an interior. Every ``inside`` target of
+#: bddl 3.6's init and goal literals (2,672) is one or the other (box.n.01 and container.n.01 themselves, as
+#: loading_the_car uses them, are not fillable); ``openable`` is not enough (doors, laptops)
+CONTAINER_SYNSET = "container.n.01"
 
 
 @pytree_dataclass
@@ -81,6 +86,8 @@ class WorldStatics:
     cloth: np.ndarray              # bddl ``cloth``: has Folded / Unfolded states; overlays what it is put on
     drapeable: np.ndarray          # bddl ``drapeable``: drapes over what it is put on
     attachable: np.ndarray         # bddl ``attachable``: attaches to an attachable it is put on
+    receptacle: np.ndarray         # has an interior: bddl ``fillable``, or a container in bddl's taxonomy (a
+                                   # box, a bag); strict places inside these only
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
     thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
     transitions: TR.TransitionStatics  # the task's recipes (slicing, cooking, blending, ...)
@@ -119,6 +126,8 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
     unknown = set(masks) - set(names)
     if unknown:
         raise TypeError(f"unknown statics {sorted(unknown)}")
+    if "receptacle" not in masks:      # hand-built worlds: what can be filled or opened has an interior
+        masks = {**masks, "receptacle": arr(masks.get("fillable")) | arr(masks.get("openable"))}
     st = WorldStatics(**{n: arr(masks.get(n)) for n in names},
                       particles=P.empty_tables(capacity) if particles is None else particles,
                       thermal=TH.empty_thermal(capacity) if thermal is None else thermal,
@@ -147,16 +156,17 @@ def statics_from_task(task) -> WorldStatics:
         return out
 
     synsets = list(getattr(task, "synsets", ()))
-    floor = np.zeros(o, bool)
+    floor, container = np.zeros(o, bool), np.zeros(o, bool)
     for i, s in enumerate(synsets[:o]):
         floor[i] = bool(s) and s.split(".")[0] in GROUND_CATEGORIES
+        container[i] = bool(s) and knowledge.is_a(s, CONTAINER_SYNSET)
     st = WorldStatics(
         openable=ability("openable"), toggleable=ability("toggleable"),
         fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
         floor=floor, slicer=ability("slicer"), sliceable=ability("sliceable", "diceable"),
         particle_remover=ability("particleRemover"), particle_source=ability("particleSource"),
         fillable=ability("fillable"), cloth=ability("cloth"), drapeable=ability("drapeable"),
-        attachable=ability("attachable"),
+        attachable=ability("attachable"), receptacle=ability("fillable") | container,
         particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
         transitions=TR.tables_from_task(task),
     )
@@ -561,7 +571,7 @@ def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE, psets=N
         "target_open": ~_take(st.openable, t) | state.unary[_OPEN, tc],
         "near": state.agent_near == t, "target_not_held": t != h,
         "tool_slicer": _take(st.slicer, h), "tool_remover": _take(st.particle_remover, h),
-        "sliceable": _take(st.sliceable, t), "particle_source": _take(st.particle_source, t),
+        "sliceable": _take(st.sliceable, t), "particle_source": _take(st.particle_source, t), "receptacle": _take(st.receptacle, t),
         "source_or_applier": _take(st.particle_source, t) | _take(st.particles.applier, t),
         "fillable": _take(st.fillable, t), "heat_source": _take(st.thermal.source, t),
         "heat_element": ~_take(st.thermal.needs_inside, t),

@@ -51,6 +51,8 @@ CHECKS: dict[str, tuple[int, str]] = {
     "source_or_applier": (F.TARGET_LACKS_ABILITY, "the target is a particle source or applier (a sprayer the tool "
                                                   "is held in front of)"),
     "fillable": (F.TARGET_LACKS_ABILITY, "the target is fillable"),
+    "receptacle": (F.TARGET_LACKS_ABILITY, "the target has an interior (bddl fillable, or a container in bddl's "
+                                           "taxonomy)"),
     "heat_source": (F.TARGET_LACKS_ABILITY, "the target is a heat source or sink (bddl heatSource / coldSource)"),
     "heat_element": (F.TARGET_LACKS_ABILITY, "it has a heating element to place near (it does not heat only what "
                                              "is inside it, like an oven)"),
@@ -169,8 +171,8 @@ _STRICT = {
                        note="navigates by itself; contents come along"),
     "RELEASE": Semantics(_c("holding"), "release", note="upstream OG: cannot release an empty hand"),
     "PLACE_ON_TOP": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_ontop_nav"),
-    "PLACE_INSIDE": Semantics(_c(*_OBJ, "holding", "target_not_held", "target_open", "not_in_closed"), "place_inside_nav",
-                              note="the container must be open"),
+    "PLACE_INSIDE": Semantics(_c(*_OBJ, "holding", "target_not_held", "receptacle", "target_open", "not_in_closed"),
+                              "place_inside_nav", note="into a container, which must be open"),
     "PLACE_NEXT_TO": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_nextto_nav"),
     "PLACE_UNDER": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_under_nav"),
     "OPEN": Semantics(_c(*_OBJ, "hand_free", "openable", "near"), "open", note="must be near"),

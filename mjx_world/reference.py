@@ -118,6 +118,7 @@ class ReferenceWorld:
         self._remover, self._source = np.asarray(st.particle_remover, bool), np.asarray(st.particle_source, bool)
         self._fillable, self._cloth = np.asarray(st.fillable, bool), np.asarray(st.cloth, bool)
         self._drapeable, self._attachable = np.asarray(st.drapeable, bool), np.asarray(st.attachable, bool)
+        self._receptacle = np.asarray(st.receptacle, bool)
         self._th = jax.tree_util.tree_map(np.asarray, st.thermal)      # numpy tables, read element-wise
         self._pt = jax.tree_util.tree_map(np.asarray, st.particles)
         self._tr = jax.tree_util.tree_map(np.asarray, st.transitions)
@@ -471,6 +472,8 @@ class ReferenceWorld:
             return self._has(self._source, t) or self._has(self._pt.applier, t)
         if check == "fillable":
             return self._has(self._fillable, t)
+        if check == "receptacle":
+            return self._has(self._receptacle, t)
         if check == "heat_source":
             return self._has(self._th.source, t)
         if check == "heat_element":

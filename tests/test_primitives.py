@@ -229,6 +229,27 @@ def test_place_on_the_held_object_retargets_or_fails():
     assert (st, F.name(c)) == (S.FAILURE, "placement_failed") and int(s.held) == -1
 
 
+def test_strict_places_inside_containers_only():
+    """OmniGibson's pipeline accepts PLACE_INSIDE anywhere (its teleport fallback); strict needs an interior
+    (bddl fillable, or a container in bddl's taxonomy: statics_from_task; hand-built worlds: fillable or
+    openable)."""
+    for p in PROFILES:
+        held = run(world(), [("GRASP", APPLE), ("NAVIGATE_TO", TABLE)], p)
+        s, st, c = act(held, "PLACE_INSIDE", TABLE, p)
+        if p == "omnigibson":
+            assert st == S.SUCCESS and rel(s, "inside", APPLE, TABLE)
+        else:
+            assert (st, F.name(c)) == (S.FAILURE, "target_lacks_ability") and same(s, held)
+            assert rel(run(held, [("PLACE_INSIDE", BUCKET)], p), "inside", APPLE, BUCKET)
+    assert STATICS.receptacle[BUCKET] and STATICS.receptacle[FRIDGE] and not STATICS.receptacle[TABLE]
+    from mjx_world.primitives import statics_from_task
+    from mjx_world.task import load_task
+    t = load_task("loading_the_car")                 # a bare container.n.01 is one; a door is not
+    st = statics_from_task(t)
+    names = {t.synsets[i] for i in np.flatnonzero(st.receptacle)}
+    assert {"container.n.01", "car.n.01"} <= names and "door.n.01" not in names
+
+
 def test_place_under_is_no_primitive_in_omnigibson():
     held = run(world(), [("GRASP", APPLE)], "omnigibson")
     s, st, c = act(held, "PLACE_UNDER", TABLE, "omnigibson")
