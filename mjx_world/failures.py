@@ -30,6 +30,7 @@ _CODES = (
     ("tool_cannot_remove", "WIPE/SOAK_*: the held tool cannot remove any of those particles"),
     ("tool_not_ready", "WIPE/SOAK_*: the tool could remove them but not in its current state (it must be "
                        "toggled on, or saturated with a cleaner first, or is already saturated with them)"),
+    ("target_in_hand", "strict: WIPE/SOAK_*/CUT aimed at the object in hand (a rag cannot wipe itself)"),
 )
 
 NAMES: tuple[str, ...] = tuple(n for n, _ in _CODES)
@@ -57,6 +58,7 @@ TARGET_LACKS_ABILITY = BY_NAME["target_lacks_ability"]
 NO_PARTICLES = BY_NAME["no_particles"]
 TOOL_CANNOT_REMOVE = BY_NAME["tool_cannot_remove"]
 TOOL_NOT_READY = BY_NAME["tool_not_ready"]
+TARGET_IN_HAND = BY_NAME["target_in_hand"]
 
 
 def name(code: int) -> str:

@@ -569,7 +569,7 @@ def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE, psets=N
         "graspable": ~_take(st.fixed, t) & ~_take(st.agent, t),
         "not_in_closed": ~_closed_container_of(state, st, t),
         "target_open": ~_take(st.openable, t) | state.unary[_OPEN, tc],
-        "near": state.agent_near == t, "target_not_held": t != h,
+        "near": state.agent_near == t, "target_not_held": t != h, "tool_not_target": t != h,
         "tool_slicer": _take(st.slicer, h), "tool_remover": _take(st.particle_remover, h),
         "sliceable": _take(st.sliceable, t), "particle_source": _take(st.particle_source, t), "receptacle": _take(st.receptacle, t),
         "source_or_applier": _take(st.particle_source, t) | _take(st.particles.applier, t),

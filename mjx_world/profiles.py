@@ -44,6 +44,7 @@ CHECKS: dict[str, tuple[int, str]] = {
     "target_open": (F.CONTAINER_CLOSED, "the target container is open (or has no open state)"),
     "near": (F.NOT_REACHABLE, "the agent is near the target (navigated to it)"),
     "target_not_held": (F.PLACEMENT_FAILED, "the (re-targeted) destination is not the held object"),
+    "tool_not_target": (F.TARGET_IN_HAND, "the target is not the held tool itself"),
     "tool_slicer": (F.TOOL_REQUIRED, "the held object is a slicer"),
     "tool_remover": (F.TOOL_REQUIRED, "the held object is a particle remover"),
     "sliceable": (F.TARGET_LACKS_ABILITY, "the target is sliceable"),
@@ -138,6 +139,15 @@ _WIPE = ("holding", "coverable", "has_particles", *_PARTICLE_TOOL)
 _SOAK_UNDER = ("holding", "particle_source", "has_particles", *_PARTICLE_TOOL)
 _SOAK_UNDER_STRICT = ("holding", "source_or_applier", "has_particles", *_PARTICLE_TOOL)
 _SOAK_INSIDE = ("holding", "fillable", "has_particles", *_PARTICLE_TOOL)
+
+
+def _strict_tool(checks: tuple[str, ...]) -> tuple[str, ...]:
+    """strict: after "holding", the target must not be the tool in hand (OmniGibson's _wipe / _soak_* do not
+    check it: a rag could wipe itself)."""
+    i = checks.index("holding") + 1
+    return (*checks[:i], "tool_not_target", *checks[i:])
+
+
 _UNKNOWN = Semantics(_c("known"), "none", note="fails when ticked (the thesis' executor parses it, the bridge raises)")
 _GHOST = Semantics(_c("implemented"), "none", note="declared in PAL v1 but 'not yet implemented' / unknown to the bridge")
 
@@ -179,11 +189,11 @@ _STRICT = {
     "CLOSE": Semantics(_c(*_OBJ, "hand_free", "openable", "near"), "close", note="must be near"),
     "TOGGLE_ON": Semantics(_c(*_OBJ, "hand_free", "toggleable", "near"), "toggle_on", note="must be near"),
     "TOGGLE_OFF": Semantics(_c(*_OBJ, "hand_free", "toggleable", "near"), "toggle_off", note="must be near"),
-    "CUT": Semantics(_c(*_OBJ, "holding", "tool_slicer", "sliceable", "near"), "cut"),
-    "WIPE": Semantics(_c(*_OBJ, *_WIPE, "near"), "wipe"),
-    "SOAK_UNDER": Semantics(_c(*_OBJ, *_SOAK_UNDER_STRICT, "near"), "soak_under",
+    "CUT": Semantics(_c(*_OBJ, "holding", "tool_not_target", "tool_slicer", "sliceable", "near"), "cut"),
+    "WIPE": Semantics(_c(*_OBJ, *_strict_tool(_WIPE), "near"), "wipe"),
+    "SOAK_UNDER": Semantics(_c(*_OBJ, *_strict_tool(_SOAK_UNDER_STRICT), "near"), "soak_under",
                             note="a running sprayer (atomizer) soaks the tool too"),
-    "SOAK_INSIDE": Semantics(_c(*_OBJ, *_SOAK_INSIDE, "target_open", "near"), "soak_inside",
+    "SOAK_INSIDE": Semantics(_c(*_OBJ, *_strict_tool(_SOAK_INSIDE), "target_open", "near"), "soak_inside",
                              note="an openable container must be open"),
     "PLACE_NEAR_HEATING_ELEMENT": Semantics(_c(*_OBJ, "holding", "heat_source", "heat_element", "near"),
                                             "place_near_heat"),

@@ -458,7 +458,7 @@ class ReferenceWorld:
             return not self._has(self._openable, t) or self._has(self.unary[_OPEN], t)
         if check == "near":
             return self.agent_near == t
-        if check == "target_not_held":
+        if check in ("target_not_held", "tool_not_target"):
             return t != h
         if check == "tool_slicer":
             return self._has(self._slicer, h)

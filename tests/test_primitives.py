@@ -363,6 +363,21 @@ def test_wipe_and_soak_need_a_particle_remover(profile, name, target, wrong):
         assert rel(s, "saturated", SPONGE, DETERGENT) and rel(s, "contains", BUCKET, DETERGENT)
 
 
+def test_a_tool_cannot_work_on_itself_in_strict():
+    """OmniGibson's _wipe has no such check (a dusty sponge in hand wipes itself); strict fails with
+    target_in_hand, and so for SOAK_* and CUT."""
+    for p in PROFILES:
+        held = run(world(), [("GRASP", SPONGE)], p)
+        dusty = held.replace(binary=held.binary.at[BINARY_SLOT["covered"], SPONGE, DUST].set(True))
+        s, st, c = act(dusty, "WIPE", SPONGE, p)
+        if p == "omnigibson":
+            assert st == S.SUCCESS and not rel(s, "covered", SPONGE, DUST)
+        else:
+            assert (st, F.name(c)) == (S.FAILURE, "target_in_hand") and same(s, dusty)
+            for name in ("SOAK_UNDER", "SOAK_INSIDE", "CUT"):
+                assert F.name(act(dusty, name, SPONGE, p)[2]) == "target_in_hand", name
+
+
 @pytest.mark.parametrize("profile", PROFILES)
 def test_soak_under_a_running_sprayer_only_in_strict(profile):
     """OmniGibson's _soak_under takes particle sources (a sink) only; ``strict`` also soaks a tool held in front
