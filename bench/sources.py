@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Iterable, Iterator, Mapping
+from typing import Iterable, Iterator, Mapping, Sequence
 
 from . import corpus as _corpus
 
@@ -87,6 +87,12 @@ class Source:
 
     def samples(self, task: TaskRef, condition: str, k: int, done: set[str]) -> Iterator[Sample]:
         raise NotImplementedError
+
+    def samples_many(self, jobs: Sequence[tuple[TaskRef, str]], k: int, done: set[str]) -> Iterator[Sample]:
+        """The samples of every (task, condition) job in order; a source that batches across tasks (a live
+        model on a GPU) overrides it. Samples come as they are made, so the sweep stores each at once."""
+        for task, condition in jobs:
+            yield from self.samples(task, condition, k, done)
 
 
 class ReplaySource(Source):
@@ -192,10 +198,12 @@ class VLMSource(Source):
     default_conditions = ("cot",)
 
     def __init__(self, family: str, *, weights: str | None = None, adapter: str | None = None,
-                 quant: str | None = None, seed: int = 0, max_new_tokens: int | None = None):
+                 quant: str | None = None, seed: int = 0, max_new_tokens: int | None = None,
+                 image_dir: str | None = None):
         self.family = LIVE_FAMILIES[family]
         self.name = family
         self.weights, self.adapter, self.quant, self.seed = weights, adapter, quant, seed
+        self.image_dir = image_dir
         self.max_new_tokens = max_new_tokens
         try:
             from vlm import sample as vsample  # noqa: F401
@@ -210,7 +218,8 @@ class VLMSource(Source):
             return self._sampler
         v = self._vsample
         not_found = _weights_not_found_types()
-        kwargs = {"family": self.family, "weights": self.weights, "adapter": self.adapter, "quant": self.quant}
+        kwargs = {"family": self.family, "weights": self.weights, "adapter": self.adapter, "quant": self.quant,
+                  "image_dir": self.image_dir}
         try:
             opener = getattr(v, "open_sampler", None) or getattr(v, "Sampler", None)
             self._sampler = opener(**{k: x for k, x in kwargs.items() if x is not None}) if opener else None
@@ -220,6 +229,42 @@ class VLMSource(Source):
                 f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR) and, for a "
                 f"fine-tuned model, --adapter DIR") from e
         return self._sampler
+
+    def samples_many(self, jobs: Sequence[tuple[TaskRef, str]], k: int, done: set[str]) -> Iterator[Sample]:
+        """Every job's missing samples, batched across tasks (``vlm.sample.sample_requests``: the sampler's
+        batch size of rows per generate call, not k), one condition after another; yields as batches finish."""
+        conditions = list(dict.fromkeys(c for _, c in jobs))
+        for cond in conditions:
+            tasks = [t for t, c in jobs if c == cond]
+            skip = {(t.task, i - 1) for t in tasks for i in range(1, k + 1)
+                    if sample_key(t.task, cond, self.name, i) in done}
+            if len(skip) == len(tasks) * k:
+                continue
+            by_task = {t.task: t for t in tasks}
+            try:
+                sampler = self._open()
+                if sampler is None or not hasattr(sampler, "request"):
+                    for t in tasks:
+                        yield from self.samples(t, cond, k, done)
+                    continue
+                requests = [sampler.request(t.task, t.activity, cond) for t in tasks]
+                gen = self._vsample.sample(sampler, requests, k=k, seed=self.seed, skip=skip)
+                for out in gen:
+                    yield self._sample(by_task[out.task], cond, out.index + 1, out)
+            except _vlm_setup_error_types() as e:
+                raise SourceError(f"{self.name}: {e}") from e
+            except _weights_not_found_types() as e:
+                raise SourceError(
+                    f"weights for {self.name!r} are not on this machine ({e}). Pass --weights DIR (a local model "
+                    f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR)") from e
+
+    def _sample(self, task: TaskRef, condition: str, index: int, out) -> Sample:
+        text = getattr(out, "text", out if isinstance(out, str) else "")
+        return Sample(task=task.task, activity=task.activity, model=self.name, condition=condition, index=index,
+                      text=text or "", source=f"vlm:{self.family}", inference_s=getattr(out, "inference_s", None),
+                      meta={k2: getattr(out, k2) for k2 in ("seed", "tokens", "prompt_id", "prompt_tokens",
+                                                             "completion_tokens", "batch_size", "finished")
+                            if hasattr(out, k2)})
 
     def samples(self, task: TaskRef, condition: str, k: int, done: set[str]) -> Iterator[Sample]:
         todo = [i for i in range(1, k + 1) if sample_key(task.task, condition, self.name, i) not in done]
@@ -234,13 +279,7 @@ class VLMSource(Source):
                 family=self.family, weights=self.weights, adapter=self.adapter, quant=self.quant,
                 task=task.task, activity=task.activity, condition=condition, n=len(todo), seed=self.seed)
             for i, out in zip(todo, gen):
-                text = getattr(out, "text", out if isinstance(out, str) else "")
-                yield Sample(task=task.task, activity=task.activity, model=self.name, condition=condition, index=i,
-                             text=text or "", source=f"vlm:{self.family}",
-                             inference_s=getattr(out, "inference_s", None),
-                             meta={k2: getattr(out, k2) for k2 in ("seed", "tokens", "prompt_id", "prompt_tokens",
-                                                                    "completion_tokens", "batch_size", "finished")
-                                   if hasattr(out, k2)})
+                yield self._sample(task, condition, i, out)
         except _vlm_setup_error_types() as e:   # e.g. --quant 4bit without CUDA, a model that needs an image
             raise SourceError(f"{self.name}: {e}") from e
         except not_found as e:
@@ -275,7 +314,7 @@ def _weights_not_found_types() -> tuple[type, ...]:
 
 def make_source(model: str, *, corpus: str | None = None, text: str = "executed", profile: str = "omnigibson",
                 weights: str | None = None, adapter: str | None = None, quant: str | None = None,
-                seed: int = 0) -> Source:
+                seed: int = 0, image_dir: str | None = None) -> Source:
     """The source a ``--model`` name stands for (module docstring)."""
     if model == "replay" or model.startswith("replay:"):
         sub = model.split(":", 1)[1] if ":" in model else None
@@ -283,5 +322,5 @@ def make_source(model: str, *, corpus: str | None = None, text: str = "executed"
     if model == "planner":
         return PlannerSource(profile)
     if model in LIVE_FAMILIES:
-        return VLMSource(model, weights=weights, adapter=adapter, quant=quant, seed=seed)
+        return VLMSource(model, weights=weights, adapter=adapter, quant=quant, seed=seed, image_dir=image_dir)
     raise SourceError(f"unknown --model {model!r}: replay, replay:<model>, planner, qwen, gemma, smolvlm")

@@ -146,6 +146,7 @@ class SweepConfig:
     weights: str | None = None
     adapter: str | None = None
     quant: str | None = None
+    image_dir: str | None = None
     progress: bool = True
     report: bool = True
     n_boot: int = 2000
@@ -206,7 +207,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     source = source or make_source(cfg.model, corpus=cfg.corpus, text=cfg.text, profile=cfg.profile,
-                                   weights=cfg.weights, adapter=cfg.adapter, quant=cfg.quant, seed=cfg.seed)
+                                   weights=cfg.weights, adapter=cfg.adapter, quant=cfg.quant, seed=cfg.seed,
+                                   image_dir=cfg.image_dir)
     tasks = resolve_tasks(cfg.tasks)
     conditions = source.conditions(cfg.prompt or None)
     instances = cfg.instances if cfg.instances is not None else default_instances()
@@ -223,14 +225,18 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     with _Progress(cfg.progress) as prog:
         # 1. sampling (appended as produced)
         t0 = time.perf_counter()
-        bar = prog.bar("sampling", len(tasks) * len(conditions))
+        jobs = [(tref, cond) for tref in tasks for cond in conditions]
+        bar = prog.bar("sampling", len(jobs))
         try:
-            for tref in tasks:
-                for cond in conditions:
-                    for s in source.samples(tref, cond, cfg.k, set(store.samples)):
-                        store.append(s)
-                        new += 1
+            # live models batch across tasks (Source.samples_many); every sample is stored as it comes
+            seen: set[tuple[str, str]] = set()
+            for s in source.samples_many(jobs, cfg.k, set(store.samples)):
+                store.append(s)
+                new += 1
+                if (s.task, s.condition) not in seen:
+                    seen.add((s.task, s.condition))
                     prog.advance(bar)
+            prog.advance(bar, len(jobs) - len(seen))
         finally:
             store.close()
         timings["sampling_s"] = time.perf_counter() - t0
@@ -730,6 +736,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--weights", help="live models: local model directory")
     ap.add_argument("--adapter", help="live models: LoRA adapter directory")
     ap.add_argument("--quant", choices=("none", "4bit", "8bit", "bf16", "fp32"), help="live models: quantization")
+    ap.add_argument("--image-dir", help="live models: one TASK.png (or ACTIVITY.png) per task, instead of a "
+                                        "MuJoCo render of its canonical instance (a machine without OpenGL)")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--no-report", action="store_true")
     return ap
@@ -755,7 +763,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cfg = SweepConfig(model=args.model, k=args.k, tasks=args.tasks, out=args.out, prompt=tuple(args.prompt or ()),
                       instances=args.instances, noise=args.noise, profile=args.profile, seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
-                      weights=args.weights, adapter=args.adapter, quant=args.quant,
+                      weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
                       progress=not args.no_progress, report=not args.no_report)
     _persistent_cache()
     try:

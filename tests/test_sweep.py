@@ -124,3 +124,38 @@ def test_live_model_without_weights_fails_with_one_line_naming_the_flag(tmp_path
     err = capsys.readouterr().err.strip()
     assert rc == 2
     assert err.startswith("error:") and "\n" not in err and "--weights" in err
+
+
+def test_live_sources_batch_across_tasks_and_skip_what_is_stored():
+    """A live model samples every task of a condition in one request list (vlm.sample batches rows across
+    tasks, not k per task), skipping the (task, attempt) pairs already in samples.jsonl."""
+    from types import SimpleNamespace
+
+    from bench.sources import TaskRef, VLMSource, sample_key
+
+    calls = []
+
+    class FakeSampler:
+        def request(self, task, activity, condition):
+            return SimpleNamespace(task=task, condition=condition)
+
+    def fake_sample(sampler, requests, *, k, seed, skip):
+        calls.append(([r.task for r in requests], k, set(skip)))
+        for r in requests:
+            for i in range(k):
+                if (r.task, i) not in skip:
+                    yield SimpleNamespace(task=r.task, index=i, text=f"{r.task}:{r.condition}:{i}",
+                                          inference_s=0.1, batch_size=len(requests) * k)
+
+    src = VLMSource.__new__(VLMSource)
+    src.family, src.name, src.seed = "qwen", "qwen", 0
+    src.weights = src.adapter = src.quant = src.image_dir = None
+    src._vsample, src._sampler = SimpleNamespace(sample=fake_sample), FakeSampler()
+    tasks = [TaskRef("00_turning_on_radio", "turning_on_radio"), TaskRef("01_picking_up_trash", "picking_up_trash")]
+    done = {sample_key("00_turning_on_radio", "cot", "qwen", 2)}
+    got = list(src.samples_many([(t, c) for t in tasks for c in ("cot", "zero-shot")], 2, done))
+    assert [c[0] for c in calls] == [["00_turning_on_radio", "01_picking_up_trash"]] * 2
+    assert calls[0][2] == {("00_turning_on_radio", 1)} and calls[1][2] == set()
+    keys = [sample_key(s.task, s.condition, s.model, s.index) for s in got]
+    assert len(keys) == 7 and not set(keys) & done and all(s.text.endswith(f":{s.index - 1}") for s in got)
+    assert {s.meta["batch_size"] for s in got} == {4}
