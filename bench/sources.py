@@ -14,6 +14,7 @@ resumed sweep already has (``done``), so an expensive sampler is never asked twi
 """
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 from typing import Iterable, Iterator, Mapping, Sequence
@@ -241,7 +242,7 @@ class VLMSource(Source):
             if len(skip) == len(tasks) * k:
                 continue
             by_task = {t.task: t for t in tasks}
-            try:
+            with self._one_line_errors():
                 sampler = self._open()
                 if sampler is None or not hasattr(sampler, "request"):
                     for t in tasks:
@@ -251,12 +252,19 @@ class VLMSource(Source):
                 gen = self._vsample.sample(sampler, requests, k=k, seed=self.seed, skip=skip)
                 for out in gen:
                     yield self._sample(by_task[out.task], cond, out.index + 1, out)
-            except _vlm_setup_error_types() as e:
-                raise SourceError(f"{self.name}: {e}") from e
-            except _weights_not_found_types() as e:
-                raise SourceError(
-                    f"weights for {self.name!r} are not on this machine ({e}). Pass --weights DIR (a local model "
-                    f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR)") from e
+
+    @contextlib.contextmanager
+    def _one_line_errors(self):
+        """vlm's setup errors (--quant 4bit without CUDA, a model that needs an image, missing weights) as a
+        SourceError whose one line says what to pass."""
+        try:
+            yield
+        except _vlm_setup_error_types() as e:
+            raise SourceError(f"{self.name}: {e}") from e
+        except _weights_not_found_types() as e:
+            raise SourceError(
+                f"weights for {self.name!r} are not on this machine ({e}). Pass --weights DIR (a local model "
+                f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR)") from e
 
     def _sample(self, task: TaskRef, condition: str, index: int, out) -> Sample:
         text = getattr(out, "text", out if isinstance(out, str) else "")
@@ -271,8 +279,7 @@ class VLMSource(Source):
         if not todo:
             return
         v = self._vsample
-        not_found = _weights_not_found_types()
-        try:
+        with self._one_line_errors():
             sampler = self._open()
             gen = v.sample(sampler, task=task.task, activity=task.activity, condition=condition, n=len(todo),
                            seed=self.seed) if sampler is not None else v.sample(
@@ -280,12 +287,6 @@ class VLMSource(Source):
                 task=task.task, activity=task.activity, condition=condition, n=len(todo), seed=self.seed)
             for i, out in zip(todo, gen):
                 yield self._sample(task, condition, i, out)
-        except _vlm_setup_error_types() as e:   # e.g. --quant 4bit without CUDA, a model that needs an image
-            raise SourceError(f"{self.name}: {e}") from e
-        except not_found as e:
-            raise SourceError(
-                f"weights for {self.name!r} are not on this machine ({e}). Pass --weights DIR (a local model "
-                f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR)") from e
 
 
 def _vlm_error_types(*names: str) -> tuple[type, ...]:
