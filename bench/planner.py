@@ -9,8 +9,8 @@ objects the way the thesis' models did (BDDL generic names such as ``radio_recei
 resolution maps them back to the same object, else instance ids).
 
 Speed: one expansion evaluates every candidate step of a state in two batched calls of one jitted, vmapped
-step whose task and profile tables are arguments (as in :func:`mjx_world.episodes.run_episodes`), padded to
-a capacity bucket and a candidate bucket, so every task of a bucket shares one compile.
+step whose task and profile tables are arguments (as in :func:`mjx_world.episodes.run_episodes`), at the
+task's capacity and padded to a candidate bucket, so tasks of the same capacity and bucket share one compile.
 
 Search (why it scales to the thesis' 6-object container tasks):
 
@@ -449,16 +449,17 @@ def _state_key(state) -> bytes:
                      np.asarray([int(state.held), int(state.agent_near)], np.int32).tobytes()))
 
 
-#: candidate counts are padded to these sizes, so one compiled expansion serves many tasks
-_K_BUCKETS = (64, 128, 256, 512, 1024)
+#: candidate counts are padded to these sizes, so one compiled expansion serves many tasks (steps of 64 up to
+#: 512: a cooking task's 273 candidates padded to 512 cost 1.4x those padded to 320)
+_K_BUCKETS = (64, 128, 192, 256, 320, 384, 448, 512, 768, 1024)
 
 
 @functools.lru_cache(maxsize=None)
 def _batched_step():
     """``step(states[K], primitive[K], args[K, 2], ctx) -> (states[K], status[K])``: the world's own
     :func:`mjx_world.primitives.step_with`, vmapped and jitted once; the task and profile tables are traced
-    arguments (as in :func:`mjx_world.episodes.run_episodes`), so every task of a capacity bucket and every
-    candidate bucket share one compile."""
+    arguments (as in :func:`mjx_world.episodes.run_episodes`), so every task of one capacity and candidate
+    bucket shares one compile."""
     import jax
     from mjx_world.primitives import step_with
 
@@ -480,16 +481,18 @@ class Expander:
     A macro step is ``NAVIGATE_TO(x)`` (when ``navigate[k]``) then ``PRIMITIVE(x)``; it succeeds when both
     do. Primitive semantics are :func:`mjx_world.primitives.step_with` under ``profile`` with no noise: the
     semantics trees are scored with, so a plan found here is valid in the simulator by construction.
-    Worlds are padded to the episode runner's capacity bucket and candidates to a size bucket (padding rows
-    use primitive id -1, which the world fails as an unknown primitive).
+    Worlds keep the task's own capacity (a multiple of 8), not the episode runner's bucket: a step's cost
+    grows with the square of the capacity (a 40-slot cooking task padded to 64 expanded 2.7x slower), and
+    the search makes thousands of them. Candidates are padded to a size bucket (padding rows use primitive
+    id -1, which the world fails as an unknown primitive).
     """
 
     def __init__(self, task, profile: str, candidates: list[tuple[str, int]]):
-        from mjx_world.episodes import capacity_bucket, make_context
+        from mjx_world.episodes import make_context
         from mjx_world.primitives import PRIMITIVE_ID
 
         self.task, self.candidates = task, candidates
-        self.capacity = capacity_bucket(task.capacity)
+        self.capacity = int(task.capacity)
         self.ctx = make_context(task, profile, capacity=self.capacity)
         k = _bucket(len(candidates))
         self.prims = np.full(k, -1, np.int32)
