@@ -524,6 +524,14 @@ class Expander:
 
 
 # ------------------------------------------------------------------------------------------ search
+_HOLD_SLOTS = [predicates.BINARY_SLOT[p] for p in ("contains", "filled", "insource")]
+
+
+def _holdings(state) -> np.ndarray:
+    """bool[holder, system]: what each object contains, is filled with or is a source of in ``state``."""
+    return np.asarray(state.binary, bool)[_HOLD_SLOTS].any(axis=0)
+
+
 def _relevant(task, state) -> tuple[set[int], set[str]]:
     """Objects the goal mentions (constants, quantifier domains) plus their initial containers/supports, and
     the goal's predicates (polarity ignored)."""
@@ -589,11 +597,8 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         # on) and a vacuum switched on; pouring needs something that holds the system, or a container filled
         # in a running sink; so sources, filled containers and toggleable tools join the search
         present = np.asarray(state.present, bool)
-        b = np.asarray(state.binary, bool)
         pt = tables_from_task(task)
-        holders = np.zeros(task.capacity, bool)
-        for p in ("contains", "filled", "insource"):
-            holders |= b[predicates.BINARY_SLOT[p]].any(axis=1)
+        holders = _holdings(state).any(axis=1)
         sources = np.asarray(pt.makes).any(axis=1)
         holders |= sources | np.asarray(pt.applies).any(axis=1)
         held_ok = [int(o) for o in np.flatnonzero(holders & present) if not task.is_substance[o]]
@@ -625,10 +630,7 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         inputs = ts.inp[rows].any(axis=(0, 1)) & present
         vessels = ts.vessel[rows].any(axis=0) & present
         tools = (np.asarray(task.abilities.get("slicer", none), bool) | np.asarray(ts.mixing_tool, bool)) & present
-        b = np.asarray(state.binary, bool)
-        holders = np.zeros(task.capacity, bool)
-        for p in ("contains", "filled", "insource"):
-            holders |= (b[predicates.BINARY_SLOT[p]] & ts.inp[rows].any(axis=(0, 1))[None, :]).any(axis=1)
+        holders = (_holdings(state) & ts.inp[rows].any(axis=(0, 1))[None, :]).any(axis=1)
         new = {int(o) for o in np.flatnonzero(inputs | vessels | tools | (holders & present))
                if not task.is_substance[o] and not task.is_agent[o]}
         rel = rel | new

@@ -117,6 +117,16 @@ def _atoms_with_domains(expr, task, env=None, positive=True):
         yield from _atoms_with_domains(expr.body, task, inner, positive)
 
 
+def _init_holdings(task) -> dict[str, np.ndarray]:
+    """bool[holder, system] per particle relation (contains, filled, insource): the init's positive literals."""
+    o = task.capacity
+    out = {p: np.zeros((o, o), bool) for p in ("contains", "filled", "insource")}
+    for lit in task.init:
+        if lit.positive and lit.pred in out and len(lit.args) == 2:
+            out[lit.pred][lit.args[0], lit.args[1]] = True
+    return out
+
+
 def particle_reasons(task, profile: str = "strict") -> list[str]:
     """Why the task's own objects cannot clean / soak what its goal asks (empty if they can): every system a
     goal says must stop covering something needs a tool of the task that removes it, and a cleaner it must
@@ -134,10 +144,7 @@ def particle_reasons(task, profile: str = "strict") -> list[str]:
     sprayers = any(c == "source_or_applier" for c, _ in profiles.semantics(profile, "SOAK_UNDER").checks)
     can_hold = {"contains": task.abilities.get("fillable", none), "filled": task.abilities.get("fillable", none),
                 "insource": task.abilities.get("particleSource", none) | (pt.applier if sprayers else none)}
-    holds = np.zeros((o, o), bool)
-    for lit in task.init:
-        if lit.positive and lit.pred in can_hold and len(lit.args) == 2 and can_hold[lit.pred][lit.args[0]]:
-            holds[lit.args[0], lit.args[1]] = True
+    holds = np.any([pairs & can_hold[p][:, None] for p, pairs in _init_holdings(task).items()], axis=0)
     gives = pt.makes | (pt.applies if sprayers else np.zeros_like(pt.applies))
     available = (holds | gives).any(axis=0)                          # systems some object can give a tool
     tools = np.flatnonzero(pt.support.any(axis=1))
@@ -189,11 +196,9 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
     none = np.zeros(o, bool)
     fillable = np.asarray(task.abilities.get("fillable", none), bool)
     graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
-    holds, fills = np.array(pt.makes | pt.applies), np.array(pt.makes)          # holder x system
-    for lit in task.init:
-        if lit.positive and lit.pred in ("contains", "filled", "insource") and len(lit.args) == 2:
-            holds[lit.args[0], lit.args[1]] = True
-            fills[lit.args[0], lit.args[1]] |= lit.pred == "filled"
+    init = _init_holdings(task)
+    holds = pt.makes | pt.applies | init["contains"] | init["filled"] | init["insource"]   # holder x system
+    fills = pt.makes | init["filled"]
     holds |= _rule_holders(task, fillable & graspable)           # what transition rules make, where
     sources = pt.makes.any(axis=0)                                 # systems some running source produces
     pour = "POUR" in profiles.IMPLEMENTED[profile]
