@@ -23,6 +23,12 @@ for Timeout, halting a running child.
 Leaf protocol: ``leaf_fn(leaf_state, node, primitive, args, key) -> (leaf_state, status)``.
 Broken contracts (a SyncAction returning RUNNING, IDLE results, bad Parallel thresholds, wrong child
 counts, a missing required parameter) give root status ``ERROR`` and an error code; nothing raises.
+
+Every loop is bounded, and an exhausted bound ends the episode: ``max_ticks`` outer ticks (root still
+RUNNING), ``max_events`` events within one micro-tick (root ERROR, ``ERR_EVENT_LIMIT``) and, in ``tick_once``,
+``max_wake`` extra micro-ticks within one outer tick (root RUNNING, ``ERR_WAKE_LIMIT``: BT.CPP's ``tickOnce``
+would keep looping, e.g. ``RetryUntilSuccessful num_attempts="-1"`` over a failing leaf, so the tick never
+returns). ``BOUND_ERRORS`` are the two codes; callers classify them with the tick limit.
 """
 from __future__ import annotations
 
@@ -52,8 +58,11 @@ ERR_SKIPPED_CONDITION = 6  # IfThenElse / WhileDoElse condition returned SKIPPED
 ERR_MISSING_PARAM = 7  # "Missing parameter [...]" at first tick
 ERR_EVENT_LIMIT = 8  # more events in one micro-tick than max_events (runaway loop)
 ERR_PADDING = 9  # ticked a padding slot (corrupt program)
+ERR_WAKE_LIMIT = 10  # tick_once: the root still RUNNING and woken after max_wake extra micro-ticks (BT.CPP loops on)
 ERROR_NAMES = ("none", "sync_running", "leaf_idle", "child_idle", "parallel_threshold", "child_count",
-               "skipped_condition", "missing_param", "event_limit", "padding")
+               "skipped_condition", "missing_param", "event_limit", "padding", "wake_limit")
+#: Error codes that mean "a static bound of the loop was exhausted" (not a broken contract).
+BOUND_ERRORS = (ERR_EVENT_LIMIT, ERR_WAKE_LIMIT)
 
 DEFAULT_TICK_MS = 40
 MODES = ("exactly_once", "tick_once")
@@ -666,6 +675,8 @@ def outer_tick(program, tree, leaf_state, key, ticked, n_ticked, max_wake, *, le
 
     tree, leaf_state, root, ticked, n_ticked, i = lax.while_loop(
         cond, body, (tree, leaf_state, jnp.asarray(RUNNING, jnp.int32), ticked, n_ticked, jnp.zeros((), jnp.int32)))
+    woken_out = (root == RUNNING) & tree.wake & (i > max_wake) & (max_wake > 0)   # tickOnce would loop on
+    tree = tree.replace(error=jnp.where(woken_out & (tree.error == 0), ERR_WAKE_LIMIT, tree.error))
     return tree.replace(clock=tree.clock + 1), leaf_state, root, ticked, n_ticked, i
 
 
@@ -849,6 +860,9 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
                             status=jnp.where(mdone & completed & first, IDLE, tree.status))
         i = i + mdone.astype(jnp.int32)
         more = (mroot == RUNNING) & tree.wake & (i <= wake)
+        # wake-ups exhausted (tick_once): BT.CPP's tickOnce would loop on, so the episode ends here
+        woken_out = mdone & (mroot == RUNNING) & tree.wake & (i > wake) & (wake > 0)
+        tree = tree.replace(error=jnp.where(woken_out & (tree.error == 0), ERR_WAKE_LIMIT, tree.error))
         # --- outer tick end
         tend = mdone & ~more
         tree = tree.replace(clock=tree.clock + tend.astype(jnp.int32))
@@ -861,8 +875,8 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
         t = c.t + tend.astype(jnp.int32)
         micro = c.micro + jnp.where(tend, i, 0)
         calls_ = c.calls + jnp.where(tend, cnt, 0)
-        phase = jnp.where(mdone, jnp.where(more, _PH_MICRO, jnp.where(live(root, t), _PH_TICK, _PH_DONE)),
-                          _PH_EVENT)
+        phase = jnp.where(mdone, jnp.where(more, _PH_MICRO,
+                                           jnp.where(live(root, t) & ~woken_out, _PH_TICK, _PH_DONE)), _PH_EVENT)
         return _Flat(phase=phase.astype(jnp.int32), tree=tree, key=c.key, k_tick=c.k_tick,
                      k_micro=k_micro, cur=e.cur, enter=e.enter, ret=e.ret, ret_from=e.ret_from, events=events,
                      i=i, cnt=cnt, root=root, t=t, micro=micro, calls=calls_, ts=ts, tt=tt, tc=tc)

@@ -38,6 +38,7 @@ from mjx_world.state import WorldState
 
 DIALECT = {"omnigibson": "thesis_executor", "strict": "btcpp"}
 DEFAULT_MAX_TICKS = 1000   # the thesis executor's --max-ticks default
+MAX_WAKE = 64              # tick_once: extra micro-ticks per tick (interpreter.run's default max_wake)
 
 
 CAPACITY_BUCKETS = (32, 64, 128, 256)
@@ -355,6 +356,12 @@ def verdict(sample: Sample, task, r: Mapping[str, np.ndarray], goal0: tuple[bool
     prim_name = PRIMITIVES[prim] if 0 <= prim < len(PRIMITIVES) else (None if prim < -1 else "UNKNOWN")
     if sat:
         fail = dict(klass="none", primitive=None, detail="")
+    elif int(r["error"]) == interpreter.ERR_WAKE_LIMIT:
+        fail = dict(klass="tick_limit", primitive=None,
+                    detail=f"wake-ups: root still RUNNING and woken after {MAX_WAKE} wake-ups in tick {int(r['ticks'])}")
+    elif int(r["error"]) == interpreter.ERR_EVENT_LIMIT:
+        fail = dict(klass="tick_limit", primitive=None,
+                    detail=f"events within one tick: more than 16 x program size in tick {int(r['ticks'])}")
     elif status == S.RUNNING:
         fail = dict(klass="tick_limit", primitive=None, detail=f"root RUNNING after {int(r['ticks'])} ticks")
     elif status == S.ERROR:
