@@ -1,0 +1,70 @@
+"""The world leaf function of the interpreter (``bt_compile.interpreter`` leaf protocol) and its leaf state.
+
+:func:`world_leaf` over :class:`EpisodeLeafState` (the world and the first and last failing primitive):
+primitive leaves step the world (:mod:`mjx_world.primitives`), condition leaves (ids >= 100) query it
+(:mod:`mjx_world.conditions`). The task and profile tables (``mjx_world.episodes.WorldContext``) are bound by
+:func:`make_world_leaf`.
+"""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from bt_compile.pytree import pytree_dataclass
+from mjx_world import conditions, failures as F
+from mjx_world.primitives import step_with
+from mjx_world.state import WorldState
+
+
+@pytree_dataclass
+class EpisodeLeafState:
+    """The interpreter's leaf state for world episodes. The task tables (:class:`WorldContext`) are not part
+    of it: the leaf closes over them (:func:`make_world_leaf`), still traced arguments of the runner, so they
+    stay unbatched constants of the interpreter loop (a carried table would be selected per event and,
+    under ``vmap``, batched: a ``lax.cond`` on static data would then run both branches)."""
+
+    world: WorldState
+    first_fail_node: jax.Array   # int32[] node of the first failing primitive (-1 none)
+    first_fail_prim: jax.Array   # int32[] its primitive id
+    first_fail_code: jax.Array   # int32[] its failure code
+    last_fail_node: jax.Array    # int32[] the latest failing primitive (the one that failed the tree)
+    last_fail_prim: jax.Array
+    last_fail_code: jax.Array
+    n_actions: jax.Array         # int32[] primitive executions
+
+
+def init_leaf_state(world: WorldState) -> EpisodeLeafState:
+    m = jnp.asarray(-1, jnp.int32)
+    z = jnp.asarray(0, jnp.int32)
+    return EpisodeLeafState(world, m, m, z, m, m, z, z)
+
+
+def make_world_leaf(ctx: WorldContext):
+    """The world leaf function (interpreter protocol) for the task tables ``ctx``."""
+    return functools.partial(world_leaf, ctx)
+
+
+def world_leaf(c: WorldContext, ls: EpisodeLeafState, node, primitive, args, key):
+    """The world leaf (``c`` bound by :func:`make_world_leaf`): primitives step the world, conditions query
+    it."""
+    args = jnp.asarray(args, jnp.int32)
+    obj = jnp.where(args[0] != -1, args[0], args[1])          # first given object port
+    world, st_p, code = step_with(ls.world, primitive, jnp.stack([obj, args[1]]), key, c.statics, c.tables, c.noise)
+    is_cond = primitive >= conditions.CONDITION_BASE
+    st_c = conditions.condition_status(ls.world, primitive, args)
+    failed = ~is_cond & (code != F.NONE)
+    first = failed & (ls.first_fail_code == F.NONE)
+    pick = lambda cnd, new, old: jnp.where(cnd, new, old).astype(jnp.int32)
+    ls = ls.replace(
+        world=jax.tree_util.tree_map(lambda a, b: jnp.where(is_cond, a, b), ls.world, world),
+        first_fail_node=pick(first, node, ls.first_fail_node),
+        first_fail_prim=pick(first, primitive, ls.first_fail_prim),
+        first_fail_code=pick(first, code, ls.first_fail_code),
+        last_fail_node=pick(failed, node, ls.last_fail_node),
+        last_fail_prim=pick(failed, primitive, ls.last_fail_prim),
+        last_fail_code=pick(failed, code, ls.last_fail_code),
+        n_actions=ls.n_actions + (~is_cond).astype(jnp.int32),
+    )
+    return ls, jnp.where(is_cond, st_c, st_p).astype(jnp.int32)
