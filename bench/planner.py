@@ -9,7 +9,7 @@ objects the way the thesis' models did (BDDL generic names such as ``radio_recei
 resolution maps them back to the same object, else instance ids).
 
 Speed: one expansion evaluates every candidate step of a state in two batched calls of one jitted, vmapped
-step whose task and profile tables are arguments (as in :func:`mjx_world.episodes.run_episodes`), at the
+step whose task and profile tables are arguments (as in :func:`mjx_world.evaluate.evaluate`), at the
 task's capacity and padded to a candidate bucket, so tasks of the same capacity and bucket share one compile.
 
 Search (why it scales to the thesis' 6-object container tasks):
@@ -458,7 +458,7 @@ _K_BUCKETS = (64, 128, 192, 256, 320, 384, 448, 512, 768, 1024)
 def _batched_step():
     """``step(states[K], primitive[K], args[K, 2], ctx) -> (states[K], status[K])``: the world's own
     :func:`mjx_world.primitives.step_with`, vmapped and jitted once; the task and profile tables are traced
-    arguments (as in :func:`mjx_world.episodes.run_episodes`), so every task of one capacity and candidate
+    arguments (as in :func:`mjx_world.evaluate.evaluate`), so every task of one capacity and candidate
     bucket shares one compile."""
     import jax
     from mjx_world.primitives import step_with
@@ -488,7 +488,7 @@ class Expander:
     """
 
     def __init__(self, task, profile: str, candidates: list[tuple[str, int]]):
-        from mjx_world.episodes import make_context
+        from mjx_world.evaluate import make_context
         from mjx_world.primitives import PRIMITIVE_ID
 
         self.task, self.candidates = task, candidates
@@ -506,7 +506,7 @@ class Expander:
         task capacity)."""
         import jax
         from bt_compile import status as S
-        from mjx_world.episodes import pad_state, unpad_state
+        from mjx_world.evaluate import pad_state, unpad_state
 
         n, k = len(self.candidates), self.prims.shape[0]
         nav = np.zeros(k, bool)

@@ -13,7 +13,8 @@ instance generator from ``--seed``). Bad input is data: a line that is not a JSO
 or names an activity bddl does not know gets ``failure.class = "bad_input"``; garbage XML gets the front
 end's class (``no_xml``, ``malformed_xml``, ...). The run never stops for one line's sake.
 
-All lines of one activity run in one batched call (``mjx_world.episodes.run_samples``).
+All lines of one activity run in batched calls of the evaluator (``mjx_world.evaluate.evaluate_samples``), rows
+sharded over ``--devices`` local devices (default all).
 """
 from __future__ import annotations
 
@@ -26,8 +27,7 @@ from typing import Iterable
 import jax
 import numpy as np
 
-from mjx_world import episodes as E
-from mjx_world.calibration import GROUP, MIN_BUCKET
+from mjx_world import episodes as E, evaluate as V
 
 #: Failure class of lines that are not a runnable episode description (not JSON, missing fields, unknown activity).
 BAD_INPUT = "bad_input"
@@ -81,9 +81,9 @@ def parse_lines(lines: Iterable[str]) -> list[tuple[object, dict | None, str]]:
     return out
 
 
-def replay_lines(lines: Iterable[str], *, instances: int = 1, seed: int = 0, profile: str = "omnigibson") -> list[dict]:
+def replay_lines(lines: Iterable[str], *, instances: int = 1, seed: int = 0, profile: str = "omnigibson",
+                 devices: int | None = None) -> list[dict]:
     """Verdict dicts (output lines) for the input ``lines``, in order."""
-    from mjx_world.generator import sample_instances
     from mjx_world.task import load_task
 
     parsed = parse_lines(lines)
@@ -117,14 +117,15 @@ def replay_lines(lines: Iterable[str], *, instances: int = 1, seed: int = 0, pro
             continue
         idx = keep
         k_inst, k_run = jax.random.split(jax.random.fold_in(base, a_i))
-        inst = sample_instances(task, k_inst, int(instances))
-        bucket = max([s.compiled.program.size for s in samples if s.runnable] + [MIN_BUCKET])
-        for lo in range(0, len(samples), GROUP):
-            group = samples[lo:lo + GROUP]
-            padded = group + [group[-1]] * (GROUP - len(group))   # fixed shapes: one compile for every group
-            verdicts = E.run_samples(padded, task, inst, jax.random.fold_in(k_run, lo), profile=profile,
-                                     bucket=bucket)
-            for i, v in zip(idx[lo:lo + GROUP], verdicts):
+        inst = V.draw_instances(task, V.Draw(int(instances), k_inst))
+        bucket = max([s.compiled.program.size for s in samples if s.runnable] + [V.MIN_BUCKET])
+        for lo in range(0, len(samples), V.GROUP):
+            group = samples[lo:lo + V.GROUP]
+            padded = group + [group[-1]] * (V.GROUP - len(group))   # fixed shapes: one compile for every group
+            v, goal0 = V.evaluate_samples(padded, task, inst, jax.random.fold_in(k_run, lo), profile=profile,
+                                          bucket=bucket, devices=devices)
+            verdicts = V.verdict_dicts(padded, task, v, goal0)
+            for i, v in zip(idx[lo:lo + V.GROUP], verdicts):
                 result[i] = _out(parsed[i][0], v)
     return result  # type: ignore[return-value]
 
@@ -136,11 +137,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--instances", type=int, default=1, help="instances per episode (0 = canonical)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
+    ap.add_argument("--devices", type=int, default=None, help="local devices the rows are sharded over (default all)")
     args = ap.parse_args(argv)
     if args.instances < 1:
         ap.error("--instances must be >= 1")
+    V.initialize_distributed()
     with open(args.episodes, encoding="utf-8", errors="replace") as fh:
-        rows = replay_lines(fh, instances=args.instances, seed=args.seed, profile=args.profile)
+        rows = replay_lines(fh, instances=args.instances, seed=args.seed, profile=args.profile, devices=args.devices)
     with open(args.out, "w", encoding="utf-8") as fh:
         for r in rows:
             if args.instances > 1:

@@ -150,6 +150,7 @@ class SweepConfig:
     progress: bool = True
     report: bool = True
     n_boot: int = 2000
+    devices: int | None = None   # local devices the rows are sharded over (None: all)
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
@@ -254,7 +255,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
             by_task.setdefault(s.task, []).append(s)
         rows: list[dict] = []
         bar = prog.bar("simulating", len(by_task))
-        sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed)
+        sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed,
+                        devices=cfg.devices)
         if cfg.verdicts != "recorded":
             sim.prepare([(t, by_task.get(t.task, [])) for t in tasks], instances)
         for tref in tasks:
@@ -379,16 +381,18 @@ def recorded_rows(samples: Sequence[Sample]) -> list[dict]:
 
 
 class Simulator:
-    """Compiles samples against a task and runs them on M instances in one ``run_episodes`` call.
+    """Compiles samples against a task and runs them on M instances in one ``mjx_world.evaluate.evaluate`` call.
 
-    Built on mjx_world.episodes (compile_sample, stack_samples, run_episodes, verdict), so a sweep's
+    Built on mjx_world.episodes (compile_sample, stack_samples) and mjx_world.evaluate (evaluate, classify), so a sweep's
     verdicts are exactly bench.replay's. Compiled samples are cached by (task, text); task specs and
     instances per task. With ``noise > 0`` the canonical instance runs once more without noise (it stays the
     canonical, noise-free instance of SR), instances 1..M-1 run with action-failure noise.
     """
 
-    def __init__(self, *, profile: str = "omnigibson", max_ticks: int = 1000, noise: float = 0.0, seed: int = 0):
+    def __init__(self, *, profile: str = "omnigibson", max_ticks: int = 1000, noise: float = 0.0, seed: int = 0,
+                 devices: int | None = None):
         self.profile, self.max_ticks, self.noise, self.seed = profile, max_ticks, noise, seed
+        self.devices = devices   # local devices the rows are sharded over (None: all)
         self.timings: dict[str, float] = {"load_s": 0.0, "compile_s": 0.0, "episodes_s": 0.0, "verdict_s": 0.0}
         self._compiled: dict[tuple[str, str, bool], object] = {}
         self._tasks: dict[str, object] = {}
@@ -402,7 +406,7 @@ class Simulator:
         With ``instances``, also draw every task's M instances in ONE jitted call (one XLA compile for all
         the per-task generators instead of one each). Failures here are left for :meth:`run_task` to report
         as verdicts."""
-        from mjx_world import episodes
+        from mjx_world import evaluate
         sizes, caps, loaded = [], [], []
         for tref, samples in groups:
             try:
@@ -411,7 +415,7 @@ class Simulator:
                 continue
             if samples:
                 loaded.append((tref, task))
-            caps.append(episodes.capacity_bucket(task.capacity))
+            caps.append(evaluate.capacity_bucket(task.capacity))
             for s in samples:
                 try:
                     c = self.compile(tref, s)
@@ -498,21 +502,18 @@ class Simulator:
         return NoiseConfig(prob=float(self.noise))
 
     def _run(self, task, comps, inst, key, noise):
-        import jax
-        from mjx_world import episodes
+        from mjx_world import episodes, evaluate
         t0 = time.perf_counter()
-        res = episodes.run_episodes(episodes.stack_samples(comps, self.program_bucket), inst, key, task=task,
-                                    profile=self.profile, max_ticks=self.max_ticks, noise=noise,
-                                    program_bucket=self.program_bucket, capacity=self.capacity)
-        host = {k: np.asarray(v) for k, v in res.__dict__.items()
-                if k not in ("final", "trace_status", "trace_ticked")}
+        v = evaluate.evaluate(episodes.stack_samples(comps, self.program_bucket), task, inst, key,
+                              profile=self.profile, max_ticks=self.max_ticks, noise=noise,
+                              program_bucket=self.program_bucket, capacity=self.capacity, devices=self.devices)
         self.timings["episodes_s"] += time.perf_counter() - t0
-        return host
+        return v
 
     def run_task(self, tref: TaskRef, samples: Sequence[Sample], instances: int) -> list[dict]:
         """Verdict rows for every sample x instance of one task (never raises for a sample's sake)."""
         import jax
-        from mjx_world import episodes
+        from mjx_world import evaluate
         from mjx_world.primitives import NO_NOISE
         try:
             task = self.task_spec(tref)
@@ -531,13 +532,13 @@ class Simulator:
         try:
             inst = self.instances(task, instances, k_inst)
             noise = self._noise()
-            host = self._run(task, ok, inst, k_run, noise) if ok else None
-            if host is not None and noise.active:
+            v = self._run(task, ok, inst, k_run, noise) if ok else None
+            if v is not None and noise.active:
                 canon = jax.tree_util.tree_map(lambda x: x[:1], inst)
-                host0 = self._run(task, ok, canon, k_canon, NO_NOISE)
-                for k2 in host:
-                    host[k2][:, 0] = host0[k2][:, 0]
-            g_sat, g_terms = (np.asarray(x) for x in episodes.goal_on_instances(task, inst))
+                v0 = self._run(task, ok, canon, k_canon, NO_NOISE)
+                for a, a0 in zip(jax.tree_util.tree_leaves(v), jax.tree_util.tree_leaves(v0)):
+                    a[:, 0] = a0[:, 0]
+            g_sat, g_terms = evaluate.initial_goal(task, inst)
         except Exception as e:
             traceback.print_exc(file=sys.stderr)
             return [_verdict_row(s, m, compile_class=None, bt_valid=False, success=False,
@@ -554,8 +555,8 @@ class Simulator:
                 continue
             front = c.compiled.failure_class
             for m in range(instances):
-                v = episodes.verdict(c, task, {k2: a[j, m] for k2, a in host.items()}, (g_sat[m], g_terms[m]))
-                rows.append(_row_from_verdict(s, m, c, v, terms_names))
+                d = evaluate.classify(c, task, evaluate.row(v, j, m) if c.runnable else {}, (g_sat[m], g_terms[m]))
+                rows.append(_row_from_verdict(s, m, c, d, terms_names))
             j += 1
         self.timings["verdict_s"] += time.perf_counter() - t0
         return rows
@@ -584,7 +585,7 @@ def _stable_hash(text: str) -> int:
 
 
 def _row_from_verdict(s: Sample, m: int, c, v: Mapping, terms_names: Sequence[str]) -> dict:
-    """A sweep row from mjx_world.episodes.verdict's dict."""
+    """A sweep row from mjx_world.evaluate.classify's dict."""
     fail = v.get("failure", {})
     klass = fail.get("klass") or "error"
     klass = klass if klass in taxonomy.CLASSES else "error"
@@ -740,6 +741,7 @@ def build_parser() -> argparse.ArgumentParser:
                                         "MuJoCo render of its canonical instance (a machine without OpenGL)")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--no-report", action="store_true")
+    ap.add_argument("--devices", type=int, default=None, help="local devices the rows are sharded over (default all)")
     return ap
 
 
@@ -764,8 +766,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                       instances=args.instances, noise=args.noise, profile=args.profile, seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
                       weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
-                      progress=not args.no_progress, report=not args.no_report)
+                      progress=not args.no_progress, report=not args.no_report, devices=args.devices)
     _persistent_cache()
+    from mjx_world.evaluate import initialize_distributed
+    initialize_distributed()
     try:
         result = run_sweep(cfg)
     except SourceError as e:

@@ -1,4 +1,4 @@
-"""Failure taxonomy: one verdict class per (sample, instance), and counts per model.
+"""Failure taxonomy: the verdict classes (assigned by ``mjx_world.evaluate.classify``), and counts per model.
 
 Why: "bad input is data": every model output gets a class, from "no XML at all" to "the plan ran and the
 goal was not met", so a report can say *why* a model fails, not only how often. The classes are the stable
@@ -6,8 +6,8 @@ failure classes of docs/internals.md, in pipeline order (an output stops at the 
 
 no_xml, malformed_xml, not_btcpp, unsupported_node, too_large (front end: the tree never runs);
 unknown_primitive, unknown_object, bad_parameters (naming: at compile time, or when a leaf is ticked);
-precondition (a primitive's precondition was violated: which primitive, which reason); tick_limit (still
-RUNNING after max ticks); goal_unmet (the tree ended, the BDDL goal is false: which terms); none (success).
+precondition (a primitive's precondition was violated: which primitive, which reason); tick_limit (a bound
+of the evaluator was exhausted: ticks, events within one tick or wake-ups; docs/engine.md); goal_unmet (the tree ended, the BDDL goal is false: which terms); none (success).
 ``error`` marks a crash inside btbatch itself (a bug, never the model's fault), kept visible.
 
 The thesis' BT Valid ("parseable as BehaviorTree.CPP XML") is false exactly for the front-end classes:
@@ -56,35 +56,6 @@ class Failure:
 def bt_valid(front_end_class: str | None) -> bool:
     """The thesis' BT Valid from the compile verdict: not a front-end failure."""
     return front_end_class not in FRONT_END
-
-
-def classify_episode(*, compile_class: str | None, goal_satisfied: bool, bt_status: int | None,
-                     failure_code: int | None = None, failure_primitive: str | None = None,
-                     ticks: int | None = None, max_ticks: int | None = None,
-                     unmet_terms: Sequence[str] = (), detail: str = "") -> Failure:
-    """The verdict of one (sample, instance).
-
-    A compile failure (the tree never ran) wins; else success is the BDDL goal, whatever the BT status
-    (the thesis' rule, omnigibson-primitives.md §e); else a failed primitive gives its world class
-    (``mjx_world.failures.failure_class``: precondition / unknown_object / unknown_primitive /
-    bad_parameters); else a RUNNING root at the tick limit is ``tick_limit``; else ``goal_unmet``.
-    """
-    if compile_class and compile_class != "none":
-        return Failure(compile_class if compile_class in CLASSES else "error", detail=detail)
-    if goal_satisfied:
-        return Failure("none")
-    if bt_status == 3 and failure_code:  # FAILURE with a failed primitive
-        from mjx_world import failures
-        try:
-            cls, reason = failures.failure_class(int(failure_code)), failures.name(int(failure_code))
-        except (IndexError, ValueError):
-            cls, reason = "precondition", f"code_{int(failure_code)}"
-        return Failure(cls if cls in CLASSES else "precondition", primitive=failure_primitive, reason=reason,
-                       terms=tuple(unmet_terms), detail=detail)
-    if bt_status == 1 or (ticks is not None and max_ticks is not None and ticks >= max_ticks and bt_status != 2
-                          and bt_status != 3):
-        return Failure("tick_limit", terms=tuple(unmet_terms), detail=detail)
-    return Failure("goal_unmet", terms=tuple(unmet_terms), detail=detail)
 
 
 def counts(rows: Iterable[Mapping], by: Sequence[str] = ("model",), column: str = "failure_class"):

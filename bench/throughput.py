@@ -1,9 +1,9 @@
 """``python -m bench.throughput --json``: episodes per second of the batched JAX world vs Python baselines.
 
 Measures one activity (or a suite): S compiled trees x M world instances through
-``mjx_world.episodes.run_episodes`` (jit(vmap(vmap))). The first call (trace + XLA compile + one run) is
-reported as ``compile_s`` and never timed as throughput; then the call is repeated ``--repeats`` times, each
-ending with ``block_until_ready``, and the median wall time gives ``episodes_per_s`` (S*M / median) and
+``mjx_world.evaluate.evaluate`` (rows sharded over ``--devices`` local devices, default all). The first call
+(trace + XLA compile + one run) is reported as ``compile_s`` and never timed as throughput; then the call is
+repeated ``--repeats`` times, each ending with the verdict arrays on the host, and the median wall time gives ``episodes_per_s`` (S*M / median) and
 ``leaf_executions_per_s`` (primitive executions, i.e. world steps, summed over the batch / median; condition
 leaves are not counted, on either path).
 
@@ -29,6 +29,8 @@ import time
 
 import jax
 import numpy as np
+
+from mjx_world.evaluate import initialize_distributed, local_devices
 
 DEFAULT_ACTIVITY = "putting_away_Halloween_decorations"
 VARIANT_CYCLE = ("plain", "retry", "fallback")
@@ -68,15 +70,16 @@ def _block(tree):
     return jax.tree_util.tree_map(lambda x: x.block_until_ready() if hasattr(x, "block_until_ready") else x, tree)
 
 
-def time_jax(programs, instances, task, *, profile: str, max_ticks: int, repeats: int, seed: int) -> dict:
+def time_jax(programs, instances, task, *, profile: str, max_ticks: int, repeats: int, seed: int,
+             devices: int | None = None) -> dict:
     """Run the batch once (compile), then ``repeats`` timed runs; returns figures and the last result."""
     from bt_compile.program import stack
-    from mjx_world.episodes import run_episodes
+    from mjx_world.evaluate import evaluate
     batch = stack(programs)
     key = jax.random.PRNGKey(seed + 1)
 
     def call():
-        return _block(run_episodes(batch, instances, key, task=task, profile=profile, max_ticks=max_ticks))
+        return evaluate(batch, task, instances, key, profile=profile, max_ticks=max_ticks, devices=devices)
 
     t0 = time.perf_counter()
     result = call()
@@ -137,18 +140,19 @@ def time_baselines(programs, instances, task, result, *, profile: str, max_ticks
 
 
 def measure(task, xmls, *, instances: int, profile: str = "omnigibson", max_ticks: int = 1000, repeats: int = 5,
-            seed: int = 0, baselines: bool = False, baseline_instances: int = 256) -> dict:
+            seed: int = 0, baselines: bool = False, baseline_instances: int = 256, devices: int | None = None) -> dict:
     """The throughput figures of ``xmls`` on ``task`` at M = ``instances`` (see the module docstring)."""
     from mjx_world.generator import sample_instances
     programs, xml_compile_s = compile_trees(xmls, task, profile)
     inst = sample_instances(task, jax.random.PRNGKey(seed), instances)
-    fig = time_jax(programs, inst, task, profile=profile, max_ticks=max_ticks, repeats=repeats, seed=seed)
+    fig = time_jax(programs, inst, task, profile=profile, max_ticks=max_ticks, repeats=repeats, seed=seed,
+                   devices=devices)
     result = fig.pop("result")
     out = {"activity": task.activity, "profile": profile, "instances": instances, "samples": len(programs),
            "episodes_per_s": fig["episodes_per_s"], "leaf_executions_per_s": fig["leaf_executions_per_s"],
            "compile_s": fig["compile_s"], "xml_compile_s": xml_compile_s, "run_s_median": fig["run_s_median"],
            "repeats": repeats, "leaf_executions": fig["leaf_executions"], "success_rate": fig["success_rate"],
-           "max_ticks": max_ticks}
+           "max_ticks": max_ticks, "devices": len(local_devices(devices))}
     if baselines:
         m = min(instances, baseline_instances)
         out["baselines"] = time_baselines(programs, inst, task, result, profile=profile, max_ticks=max_ticks, m=m)
@@ -192,7 +196,7 @@ def run_cli(args) -> dict:
     """The JSON object the CLI prints."""
     from mjx_world.task import load_task
     common = dict(profile=args.profile, max_ticks=args.max_ticks, repeats=args.repeats, seed=args.seed,
-                  baselines=args.baselines, baseline_instances=args.baseline_instances)
+                  baselines=args.baselines, baseline_instances=args.baseline_instances, devices=args.devices)
     if args.suite:
         per, skipped = {}, {}
         for act in _suite_activities(args.suite):
@@ -217,6 +221,7 @@ def run_cli(args) -> dict:
         task = load_task(args.activity)
         out = measure(task, _trees_for(task, args), instances=args.instances, **common)
     out["device"] = device_string()
+    out["devices"] = len(local_devices(args.devices))
     return out
 
 
@@ -266,11 +271,13 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--max-ticks", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--devices", type=int, default=None, help="local devices the rows are sharded over (default all)")
     return ap
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    initialize_distributed()
     out = run_cli(args)
     json.dump(out, sys.stdout, default=float)
     sys.stdout.write("\n")

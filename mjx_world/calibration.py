@@ -27,13 +27,8 @@ from typing import Iterable, Sequence
 
 import jax
 
-from mjx_world import episodes as E
+from mjx_world import episodes as E, evaluate as V
 from mjx_world.task import load_task
-
-#: Samples per batched run and the smallest program bucket: every run of a replay has the same shapes, so
-#: one compiled runner serves every task (bench.replay uses the same, so it shares that compile).
-GROUP = 16
-MIN_BUCKET = 32
 
 
 @dataclass(frozen=True)
@@ -53,7 +48,7 @@ class Replayed:
     """One episode's recorded and replayed verdicts."""
 
     episode: Episode
-    ours: dict         # mjx_world.episodes.verdict(...)
+    ours: dict         # mjx_world.evaluate.classify(...)
 
     @property
     def agree_success(self) -> bool:
@@ -95,7 +90,7 @@ def load_episodes(episodes_dir: str | pathlib.Path | None = None) -> list[Episod
                     dict(r["recorded"])) for r in rows if r.get("recorded")]
 
 
-def replay(eps: Sequence[Episode], *, profile: str = "omnigibson") -> list[Replayed]:
+def replay(eps: Sequence[Episode], *, profile: str = "omnigibson", devices: int | None = None) -> list[Replayed]:
     """Replay ``eps`` on their canonical instances, one batched run per activity; result in input order."""
     by_activity: dict[str, list[int]] = collections.defaultdict(list)
     for i, e in enumerate(eps):
@@ -108,13 +103,15 @@ def replay(eps: Sequence[Episode], *, profile: str = "omnigibson") -> list[Repla
         compiled[activity] = (task, [E.compile_sample(eps[i].bt_xml, task, profile=profile, is_xml=True,
                                                       mapping=eps[i].object_mapping, id=eps[i].id) for i in idx])
     # one program bucket and groups of at most GROUP samples: every task shares one compiled runner
-    bucket = max([s.compiled.program.size for _, ss in compiled.values() for s in ss if s.runnable] + [MIN_BUCKET])
+    bucket = max([s.compiled.program.size for _, ss in compiled.values() for s in ss if s.runnable] + [V.MIN_BUCKET])
     for activity, idx in by_activity.items():
         task, samples = compiled[activity]
         inst = E.canonical_instances(task, 1)
-        for lo in range(0, len(idx), GROUP):
-            verdicts = E.run_samples(samples[lo:lo + GROUP], task, inst, key, profile=profile, bucket=bucket)
-            for i, v in zip(idx[lo:lo + GROUP], verdicts):
+        for lo in range(0, len(idx), V.GROUP):
+            group = samples[lo:lo + V.GROUP]
+            v, goal0 = V.evaluate_samples(group, task, inst, key, profile=profile, bucket=bucket, devices=devices)
+            verdicts = V.verdict_dicts(group, task, v, goal0)
+            for i, v in zip(idx[lo:lo + V.GROUP], verdicts):
                 out[i] = Replayed(eps[i], v[0])
     return out  # type: ignore[return-value]
 

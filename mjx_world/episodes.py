@@ -1,19 +1,11 @@
-"""Running compiled trees in the world: the world leaf function, batched episodes and verdicts.
+"""Compiling model outputs for a task (the compile side of the run stage, :mod:`mjx_world.evaluate`).
 
-* :func:`world_leaf` is the interpreter's leaf function over :class:`EpisodeLeafState` (the world, the task and
-  profile tables as arrays, and the first and last failing primitive). Primitive leaves step the world (:mod:`mjx_world.primitives`), condition
-  leaves (ids >= 100) query it (:mod:`mjx_world.conditions`).
-* :func:`run_episodes` runs S programs x M instances in fixed-size chunks of flattened
-  (sample, instance) rows under one ``jit(vmap(...))`` and evaluates the goal on every final state on the host: :class:`EpisodeResult` arrays [S, M].
 * :func:`compile_sample` turns raw model text (or an executed XML string) into a program with the front end
   (``bt_compile.pipeline.compile_output``), in the dialect of the profile: ``omnigibson`` = the thesis'
-  executor, ``strict`` = BehaviorTree.CPP.
-* :func:`verdicts` turns both into per-episode verdict dicts (architecture.md's replay contract).
+  executor, ``strict`` = BehaviorTree.CPP; :func:`stack_samples` stacks the programs of several samples.
+* :class:`WorldContext`: the task and profile tables the world leaf (:mod:`mjx_world.leaf`) reads.
 
-Ticking uses BT.CPP ``tick_once`` per episode tick (the thesis executor ran a whole plan inside one tick);
-``ticks`` counts those calls. The interpreter runs with ``sync_leaves=True``: a world step costs far more than a
-control-node event, so under ``vmap`` every lane first runs its control events (which never touch the world
-state) up to its next leaf call, and then all lanes step the world together, once per leaf call.
+Running them, verdicts and the classifier live in :mod:`mjx_world.evaluate`.
 """
 from __future__ import annotations
 
@@ -23,65 +15,15 @@ from typing import Any, Mapping, Sequence
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from bt_compile import ast, interpreter, program as program_mod
-from bt_compile import status as S
+from bt_compile import ast, program as program_mod
 from bt_compile.pytree import pytree_dataclass
-from mjx_world import failures as F
 from mjx_world.generator import canonical_state
-from mjx_world.leaf import EpisodeLeafState, init_leaf_state, make_world_leaf, world_leaf  # noqa: F401 (re-exported)
-from mjx_world.goal import compile_goal_host
 from mjx_world.names import make_resolve_arg
-from mjx_world.primitives import (NO_NOISE, PRIMITIVES, NoiseConfig, ProfileTables, WorldStatics, compile_tables,
-                                  statics_from_task)
+from mjx_world.primitives import ProfileTables, WorldStatics
 from mjx_world.state import WorldState
 
 DIALECT = {"omnigibson": "thesis_executor", "strict": "btcpp"}
-DEFAULT_MAX_TICKS = 1000   # the thesis executor's --max-ticks default
-MAX_WAKE = 64              # tick_once: extra micro-ticks per tick (interpreter.run's default max_wake)
-
-
-CAPACITY_BUCKETS = (32, 64, 128, 256)
-
-
-def capacity_bucket(n: int) -> int:
-    """The object capacity a world of ``n`` slots is padded to (one compiled runner per bucket)."""
-    return next(b for b in CAPACITY_BUCKETS if n <= b)
-
-
-def sample_bucket(n: int) -> int:
-    """The number of program rows S is padded to (powers of two from 8), so groups share one compile."""
-    b = 8
-    while b < n:
-        b *= 2
-    return b
-
-
-def pad_state(state: WorldState, capacity: int) -> WorldState:
-    """Pad a (possibly batched) state with absent slots up to ``capacity`` objects (NumPy or JAX arrays)."""
-    extra = capacity - state.capacity
-    if extra == 0:
-        return state
-    lead = state.present.ndim - 1
-
-    def pad(x, axes, fill):
-        widths = [(0, 0)] * x.ndim
-        for ax in axes:
-            widths[lead + ax] = (0, extra)
-        xp = np if isinstance(x, np.ndarray) else jnp        # host arrays stay on the host (no XLA op)
-        return xp.pad(x, widths, constant_values=fill)
-
-    return state.replace(present=pad(state.present, [0], False), binary=pad(state.binary, [1, 2], False),
-                         unary=pad(state.unary, [1], False), room=pad(state.room, [0], -1),
-                         pose=pad(state.pose, [0], 0.0))
-
-
-def unpad_state(state: WorldState, capacity: int) -> WorldState:
-    """Inverse of :func:`pad_state` (any leading batch axes)."""
-    return state.replace(present=state.present[..., :capacity], binary=state.binary[..., :capacity, :capacity],
-                         unary=state.unary[..., :capacity], room=state.room[..., :capacity],
-                         pose=state.pose[..., :capacity, :])
 
 
 @pytree_dataclass
@@ -91,156 +33,6 @@ class WorldContext:
     statics: WorldStatics
     tables: ProfileTables
     noise: jax.Array          # float32[P+1] action-failure probability per primitive row
-
-
-def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE,
-                 capacity: int | None = None) -> WorldContext:
-    st = statics_from_task(task)
-    if capacity is not None:
-        st = st.padded(capacity)
-    return WorldContext(st, compile_tables(profile), noise.table())
-
-
-@pytree_dataclass
-class EpisodeResult:
-    """Per (sample, instance) outcome, arrays [S, M] (T = goal terms)."""
-
-    status: jax.Array          # int32[S, M]  root status (RUNNING: tick limit, ERROR: broken contract)
-    goal_satisfied: jax.Array  # bool[S, M]
-    goal_terms: jax.Array      # bool[S, M, T]
-    ticks: jax.Array           # int32[S, M]  tick_once calls
-    fail_primitive: jax.Array  # int32[S, M]  primitive id of the last failing primitive (-1 none)
-    fail_code: jax.Array       # int32[S, M]  its failure code (failures.NONE if none failed)
-    fail_node: jax.Array       # int32[S, M]  its node index
-    first_fail_primitive: jax.Array  # int32[S, M]
-    first_fail_code: jax.Array       # int32[S, M]
-    n_actions: jax.Array       # int32[S, M]  primitive executions
-    error: jax.Array           # int32[S, M]  interpreter ERR_* code
-    final: WorldState          # [S, M, ...]  final world states (task capacity)
-    trace_status: jax.Array    # int32[S, Tt]     root status per tick of the traced instance (-1 after)
-    trace_ticked: jax.Array    # int32[S, Tt, L]  leaf nodes ticked per tick of the traced instance
-
-
-#: Number of times the batched episode runner has been traced (tests prove compiles are shared).
-TRACE_COUNT = {"batched": 0}
-
-#: Episodes per call of the compiled runner: every call has exactly this many rows (the last chunk of a
-#: batch is padded), so the executable's shapes never depend on S, M or the task.
-CHUNK = {"cpu": 256, "default": 4096}
-
-
-def chunk_size() -> int:
-    """Rows per runner call on this backend (:data:`CHUNK`)."""
-    return CHUNK.get(jax.default_backend(), CHUNK["default"])
-
-
-def _one(program, world, ctx, key, *, max_ticks, mode, record_trace=False):
-    r = interpreter.run(program, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx), max_ticks=max_ticks,
-                        mode=mode, record_trace=record_trace, sync_leaves=True)
-    ls = r.leaf_state
-    out = dict(status=r.status, ticks=r.ticks, fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code,
-               fail_node=ls.last_fail_node, first_fail_primitive=ls.first_fail_prim,
-               first_fail_code=ls.first_fail_code, n_actions=ls.n_actions, error=r.error, final=ls.world)
-    return out, (r.trace_status, r.trace_ticked)
-
-
-@functools.lru_cache(maxsize=None)
-def _runners(max_ticks: int, mode: str):
-    """Jitted runners shared by every task, profile and batch size.
-
-    ``flat(programs[B], worlds[B], ctx, key, rows[B])``: one vmap over B episode rows (program and world
-    already gathered per row on the host; the per-row key is ``fold_in(key, row)``). The task and profile
-    tables (``ctx``) are traced arguments, so the executable depends only on (B, program bucket, capacity
-    bucket, profile table shapes). A single vmap level (not vmap(vmap)) also keeps tracing cheap: batching
-    the interpreter's nested while loops is the dominant trace cost and it grows with every vmap level.
-    """
-
-    def flat(programs, worlds, ctx, key, rows):
-        TRACE_COUNT["batched"] += 1
-        keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
-        f = lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode)[0]
-        return jax.vmap(f)(programs, worlds, keys)
-
-    def traced(programs, world, ctx, keys):
-        f = lambda p, k: _one(p, world, ctx, k, max_ticks=max_ticks, mode=mode, record_trace=True)[1]
-        return jax.vmap(f)(programs, keys)
-
-    # On CPU, LLVM's expensive passes cost ~15 % of the runner's compile and nothing measurable at run time.
-    opts = {"xla_llvm_disable_expensive_passes": True} if jax.default_backend() == "cpu" else None
-    return jax.jit(flat, compiler_options=opts), jax.jit(traced)
-
-
-@functools.lru_cache(maxsize=None)
-def _host_goal(task):
-    """The task's goal as a NumPy function of (batched) states (no per-task XLA compile)."""
-    return compile_goal_host(task)
-
-
-def _gather(tree, idx: np.ndarray):
-    """Rows ``idx`` of every leaf of a batched pytree, on the host (NumPy: no per-shape XLA gather)."""
-    return jax.tree_util.tree_map(lambda x: np.asarray(x)[idx], tree)
-
-
-def run_episodes(programs: program_mod.TickProgram, instances: WorldState, key, *, task, profile: str = "omnigibson",
-                 max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, mode: str = "tick_once",
-                 trace_instance: int | None = None, program_bucket: int | None = None,
-                 capacity: int | None = None, chunk: int | None = None) -> EpisodeResult:
-    """Run stacked ``programs`` [S] on every one of ``instances`` [M]: S x M episodes.
-
-    The S x M (sample, instance) pairs are flattened into rows and run in chunks of ``chunk`` rows (default
-    :func:`chunk_size`; the last chunk padded) by one jitted runner. Worlds are padded to a capacity bucket
-    (at least ``capacity``), programs to at least ``program_bucket`` nodes, and the task/profile tables are
-    passed as arrays, so ONE compiled executable serves every task, profile table, S and M of the same
-    buckets (a sweep passes its largest buckets to all tasks). Row r = i * M + j (sample i, instance j) gets
-    the key ``fold_in(key, r)``. The goal is evaluated on every final state on the host
-    (:func:`mjx_world.goal.compile_goal_host`). ``trace_instance``: also record the per-tick trace (root
-    status, leaf nodes ticked) of that instance for every sample.
-    """
-    s = int(programs.kind.shape[0])
-    m = int(instances.present.shape[0])
-    cap = capacity_bucket(max(task.capacity, capacity or 0))
-    size = max(int(programs.kind.shape[-1]), program_bucket or 0)
-    if size > programs.kind.shape[-1]:
-        programs = program_mod.stack([program_mod.pad(jax.tree_util.tree_map(lambda x: x[i], programs), size)
-                                      for i in range(s)])
-    worlds = pad_state(instances, cap)
-    ctx = make_context(task, profile, noise, cap)
-    flat, traced = _runners(int(max_ticks), mode)
-    b = int(chunk or chunk_size())
-    n = s * m
-    n_pad = -(-n // b) * b
-    rows = np.arange(n_pad, dtype=np.int32)
-    rows_s = np.minimum(rows // max(m, 1), s - 1)        # padding rows repeat the last episode (discarded)
-    rows_m = np.where(rows < n, rows % max(m, 1), m - 1)
-    progs_np = jax.tree_util.tree_map(np.asarray, programs)
-    worlds_np = jax.tree_util.tree_map(np.asarray, worlds)
-    ctx_np = jax.tree_util.tree_map(np.asarray, ctx)
-    key = jnp.asarray(key)
-    parts = []
-    for lo in range(0, n_pad, b):
-        sl = slice(lo, lo + b)
-        parts.append(flat(_gather(progs_np, rows_s[sl]), _gather(worlds_np, rows_m[sl]), ctx_np, key, rows[sl]))
-    parts = jax.device_get(parts)
-    out = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:n].reshape((s, m) + xs[0].shape[1:]), *parts)
-    out["final"] = unpad_state(out["final"], task.capacity)
-    out["goal_satisfied"], out["goal_terms"] = _host_goal(task)(out["final"])
-    if trace_instance is not None:
-        sb = sample_bucket(s)
-        progs = jax.tree_util.tree_map(
-            lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (sb - s,) + x.shape[1:])]), programs) \
-            if sb > s else programs
-        one = jax.tree_util.tree_map(lambda x: x[trace_instance], worlds)
-        tkeys = jax.vmap(lambda r: jax.random.fold_in(key, r))(jnp.arange(sb, dtype=jnp.int32) * m + trace_instance)
-        ts, tt = traced(progs, one, ctx, tkeys)
-        ts, tt = ts[:s], tt[:s]
-    else:
-        ts, tt = np.zeros((s, 0), np.int32), np.zeros((s, 0, 0), np.int32)
-    return EpisodeResult(trace_status=ts, trace_ticked=tt, **out)
-
-
-def goal_on_instances(task, instances: WorldState):
-    """(satisfied bool[M], terms bool[M, T]) of the untouched instances (the verdict of trees never run)."""
-    return _host_goal(task)(instances)
 
 
 # ---------------------------------------------------------------------------------------------- compiling
@@ -280,66 +72,6 @@ def stack_samples(samples: Sequence[Sample], bucket: int | None = None) -> progr
     progs = [s.compiled.program if s.runnable else _placeholder() for s in samples]
     size = max([p.size for p in progs] + [bucket or 0])
     return program_mod.stack([program_mod.pad(p, size) for p in progs])
-
-
-# ---------------------------------------------------------------------------------------------- verdicts
-def _detail_goal(task, terms) -> str:
-    unmet = [t for t, ok in zip(task.goal_terms, terms) if not ok]
-    return "unsatisfied: " + "; ".join(unmet) if unmet else ""
-
-
-def verdict(sample: Sample, task, r: Mapping[str, np.ndarray], goal0: tuple[bool, np.ndarray]) -> dict:
-    """The verdict of one (sample, instance): ``r`` holds that episode's EpisodeResult entries (numpy scalars),
-    ``goal0`` the goal of the untouched instance (used when the tree never runs)."""
-    if not sample.runnable:
-        sat, terms = bool(goal0[0]), np.asarray(goal0[1])
-        diag = next((d.message for d in sample.compiled.diagnostics if d.severity == "error"), "")
-        return dict(success=sat, bt_status="IDLE", bt_success=False, goal_satisfied=sat, ticks=0,
-                    terms=[bool(x) for x in terms],
-                    failure=dict(klass="none" if sat else (sample.compiled.failure_class or "malformed_xml"),
-                                 primitive=None, detail=diag[:300]))
-    sat = bool(r["goal_satisfied"])
-    terms = np.asarray(r["goal_terms"])
-    status = int(r["status"])
-    code, prim = int(r["fail_code"]), int(r["fail_primitive"])
-    prim_name = PRIMITIVES[prim] if 0 <= prim < len(PRIMITIVES) else (None if prim < -1 else "UNKNOWN")
-    if sat:
-        fail = dict(klass="none", primitive=None, detail="")
-    elif int(r["error"]) == interpreter.ERR_WAKE_LIMIT:
-        fail = dict(klass="tick_limit", primitive=None,
-                    detail=f"wake-ups: root still RUNNING and woken after {MAX_WAKE} wake-ups in tick {int(r['ticks'])}")
-    elif int(r["error"]) == interpreter.ERR_EVENT_LIMIT:
-        fail = dict(klass="tick_limit", primitive=None,
-                    detail=f"events within one tick: more than 16 x program size in tick {int(r['ticks'])}")
-    elif status == S.RUNNING:
-        fail = dict(klass="tick_limit", primitive=None, detail=f"root RUNNING after {int(r['ticks'])} ticks")
-    elif status == S.ERROR:
-        err = interpreter.ERROR_NAMES[int(r["error"])] if int(r["error"]) < len(interpreter.ERROR_NAMES) else "?"
-        fail = dict(klass="bad_parameters" if err == "missing_param" else "unsupported_node", primitive=None,
-                    detail=f"interpreter error: {err}")
-    elif status == S.FAILURE and code != F.NONE:
-        fail = dict(klass=F.failure_class(code), primitive=prim_name, detail=F.name(code))
-    else:
-        fail = dict(klass="goal_unmet", primitive=None, detail=_detail_goal(task, terms))
-    return dict(success=sat, bt_status=S.name(status), bt_success=status == S.SUCCESS, goal_satisfied=sat,
-                ticks=int(r["ticks"]), terms=[bool(x) for x in terms], failure=fail)
-
-
-def run_samples(samples: Sequence[Sample], task, instances: WorldState, key, *, profile: str = "omnigibson",
-                max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, bucket: int | None = None
-                ) -> list[list[dict]]:
-    """Verdicts [S][M] of compiled samples on instances (one batched call for all runnable samples)."""
-    res = run_episodes(stack_samples(samples, bucket), instances, key, task=task, profile=profile, max_ticks=max_ticks,
-                       noise=noise)
-    host = {k: np.asarray(v) for k, v in res.__dict__.items() if k not in ("final", "trace_status", "trace_ticked")}
-    g_sat, g_terms = (np.asarray(x) for x in goal_on_instances(task, instances))
-    out = []
-    for i, smp in enumerate(samples):
-        row = []
-        for j in range(instances.present.shape[0]):
-            row.append(verdict(smp, task, {k: v[i, j] for k, v in host.items()}, (g_sat[j], g_terms[j])))
-        out.append(row)
-    return out
 
 
 def canonical_instances(task, m: int = 1) -> WorldState:

@@ -196,7 +196,7 @@ def make_generator(task, *, randomize: bool = True, pose_jitter: float = 0.0):
     objects' positions (visual variety only; relations are unaffected).
 
     Action-failure noise is a property of the dynamics, not of the instance: pass a
-    ``mjx_world.primitives.NoiseConfig`` (a failure probability per primitive) to ``run_episodes`` or
+    ``mjx_world.primitives.NoiseConfig`` (a failure probability per primitive) to ``evaluate.evaluate`` or
     ``BehaviorEnv``; both draw it from the per-step key.
     """
     canon = canonical_state(task)

@@ -127,7 +127,7 @@ def test_every_label_reverifies_in_the_simulator(built):
     run it on the regenerated instance; SUCCESS and the BDDL goal must hold."""
     from bt_compile import status as S
     from bt_compile.program import pad, stack
-    from mjx_world.episodes import run_episodes
+    from mjx_world.evaluate import evaluate
     from mjx_world.task import load_task
     _out, _summary, rows = built
     recs = [r for s in D.SPLITS for r in rows[s]]
@@ -149,7 +149,7 @@ def test_every_label_reverifies_in_the_simulator(built):
                 progs.append(c.program)
             size = max([p.size for p in progs] + [64])
             one = jax.tree_util.tree_map(lambda x, m=m: np.asarray(x)[m:m + 1], inst)
-            res = run_episodes(stack([pad(p, size) for p in progs]), one, jax.random.PRNGKey(0), task=task)
+            res = evaluate(stack([pad(p, size) for p in progs]), task, one, jax.random.PRNGKey(0))
             assert np.asarray(res.goal_satisfied)[:, 0].all(), [r["id"] for r in mine]
             assert (np.asarray(res.status)[:, 0] == S.SUCCESS).all()
 

@@ -1,4 +1,4 @@
-"""mjx_world.episodes: the chunked, task-independent episode runner and the host (NumPy) goal.
+"""mjx_world.evaluate (the task-independent, device-gathering runner, the device goal) and the host (NumPy) goal.
 
 References not written here: bddl's own goal evaluation (``bddl_evaluate`` of test_goal_vs_bddl, over bddl's
 trivial backend) for the host goal and for the goal of every final state of real episodes; the recorded
@@ -14,7 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from test_goal_vs_bddl import bddl_evaluate, random_states  # noqa: E402
 
-from mjx_world import episodes as E  # noqa: E402
+from mjx_world import episodes as E, evaluate as V  # noqa: E402
 from mjx_world.generator import sample_instances  # noqa: E402
 from mjx_world.goal import compile_goal_host  # noqa: E402
 from mjx_world.state import empty_state  # noqa: E402
@@ -61,6 +61,10 @@ def test_host_goal_agrees_with_bddl_on_random_states(activity):
     sat2, _ = compile_goal_host(task)(jax.tree_util.tree_map(lambda x: x.reshape((2, 6) + x.shape[1:]),
                                                              _batch(task, states)))
     assert sat2.reshape(-1).tolist() == sat.tolist()
+    # the device form (goal.compile_goal, as the evaluator runs it on padded final states) equals the host form
+    cap = V.capacity_bucket(task.capacity)
+    dsat, dterms = V._goal(task, cap)(V.pad_state(jax.tree_util.tree_map(np.asarray, _batch(task, states)), cap))
+    assert np.array_equal(np.asarray(dsat), sat) and np.array_equal(np.asarray(dterms), terms), activity
 
 
 def _samples(task, activity):
@@ -78,11 +82,11 @@ def two_tasks():
         inst = sample_instances(task, jax.random.PRNGKey(3), 5)
         progs = E.stack_samples(smp, 16)
         out[activity] = (task, smp, inst, progs)
-    before = E.TRACE_COUNT["batched"]
+    before = V.TRACE_COUNT["batched"]
     for activity, (task, smp, inst, progs) in out.items():
-        res = E.run_episodes(progs, inst, jax.random.PRNGKey(0), task=task, program_bucket=16, capacity=32)
+        res = V.evaluate(progs, task, inst, jax.random.PRNGKey(0), program_bucket=16, capacity=32, final=True)
         out[activity] = (task, smp, inst, progs, res)
-    return out, E.TRACE_COUNT["batched"] - before
+    return out, V.TRACE_COUNT["batched"] - before
 
 
 def test_one_compiled_runner_serves_both_tasks(two_tasks):
@@ -94,9 +98,9 @@ def test_one_compiled_runner_serves_both_tasks(two_tasks):
 
 def test_final_states_goal_matches_bddl_and_flattening_keeps_sample_instance_order(two_tasks):
     out, _ = two_tasks
-    for activity, (task, smp, inst, progs, res) in out.items():
+    for activity, (task, smp, inst, progs, (res, final)) in out.items():
         assert res.status.shape == (2, 5) and res.goal_terms.shape == (2, 5, len(task.goal_terms))
-        final = jax.tree_util.tree_map(np.asarray, res.final)
+        assert final.present.shape == (2, 5, task.capacity)
         for i in range(2):
             for j in range(5):
                 ok, sat_idx = bddl_evaluate(task, final.present[i, j], final.unary[i, j], final.binary[i, j])
@@ -105,17 +109,18 @@ def test_final_states_goal_matches_bddl_and_flattening_keeps_sample_instance_ord
         assert res.goal_satisfied[:, 0].tolist() == [activity == "turning_on_radio", False], activity
         # one sample alone (other row indices, another padding of the chunk) gives the same episodes
         for i in range(2):
-            one = E.run_episodes(E.stack_samples([smp[i]], 16), inst, jax.random.PRNGKey(0), task=task,
-                                 program_bucket=16, capacity=32)
+            one = V.evaluate(E.stack_samples([smp[i]], 16), task, inst, jax.random.PRNGKey(0),
+                             program_bucket=16, capacity=32)
             assert np.array_equal(np.asarray(one.status)[0], np.asarray(res.status)[i])
             assert np.array_equal(np.asarray(one.goal_terms)[0], np.asarray(res.goal_terms)[i])
             assert np.array_equal(np.asarray(one.n_actions)[0], np.asarray(res.n_actions)[i])
 
 
-def test_verdicts_of_run_samples_follow_the_episodes(two_tasks):
+def test_verdicts_of_evaluate_samples_follow_the_episodes(two_tasks):
     out, _ = two_tasks
-    task, smp, inst, _progs, res = out["putting_away_Halloween_decorations"]
-    v = E.run_samples(smp, task, inst, jax.random.PRNGKey(0), bucket=16)
+    task, smp, inst, _progs, (res, _final) = out["putting_away_Halloween_decorations"]
+    verdict, goal0 = V.evaluate_samples(smp, task, inst, jax.random.PRNGKey(0), bucket=16)
+    v = V.verdict_dicts(smp, task, verdict, goal0)
     assert len(v) == 2 and all(len(r) == 5 for r in v)
     assert [x["success"] for x in v[0]] == np.asarray(res.goal_satisfied)[0].tolist()
     assert v[1][0]["failure"]["klass"] == "unknown_object"      # an unresolvable name fails NAVIGATE_TO

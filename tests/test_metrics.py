@@ -92,20 +92,40 @@ def test_bootstrap_ci_single_sample_uses_instance_variation():
 
 
 def test_taxonomy_classification_order():
-    assert T.classify_episode(compile_class="malformed_xml", goal_satisfied=True, bt_status=None).cls == "malformed_xml"
-    assert T.classify_episode(compile_class=None, goal_satisfied=True, bt_status=3).cls == "none"
-    from mjx_world import failures
-    f = T.classify_episode(compile_class=None, goal_satisfied=False, bt_status=3,
-                           failure_code=failures.HAND_FULL, failure_primitive="GRASP")
-    assert (f.cls, f.primitive, f.reason, f.label) == ("precondition", "GRASP", "hand_full",
-                                                        "precondition:GRASP:hand_full")
-    f = T.classify_episode(compile_class=None, goal_satisfied=False, bt_status=3,
-                           failure_code=failures.OBJECT_UNKNOWN, failure_primitive="GRASP")
-    assert f.cls == "unknown_object"
-    f = T.classify_episode(compile_class=None, goal_satisfied=False, bt_status=1, ticks=10, max_ticks=10)
-    assert f.cls == "tick_limit"
-    f = T.classify_episode(compile_class=None, goal_satisfied=False, bt_status=2, unmet_terms=["open(a)"])
-    assert (f.cls, f.terms) == ("goal_unmet", ("open(a)",))
+    """The one classifier (mjx_world.evaluate.classify) on hand-built verdict rows: front end first, then the
+    goal, a failed primitive, an exhausted bound (naming it), else goal_unmet."""
+    from types import SimpleNamespace as NS
+    from bt_compile import interpreter, status as st
+    from mjx_world import evaluate as V, failures
+    task = NS(goal_terms=("open(a)", "open(b)"))
+    ran = NS(runnable=True, compiled=NS(program=object(), failure_class=None, diagnostics=()))
+    broken = NS(runnable=False, compiled=NS(program=None, failure_class="malformed_xml", diagnostics=()))
+
+    def row(**kw):
+        base = dict(status=st.SUCCESS, goal_satisfied=False, goal_terms=np.array([True, False]), ticks=3,
+                    fail_code=failures.NONE, fail_primitive=-1, error=0, bound=V.BOUND_NONE)
+        return {**base, **kw}
+
+    goal0 = (True, np.array([True, True]))
+    assert V.classify(broken, task, {}, (False, np.array([False, False])))["failure"]["klass"] == "malformed_xml"
+    assert V.classify(broken, task, {}, goal0)["failure"]["klass"] == "none"     # nothing ran, the goal holds
+    assert V.classify(ran, task, row(status=st.FAILURE, goal_satisfied=True), goal0)["failure"]["klass"] == "none"
+    f = V.classify(ran, task, row(status=st.FAILURE, fail_code=failures.HAND_FULL, fail_primitive=0), goal0)["failure"]
+    assert (f["klass"], f["detail"]) == ("precondition", "hand_full")
+    f = V.classify(ran, task, row(status=st.FAILURE, fail_code=failures.OBJECT_UNKNOWN, fail_primitive=0), goal0)
+    assert f["failure"]["klass"] == "unknown_object"
+    f = V.classify(ran, task, row(status=st.RUNNING, ticks=10, bound=V.BOUND_TICKS), goal0)["failure"]
+    assert (f["klass"], f["detail"]) == ("tick_limit", "root RUNNING after 10 ticks")
+    f = V.classify(ran, task, row(status=st.RUNNING, ticks=1, bound=V.BOUND_WAKE,
+                                  error=interpreter.ERR_WAKE_LIMIT), goal0)["failure"]
+    assert f["klass"] == "tick_limit" and f["detail"].startswith("wake-ups")
+    f = V.classify(ran, task, row(status=st.ERROR, bound=V.BOUND_EVENTS, error=interpreter.ERR_EVENT_LIMIT),
+                   goal0)["failure"]
+    assert f["klass"] == "tick_limit" and f["detail"].startswith("events within one tick")
+    f = V.classify(ran, task, row(status=st.ERROR, error=interpreter.ERR_PARALLEL_THRESHOLD), goal0)["failure"]
+    assert f["klass"] == "unsupported_node"
+    f = V.classify(ran, task, row(), goal0)["failure"]
+    assert (f["klass"], f["detail"]) == ("goal_unmet", "unsatisfied: open(b)")
     assert T.bt_valid("unknown_object") and not T.bt_valid("not_btcpp") and T.bt_valid(None)
     with pytest.raises(ValueError):
         T.Failure("made_up")

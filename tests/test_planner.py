@@ -1,5 +1,5 @@
 """bench.planner: plans are valid thesis-executor XML, name objects resolvably, and solve tasks when executed
-through the real pipeline (bt_compile -> mjx_world.episodes.run_episodes)."""
+through the real pipeline (bt_compile -> mjx_world.evaluate.evaluate)."""
 from __future__ import annotations
 
 import jax
@@ -29,12 +29,13 @@ def _tags(xml: str) -> list[str]:
 def _run_canonical(task, xmls, profile="omnigibson"):
     """Execute XML plans through the real pipeline on the canonical instance: (goal bool[S], status int[S])."""
     from bt_compile.program import pad, stack
-    from mjx_world.episodes import canonical_instances, compile_sample, run_episodes
+    from mjx_world.episodes import canonical_instances, compile_sample
+    from mjx_world.evaluate import evaluate
     compiled = [compile_sample(x, task, profile=profile, is_xml=True).compiled for x in xmls]
     assert all(c.program is not None for c in compiled), [c.failure_class for c in compiled]
     size = max([c.program.size for c in compiled] + [PROGRAM_SIZE])  # one size: one compiled runner for all
-    res = run_episodes(stack([pad(c.program, size) for c in compiled]), canonical_instances(task, 1), jax.random.PRNGKey(0),
-                       task=task, profile=profile)
+    res = evaluate(stack([pad(c.program, size) for c in compiled]), task, canonical_instances(task, 1),
+                   jax.random.PRNGKey(0), profile=profile)
     return np.asarray(res.goal_satisfied)[:, 0], np.asarray(res.status)[:, 0]
 
 
@@ -214,7 +215,7 @@ _BUDGET = 120  # expanded states; every solvable Table 9 task needs at most 20
 @pytest.fixture(scope="module")
 def thesis_plans():
     """Each Table 9 task planned once on its canonical instance (omnigibson), and all plans executed through
-    the real pipeline (compile -> run_episodes), every task on one shared compiled runner."""
+    the real pipeline (compile -> evaluate), every task on one shared compiled runner."""
     out = {}
     for activity in THESIS15_ACTIVITIES:
         task = load_task(activity)

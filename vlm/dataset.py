@@ -7,7 +7,7 @@ Where the thesis asked GPT-5-mini for linear trees and accepted them on a schema
 *executed*: for each activity and each of N instances (instance 0 = the canonical one, the others drawn by
 ``mjx_world.generator.sample_instances``) the symbolic planner (``bench.planner``) plans from that instance,
 and the base tree plus its augmentations are compiled with bt_compile (BT.CPP v4 dialect, lenient lexicon)
-and run by ``mjx_world.episodes.run_episodes`` on that very instance; a record is written only if the tree
+and run by ``mjx_world.evaluate.evaluate`` on that very instance; a record is written only if the tree
 returns SUCCESS and the BDDL goal holds.
 
 Records (one JSON line each, ``train.jsonl`` / ``val.jsonl`` / ``test.jsonl``, split *by activity* so no
@@ -543,7 +543,7 @@ def verify(task, xmls: Sequence[str], state, *, profile: str, bucket: int = 64):
     import jax
     import numpy as np
     from bt_compile import program as program_mod, status as S
-    from mjx_world.episodes import run_episodes
+    from mjx_world.evaluate import evaluate
     compiled = [compile_label(x, task, profile) for x in xmls]
     ok = np.array([c.program is not None for c in compiled])
     if not ok.any():
@@ -553,7 +553,7 @@ def verify(task, xmls: Sequence[str], state, *, profile: str, bucket: int = 64):
     stacked = program_mod.stack([program_mod.pad(c.program if c.program is not None else progs[0], size)
                                  for c in compiled])
     one = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], state)
-    res = run_episodes(stacked, one, jax.random.PRNGKey(0), task=task, profile=profile)
+    res = evaluate(stacked, task, one, jax.random.PRNGKey(0), profile=profile)
     good = (np.asarray(res.status)[:, 0] == S.SUCCESS) & np.asarray(res.goal_satisfied)[:, 0]
     return ok & good
 

@@ -1,0 +1,384 @@
+"""The run stage: compiled programs x world instances -> one :class:`Verdict` per (sample, instance).
+
+``evaluate(programs[S], task, instances, key, profile=..., noise=...) -> Verdict`` (arrays [S, M], NumPy) is the
+only place btbatch runs episodes; replay, sweep, calibration, throughput and the planner's checks call it (or
+:func:`evaluate_samples`, which adds the front end's verdict for samples that never run), and :func:`classify`
+is the one classifier that turns a verdict into a failure class.
+
+Data flow (docs/engine.md):
+
+* ``instances``: a :class:`Draw` (a count M and a key: instance 0 is the canonical state, 1..M-1 come from the
+  jitted generator, ``mjx_world.generator.sample_instances``, on the device) or a stacked ``WorldState`` [M].
+* The S x M (sample, instance) pairs are rows r = i * M + j with the key ``fold_in(key, r)``. One jitted
+  function per (program bucket, capacity bucket, chunk) takes the programs [S] and instances [M] as device
+  arrays and gathers each row's program and instance by row index on the device; the task and profile tables
+  are traced arguments, so every task and profile shares the executable (``TRACE_COUNT["batched"]``).
+* The rows of a chunk are sharded over a ``jax.sharding.Mesh`` of the devices (``shard_map``, axis ``rows``);
+  each device runs its own rows with its own loops. Rows are padded to a multiple of chunk x devices
+  (padding rows repeat the last episode and are dropped).
+* The goal is evaluated on the device on the final states (``goal.compile_goal``, jitted once per task and
+  chunk shape); only the verdict arrays are copied to the host. Final states only with ``final=True``.
+* Chunk size: the rows per device, rounded up to a power of two, capped by the device's memory
+  (:func:`chunk_rows`) and, on CPU, by :data:`CPU_LANES`.
+
+Bounds (``bt_compile.interpreter``): ``max_ticks`` outer ticks, 16 x program size events within one
+micro-tick, ``MAX_WAKE`` wake-ups within one tick. An episode that exhausts one ends there; ``Verdict.bound``
+names it (:data:`BOUND_NAMES`) and :func:`classify` gives it the class ``tick_limit``.
+"""
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec as P
+
+from bt_compile import interpreter, program as program_mod
+from bt_compile import status as S
+from bt_compile.pytree import pytree_dataclass
+from mjx_world import failures as F
+from mjx_world.episodes import WorldContext, stack_samples
+from mjx_world.generator import sample_instances
+from mjx_world.goal import compile_goal
+from mjx_world.leaf import init_leaf_state, make_world_leaf
+from mjx_world.primitives import NO_NOISE, PRIMITIVES, NoiseConfig, compile_tables, statics_from_task
+from mjx_world.state import WorldState
+
+DEFAULT_MAX_TICKS = 1000   # the thesis executor's --max-ticks default
+MAX_WAKE = 64              # tick_once: extra micro-ticks within one tick (interpreter.run's default max_wake)
+CAPACITY_BUCKETS = (32, 64, 128, 256)
+
+#: Verdict.bound values: which static bound an episode exhausted.
+BOUND_NONE, BOUND_TICKS, BOUND_EVENTS, BOUND_WAKE = 0, 1, 2, 3
+BOUND_NAMES = ("", "ticks", "events within one tick", "wake-ups")
+
+#: Samples per batched call of a replay (bench.replay, the calibration) and the smallest program bucket: every
+#: call has the same shapes, so one compiled runner serves every task.
+GROUP = 16
+MIN_BUCKET = 32
+
+#: Lanes per device call on CPU: wider vmaps gain nothing there (every lane waits for the slowest at each world
+#: step) and were measured slower (the former constant chunk of 256 rows).
+CPU_LANES = 256
+
+#: Number of times the batched runner has been traced (tests prove that compiles are shared).
+TRACE_COUNT = {"batched": 0}
+
+
+@pytree_dataclass
+class Verdict:
+    """The outcome of every (sample, instance): arrays [S, M] (T = goal terms)."""
+
+    status: Any            # int32  root status (RUNNING: a bound was exhausted, ERROR: broken contract)
+    goal_satisfied: Any    # bool   the BDDL goal on the final state
+    goal_terms: Any        # bool[..., T]
+    ticks: Any             # int32  outer ticks (tick_once calls)
+    n_actions: Any         # int32  primitive executions
+    first_fail_node: Any   # int32  the first failing primitive's node (-1 none)
+    first_fail_primitive: Any
+    first_fail_code: Any   # int32  failures.NONE if none failed
+    fail_node: Any         # int32  the last failing primitive (the one that failed the tree)
+    fail_primitive: Any
+    fail_code: Any
+    error: Any             # int32  interpreter ERR_* code
+    bound: Any             # int32  BOUND_* (BOUND_NONE: no bound exhausted)
+
+
+@dataclass(frozen=True)
+class Draw:
+    """An instance spec: ``count`` instances drawn from ``key`` (instance 0 canonical, the rest from the
+    generator, ``generator.sample_instances``)."""
+
+    count: int
+    key: Any
+
+
+def capacity_bucket(n: int) -> int:
+    """The object capacity a world of ``n`` slots is padded to (one compiled runner per bucket)."""
+    return next(b for b in CAPACITY_BUCKETS if n <= b)
+
+
+def pow2(n: int, lo: int = 1) -> int:
+    b = lo
+    while b < n:
+        b *= 2
+    return b
+
+
+def pad_state(state: WorldState, capacity: int) -> WorldState:
+    """Pad a (possibly batched) state with absent slots up to ``capacity`` objects (NumPy or JAX arrays)."""
+    extra = capacity - state.capacity
+    if extra == 0:
+        return state
+    lead = state.present.ndim - 1
+
+    def pad(x, axes, fill):
+        widths = [(0, 0)] * x.ndim
+        for ax in axes:
+            widths[lead + ax] = (0, extra)
+        xp = np if isinstance(x, np.ndarray) else jnp        # host arrays stay on the host (no XLA op)
+        return xp.pad(x, widths, constant_values=fill)
+
+    return state.replace(present=pad(state.present, [0], False), binary=pad(state.binary, [1, 2], False),
+                         unary=pad(state.unary, [1], False), room=pad(state.room, [0], -1),
+                         pose=pad(state.pose, [0], 0.0))
+
+
+def unpad_state(state: WorldState, capacity: int) -> WorldState:
+    """Inverse of :func:`pad_state` (any leading batch axes)."""
+    return state.replace(present=state.present[..., :capacity], binary=state.binary[..., :capacity, :capacity],
+                         unary=state.unary[..., :capacity], room=state.room[..., :capacity],
+                         pose=state.pose[..., :capacity, :])
+
+
+def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE, capacity: int | None = None):
+    """The task and profile tables the world leaf needs, as arrays (traced arguments of the runner)."""
+    st = statics_from_task(task)
+    if capacity is not None:
+        st = st.padded(capacity)
+    return WorldContext(st, compile_tables(profile), noise.table())
+
+
+# ------------------------------------------------------------------------------------------------ devices
+def local_devices(n: int | None = None) -> tuple:
+    """The first ``n`` local devices (all by default)."""
+    devs = jax.local_devices()
+    if n is None or n <= 0:
+        return tuple(devs)
+    if n > len(devs):
+        raise ValueError(f"--devices {n}: only {len(devs)} local device(s)")
+    return tuple(devs[:n])
+
+
+def initialize_distributed() -> bool:
+    """``jax.distributed.initialize()`` when the environment names a coordinator (``JAX_COORDINATOR_ADDRESS``,
+    ``JAX_NUM_PROCESSES``, ``JAX_PROCESS_ID``; see docs/engine.md); returns whether it did. Each process then
+    evaluates its own share of the rows on its local devices."""
+    if not os.environ.get("JAX_COORDINATOR_ADDRESS"):
+        return False
+    jax.distributed.initialize(coordinator_address=os.environ["JAX_COORDINATOR_ADDRESS"],
+                               num_processes=int(os.environ["JAX_NUM_PROCESSES"]),
+                               process_id=int(os.environ["JAX_PROCESS_ID"]))
+    return True
+
+
+def _device_bytes(dev) -> int:
+    try:
+        stats = dev.memory_stats() or {}
+    except Exception:   # backends without memory stats
+        stats = {}
+    if stats.get("bytes_limit"):
+        return int(stats["bytes_limit"]) - int(stats.get("bytes_in_use", 0))
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")) // max(1, len(jax.local_devices()))
+    except (ValueError, OSError):
+        return 1 << 30
+
+
+def row_bytes(program_size: int, capacity: int, world_bytes: int) -> int:
+    """A generous estimate of the device memory one row needs while it runs: its world (carried by the loop,
+    the world step's candidates and the masked selects: ~16 copies), its program and the interpreter's
+    N x N ancestor table."""
+    return 16 * world_bytes + 64 * program_size * 4 + 4 * program_size * program_size + 16 * capacity * 4
+
+
+def chunk_rows(n_rows: int, n_devices: int, per_row_bytes: int, dev=None) -> int:
+    """Rows per device per call: the rows per device rounded up to a power of two (at least 8), at most what a
+    quarter of the device's free memory holds, at most :data:`CPU_LANES` on CPU."""
+    dev = dev or jax.local_devices()[0]
+    want = pow2(-(-n_rows // max(1, n_devices)), 8)
+    cap = max(8, _device_bytes(dev) // 4 // max(1, per_row_bytes))
+    cap = 1 << (cap.bit_length() - 1)
+    if dev.platform == "cpu":
+        cap = min(cap, CPU_LANES)
+    return int(min(want, cap))
+
+
+# ------------------------------------------------------------------------------------------------ runner
+def _one(program, world, ctx, key, *, max_ticks, mode):
+    r = interpreter.run(program, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx), max_ticks=max_ticks,
+                        mode=mode, sync_leaves=True, max_wake=MAX_WAKE)
+    ls = r.leaf_state
+    bound = jnp.where(r.error == interpreter.ERR_WAKE_LIMIT, BOUND_WAKE,
+                      jnp.where(r.error == interpreter.ERR_EVENT_LIMIT, BOUND_EVENTS,
+                                jnp.where(r.status == S.RUNNING, BOUND_TICKS, BOUND_NONE)))
+    out = dict(status=r.status, ticks=r.ticks, n_actions=ls.n_actions, first_fail_node=ls.first_fail_node,
+               first_fail_primitive=ls.first_fail_prim, first_fail_code=ls.first_fail_code,
+               fail_node=ls.last_fail_node, fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code,
+               error=r.error, bound=bound.astype(jnp.int32))
+    return out, ls.world
+
+
+@functools.lru_cache(maxsize=None)
+def _runner(max_ticks: int, mode: str, devices: tuple):
+    """The jitted ``fn(programs[S], worlds[M], ctx, key, rows[D * B], s, m) -> (fields, finals)``: every row's
+    program (row // m) and world (row % m) gathered on the device, rows sharded over ``devices``."""
+
+    def local(programs, worlds, ctx, key, rows, s, m):
+        TRACE_COUNT["batched"] += 1
+        n = s * m
+        ps = jax.tree_util.tree_map(lambda x: x[jnp.minimum(rows // m, s - 1)], programs)
+        ws = jax.tree_util.tree_map(lambda x: x[jnp.where(rows < n, rows % m, m - 1)], worlds)
+        keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
+        return jax.vmap(lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode))(ps, ws, keys)
+
+    mesh = Mesh(np.asarray(devices), ("rows",))
+    fn = jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), P(), P(), P("rows"), P(), P()),
+                       out_specs=P("rows"), check_vma=False)
+    # On CPU, LLVM's expensive passes cost ~15 % of the runner's compile and nothing measurable at run time.
+    opts = {"xla_llvm_disable_expensive_passes": True} if devices[0].platform == "cpu" else None
+    return jax.jit(fn, compiler_options=opts), mesh
+
+
+@functools.lru_cache(maxsize=64)
+def _goal(task, capacity: int):
+    """The task's goal (``goal.compile_goal``) on a batch of padded final states, jitted (once per task and
+    batch shape): ``(satisfied bool[B], terms bool[B, T])``."""
+    g = compile_goal(task)
+    cap = task.capacity
+    return jax.jit(jax.vmap(lambda w: g(unpad_state(w, cap))))
+
+
+def draw_instances(task, spec) -> WorldState:
+    """The instances of ``spec`` (:class:`Draw` or a stacked ``WorldState``), as device arrays."""
+    if isinstance(spec, Draw):
+        return sample_instances(task, spec.key, int(spec.count))
+    return jax.tree_util.tree_map(jnp.asarray, spec)
+
+
+def _pad_programs(programs, size: int, s_pad: int):
+    s = int(programs.kind.shape[0])
+    if size > programs.kind.shape[-1]:
+        programs = program_mod.stack([program_mod.pad(jax.tree_util.tree_map(lambda x: x[i], programs), size)
+                                      for i in range(s)])
+    if s_pad > s:
+        programs = jax.tree_util.tree_map(
+            lambda x: np.concatenate([np.asarray(x), np.repeat(np.asarray(x)[-1:], s_pad - s, 0)]), programs)
+    return programs
+
+
+def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile: str = "omnigibson",
+             noise: NoiseConfig = NO_NOISE, max_ticks: int = DEFAULT_MAX_TICKS, mode: str = "tick_once",
+             program_bucket: int | None = None, capacity: int | None = None, devices: int | tuple | None = None,
+             chunk: int | None = None, final: bool = False):
+    """Run stacked ``programs`` [S] on every instance of ``instances`` (a :class:`Draw` or a stacked
+    ``WorldState`` [M]): a :class:`Verdict` of NumPy arrays [S, M]; with ``final=True`` also the final world
+    states [S, M] (task capacity). Worlds are padded to a capacity bucket (at least ``capacity``), programs to
+    at least ``program_bucket`` nodes and S to a power of two, so a sweep that passes its largest buckets
+    shares one executable over all its tasks. ``devices``: a count of local devices (default all) or a tuple
+    of devices. ``chunk``: rows per device per call (default :func:`chunk_rows`)."""
+    devs = devices if isinstance(devices, tuple) else local_devices(devices)
+    worlds = draw_instances(task, instances)
+    s = int(programs.kind.shape[0])
+    m = int(worlds.present.shape[0])
+    cap = capacity_bucket(max(task.capacity, capacity or 0))
+    size = max(int(programs.kind.shape[-1]), program_bucket or 0)
+    progs = _pad_programs(programs, size, pow2(s, 8))
+    worlds = pad_state(worlds, cap)
+    m_pad = pow2(m)
+    if m_pad > m:
+        worlds = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], m_pad - m, 0)]), worlds)
+    ctx = make_context(task, profile, noise, cap)
+    n = s * m
+    d = len(devs)
+    world_bytes = sum(int(np.prod(x.shape[1:])) * x.dtype.itemsize for x in jax.tree_util.tree_leaves(worlds))
+    b = int(chunk or chunk_rows(n, d, row_bytes(size, cap, world_bytes), devs[0]))
+    step = b * d
+    n_pad = -(-n // step) * step
+    fn, mesh = _runner(int(max_ticks), mode, devs)
+    repl = jax.sharding.NamedSharding(mesh, P())
+    progs, worlds, ctx = jax.device_put((progs, worlds, ctx), repl)
+    key = jnp.asarray(key)
+    goal = _goal(task, cap)
+    si, mi = jnp.asarray(s, jnp.int32), jnp.asarray(m, jnp.int32)
+    parts, finals = [], []
+    for lo in range(0, n_pad, step):
+        rows = jax.device_put(np.arange(lo, lo + step, dtype=np.int32), jax.sharding.NamedSharding(mesh, P("rows")))
+        out, fin = fn(progs, worlds, ctx, key, rows, si, mi)
+        out["goal_satisfied"], out["goal_terms"] = goal(fin)
+        parts.append(out)
+        if final:
+            finals.append(unpad_state(fin, task.capacity))
+    parts = jax.device_get(parts)
+    shape = lambda x: np.concatenate(x)[:n].reshape((s, m) + x[0].shape[1:])
+    v = Verdict(**jax.tree_util.tree_map(lambda *xs: shape(xs), *parts))
+    if not final:
+        return v
+    return v, jax.tree_util.tree_map(lambda *xs: shape(xs), *jax.device_get(finals))
+
+
+def initial_goal(task, instances) -> tuple[np.ndarray, np.ndarray]:
+    """(satisfied bool[M], terms bool[M, T]) of the untouched instances (the verdict of trees never run)."""
+    worlds = pad_state(draw_instances(task, instances), capacity_bucket(task.capacity))
+    return tuple(np.asarray(x) for x in _goal(task, capacity_bucket(task.capacity))(worlds))
+
+
+# ------------------------------------------------------------------------------------------------ verdicts
+def _detail_goal(task, terms) -> str:
+    unmet = [t for t, ok in zip(task.goal_terms, terms) if not ok]
+    return "unsatisfied: " + "; ".join(unmet) if unmet else ""
+
+
+def row(v: Verdict, i: int, j: int) -> dict:
+    """The (sample ``i``, instance ``j``) entries of a host :class:`Verdict` (NumPy scalars)."""
+    return {k: x[i, j] for k, x in v.__dict__.items()}
+
+
+def classify(sample, task, r: Mapping[str, Any], goal0: tuple[bool, np.ndarray]) -> dict:
+    """The one classifier: the verdict dict of one (sample, instance) (architecture.md's replay contract).
+    ``sample`` is an ``episodes.Sample`` (its front-end verdict when it never runs), ``r`` that episode's
+    :class:`Verdict` entries (:func:`row`), ``goal0`` the goal of the untouched instance."""
+    if not sample.runnable:
+        sat, terms = bool(goal0[0]), np.asarray(goal0[1])
+        diag = next((d.message for d in sample.compiled.diagnostics if d.severity == "error"), "")
+        return dict(success=sat, bt_status="IDLE", bt_success=False, goal_satisfied=sat, ticks=0,
+                    terms=[bool(x) for x in terms],
+                    failure=dict(klass="none" if sat else (sample.compiled.failure_class or "malformed_xml"),
+                                 primitive=None, detail=diag[:300]))
+    sat = bool(r["goal_satisfied"])
+    terms = np.asarray(r["goal_terms"])
+    status = int(r["status"])
+    code, prim = int(r["fail_code"]), int(r["fail_primitive"])
+    prim_name = PRIMITIVES[prim] if 0 <= prim < len(PRIMITIVES) else (None if prim < -1 else "UNKNOWN")
+    bound = int(r["bound"])
+    if sat:
+        fail = dict(klass="none", primitive=None, detail="")
+    elif bound == BOUND_WAKE:
+        fail = dict(klass="tick_limit", primitive=None,
+                    detail=f"wake-ups: root still RUNNING and woken after {MAX_WAKE} wake-ups in tick {int(r['ticks'])}")
+    elif bound == BOUND_EVENTS:
+        fail = dict(klass="tick_limit", primitive=None,
+                    detail=f"events within one tick: more than 16 x program size in tick {int(r['ticks'])}")
+    elif bound == BOUND_TICKS:
+        fail = dict(klass="tick_limit", primitive=None, detail=f"root RUNNING after {int(r['ticks'])} ticks")
+    elif status == S.ERROR:
+        err = interpreter.ERROR_NAMES[int(r["error"])] if int(r["error"]) < len(interpreter.ERROR_NAMES) else "?"
+        fail = dict(klass="bad_parameters" if err == "missing_param" else "unsupported_node", primitive=None,
+                    detail=f"interpreter error: {err}")
+    elif status == S.FAILURE and code != F.NONE:
+        fail = dict(klass=F.failure_class(code), primitive=prim_name, detail=F.name(code))
+    else:
+        fail = dict(klass="goal_unmet", primitive=None, detail=_detail_goal(task, terms))
+    return dict(success=sat, bt_status=S.name(status), bt_success=status == S.SUCCESS, goal_satisfied=sat,
+                ticks=int(r["ticks"]), terms=[bool(x) for x in terms], failure=fail)
+
+
+def evaluate_samples(samples: Sequence, task, instances, key, *, profile: str = "omnigibson",
+                     max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, bucket: int | None = None,
+                     capacity: int | None = None, devices=None) -> tuple[Verdict, tuple[np.ndarray, np.ndarray]]:
+    """Compiled ``episodes.Sample`` s [S] on ``instances``: the :class:`Verdict` [S, M] (non-runnable samples
+    run a placeholder; :func:`classify` gives them their front-end verdict) and the untouched instances' goal."""
+    worlds = draw_instances(task, instances)
+    v = evaluate(stack_samples(samples, bucket), task, worlds, key, profile=profile, max_ticks=max_ticks, noise=noise,
+                 program_bucket=bucket, capacity=capacity, devices=devices)
+    return v, initial_goal(task, worlds)
+
+
+def verdict_dicts(samples: Sequence, task, v: Verdict, goal0) -> list[list[dict]]:
+    """:func:`classify` of every (sample, instance): [S][M] verdict dicts."""
+    return [[classify(smp, task, row(v, i, j), (goal0[0][j], goal0[1][j])) for j in range(v.status.shape[1])]
+            for i, smp in enumerate(samples)]
