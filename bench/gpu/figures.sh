@@ -25,4 +25,7 @@ if [ "$part" = world ] || [ "$part" = all ]; then
 step throughput4k 100 python3 -m bench.throughput --json --instances 4096
 step throughput_scale 100 python3 -m bench.throughput --json --sweep-instances 4096,16384,65536 --no-baselines --repeats 3
 step btbench 60 python3 -m bt_compile.bench --instances 4096
+# the evaluator at scale (docs/engine.md): 65,536 and 262,144 instances x 8 samples, each in one call
+step engine65k 150 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
+step engine262k 240 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
 fi
