@@ -29,7 +29,6 @@ one sample or task is recorded as the class ``error`` with its message.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import math
 import os
@@ -478,22 +477,13 @@ class Simulator:
         return self._compiled[key]
 
     def instances(self, task, m: int, key):
-        """``mjx_world.generator.sample_instances(task, key, m)``, compiled without XLA's optimizations.
-
-        The generator is a per-task closure, so each task costs one XLA compile; it runs once for M
-        instances, so an unoptimized executable is as fast to run and ~1/3 cheaper to build (the sweep's
-        per-task cost on CPU). Same keys, same instances: instance 0 canonical, 1..M-1 from the generator.
-        """
-        import jax
-        import jax.numpy as jnp
-        from mjx_world.generator import canonical_state
+        """The task's M instances: the evaluator's ``Draw(m, key)`` (``generator.sample_instances``: instance 0
+        canonical, 1..M-1 from the generator, compiled without XLA's optimizations), or the same states drawn
+        for every task at once by :meth:`prepare`."""
+        from mjx_world import evaluate
         if (task.activity, m) in self._drawn:
             return self._drawn[(task.activity, m)]
-        canon = canonical_state(task)
-        if m == 1:
-            return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], canon)
-        rest = _instance_fn(task)(jax.random.split(key, m - 1))
-        return jax.tree_util.tree_map(lambda c, r: jnp.concatenate([jnp.asarray(c)[None], r]), canon, rest)
+        return evaluate.draw_instances(task, evaluate.Draw(m, key))
 
     def _noise(self):
         from mjx_world.primitives import NO_NOISE, NoiseConfig
@@ -560,14 +550,6 @@ class Simulator:
             j += 1
         self.timings["verdict_s"] += time.perf_counter() - t0
         return rows
-
-
-@functools.lru_cache(maxsize=64)
-def _instance_fn(task):
-    """The task's generator, vmapped and jitted once per process (``keys[M-1] -> WorldState[M-1]``)."""
-    import jax
-    from mjx_world.generator import make_generator
-    return jax.jit(jax.vmap(make_generator(task, randomize=True)), compiler_options=_fast_compile())
 
 
 def _fast_compile() -> dict | None:

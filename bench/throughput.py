@@ -66,10 +66,6 @@ def compile_trees(xmls, task, profile: str):
     return programs, time.perf_counter() - t0
 
 
-def _block(tree):
-    return jax.tree_util.tree_map(lambda x: x.block_until_ready() if hasattr(x, "block_until_ready") else x, tree)
-
-
 def time_jax(programs, instances, task, *, profile: str, max_ticks: int, repeats: int, seed: int,
              devices: int | None = None) -> dict:
     """Run the batch once (compile), then ``repeats`` timed runs; returns figures and the last result."""
