@@ -398,6 +398,7 @@ class Simulator:
         self._drawn: dict[tuple[str, int], object] = {}   # (activity, M) -> instances drawn by prepare
         self.program_bucket: int | None = None   # common buckets of the sweep (prepare)
         self.capacity: int | None = None
+        self.sample_bucket: int | None = None
 
     def prepare(self, groups: Sequence[tuple[TaskRef, Sequence[Sample]]], instances: int | None = None) -> None:
         """Load every task and compile every sample up front, then fix the sweep's common program bucket
@@ -424,6 +425,7 @@ class Simulator:
                     sizes.append(int(c.compiled.program.size))
         self.program_bucket = max(sizes, default=None)
         self.capacity = max(caps, default=None)
+        self.sample_bucket = evaluate.pow2(max((len(s) for _, s in groups), default=1), 8)
         if instances and instances > 1 and loaded:
             try:
                 self._draw_all(loaded, instances)
@@ -496,7 +498,8 @@ class Simulator:
         t0 = time.perf_counter()
         v = evaluate.evaluate(episodes.stack_samples(comps, self.program_bucket), task, inst, key,
                               profile=self.profile, max_ticks=self.max_ticks, noise=noise,
-                              program_bucket=self.program_bucket, capacity=self.capacity, devices=self.devices)
+                              program_bucket=self.program_bucket, capacity=self.capacity,
+                              sample_bucket=self.sample_bucket, devices=self.devices)
         self.timings["episodes_s"] += time.perf_counter() - t0
         return v
 

@@ -18,7 +18,7 @@ Data flow (docs/engine.md):
   (padding rows repeat the last episode and are dropped).
 * The goal is evaluated on the device on the final states (``goal.compile_goal``, jitted once per task and
   chunk shape); only the verdict arrays are copied to the host. Final states only with ``final=True``.
-* Chunk size: the rows per device, rounded up to a power of two, capped by the device's memory
+* Chunk size: the (padded) rows per device, rounded up to a power of two, capped by the device's memory
   (:func:`chunk_rows`) and, on CPU, by :data:`CPU_LANES`.
 
 Bounds (``bt_compile.interpreter``): ``max_ticks`` outer ticks, 16 x program size events within one
@@ -42,7 +42,7 @@ from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures as F
 from mjx_world.episodes import WorldContext, stack_samples
-from mjx_world.generator import sample_instances
+from mjx_world.generator import FAST_COMPILE, sample_instances
 from mjx_world.goal import compile_goal
 from mjx_world.leaf import init_leaf_state, make_world_leaf
 from mjx_world.primitives import NO_NOISE, PRIMITIVES, NoiseConfig, compile_tables, statics_from_task
@@ -240,7 +240,9 @@ def _goal(task, capacity: int):
     batch shape): ``(satisfied bool[B], terms bool[B, T])``."""
     g = compile_goal(task)
     cap = task.capacity
-    return jax.jit(jax.vmap(lambda w: g(unpad_state(w, cap))))
+    # it runs once per chunk on little data: on CPU an unoptimized executable is as fast and cheaper to build
+    opts = FAST_COMPILE if jax.default_backend() == "cpu" else None
+    return jax.jit(jax.vmap(lambda w: g(unpad_state(w, cap))), compiler_options=opts)
 
 
 def draw_instances(task, spec) -> WorldState:
@@ -263,13 +265,13 @@ def _pad_programs(programs, size: int, s_pad: int):
 
 def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile: str = "omnigibson",
              noise: NoiseConfig = NO_NOISE, max_ticks: int = DEFAULT_MAX_TICKS, mode: str = "tick_once",
-             program_bucket: int | None = None, capacity: int | None = None, devices: int | tuple | None = None,
-             chunk: int | None = None, final: bool = False):
+             program_bucket: int | None = None, capacity: int | None = None, sample_bucket: int | None = None,
+             devices: int | tuple | None = None, chunk: int | None = None, final: bool = False):
     """Run stacked ``programs`` [S] on every instance of ``instances`` (a :class:`Draw` or a stacked
     ``WorldState`` [M]): a :class:`Verdict` of NumPy arrays [S, M]; with ``final=True`` also the final world
     states [S, M] (task capacity). Worlds are padded to a capacity bucket (at least ``capacity``), programs to
-    at least ``program_bucket`` nodes and S to a power of two, so a sweep that passes its largest buckets
-    shares one executable over all its tasks. ``devices``: a count of local devices (default all) or a tuple
+    at least ``program_bucket`` nodes and S to a power of two (at least ``sample_bucket``), so a sweep that
+    passes its largest buckets shares one executable over all its tasks. ``devices``: a count of local devices (default all) or a tuple
     of devices. ``chunk``: rows per device per call (default :func:`chunk_rows`)."""
     devs = devices if isinstance(devices, tuple) else local_devices(devices)
     worlds = draw_instances(task, instances)
@@ -277,7 +279,8 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
     m = int(worlds.present.shape[0])
     cap = capacity_bucket(max(task.capacity, capacity or 0))
     size = max(int(programs.kind.shape[-1]), program_bucket or 0)
-    progs = _pad_programs(programs, size, pow2(s, 8))
+    s_pad = max(pow2(s, 8), sample_bucket or 0)
+    progs = _pad_programs(programs, size, s_pad)
     worlds = pad_state(worlds, cap)
     m_pad = pow2(m)
     if m_pad > m:
@@ -286,7 +289,8 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
     n = s * m
     d = len(devs)
     world_bytes = sum(int(np.prod(x.shape[1:])) * x.dtype.itemsize for x in jax.tree_util.tree_leaves(worlds))
-    b = int(chunk or chunk_rows(n, d, row_bytes(size, cap, world_bytes), devs[0]))
+    # from the padded batch, so that every call of one (S, M) bucket has the same chunk (and executable)
+    b = int(chunk or chunk_rows(s_pad * m_pad, d, row_bytes(size, cap, world_bytes), devs[0]))
     step = b * d
     n_pad = -(-n // step) * step
     fn, mesh = _runner(int(max_ticks), mode, devs)

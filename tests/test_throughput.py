@@ -94,8 +94,9 @@ def test_cli_prints_the_contract_json(capsys, planner_xmls, tmp_path):
     assert throughput.main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("episodes_per_s", "leaf_executions_per_s", "compile_s", "instances", "samples", "device",
-                "baselines", "ratios", "baseline_note"):
+                "devices", "baselines", "ratios", "baseline_note"):
         assert key in out, key
+    assert out["devices"] == len(jax.local_devices())
     assert (out["instances"], out["samples"], out["activity"]) == (1, 2, ACTIVITY)
     assert out["success_rate"] == 1.0                    # the planner's fallback tree solves the task
     assert out["episodes_per_s"] > 0 and out["leaf_executions_per_s"] > 0
