@@ -28,7 +28,7 @@ Every loop is bounded, and an exhausted bound ends the episode: ``max_ticks`` ou
 RUNNING), ``max_events`` events within one micro-tick (root ERROR, ``ERR_EVENT_LIMIT``) and, in ``tick_once``,
 ``max_wake`` extra micro-ticks within one outer tick (root RUNNING, ``ERR_WAKE_LIMIT``: BT.CPP's ``tickOnce``
 would keep looping, e.g. ``RetryUntilSuccessful num_attempts="-1"`` over a failing leaf, so the tick never
-returns). ``BOUND_ERRORS`` are the two codes; callers classify them with the tick limit.
+returns). Callers classify both codes with the tick limit (``mjx_world.evaluate.classify``).
 """
 from __future__ import annotations
 
@@ -61,8 +61,6 @@ ERR_PADDING = 9  # ticked a padding slot (corrupt program)
 ERR_WAKE_LIMIT = 10  # tick_once: the root still RUNNING and woken after max_wake extra micro-ticks (BT.CPP loops on)
 ERROR_NAMES = ("none", "sync_running", "leaf_idle", "child_idle", "parallel_threshold", "child_count",
                "skipped_condition", "missing_param", "event_limit", "padding", "wake_limit")
-#: Error codes that mean "a static bound of the loop was exhausted" (not a broken contract).
-BOUND_ERRORS = (ERR_EVENT_LIMIT, ERR_WAKE_LIMIT)
 
 DEFAULT_TICK_MS = 40
 MODES = ("exactly_once", "tick_once")
