@@ -50,9 +50,14 @@ PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "WIPE": (("covered", False),),
     "SOAK_UNDER": (("saturated", True),),
     "SOAK_INSIDE": (("saturated", True),),
-    "POUR": (("contains", True), ("filled", True), ("covered", True)),
+    "POUR": (("contains", True), ("filled", True), ("covered", True), ("contains", False), ("filled", False)),
     "FOLD": (("folded", True), ("unfolded", False)),
     "UNFOLD": (("unfolded", True), ("folded", False)),
+    "ATTACH": (("attached", True), ("touching", True)),
+    "HANG": (("attached", True), ("touching", True)),
+    "SCREW": (("attached", True), ("touching", True)),
+    "PUSH": (("open", False),),
+    "FLIP": (("contains", False), ("filled", False), ("ontop", False), ("inside", False)),
 }
 #: What the world's transitions change without a primitive of their own (mjx_world.thermal): heat sources and
 #: sinks act on whatever is placed on or in them.
@@ -199,7 +204,9 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
     init = _init_holdings(task)
     holds = pt.makes | pt.applies | init["contains"] | init["filled"] | init["insource"]   # holder x system
     fills = pt.makes | init["filled"]
-    holds |= _rule_holders(task, fillable & graspable)           # what transition rules make, where
+    rule_holds, rule_fills = _rule_holders(task, fillable & graspable, (fills | init["insource"]).any(axis=0))
+    holds |= rule_holds                                            # what transition rules make, where
+    fills = fills | rule_fills
     sources = pt.makes.any(axis=0)                                 # systems some running source produces
     pour = "POUR" in profiles.IMPLEMENTED[profile]
     carrier = pour and bool((graspable & fillable).any())          # fill something in the sink, pour it on
@@ -215,23 +222,54 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
                         out.append(f"nothing of the task pours {task.synsets[s]}")
                 elif not fillable[x]:
                     out.append(f"{task.synsets[x]} is not fillable")
-                elif not (via_pour or (sources[s] and (graspable[x] or carrier))):
+                elif not (via_pour or (sources[s] and (graspable[x] or carrier))
+                          or (rule_fills if atom.pred == "filled" else rule_holds)[x, s]):
                     out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
                                f"{task.synsets[x]} with {task.synsets[s]}")
     return out
 
 
-def _rule_holders(task, carriers) -> np.ndarray:
-    """bool[holder, system]: the systems the task's transition rules make, in their vessels (a blender's
-    smoothie) or, for a cut, in a container the object can be cut in (``carriers``)."""
-    from mjx_world import transitions as TR
-    ts = TR.tables_from_task(task)
+def empty_reasons(task, profile: str = "strict") -> list[str]:
+    """Why the task cannot empty what its goal says must stop containing / being filled with a system it
+    holds in the init (empty if it can): POUR (from the object in hand) and FLIP (turning it over) empty a
+    graspable holder (``strict``); a particle source or applier keeps making what it makes, so POUR never
+    empties it, FLIP does."""
+    from mjx_world import profiles
     o = task.capacity
-    out = np.zeros((o, o), bool)
+    graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
+    init = _init_holdings(task)
+    held = init["contains"] | init["filled"]
+    can = {"POUR", "FLIP"} & profiles.IMPLEMENTED[profile]
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if pol or atom.pred not in ("contains", "filled") or len(doms) != 2:
+            continue
+        for x in doms[0]:
+            if any(held[x, s] for s in doms[1]) and not (can and graspable[x]):
+                out.append(f"nothing of the task empties {task.synsets[x]}")
+    return out
+
+
+def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
+    """bool[holder, system] twice: the systems the task's transition rules make, in their vessels (a
+    blender's smoothie) or, for a cut, in a container the object can be cut in (``carriers``); and those that
+    fill their vessel, because an input system can fill it (``filling``: bool[system], what something of the
+    task is filled with or produces; water boiled in a full kettle)."""
+    from mjx_world import transitions as TR
+    o = task.capacity
+    out, fill = np.zeros((o, o), bool), np.zeros((o, o), bool)
+    try:
+        ts = TR.tables_from_task(task)
+    except ValueError:              # rules that do not fit: transition_reasons says so
+        return out, fill
     for r in np.flatnonzero(ts.kind != TR.KIND_NONE):
         where = carriers if ts.kind[r] == TR.KIND_CUT else ts.vessel[r]
-        out |= where[:, None] & ts.out_sys[r][None, :]
-    return out
+        made = where[:, None] & ts.out_sys[r][None, :]
+        out |= made
+        sys_in = (ts.inp[r] & (ts.inp_used[r] & ts.inp_sys[r])[:, None]).any(axis=0)
+        if ts.kind[r] != TR.KIND_CUT and (sys_in & filling).any():
+            fill |= made
+    return out, fill
 
 
 def transition_reasons(task) -> list[str]:
@@ -249,8 +287,18 @@ def transition_reasons(task) -> list[str]:
         if lit.positive and lit.pred == "future":
             future[lit.args[0]] = True
     slicer = np.asarray(task.abilities.get("slicer", np.zeros(o, bool)), bool) & ~np.asarray(task.is_fixed, bool)[:o]
-    usable = np.array([(k == TR.KIND_CUT and slicer.any()) or (k == TR.KIND_MIX and ts.mixing_tool.any())
-                       or k in (TR.KIND_MACHINE, TR.KIND_HEAT) for k in ts.kind])
+    can_fire = np.array([(k == TR.KIND_CUT and slicer.any()) or (k == TR.KIND_MIX and ts.mixing_tool.any())
+                         or k in (TR.KIND_MACHINE, TR.KIND_HEAT) for k in ts.kind])
+    # a recipe needs as many objects of each input as it counts (two raw eggs: a task with one cannot), each
+    # there from the start or made by a recipe that can run (cookie dough, then cookies): a fixpoint
+    avail = np.zeros(o, bool)
+    avail[: len(task.synsets)] = [bool(x) for x in task.synsets]
+    avail &= ~future
+    usable = np.zeros(len(ts.kind), bool)
+    for _ in range(TR.MAX_HIDDEN_DEPTH + 2):
+        usable = can_fire & np.array([all((ts.inp[r, g] & avail).sum() >= (1 if ts.inp_sys[r, g] else ts.count[r, g])
+                                          for g in np.flatnonzero(ts.inp_used[r])) for r in range(len(ts.kind))])
+        avail = avail | ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
     makes = ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
     used = (ts.inp.any(axis=1) & usable[:, None]).any(axis=0)
     out = []
@@ -337,7 +385,8 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         out = base + [f"no primitive makes {'' if pol else 'not '}{pred}" for pred, pol in sorted(needs)
                       if (pred, pol) not in can and (pol or pred in true_at_init)]
         if not out:
-            out += (particle_reasons(task, profile) + pour_reasons(task, profile) + thermal_reasons(task)
+            out += (particle_reasons(task, profile) + pour_reasons(task, profile) + empty_reasons(task, profile)
+                    + thermal_reasons(task)
                     + transition_reasons(task))
         return tuple(dict.fromkeys(out))
 

@@ -81,7 +81,7 @@ def _canonical_numpy(task):
     """Numpy arrays of the canonical state (see module docstring)."""
     o = task.capacity
     st = statics_from_task(task)
-    present = np.asarray(task.default_present, bool) | np.asarray(task.is_distractor, bool)
+    present = np.asarray(task.default_present, bool) | np.asarray(task.is_distractor, bool) | task.is_hidden
     binary = np.zeros((len(BINARY), o, o), bool)
     unary = np.zeros((len(UNARY), o), bool)
     room = np.full(o, -1, np.int32)

@@ -19,6 +19,7 @@ import numpy as np
 
 from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass, static_field
+from mjx_world import attach as AT
 from mjx_world import failures as F
 from mjx_world import knowledge
 from mjx_world import particles as P
@@ -86,6 +87,8 @@ class WorldStatics:
     cloth: np.ndarray              # bddl ``cloth``: has Folded / Unfolded states; overlays what it is put on
     drapeable: np.ndarray          # bddl ``drapeable``: drapes over what it is put on
     attachable: np.ndarray         # bddl ``attachable``: attaches to an attachable it is put on
+    hook: np.ndarray               # something to hang from by bddl's taxonomy (a hook, rod, rack; mjx_world.attach)
+    screwable: np.ndarray          # a part that screws on or in (a bulb, lid, lens; mjx_world.attach)
     receptacle: np.ndarray         # has an interior: bddl ``fillable``, or a container in bddl's taxonomy (a
                                    # box, a bag); strict places inside these only
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
@@ -157,6 +160,7 @@ def statics_from_task(task) -> WorldStatics:
 
     synsets = list(getattr(task, "synsets", ()))
     floor, container = np.zeros(o, bool), np.zeros(o, bool)
+    hook, screwable = AT.masks(synsets, o)
     for i, s in enumerate(synsets[:o]):
         floor[i] = bool(s) and s.split(".")[0] in GROUND_CATEGORIES
         container[i] = bool(s) and knowledge.is_a(s, CONTAINER_SYNSET)
@@ -166,7 +170,7 @@ def statics_from_task(task) -> WorldStatics:
         floor=floor, slicer=ability("slicer"), sliceable=ability("sliceable", "diceable"),
         particle_remover=ability("particleRemover"), particle_source=ability("particleSource"),
         fillable=ability("fillable"), cloth=ability("cloth"), drapeable=ability("drapeable"),
-        attachable=ability("attachable"), receptacle=ability("fillable") | container,
+        attachable=ability("attachable"), hook=hook, screwable=screwable, receptacle=ability("fillable") | container,
         particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
         transitions=TR.tables_from_task(task),
     )
@@ -322,8 +326,8 @@ def _slot_row(slot, i, o):
 # ---------------------------------------------------------------------------------------------- effects
 # Every effect of profiles.EFFECTS is one row of these parameters, so one traced computation serves all
 # primitives: optional navigation first, then one operation.
-OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK_UNDER, OP_SOAK_INSIDE, OP_POUR = range(9)
-REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER = range(4)
+OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK_UNDER, OP_SOAK_INSIDE, OP_POUR, OP_FLIP = range(10)
+REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER, REL_ATTACHED = range(5)
 
 #: effect -> (navigate first, navigation sets agent_near, op, relation, carry contents, unary slot, value)
 EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
@@ -352,6 +356,8 @@ EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
     "pour": (0, 0, OP_POUR, 0, 0, 0, 0),
     "fold": (0, 0, OP_UNARY, 0, 0, _FOLDED, 1),
     "unfold": (0, 0, OP_UNARY, 0, 0, _UNFOLDED, 1),
+    "attach_nav": (1, 1, OP_PLACE, REL_ATTACHED, 1, 0, 0),
+    "flip": (0, 0, OP_FLIP, 0, 0, 0, 0),
 }
 assert set(EFFECT_PARAMS) == set(profiles.EFFECTS)
 
@@ -385,6 +391,23 @@ def _navigate(state: WorldState, t, set_near):
     return s.replace(pose=jnp.where(h >= 0, pose, s.pose), room=room)
 
 
+def _support_template(state: WorldState, t):
+    """bool[NB, O]: ``t``'s support relations (to others), the rows its contents take over when they stay
+    behind (only the support slots 0 .. len(SUPPORT)-1 are used)."""
+    o = state.capacity
+    sup = jax.lax.dynamic_slice(state.binary, (0, jnp.clip(t, 0, o - 1), 0), (_NSUP, 1, o))[:, 0, :]
+    return jnp.pad(sup, ((0, _NB - _NSUP), (0, 0))) & ~_onehot(t, o)[None, :]
+
+
+def _flip(state: WorldState, t):
+    """Turn ``t`` over: its contents take over its support relations, its systems spill (contains / filled
+    cleared). The relation edit only."""
+    o = state.capacity
+    every = jnp.ones(o, bool)
+    return _edit(o, copy_rows=_contents(state, t), template=_support_template(state, t), unset_x=_at_index(t, o),
+                 unset_row=_slot_mask(_CONTAINS, every) | _slot_mask(_FILLED, every))
+
+
 def _grasp(state: WorldState, t, carry):
     """Take ``t`` into the hand. ``carry`` (traced bool): its contents come along; else they stay where they
     were and take over ``t``'s former support relations. -> (state without the relation change, edit)."""
@@ -392,10 +415,8 @@ def _grasp(state: WorldState, t, carry):
     contents = _contents(state, t)
     trow = _onehot(t, o)
     rows, cols = _support_clear(t, o)
-    # only the support slots (0 .. len(SUPPORT)-1) of the template are used
-    sup = jax.lax.dynamic_slice(state.binary, (0, jnp.clip(t, 0, o - 1), 0), (_NSUP, 1, o))[:, 0, :]
-    template = jnp.pad(sup, ((0, _NB - _NSUP), (0, 0))) & ~trow[None, :]
-    edit = _edit(o, copy_rows=contents & ~carry, template=template, clear_rows=rows, clear_cols=cols)
+    edit = _edit(o, copy_rows=contents & ~carry, template=_support_template(state, t), clear_rows=rows,
+                 clear_cols=cols)
     carried = contents & carry
     pose = _move(state, t, _hand_pos(state), carried)
     room = jnp.where(trow | carried, state.agent_room, state.room)
@@ -419,9 +440,9 @@ def _release(state: WorldState, st: WorldStatics):
     return _select_small(held, s, state), edit
 
 
-_REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER], np.int32)
-_REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0]], np.float32)
-_REL_FLAT = np.array([0, 0, 1, 1], bool)   # nextto/under: at floor level, and ontop the room's floor
+_REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER, _ATTACHED], np.int32)
+_REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0], [0, 0, 0]], np.float32)
+_REL_FLAT = np.array([0, 0, 1, 1, 0], bool)   # nextto/under: at floor level, and ontop the room's floor
 
 
 def _place(state: WorldState, st: WorldStatics, t, rel, carry):
@@ -439,7 +460,8 @@ def _place(state: WorldState, st: WorldStatics, t, rel, carry):
     on_floor = flat & (f >= 0) & (f != t)
     ontop = rel == REL_ONTOP
     # an object put on another touches it; cloth overlays it, a drapeable drapes over it, two attachables attach
-    contact = ((_slot_row(_TOUCHING, tx, o) & ontop) | (_slot_row(_TOUCHING, f, o) & on_floor))
+    contact = ((_slot_row(_TOUCHING, tx, o) & (ontop | (rel == REL_ATTACHED)))
+               | (_slot_row(_TOUCHING, f, o) & on_floor))
     set_row = (_slot_row(jnp.asarray(_REL_SLOT)[rel], tx, o) | (_slot_row(_ONTOP, f, o) & on_floor) | contact
                | (_slot_row(_OVERLAID, tx, o) & ontop & _take(st.cloth, h))
                | (_slot_row(_DRAPED, tx, o) & ontop & _take(st.drapeable, h))
@@ -477,13 +499,19 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=_slot_mask(_COVERED, rem)))
     soaked = (moved, _edit(o, set_x=_at_index(moved.held, o), set_row=_slot_mask(_SATURATED, rem)))
     into = _take(st.fillable, t)
+    hc, b = jnp.clip(moved.held, 0, o - 1), moved.binary
+    # what the held object poured out and does not make itself leaves it (a source / applier keeps producing)
+    emptied = cand & ~(jnp.asarray(st.particles.makes)[hc] | jnp.asarray(st.particles.applies)[hc] | b[_INSOURCE, hc])
     poured = (moved, _edit(o, set_x=_at_index(t, o), set_row=(_slot_mask(_CONTAINS, cand & into)
                                                               | _slot_mask(_FILLED, fills & into)
-                                                              | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t)))))
+                                                              | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t))),
+                           unset_x=_at_index(moved.held, o),
+                           unset_row=_slot_mask(_CONTAINS, emptied) | _slot_mask(_FILLED, emptied)))
+    flipped = (moved, _flip(moved, t))
     out_s, out_e = moved, none
     for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),
                                  (OP_UNARY, unaried), (OP_WIPE, wiped), (OP_SOAK_UNDER, soaked),
-                                 (OP_SOAK_INSIDE, soaked), (OP_POUR, poured)):
+                                 (OP_SOAK_INSIDE, soaked), (OP_POUR, poured), (OP_FLIP, flipped)):
         out_s, out_e = _select_small(op == code, res_s, out_s), _select(op == code, res_e, out_e)
     return out_s, out_e
 
@@ -579,6 +607,8 @@ def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE, psets=N
         "coverable": _take(st.particles.coverable, t), "has_particles": jnp.any(cand),
         "pour_target": _take(st.fillable, t) | _take(st.particles.coverable, t), "cloth": _take(st.cloth, t),
         "tool_supports": jnp.any(supported), "tool_ready": jnp.any(rem),
+        "attachable": _take(st.attachable, h) & _take(st.attachable, t),
+        "hang_support": _take(st.fixed, t) | _take(st.hook, t), "screwable": _take(st.screwable, h),
     }
     return jnp.stack([jnp.asarray(vals[n], bool) for n in CHECK_NAMES])
 

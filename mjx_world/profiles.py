@@ -9,7 +9,8 @@ Two profiles (docs/omnigibson-primitives.md):
 * ``strict`` enforces the physical preconditions the pipeline skipped: containers must be open to place in or
   grasp from, the agent must be near what it opens/toggles (GRASP and PLACE_* navigate by themselves, as
   upstream OmniGibson's do), contents move with their container, fixed objects cannot be grasped. It also
-  implements the PAL v1 primitives BEHAVIOR-1K goals need that the bridge left as ghosts: POUR, FOLD, UNFOLD.
+  implements the PAL v1 primitives the bridge left as ghosts: POUR, FOLD, UNFOLD, ATTACH, HANG, SCREW, PUSH,
+  FLIP.
 
 The table is data: both the JAX world (:mod:`mjx_world.primitives`) and the plain-Python reference world
 (:mod:`mjx_world.reference`) are driven by it, and :func:`profile_table_markdown` renders it for the README.
@@ -65,6 +66,13 @@ CHECKS: dict[str, tuple[int, str]] = {
     "pour_target": (F.TARGET_LACKS_ABILITY, "POUR: the target is fillable (it receives the systems) or can be "
                                             "covered (they cover it)"),
     "cloth": (F.TARGET_LACKS_ABILITY, "the target is cloth (bddl `cloth`: OmniGibson's Folded / Unfolded states)"),
+    "attachable": (F.TARGET_LACKS_ABILITY, "the held object and the target are both bddl `attachable` (the two sides "
+                                           "of OmniGibson's AttachedTo)"),
+    "hang_support": (F.TARGET_LACKS_ABILITY, "the target is something to hang from: a fixture (bddl fixed: furniture, "
+                                             "a wall nail, a wardrobe) or a hook, nail, rod, pole or rack "
+                                             "(mjx_world.attach)"),
+    "screwable": (F.TOOL_REQUIRED, "the held object is a part that screws on or in: a bulb, lid, cap, lens or "
+                                   "screw (mjx_world.attach)"),
     "tool_ready": (F.TOOL_NOT_READY, "...in its current state: toggled on / saturated with a cleaner as bddl "
                                      "requires, and not saturated with that system already"),
 }
@@ -98,10 +106,17 @@ EFFECTS: dict[str, str] = {
     "soak_inside": "saturated(held, s) for every system s in the container that the tool takes up now",
     "pour": "every system s the held object holds or applies: into a fillable target contains(target, s), and "
             "filled(target, s) if the held object is filled with s or a source of it; and covered(target, s) "
-            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); the held object keeps "
-            "its contents (the symbolic state has no quantities)",
+            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); the held object loses "
+            "nothing of what it makes (a source or applier of s keeps producing s); anything else it held is "
+            "poured out whole, so it no longer contains / is filled with s (OmniGibson: the particles leave it)",
     "fold": "folded(target), not unfolded(target)",
     "unfold": "unfolded(target), not folded(target)",
+    "attach_nav": "navigate to target; release; attached(held, target) and touching (both ways), no other support "
+                  "(it hangs, it is screwed in); previous support and contact relations cleared; contents come "
+                  "along (mjx_world.attach)",
+    "flip": "turns the target over: what lies on or in it falls where the target stands (takes over its support "
+            "relations, as when a container is lifted out from under it), and the systems it contains / is "
+            "filled with spill out (contains / filled cleared)",
 }
 
 
@@ -212,6 +227,16 @@ _STRICT["POUR"] = Semantics(_c(*_OBJ, "holding", "target_not_held", "has_particl
                                  "of the action; an openable target must be open")
 _STRICT["FOLD"] = Semantics(_c(*_OBJ, "hand_free", "cloth", "near"), "fold", note="both hands, the cloth lies somewhere")
 _STRICT["UNFOLD"] = Semantics(_c(*_OBJ, "hand_free", "cloth", "near"), "unfold")
+_ATTACH = (*_OBJ, "holding", "target_not_held", "attachable")
+_STRICT["ATTACH"] = Semantics(_c(*_ATTACH, "not_in_closed"), "attach_nav", note="joins two bddl attachables")
+_STRICT["HANG"] = Semantics(_c(*_ATTACH, "hang_support", "not_in_closed"), "attach_nav",
+                            note="onto a fixture, hook, nail, rod, pole or rack")
+_STRICT["SCREW"] = Semantics(_c(*_ATTACH, "screwable", "not_in_closed"), "attach_nav",
+                             note="a bulb, lid, cap, lens or screw into / onto the target")
+_STRICT["PUSH"] = Semantics(_c(*_OBJ, "hand_free", "openable", "near"), "close",
+                            note="pushes a door, drawer or lid shut (the only pushed state bddl has)")
+_STRICT["FLIP"] = Semantics(_c(*_OBJ, "hand_free", "graspable", "not_in_closed", "near"), "flip",
+                            note="turns a movable object over: it is emptied, what lay on it falls off")
 #: primitives a profile implements (not a ghost, not unknown)
 IMPLEMENTED: dict[str, frozenset[str]] = {}
 

@@ -58,6 +58,7 @@ _PLACEMENT = {
     "inside": (_INSIDE, (0.0, 0.0, 0.0), False),
     "nextto": (_NEXTTO, (NEXTTO_DX, 0.0, 0.0), True),
     "under": (_UNDER, (0.0, 0.0, 0.0), True),
+    "attached": (_ATTACHED, (0.0, 0.0, 0.0), False),
 }
 #: effect name (profiles.EFFECTS) -> (navigate first, navigation records agent_near, operation, operand)
 _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
@@ -86,6 +87,8 @@ _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
     "pour": (False, False, "pour", None),
     "fold": (False, False, "unary", (_FOLDED, True)),
     "unfold": (False, False, "unary", (_UNFOLDED, True)),
+    "attach_nav": (True, True, "place", ("attached", True)),
+    "flip": (False, False, "flip", None),
 }
 #: a unary effect on one of these slots sets the other to the opposite value
 _OPPOSITE = {_OPEN: _CLOSED, _FOLDED: _UNFOLDED, _UNFOLDED: _FOLDED}
@@ -119,6 +122,7 @@ class ReferenceWorld:
         self._fillable, self._cloth = np.asarray(st.fillable, bool), np.asarray(st.cloth, bool)
         self._drapeable, self._attachable = np.asarray(st.drapeable, bool), np.asarray(st.attachable, bool)
         self._receptacle = np.asarray(st.receptacle, bool)
+        self._hook, self._screwable = np.asarray(st.hook, bool), np.asarray(st.screwable, bool)
         self._th = jax.tree_util.tree_map(np.asarray, st.thermal)      # numpy tables, read element-wise
         self._pt = jax.tree_util.tree_map(np.asarray, st.particles)
         self._tr = jax.tree_util.tree_map(np.asarray, st.transitions)
@@ -301,11 +305,14 @@ class ReferenceWorld:
         tr = self._tr
         support = [(p, self.binary[p, v].copy()) for p in _SUPPORT]    # where the cut object was
         inside_of, ontop_of = self.binary[_INSIDE, v].copy(), self.binary[_ONTOP, v].copy()
+        filled = False
         if is_cut:
             consumed = [v]
         else:
             consumed = [x for g in groups if not tr.inp_sys[r, g]
                         for x in np.flatnonzero(members(g) & self.binary[_INSIDE, :, v])]
+            filled = any(self.binary[_FILLED, v, s] for g in groups if tr.inp_sys[r, g]
+                         for s in np.flatnonzero(tr.inp[r, g]))
             for g in groups:
                 if tr.inp_sys[r, g]:
                     for s in np.flatnonzero(tr.inp[r, g]):
@@ -331,6 +338,7 @@ class ReferenceWorld:
                 self.binary[_COVERED, ontop_of, s] = True
             else:
                 self.binary[_CONTAINS, v, s] = True
+                self.binary[_FILLED, v, s] |= filled          # what filled the vessel became the output
 
     def _run_sources(self) -> None:
         """Every particle source producing a system now fills the fillable objects directly inside it."""
@@ -484,6 +492,12 @@ class ReferenceWorld:
             return self._has(self._fillable, t) or self._has(self._pt.coverable, t)
         if check == "cloth":
             return self._has(self._cloth, t)
+        if check == "attachable":
+            return self._has(self._attachable, h) and self._has(self._attachable, t)
+        if check == "hang_support":
+            return self._has(self._fixed, t) or self._has(self._hook, t)
+        if check == "screwable":
+            return self._has(self._screwable, h)
         if check in ("has_particles", "tool_supports", "tool_ready"):
             sets = self._particles(t, effect)
             return bool(sets[("has_particles", "tool_supports", "tool_ready").index(check)].any())
@@ -513,11 +527,20 @@ class ReferenceWorld:
             self.binary[_SATURATED, self.held] |= self._particles(t, effect)[2]
         elif op == "pour":
             pours, fills, _ = self._particles(t, effect)
+            h = self.held
             if self._fillable[t]:
                 self.binary[_CONTAINS, t] |= pours
                 self.binary[_FILLED, t] |= fills
             if self._pt.coverable[t]:                 # what is poured wets / coats the target's surface
                 self.binary[_COVERED, t] |= pours
+            if h >= 0:                                # what it does not make itself leaves the held object
+                for k in np.flatnonzero(pours):
+                    if not (self._pt.makes[h, k] or self._pt.applies[h, k] or self.binary[_INSOURCE, h, k]):
+                        self.binary[_CONTAINS, h, k] = self.binary[_FILLED, h, k] = False
+        elif op == "flip":                            # turned over: contents fall out, systems spill
+            self._drop_contents(t)
+            self.binary[_CONTAINS, t, :] = False
+            self.binary[_FILLED, t, :] = False
 
     def _move(self, a: int, new_pos, carried: np.ndarray) -> None:
         """``a`` to ``new_pos``; the ``carried`` objects keep their offset to it."""
@@ -558,14 +581,18 @@ class ReferenceWorld:
             self.room[carried] = self.agent_room
             self.room[h] = self.agent_room
 
+    def _drop_contents(self, t: int) -> None:
+        """What is in or on ``t`` stays where ``t`` was: it takes over ``t``'s support relations."""
+        for x in np.flatnonzero(self._contents(t)):
+            for p in _SUPPORT:
+                self.binary[p, x, :] = self.binary[p, t, :]
+                self.binary[p, x, t] = False
+
     def _grasp(self, t: int, carry: bool) -> None:
         """``t`` into the hand; its contents come along (``carry``) or stay, taking over ``t``'s support."""
         contents = self._contents(t)
         if not carry:
-            for x in np.flatnonzero(contents):
-                for p in _SUPPORT:
-                    self.binary[p, x, :] = self.binary[p, t, :]
-                    self.binary[p, x, t] = False
+            self._drop_contents(t)
         self._clear_support(t)
         carried = contents if carry else np.zeros(self.capacity, bool)
         self._move(t, self._hand_pos(), carried)
@@ -600,6 +627,8 @@ class ReferenceWorld:
         self.binary[slot, h, t] = True
         if slot == _NEXTTO:
             self.binary[_NEXTTO, t, h] = True
+        if slot == _ATTACHED:                          # hung / screwed / attached: it touches what holds it
+            self.binary[_TOUCHING, h, t] = self.binary[_TOUCHING, t, h] = True
         if slot == _ONTOP:
             self._rest_on(h, t)
             self.binary[_OVERLAID, h, t] = bool(self._cloth[h])

@@ -50,7 +50,8 @@ class InitChoice:
     distractor that may be present in one of ``rooms`` (the first is the canonical one; the others are the
     activity's rooms whose bddl inventory lists its category). kind ``category``: ``slots[0]``'s synset is realised
     by any of several OmniGibson categories (``options``; ``TaskSpec.categories`` holds the default). kind
-    ``structure``: ``slots[0]`` is a door of the scene, always present, fixed in room ``rooms[0]``.
+    ``structure``: ``slots[0]`` is a door of the scene, always present, fixed in room ``rooms[0]``. kind
+    ``hidden``: ``slots[0]`` is a hidden intermediate of synset ``detail`` (``TaskSpec.is_hidden``).
     """
     kind: str
     slots: tuple[int, ...]
@@ -119,7 +120,7 @@ class TaskSpec:
     def task_mask(self) -> np.ndarray:
         """bool[O]: BDDL slots (incl. wildcard expansions), not distractors or padding."""
         used = np.array([bool(n) for n in self.object_names])
-        return used & ~self.is_distractor & ~self.is_structure
+        return used & ~self.is_distractor & ~self.is_structure & ~self.is_hidden
 
     @property
     def is_structure(self) -> np.ndarray:
@@ -127,6 +128,17 @@ class TaskSpec:
         out = np.zeros(self.capacity, bool)
         for c in self.init_choices:
             if c.kind == "structure":
+                out[c.slots[0]] = True
+        return out
+
+    @property
+    def is_hidden(self) -> np.ndarray:
+        """bool[O]: hidden intermediates of chained recipes (``InitChoice`` kind ``hidden``,
+        :func:`mjx_world.transitions.hidden_intermediates`): in the scene's slots, ``future`` until a rule makes
+        them, not BDDL objects, not default-present (no prompt lists them)."""
+        out = np.zeros(self.capacity, bool)
+        for c in self.init_choices:
+            if c.kind == "hidden":
                 out[c.slots[0]] = True
         return out
 
@@ -160,6 +172,11 @@ class TaskSpec:
         else:
             body = " ".join([lit.pred] + [self.object_names[a] for a in lit.args])
         return f"({body})" if lit.positive else f"(not ({body}))"
+
+
+def _transitions():
+    from mjx_world import transitions   # imports bddl's recipe files; only tasks with future objects need it
+    return transitions
 
 
 def _pad8(n: int) -> int:
@@ -230,6 +247,16 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     syns += [syn for _, syn, _ in structure]
     optional += [False] * len(structure)
     structure_slots = set(range(n_extra, len(names)))
+    # hidden intermediates of chained recipes (mjx_world.transitions): future slots no prompt lists
+    raw_init = list(conds.parsed_initial_conditions)
+    task_syn_of = dict(zip(names[:n_task], syns[:n_task]))
+    future_syns = tuple(dict.fromkeys(task_syn_of[x[1]] for x in raw_init if x[0] == "future" and x[1] in task_syn_of))
+    hidden = _transitions().hidden_intermediates(syns[:n_task], future_syns) if future_syns else ()
+    n_shown = len(names)
+    names += [f"{h}_1" for h in hidden]
+    syns += list(hidden)
+    optional += [False] * len(hidden)
+    raw_init += [["future", f"{h}_1"] for h in hidden]
     n_objects = len(names)
     capacity = _pad8(n_objects)
     names_p = tuple(names) + ("",) * (capacity - n_objects)
@@ -241,6 +268,7 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     room_types_of = [inroom_of.get(wildcard_of.get(i, n), rooms) for i, n in enumerate(names[:n_task])]
     room_types_of += [[rooms[r]] for _, _, r in distractors]
     room_types_of += [[rooms[r]] for _, _, r in structure]
+    room_types_of += [rooms for _ in hidden]
     cat_opts = tuple(knowledge.categories(s) or ((knowledge.generic_name(s),) if s else ()) for s in syns_p)
     cats = tuple(_choose_category(cat_opts[i], room_types_of[i]) if i < n_objects else ""
                  for i in range(capacity))
@@ -258,17 +286,18 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     default_present[sorted(structure_slots)] = True
     abilities = _ability_masks(syns_p)
 
-    init, fixed_unary = _init_literals(conds.parsed_initial_conditions, name_to_slot, wildcards, rooms, reasons)
+    init, fixed_unary = _init_literals(raw_init, name_to_slot, wildcards, rooms, reasons)
     choices = [InitChoice("wildcard", slots, rooms=tuple(rooms.index(r) for r in inroom_of.get(w, ())), detail=w)
                for w, slots in wildcards.items()]
     choices += [InitChoice("unary_free", (i,), pred=pred)
                 for pred, ability in FREE_UNARY_ABILITY.items()
-                for i in range(n_objects) if abilities[ability][i] and (pred, i) not in fixed_unary]
+                for i in range(n_shown) if abilities[ability][i] and (pred, i) not in fixed_unary]
     choices += [InitChoice("category", (i,), detail=cats[i], options=cat_opts[i])
                 for i in range(n_task) if len(cat_opts[i]) > 1]
     choices += [InitChoice("distractor", (n_task + k,), rooms=_distractor_rooms(cat, r, rooms), detail=cats[n_task + k])
                 for k, (cat, _, r) in enumerate(distractors)]
     choices += [InitChoice("structure", (n_extra + k,), rooms=(r,), detail=cat) for k, (cat, _, r) in enumerate(structure)]
+    choices += [InitChoice("hidden", (n_shown + k,), detail=h) for k, h in enumerate(hidden)]
 
     goal, conjuncts, terms = _goal(conds.parsed_goal_conditions, name_to_slot, set(syns[:n_task]), reasons)
     reasons = list(dict.fromkeys(reasons))

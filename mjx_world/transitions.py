@@ -29,11 +29,16 @@ world after every primitive (:func:`fire`), with this model:
   Input *objects* count when they exist (present, not ``future``), are inside the vessel and satisfy the
   rule's unary input states (``cooked`` false, ...); input *systems* when the vessel contains or is filled
   with them. Binary input states (e.g. a pastry covered with filling) are not checked.
+* **Hidden intermediates.** An input of another kind that the task does not declare (cookie dough, mixed in
+  a bowl and then baked) gets a hidden slot (:func:`hidden_intermediates`, ``TaskSpec.is_hidden``): it is
+  ``future`` at the start, the rule that makes it makes it real, the rule that uses it up makes it ``future``
+  again, and no prompt lists it.
 * **What.** The inputs are used up: input objects in the vessel (the cut object) leave the scene (``future``
   again, every relation cleared), input systems leave the vessel. Up to the rule's count of the output's
   ``future`` slots become ``real``: objects inside the vessel (cut: where the cut object was, with its support
   relations), with the rule's output states; systems contained in the vessel (cut: contained in what the
-  object was inside, covering what it was on). A rule fires at most once per step, at its first eligible
+  object was inside, covering what it was on), and filling it when an input system filled it (water boiled
+  in a full kettle). A rule fires at most once per step, at its first eligible
   vessel, and only when it makes something new.
 
 Time is not modelled (OmniGibson's cooking rules wait ``timesteps``; here one primitive is enough), nor are
@@ -60,7 +65,7 @@ FAMILIES = {"slicing": KIND_CUT, "dicing": KIND_CUT, "single_toggleable_machine"
             "heat_cook": KIND_HEAT, "substance_cooking": KIND_HEAT, "substance_watercooking": KIND_HEAT,
             "melting": KIND_HEAT, "mixing_stick": KIND_MIX}
 MAX_RULES = 16      # rules per task (bddl 3.6 problem0: at most 12, make_chicken_fajitas)
-MAX_INPUTS = 8      # input groups (synsets) per rule
+MAX_INPUTS = 12     # input groups (synsets) per rule (bddl 3.6: at most 11, fish_stew)
 MAX_OUTPUTS = 2     # output object groups per rule
 _INSIDE, _ONTOP = BINARY_SLOT["inside"], BINARY_SLOT["ontop"]
 _CONTAINS, _FILLED, _COVERED = BINARY_SLOT["contains"], BINARY_SLOT["filled"], BINARY_SLOT["covered"]
@@ -177,6 +182,50 @@ def _compose(rule: Rule, missing: str, producer: Rule) -> Rule:
         if passed or s in dict(producer.input_states))
     return Rule(rule.family, f"{producer.name}+{rule.name}", inputs, states, rule.vessels or producer.vessels,
                 rule.sources or producer.sources, rule.outputs, rule.output_states)
+
+
+#: rounds of :func:`hidden_intermediates` (chains of up to this many recipes of different kinds)
+MAX_HIDDEN_DEPTH = 3
+MAX_HIDDEN = 8      # hidden intermediate slots per task
+
+
+def hidden_intermediates(synsets, future_synsets) -> tuple[str, ...]:
+    """Synsets of the intermediates a task needs slots for: an input of a recipe that makes one of the
+    task's ``future`` objects (or another intermediate), which the task does not declare, and which a recipe
+    of *another* kind makes from what the task has (cookie dough: mixed in a bowl, then baked on a sheet; a
+    same-kind intermediate is composed away in :func:`select_rules` instead), for what no recipe makes from
+    the task's objects alone. Found in rounds (a chain of up
+    to :data:`MAX_HIDDEN_DEPTH` recipes), at most :data:`MAX_HIDDEN`. The task loader gives each one a hidden
+    slot (``TaskSpec.is_hidden``): ``future`` at the start, made and used up by the rules, never listed in
+    prompts."""
+    have = [s for s in synsets if s]
+    hidden: list[str] = []
+
+    def has(s):
+        return any(knowledge.is_a(x, s) for x in (*have, *hidden))
+
+    def makeable(p):            # every input of p exists, or one same-kind step away (select_rules composes)
+        return all(has(m) or any(FAMILIES[q.family] == FAMILIES[p.family] and m not in {x for x, _ in q.inputs}
+                                 and all(has(y) for y, _ in q.inputs) for q in _rules_making(m))
+                   for m, _ in p.inputs)
+
+    for _ in range(MAX_HIDDEN_DEPTH):
+        new = []
+        for f in dict.fromkeys((*future_synsets, *hidden)):
+            if any(makeable(r) for r in _rules_making(f)):
+                continue                        # already made from what the task has
+            for r in _rules_making(f):
+                for m, _ in r.inputs:
+                    if has(m) or m in new or any(FAMILIES[q.family] == FAMILIES[r.family] for q in _rules_making(m)
+                                                 if makeable(q)):
+                        continue
+                    if any(m not in {x for x, _ in p.inputs} and makeable(p) for p in _rules_making(m)):
+                        new.append(m)
+        new = [m for m in new if not has(m)][: MAX_HIDDEN - len(hidden)]
+        if not new:
+            break
+        hidden += new
+    return tuple(hidden)
 
 
 def select_rules(task) -> list[Rule]:
@@ -339,6 +388,9 @@ def fire(ts: TransitionStatics, th, present, binary, unary, pose):
         nb = nb.at[_CONTAINS].set(nb[_CONTAINS] & keep_sys).at[_FILLED].set(nb[_FILLED] & keep_sys)
         sys_in = jnp.where(is_cut, b[_INSIDE, v, :], vrow)                            # who gets the systems
         nb = nb.at[_CONTAINS].set(nb[_CONTAINS] | (sys_in[:, None] & out_sys[None, :]))
+        # a vessel filled with an input system is filled with the outputs (boiled water fills the kettle)
+        was_filled = jnp.any(inp & used_sys[:, None] & b[_FILLED, v][None, :]) & ~is_cut
+        nb = nb.at[_FILLED].set(nb[_FILLED] | (vrow[:, None] & out_sys[None, :] & was_filled))
         nb = nb.at[_COVERED].set(nb[_COVERED] | ((b[_ONTOP, v, :] & is_cut)[:, None] & out_sys[None, :]))
         # unary: existence and output states
         nu = u.at[_FUTURE].set((u[_FUTURE] | consumed) & ~made & ~out_sys).at[_REAL].set(

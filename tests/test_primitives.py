@@ -516,12 +516,97 @@ def test_pour_fills_containers_and_covers_everything_else():
     s = run(world(), [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", BUCKET), ("NAVIGATE_TO", CUP), ("POUR", CUP)], p)
     assert rel(s, "contains", CUP, DETERGENT) and not rel(s, "filled", CUP, DETERGENT)
     assert rel(s, "covered", CUP, DETERGENT), "liquid in a cup touches it: OmniGibson's Covered holds too"
-    assert rel(s, "contains", BUCKET, DETERGENT), "the symbolic state has no quantities: the bucket keeps it"
-    s = run(s, [("NAVIGATE_TO", TABLE), ("POUR", TABLE)], p)                   # a table is not fillable
+    assert not rel(s, "contains", BUCKET, DETERGENT), "poured out whole: the bucket is empty now"
+    assert F.name(act(run(s, [("NAVIGATE_TO", TABLE)], p), "POUR", TABLE, p)[2]) == "no_particles"
+    s = run(world(), [("GRASP", BUCKET), ("NAVIGATE_TO", TABLE), ("POUR", TABLE)], p)   # a table is not fillable
     assert rel(s, "covered", TABLE, DETERGENT) and not rel(s, "contains", TABLE, DETERGENT)
     # a shaker is an applier (bddl particleApplier of sesame): operating it is part of POUR
     s = run(world(), [("GRASP", SHAKER), ("NAVIGATE_TO", APPLE), ("POUR", APPLE)], p)
     assert rel(s, "covered", APPLE, SESAME) and not rel(world(), "covered", APPLE, SESAME)
+    s = run(s, [("POUR", APPLE)], p)                 # an applier keeps producing what it applies
+
+
+# ------------------------------------------------------------------------------------------- ATTACH / HANG / SCREW / PUSH / FLIP
+#: the cup is a screw-on part, the radio a hook (taxonomy masks of mjx_world.attach); cup, tray, apple, table
+#: and radio are attachable
+ATTACH_STATICS = STATICS.replace(attachable=np.isin(np.arange(O), [CUP, TRAY, APPLE, TABLE, RADIO]),
+                                 screwable=np.isin(np.arange(O), [CUP]), hook=np.isin(np.arange(O), [RADIO]))
+
+
+def act_with(state, name, obj, profile, st=ATTACH_STATICS):
+    s, status, code = STEP(state, jnp.asarray(PRIMITIVE_ID[name], jnp.int32), jnp.asarray([obj, -1], jnp.int32),
+                           KEY, st, TABLES[profile], NO_NOISE_P)
+    return s, int(status), int(code)
+
+
+def run_with(state, plan, profile="strict"):
+    for name, obj in plan:
+        state, status, code = act_with(state, name, obj, profile)
+        assert (status, F.name(code)) == (S.SUCCESS, "none"), (name, obj, F.name(code))
+    return state
+
+
+def test_attach_hang_screw_push_flip_are_ghosts_in_omnigibson_and_implemented_in_strict():
+    new = {"ATTACH", "HANG", "SCREW", "PUSH", "FLIP"}
+    assert new <= profiles.IMPLEMENTED["strict"] and not new & profiles.IMPLEMENTED["omnigibson"]
+    held = run_with(world(), [("GRASP", APPLE)], "omnigibson")
+    for name in sorted(new):
+        s, st, c = act_with(held, name, TRAY, "omnigibson")
+        assert (st, F.name(c)) == (S.FAILURE, "not_implemented") and same(s, held), name
+
+
+@pytest.mark.parametrize("name", ["ATTACH", "HANG", "SCREW"])
+def test_attaching_needs_two_attachables_and_the_kind_of_part(name):
+    """ATTACH: both bddl attachable; HANG: onto a fixture or a hook; SCREW: the held object screws on."""
+    assert F.name(act_with(world(), name, TRAY, "strict")[2]) == "hand_empty"
+    knife = run_with(world(), [("GRASP", KNIFE)])
+    assert F.name(act_with(knife, name, TRAY, "strict")[2]) == "target_lacks_ability"       # a knife is not attachable
+    apple = run_with(world(), [("GRASP", APPLE)])
+    assert F.name(act_with(apple, name, APPLE, "strict")[2]) == "placement_failed"
+    assert F.name(act_with(apple, name, KNIFE, "strict")[2]) == "target_lacks_ability"
+    code = F.name(act_with(apple, name, TRAY, "strict")[2])          # apple onto the tray (both attachable)
+    assert code == {"ATTACH": "none", "HANG": "target_lacks_ability", "SCREW": "tool_required"}[name]
+    cup_in_fridge = run_with(world(), [("GRASP", APPLE), ("NAVIGATE_TO", FRIDGE)])
+    assert F.name(act_with(cup_in_fridge, name, CUP, "strict")[2]) == {     # the cup is in the closed fridge
+        "ATTACH": "container_closed", "HANG": "target_lacks_ability", "SCREW": "tool_required"}[name]
+
+
+def test_attached_objects_hang_touch_and_come_off_when_grasped():
+    for name, held, target in (("ATTACH", APPLE, TRAY), ("HANG", APPLE, TABLE), ("HANG", APPLE, RADIO),
+                               ("SCREW", CUP, TRAY)):
+        w = run_with(world(), [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE)]) if held == CUP else world()
+        s = run_with(w, [("GRASP", held), (name, target)])
+        assert int(s.held) == -1 and int(s.agent_near) == target, name    # goes there by itself, lets go
+        assert rel(s, "attached", held, target) and rel(s, "touching", held, target) and rel(s, "touching", target, held)
+        assert not any(rel(s, p, held, x) for p in ("ontop", "inside", "nextto") for x in range(O)), name
+        np.testing.assert_allclose(np.asarray(s.pose[held]), np.asarray(s.pose[target]), atol=1e-6)
+        off = run_with(s, [("GRASP", held)])
+        assert not rel(off, "attached", held, target) and not rel(off, "touching", target, held)
+    # a hung tray takes what lies on it along
+    tray = run_with(world(), [("GRASP", APPLE), ("PLACE_ON_TOP", TRAY), ("GRASP", TRAY), ("HANG", RADIO)])
+    assert rel(tray, "attached", TRAY, RADIO) and rel(tray, "ontop", APPLE, TRAY)
+
+
+def test_push_shuts_an_open_door_and_needs_the_agent_there():
+    p = "strict"
+    assert F.name(act_with(world(), "PUSH", FRIDGE, p)[2]) == "not_reachable"
+    opened = run_with(world(), [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE)])
+    assert F.name(act_with(run_with(opened, [("GRASP", APPLE), ("NAVIGATE_TO", FRIDGE)]), "PUSH", FRIDGE, p)[2]) \
+        == "holding_blocks_action"
+    assert F.name(act_with(run_with(world(), [("NAVIGATE_TO", TABLE)]), "PUSH", TABLE, p)[2]) == "not_openable"
+    shut = run_with(opened, [("PUSH", FRIDGE)])
+    assert not bool(shut.unary[UNARY_SLOT["open"], FRIDGE]) and bool(shut.unary[UNARY_SLOT["closed"], FRIDGE])
+
+
+def test_flip_empties_a_container_and_drops_what_lies_on_it():
+    p = "strict"
+    assert F.name(act_with(world(), "FLIP", BUCKET, p)[2]) == "not_reachable"
+    assert F.name(act_with(run_with(world(), [("NAVIGATE_TO", TABLE)]), "FLIP", TABLE, p)[2]) == "not_graspable"
+    assert F.name(act_with(run_with(world(), [("NAVIGATE_TO", CUP)]), "FLIP", CUP, p)[2]) == "container_closed"
+    s = run_with(world(), [("NAVIGATE_TO", BUCKET), ("FLIP", BUCKET)])
+    assert not rel(s, "contains", BUCKET, DETERGENT)
+    s = run_with(world(), [("GRASP", APPLE), ("PLACE_ON_TOP", TRAY), ("NAVIGATE_TO", TRAY), ("FLIP", TRAY)])
+    assert rel(s, "ontop", APPLE, TABLE) and not rel(s, "ontop", APPLE, TRAY) and rel(s, "ontop", TRAY, TABLE)
 
 
 @pytest.mark.parametrize("profile", PROFILES)

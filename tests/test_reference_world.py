@@ -38,6 +38,9 @@ STEPS = 64
 CORE = ("NAVIGATE_TO", "GRASP", "RELEASE", "PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEXT_TO", "OPEN", "CLOSE",
         "TOGGLE_ON", "TOGGLE_OFF", "WIPE", "CUT", "SOAK_UNDER", "SOAK_INSIDE", "PLACE_NEAR_HEATING_ELEMENT",
         "PLACE_UNDER", "POUR", "FOLD", "UNFOLD")
+#: strict's attachment and flipping primitives: drawn among all primitives, and guided in the configurations
+#: with random ability masks (attachables, hooks and screw-on parts on a third of the slots each)
+ATTACHING = ("ATTACH", "HANG", "SCREW", "PUSH", "FLIP")
 NOISE = NoiseConfig(per_primitive=(("PLACE_ON_TOP", 1.0), ("PLACE_INSIDE", 1.0), ("OPEN", 1.0),
                                    ("NAVIGATE_TO", 1.0)))
 #: (profile, noise, random ability masks)
@@ -140,6 +143,24 @@ def transition_action(rng, world: ReferenceWorld, st: WorldStatics):
     return None
 
 
+def attach_action(rng, world: ReferenceWorld, st: WorldStatics):
+    """An action toward ATTACH / HANG / SCREW (hold an attachable, join it to an attachable, a hook or a
+    fixture) or FLIP / PUSH (at the agent's target); None if the task has no attachable."""
+    attachable = np.flatnonzero(np.asarray(st.attachable) & world.present)
+    if not attachable.size:
+        return None
+    u = rng.random()
+    if u < 0.2 and world.agent_near >= 0:
+        return PRIMITIVES.index(("FLIP", "PUSH")[int(rng.random() < 0.5)]), world.agent_near
+    if world.held < 0 or not st.attachable[world.held]:
+        return PRIMITIVES.index("GRASP"), int(rng.choice(attachable))
+    name = ("ATTACH", "HANG", "SCREW")[rng.integers(3)]
+    if name == "HANG":
+        hooks = np.flatnonzero((np.asarray(st.hook) | np.asarray(st.fixed)) & world.present)
+        return PRIMITIVES.index(name), int(rng.choice(hooks if hooks.size and u < 0.7 else attachable))
+    return PRIMITIVES.index(name), int(rng.choice(attachable))
+
+
 def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     """A particle-directed action, so that WIPE / SOAK_* also get past their first checks: grasp a particle
     remover or something that holds particles, or a particle primitive on an object that has particles of its
@@ -179,7 +200,7 @@ def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     return PRIMITIVES.index(name), t
 
 
-def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics):
+def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, attaching: bool = False):
     """Drive the reference world with random actions chosen from its own state; after each step also query a
     random condition. Returns the actions (the JAX world replays them) and the per-step outcomes."""
     prims, args, cids, cargs = [], [], [], []
@@ -189,7 +210,8 @@ def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics):
         a = (random_argument(rng, world), random_argument(rng, world) if rng.random() < 0.3 else -1)
         u = rng.random()
         guided = (particle_action(rng, world, st) if u < 0.15 else
-                  transition_action(rng, world, st) if u < 0.3 and st.transitions.active else None)
+                  transition_action(rng, world, st) if u < 0.3 and st.transitions.active else
+                  attach_action(rng, world, st) if attaching and 0.3 <= u < 0.38 else None)
         if guided is not None:
             p, a = guided[0], (guided[1], -1)
         status, code = world.step(p, a)
@@ -263,7 +285,7 @@ def rollouts():
             rng = np.random.default_rng(1000 * ai + ci)
             st = random_statics(rng, CAPACITY, base) if random_masks else base
             worlds = [ReferenceWorld(task, profile, s, noise=noise, statics=st) for s in states]
-            runs = [reference_rollout(w, rng, STEPS, st) for w in worlds]
+            runs = [reference_rollout(w, rng, STEPS, st, attaching=random_masks) for w in worlds]
             actions = tuple(np.stack(x) for x in zip(*(r[0] for r in runs)))
             ref = {k: np.stack([r[1][k] for r in runs]) for k in runs[0][1]}
             keys = jax.random.split(jax.random.PRNGKey(ci), SEQUENCES * STEPS).reshape(SEQUENCES, STEPS, -1)
@@ -311,6 +333,7 @@ def test_the_random_sequences_reach_the_whole_table(rollouts):
         succeeded |= {PRIMITIVES[p] for p in prims[ref["status"] == S.SUCCESS] if p >= 0}
         codes |= set(ref["code"].ravel().tolist())
     assert set(CORE) - {"PLACE_UNDER"} <= succeeded, set(CORE) - succeeded
+    assert set(ATTACHING) <= succeeded, set(ATTACHING) - succeeded
     assert {F.name(c) for c in codes} >= {
         "none", "hand_full", "hand_empty", "not_openable", "not_toggleable", "container_closed", "object_unknown",
         "not_reachable", "holding_blocks_action", "unknown_primitive", "not_implemented", "missing_argument",

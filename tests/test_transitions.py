@@ -131,3 +131,34 @@ def test_a_washer_cleans_with_detergent_and_a_dryer_dries():
     dry += [x for o in cloth for x in (("GRASP", o), ("PLACE_INSIDE", "clothes_dryer.n.01_1"))]
     s, _ = _run(t, wash + soap + dry + [("TOGGLE_ON", "clothes_dryer.n.01_1")])
     assert not b(s, "saturated", "sheet.n.03_1", "water.n.06_1") and bool(compile_goal(t)(s)[0])
+
+
+def test_a_hidden_intermediate_is_made_and_used_up():
+    """make_a_cappuccino declares the cappuccino but not the espresso it is stirred from, which a coffee maker
+    makes (a recipe of another kind): the espresso gets a hidden slot, out of the scene until the machine
+    makes it, used up by the stirring, never a BDDL object (quantifiers, prompts, names skip it)."""
+    t = load_task("make_a_cappuccino")
+    n = {nm: i for i, nm in enumerate(t.object_names)}
+    e = n["espresso.n.01_1"]
+    assert t.is_hidden.tolist() == [i == e for i in range(t.capacity)]
+    assert not t.task_mask[e] and not t.default_present[e] and not t.domain("espresso.n.01").any()
+    assert {r.family for r in T.select_rules(t)} == {"single_toggleable_machine", "mixing_stick"}
+    assert not T.hidden_intermediates(load_task("make_a_strawberry_slushie").synsets, ("smoothie.n.02",))
+    cm, cup, sink = "coffee_maker.n.01_1", "teacup.n.02_1", "sink.n.01_1"
+    espresso = [("GRASP", cm), ("PLACE_INSIDE", sink), ("TOGGLE_ON", sink), ("TOGGLE_OFF", sink),
+                ("GRASP", cm), ("PLACE_ON_TOP", "countertop.n.01_2"),
+                ("GRASP", "instant_coffee__jar.n.01_1"), ("NAVIGATE_TO", cm), ("POUR", cm), ("RELEASE", None),
+                ("NAVIGATE_TO", cm), ("TOGGLE_ON", cm)]
+    s, _ = _run(t, espresso)
+    u = lambda s, p, o: bool(np.asarray(s.unary)[UNARY_SLOT[p], o])
+    b = lambda s, p, x, y: bool(np.asarray(s.binary)[BINARY_SLOT[p], x, y])
+    assert u(s, "real", e) and not u(s, "future", e) and b(s, "filled", n[cm], e), "espresso fills the machine"
+    assert not b(s, "contains", n[cm], n["water.n.06_1"])
+    fridge = "electric_refrigerator.n.01_1"
+    stir = [("NAVIGATE_TO", fridge), ("OPEN", fridge)]
+    for holder in ("mason_jar.n.01_1", "carafe.n.01_1", "carboy.n.01_1", cm):
+        stir += [("GRASP", holder), ("NAVIGATE_TO", cup), ("POUR", cup), ("RELEASE", None)]
+    s, _ = _run(t, espresso + stir + [("GRASP", "tablespoon.n.02_1"), ("PLACE_INSIDE", cup)])   # a mixingTool
+    assert u(s, "real", n["cappuccino.n.01_1"]) and b(s, "contains", n[cup], n["cappuccino.n.01_1"])
+    assert u(s, "future", e) and not u(s, "real", e), "the espresso is used up"
+    assert bool(compile_goal(t)(s)[0])
