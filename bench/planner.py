@@ -808,6 +808,24 @@ def runnable_activities(problem: int = 0, profile: str = "strict") -> list[str]:
     return [a for a in acts if ok(classify(a, problem, trace=False))]
 
 
+#: goal categories of the solve report, first match wins: (name, goal (predicate, polarity) pairs)
+GOAL_CATEGORIES = (
+    ("recipe", {("real", True), ("real", False)}),
+    ("cooking", {("cooked", True), ("hot", True), ("hot", False), ("frozen", True), ("frozen", False)}),
+    ("cleaning", {("covered", False), ("saturated", True), ("saturated", False)}),
+    ("pouring", {("contains", True), ("filled", True), ("covered", True), ("contains", False), ("filled", False)}),
+    ("attaching", {("attached", True)}),
+    ("folding", {("folded", True), ("unfolded", True)}),
+)
+
+
+def goal_category(task) -> str:
+    """The activity's goal category (:data:`GOAL_CATEGORIES`; ``relational`` when none matches)."""
+    from mjx_world.coverage import goal_needs
+    needs = goal_needs(task)
+    return next((name for name, pairs in GOAL_CATEGORIES if needs & pairs), "relational")
+
+
 def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_seconds: float | None = None,
           log=None, out: str | None = None) -> dict:
     """Plan each activity's canonical instance within ``budget`` expanded states (and ``max_seconds`` of wall
@@ -839,8 +857,11 @@ def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_se
                 continue
             t0 = time.perf_counter()
             try:
-                res = plan(load_task(act), profile=profile, max_expansions=budget, max_seconds=max_seconds)
-                rows[act] = {"solved": res.solved, "actions": len(res.actions), "expanded": res.expanded_states}
+                task = load_task(act)
+                category = goal_category(task)
+                res = plan(task, profile=profile, max_expansions=budget, max_seconds=max_seconds)
+                rows[act] = {"solved": res.solved, "actions": len(res.actions), "expanded": res.expanded_states,
+                             "category": category}
             except Exception as e:  # noqa: BLE001 - reported per activity
                 rows[act] = {"solved": False, "error": f"{type(e).__name__}: {e}"[:200]}
             rows[act]["seconds"] = round(time.perf_counter() - t0, 2)
@@ -857,8 +878,14 @@ def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_se
             sink.close()
     rows = {a: rows[a] for a in activities if a in rows}
     solved = sum(r["solved"] for r in rows.values())
+    by_category: dict[str, dict[str, int]] = {}
+    for r in rows.values():
+        c = by_category.setdefault(r.get("category", "unknown"), {"runnable": 0, "solved": 0})
+        c["runnable"] += 1
+        c["solved"] += int(r["solved"])
     return {"profile": profile, "budget": budget, "max_seconds": max_seconds, "activities": len(rows),
             "solved": solved, "solve_rate": solved / max(len(rows), 1),
+            "by_category": dict(sorted(by_category.items())),
             "timed_out": sorted(a for a, r in rows.items() if r.get("timed_out")),
             "unsolved": sorted(a for a, r in rows.items() if not r["solved"]), "per_activity": rows}
 
@@ -905,6 +932,8 @@ def main(argv=None) -> int:
         else:
             print(f"{rep['solved']}/{rep['activities']} solved ({rep['profile']}, budget {rep['budget']}); "
                   f"unsolved: {', '.join(rep['unsolved']) or 'none'}")
+            for cat, c in rep["by_category"].items():
+                print(f"  {cat}: {c['solved']}/{c['runnable']} solved")
         return 0
     if not args.activity:
         ap.error("give an activity or --tasks")

@@ -10,7 +10,9 @@ holds the system to pour). ``runnable`` counts the ``strict`` profile, which imp
 ``runnable_by_profile`` gives both. The JSON object carries
 ``activities``, ``loaded``, ``runnable``, ``reasons`` (reason -> number of activities it keeps out),
 ``sole_reasons`` (the same for activities kept out by that reason alone), ``runnable_activities``,
-``kept_out`` (activity -> its reasons) and the
+``kept_out`` (activity -> its reasons), ``ruled_out`` (those bddl's own definitions rule out: activity ->
+[[reason, the definition that decides it], ...], :data:`BDDL_DEFINITIONS`), ``world_limits`` (the others:
+activity -> the reasons that are limits of the symbolic world) and the
 issue's two targets (``target_relational``: goals that use only the ten relational/open/toggle predicates;
 ``thesis15``: Table 9 of the thesis).
 """
@@ -224,8 +226,12 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
                     out.append(f"{task.synsets[x]} is not fillable")
                 elif not (via_pour or (sources[s] and (graspable[x] or carrier))
                           or (rule_fills if atom.pred == "filled" else rule_holds)[x, s]):
-                    out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
-                               f"{task.synsets[x]} with {task.synsets[s]}")
+                    if atom.pred == "filled" and rule_holds[:, s].any():     # made, but no quantity fills
+                        out.append(f"the world does not fill {task.synsets[x]} with {task.synsets[s]} made by "
+                                   f"a recipe from objects")
+                    else:
+                        out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
+                                   f"{task.synsets[x]} with {task.synsets[s]}")
     return out
 
 
@@ -356,6 +362,39 @@ def preds_true_at_init(task) -> set[str]:
     return out
 
 
+#: Kept-out reasons that bddl's own definitions decide, by their opening words -> the definition that rules
+#: the activity out. An activity every reason of which is one of these is *impossible* (``ruled_out``); any
+#: other reason is a limit of the symbolic world (``world_limits``).
+BDDL_DEFINITIONS: dict[str, str] = {
+    "no tool of the task removes": "bddl particleRemover conditions (object_taxonomy abilities) of the task's "
+                                   "tools: none removes the system, or only saturated with a cleaner no object of the "
+                                   "task holds or makes; no washer of the task lists it (transition_map washer.json)",
+    "no transition rule of the task makes": "bddl transition_map recipes (tm_jsons): none makes it from the task's "
+                                            "objects (each input in the recipe's count, its container / machine, heat "
+                                            "source, slicer or mixing tool)",
+    "no primitive makes not broken": "bddl: breakable objects only break; no recipe or ability makes a broken "
+                                     "object whole",
+    "nothing of the task pours": "bddl init and abilities: no object of the task holds the system (contains / filled / "
+                                 "insource) or is a particleSource / particleApplier of it, and no recipe makes it",
+    "nothing of the task gives": "bddl init and abilities: no object of the task holds the system or is a source / "
+                                 "applier of it, and no recipe makes it",
+    "nothing of the task fills": "bddl init and abilities: nothing of the task is filled with the system, or is a "
+                                 "particleSource of it, and no recipe makes it from an input that fills the vessel",
+    "no heat source or sink of the task cooks": "bddl heatSource / coldSource temperatures of the task's sources: none "
+                                                "reaches the object's cookable temperature",
+    "no heat source or sink of the task heats": "bddl heatSource temperatures of the task's sources: none reaches the "
+                                                "object's heatable temperature",
+    "no heat source or sink of the task freezes": "bddl coldSource temperatures of the task's sources: none reaches "
+                                                  "the object's freezable temperature",
+}
+
+
+def bddl_definition(reason: str) -> str | None:
+    """The bddl definition that decides a kept-out ``reason`` (:data:`BDDL_DEFINITIONS`), or None when the
+    reason is a limit of the symbolic world."""
+    return next((d for k, d in BDDL_DEFINITIONS.items() if reason.startswith(k)), None)
+
+
 def goal_needs(task) -> set[tuple[str, bool]]:
     """(predicate, polarity) pairs the goal can require; polarity flips under not / imply's antecedent."""
     return set((a.pred, pol) for a, pol in bddl_io.atoms_with_polarity(task.goal))
@@ -424,6 +463,12 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
                      "not_runnable": {v.activity: list(v.reasons) for v in thesis if not v.runnable}},
         "runnable_activities": [v.activity for v in verdicts if v.runnable],
         "kept_out": {v.activity: list(v.reasons) for v in verdicts if not v.runnable},
+        # impossible by bddl's own definitions: every reason with the definition that decides it
+        "ruled_out": {v.activity: [[r, bddl_definition(r)] for r in v.reasons] for v in verdicts
+                      if not v.runnable and v.loaded and all(bddl_definition(r) for r in v.reasons)},
+        # kept out by a limit of the symbolic world (at least one reason bddl does not decide)
+        "world_limits": {v.activity: [r for r in v.reasons if not bddl_definition(r)] for v in verdicts
+                         if not v.runnable and not all(bddl_definition(r) for r in v.reasons)},
     }
 
 

@@ -120,7 +120,8 @@ def _categories(task, mapping: Mapping[str, str] | None) -> list[str]:
 
 
 def _present_default(task, i: int) -> bool:
-    return bool(task.object_names[i]) and bool(task.default_present[i] or task.is_distractor[i])
+    return bool(task.object_names[i]) and bool(task.default_present[i] or task.is_distractor[i]
+                                               or task.is_hidden[i])   # a recipe's intermediate, by its name
 
 
 def resolve_omnigibson(task, name: str, mapping: Mapping[str, str] | None = None) -> int:

@@ -87,7 +87,8 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
         need = {(p, pol) for p, pol, args in need
                 if pol or any(x[0] == p and len(x) == len(args) + 1 and all(map(matches, args, x[1:]))
                               for x in init)}
-        particle_only = all(r.startswith(("no tool of the task", "nothing of the task", "no heat source"))
+        particle_only = all(r.startswith(("no tool of the task", "nothing of the task", "no heat source",
+                                          "the world does not fill"))
                             or r.startswith("no transition rule of the task")
                             or r.endswith(("not cookable", "not heatable", "not freezable", "not fillable"))
                             for r in rep["kept_out"].get(a, ()))
@@ -175,3 +176,72 @@ def test_classify_traces_the_goal():
     for a in THESIS15_ACTIVITIES[:3]:
         assert coverage.classify(a, trace=True).runnable
     assert bddl_io.predicates_of(load_task("loading_the_car").goal) == {"inside"}   # bddl 3.6: no "not open car" (Table 9 lists one)
+
+
+def test_ruled_out_activities_are_ruled_out_by_bddls_definitions(rep):
+    """Every kept-out activity is either ruled out by bddl's own definitions (``ruled_out``, each reason with
+    the definition that decides it) or kept out by a named limit of the world (``world_limits``), and the
+    bddl verdicts are re-derived here from bddl's raw files: the taxonomy's particleRemover conditions, the
+    transition map's recipes."""
+    import json
+    import pathlib
+
+    import bddl
+    from bddl.object_taxonomy import ObjectTaxonomy
+
+    assert set(rep["ruled_out"]) | set(rep["world_limits"]) == set(rep["kept_out"])
+    assert not set(rep["ruled_out"]) & set(rep["world_limits"])
+    assert all(d for reasons in rep["ruled_out"].values() for _, d in reasons)
+    tax = ObjectTaxonomy()
+    g = tax.taxonomy
+    ab = lambda s: g.nodes[s]["abilities"] if tax.is_valid_synset(s) else {}
+    tm = pathlib.Path(bddl.__file__).parent / "generated_data" / "transition_map" / "tm_jsons"
+    recipes = {f.stem: [r for r in json.loads(f.read_text()) if isinstance(r, dict)] for f in tm.glob("*.json")
+               if isinstance(json.loads(f.read_text()), list)}
+    # nothing in bddl makes a broken object whole
+    assert not any(["broken", False] in v or ["broken", 0] in v for rs in recipes.values() for r in rs
+                   for v in (r.get("output_states") or {}).values())
+    kinds = lambda s: ("default_fluid_conditions" if "liquid" in ab(s) else
+                       "default_non_fluid_conditions" if "physicalSubstance" in ab(s) else "default_visual_conditions")
+    checked = 0
+    for a, reasons in rep["ruled_out"].items():
+        cond = Conditions(a, 0, "omnigibson")
+        objs = [s for s, names in cond.parsed_objects.items() for _ in names]
+        init = [x for x in cond.parsed_initial_conditions if x[0] in ("contains", "filled", "insource")]
+        held = {x[2].rsplit("_", 1)[0] for x in init}
+        held |= {s for o in objs for k in ("particleSource", "particleApplier")
+                 for s in (ab(o).get(k) or {}).get("conditions", {})}
+        for reason, _ in reasons:
+            if reason.startswith("no tool of the task removes"):
+                system = reason.split()[-1]
+                for tool in objs:
+                    params = ab(tool).get("particleRemover")
+                    if not params or "conditions" not in params:
+                        continue
+                    conds = params["conditions"].get(system, params.get(kinds(system)))
+                    assert conds is None or any(k == "saturated" for k, _ in conds), (a, tool, system)
+                    if conds is not None:       # it needs a cleaner: none of the task holds or makes one
+                        assert not {v for k, v in conds if k == "saturated"} & held, (a, tool, system)
+                checked += 1
+            elif reason.startswith("no transition rule of the task makes"):
+                out = reason.split()[-1]
+                count = lambda s: sum(tax.is_valid_synset(o) and (o == s or o in tax.get_descendants(s)) for o in objs)
+                for fam, rs in recipes.items():
+                    for r in rs:
+                        if not any(tax.is_valid_synset(s) and (out == s or out in tax.get_descendants(s))
+                                   for s in (r.get("output_synsets") or {})):
+                            continue
+                        tools = [*(r.get("container") or r.get("machine") or {}), *(r.get("heat_source") or {})]
+                        need = lambda s, n: 1 if {"liquid", "physicalSubstance", "visualSubstance"} & set(ab(s)) else int(n)
+                        lacking = [s for s, n in (r.get("input_synsets") or {}).items() if count(s) < need(s, n)]
+                        # an input missing from the task must itself be unmakeable from the task's objects
+                        makeable = lambda s: any(
+                            s in (q.get("output_synsets") or {})
+                            and all(count(y) >= need(y, m) for y, m in (q.get("input_synsets") or {}).items())
+                            for qs in recipes.values() for q in qs)
+                        assert (any(not count(t) for t in tools) or any(not makeable(s) for s in lacking)
+                                or (fam in ("slicing", "dicing") and not any("slicer" in ab(o) for o in objs))
+                                or (fam == "mixing_stick" and not any("mixingTool" in ab(o) for o in objs))
+                                ), (a, r.get("rule_name"))
+                checked += 1
+    assert checked >= 40

@@ -160,5 +160,5 @@ def test_a_hidden_intermediate_is_made_and_used_up():
         stir += [("GRASP", holder), ("NAVIGATE_TO", cup), ("POUR", cup), ("RELEASE", None)]
     s, _ = _run(t, espresso + stir + [("GRASP", "tablespoon.n.02_1"), ("PLACE_INSIDE", cup)])   # a mixingTool
     assert u(s, "real", n["cappuccino.n.01_1"]) and b(s, "contains", n[cup], n["cappuccino.n.01_1"])
-    assert u(s, "future", e) and not u(s, "real", e), "the espresso is used up"
+    assert not b(s, "contains", n[cup], e) and not b(s, "filled", n[cup], e), "the espresso is used up"
     assert bool(compile_goal(t)(s)[0])
