@@ -69,7 +69,7 @@ _PLACE_FOR = {
 #: goal predicate -> further primitives that can change it (target = the atom's object)
 _STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled_on": ("TOGGLE_ON", "TOGGLE_OFF"),
                 "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE", "POUR"),
-                "saturated": ("SOAK_UNDER", "SOAK_INSIDE"), "filled": ("POUR",), "contains": ("POUR",),
+                "saturated": ("SOAK_UNDER", "SOAK_INSIDE"), "filled": ("POUR", "FLIP"), "contains": ("POUR", "FLIP"),
                 "hot": ("PLACE_NEAR_HEATING_ELEMENT",), "cooked": ("PLACE_NEAR_HEATING_ELEMENT",),
                 "frozen": (), "folded": ("FOLD", "UNFOLD"), "unfolded": ("FOLD", "UNFOLD")}
 _NEEDS_HAND_TOOL = frozenset({"CUT", "WIPE", "SOAK_UNDER", "SOAK_INSIDE"})

@@ -52,7 +52,7 @@ PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "WIPE": (("covered", False),),
     "SOAK_UNDER": (("saturated", True),),
     "SOAK_INSIDE": (("saturated", True),),
-    "POUR": (("contains", True), ("filled", True), ("covered", True), ("contains", False), ("filled", False)),
+    "POUR": (("contains", True), ("filled", True), ("covered", True)),
     "FOLD": (("folded", True), ("unfolded", False)),
     "UNFOLD": (("unfolded", True), ("folded", False)),
     "ATTACH": (("attached", True), ("touching", True)),
@@ -237,15 +237,14 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
 
 def empty_reasons(task, profile: str = "strict") -> list[str]:
     """Why the task cannot empty what its goal says must stop containing / being filled with a system it
-    holds in the init (empty if it can): POUR (from the object in hand) and FLIP (turning it over) empty a
-    graspable holder (``strict``); a particle source or applier keeps making what it makes, so POUR never
-    empties it, FLIP does."""
+    holds in the init (empty if it can): FLIP (turning it over, ``strict``) empties a graspable holder; POUR
+    keeps what it pours (no amounts)."""
     from mjx_world import profiles
     o = task.capacity
     graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
     init = _init_holdings(task)
     held = init["contains"] | init["filled"]
-    can = {"POUR", "FLIP"} & profiles.IMPLEMENTED[profile]
+    can = "FLIP" in profiles.IMPLEMENTED[profile]
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):
         if pol or atom.pred not in ("contains", "filled") or len(doms) != 2:

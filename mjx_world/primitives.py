@@ -499,14 +499,9 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=_slot_mask(_COVERED, rem)))
     soaked = (moved, _edit(o, set_x=_at_index(moved.held, o), set_row=_slot_mask(_SATURATED, rem)))
     into = _take(st.fillable, t)
-    hc, b = jnp.clip(moved.held, 0, o - 1), moved.binary
-    # what the held object poured out and does not make itself leaves it (a source / applier keeps producing)
-    emptied = cand & ~(jnp.asarray(st.particles.makes)[hc] | jnp.asarray(st.particles.applies)[hc] | b[_INSOURCE, hc])
     poured = (moved, _edit(o, set_x=_at_index(t, o), set_row=(_slot_mask(_CONTAINS, cand & into)
                                                               | _slot_mask(_FILLED, fills & into)
-                                                              | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t))),
-                           unset_x=_at_index(moved.held, o),
-                           unset_row=_slot_mask(_CONTAINS, emptied) | _slot_mask(_FILLED, emptied)))
+                                                              | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t)))))
     flipped = (moved, _flip(moved, t))
     out_s, out_e = moved, none
     for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),

@@ -106,9 +106,9 @@ EFFECTS: dict[str, str] = {
     "soak_inside": "saturated(held, s) for every system s in the container that the tool takes up now",
     "pour": "every system s the held object holds or applies: into a fillable target contains(target, s), and "
             "filled(target, s) if the held object is filled with s or a source of it; and covered(target, s) "
-            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); the held object loses "
-            "nothing of what it makes (a source or applier of s keeps producing s); anything else it held is "
-            "poured out whole, so it no longer contains / is filled with s (OmniGibson: the particles leave it)",
+            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); the held object keeps "
+            "its contents: the symbolic state has no amounts, and a full pot fills several jars (FLIP dumps "
+            "everything)",
     "fold": "folded(target), not unfolded(target)",
     "unfold": "unfolded(target), not folded(target)",
     "attach_nav": "navigate to target; release; attached(held, target) and touching (both ways), no other support "

@@ -527,16 +527,11 @@ class ReferenceWorld:
             self.binary[_SATURATED, self.held] |= self._particles(t, effect)[2]
         elif op == "pour":
             pours, fills, _ = self._particles(t, effect)
-            h = self.held
             if self._fillable[t]:
                 self.binary[_CONTAINS, t] |= pours
                 self.binary[_FILLED, t] |= fills
             if self._pt.coverable[t]:                 # what is poured wets / coats the target's surface
                 self.binary[_COVERED, t] |= pours
-            if h >= 0:                                # what it does not make itself leaves the held object
-                for k in np.flatnonzero(pours):
-                    if not (self._pt.makes[h, k] or self._pt.applies[h, k] or self.binary[_INSOURCE, h, k]):
-                        self.binary[_CONTAINS, h, k] = self.binary[_FILLED, h, k] = False
         elif op == "flip":                            # turned over: contents fall out, systems spill
             self._drop_contents(t)
             self.binary[_CONTAINS, t, :] = False

@@ -113,8 +113,8 @@ def test_reasons_name_the_blocking_state():
 def test_negative_goal_needs_the_inverse_primitive():
     t = load_task("carrying_in_groceries")
     assert ("open", False) in coverage.goal_needs(t) and ("inside", True) in coverage.goal_needs(t)
-    # strict POUR and FLIP empty a graspable holder, so a pill bottle filled in the init can end up without
-    # pills (omnigibson has neither); a goal that a vessel must not contain what nothing puts there in the
+    # strict FLIP empties a graspable holder, so a pill bottle filled in the init can end up without pills
+    # (omnigibson has no FLIP); a goal that a vessel must not contain what nothing puts there in the
     # init only asks the plan to avoid it
     pills = coverage.classify("dispose_of_medication", trace=False)
     assert pills.runnable and "no primitive makes not contains" in pills.omnigibson_reasons
