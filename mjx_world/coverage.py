@@ -10,7 +10,9 @@ holds the system to pour). ``runnable`` counts the ``strict`` profile, which imp
 ``runnable_by_profile`` gives both. The JSON object carries
 ``activities``, ``loaded``, ``runnable``, ``reasons`` (reason -> number of activities it keeps out),
 ``sole_reasons`` (the same for activities kept out by that reason alone), ``runnable_activities``,
-``kept_out`` (activity -> its reasons) and the
+``kept_out`` (activity -> its reasons), ``ruled_out`` (those bddl's own definitions rule out: activity ->
+[[reason, the definition that decides it], ...], :data:`BDDL_DEFINITIONS`), ``world_limits`` (the others:
+activity -> the reasons that are limits of the symbolic world) and the
 issue's two targets (``target_relational``: goals that use only the ten relational/open/toggle predicates;
 ``thesis15``: Table 9 of the thesis).
 """
@@ -53,6 +55,11 @@ PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "POUR": (("contains", True), ("filled", True), ("covered", True)),
     "FOLD": (("folded", True), ("unfolded", False)),
     "UNFOLD": (("unfolded", True), ("folded", False)),
+    "ATTACH": (("attached", True), ("touching", True)),
+    "HANG": (("attached", True), ("touching", True)),
+    "SCREW": (("attached", True), ("touching", True)),
+    "PUSH": (("open", False),),
+    "FLIP": (("contains", False), ("filled", False), ("ontop", False), ("inside", False)),
 }
 #: What the world's transitions change without a primitive of their own (mjx_world.thermal): heat sources and
 #: sinks act on whatever is placed on or in them.
@@ -199,7 +206,9 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
     init = _init_holdings(task)
     holds = pt.makes | pt.applies | init["contains"] | init["filled"] | init["insource"]   # holder x system
     fills = pt.makes | init["filled"]
-    holds |= _rule_holders(task, fillable & graspable)           # what transition rules make, where
+    rule_holds, rule_fills = _rule_holders(task, fillable & graspable, (fills | init["insource"]).any(axis=0))
+    holds |= rule_holds                                            # what transition rules make, where
+    fills = fills | rule_fills
     sources = pt.makes.any(axis=0)                                 # systems some running source produces
     pour = "POUR" in profiles.IMPLEMENTED[profile]
     carrier = pour and bool((graspable & fillable).any())          # fill something in the sink, pour it on
@@ -215,23 +224,57 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
                         out.append(f"nothing of the task pours {task.synsets[s]}")
                 elif not fillable[x]:
                     out.append(f"{task.synsets[x]} is not fillable")
-                elif not (via_pour or (sources[s] and (graspable[x] or carrier))):
-                    out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
-                               f"{task.synsets[x]} with {task.synsets[s]}")
+                elif not (via_pour or (sources[s] and (graspable[x] or carrier))
+                          or (rule_fills if atom.pred == "filled" else rule_holds)[x, s]):
+                    if atom.pred == "filled" and rule_holds[:, s].any():     # made, but no quantity fills
+                        out.append(f"the world does not fill {task.synsets[x]} with {task.synsets[s]} made by "
+                                   f"a recipe from objects")
+                    else:
+                        out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
+                                   f"{task.synsets[x]} with {task.synsets[s]}")
     return out
 
 
-def _rule_holders(task, carriers) -> np.ndarray:
-    """bool[holder, system]: the systems the task's transition rules make, in their vessels (a blender's
-    smoothie) or, for a cut, in a container the object can be cut in (``carriers``)."""
-    from mjx_world import transitions as TR
-    ts = TR.tables_from_task(task)
+def empty_reasons(task, profile: str = "strict") -> list[str]:
+    """Why the task cannot empty what its goal says must stop containing / being filled with a system it
+    holds in the init (empty if it can): FLIP (turning it over, ``strict``) empties a graspable holder; POUR
+    keeps what it pours (no amounts)."""
+    from mjx_world import profiles
     o = task.capacity
-    out = np.zeros((o, o), bool)
+    graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
+    init = _init_holdings(task)
+    held = init["contains"] | init["filled"]
+    can = "FLIP" in profiles.IMPLEMENTED[profile]
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if pol or atom.pred not in ("contains", "filled") or len(doms) != 2:
+            continue
+        for x in doms[0]:
+            if any(held[x, s] for s in doms[1]) and not (can and graspable[x]):
+                out.append(f"nothing of the task empties {task.synsets[x]}")
+    return out
+
+
+def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
+    """bool[holder, system] twice: the systems the task's transition rules make, in their vessels (a
+    blender's smoothie) or, for a cut, in a container the object can be cut in (``carriers``); and those that
+    fill their vessel, because an input system can fill it (``filling``: bool[system], what something of the
+    task is filled with or produces; water boiled in a full kettle)."""
+    from mjx_world import transitions as TR
+    o = task.capacity
+    out, fill = np.zeros((o, o), bool), np.zeros((o, o), bool)
+    try:
+        ts = TR.tables_from_task(task)
+    except ValueError:              # rules that do not fit: transition_reasons says so
+        return out, fill
     for r in np.flatnonzero(ts.kind != TR.KIND_NONE):
         where = carriers if ts.kind[r] == TR.KIND_CUT else ts.vessel[r]
-        out |= where[:, None] & ts.out_sys[r][None, :]
-    return out
+        made = where[:, None] & ts.out_sys[r][None, :]
+        out |= made
+        sys_in = (ts.inp[r] & (ts.inp_used[r] & ts.inp_sys[r])[:, None]).any(axis=0)
+        if ts.kind[r] != TR.KIND_CUT and (sys_in & filling).any():
+            fill |= made
+    return out, fill
 
 
 def transition_reasons(task) -> list[str]:
@@ -249,8 +292,18 @@ def transition_reasons(task) -> list[str]:
         if lit.positive and lit.pred == "future":
             future[lit.args[0]] = True
     slicer = np.asarray(task.abilities.get("slicer", np.zeros(o, bool)), bool) & ~np.asarray(task.is_fixed, bool)[:o]
-    usable = np.array([(k == TR.KIND_CUT and slicer.any()) or (k == TR.KIND_MIX and ts.mixing_tool.any())
-                       or k in (TR.KIND_MACHINE, TR.KIND_HEAT) for k in ts.kind])
+    can_fire = np.array([(k == TR.KIND_CUT and slicer.any()) or (k == TR.KIND_MIX and ts.mixing_tool.any())
+                         or k in (TR.KIND_MACHINE, TR.KIND_HEAT) for k in ts.kind])
+    # a recipe needs as many objects of each input as it counts (two raw eggs: a task with one cannot), each
+    # there from the start or made by a recipe that can run (cookie dough, then cookies): a fixpoint
+    avail = np.zeros(o, bool)
+    avail[: len(task.synsets)] = [bool(x) for x in task.synsets]
+    avail &= ~future
+    usable = np.zeros(len(ts.kind), bool)
+    for _ in range(TR.MAX_HIDDEN_DEPTH + 2):
+        usable = can_fire & np.array([all((ts.inp[r, g] & avail).sum() >= (1 if ts.inp_sys[r, g] else ts.count[r, g])
+                                          for g in np.flatnonzero(ts.inp_used[r])) for r in range(len(ts.kind))])
+        avail = avail | ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
     makes = ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
     used = (ts.inp.any(axis=1) & usable[:, None]).any(axis=0)
     out = []
@@ -308,6 +361,39 @@ def preds_true_at_init(task) -> set[str]:
     return out
 
 
+#: Kept-out reasons that bddl's own definitions decide, by their opening words -> the definition that rules
+#: the activity out. An activity every reason of which is one of these is *impossible* (``ruled_out``); any
+#: other reason is a limit of the symbolic world (``world_limits``).
+BDDL_DEFINITIONS: dict[str, str] = {
+    "no tool of the task removes": "bddl particleRemover conditions (object_taxonomy abilities) of the task's "
+                                   "tools: none removes the system, or only saturated with a cleaner no object of the "
+                                   "task holds or makes; no washer of the task lists it (transition_map washer.json)",
+    "no transition rule of the task makes": "bddl transition_map recipes (tm_jsons): none makes it from the task's "
+                                            "objects (each input in the recipe's count, its container / machine, heat "
+                                            "source, slicer or mixing tool)",
+    "no primitive makes not broken": "bddl: breakable objects only break; no recipe or ability makes a broken "
+                                     "object whole",
+    "nothing of the task pours": "bddl init and abilities: no object of the task holds the system (contains / filled / "
+                                 "insource) or is a particleSource / particleApplier of it, and no recipe makes it",
+    "nothing of the task gives": "bddl init and abilities: no object of the task holds the system or is a source / "
+                                 "applier of it, and no recipe makes it",
+    "nothing of the task fills": "bddl init and abilities: nothing of the task is filled with the system, or is a "
+                                 "particleSource of it, and no recipe makes it from an input that fills the vessel",
+    "no heat source or sink of the task cooks": "bddl heatSource / coldSource temperatures of the task's sources: none "
+                                                "reaches the object's cookable temperature",
+    "no heat source or sink of the task heats": "bddl heatSource temperatures of the task's sources: none reaches the "
+                                                "object's heatable temperature",
+    "no heat source or sink of the task freezes": "bddl coldSource temperatures of the task's sources: none reaches "
+                                                  "the object's freezable temperature",
+}
+
+
+def bddl_definition(reason: str) -> str | None:
+    """The bddl definition that decides a kept-out ``reason`` (:data:`BDDL_DEFINITIONS`), or None when the
+    reason is a limit of the symbolic world."""
+    return next((d for k, d in BDDL_DEFINITIONS.items() if reason.startswith(k)), None)
+
+
 def goal_needs(task) -> set[tuple[str, bool]]:
     """(predicate, polarity) pairs the goal can require; polarity flips under not / imply's antecedent."""
     return set((a.pred, pol) for a, pol in bddl_io.atoms_with_polarity(task.goal))
@@ -337,7 +423,8 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         out = base + [f"no primitive makes {'' if pol else 'not '}{pred}" for pred, pol in sorted(needs)
                       if (pred, pol) not in can and (pol or pred in true_at_init)]
         if not out:
-            out += (particle_reasons(task, profile) + pour_reasons(task, profile) + thermal_reasons(task)
+            out += (particle_reasons(task, profile) + pour_reasons(task, profile) + empty_reasons(task, profile)
+                    + thermal_reasons(task)
                     + transition_reasons(task))
         return tuple(dict.fromkeys(out))
 
@@ -375,6 +462,12 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
                      "not_runnable": {v.activity: list(v.reasons) for v in thesis if not v.runnable}},
         "runnable_activities": [v.activity for v in verdicts if v.runnable],
         "kept_out": {v.activity: list(v.reasons) for v in verdicts if not v.runnable},
+        # impossible by bddl's own definitions: every reason with the definition that decides it
+        "ruled_out": {v.activity: [[r, bddl_definition(r)] for r in v.reasons] for v in verdicts
+                      if not v.runnable and v.loaded and all(bddl_definition(r) for r in v.reasons)},
+        # kept out by a limit of the symbolic world (at least one reason bddl does not decide)
+        "world_limits": {v.activity: [r for r in v.reasons if not bddl_definition(r)] for v in verdicts
+                         if not v.runnable and not all(bddl_definition(r) for r in v.reasons)},
     }
 
 
