@@ -174,3 +174,60 @@ def robustness(success: np.ndarray, *, threshold: float = ROBUST_THRESHOLD, n_bo
     lo, hi = bootstrap_ci(rates, success.shape[1], n_boot=n_boot, alpha=alpha, seed=seed)
     return Robustness(float(rates.mean()), lo, hi, robust_fraction(rates, threshold), success.shape[0],
                       success.shape[1])
+
+
+# ---------------------------------------------------------------- sources of variation (docs/robustness.md)
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a success probability from ``successes`` of ``n`` (NaN for n = 0)."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def success_probability(success: np.ndarray, z: float = 1.96) -> list[tuple[float, float, float]]:
+    """[S, M] booleans -> per sample (success probability over its M instances, Wilson low, high)."""
+    success = np.asarray(success, dtype=bool)
+    out = []
+    for row in success:
+        lo, hi = wilson_interval(int(row.sum()), int(row.size), z)
+        out.append((float(row.mean()) if row.size else math.nan, lo, hi))
+    return out
+
+
+def variance_shares(with_model: np.ndarray, without_model: np.ndarray) -> dict[str, float]:
+    """Shares of the variance of the success indicator over (sample, instance) that come from the samples,
+    the instances and the outcome model.
+
+    ``with_model`` / ``without_model``: [S, M] booleans of the same samples on the same instances, with and
+    without the outcome model. Law of total variance: Var(Y) = Var_s(E[Y | s]) + E_s[Var_m(Y | s)]; the
+    within-sample part splits into what the instances alone produce (the within-sample variance without the
+    model) and the rest, credited to the outcome model (clipped at 0: the model can also remove variation
+    by making a sample fail everywhere). Shares sum to 1 (all 0 when nothing varies)."""
+    y = np.asarray(with_model, dtype=float)
+    y0 = np.asarray(without_model, dtype=float)
+    if y.shape != y0.shape or y.ndim != 2:
+        raise ValueError(f"expected two [S, M] arrays of one shape, got {y.shape} and {y0.shape}")
+    between = float(y.mean(axis=1).var()) if y.size else 0.0
+    within = float(y.var(axis=1).mean()) if y.size else 0.0
+    inst = min(float(y0.var(axis=1).mean()) if y0.size else 0.0, within)
+    total = between + within
+    if total <= 0:
+        return dict(samples=0.0, instances=0.0, outcomes=0.0, total_variance=0.0)
+    return dict(samples=between / total, instances=inst / total, outcomes=(within - inst) / total,
+                total_variance=total)
+
+
+def recovered(success: np.ndarray, modelled_failure: np.ndarray) -> np.ndarray:
+    """[S] count of instances where a sample met the goal although a modelled failure (failure code
+    ``noise``) happened during the episode: the credit of Retry / Fallback structure."""
+    return (np.asarray(success, bool) & np.asarray(modelled_failure, bool)).sum(axis=-1)
+
+
+def varying_samples(success: np.ndarray) -> np.ndarray:
+    """[S] booleans: the sample's success differs between its instances."""
+    s = np.asarray(success, bool)
+    return s.any(axis=1) & ~s.all(axis=1)

@@ -14,7 +14,8 @@ Contract (../shared/docs/architecture.md): ``python -m bench.sweep --model NAME 
 Verdicts come from the simulator (``--verdicts sim``, default) or, for the thesis' 8 released tasks, from the
 OmniGibson verdicts recorded with the outputs (``--verdicts recorded``: instance 0 only, no simulation).
 Instance 0 is the canonical instance (BDDL init as OmniGibson samples it, never noised); instances 1..M-1
-come from the task's generator (with ``--noise P`` action-failure noise).
+come from the task's generator and run with the fitted outcome model (``mjx_world.outcomes``, docs/robustness.md;
+``--outcomes none`` switches it off); ``--noise P`` replaces it by explicit uniform action-failure noise.
 
 Speed (the README command, 214 samples x 15 tasks, must finish in under a minute on a fresh 2-core CPU):
 almost all the time was per-task XLA compilation. Now :meth:`Simulator.prepare` compiles every sample first
@@ -137,6 +138,7 @@ class SweepConfig:
     prompt: tuple[str, ...] = ()
     instances: int | None = None
     noise: float = 0.0
+    outcomes: str = "fitted"
     profile: str = "omnigibson"
     seed: int = 0
     max_ticks: int = 1000
@@ -254,7 +256,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
             by_task.setdefault(s.task, []).append(s)
         rows: list[dict] = []
         bar = prog.bar("simulating", len(by_task))
-        sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed)
+        sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed,
+                        outcomes=cfg.outcomes)
         if cfg.verdicts != "recorded":
             sim.prepare([(t, by_task.get(t.task, [])) for t in tasks], instances)
         for tref in tasks:
@@ -387,8 +390,10 @@ class Simulator:
     canonical, noise-free instance of SR), instances 1..M-1 run with action-failure noise.
     """
 
-    def __init__(self, *, profile: str = "omnigibson", max_ticks: int = 1000, noise: float = 0.0, seed: int = 0):
+    def __init__(self, *, profile: str = "omnigibson", max_ticks: int = 1000, noise: float = 0.0, seed: int = 0,
+                 outcomes: str = "none"):
         self.profile, self.max_ticks, self.noise, self.seed = profile, max_ticks, noise, seed
+        self.outcomes = outcomes   # "fitted": mjx_world.outcomes.fitted() on instances 1..M-1 (unless noise > 0)
         self.timings: dict[str, float] = {"load_s": 0.0, "compile_s": 0.0, "episodes_s": 0.0, "verdict_s": 0.0}
         self._compiled: dict[tuple[str, str, bool], object] = {}
         self._tasks: dict[str, object] = {}
@@ -494,6 +499,9 @@ class Simulator:
     def _noise(self):
         from mjx_world.primitives import NO_NOISE, NoiseConfig
         if self.noise <= 0:
+            if self.outcomes == "fitted":
+                from mjx_world.outcomes import fitted
+                return fitted()
             return NO_NOISE
         return NoiseConfig(prob=float(self.noise))
 
@@ -724,7 +732,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--prompt", action="append", choices=("cot", "zero-shot"),
                     help="prompt condition (repeatable); default both for replay, cot for live models")
     ap.add_argument("--instances", type=int, default=None, help="instances per sample (default 4096 GPU / 16 CPU)")
-    ap.add_argument("--noise", type=float, default=0.0, help="action-failure probability on instances 1..M-1")
+    ap.add_argument("--noise", type=float, default=0.0,
+                    help="explicit uniform action-failure probability on instances 1..M-1 (replaces --outcomes)")
+    ap.add_argument("--outcomes", choices=("fitted", "none"), default="fitted",
+                    help="outcome model on instances 1..M-1: the fitted one (docs/robustness.md) or none")
     ap.add_argument("--profile", choices=("omnigibson", "strict"), default="omnigibson")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-ticks", type=int, default=1000)
@@ -761,7 +772,7 @@ def _persistent_cache() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     cfg = SweepConfig(model=args.model, k=args.k, tasks=args.tasks, out=args.out, prompt=tuple(args.prompt or ()),
-                      instances=args.instances, noise=args.noise, profile=args.profile, seed=args.seed,
+                      instances=args.instances, noise=args.noise, outcomes=args.outcomes, profile=args.profile, seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
                       weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
                       progress=not args.no_progress, report=not args.no_report)

@@ -28,6 +28,7 @@ from typing import Iterable, Sequence
 import jax
 
 from mjx_world import episodes as E
+from mjx_world import outcome_fit
 from mjx_world.task import load_task
 
 #: Samples per batched run and the smallest program bucket: every run of a replay has the same shapes, so
@@ -162,7 +163,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--episodes", metavar="DIR", help="thesis-episodes folder (default: the embedded corpus)")
     ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
-    args = ap.parse_args(argv)
+    ap.add_argument("--fit", action="store_true", help="fit the outcome model instead (mjx_world.outcome_fit; "
+                    "options --mc N, --no-save)")
+    args, rest = ap.parse_known_args(argv)
+    if args.fit:
+        return outcome_fit.main(list(argv if argv is not None else sys.argv[1:]), load_episodes=load_episodes)
+    if rest:
+        ap.error(f"unrecognized arguments: {' '.join(rest)}")
     rep = report(replay(load_episodes(args.episodes), profile=args.profile))
     rep["profile"] = args.profile
     print(json.dumps(rep, indent=1) if args.json else format_report(rep, args.profile))

@@ -88,15 +88,18 @@ class WorldContext:
 
     statics: WorldStatics
     tables: ProfileTables
-    noise: jax.Array          # float32[P+1] action-failure probability per primitive row
+    noise: Any                # float32[P+1] action-failure probability per primitive row, or an outcome
+                              # model's OutcomeTable (mjx_world.outcomes)
 
 
 def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE,
                  capacity: int | None = None) -> WorldContext:
+    """``noise``: a :class:`NoiseConfig` (uniform per primitive) or a :class:`mjx_world.outcomes.OutcomeModel`."""
     st = statics_from_task(task)
     if capacity is not None:
         st = st.padded(capacity)
-    return WorldContext(st, compile_tables(profile), noise.table())
+    table = noise.outcome_table(task, profile, st.capacity) if hasattr(noise, "outcome_table") else noise.table()
+    return WorldContext(st, compile_tables(profile), table)
 
 
 @pytree_dataclass

@@ -7,7 +7,8 @@ furniture bound to a room by ``inroom`` stands on that room's ground (:func:`_gr
 
 ``make_generator(task)`` returns ``generator(key) -> WorldState``, a pure JAX function that randomizes only what
 the init leaves open: extra wildcard instances, unspecified open/toggled states, distractor presence and
-room (among those whose bddl inventory lists the category) and support (its floor or a piece of furniture),
+room (among those whose bddl inventory lists the category) and support (its floor or a piece of furniture;
+inside it when the furniture has an interior, e.g. a cabinet or fridge, which may start closed),
 the agent's start position within its room and the furniture layout. Every init literal holds in every
 instance (tests/test_generator.py checks it with bddl's own evaluation). ``sample_instances`` stacks M
 instances with instance 0 the canonical one. Action-failure noise belongs to the dynamics
@@ -191,7 +192,8 @@ def make_generator(task, *, randomize: bool = True, pose_jitter: float = 0.0):
     with probability :data:`P_WILDCARD_EXTRA`; every open/toggled_on state the init leaves free is a fair
     coin; each distractor is present with probability :data:`P_DISTRACTOR`, in a room drawn uniformly among
     the rooms its category may be in (``InitChoice.rooms``), ontop the floor or a piece of furniture of that
-    room; furniture slides along its wall (carrying what rests on it); the agent starts anywhere within
+    room (inside it when the furniture is a receptacle, so it may start in a closed container); furniture
+    slides along its wall (carrying what rests on it); the agent starts anywhere within
     :data:`AGENT_JITTER_M` of its canonical spot. ``pose_jitter`` (m, std. dev.) adds Gaussian noise to movable
     objects' positions (visual variety only; relations are unaffected).
 
@@ -217,6 +219,7 @@ def make_generator(task, *, randomize: bool = True, pose_jitter: float = 0.0):
     ontop, inside = BINARY_SLOT["ontop"], BINARY_SLOT["inside"]
     open_slot, closed_slot = UNARY_SLOT["open"], UNARY_SLOT["closed"]
     openable, floor = jnp.asarray(st.openable), jnp.asarray(st.floor)
+    receptacle = jnp.asarray(st.receptacle & st.fixed & ~st.floor)
     rel_slots = [BINARY_SLOT[p] for p in ("ontop", "inside", "under", "nextto")]
     supported = jnp.asarray(np.any(np.asarray(canon.binary)[rel_slots], axis=(0, 2)) & movable)
     carried = (canon.binary[ontop] | canon.binary[inside]).astype(jnp.float32)        # float32[O, O]
@@ -238,9 +241,14 @@ def make_generator(task, *, randomize: bool = True, pose_jitter: float = 0.0):
         choice = pick(u_support.reshape(n_dis, o), cand)
         rows = jnp.where(has[:, None], jax.nn.one_hot(choice, o, dtype=bool), jnp.asarray(canon_rows))
         support = jnp.argmax(rows, axis=-1)
-        dz = jnp.where(floor[support], 0.0, ONTOP_DZ)
+        # a piece of furniture with an interior (a cabinet, a fridge) holds the distractor inside, closed or
+        # not as the container was drawn: OmniGibson's scenes keep such objects in their containers
+        into = receptacle[support] & has
+        dz = jnp.where(floor[support] | into, 0.0, ONTOP_DZ)
         new_pose = pose[support] + jnp.stack([jnp.zeros(n_dis), jnp.zeros(n_dis), dz], -1)
-        return (present.at[dis_slots].set(keep), binary.at[ontop, dis_slots].set(rows),
+        binary = binary.at[ontop, dis_slots].set(rows & ~into[:, None])
+        binary = binary.at[inside, dis_slots].set(rows & into[:, None])
+        return (present.at[dis_slots].set(keep), binary,
                 room.at[dis_slots].set(r.astype(jnp.int32)), pose.at[dis_slots].set(new_pose))
 
     def generator(key) -> WorldState:

@@ -621,7 +621,9 @@ def compile_tables(profile: str, names: tuple[str, ...] = PRIMITIVES) -> Profile
 
 def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: ProfileTables, probs):
     """One primitive execution with every table a (possibly traced) argument, so one compiled program
-    serves every task and profile: ``-> (state, status, code)``. ``probs``: float32[P+1] noise per row.
+    serves every task and profile: ``-> (state, status, code)``. ``probs``: float32[P+1] noise per row, or an
+    outcome model's table (:class:`mjx_world.outcomes.OutcomeTable`: per-step probabilities from the target's
+    properties and the state; a *silent* row reports SUCCESS and leaves the object released: drift).
 
     The outcomes (effect / release on failure / unchanged) are chosen on the small fields and on the
     :class:`_Edit` of the relations; the relation tensor is written once."""
@@ -636,21 +638,27 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     oks = jnp.where(idx >= 0, oks_all[jnp.clip(idx, 0)], True)                     # bool[K]
     ok = jnp.all(oks)
     first = jnp.argmin(oks)
-    probs = jnp.asarray(probs)
+    if hasattr(probs, "prob"):      # an outcome model's table (mjx_world.outcomes.OutcomeTable)
+        active, p, silent = probs.active, lambda: probs.prob(state, st, row, t), probs.silent_row(row)
+    else:                           # uniform noise: float32[P+1]
+        probs = jnp.asarray(probs)
+        active, p, silent = jnp.any(probs > 0), lambda: probs[row], jnp.zeros((), bool)
     # without noise (all probabilities 0, uniform < 0 never holds) skip the draw; a real branch whenever the
     # table is not batched (the episode runner), else both sides are computed and selected
-    noisy = jax.lax.cond(jnp.any(probs > 0), lambda k: jax.random.uniform(k) < probs[row],
-                         lambda k: jnp.zeros((), bool), key)
+    noisy = jax.lax.cond(active, lambda k: jax.random.uniform(k) < p(), lambda k: jnp.zeros((), bool), key)
+    # a silent modelled failure (drift) reports success and leaves the object released where it fell
+    drift = noisy & silent
     done_s, done_e = _effect_parts(state, st, t, jnp.asarray(tb.effect)[row], psets)
     rel_s, rel_e = _release(state, st)
-    fail_release = jnp.where(ok, noisy & jnp.asarray(tb.noise_release)[row], jnp.asarray(tb.release)[row, first])
+    fail_release = jnp.where(ok, noisy & (jnp.asarray(tb.noise_release)[row] | drift),
+                             jnp.asarray(tb.release)[row, first])
     apply = ok & ~noisy
     small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
     edit = _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))
     out = small.replace(binary=_apply_edit(state.binary, edit))
     b, u, pose = _after_step(st, out.present, out.binary, out.unary, out.pose)    # sources, washers, recipes
     out = out.replace(binary=b, unary=u, pose=pose)
-    code = jnp.where(ok, jnp.where(noisy, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
+    code = jnp.where(ok, jnp.where(noisy & ~drift, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code
 

@@ -28,6 +28,7 @@ import numpy as np
 from bt_compile import library
 from bt_compile import status as S
 from mjx_world import failures as F
+from mjx_world import outcomes
 from mjx_world import profiles
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
@@ -91,6 +92,17 @@ _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
 _OPPOSITE = {_OPEN: _CLOSED, _FOLDED: _UNFOLDED, _UNFOLDED: _FOLDED}
 assert set(_EFFECTS) == set(profiles.EFFECTS), "reference world: an effect of profiles.EFFECTS is not implemented"
 
+#: the outcome model's families (docs/robustness.md's table), and the primitives whose modelled failure is a
+#: silent drift per profile
+_OUTCOME_FAMILY = {"PLACE_INSIDE": outcomes.INSIDE, "PLACE_ON_TOP": outcomes.ONTOP, "GRASP": outcomes.GRASP,
+                   "OPEN": outcomes.ARTICULATE, "CLOSE": outcomes.ARTICULATE}
+_DRIFT = {"omnigibson": ("PLACE_INSIDE", "PLACE_ON_TOP"), "strict": ()}
+
+
+def _sigmoid_or_zero(logit: float) -> float:
+    return 0.0 if logit <= outcomes.OFF_LOGIT / 2 else 1.0 / (1.0 + float(np.exp(-logit)))
+
+
 _RELATION_CONDITIONS = {"IS_INSIDE": _INSIDE, "IS_ON_TOP": _ONTOP, "IS_NEXT_TO": _NEXTTO, "IS_UNDER": _UNDER}
 
 
@@ -123,7 +135,11 @@ class ReferenceWorld:
         self._pt = jax.tree_util.tree_map(np.asarray, st.particles)
         self._tr = jax.tree_util.tree_map(np.asarray, st.transitions)
         self._rows = {p: profiles.semantics(profile, p) for p in PRIMITIVES}
-        self._noise = noise.table() if noise.active else None
+        # an outcome model (mjx_world.outcomes.OutcomeModel) or uniform noise (NoiseConfig)
+        self._model = noise if hasattr(noise, "outcome_table") and noise.active else None
+        self._noise = noise.table() if noise.active and self._model is None else None
+        area = outcomes.footprints(task)
+        self._area = np.pad(area, (0, cap - area.shape[0]), constant_values=1.0).astype(np.float64)
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._goal = _GoalEvaluator(task)
         self.reset(state)
@@ -372,9 +388,7 @@ class ReferenceWorld:
             PRIMITIVES[primitive] if 0 <= int(primitive) < len(PRIMITIVES) else None)
         row = self._rows.get(name, profiles.UNKNOWN) if name is not None else profiles.UNKNOWN
         arg = int(args[0]) if len(args) else -1
-        t = arg
-        if row.retarget_held and arg == self.held and arg >= 0 and self.agent_near >= 0:
-            t = self.agent_near   # the bridge: "place X" on the held X means "place at the last target"
+        t = self.target(row, arg)
         for check, on_fail in row.checks:
             if not self._check(check, t, arg, row.effect):
                 if on_fail == "release":
@@ -385,8 +399,49 @@ class ReferenceWorld:
                 if row.on_noise == "release":
                     self._release()
                 return S.FAILURE, F.NOISE
+        if self._model is not None and name is not None:
+            x = self.outcome_features(name, t)
+            if x is not None and self._rng.random() < _sigmoid_or_zero(self._model.logit(x)):
+                if name in _DRIFT[self.profile]:     # OmniGibson's last fallback reports success: drift
+                    self._release()
+                    return S.SUCCESS, F.NONE
+                if row.on_noise == "release":
+                    self._release()
+                return S.FAILURE, F.NOISE
         self._apply(row.effect, t)
         return S.SUCCESS, F.NONE
+
+    def target(self, row, arg: int) -> int:
+        """The object a primitive with semantics ``row`` acts on for argument ``arg``."""
+        if row.retarget_held and arg == self.held and arg >= 0 and self.agent_near >= 0:
+            return self.agent_near   # the bridge: "place X" on the held X means "place at the last target"
+        return arg
+
+    def semantics(self, name: str):
+        """The profile's row of primitive ``name`` (``profiles.UNKNOWN`` for anything else)."""
+        return self._rows.get(name, profiles.UNKNOWN)
+
+    def outcome_features(self, name: str, t: int):
+        """The outcome model's features (``mjx_world.outcomes.features``) of primitive ``name`` at target
+        ``t`` in the current state, None when the model does not apply (docs/robustness.md)."""
+        fam = _OUTCOME_FAMILY.get(name)
+        if fam is None or not self._valid(t):
+            return None
+        if fam == outcomes.GRASP and (self._fixed[t] or self._agent[t]):
+            return None
+        if fam == outcomes.INSIDE and not self._receptacle[t]:
+            return None
+        log_fill, closed = 0.0, False
+        if fam in (outcomes.INSIDE, outcomes.ONTOP):
+            slot = _INSIDE if fam == outcomes.INSIDE else _ONTOP
+            load = self._area[self.held] if self.held >= 0 else 0.0
+            for x in range(self.present.shape[0]):
+                if x != self.held and self.present[x] and self.binary[slot, x, t]:
+                    load += self._area[x]
+            lo, hi = outcomes.FILL_RANGE
+            log_fill = float(np.log(min(max(load / self._area[t], lo), hi)))
+            closed = bool(self._openable[t] and not self.unary[_OPEN, t])
+        return outcomes.features(fam, log_fill, closed)
 
     # ------------------------------------------------------------------------------------------ checks
     def _closed_container_of(self, t: int) -> bool:
