@@ -316,7 +316,8 @@ def write_episodes(episodes, out: Path) -> Path:
 
 # ------------------------------------------------------------------------------------------------ world
 _ROW_DEFAULTS = {"bt_status": None, "goal_satisfied": None, "ticks": None, "failure_code": None,
-                 "failure_primitive": None, "failure_reason": None, "unmet_terms": None, "detail": ""}
+                 "failure_primitive": None, "failure_reason": None, "unmet_terms": None, "detail": "",
+                 "modelled_failure": False}
 
 
 def _base_row(s: Sample, instance: int) -> dict:
@@ -521,6 +522,7 @@ class Simulator:
         """Verdict rows for every sample x instance of one task (never raises for a sample's sake)."""
         import jax
         from mjx_world import episodes
+        from mjx_world.failures import NOISE
         from mjx_world.primitives import NO_NOISE
         try:
             task = self.task_spec(tref)
@@ -563,7 +565,11 @@ class Simulator:
             front = c.compiled.failure_class
             for m in range(instances):
                 v = episodes.verdict(c, task, {k2: a[j, m] for k2, a in host.items()}, (g_sat[m], g_terms[m]))
-                rows.append(_row_from_verdict(s, m, c, v, terms_names))
+                row = _row_from_verdict(s, m, c, v, terms_names)
+                # the outcome model (or uniform noise) failed a step of this episode (code ``noise``)
+                row["modelled_failure"] = bool(c.runnable and NOISE in (host["first_fail_code"][j, m],
+                                                                        host["fail_code"][j, m]))
+                rows.append(row)
             j += 1
         self.timings["verdict_s"] += time.perf_counter() - t0
         return rows

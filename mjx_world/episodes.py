@@ -29,6 +29,7 @@ from bt_compile import ast, interpreter, program as program_mod
 from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import conditions, failures as F
+from mjx_world import outcomes
 from mjx_world.generator import canonical_state
 from mjx_world.goal import compile_goal_host
 from mjx_world.names import make_resolve_arg
@@ -88,8 +89,8 @@ class WorldContext:
 
     statics: WorldStatics
     tables: ProfileTables
-    noise: Any                # float32[P+1] action-failure probability per primitive row, or an outcome
-                              # model's OutcomeTable (mjx_world.outcomes)
+    noise: Any                # mjx_world.outcomes.OutcomeTable: the outcome model, or uniform noise per
+                              # primitive row (one pytree structure: one compiled runner for both)
 
 
 def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE,
@@ -98,7 +99,8 @@ def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOIS
     st = statics_from_task(task)
     if capacity is not None:
         st = st.padded(capacity)
-    table = noise.outcome_table(task, profile, st.capacity) if hasattr(noise, "outcome_table") else noise.table()
+    table = (noise.outcome_table(task, profile, st.capacity) if hasattr(noise, "outcome_table")
+             else outcomes.uniform_table(noise, task, profile, st.capacity))
     return WorldContext(st, compile_tables(profile), table)
 
 

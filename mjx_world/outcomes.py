@@ -105,7 +105,8 @@ class OutcomeTable:
     silent: jax.Array   # bool[P+1]   modelled failure reports SUCCESS (drift) instead of FAILURE
     theta: jax.Array    # float32[len(PARAMS)]
     area: jax.Array     # float32[O]  footprints
-    active: jax.Array   # bool[]      some parameter can fire
+    uniform: jax.Array  # float32[P+1] explicit uniform noise per row (NoiseConfig; never silent)
+    active: jax.Array   # bool[]      some parameter or uniform probability can fire
 
     def prob(self, state, st, row, t):
         """float32[]: failure probability of primitive row ``row`` at target ``t`` in ``state`` (preconditions
@@ -130,10 +131,21 @@ class OutcomeTable:
         applies = valid & (bias > OFF_LOGIT / 2) & jnp.where(
             fam == INSIDE, jnp.asarray(st.receptacle)[tc],
             jnp.where(fam == GRASP, ~jnp.asarray(st.fixed)[tc] & ~jnp.asarray(st.agent)[tc], fam != NONE))
-        return jnp.where(applies, jax.nn.sigmoid(logit), 0.0)
+        model = jnp.where(applies, jax.nn.sigmoid(logit), 0.0)
+        u = jnp.asarray(self.uniform)[row]
+        return u + (1.0 - u) * model     # exactly ``u`` where the model does not apply
 
     def silent_row(self, row):
         return jnp.asarray(self.silent)[row]
+
+
+def uniform_table(noise, task, profile: str, capacity: int | None = None) -> OutcomeTable:
+    """A :class:`OutcomeTable` for ``noise`` (a ``primitives.NoiseConfig``): only its uniform probabilities, the
+    model off. The episode runner always carries an OutcomeTable, so one compiled runner serves no noise,
+    uniform noise and the outcome model alike."""
+    t = NO_OUTCOMES.outcome_table(task, profile, capacity)
+    u = np.asarray(noise.table(), np.float32)
+    return t.replace(uniform=u, silent=np.zeros_like(t.silent), active=np.asarray(bool(np.any(u > 0))))
 
 
 @dataclass(frozen=True)
@@ -180,7 +192,8 @@ class OutcomeModel:
         cap = capacity or area.shape[0]
         area = np.pad(area, (0, cap - area.shape[0]), constant_values=1.0)
         th = self.theta
-        return OutcomeTable(family, silent, th.astype(np.float32), area, np.asarray(self.active))
+        return OutcomeTable(family, silent, th.astype(np.float32), area, np.zeros(n + 1, np.float32),
+                            np.asarray(self.active))
 
 
 NO_OUTCOMES = OutcomeModel()

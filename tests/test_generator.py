@@ -218,3 +218,24 @@ def test_ground_support_yields_to_the_init():
     negated = gen._ground_pairs(task, st, task.init + (Literal("ontop", (fridge, floor), False),))
     assert (fridge, floor) not in negated and (cabinet, floor) in negated
     assert not any(task.is_agent[i] or st.floor[i] or not st.fixed[i] for i, _ in pairs)
+
+
+def test_distractors_may_start_inside_furniture_with_an_interior():
+    """Across the 10 activities' sampled instances some distractor starts inside a fixed receptacle (a cabinet,
+    a fridge), never inside anything else, and never both inside and on top of something; the canonical
+    instance keeps them on the floor."""
+    seen = 0
+    for activity in ACTIVITIES:
+        task, batch = _instances(activity)
+        st = statics_from_task(task)
+        dis = np.flatnonzero(np.asarray(task.is_distractor, bool))
+        if not dis.size:
+            continue
+        inside = batch.binary[:, BINARY_SLOT["inside"]][:, dis]          # [M, D, O]
+        ontop = batch.binary[:, BINARY_SLOT["ontop"]][:, dis]
+        assert not inside[0].any()
+        holders = np.flatnonzero(inside.any(axis=(0, 1)))
+        assert all(st.receptacle[h] and st.fixed[h] for h in holders), (activity, holders)
+        assert not (inside.any(-1) & ontop.any(-1)).any()
+        seen += int(inside[1:].any())
+    assert seen >= 1

@@ -149,3 +149,43 @@ def test_sweep_summary_of_a_hand_built_group():
     s2 = summarize(pd.DataFrame(rows), k=2, n_boot=500).iloc[0]
     assert s2["pass_at_k_unbiased"] == pytest.approx(1 - 1 / 6)   # 1 - C(2,2)/C(4,2)
     assert s2["pass_at_k_se"] == pytest.approx(M.pass_at_k_se(4, 2, 2))
+
+
+# ---------------------------------------------------------------- sources of variation
+def test_wilson_interval_by_hand():
+    lo, hi = M.wilson_interval(8, 10)
+    # p = 0.8, z = 1.96: centre (0.8 + 0.19208) / 1.38416, half-width 1.96 sqrt(0.016 + 0.009604) / 1.38416
+    assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
+    assert M.wilson_interval(0, 5)[0] == 0.0 and M.wilson_interval(5, 5)[1] == 1.0
+    assert all(np.isnan(M.wilson_interval(0, 0)))
+    (p, lo, hi), = M.success_probability(np.array([[True, False, True, True]]))
+    assert p == 0.75 and lo < 0.75 < hi
+
+
+def test_variance_shares_separate_samples_instances_and_outcomes():
+    # sample 0 always succeeds, sample 1 never: all variance between samples
+    y = np.array([[1, 1, 1, 1], [0, 0, 0, 0]], bool)
+    sh = M.variance_shares(y, y)
+    assert sh["samples"] == pytest.approx(1.0) and sh["instances"] == 0 and sh["outcomes"] == 0
+    # without the model sample 0 varies over its instances (half), with it a quarter more fails
+    y0 = np.array([[1, 0, 1, 0], [1, 1, 1, 1]], bool)
+    y1 = np.array([[1, 0, 0, 0], [1, 1, 0, 1]], bool)
+    sh = M.variance_shares(y1, y0)
+    between = np.var([0.25, 0.75])
+    within = (0.25 * 0.75 + 0.75 * 0.25) / 2
+    inst = (0.25 + 0.0) / 2
+    total = between + within
+    assert sh["samples"] == pytest.approx(between / total)
+    assert sh["instances"] == pytest.approx(inst / total)
+    assert sh["outcomes"] == pytest.approx((within - inst) / total)
+    assert sh["samples"] + sh["instances"] + sh["outcomes"] == pytest.approx(1.0)
+    assert M.variance_shares(np.zeros((2, 3), bool), np.zeros((2, 3), bool))["total_variance"] == 0
+    with pytest.raises(ValueError):
+        M.variance_shares(np.zeros((2, 3)), np.zeros((3, 2)))
+
+
+def test_recovered_and_varying_samples():
+    y = np.array([[1, 0, 1], [1, 1, 1], [0, 0, 0]], bool)
+    mod = np.array([[1, 1, 0], [0, 0, 0], [1, 0, 0]], bool)
+    assert list(M.recovered(y, mod)) == [1, 0, 0]
+    assert list(M.varying_samples(y)) == [True, False, False]
