@@ -148,13 +148,15 @@ def test_distractors_stand_in_allowed_rooms_on_their_supports():
         for k in range(1, M):
             r = int(batch.room[k, d])
             assert r in c.rooms, (task.object_names[d], r, c.rooms)
-            support = np.flatnonzero(batch.binary[k, BINARY_SLOT["ontop"], d])
+            # on its support, or inside it when the support is furniture with an interior
+            support = np.flatnonzero(batch.binary[k, BINARY_SLOT["ontop"], d] | batch.binary[k, BINARY_SLOT["inside"], d])
             assert support.size == 1 and (st.fixed | st.floor)[support[0]] and batch.present[k, support[0]]
             assert batch.room[k, support[0]] == r
             rooms_seen.add((d, r))
         if len(c.rooms) > 1:
             assert {r for dd, r in rooms_seen if dd == d} == set(c.rooms)   # every allowed room gets used
-    supports = {int(np.argmax(batch.binary[k, BINARY_SLOT["ontop"], d])) for k in range(M)
+    supports = {int(np.argmax(batch.binary[k, BINARY_SLOT["ontop"], d] | batch.binary[k, BINARY_SLOT["inside"], d]))
+                for k in range(M)
                 for d in (c.slots[0] for c in task.init_choices if c.kind == "distractor")}
     assert any(st.fixed[s] and not st.floor[s] for s in supports) and any(st.floor[s] for s in supports)
 

@@ -207,8 +207,9 @@ def test_reference_world_agrees_in_distribution(profile):
         se = np.sqrt(np.maximum(pooled * (1 - pooled) * 2 / n, 1e-12))
         assert (np.abs(pa - pb) <= 4.5 * se + 1e-9).all(), (pa, pb)
     assert jax_rel.any(0).all() and (~jax_rel).any(0).all()     # both outcomes occur: the test can fail
-    # the first grasp: p = sigmoid(-2)
-    assert abs(jax_status[:, 0].mean() - (1 - OC.sigmoid(-2.0))) < 4.5 * np.sqrt(0.1 / n)
+    # NAVIGATE_TO is never affected; the grasp (the hand is free whatever OPEN did) fails with sigmoid(-2)
+    assert jax_status[:, 0].all()
+    assert abs(jax_status[:, 2].mean() - (1 - OC.sigmoid(-2.0))) < 4.5 * np.sqrt(0.1 / n)
 
 
 def test_reference_world_disagreeing_model_is_detected():
