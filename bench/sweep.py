@@ -778,7 +778,8 @@ def _persistent_cache() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     cfg = SweepConfig(model=args.model, k=args.k, tasks=args.tasks, out=args.out, prompt=tuple(args.prompt or ()),
-                      instances=args.instances, noise=args.noise, outcomes=args.outcomes, profile=args.profile, seed=args.seed,
+                      instances=args.instances, noise=args.noise, outcomes=args.outcomes, profile=args.profile,
+                      seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
                       weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
                       progress=not args.no_progress, report=not args.no_report)

@@ -80,7 +80,8 @@ def format_report(rep: dict) -> str:
     lines = [f"{rep['profile']}: {rep['n_samples']} samples x {rep['n_instances']} instances",
              f"  success varies across instances: {rep['varying']}/{rep['n_samples']} "
              f"({100 * rep['varying_share']:.1f}%); from the instances alone {rep['varying_instances_alone']}",
-             f"  mean success {rep['mean_success']:.3f} (without the outcome model {rep['mean_success_without_model']:.3f})",
+             f"  mean success {rep['mean_success']:.3f} "
+             f"(without the outcome model {rep['mean_success_without_model']:.3f})",
              f"  variance shares: samples {sh['samples']:.3f}, instances {sh['instances']:.3f}, "
              f"outcome model {sh['outcomes']:.3f}",
              f"  samples meeting the goal after a modelled failure (Retry / Fallback): {rep['samples_recovering']}",

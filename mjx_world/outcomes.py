@@ -6,12 +6,16 @@ stays deterministic: the sweep runs it without the model, as it does with unifor
 
 A primitive step whose preconditions hold *fails by the model* with probability ``sigmoid(logit)``:
 
-| family | primitives | logit | why (docs/robustness.md) |
-|---|---|---|---|
-| ``inside`` | PLACE_INSIDE into a receptacle | ``inside_bias + inside_fill * log(fill) + inside_closed * closed`` | Inside sampling / the grid-teleport fallback finds no free pose, the object settles out |
-| ``ontop`` | PLACE_ON_TOP | ``ontop_bias + ontop_fill * log(fill)`` | OnTop sampling fails, the gentle drop / bbox teleport leaves it drifting |
-| ``grasp`` | GRASP of a graspable object | ``grasp`` | OG's post-check finds no / the wrong object in hand |
-| ``articulate`` | OPEN / CLOSE | ``articulate`` | the joint does not reach its threshold after settling |
+| family | primitives | logit |
+|---|---|---|
+| ``inside`` | PLACE_INSIDE into a receptacle | ``inside_bias + inside_fill * log(fill) + inside_closed * closed`` |
+| ``ontop`` | PLACE_ON_TOP | ``ontop_bias + ontop_fill * log(fill)`` |
+| ``grasp`` | GRASP of a graspable object | ``grasp`` |
+| ``articulate`` | OPEN / CLOSE | ``articulate`` |
+
+Why (docs/robustness.md): OnTop / Inside sampling looks for a collision-free pose and falls back to a drop
+that may leave the object outside; GRASP's post-check finds no / the wrong object in hand; a joint may not
+reach its threshold after settling.
 
 ``fill`` = (footprint of the held object + footprints of what already is inside / on top of the target) /
 footprint of the target (footprints: x * y extents of :mod:`mjx_world.sizes`, bddl's asset inventory), so

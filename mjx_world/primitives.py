@@ -658,7 +658,8 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     out = small.replace(binary=_apply_edit(state.binary, edit))
     b, u, pose = _after_step(st, out.present, out.binary, out.unary, out.pose)    # sources, washers, recipes
     out = out.replace(binary=b, unary=u, pose=pose)
-    code = jnp.where(ok, jnp.where(noisy & ~drift, F.NOISE, F.NONE), jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
+    code = jnp.where(ok, jnp.where(noisy & ~drift, F.NOISE, F.NONE),
+                     jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code
 

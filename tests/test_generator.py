@@ -149,7 +149,8 @@ def test_distractors_stand_in_allowed_rooms_on_their_supports():
             r = int(batch.room[k, d])
             assert r in c.rooms, (task.object_names[d], r, c.rooms)
             # on its support, or inside it when the support is furniture with an interior
-            support = np.flatnonzero(batch.binary[k, BINARY_SLOT["ontop"], d] | batch.binary[k, BINARY_SLOT["inside"], d])
+            holds = batch.binary[k, BINARY_SLOT["ontop"], d] | batch.binary[k, BINARY_SLOT["inside"], d]
+            support = np.flatnonzero(holds)
             assert support.size == 1 and (st.fixed | st.floor)[support[0]] and batch.present[k, support[0]]
             assert batch.room[k, support[0]] == r
             rooms_seen.add((d, r))

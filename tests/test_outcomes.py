@@ -289,3 +289,24 @@ def test_fit_command_reproduces_the_saved_parameters(shared_dir, capsys):
     saved = json.loads(OC.DATA.read_text())
     assert rep["params"] == pytest.approx(saved["params"], abs=1e-3)
     assert rep["loto"]["brier"] < rep["deterministic"]["brier"]
+
+
+def test_uniform_noise_through_the_outcome_table_is_the_noise_table():
+    """make_context always carries an OutcomeTable: for a NoiseConfig its probabilities are exactly the noise
+    table's (bit for bit), never silent; the sweep's default is the fitted model, ``--noise`` replaces it."""
+    from bench import sweep
+    from mjx_world.primitives import NoiseConfig
+    task = _task(TOYS)
+    st = statics_from_task(task)
+    noise = NoiseConfig(prob=0.1, per_primitive=(("PLACE_INSIDE", 0.3),))
+    tab = OC.uniform_table(noise, task, "omnigibson")
+    s = canonical_state(task)
+    probs = [float(tab.prob(s, st, jnp.int32(r), jnp.int32(_slot(task, BOX)))) for r in range(len(noise.table()))]
+    assert probs == [float(x) for x in noise.table()]
+    assert not np.asarray(tab.silent).any() and bool(tab.active)
+    assert not bool(OC.uniform_table(NoiseConfig(), task, "omnigibson").active)
+    assert sweep.SweepConfig(model="replay").outcomes == "fitted"
+    assert sweep.build_parser().parse_args(["--model", "replay", "--out", "x"]).outcomes == "fitted"
+    assert sweep.Simulator(outcomes="fitted")._noise() == OC.fitted()
+    assert sweep.Simulator(noise=0.1, outcomes="fitted")._noise() == NoiseConfig(prob=0.1)
+    assert not sweep.Simulator(outcomes="none")._noise().active
