@@ -32,7 +32,8 @@ class WorldContext:
 
     statics: WorldStatics
     tables: ProfileTables
-    noise: jax.Array          # float32[P+1] action-failure probability per primitive row
+    noise: Any                # mjx_world.outcomes.OutcomeTable: the outcome model, or uniform noise per
+                              # primitive row (one pytree structure: one compiled runner for both)
 
 
 # ---------------------------------------------------------------------------------------------- compiling

@@ -40,7 +40,7 @@ from jax.sharding import Mesh, PartitionSpec as P
 from bt_compile import interpreter, program as program_mod
 from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass
-from mjx_world import failures as F
+from mjx_world import failures as F, outcomes
 from mjx_world.episodes import WorldContext, stack_samples
 from mjx_world.generator import FAST_COMPILE, sample_instances
 from mjx_world.goal import compile_goal
@@ -136,11 +136,14 @@ def unpad_state(state: WorldState, capacity: int) -> WorldState:
 
 
 def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE, capacity: int | None = None):
-    """The task and profile tables the world leaf needs, as arrays (traced arguments of the runner)."""
+    """The task and profile tables the world leaf needs, as arrays (traced arguments of the runner).
+    ``noise``: a :class:`NoiseConfig` (uniform per primitive) or a :class:`mjx_world.outcomes.OutcomeModel`."""
     st = statics_from_task(task)
     if capacity is not None:
         st = st.padded(capacity)
-    return WorldContext(st, compile_tables(profile), noise.table())
+    table = (noise.outcome_table(task, profile, st.capacity) if hasattr(noise, "outcome_table")
+             else outcomes.uniform_table(noise, task, profile, st.capacity))
+    return WorldContext(st, compile_tables(profile), table)
 
 
 # ------------------------------------------------------------------------------------------------ devices
@@ -243,6 +246,35 @@ def _goal(task, capacity: int):
     # it runs once per chunk on little data: on CPU an unoptimized executable is as fast and cheaper to build
     opts = FAST_COMPILE if jax.default_backend() == "cpu" else None
     return jax.jit(jax.vmap(lambda w: g(unpad_state(w, cap))), compiler_options=opts)
+
+
+@functools.lru_cache(maxsize=None)
+def _trace_runner(max_ticks: int, mode: str):
+    def traced(programs, world, ctx, keys):
+        f = lambda p, k: interpreter.run(p, init_leaf_state(world), k, leaf_fn=make_world_leaf(ctx),
+                                         max_ticks=max_ticks, mode=mode, record_trace=True, sync_leaves=True,
+                                         max_wake=MAX_WAKE)
+        r = jax.vmap(f)(programs, keys)
+        return r.trace_status, r.trace_ticked
+    return jax.jit(traced)
+
+
+def trace(programs: program_mod.TickProgram, task, instances, key, *, instance: int = 0,
+          profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE, max_ticks: int = DEFAULT_MAX_TICKS,
+          mode: str = "tick_once", program_bucket: int | None = None):
+    """The per-tick trace of every program [S] on instance ``instance`` of ``instances`` (M of them), with the
+    keys :func:`evaluate` gives those rows (``fold_in(key, i * M + instance)``): ``(root status int32[S, T],
+    leaf nodes ticked int32[S, T, L])`` as NumPy arrays (-1 after the end / padded)."""
+    worlds = draw_instances(task, instances)
+    s, m = int(programs.kind.shape[0]), int(worlds.present.shape[0])
+    cap = capacity_bucket(task.capacity)
+    progs = _pad_programs(programs, max(int(programs.kind.shape[-1]), program_bucket or 0), pow2(s, 8))
+    one = jax.tree_util.tree_map(lambda x: x[instance], pad_state(worlds, cap))
+    ctx = make_context(task, profile, noise, cap)
+    rows = jnp.arange(pow2(s, 8), dtype=jnp.int32) * m + instance
+    keys = jax.vmap(lambda r: jax.random.fold_in(jnp.asarray(key), r))(rows)
+    ts, tt = jax.device_get(_trace_runner(int(max_ticks), mode)(progs, one, ctx, keys))
+    return np.asarray(ts)[:s], np.asarray(tt)[:s]
 
 
 def draw_instances(task, spec) -> WorldState:
