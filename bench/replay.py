@@ -27,7 +27,7 @@ import jax
 import numpy as np
 
 from mjx_world import episodes as E
-from mjx_world.calibration import GROUP, MIN_BUCKET
+from bench.thesis.calibration import GROUP, MIN_BUCKET
 
 #: Failure class of lines that are not a runnable episode description (not JSON, missing fields, unknown activity).
 BAD_INPUT = "bad_input"

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from bench import replay
-from mjx_world import calibration as C
+from bench.thesis import calibration as C
 
 DISAGREEMENTS = Path(__file__).parent / "data" / "calibration_disagreements.json"
 #: success agreement may not drop below the listed state (115 - listed success disagreements)

@@ -1,6 +1,6 @@
 """Agreement of the symbolic world with the verdicts OmniGibson recorded for the thesis' episodes.
 
-``python -m mjx_world.calibration [--json] [--episodes DIR] [--profile omnigibson]`` replays every episode
+``python -m bench.thesis.calibration [--json] [--episodes DIR] [--profile omnigibson]`` replays every episode
 that has a recorded verdict (``verdicts-calibration.jsonl`` joined by ``id`` with ``outputs.jsonl``): the
 executed XML (``bt_xml``) is compiled in the thesis executor's dialect, names are resolved with the
 episode's own ``object_mapping`` (the BDDL instance -> scene object table of that OmniGibson scene), and the
@@ -8,7 +8,7 @@ tree runs on the canonical instance (instance 0, no noise). It prints agreement 
 goal) and on ``bt_success`` (root status SUCCESS), overall and per task, and lists every disagreement.
 
 Why: the thesis recorded real OmniGibson verdicts; a world whose verdicts differ from them cannot be
-trusted to score new trees. The semantics are fitted to docs/omnigibson-primitives.md, never to episodes;
+trusted to score new trees. The semantics are fitted to docs/omnigibson-semantics.md, never to episodes;
 the remaining disagreements are listed with their explanation in ``tests/data/calibration_disagreements.json``.
 
 By default the episodes come from the corpus embedded in ``bench`` (``bench/data/thesis_outputs.jsonl``,
@@ -27,6 +27,7 @@ from typing import Iterable, Sequence
 
 import jax
 
+from bench.corpus import load_thesis
 from mjx_world import episodes as E
 from mjx_world.task import load_task
 
@@ -84,7 +85,6 @@ def load_episodes(episodes_dir: str | pathlib.Path | None = None) -> list[Episod
     """Episodes with a recorded verdict, in file order: from ``episodes_dir`` (a thesis-episodes folder) or,
     by default, from the corpus embedded in ``bench``."""
     if episodes_dir is None:
-        from bench.corpus import load_thesis
         rows = [dict(id=r.id, task=r.task, activity=r.activity, bt_xml=r.bt_xml, object_mapping=r.object_mapping,
                      recorded=r.recorded) for r in load_thesis().records]
     else:
@@ -158,7 +158,7 @@ def format_report(rep: dict, profile: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mjx_world.calibration", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m bench.thesis.calibration", description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--episodes", metavar="DIR", help="thesis-episodes folder (default: the embedded corpus)")
     ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
