@@ -869,7 +869,7 @@ def _task_list(spec: str, limit: int | None, seed: int, profile: str = "strict")
     import os
     import random
 
-    from mjx_world.thesis_tasks import THESIS15_ACTIVITIES, activity
+    from bench.thesis.tasks import THESIS15_ACTIVITIES, activity
     if spec == "thesis15":
         acts = list(THESIS15_ACTIVITIES)
     elif spec == "all":
@@ -909,7 +909,7 @@ def main(argv=None) -> int:
     if not args.activity:
         ap.error("give an activity or --tasks")
     from mjx_world.task import load_task
-    from mjx_world.thesis_tasks import activity
+    from bench.thesis.tasks import activity
     res = plan(load_task(activity(args.activity)), profile=args.profile, variant=args.variant,
                max_expansions=args.budget)
     if not res.solved:

@@ -42,7 +42,7 @@ def _mapping(line: dict):
     """The object mapping of a line: its own, else the recorded one of its thesis task (if any)."""
     if isinstance(line.get("object_mapping"), dict):
         return line["object_mapping"]
-    from mjx_world import thesis_tasks
+    from bench.thesis import tasks as thesis_tasks
     task = line.get("task") or thesis_tasks.TASK_OF.get(line.get("activity"))
     return thesis_tasks.object_mappings().get(task) if task else None
 

@@ -25,7 +25,7 @@ from typing import Mapping
 import numpy as np
 
 from . import metrics, taxonomy
-from .corpus import MODEL_NAMES, _model_order
+from .thesis.corpus import MODEL_NAMES, _model_order
 
 #: Table 10 of the thesis (fine-tuned rows and GPT-5): (model, prompt) -> (BT Valid, SR, PASS@3) out of 15.
 THESIS_TABLE10: Mapping[tuple[str, str], tuple[int, int, int]] = {

@@ -7,7 +7,7 @@ resumed sweep already has (``done``), so an expensive sampler is never asked twi
 ``--model`` names (:func:`make_source`):
 
 * ``replay`` / ``replay:<model>``: the embedded thesis corpus (all four models, or one: ``adapter``,
-  ``qwen25``, ``smolvlm2``, ``gpt5``), or with ``--corpus FILE`` a user JSONL (bench.corpus); attempt i is the
+  ``qwen25``, ``smolvlm2``, ``gpt5``), or with ``--corpus FILE`` a user JSONL (bench.thesis.corpus); attempt i is the
   i-th recorded experiment in ``experiment`` order.
 * ``planner``: ``bench.planner.plan(task)`` (imported lazily), variants plain/retry/fallback in turn.
 * ``qwen``, ``gemma``, ``smolvlm``: live VLMs through ``vlm.sample`` (imported lazily; torch only there).
@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Iterable, Iterator, Mapping, Sequence
 
-from . import corpus as _corpus
+from .thesis import corpus as _corpus
 
 LIVE_FAMILIES = {"qwen": "qwen", "gemma": "gemma", "smolvlm": "smolvlm"}
 

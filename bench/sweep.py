@@ -51,7 +51,7 @@ SUMMARY_KEYS = ("task", "activity", "model", "condition")
 # ------------------------------------------------------------------------------------------------ tasks
 def resolve_tasks(spec: str) -> list[TaskRef]:
     """``thesis15`` | ``all`` | a comma list of thesis task ids / activity names | a file with one per line."""
-    from mjx_world import thesis_tasks as tt
+    from bench.thesis import tasks as tt
     spec = (spec or "thesis15").strip()
     if spec == "thesis15":
         return [TaskRef(t, tt.ACTIVITY_OF[t]) for t in tt.THESIS15]
@@ -73,7 +73,7 @@ def resolve_tasks(spec: str) -> list[TaskRef]:
 
 
 def _task_ref(name: str) -> TaskRef:
-    from mjx_world import thesis_tasks as tt
+    from bench.thesis import tasks as tt
     prompt_tasks = tt.prompt_tasks()
     if name in prompt_tasks:
         return TaskRef(name, prompt_tasks[name])
@@ -456,7 +456,7 @@ class Simulator:
     @staticmethod
     def _mapping(tref: TaskRef):
         try:
-            from mjx_world import thesis_tasks
+            from bench.thesis import tasks as thesis_tasks
             return thesis_tasks.object_mappings().get(tref.task)
         except Exception:
             return None
@@ -670,7 +670,7 @@ def table10_view(summary, *, k: int):
                      "tasks_with_k_samples": int((g["n_samples"] >= k).sum()),
                      "robustness_mean": float(g["robustness_mean"].mean()),
                      "robust_fraction": float(g["robust_fraction"].mean())})
-    from .corpus import _model_order
+    from .thesis.corpus import _model_order
     df = pd.DataFrame(rows, columns=cols)
     return df.sort_values(["model", "condition"], key=lambda s: s.map(_model_order) if s.name == "model" else s
                           ).reset_index(drop=True)
@@ -681,7 +681,7 @@ def print_summary(result: dict, console=None) -> None:
     """One screen: Table 10 (x/N per model x condition) next to robustness, timings, paths."""
     from rich.console import Console
     from rich.table import Table
-    from .corpus import MODEL_NAMES
+    from .thesis.corpus import MODEL_NAMES
     if console is None:
         console = Console()
         if not console.is_terminal:       # piped or captured: wide enough for every column

@@ -176,7 +176,7 @@ def ratios(fig: dict) -> dict:
 def _suite_activities(name: str) -> list[str]:
     if name != "thesis15":
         raise ValueError(f"unknown suite {name!r}; expected thesis15")
-    from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
+    from bench.thesis.tasks import THESIS15_ACTIVITIES
     return list(THESIS15_ACTIVITIES)
 
 

@@ -10,9 +10,9 @@ holds the system to pour). ``runnable`` counts the ``strict`` profile, which imp
 ``runnable_by_profile`` gives both. The JSON object carries
 ``activities``, ``loaded``, ``runnable``, ``reasons`` (reason -> number of activities it keeps out),
 ``sole_reasons`` (the same for activities kept out by that reason alone), ``runnable_activities``,
-``kept_out`` (activity -> its reasons) and the
-issue's two targets (``target_relational``: goals that use only the ten relational/open/toggle predicates;
-``thesis15``: Table 9 of the thesis).
+``kept_out`` (activity -> its reasons), ``target_relational`` (goals that use only the ten
+relational/open/toggle predicates) and, for every named subset the caller passes to :func:`report` (e.g.
+``thesis15``, Table 9 of the thesis: ``bench.thesis.tasks.THESIS15_ACTIVITIES``), its runnable count.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ import collections
 import dataclasses
 import json
 import sys
+from typing import Mapping, Sequence
 
 import jax
 import numpy as np
@@ -346,11 +347,10 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
     return Verdict(activity, True, not reasons, reasons, preds, omnigibson_reasons=reasons_in("omnigibson"))
 
 
-def report(problem: int = 0, *, trace: bool = True) -> dict:
-    """The coverage JSON object (contract in docs/architecture.md)."""
+def report(problem: int = 0, *, trace: bool = True, subsets: Mapping[str, Sequence[str]] | None = None) -> dict:
+    """The coverage JSON object (contract in docs/cli.md); ``subsets`` maps a name to activities whose
+    runnable count gets a key of that name."""
     from bddl.activity import get_all_activities, get_instance_count
-
-    from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
 
     acts = sorted(a for a in get_all_activities() if get_instance_count(a) > problem)
     verdicts = [classify(a, problem, trace=trace) for a in acts]
@@ -360,7 +360,6 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
     sole: collections.Counter = collections.Counter(v.reasons[0] for v in verdicts if len(v.reasons) == 1)
     by_name = {v.activity: v for v in verdicts}
     target = [v for v in verdicts if v.loaded and v.goal_predicates and set(v.goal_predicates) <= RELATIONAL_TARGET]
-    thesis = [by_name[a] for a in THESIS15_ACTIVITIES if a in by_name]
     return {
         "problem": problem,
         "activities": len(verdicts),
@@ -371,11 +370,16 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
         "reasons": dict(reasons.most_common()),
         "sole_reasons": dict(sole.most_common()),   # activities that this one reason alone keeps out
         "target_relational": {"activities": len(target), "runnable": sum(v.runnable for v in target)},
-        "thesis15": {"activities": len(thesis), "runnable": sum(v.runnable for v in thesis),
-                     "not_runnable": {v.activity: list(v.reasons) for v in thesis if not v.runnable}},
         "runnable_activities": [v.activity for v in verdicts if v.runnable],
         "kept_out": {v.activity: list(v.reasons) for v in verdicts if not v.runnable},
+        **{name: _subset(by_name, acts) for name, acts in (subsets or {}).items()},
     }
+
+
+def _subset(by_name: Mapping[str, Verdict], activities: Sequence[str]) -> dict:
+    sub = [by_name[a] for a in activities if a in by_name]
+    return {"activities": len(sub), "runnable": sum(v.runnable for v in sub),
+            "not_runnable": {v.activity: list(v.reasons) for v in sub if not v.runnable}}
 
 
 def _table(rep: dict) -> str:
@@ -385,7 +389,6 @@ def _table(rep: dict) -> str:
         f"{rep['runnable']} runnable (profile strict; omnigibson: {by['omnigibson']})",
         f"relational target (goal uses only {', '.join(sorted(RELATIONAL_TARGET))}): "
         f"{rep['target_relational']['runnable']} / {rep['target_relational']['activities']} runnable",
-        f"thesis Table 9: {rep['thesis15']['runnable']} / {rep['thesis15']['activities']} runnable",
         "",
         f"{'activities kept out':>20}  reason",
     ]

@@ -1,9 +1,9 @@
-"""bench.corpus: the embedded thesis corpus and user JSONL corpora."""
+"""bench.thesis.corpus: the embedded thesis corpus and user JSONL corpora."""
 import json
 
 import pytest
 
-from bench import corpus
+from bench.thesis import corpus
 
 
 def test_embedded_corpus_matches_shared_outputs(shared_dir):

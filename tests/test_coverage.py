@@ -9,12 +9,12 @@ from bddl.activity import Conditions, get_all_activities
 
 from mjx_world import bddl_io, coverage
 from mjx_world.task import load_task
-from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
+from bench.thesis.tasks import THESIS15_ACTIVITIES
 
 
 @pytest.fixture(scope="module")
 def rep():
-    return coverage.report(0, trace=False)
+    return coverage.report(0, trace=False, subsets={"thesis15": THESIS15_ACTIVITIES})
 
 
 def test_cli_json_contract(capsys):

@@ -19,7 +19,7 @@ from mjx_world.generator import sample_instances  # noqa: E402
 from mjx_world.goal import compile_goal_host  # noqa: E402
 from mjx_world.state import empty_state  # noqa: E402
 from mjx_world.task import load_task  # noqa: E402
-from mjx_world.thesis_tasks import ACTIVITY_OF, THESIS15  # noqa: E402
+from bench.thesis.tasks import ACTIVITY_OF, THESIS15  # noqa: E402
 
 # thesis activities plus one activity per connective / quantifier the thesis tasks do not use
 GOAL_ACTIVITIES = sorted({ACTIVITY_OF[t] for t in THESIS15}) + [

@@ -29,7 +29,7 @@ from mjx_world import bddl_io, predicates
 from mjx_world.goal import compile_goal
 from mjx_world.state import empty_state
 from mjx_world.task import load_task, thaw
-from mjx_world.thesis_tasks import TASKS
+from bench.thesis.tasks import TASKS
 
 N_STATES = 16
 

@@ -14,7 +14,7 @@ from mjx_world.goal import compile_goal
 from mjx_world.bddl_io import Atom, Const, Pairs
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.task import load_task
-from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
+from bench.thesis.tasks import THESIS15_ACTIVITIES
 
 PROGRAM_SIZE = 64
 THESIS_EXECUTOR_TAGS = {"Sequence", "Fallback", "RetryUntilSuccessful", "Action"}

@@ -120,7 +120,7 @@ def test_mjx_kinematics_matches_mujoco_c():
 
 @pytest.mark.slow
 def test_every_thesis_scene_compiles():
-    from mjx_world.thesis_tasks import TASKS
+    from bench.thesis.tasks import TASKS
 
     for activity in TASKS.values():
         task = load_task(activity)

@@ -1,4 +1,4 @@
-"""mjx_world.task / knowledge / thesis_tasks: BDDL activities -> TaskSpec, checked against bddl's own data."""
+"""mjx_world.task / knowledge, bench.thesis.tasks: BDDL activities -> TaskSpec, checked against bddl's own data."""
 from __future__ import annotations
 
 import random
@@ -16,7 +16,7 @@ from mjx_world import bddl_io, knowledge, predicates
 from mjx_world.goal import UnsupportedPredicate, compile_condition, compile_goal, init_literal_fn
 from mjx_world.state import empty_state
 from mjx_world.task import STORED, TaskSpec, _load, load_task
-from mjx_world.thesis_tasks import (TASKS, THESIS15, THESIS15_ACTIVITIES, allowed_actions, available_objects,
+from bench.thesis.tasks import (TASKS, THESIS15, THESIS15_ACTIVITIES, allowed_actions, available_objects,
                                     object_mappings, prompt_tasks)
 
 THESIS_ACTIVITIES = tuple(TASKS.values())

@@ -34,8 +34,8 @@ def test_shipped_copy_is_the_thesis_file():
     shared = (EPISODES / "prompts.jsonl")
     if not shared.exists():
         pytest.skip("../shared is not beside the repository")
-    assert (ROOT / "vlm" / "data" / "thesis_prompts.jsonl").read_bytes() == shared.read_bytes()
-    assert "MIT License" in (ROOT / "vlm" / "data" / "NOTICE.md").read_text()
+    assert (ROOT / "bench" / "thesis" / "data" / "thesis_prompts.jsonl").read_bytes() == shared.read_bytes()
+    assert "MIT License" in (ROOT / "bench" / "thesis" / "data" / "NOTICE.md").read_text()
 
 
 def test_standard_layout_renders_the_thesis_prompts_from_their_fields():

@@ -605,7 +605,7 @@ def build(activities: Sequence[str], out: str | Path, *, instances: int = 2, ima
     import jax
     import numpy as np
     from mjx_world.task import load_task
-    from mjx_world.thesis_tasks import activity as to_activity
+    from bench.thesis.tasks import activity as to_activity
 
     out = Path(out)
     (out / "images").mkdir(parents=True, exist_ok=True)
@@ -675,7 +675,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     if args.tasks == "thesis15":
-        from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
+        from bench.thesis.tasks import THESIS15_ACTIVITIES
         tasks = list(THESIS15_ACTIVITIES)
     elif Path(args.tasks).is_file():
         tasks = [t.strip() for t in Path(args.tasks).read_text().split() if t.strip()]

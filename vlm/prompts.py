@@ -1,7 +1,7 @@
 """The thesis' two prompt styles (zero-shot and chain-of-thought) and the two-turn conversation format.
 
 * For the thesis' 20 tasks (`00_turning_on_radio` ... `19_outfit_a_basic_toolbox`) `build_prompt` returns the
-  recorded prompt byte for byte (vlm/data/thesis_prompts.jsonl, MIT, see NOTICE.md there).
+  recorded prompt byte for byte (bench/thesis/data/thesis_prompts.jsonl, MIT, see NOTICE.md there).
 * For any other BEHAVIOR-1K activity it generates a prompt of the same structure from the bddl problem
   (an `mjx_world.task.TaskSpec`): the common header (role, output format, constraints), the rooms, an
   instruction rendered from the goal expression, the allowed actions derived from the goal's predicates
@@ -19,11 +19,10 @@ import functools
 import json
 import re
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-DATA = Path(__file__).resolve().parent / "data"
-THESIS_PROMPTS = DATA / "thesis_prompts.jsonl"
+from bench.thesis.tasks import PROMPTS_FILE as THESIS_PROMPTS, prompt_tasks
+
 CONDITIONS = ("cot", "zero-shot")
 RAW_MARKER = "__RAW__\n"
 
@@ -132,11 +131,6 @@ def thesis_records() -> tuple[dict, ...]:
     """The 40 recorded prompts as dicts (task, activity, condition, prompt, instruction, ...)."""
     with open(THESIS_PROMPTS, encoding="utf-8") as fh:
         return tuple(json.loads(line) for line in fh if line.strip())
-
-
-def thesis_tasks() -> dict[str, str]:
-    """The 20 thesis task ids -> activity."""
-    return dict(sorted({r["task"]: r["activity"] for r in thesis_records()}.items()))
 
 
 def _split_list(text: str) -> tuple[str, ...]:
@@ -513,7 +507,7 @@ def build_prompt(task_or_activity: str, condition: str = "cot", *, task_spec=Non
     if spec is None:
         from mjx_world.task import load_task
 
-        spec = load_task(thesis_tasks().get(task_or_activity, task_or_activity))
+        spec = load_task(prompt_tasks().get(task_or_activity, task_or_activity))
     return generated_prompt(spec, condition, task_id=task_or_activity)
 
 

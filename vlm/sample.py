@@ -298,9 +298,9 @@ class Sampler:
         return int(getattr(gen, "max_new_tokens", None) or DEFAULT_MAX_NEW_TOKENS)
 
     def request(self, task: str, activity: str | None = None, condition: str = "cot", image: Any = None):
-        from vlm.prompts import thesis_tasks
+        from bench.thesis.tasks import prompt_tasks
 
-        p = build_prompt(task if activity is None or task in thesis_tasks() else activity, condition)
+        p = build_prompt(task if activity is None or task in prompt_tasks() else activity, condition)
         img = resolve_image(task, activity or p.activity, image=image, image_dir=self.image_dir, render=self.render)
         return SampleRequest(task=task, prompt=p.model_text, image=img,
                              meta={"activity": p.activity, "condition": condition, "prompt_source": p.source})

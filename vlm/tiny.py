@@ -6,7 +6,7 @@ processor_config / preprocessor_config.json) so that `load_model(family, DIR)` r
 family's real model and processor classes, exactly like real weights. Everything is seeded: the same
 family and seed give byte-identical weights and tokenizer.
 
-The tokenizer is a byte-level BPE trained on the thesis prompts (shipped in vlm/data/), with each family's
+The tokenizer is a byte-level BPE trained on the thesis prompts (shipped in bench/thesis/data/), with each family's
 special and chat tokens added, so any text encodes and the fine-tuning test sees realistic token streams.
 """
 
@@ -17,9 +17,8 @@ import json
 import sys
 from pathlib import Path
 
+from bench.thesis.tasks import PROMPTS_FILE as THESIS_PROMPTS
 from vlm.families import get_family
-
-DATA = Path(__file__).resolve().parent / "data"
 
 # --- chat templates (Jinja), as the real checkpoints ship them -------------------------------------------
 
@@ -113,7 +112,7 @@ TINY_HIDDEN = 64
 def _corpus() -> list[str]:
     """Training text for the tiny BPE: the thesis prompts plus a typical assistant answer."""
     texts = []
-    with open(DATA / "thesis_prompts.jsonl", encoding="utf-8") as fh:
+    with open(THESIS_PROMPTS, encoding="utf-8") as fh:
         for line in fh:
             row = json.loads(line)
             texts.append(row["prompt"])

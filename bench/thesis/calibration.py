@@ -11,7 +11,7 @@ Why: the thesis recorded real OmniGibson verdicts; a world whose verdicts differ
 trusted to score new trees. The semantics are fitted to docs/omnigibson-semantics.md, never to episodes;
 the remaining disagreements are listed with their explanation in ``tests/data/calibration_disagreements.json``.
 
-By default the episodes come from the corpus embedded in ``bench`` (``bench/data/thesis_outputs.jsonl``,
+By default the episodes come from the corpus embedded in ``bench`` (``bench/thesis/data/thesis_outputs.jsonl``,
 verdicts merged as ``recorded``); ``--episodes DIR`` reads ``outputs.jsonl`` + ``verdicts-calibration.jsonl``
 from a thesis-episodes folder instead. All samples of a task run in one batched call.
 """
@@ -27,7 +27,7 @@ from typing import Iterable, Sequence
 
 import jax
 
-from bench.corpus import load_thesis
+from bench.thesis.corpus import load_thesis
 from mjx_world import episodes as E
 from mjx_world.task import load_task
 

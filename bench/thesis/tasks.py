@@ -1,9 +1,12 @@
 """The thesis' BEHAVIOR-1K tasks: task ids <-> bddl activities, Table 9's fifteen, prompt objects, mappings.
 
-Data shipped in ``mjx_world/data`` (see NOTICE.md there): ``thesis_prompts.jsonl`` (the 40 prompts: 20 tasks x
-CoT/zero-shot) and ``thesis_object_mapping.json`` (per task, the BDDL instance -> OmniGibson scene object map
-recorded with the episodes). Rebuild both with
-``python -m mjx_world.thesis_tasks --rebuild ../shared/data/thesis-episodes``.
+Two task lists, both real: the thesis wrote prompts for 20 tasks (:func:`prompt_tasks`, ``00_turning_on_radio``
+... ``19_outfit_a_basic_toolbox``) but recorded episodes for 16 of them (:func:`corpus_tasks`, :data:`TASKS`);
+Table 9 evaluates 15 of those 16 (:data:`THESIS15`: task 11 has episodes but is not in Table 9).
+
+Data shipped in ``bench/thesis/data`` (see NOTICE.md there): ``thesis_prompts.jsonl`` (the 40 prompts: 20 tasks
+x CoT/zero-shot) and ``thesis_object_mapping.json`` (per task, the BDDL instance -> OmniGibson scene object map
+recorded with the episodes). Rebuild both with ``python -m bench.thesis.tasks --rebuild THESIS_EPISODES_DIR``.
 """
 from __future__ import annotations
 
@@ -49,18 +52,18 @@ def prompt_tasks() -> dict[str, str]:
 
 
 @functools.lru_cache(maxsize=1)
-def thesis_tasks() -> dict[str, str]:
-    """The 16 task ids with recorded episodes -> activity name."""
+def corpus_tasks() -> dict[str, str]:
+    """The 16 task ids with recorded episodes -> activity name (a subset of :func:`prompt_tasks`)."""
     return {t: prompt_tasks()[t] for t in sorted(object_mappings())}
 
 
 def _table9() -> tuple[str, ...]:
-    by_activity = {a: t for t, a in thesis_tasks().items()}
+    by_activity = {a: t for t, a in corpus_tasks().items()}
     return tuple(by_activity[a] for a in _TABLE9_ACTIVITIES)
 
 
 _SHIPPED = PROMPTS_FILE.exists() and MAPPING_FILE.exists()   # False only before the first --rebuild
-TASKS: dict[str, str] = thesis_tasks() if _SHIPPED else {}     # the 16 corpus task ids -> activity
+TASKS: dict[str, str] = corpus_tasks() if _SHIPPED else {}     # the 16 corpus task ids -> activity
 ACTIVITY_OF = TASKS
 TASK_OF = {a: t for t, a in TASKS.items()}
 THESIS15: tuple[str, ...] = _table9() if _SHIPPED else ()     # task ids, Table 9 order
@@ -109,10 +112,10 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if args.rebuild:
         rebuild(args.rebuild)
-        for f in (prompts, object_mappings, prompt_tasks, thesis_tasks):
+        for f in (prompts, object_mappings, prompt_tasks, corpus_tasks):
             f.cache_clear()
-    for t in thesis_tasks():
-        print(f"{t:48s} {thesis_tasks()[t]:45s} {'T9' if thesis_tasks()[t] in _TABLE9_ACTIVITIES else '  '} {', '.join(available_objects(t))}")
+    for t in corpus_tasks():
+        print(f"{t:48s} {corpus_tasks()[t]:45s} {'T9' if corpus_tasks()[t] in _TABLE9_ACTIVITIES else '  '} {', '.join(available_objects(t))}")
 
 
 if __name__ == "__main__":

@@ -6,10 +6,10 @@ the same :class:`Record`, grouped per task x condition x model with the attempts
 (the thesis' attempt number; README: experiment 1 is not always the first run in time, but it is the
 attempt SR counts).
 
-The embedded corpus ``bench/data/thesis_outputs.jsonl`` is ``outputs.jsonl`` of the thesis' repository (MIT,
-see ``bench/data/NOTICE.md``) with the OmniGibson verdict merged in as ``recorded`` for the 8 tasks whose
+The embedded corpus ``bench/thesis/data/thesis_outputs.jsonl`` is ``outputs.jsonl`` of the thesis' repository (MIT,
+see ``bench/thesis/data/NOTICE.md``) with the OmniGibson verdict merged in as ``recorded`` for the 8 tasks whose
 verdicts were released (``verdicts-calibration.jsonl``). Rebuild it with
-``python -m bench.corpus --rebuild ../shared/data/thesis-episodes``.
+``python -m bench.thesis.corpus --rebuild THESIS_EPISODES_DIR``.
 
 A user line needs ``task`` or ``activity``, ``model``, and ``output`` or ``bt_xml``; optional ``condition``
 (default ``cot``), ``experiment`` (default: order of appearance within its group), ``id``,
@@ -128,7 +128,7 @@ def _record_from_dict(d: dict, source: str) -> Record:
 
 def load_thesis() -> Corpus:
     """The embedded 216 thesis episodes (with recorded verdicts for 8 tasks)."""
-    text = resources.files("bench").joinpath("data", EMBEDDED).read_text(encoding="utf-8")
+    text = resources.files("bench.thesis").joinpath("data", EMBEDDED).read_text(encoding="utf-8")
     recs = [_record_from_dict(json.loads(line), "thesis") for line in text.splitlines() if line.strip()]
     return Corpus(recs, [])
 
@@ -210,7 +210,7 @@ def build_embedded(episodes_dir: str | Path, out: str | Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m bench.corpus", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m bench.thesis.corpus", description=__doc__.split("\n\n")[0])
     ap.add_argument("--rebuild", metavar="EPISODES_DIR", help="rebuild the embedded corpus from this folder")
     args = ap.parse_args(argv)
     if args.rebuild:
