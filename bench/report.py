@@ -26,14 +26,7 @@ import numpy as np
 
 from . import metrics, taxonomy
 from .thesis.corpus import MODEL_NAMES, _model_order
-
-#: Table 10 of the thesis (fine-tuned rows and GPT-5): (model, prompt) -> (BT Valid, SR, PASS@3) out of 15.
-THESIS_TABLE10: Mapping[tuple[str, str], tuple[int, int, int]] = {
-    ("gpt5", "cot"): (15, 15, 15), ("gpt5", "zero-shot"): (15, 15, 15),
-    ("adapter", "cot"): (15, 13, 14), ("adapter", "zero-shot"): (15, 11, 12),
-    ("qwen25", "cot"): (15, 10, 13), ("qwen25", "zero-shot"): (15, 7, 10),
-    ("smolvlm2", "cot"): (1, 0, 0), ("smolvlm2", "zero-shot"): (4, 0, 1),
-}
+from .thesis.table10 import THESIS_TABLE10
 
 PLOTS = ("success_by_task.png", "failures.png", "robustness.png", "pass_at_k.png")
 

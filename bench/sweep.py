@@ -688,7 +688,7 @@ def print_summary(result: dict, console=None) -> None:
             console = Console(width=170)
     t10 = result["table10"]
     k = int(result["summary"]["k"].iloc[0]) if len(result["summary"]) else 0
-    from .report import THESIS_TABLE10
+    from .thesis.table10 import THESIS_TABLE10
     thesis = str(result["source"]) .startswith("replay") and not result.get("corpus")
     table = Table(title=f"btbatch sweep ({result['source']}, {result['instances']} instances/sample)")
     cols = ["model", "prompt", "BT valid", "SR", f"PASS@{k}"]
