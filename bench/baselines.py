@@ -63,7 +63,7 @@ class TreeNode:
 
 
 @dataclass(frozen=True)
-class Episode:
+class EpisodeOutcome:
     """Outcome of one episode: root status (``bt_compile.status`` int), goal, ticks, leaf calls (conditions
     included), primitive executions (the JAX path's ``n_actions``) and the last failing primitive's code."""
 
@@ -84,7 +84,7 @@ class BaselineRun:
     """Episodes of one driver over M instances, with the wall time of the episode loop (resets included)."""
 
     driver: str
-    episodes: tuple[Episode, ...]
+    episodes: tuple[EpisodeOutcome, ...]
     seconds: float
 
     @property
@@ -162,9 +162,9 @@ class WorldSlot:
                 self.fail_code = int(code)
         return int(status)
 
-    def episode(self, bt_status: int, ticks: int) -> Episode:
+    def episode(self, bt_status: int, ticks: int) -> EpisodeOutcome:
         """The finished episode's record (the goal is evaluated on the world now)."""
-        return Episode(bt_status, bool(self.world.goal_satisfied()), ticks, self.leaf_executions,
+        return EpisodeOutcome(bt_status, bool(self.world.goal_satisfied()), ticks, self.leaf_executions,
                        self.primitive_executions, self.fail_code)
 
 
@@ -228,7 +228,7 @@ class BtcppDriver:
                          bt.NodeStatus.RUNNING: S.RUNNING, bt.NodeStatus.IDLE: S.IDLE,
                          bt.NodeStatus.SKIPPED: S.SKIPPED}
 
-    def run(self, world, max_ticks: int) -> Episode:
+    def run(self, world, max_ticks: int) -> EpisodeOutcome:
         self.slot.start(world)
         status, ticks = self._running, 0
         while status == self._running and ticks < max_ticks:
@@ -284,7 +284,7 @@ class PyTreesDriver:
             return pt.behaviours.Failure(name)
         raise NotImplementedError(f"py_trees baseline: no mapping for {_BUILTIN_NAME.get(k, k)}")
 
-    def run(self, world, max_ticks: int) -> Episode:
+    def run(self, world, max_ticks: int) -> EpisodeOutcome:
         self.slot.start(world)
         running = self._pt.common.Status.RUNNING
         ticks = 0

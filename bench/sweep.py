@@ -462,7 +462,7 @@ class Simulator:
             return None
 
     def compile(self, tref: TaskRef, s: Sample):
-        """episodes.Sample (compiled) for one sample; the executed XML of a record is parsed as XML."""
+        """episodes.CompiledSample for one sample; the executed XML of a record is parsed as XML."""
         from mjx_world import episodes
         is_xml = bool(s.meta.get("is_xml", False))
         key = (tref.task, s.text, is_xml)

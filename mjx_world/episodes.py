@@ -295,7 +295,7 @@ def goal_on_instances(task, instances: WorldState):
 
 # ---------------------------------------------------------------------------------------------- compiling
 @dataclass(frozen=True)
-class Sample:
+class CompiledSample:
     """One model output compiled for one task: ``compiled`` is bt_compile's ``Compiled``."""
 
     id: str
@@ -307,14 +307,14 @@ class Sample:
 
 
 def compile_sample(text: str | None, task, *, profile: str = "omnigibson", is_xml: bool = False,
-                   mapping: Mapping[str, str] | None = None, id: str = "") -> Sample:
+                   mapping: Mapping[str, str] | None = None, id: str = "") -> CompiledSample:
     """Compile raw model text (``is_xml=False``: extracted like the thesis did) or an executed XML string."""
     from bt_compile.pipeline import compile_output
 
     compiled = compile_output("" if text is None else text, dialect=DIALECT[profile], lexical="exact",
                               extraction="none" if is_xml else "thesis",
                               resolve_arg=make_resolve_arg(task, profile=profile, mapping=mapping))
-    return Sample(id, compiled)
+    return CompiledSample(id, compiled)
 
 
 @functools.lru_cache(maxsize=1)
@@ -324,7 +324,7 @@ def _placeholder() -> program_mod.TickProgram:
     return program_mod.compile_tree(node, resolve_leaf=lambda n: (1, -1))
 
 
-def stack_samples(samples: Sequence[Sample], bucket: int | None = None) -> program_mod.TickProgram:
+def stack_samples(samples: Sequence[CompiledSample], bucket: int | None = None) -> program_mod.TickProgram:
     """Stack the samples' programs [S] (placeholders for non-runnable ones), padded to one bucket (at least
     ``bucket``, so that several groups can share one compiled runner)."""
     progs = [s.compiled.program if s.runnable else _placeholder() for s in samples]
@@ -338,7 +338,7 @@ def _detail_goal(task, terms) -> str:
     return "unsatisfied: " + "; ".join(unmet) if unmet else ""
 
 
-def verdict(sample: Sample, task, r: Mapping[str, np.ndarray], goal0: tuple[bool, np.ndarray]) -> dict:
+def verdict(sample: CompiledSample, task, r: Mapping[str, np.ndarray], goal0: tuple[bool, np.ndarray]) -> dict:
     """The verdict of one (sample, instance): ``r`` holds that episode's EpisodeResult entries (numpy scalars),
     ``goal0`` the goal of the untouched instance (used when the tree never runs)."""
     if not sample.runnable:
@@ -369,7 +369,7 @@ def verdict(sample: Sample, task, r: Mapping[str, np.ndarray], goal0: tuple[bool
                 ticks=int(r["ticks"]), terms=[bool(x) for x in terms], failure=fail)
 
 
-def run_samples(samples: Sequence[Sample], task, instances: WorldState, key, *, profile: str = "omnigibson",
+def run_samples(samples: Sequence[CompiledSample], task, instances: WorldState, key, *, profile: str = "omnigibson",
                 max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, bucket: int | None = None
                 ) -> list[list[dict]]:
     """Verdicts [S][M] of compiled samples on instances (one batched call for all runnable samples)."""

@@ -470,7 +470,7 @@ def workflow(actions: Sequence[tuple[str, str | None]], names: dict[str, str] | 
 
 
 @dataclass
-class Episode:
+class Candidate:
     """One candidate record before verification."""
 
     id: str
@@ -487,7 +487,7 @@ class Episode:
 
 
 def episodes_for(task, state, instance: int, rng: random.Random, *, profile: str, condition: str,
-                 structural_per_base: int = 1, p_lexical: float = 0.5, budget: int = 500) -> list[Episode]:
+                 structural_per_base: int = 1, p_lexical: float = 0.5, budget: int = 500) -> list[Candidate]:
     """The base episode of one planned instance plus ``structural_per_base`` augmented ones (lexical
     rewriting in place on about ``p_lexical`` of them); empty if the planner finds no plan within ``budget``
     expanded states."""
@@ -521,7 +521,7 @@ def episodes_for(task, state, instance: int, rng: random.Random, *, profile: str
         xml = to_xml(tree)
         tag = "base" if k == 0 else "-".join(aug.structure)
         eid = f"{task.activity}/{instance}/{k}-{tag}"
-        out.append(Episode(eid, task.activity, instance, xml, prompt_text, assistant_text(analysis, xml),
+        out.append(Candidate(eid, task.activity, instance, xml, prompt_text, assistant_text(analysis, xml),
                            actions, aug.structure, lex_kinds))
     return out
 
@@ -588,7 +588,7 @@ def _seed(*parts) -> int:
     return int.from_bytes(hashlib.sha256("/".join(map(str, parts)).encode()).digest()[:8], "little")
 
 
-def record(ep: Episode, split: str) -> dict:
+def record(ep: Candidate, split: str) -> dict:
     """The JSON line (``vlm.finetune.read_dataset``'s two-turn format plus provenance)."""
     from vlm.prompts import chat_messages
     return {"id": ep.id, "image": ep.image, "messages": chat_messages(ep.prompt, ep.answer),
@@ -622,7 +622,7 @@ def build(activities: Sequence[str], out: str | Path, *, instances: int = 2, ima
                 continue
             inst = instances_for(task, instances, seed)
             rng = random.Random(_seed(seed, act, "aug"))
-            eps: list[Episode] = []
+            eps: list[Candidate] = []
             good: list[bool] = []
             unplanned = 0
             for m in range(instances):

@@ -1,7 +1,7 @@
 """Batched sampling of k outputs per task from a loaded VLM, each yielded as soon as its batch finishes.
 
 `sample(loaded, requests, k=..., ...)` expands every request (task, prompt, image) into k jobs, runs them
-in batches (left padding, across samples and tasks), and yields a `Sample` per job with its wall-clock
+in batches (left padding, across samples and tasks), and yields a `Generation` per job with its wall-clock
 time, prompt/completion token counts, seed, and the output parsed by `bt_compile.extract` (scene_analysis
 YAML + XML). Callers append each sample to `samples.jsonl` right away (`SampleCache`: flush + fsync) and,
 on a rerun, pass `skip=cache.done()` so finished (task, index) pairs are not sampled again.
@@ -55,7 +55,7 @@ class SampleRequest:
 
 
 @dataclass(frozen=True)
-class Sample:
+class Generation:
     task: str
     index: int  # 0..k-1 within its task
     text: str
@@ -99,8 +99,8 @@ class SampleCache:
     def done(self) -> set[tuple[str, int]]:
         return set(self._done)
 
-    def append(self, sample: dict | Sample) -> None:
-        row = sample.as_dict() if isinstance(sample, Sample) else dict(sample)
+    def append(self, sample: dict | Generation) -> None:
+        row = sample.as_dict() if isinstance(sample, Generation) else dict(sample)
         with open(self.path, "a", encoding="utf-8") as fh:
             fh.write(json.dumps(row, ensure_ascii=False) + "\n")
             fh.flush()
@@ -211,7 +211,7 @@ def prepare_inputs(loaded: LoadedModel, prompts: Sequence[str], images: Sequence
 
 
 def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_tokens, parse,
-              min_new_tokens=None) -> list[Sample]:
+              min_new_tokens=None) -> list[Generation]:
     import torch
 
     t0 = time.perf_counter()
@@ -243,7 +243,7 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
     samples = []
     for (req, index), text, n, fin, pt in zip(jobs, texts, counts, finished, prompt_tokens):
         xml, analysis = parse_output(text) if parse else (None, None)
-        samples.append(Sample(task=req.task, index=index, text=text, inference_s=wall, prompt_tokens=int(pt),
+        samples.append(Generation(task=req.task, index=index, text=text, inference_s=wall, prompt_tokens=int(pt),
                               completion_tokens=int(n), seed=seed, batch_size=len(jobs),
                               amortized_s=wall / len(jobs), finished=fin, xml=xml, scene_analysis=analysis,
                               meta=dict(req.meta)))
@@ -263,7 +263,7 @@ def sample_requests(
     skip: Iterable[tuple[str, int]] = (),
     parse: bool = True,
     min_new_tokens: int | None = None,
-) -> Iterator[Sample]:
+) -> Iterator[Generation]:
     """k samples per request, batched across samples and tasks; yields each batch's samples when done.
 
     `min_new_tokens` suppresses end-of-turn tokens until that many were generated (vlm.bench_sampling's
@@ -323,7 +323,7 @@ def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | 
            temperature: float | None = None, top_p: float | None = None, seed: int = 0,
            max_new_tokens: int | None = None, batch_size: int | None = None, skip=(), parse: bool = True,
            task: str | None = None, activity: str | None = None, condition: str = "cot", n: int | None = None,
-           image: Any = None) -> Iterator[Sample]:
+           image: Any = None) -> Iterator[Generation]:
     """Sample k outputs per request from a `LoadedModel` or `Sampler`.
 
     Two call forms: `sample(loaded, requests, k=...)`, or (bench.sources) `sample(sampler, task=..., activity=...,

@@ -38,7 +38,7 @@ MIN_BUCKET = 32
 
 
 @dataclass(frozen=True)
-class Episode:
+class RecordedEpisode:
     """One recorded episode: what was executed and what OmniGibson said about it."""
 
     id: str
@@ -53,7 +53,7 @@ class Episode:
 class Replayed:
     """One episode's recorded and replayed verdicts."""
 
-    episode: Episode
+    episode: RecordedEpisode
     ours: dict         # mjx_world.episodes.verdict(...)
 
     @property
@@ -81,7 +81,7 @@ def _read_jsonl(path: pathlib.Path) -> list[dict]:
     return [json.loads(l) for l in path.read_text(encoding="utf-8").splitlines() if l.strip()]
 
 
-def load_episodes(episodes_dir: str | pathlib.Path | None = None) -> list[Episode]:
+def load_episodes(episodes_dir: str | pathlib.Path | None = None) -> list[RecordedEpisode]:
     """Episodes with a recorded verdict, in file order: from ``episodes_dir`` (a thesis-episodes folder) or,
     by default, from the corpus embedded in ``bench``."""
     if episodes_dir is None:
@@ -91,11 +91,11 @@ def load_episodes(episodes_dir: str | pathlib.Path | None = None) -> list[Episod
         d = pathlib.Path(episodes_dir)
         verdicts = {v["id"]: v for v in _read_jsonl(d / "verdicts-calibration.jsonl")}
         rows = [dict(r, recorded=verdicts.get(r["id"])) for r in _read_jsonl(d / "outputs.jsonl")]
-    return [Episode(r["id"], r["task"], r["activity"], r["bt_xml"] or "", dict(r.get("object_mapping") or {}),
+    return [RecordedEpisode(r["id"], r["task"], r["activity"], r["bt_xml"] or "", dict(r.get("object_mapping") or {}),
                     dict(r["recorded"])) for r in rows if r.get("recorded")]
 
 
-def replay(eps: Sequence[Episode], *, profile: str = "omnigibson") -> list[Replayed]:
+def replay(eps: Sequence[RecordedEpisode], *, profile: str = "omnigibson") -> list[Replayed]:
     """Replay ``eps`` on their canonical instances, one batched run per activity; result in input order."""
     by_activity: dict[str, list[int]] = collections.defaultdict(list)
     for i, e in enumerate(eps):
