@@ -9,19 +9,24 @@ resumed sweep already has (``done``), so an expensive sampler is never asked twi
 * ``replay`` / ``replay:<model>``: the embedded thesis corpus (all four models, or one: ``adapter``,
   ``qwen25``, ``smolvlm2``, ``gpt5``), or with ``--corpus FILE`` a user JSONL (bench.thesis.corpus); attempt i is the
   i-th recorded experiment in ``experiment`` order.
-* ``planner``: ``bench.planner.plan(task)`` (imported lazily), variants plain/retry/fallback in turn.
-* ``qwen``, ``gemma``, ``smolvlm``: live VLMs through ``vlm.sample`` (imported lazily; torch only there).
+* ``planner``: ``bench.planner.plan(task)``, variants plain/retry/fallback in turn.
+* any name registered in the entry-point group ``btbatch.sources`` (:func:`registered_sources`): ``vlm``
+  registers the live VLMs ``qwen``, ``gemma``, ``smolvlm`` (``vlm.source.VLMSource``; torch only there), so
+  bench never imports vlm.
 """
 from __future__ import annotations
 
-import contextlib
+import re
 import time
 from dataclasses import dataclass, field
+from importlib import metadata
 from typing import Iterable, Iterator, Mapping, Sequence
 
-from .thesis import corpus as _corpus
+from bt_compile.extract import extract
+from mjx_world.task import load_task
 
-LIVE_FAMILIES = {"qwen": "qwen", "gemma": "gemma", "smolvlm": "smolvlm"}
+from . import planner
+from .thesis import corpus as _corpus
 
 
 class SourceError(RuntimeError):
@@ -145,26 +150,21 @@ class ReplaySource(Source):
 
 def xml_edited(rec) -> bool | None:
     """Whether the XML a record executed differs (whitespace aside) from what the thesis' extraction takes
-    from the model's output: the hand-edited episodes of the records (README: 4). None without both texts."""
-    import re
+    from the model's output: the hand-edited episodes of the records (4 of the thesis corpus). None without
+    both texts."""
     if not (isinstance(rec.output, str) and isinstance(rec.bt_xml, str)):
         return None
-    from bt_compile.extract import extract
     norm = lambda x: re.sub(r"\s+", "", x or "")
     return norm(extract(rec.output, mode="thesis").xml) != norm(rec.bt_xml)
 
 
 class PlannerSource(Source):
-    """The symbolic planner (bench.planner, another engineer's): full state knowledge, no VLM."""
+    """The symbolic planner (bench.planner): full state knowledge, no VLM."""
 
     name = "planner"
     default_conditions = ("planner",)
 
     def __init__(self, profile: str = "omnigibson"):
-        try:
-            from . import planner
-        except ImportError as e:  # pragma: no cover - depends on the other module
-            raise SourceError(f"bench.planner is not available: {e}") from e
         self._planner = planner
         self.profile = profile
 
@@ -172,9 +172,8 @@ class PlannerSource(Source):
         return self.default_conditions
 
     def samples(self, task: TaskRef, condition: str, k: int, done: set[str]) -> Iterator[Sample]:
-        from mjx_world.task import load_task
         spec = None
-        variants = getattr(self._planner, "VARIANTS", ("plain",))
+        variants = self._planner.VARIANTS
         for i in range(1, k + 1):
             key = sample_key(task.task, condition, self.name, i)
             if key in done:
@@ -184,133 +183,25 @@ class PlannerSource(Source):
             try:
                 spec = spec or load_task(task.activity)
                 res = self._planner.plan(spec, profile=self.profile, variant=variant)
-                text = getattr(res, "xml", res) or ""
+                text = res.xml or ""
                 meta = {"variant": variant, "solved": bool(text)}
             except Exception as e:  # a planner failure is a sample with no XML, never a stopped sweep
                 text, meta = "", {"variant": variant, "error": f"{type(e).__name__}: {e}"}
             yield Sample(task=task.task, activity=task.activity, model=self.name, condition=condition, index=i,
-                         text=text if isinstance(text, str) else "", source="planner",
+                         text=text, source="planner",
                          inference_s=time.perf_counter() - t0, meta=meta)
 
 
-class VLMSource(Source):
-    """A live VLM through ``vlm.sample`` (torch is imported there only)."""
-
-    default_conditions = ("cot",)
-
-    def __init__(self, family: str, *, weights: str | None = None, adapter: str | None = None,
-                 quant: str | None = None, seed: int = 0, max_new_tokens: int | None = None,
-                 image_dir: str | None = None):
-        self.family = LIVE_FAMILIES[family]
-        self.name = family
-        self.weights, self.adapter, self.quant, self.seed = weights, adapter, quant, seed
-        self.image_dir = image_dir
-        self.max_new_tokens = max_new_tokens
-        try:
-            from vlm import sample as vsample  # noqa: F401
-        except ImportError as e:
-            raise SourceError(f"live model {family!r} needs the vlm extras (pip install -e '.[vlm]') and "
-                              f"vlm.sample: {e}") from e
-        self._vsample = vsample
-        self._sampler = None
-
-    def _open(self):
-        if self._sampler is not None:
-            return self._sampler
-        v = self._vsample
-        not_found = _weights_not_found_types()
-        kwargs = {"family": self.family, "weights": self.weights, "adapter": self.adapter, "quant": self.quant,
-                  "image_dir": self.image_dir}
-        try:
-            opener = getattr(v, "open_sampler", None) or getattr(v, "Sampler", None)
-            self._sampler = opener(**{k: x for k, x in kwargs.items() if x is not None}) if opener else None
-        except not_found as e:
-            raise SourceError(
-                f"weights for {self.name!r} are not on this machine ({e}). Pass --weights DIR (a local model "
-                f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR) and, for a "
-                f"fine-tuned model, --adapter DIR") from e
-        return self._sampler
-
-    def samples_many(self, jobs: Sequence[tuple[TaskRef, str]], k: int, done: set[str]) -> Iterator[Sample]:
-        """Every job's missing samples, batched across tasks (``vlm.sample.sample_requests``: the sampler's
-        batch size of rows per generate call, not k), one condition after another; yields as batches finish."""
-        conditions = list(dict.fromkeys(c for _, c in jobs))
-        for cond in conditions:
-            tasks = [t for t, c in jobs if c == cond]
-            skip = {(t.task, i - 1) for t in tasks for i in range(1, k + 1)
-                    if sample_key(t.task, cond, self.name, i) in done}
-            if len(skip) == len(tasks) * k:
-                continue
-            by_task = {t.task: t for t in tasks}
-            with self._one_line_errors():
-                sampler = self._open()
-                if sampler is None or not hasattr(sampler, "request"):
-                    for t in tasks:
-                        yield from self.samples(t, cond, k, done)
-                    continue
-                requests = [sampler.request(t.task, t.activity, cond) for t in tasks]
-                gen = self._vsample.sample(sampler, requests, k=k, seed=self.seed, skip=skip)
-                for out in gen:
-                    yield self._sample(by_task[out.task], cond, out.index + 1, out)
-
-    @contextlib.contextmanager
-    def _one_line_errors(self):
-        """vlm's setup errors (--quant 4bit without CUDA, a model that needs an image, missing weights) as a
-        SourceError whose one line says what to pass."""
-        try:
-            yield
-        except _vlm_setup_error_types() as e:
-            raise SourceError(f"{self.name}: {e}") from e
-        except _weights_not_found_types() as e:
-            raise SourceError(
-                f"weights for {self.name!r} are not on this machine ({e}). Pass --weights DIR (a local model "
-                f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR)") from e
-
-    def _sample(self, task: TaskRef, condition: str, index: int, out) -> Sample:
-        text = getattr(out, "text", out if isinstance(out, str) else "")
-        return Sample(task=task.task, activity=task.activity, model=self.name, condition=condition, index=index,
-                      text=text or "", source=f"vlm:{self.family}", inference_s=getattr(out, "inference_s", None),
-                      meta={k2: getattr(out, k2) for k2 in ("seed", "tokens", "prompt_id", "prompt_tokens",
-                                                             "completion_tokens", "batch_size", "finished")
-                            if hasattr(out, k2)})
-
-    def samples(self, task: TaskRef, condition: str, k: int, done: set[str]) -> Iterator[Sample]:
-        todo = [i for i in range(1, k + 1) if sample_key(task.task, condition, self.name, i) not in done]
-        if not todo:
-            return
-        v = self._vsample
-        with self._one_line_errors():
-            sampler = self._open()
-            gen = v.sample(sampler, task=task.task, activity=task.activity, condition=condition, n=len(todo),
-                           seed=self.seed) if sampler is not None else v.sample(
-                family=self.family, weights=self.weights, adapter=self.adapter, quant=self.quant,
-                task=task.task, activity=task.activity, condition=condition, n=len(todo), seed=self.seed)
-            for i, out in zip(todo, gen):
-                yield self._sample(task, condition, i, out)
+#: the entry-point group through which other packages register sources (pyproject.toml)
+SOURCES_GROUP = "btbatch.sources"
 
 
-def _vlm_error_types(*names: str) -> tuple[type, ...]:
-    """The exception classes ``names`` of vlm.load / vlm.sample / vlm that exist (vlm may be absent)."""
-    types: list[type] = []
-    for mod in ("vlm.load", "vlm.sample", "vlm"):
-        try:
-            m = __import__(mod, fromlist=list(names))
-        except ImportError:
-            continue
-        for name in names:
-            t = getattr(m, name, None)
-            if isinstance(t, type) and t not in types:
-                types.append(t)
-    return tuple(types)
-
-
-def _vlm_setup_error_types() -> tuple[type, ...]:
-    """vlm's errors that mean "this run cannot sample as configured": a clear one-line sweep error."""
-    return _vlm_error_types("QuantizationUnavailable", "ImageRequired") or (SourceError,)
-
-
-def _weights_not_found_types() -> tuple[type, ...]:
-    return _vlm_error_types("WeightsNotFound") or (FileNotFoundError,)
+def registered_sources() -> dict[str, metadata.EntryPoint]:
+    """``--model`` name -> the entry point of its factory, for the sources other packages register (the
+    live VLMs of ``vlm``: ``[project.entry-points."btbatch.sources"]`` in pyproject.toml). A factory is called
+    as ``factory(name, weights=..., adapter=..., quant=..., seed=..., image_dir=...)`` and returns a
+    :class:`Source`."""
+    return {ep.name: ep for ep in metadata.entry_points(group=SOURCES_GROUP)}
 
 
 def make_source(model: str, *, corpus: str | None = None, text: str = "executed", profile: str = "omnigibson",
@@ -322,6 +213,13 @@ def make_source(model: str, *, corpus: str | None = None, text: str = "executed"
         return ReplaySource(sub or None, corpus, text=text)
     if model == "planner":
         return PlannerSource(profile)
-    if model in LIVE_FAMILIES:
-        return VLMSource(model, weights=weights, adapter=adapter, quant=quant, seed=seed, image_dir=image_dir)
-    raise SourceError(f"unknown --model {model!r}: replay, replay:<model>, planner, qwen, gemma, smolvlm")
+    plugins = registered_sources()
+    if model in plugins:
+        try:
+            factory = plugins[model].load()
+        except ImportError as e:
+            raise SourceError(f"--model {model!r} needs the vlm extras (pip install -e '.[vlm]'): {e}") from e
+        return factory(model, weights=weights, adapter=adapter, quant=quant, seed=seed, image_dir=image_dir)
+    names = ", ".join(["replay", "replay:<model>", "planner", *sorted(plugins)])
+    raise SourceError(f"unknown --model {model!r}: {names} (sources of other packages register in the "
+                      f"entry-point group {SOURCES_GROUP!r}; after a change to it, reinstall: pip install -e .)")

@@ -131,7 +131,8 @@ def test_live_sources_batch_across_tasks_and_skip_what_is_stored():
     tasks, not k per task), skipping the (task, attempt) pairs already in samples.jsonl."""
     from types import SimpleNamespace
 
-    from bench.sources import TaskRef, VLMSource, sample_key
+    from bench.sources import TaskRef, sample_key
+    from vlm.source import VLMSource
 
     calls = []
 

@@ -1,0 +1,84 @@
+"""The live VLMs as sweep sources: ``bench.sweep --model qwen|gemma|smolvlm``.
+
+bench does not import vlm (layers: bt_compile <- mjx_world <- bench <- vlm); this module registers
+:class:`VLMSource` under each family name in the entry-point group ``btbatch.sources`` (pyproject.toml), and
+``bench.sources.make_source`` finds it there. Sampling goes through :mod:`vlm.sample` (torch only there).
+"""
+from __future__ import annotations
+
+import contextlib
+from typing import Iterator, Sequence
+
+from bench.sources import Sample, Source, SourceError, TaskRef, sample_key
+from vlm import sample as vsample
+from vlm.load import QuantizationUnavailable, WeightsNotFound
+from vlm.sample import ImageRequired
+
+FAMILIES = ("qwen", "gemma", "smolvlm")
+
+
+class VLMSource(Source):
+    """A live VLM through ``vlm.sample``; the factory the ``btbatch.sources`` entry points name."""
+
+    default_conditions = ("cot",)
+
+    def __init__(self, family: str, *, weights: str | None = None, adapter: str | None = None,
+                 quant: str | None = None, seed: int = 0, max_new_tokens: int | None = None,
+                 image_dir: str | None = None):
+        if family not in FAMILIES:
+            raise SourceError(f"unknown VLM family {family!r}; expected one of {', '.join(FAMILIES)}")
+        self.family = self.name = family
+        self.weights, self.adapter, self.quant, self.seed = weights, adapter, quant, seed
+        self.image_dir = image_dir
+        self.max_new_tokens = max_new_tokens
+        self._vsample = vsample
+        self._sampler = None
+
+    def _open(self) -> vsample.Sampler:
+        if self._sampler is None:
+            kwargs = {"weights": self.weights, "adapter": self.adapter, "quant": self.quant,
+                      "image_dir": self.image_dir}
+            self._sampler = self._vsample.open_sampler(self.family, **{k: x for k, x in kwargs.items()
+                                                                      if x is not None})
+        return self._sampler
+
+    def samples_many(self, jobs: Sequence[tuple[TaskRef, str]], k: int, done: set[str]) -> Iterator[Sample]:
+        """Every job's missing samples, batched across tasks (``vlm.sample.sample_requests``: the sampler's
+        batch size of rows per generate call, not k), one condition after another; yields as batches finish."""
+        conditions = list(dict.fromkeys(c for _, c in jobs))
+        for cond in conditions:
+            tasks = [t for t, c in jobs if c == cond]
+            skip = {(t.task, i - 1) for t in tasks for i in range(1, k + 1)
+                    if sample_key(t.task, cond, self.name, i) in done}
+            if len(skip) == len(tasks) * k:
+                continue
+            by_task = {t.task: t for t in tasks}
+            with self._one_line_errors():
+                sampler = self._open()
+                requests = [sampler.request(t.task, t.activity, cond) for t in tasks]
+                for out in self._vsample.sample(sampler, requests, k=k, seed=self.seed, skip=skip):
+                    yield self._sample(by_task[out.task], cond, out.index + 1, out)
+
+    def samples(self, task: TaskRef, condition: str, k: int, done: set[str]) -> Iterator[Sample]:
+        yield from self.samples_many([(task, condition)], k, done)
+
+    @contextlib.contextmanager
+    def _one_line_errors(self):
+        """vlm's setup errors (--quant 4bit without CUDA, a model that needs an image, missing weights) as a
+        SourceError whose one line says what to pass."""
+        try:
+            yield
+        except (QuantizationUnavailable, ImageRequired) as e:
+            raise SourceError(f"{self.name}: {e}") from e
+        except WeightsNotFound as e:
+            raise SourceError(
+                f"weights for {self.name!r} are not on this machine ({e}). Pass --weights DIR (a local model "
+                f"directory; a tiny offline one: python -m vlm.tiny --family {self.family} --out DIR) and, for a "
+                f"fine-tuned model, --adapter DIR") from e
+
+    def _sample(self, task: TaskRef, condition: str, index: int, out: vsample.Generation) -> Sample:
+        return Sample(task=task.task, activity=task.activity, model=self.name, condition=condition, index=index,
+                      text=out.text or "", source=f"vlm:{self.family}", inference_s=out.inference_s,
+                      meta={k2: getattr(out, k2) for k2 in ("seed", "tokens", "prompt_id", "prompt_tokens",
+                                                             "completion_tokens", "batch_size", "finished")
+                            if hasattr(out, k2)})
