@@ -599,13 +599,6 @@ def _row_from_verdict(s: Sample, m: int, c, v: Mapping, terms_names: Sequence[st
                         goal_satisfied=bool(v.get("goal_satisfied")), ticks=int(v.get("ticks") or 0))
 
 
-def _first_error(comp) -> str:
-    for d in getattr(comp, "diagnostics", ()):
-        if getattr(d, "severity", "") == "error":
-            return f"{d.code}: {d.message}"[:300]
-    return ""
-
-
 # ------------------------------------------------------------------------------------------------ summary
 def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
     """One row per task x model x condition from the episode rows (module docstring of bench.metrics).

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Sequence
 
 from . import ast, library, nodes
+from . import program as program_mod
 from .diagnostics import Diagnostic, error, first_class
 from .extract import Extraction, extract
 from .parse import ParseResult, parse
@@ -109,19 +110,11 @@ def compile_output(text_or_xml: Any, *, allowed: Iterable[str] | None = None,
         return Compiled(ex.xml, ex, val, None, val.failure_class, tuple(diags), pr)
     if not compile_program:
         return Compiled(ex.xml, ex, val, None, None, tuple(diags), pr)
-    try:
-        from . import program as program_mod
-    except ImportError as exc:  # the compiler is another module; degrade to a verdict-less result
-        diags.append(error("internal_error", f"bt_compile.program unavailable: {exc}"))
-        return Compiled(ex.xml, ex, val, None, None, tuple(diags), pr)
     kwargs = {"resolve_leaf": make_resolve_leaf(lexical, val.dialect), "bucket": bucket}
     if resolve_arg is not None:
         kwargs["resolve_arg"] = resolve_arg
     try:
-        if hasattr(program_mod, "compile_with_info"):
-            prog, info = program_mod.compile_with_info(val.expanded, **kwargs)
-        else:
-            prog, info = program_mod.compile_tree(val.expanded, **kwargs), None
+        prog, info = program_mod.compile_with_info(val.expanded, **kwargs)
     except Exception as exc:  # CompileError carries a stable class in .code
         code = getattr(exc, "code", None)
         klass = code if code in ("unsupported_node", "bad_parameters", "too_large", "not_btcpp") else "not_btcpp"

@@ -11,15 +11,9 @@ import jax
 import jax.numpy as jnp
 
 from bt_compile import status as S
+from bt_compile.library import CONDITION_BASE, CONDITIONS
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.state import WorldState, in_scene
-
-try:
-    from bt_compile.library import CONDITION_BASE, CONDITIONS
-except ImportError:  # pragma: no cover
-    CONDITION_BASE = 100
-    CONDITIONS = ("IS_OPEN", "IS_CLOSED", "IS_HOLDING", "IS_HAND_EMPTY", "IS_INSIDE", "IS_ON_TOP", "IS_NEXT_TO",
-                  "IS_NEAR", "IS_UNDER", "IS_TOGGLED_ON")
 
 CONDITION_ID = {c: CONDITION_BASE + i for i, c in enumerate(CONDITIONS)}
 

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bt_compile import status as S
+from bt_compile.library import PRIMITIVES as LIBRARY_PRIMITIVES
 from bt_compile.pytree import pytree_dataclass, static_field
 from mjx_world import failures as F
 from mjx_world import knowledge
@@ -28,16 +29,8 @@ from mjx_world import transitions as TR
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.state import NO_OBJECT, WorldState, in_scene
 
-try:  # the library fixes primitive ids; fall back to its documented order until it exists
-    from bt_compile.library import PRIMITIVES as _LIB_PRIMITIVES
-except ImportError:  # pragma: no cover - only while bt_compile.library is being written
-    _LIB_PRIMITIVES = (
-        "GRASP", "PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEXT_TO", "OPEN", "CLOSE", "NAVIGATE_TO", "RELEASE",
-        "TOGGLE_ON", "TOGGLE_OFF", "SOAK_UNDER", "SOAK_INSIDE", "WIPE", "CUT", "PLACE_NEAR_HEATING_ELEMENT",
-        "PUSH", "POUR", "FOLD", "UNFOLD", "SCREW", "HANG", "FLIP", "PLACE_UNDER", "ATTACH")
-
 #: Primitive names; index = primitive id (bt_compile.library order).
-PRIMITIVES: tuple[str, ...] = tuple(_LIB_PRIMITIVES)
+PRIMITIVES: tuple[str, ...] = tuple(LIBRARY_PRIMITIVES)
 PRIMITIVE_ID: dict[str, int] = {p: i for i, p in enumerate(PRIMITIVES)}
 
 #: Support and contact relations of an object (cleared when it is grasped or placed elsewhere).
