@@ -7,7 +7,7 @@ definitions through two calls:
 * ``offline_scores(prediction_text, reference_text, *, inference_s=None) -> dict`` for one pair;
 * ``aggregate(rows) -> dict`` over many such dicts.
 
-Definitions (seed/thesis.txt §5.1.1-5.1.2):
+Definitions (the thesis, §5.1.1-5.1.2):
 
 * the XML is the last ``<root ...</root>`` block of the text (``bt_compile.extract``, thesis mode);
 * ``xml_valid``: that block parses with a standard XML parser;

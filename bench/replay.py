@@ -1,7 +1,7 @@
 """``python -m bench.replay EPISODES.jsonl --out OUT.jsonl [--instances M --seed S] [--profile P]``.
 
 Replays recorded (or any) model outputs in the world and writes one verdict line per input line, in input
-order (contract: docs/architecture.md). An input line is ``{"id", "activity", "bt_xml" or "output"}``:
+order (contract: docs/cli.md). An input line is ``{"id", "activity", "bt_xml" or "output"}``:
 ``bt_xml`` is compiled as the executed XML, ``output`` (raw model text) is extracted the way the sweep
 does (the thesis' last ``<root>`` block). Optional: ``task`` (thesis task id) and ``object_mapping`` (BDDL
 instance -> scene object name of the recorded scene, used to resolve scene names like ``radio_89``).

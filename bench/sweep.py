@@ -1,7 +1,7 @@
 """``python -m bench.sweep``: sample k outputs per task x model x prompt, compile them, run each task's
 samples on M randomized instances in one batched call, and write verdicts, a summary and a report.
 
-Contract (../shared/docs/architecture.md): ``python -m bench.sweep --model NAME --k K [--tasks ...]
+Contract (docs/cli.md): ``python -m bench.sweep --model NAME --k K [--tasks ...]
 [--instances M] [--prompt cot|zero-shot] --out DIR`` writes
 
 * ``DIR/samples.jsonl``: every sample, appended (flush + fsync) as it is produced; a rerun with the same

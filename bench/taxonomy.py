@@ -2,7 +2,7 @@
 
 Why: "bad input is data": every model output gets a class, from "no XML at all" to "the plan ran and the
 goal was not met", so a report can say *why* a model fails, not only how often. The classes are the stable
-failure classes of docs/internals.md, in pipeline order (an output stops at the first stage it fails):
+failure classes of docs/architecture.md, in pipeline order (an output stops at the first stage it fails):
 
 no_xml, malformed_xml, not_btcpp, unsupported_node, too_large (front end: the tree never runs);
 unknown_primitive, unknown_object, bad_parameters (naming: at compile time, or when a leaf is ticked);
@@ -65,7 +65,7 @@ def classify_episode(*, compile_class: str | None, goal_satisfied: bool, bt_stat
     """The verdict of one (sample, instance).
 
     A compile failure (the tree never ran) wins; else success is the BDDL goal, whatever the BT status
-    (the thesis' rule, omnigibson-primitives.md §e); else a failed primitive gives its world class
+    (the thesis' rule, docs/omnigibson-semantics.md §e); else a failed primitive gives its world class
     (``mjx_world.failures.failure_class``: precondition / unknown_object / unknown_primitive /
     bad_parameters); else a RUNNING root at the tick limit is ``tick_limit``; else ``goal_unmet``.
     """

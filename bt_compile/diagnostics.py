@@ -2,7 +2,7 @@
 
 Why: bad model output is normal input. Every problem becomes a ``Diagnostic`` with a STABLE ``code``
 (bench, reports and tests key on it) instead of an exception. Each code has one failure class (the
-stable classes of docs/internals.md) that the pipeline turns into a verdict.
+stable classes of docs/architecture.md) that the pipeline turns into a verdict.
 
 Codes (stable; add, never rename). "class" is the failure class an *error* of that code implies.
 

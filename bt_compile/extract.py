@@ -2,7 +2,7 @@
 
 Why: the verdict of a recorded episode depends on exactly which string the thesis pipeline handed to its
 executor, so ``mode="thesis"`` reproduces that extraction rule character for character
-(docs/omnigibson-primitives.md §d; the thesis' ``extract_last_bt_xml`` and ``VLMClient.generate_bt``):
+(docs/omnigibson-semantics.md §d; the thesis' ``extract_last_bt_xml`` and ``VLMClient.generate_bt``):
 
 1. If the text contains ``"State Analysis:"``, start from its last occurrence (the local-model server's
    rule; GPT-5 outputs never contain it).

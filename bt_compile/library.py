@@ -33,7 +33,7 @@ EXACT, CASE, SYNONYM, SOLITARY, TWO_PARAM = "exact", "case", "synonym", "solitar
 
 
 def _load(name: str) -> dict:
-    """One JSON file of ``bt_compile/data`` (package data, never ../shared)."""
+    """One JSON file of ``bt_compile/data`` (package data)."""
     return json.loads(resources.files("bt_compile").joinpath("data", name).read_text(encoding="utf-8"))
 
 

@@ -136,7 +136,7 @@ RESERVED_ATTRS = ("name", "ID", "_autoremap", "_failureIf", "_successIf", "_skip
 #: Reserved attributes that need the blackboard/script model.
 SCRIPT_ATTRS = ("_failureIf", "_successIf", "_skipIf", "_while", "_onSuccess", "_onFailure", "_onHalted", "_post")
 
-#: The thesis' executor (omnigibson-primitives.md §d) accepts only these control/decorator tags;
+#: The thesis' executor (docs/omnigibson-semantics.md §d) accepts only these control/decorator tags;
 #: any other tag (and Inverter/ForceSuccess/ForceFailure, whose construction raises) fails its parse.
 THESIS_EXECUTOR_NODES = ("Sequence", "Fallback", "Parallel", "RetryUntilSuccessful", "Timeout", "Action", "SubTree")
 THESIS_EXECUTOR_COMPACT = ("NAVIGATE_TO", "GRASP", "RELEASE", "PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEXT_TO",

@@ -1,7 +1,7 @@
 """One call from a model's raw text (or an XML string) to a compiled ``TickProgram`` or a classified verdict.
 
 Why: bench, replay and the sweep must all turn model output into programs the same way, and every failure
-must end as one stable failure class (docs/internals.md), never as an exception.
+must end as one stable failure class (docs/architecture.md), never as an exception.
 
 ``compile_output`` = extract (``bt_compile.extract``) -> parse -> validate -> ``program.compile_tree``.
 ``Compiled.runnable`` says whether the modelled executor would run the tree; ``failure_class`` is the class

@@ -1,6 +1,6 @@
 """``python -m bt_compile.trace``: run the compiled JAX program with scripted leaves and print its trace.
 
-Contract (docs/architecture.md):
+Contract (docs/cli.md):
 
     python -m bt_compile.trace TREE.xml --script SCRIPT.json [--max-ticks N]
     python -m bt_compile.trace --batch CASES.jsonl          # lines {"id", "xml", "script", "max_ticks"}

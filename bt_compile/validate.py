@@ -15,7 +15,7 @@ Two dialects (the executor being modelled):
   error is blocking. The registered world leaves are the library's primitives and conditions (with
   ``lexical="lenient"`` also their variants). tests/test_validate.py checks this dialect differentially
   against BT.CPP 4.8.2 itself (behaviortreepy): whatever BT.CPP refuses to build is never runnable here.
-* ``"thesis_executor"``: the thesis' Python executor (docs/omnigibson-primitives.md §d): ``main_tree_to_execute``
+* ``"thesis_executor"``: the thesis' Python executor (docs/omnigibson-semantics.md §d): ``main_tree_to_execute``
   defaults to ``MainTree`` (an explicitly named tree), only the first child element is used, the factory
   accepts Sequence, Fallback, Parallel, RetryUntilSuccessful, Timeout, Action, SubTree and the 15 core
   primitive tags; every other tag (Inverter/ForceSuccess/ForceFailure included: their construction raises)

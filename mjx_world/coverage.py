@@ -30,7 +30,7 @@ from mjx_world import bddl_io
 from mjx_world.goal import UnsupportedPredicate, compile_goal
 from mjx_world.state import empty_state
 
-#: What the world's primitives (mjx_world.primitives, docs/omnigibson-primitives.md) can change:
+#: What the world's primitives (mjx_world.primitives, docs/omnigibson-semantics.md) can change:
 #: primitive -> ((predicate, value it can give it), ...). PLACE_ON_TOP also yields the contact relations
 #: OmniGibson reports for a placed object (touching; overlaid/draped for cloth; attached for attachables);
 #: GRASP takes an object off/out of whatever it was in, on or at.

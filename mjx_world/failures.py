@@ -66,7 +66,7 @@ def name(code: int) -> str:
     return NAMES[int(code)]
 
 
-#: Failure class (docs/internals.md) of a world failure reason, for verdicts.
+#: Failure class (docs/architecture.md) of a world failure reason, for verdicts.
 FAILURE_CLASS: dict[int, str] = {
     OBJECT_UNKNOWN: "unknown_object",
     UNKNOWN_PRIMITIVE: "unknown_primitive",

@@ -229,7 +229,7 @@ def _requirement(conds) -> tuple[bool, frozenset[str]] | None:
     ("never"). bddl writes the annotation "saturated with A or B" as one ``["saturated", X]`` entry per
     alternative (its ``parse_conditions_entry`` splits on " or "), so the saturated entries are alternatives;
     OmniGibson's ``check_conditions_for_system`` ANDs every entry, which would require a tool saturated with
-    all eleven cleaners at once to remove a stain. We follow the annotation (see docs/internals.md)."""
+    all eleven cleaners at once to remove a stain. We follow the annotation (see docs/architecture.md, known limitations)."""
     if conds is None:
         return None
     toggled = any(k == "toggled_on" and bool(v) for k, v in conds)

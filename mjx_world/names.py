@@ -1,6 +1,6 @@
 """Model-written object names -> object slots, the way the recorded pipeline resolved them.
 
-``omnigibson`` follows the thesis bridge's ``_get_object`` (docs/omnigibson-primitives.md §c), in order:
+``omnigibson`` follows the thesis bridge's ``_get_object`` (docs/omnigibson-semantics.md §c), in order:
 
 1. the name is a BDDL instance id of the task (``carton__of__milk.n.01_1``);
 2. the task alias table (generic name -> BDDL ids, generated from the task's synsets, see :func:`alias_table`).

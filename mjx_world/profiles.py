@@ -1,6 +1,6 @@
 """The world's semantics profiles as ONE table: primitive x profile -> preconditions, effects.
 
-Two profiles (docs/omnigibson-primitives.md):
+Two profiles (docs/omnigibson-semantics.md):
 
 * ``omnigibson`` reproduces the thesis' recorded pipeline (OmniGibson's symbolic primitives as patched by the
   thesis' bridge): NAVIGATE_TO always succeeds, GRASP auto-navigates and never checks containers, PLACE_*
@@ -12,7 +12,7 @@ Two profiles (docs/omnigibson-primitives.md):
   implements the PAL v1 primitives BEHAVIOR-1K goals need that the bridge left as ghosts: POUR, FOLD, UNFOLD.
 
 The table is data: both the JAX world (:mod:`mjx_world.primitives`) and the plain-Python reference world
-(:mod:`mjx_world.reference`) are driven by it, and :func:`profile_table_markdown` renders it for the README.
+(:mod:`mjx_world.reference`) are driven by it, and :func:`profile_table_markdown` renders it for docs/primitives.md.
 There is no per-task entry anywhere.
 
 A row is a :class:`Semantics`: ``checks`` are evaluated in order and the first failing one gives the failure
@@ -22,6 +22,7 @@ applied, unless action noise fires, in which case ``on_noise`` is applied and th
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 from mjx_world import failures as F
@@ -248,9 +249,28 @@ def profile_table_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
-def main() -> None:
-    """``python -m mjx_world.profiles``: print the primitive x profile table as Markdown (for the README)."""
-    print(profile_table_markdown(), end="")
+DOC_HEADER = """# The primitive × profile table
+
+`omnigibson` reproduces the recorded pipeline (the thesis' executor on OmniGibson's symbolic primitives);
+`strict` enforces every physical precondition ([omnigibson-semantics.md](omnigibson-semantics.md) says why
+each row is what it is). Generated from `mjx_world/profiles.py`, the single source of truth used by the JAX
+world and the reference world: `python -m mjx_world.profiles --doc > docs/primitives.md`
+(`tests/test_docs.py` fails when this file is stale). A row's checks run in order; the first that fails
+gives the failure code.
+
+"""
+
+
+def primitives_doc() -> str:
+    """docs/primitives.md: :data:`DOC_HEADER` and the table."""
+    return DOC_HEADER + profile_table_markdown()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m mjx_world.profiles [--doc]``: print the primitive x profile table as Markdown (``--doc``:
+    the whole of docs/primitives.md)."""
+    args = sys.argv[1:] if argv is None else argv
+    print(primitives_doc() if "--doc" in args else profile_table_markdown(), end="")
 
 
 if __name__ == "__main__":

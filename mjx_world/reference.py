@@ -4,7 +4,7 @@ Two uses:
 
 * **test oracle** for :mod:`mjx_world.primitives` / :mod:`mjx_world.conditions` / :mod:`mjx_world.goal`: it is
   written from the same specification (the primitive x profile table :data:`mjx_world.profiles.TABLE`, whose
-  check and effect *names* it interprets with its own code, and docs/omnigibson-primitives.md), not from the
+  check and effect *names* it interprets with its own code, and docs/omnigibson-semantics.md), not from the
   JAX code's arrays, so a divergence between the two shows up as a differing status, failure code or state
   (tests/test_reference_world.py);
 * **throughput baseline**: what a conventional Python simulator driven by BehaviorTree.CPP or py_trees costs
