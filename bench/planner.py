@@ -53,19 +53,13 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from mjx_world import predicates
+from mjx_world.profiles import as_profile
 from mjx_world.particles import tables_from_task
 from mjx_world.thermal import tables_from_task as thermal_tables
 from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
 
 VARIANTS = ("plain", "retry", "fallback")
 
-#: goal relation -> the placement primitive that establishes it, per profile
-_PLACE_FOR = {
-    "omnigibson": {"inside": "PLACE_INSIDE", "ontop": "PLACE_ON_TOP", "nextto": "PLACE_NEXT_TO",
-                   "under": "PLACE_NEXT_TO", "touching": "PLACE_ON_TOP"},
-    "strict": {"inside": "PLACE_INSIDE", "ontop": "PLACE_ON_TOP", "nextto": "PLACE_NEXT_TO",
-               "under": "PLACE_UNDER", "touching": "PLACE_ON_TOP"},
-}
 #: goal predicate -> further primitives that can change it (target = the atom's object)
 _STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled_on": ("TOGGLE_ON", "TOGGLE_OFF"),
                 "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE", "POUR"),
@@ -587,7 +581,8 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         movable += [o for o in range(task.n_objects) if present[o] and not task.is_fixed[o]
                     and not task.is_agent[o] and not task.is_substance[o] and o not in rel]
     from mjx_world.profiles import IMPLEMENTED
-    places = sorted({_PLACE_FOR[profile][p] for p in preds if p in _PLACE_FOR[profile]} | _establishers(preds))
+    place_for = as_profile(profile).place_for
+    places = sorted({place_for[p] for p in preds if p in place_for} | _establishers(preds))
     extra = sorted({q for p in preds for q in _STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")
                     and q in IMPLEMENTED[profile]})
     toggleable = task.abilities.get("toggleable", none)
@@ -685,7 +680,7 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
         return (), 0
     args = np.array([o for _, o in candidates])
     openable = None
-    if profile == "strict":  # strict places inside open containers only (mjx_world.profiles)
+    if as_profile(profile).places_inside_open_only:
         openable = np.zeros(task.capacity, bool)
         ab = np.asarray(task.abilities.get("openable", openable), bool)[: task.capacity]
         openable[: ab.shape[0]] = ab

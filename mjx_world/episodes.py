@@ -32,11 +32,11 @@ from mjx_world import conditions, failures as F
 from mjx_world.generator import canonical_state
 from mjx_world.goal import compile_goal_host
 from mjx_world.names import make_resolve_arg
+from mjx_world.profiles import as_profile
 from mjx_world.primitives import (NO_NOISE, PRIMITIVES, NoiseConfig, ProfileTables, WorldStatics, compile_tables,
                                   statics_from_task, step_with)
 from mjx_world.state import WorldState
 
-DIALECT = {"omnigibson": "thesis_executor", "strict": "btcpp"}
 DEFAULT_MAX_TICKS = 1000   # the thesis executor's --max-ticks default
 
 
@@ -311,7 +311,7 @@ def compile_sample(text: str | None, task, *, profile: str = "omnigibson", is_xm
     """Compile raw model text (``is_xml=False``: extracted like the thesis did) or an executed XML string."""
     from bt_compile.pipeline import compile_output
 
-    compiled = compile_output("" if text is None else text, dialect=DIALECT[profile], lexical="exact",
+    compiled = compile_output("" if text is None else text, dialect=as_profile(profile).dialect, lexical="exact",
                               extraction="none" if is_xml else "thesis",
                               resolve_arg=make_resolve_arg(task, profile=profile, mapping=mapping))
     return CompiledSample(id, compiled)

@@ -23,6 +23,8 @@ import re
 from functools import lru_cache
 from typing import Callable, Mapping
 
+from mjx_world.profiles import Profile, as_profile
+
 UNRESOLVED = -2
 ABSENT = -1
 #: Port names the bridge reads an object from (``obj``, falling back to ``target``; ``dest`` for PLACE_*).
@@ -176,13 +178,14 @@ def resolve_strict(task, name: str, mapping: Mapping[str, str] | None = None) ->
     return hit[0] if len(hit) == 1 else UNRESOLVED
 
 
-def resolve_name(task, name: str, *, profile: str = "omnigibson", mapping: Mapping[str, str] | None = None) -> int:
+#: ``Profile.name_resolution`` -> resolver
+RESOLVERS = {"omnigibson": resolve_omnigibson, "strict": resolve_strict}
+
+
+def resolve_name(task, name: str, *, profile: str | Profile = "omnigibson",
+                 mapping: Mapping[str, str] | None = None) -> int:
     """Model-written ``name`` -> object slot under ``profile`` (:data:`UNRESOLVED` if it names nothing)."""
-    if profile == "omnigibson":
-        return resolve_omnigibson(task, name, mapping)
-    if profile == "strict":
-        return resolve_strict(task, name, mapping)
-    raise ValueError(f"unknown profile {profile!r}")
+    return RESOLVERS[as_profile(profile).name_resolution](task, name, mapping)
 
 
 def make_resolve_arg(task, *, profile: str = "omnigibson", mapping: Mapping[str, str] | None = None

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import Mapping
 
 from mjx_world import failures as F
 
@@ -223,11 +224,69 @@ IMPLEMENTED.update({p: frozenset(n for n, s in t.items() if s not in (_GHOST, _U
 UNKNOWN = _UNKNOWN
 
 
-def semantics(profile: str, primitive: str) -> Semantics:
+@dataclass(frozen=True, eq=False)
+class Profile:
+    """Everything a semantics profile decides, as data: built once from its name (:meth:`from_name`) at the
+    command line and passed on. A Profile equals and hashes as its name, so code and caches keyed on the
+    name keep working; :func:`as_profile` accepts either at every public boundary."""
+
+    name: str
+    #: bt_compile front-end dialect: the thesis' executor's node set, or BehaviorTree.CPP's
+    dialect: str
+    #: how a model-written object name becomes a slot (``mjx_world.names``): the bridge's ``_get_object``
+    #: order (``omnigibson``) or exact/unique matches only (``strict``)
+    name_resolution: str
+    #: planner: goal relation -> the placement primitive that establishes it
+    place_for: Mapping[str, str]
+    #: planner: PLACE_INSIDE needs an open container (the table's ``target_open`` check)
+    places_inside_open_only: bool
+
+    @classmethod
+    def from_name(cls, name: str) -> "Profile":
+        if name not in _BY_NAME:
+            raise ValueError(f"unknown profile {name!r}; expected one of {PROFILES}")
+        return _BY_NAME[name]
+
+    @property
+    def table(self) -> Mapping[str, Semantics]:
+        return TABLE[self.name]
+
+    @property
+    def implemented(self) -> frozenset[str]:
+        return IMPLEMENTED[self.name]
+
+    def semantics(self, primitive: str) -> Semantics:
+        """The row for ``primitive``; names outside the table behave as unknown primitives."""
+        return self.table.get(primitive, UNKNOWN)
+
+    def __eq__(self, other) -> bool:
+        return self.name == (other.name if isinstance(other, Profile) else other)
+
+    def __hash__(self) -> int:
+        return hash(self.name)
+
+    def __str__(self) -> str:
+        return self.name
+
+
+_PLACE = {"inside": "PLACE_INSIDE", "ontop": "PLACE_ON_TOP", "nextto": "PLACE_NEXT_TO", "touching": "PLACE_ON_TOP"}
+_BY_NAME: dict[str, Profile] = {
+    # the bridge has no PLACE_UNDER: "under" goals are reached by placing next to
+    "omnigibson": Profile("omnigibson", dialect="thesis_executor", name_resolution="omnigibson",
+                          place_for={**_PLACE, "under": "PLACE_NEXT_TO"}, places_inside_open_only=False),
+    "strict": Profile("strict", dialect="btcpp", name_resolution="strict",
+                      place_for={**_PLACE, "under": "PLACE_UNDER"}, places_inside_open_only=True),
+}
+
+
+def as_profile(profile: "str | Profile") -> Profile:
+    """A Profile from a name or a Profile (ValueError for an unknown name)."""
+    return profile if isinstance(profile, Profile) else Profile.from_name(profile)
+
+
+def semantics(profile: "str | Profile", primitive: str) -> Semantics:
     """The row for ``primitive`` under ``profile``; names outside the table behave as unknown primitives."""
-    if profile not in TABLE:
-        raise ValueError(f"unknown profile {profile!r}; expected one of {PROFILES}")
-    return TABLE[profile].get(primitive, UNKNOWN)
+    return as_profile(profile).semantics(primitive)
 
 
 def _fmt(s: Semantics) -> str:
