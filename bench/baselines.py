@@ -30,6 +30,7 @@ import numpy as np
 from bt_compile import library
 from bt_compile import status as S
 from bt_compile.nodes import BUILTINS, Kind
+from mjx_world.reference import ReferenceWorld
 
 DRIVERS = ("btcpp", "py_trees")
 
@@ -313,7 +314,6 @@ def _pt_leaf(pt, slot: WorldSlot, node: TreeNode):
 def reference_world(task, profile: str, state):
     """A fresh :class:`mjx_world.reference.ReferenceWorld` of ``task`` under ``profile`` in ``state`` (a
     ``WorldState``, e.g. one instance of the JAX generator): the baselines' reset."""
-    from mjx_world.reference import ReferenceWorld
     return ReferenceWorld(task, profile, state)
 
 

@@ -18,6 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping, Sequence
 
+import pandas as pd
+
+from mjx_world import failures
+
 FRONT_END = ("no_xml", "malformed_xml", "not_btcpp", "unsupported_node", "too_large")
 NAMING = ("unknown_primitive", "unknown_object", "bad_parameters")
 WORLD = ("precondition", "tick_limit", "goal_unmet")
@@ -74,7 +78,6 @@ def classify_episode(*, compile_class: str | None, goal_satisfied: bool, bt_stat
     if goal_satisfied:
         return Failure("none")
     if bt_status == 3 and failure_code:  # FAILURE with a failed primitive
-        from mjx_world import failures
         try:
             cls, reason = failures.failure_class(int(failure_code)), failures.name(int(failure_code))
         except (IndexError, ValueError):
@@ -89,7 +92,6 @@ def classify_episode(*, compile_class: str | None, goal_satisfied: bool, bt_stat
 
 def counts(rows: Iterable[Mapping], by: Sequence[str] = ("model",), column: str = "failure_class"):
     """A DataFrame: one row per ``by`` group, one column per class of :data:`CLASSES` (zeros included)."""
-    import pandas as pd
     df = pd.DataFrame(list(rows))
     if df.empty:
         return pd.DataFrame(columns=list(by) + list(CLASSES))
@@ -103,7 +105,6 @@ def counts(rows: Iterable[Mapping], by: Sequence[str] = ("model",), column: str 
 
 def precondition_detail(rows: Iterable[Mapping], by: Sequence[str] = ("model",)):
     """Counts of ``precondition`` verdicts by (primitive, reason) per group, for the report."""
-    import pandas as pd
     df = pd.DataFrame([r for r in rows if r.get("failure_class") == "precondition"])
     if df.empty:
         return pd.DataFrame(columns=list(by) + ["failure_primitive", "failure_reason", "count"])

@@ -21,9 +21,10 @@ import platform
 import sys
 import time
 
+import jax
 import numpy as np
 
-from bt_compile import program, randtree, scripted
+from bt_compile import interpreter, program, randtree, scripted
 from bt_compile import status as st
 from bt_compile.nodes import Kind
 
@@ -66,10 +67,6 @@ def build(n_trees: int, n_instances: int, *, seed: int = 0, max_nodes: int = 16,
 def measure(n_trees: int = 64, n_instances: int = 1024, *, max_ticks: int = 100, mode: str = "exactly_once",
             seed: int = 0, max_nodes: int = 16, repeats: int = 3) -> dict:
     """Compile and run every bucket; the run time is the best of ``repeats`` runs (summed over buckets)."""
-    import jax
-
-    from bt_compile import interpreter
-
     groups = build(n_trees, n_instances, seed=seed, max_nodes=max_nodes)
     fn = interpreter.runner(scripted.leaf_fn, batch="pm")
     wake = interpreter.mode_wake(mode)

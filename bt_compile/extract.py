@@ -30,6 +30,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
+import yaml
+
 from . import nodes
 from .diagnostics import Diagnostic, error, info, warning
 
@@ -159,7 +161,6 @@ def parse_scene_analysis(block: str) -> tuple[dict | None, tuple[Diagnostic, ...
     """The mapping under ``scene_analysis:`` (YAML safe loader; never raises). When the block is not valid
     YAML, its ``key: value`` lines are read instead and a ``scene_analysis_invalid`` warning is given."""
     try:
-        import yaml
         loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when present: same safe subset
         data = yaml.load(block, Loader=loader)
     except Exception as exc:  # malformed YAML is ordinary model output

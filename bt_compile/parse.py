@@ -24,6 +24,8 @@ import re
 import threading
 from dataclasses import dataclass, field
 
+from lxml import etree
+
 from . import ast
 from .diagnostics import Diagnostic, error, info, warning
 from .nodes import EXPLICIT_TAGS
@@ -59,7 +61,6 @@ def _parser():
 
 
 def _new_parser():
-    from lxml import etree
     return etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False,
                            remove_comments=True, remove_pis=True, recover=False, dtd_validation=False,
                            collect_ids=False)
@@ -145,7 +146,6 @@ def parse(xml: str, *, max_bytes: int = MAX_BYTES, max_depth: int = MAX_DEPTH) -
         data = text.encode("utf-8")
     except UnicodeEncodeError as exc:
         return ParseResult(None, (error("malformed_xml", f"not encodable text: {exc.reason}"),))
-    from lxml import etree
     try:
         root = etree.fromstring(data, _parser())
     except etree.XMLSyntaxError as exc:

@@ -23,8 +23,12 @@ import sys
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
-from bt_compile import ast
+import jax
+import numpy as np
+
+from bt_compile import ast, interpreter, program, scripted, status
 from bt_compile.nodes import Kind
+from bt_compile.parse import parse
 
 DEFAULT_MAX_TICKS = 100
 #: Cases per vmapped call (the last chunk is padded), so every batch has one shape per bucket.
@@ -43,8 +47,6 @@ class CaseError(ValueError):
 
 def _xml_to_ast(xml: str) -> ast.Node:
     """The main tree's root node of a BT.CPP XML document (SubTrees are not expanded here)."""
-    from bt_compile.parse import parse
-
     res = parse(xml)
     if res.doc is None:
         d = res.diagnostics[0] if res.diagnostics else None
@@ -102,10 +104,6 @@ def run_cases(cases: Iterable[Case], *, mode: str = "exactly_once", tick_ms: int
     ``by="name"`` keys scripts (and reports ``ticked``) by instance name instead of leaf ID;
     ``stop_at_done=False`` keeps ticking after a root completion (rows until ``max_ticks`` or ERROR).
     """
-    import jax
-
-    from bt_compile import interpreter, program, scripted
-
     tick_ms = interpreter.DEFAULT_TICK_MS if tick_ms is None else tick_ms
     cases = list(cases)
     out: list[dict | None] = [None] * len(cases)
@@ -140,11 +138,6 @@ def run_cases(cases: Iterable[Case], *, mode: str = "exactly_once", tick_ms: int
 
 
 def _collect(out, cases, items, res, by, stop_at_done):
-    import numpy as np
-
-    from bt_compile import interpreter
-    from bt_compile import status as st
-
     ts, tt, tc = (np.asarray(x) for x in (res.trace_status, res.trace_ticked, res.trace_count))
     L = tt.shape[-1]
     for b, (i, _, info, _) in enumerate(items):
@@ -156,8 +149,8 @@ def _collect(out, cases, items, res, by, stop_at_done):
                 break
             if tc[b, t] > L:
                 raise RuntimeError(f"case {cases[i].id}: more than {L} leaf calls in tick {t}")
-            rows.append({"tick": t, "status": st.name(s), "ticked": [labels[int(n)] for n in tt[b, t, :tc[b, t]]]})
-            if s == st.ERROR or (stop_at_done and s != st.RUNNING):
+            rows.append({"tick": t, "status": status.name(s), "ticked": [labels[int(n)] for n in tt[b, t, :tc[b, t]]]})
+            if s == status.ERROR or (stop_at_done and s != status.RUNNING):
                 break
         out[i] = {"id": cases[i].id, "trace": rows}
         if int(res.error[b]):
@@ -179,8 +172,6 @@ def _read_cases(path: str) -> list[Case]:
 
 def _enable_compile_cache():
     """Persistent XLA cache so repeated CLI calls of the same bucket skip compilation."""
-    import jax
-
     path = os.environ.get("BTBATCH_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "btbatch-jax"))
     if path and path != "0":
         try:

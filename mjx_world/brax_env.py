@@ -35,7 +35,11 @@ from brax.envs.base import Env, State
 from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures, primitives
+from mjx_world import generator as gen
+from mjx_world.goal import compile_goal
+from mjx_world.predicates import BINARY, UNARY
 from mjx_world.state import WorldState
+from mjx_world.task import load_task
 
 ARGS = 2    # argument vector length handed to the primitives (object first, -1 padding)
 
@@ -87,10 +91,6 @@ class BehaviorEnv(Env):
         """``task``: an activity name or a ``TaskSpec``. ``randomize=False`` resets to the canonical instance.
         ``world_step(state, primitive, args, key) -> (state, status, code)``, ``goal_fn`` and
         ``generator(key) -> WorldState`` override the defaults from primitives / goal / generator."""
-        from mjx_world import generator as gen
-        from mjx_world.goal import compile_goal
-        from mjx_world.task import load_task
-
         self.task = load_task(task, problem) if isinstance(task, str) else task
         self.profile = profile
         self.max_steps = int(max_steps)
@@ -110,8 +110,6 @@ class BehaviorEnv(Env):
     # ------------------------------------------------------------------------------------ spaces
     @property
     def observation_size(self) -> int:
-        from mjx_world.predicates import BINARY, UNARY
-
         o = self.capacity
         return o + len(BINARY) * o * o + len(UNARY) * o + o + 3 * o + 2 * o + 3 + 1
 

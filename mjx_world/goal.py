@@ -23,6 +23,7 @@ from bddl.parsing import scan_tokens
 from mjx_world import bddl_io, predicates
 from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant, Var
 from mjx_world.state import WorldState
+from mjx_world.task import thaw
 
 Env = Mapping[str, jax.Array]          # variable name -> int32[] slot
 CondFn = Callable[[WorldState], jax.Array]
@@ -148,8 +149,6 @@ def as_expr(expr, task) -> Expr:
     if isinstance(expr, str):
         expr = scan_tokens(string=expr)
     if isinstance(expr, (list, tuple)):
-        from mjx_world.task import thaw
-
         def resolve(name: str) -> int:
             try:
                 return task.slot(name)

@@ -43,7 +43,12 @@ Two more ways particles move, beyond OmniGibson's symbolic primitives (which hav
 from __future__ import annotations
 
 import functools
+import json
+import pathlib
 
+import bddl
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from bt_compile.pytree import pytree_dataclass
@@ -141,10 +146,6 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
 @functools.lru_cache(maxsize=1)
 def _washer_data() -> tuple[tuple[str, ...], dict[str, tuple[str, ...]]]:
     """(washer machine synsets, system -> cleaners it needs) from bddl's transition map."""
-    import json
-    import pathlib
-
-    import bddl
     tm = pathlib.Path(bddl.__file__).parent / "generated_data" / "transition_map" / "tm_jsons"
     machines = set()
     for name in ("washer_particleremover.json", "washer_nonparticleremover.json"):
@@ -183,9 +184,6 @@ def launder(pt: ParticleStatics, present, binary, unary, toggled_slot, remover, 
     bool[O], particle removers (they get saturated with water, other objects covered); the water a washer
     wets with becomes ``real`` (bddl declares it ``future``). A task without a washer or dryer skips the pass
     (``lax.cond`` on static data)."""
-    import jax
-    import jax.numpy as jnp
-
     def act(carry):
         b, u = carry
         on = u[toggled_slot] & present
@@ -256,9 +254,6 @@ def fill_from_sources(pt: ParticleStatics, fillable, present, binary, unary, ins
     the pass is O·O·K, and a task without sources skips it under ``lax.cond``). It produces a system now as
     :func:`produced` says; every present fillable object directly inside it (not the source itself) becomes
     ``filled`` with and ``contains`` that system."""
-    import jax
-    import jax.numpy as jnp
-
     makes = jnp.asarray(pt.makes)
 
     def act(b):

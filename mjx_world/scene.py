@@ -42,6 +42,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_world import bddl_io, sizes
+from mjx_world import generator as gen
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.state import WorldState
 
@@ -641,48 +642,10 @@ def data_to_poses(scene: Scene, data: mjx.Data, state: WorldState) -> WorldState
 # ------------------------------------------------------------------------------------------- instances
 def initial_state(task, instance: int = 0, seed: int = 0) -> WorldState:
     """Instance ``instance`` of ``task``: ``mjx_world.generator.sample_instances(task, PRNGKey(seed), I + 1)[I]``
-    when the generator exists (instance 0 = the canonical init),
-    else the BDDL init applied literally (the seam until the generator lands)."""
-    try:
-        from mjx_world import generator as gen
-    except ImportError:
-        gen = None
-    if gen is not None:
-        if instance == 0:
-            return gen.canonical_state(task)
-        batch = gen.sample_instances(task, jax.random.PRNGKey(seed), instance + 1)
-        return jax.tree_util.tree_map(lambda x: x[instance], batch)
-    return literal_init_state(task)
+    (instance 0 = the canonical init)."""
+    if instance == 0:
+        return gen.canonical_state(task)
+    batch = gen.sample_instances(task, jax.random.PRNGKey(seed), instance + 1)
+    return jax.tree_util.tree_map(lambda x: x[instance], batch)
 
 
-def literal_init_state(task) -> WorldState:
-    """The init literals of ``task`` as a WorldState: default-present slots, positive literals true, ``inroom``
-    as rooms, the agent in the room of the floor it stands on (or room 0). No sampling, no poses."""
-    from mjx_world.predicates import BINARY_SLOT as B, UNARY_SLOT as U
-    from mjx_world.state import empty_state
-
-    o = task.capacity
-    present = np.asarray(task.default_present, bool).copy()
-    binary = np.zeros((len(B), o, o), bool)
-    unary = np.zeros((len(U), o), bool)
-    room = np.full(o, -1, np.int32)
-    for lit in task.init:
-        if lit.pred == "inroom":
-            room[lit.args[0]] = lit.args[1] if lit.positive else room[lit.args[0]]
-        elif len(lit.args) == 2 and lit.pred in B:
-            binary[B[lit.pred], lit.args[0], lit.args[1]] = lit.positive
-        elif len(lit.args) == 1 and lit.pred in U:
-            unary[U[lit.pred], lit.args[0]] = lit.positive
-    # objects inherit the room of what they are in/on (two levels are enough for bddl inits)
-    for _ in range(3):
-        for i in range(o):
-            if room[i] < 0:
-                parents = np.flatnonzero(binary[:, i, :].any(axis=0) & (room >= 0))
-                if parents.size:
-                    room[i] = room[parents[0]]
-    agent = np.flatnonzero(np.asarray(task.is_agent))
-    agent_room = int(room[agent[0]]) if agent.size and room[agent[0]] >= 0 else 0
-    room[agent] = agent_room
-    s = empty_state(o)
-    return s.replace(present=jnp.asarray(present), binary=jnp.asarray(binary), unary=jnp.asarray(unary),
-                     room=jnp.asarray(room), agent_room=jnp.asarray(agent_room, jnp.int32))

@@ -25,6 +25,8 @@ Every temperature and requirement comes from bddl's ability parameters; the defa
 """
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from bt_compile.pytree import pytree_dataclass
@@ -102,8 +104,6 @@ def exposure(th: ThermalStatics, present, binary, unary):
     """Which objects the active sources act on (JAX): ``(idx int32[K], temp float32[K], exposed bool[O, K])``
     for the task's first :data:`MAX_SOURCES` sources (static data, so the gather is not per instance; the
     exposure test is O·O·K instead of O³)."""
-    import jax.numpy as jnp
-
     idx = jnp.nonzero(jnp.asarray(th.source), size=MAX_SOURCES, fill_value=0)[0]              # int32[K]
     valid = jnp.arange(MAX_SOURCES) < jnp.sum(jnp.asarray(th.source))
     take = lambda a: jnp.asarray(a)[idx]
@@ -122,9 +122,6 @@ def settle(th: ThermalStatics, present, binary, unary):
     """The unary states after the sources have acted (JAX; returns the new ``unary``). ``present`` bool[O],
     ``binary`` bool[NB, O, O], ``unary`` bool[NU, O]. A task without sources skips the whole pass
     (``lax.cond`` on static data stays a branch under ``vmap``); the exposure test is :func:`exposure`."""
-    import jax
-    import jax.numpy as jnp
-
     def act(u):
         _, temp_k, exposed = exposure(th, present, binary, u)
         delta = jnp.where(exposed, jnp.abs(temp_k - ROOM_C)[None, :], -1.0)
