@@ -1,6 +1,6 @@
 """Conformance of the world, in the manner of pgx's API test: every primitive x profile x a seeded sample of
 activities gives the same result eagerly, under ``jit`` and under ``vmap``, and finished episodes are
-absorbing (ticking a finished episode further changes nothing)."""
+absorbing (ticking a finished episode further changes nothing; ``-m slow``)."""
 from __future__ import annotations
 
 import random
@@ -13,16 +13,17 @@ import pytest
 from bench.thesis.tasks import THESIS15_ACTIVITIES
 from bt_compile import status as S
 from mjx_world import episodes as E
-from mjx_world.generator import make_generator
+from mjx_world.generator import canonical_state, make_generator
 from mjx_world.primitives import NO_NOISE, PRIMITIVES, compile_tables, statics_from_task, step_with
 from mjx_world.profiles import PROFILES
 from mjx_world.task import load_task
 
 ACTIVITIES = tuple(random.Random(12).sample(THESIS15_ACTIVITIES, 3))
-M = 4  # instances per activity
-EAGER_STEPS = 6
+M = 4  # lanes per activity: the same instance, a different object argument in each lane
+#: one compiled step for every activity and profile: tables are arguments, worlds padded to one capacity
 STEP = jax.jit(step_with)
-VSTEP = jax.jit(jax.vmap(step_with, in_axes=(0, None, None, 0, None, None, None)))
+VSTEP = jax.jit(jax.vmap(step_with, in_axes=(0, None, 0, 0, None, None, None)))
+LEAF_IDS = list(range(len(PRIMITIVES))) + [-1]   # every primitive and an unknown leaf id
 
 
 def _equal(a, b) -> bool:
@@ -33,46 +34,47 @@ def _equal(a, b) -> bool:
     return all(eq(x, y) for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
 
 
-@pytest.fixture(scope="module", params=ACTIVITIES)
-def world(request):
-    task = load_task(request.param)
-    gen = make_generator(task)
-    keys = jax.random.split(jax.random.PRNGKey(7), M)
-    return task, statics_from_task(task), jax.vmap(gen)(keys)
+@pytest.fixture(scope="module")
+def worlds():
+    tasks = [load_task(a) for a in ACTIVITIES]
+    cap = max(E.capacity_bucket(t.capacity) for t in tasks)
+    return [(t, statics_from_task(t).padded(cap), E.pad_state(canonical_state(t), cap)) for t in tasks]
 
 
-def _plan(task, seed: int) -> list[tuple[int, int]]:
-    """Every primitive once (and an unknown leaf id), shuffled, each on a random object of the task."""
+def _plan(task, seed: int) -> list[tuple[int, np.ndarray]]:
+    """Every leaf id once, shuffled, each lane on its own random object of the task (or none)."""
     rng = random.Random(seed)
-    objects = [i for i, n in enumerate(task.object_names) if n]
-    ids = list(range(len(PRIMITIVES))) + [-1]
+    objects = [i for i, n in enumerate(task.object_names) if n] + [-1]
+    ids = list(LEAF_IDS)
     rng.shuffle(ids)
-    return [(p, rng.choice(objects + [-1])) for p in ids]
+    return [(p, np.array([[rng.choice(objects), -1] for _ in range(M)], np.int32)) for p in ids]
 
 
 @pytest.mark.parametrize("profile", PROFILES)
-def test_every_primitive_is_the_same_eagerly_under_jit_and_under_vmap(world, profile):
-    task, st, batch = world
+def test_every_primitive_is_the_same_eagerly_under_jit_and_under_vmap(worlds, profile):
+    """Each primitive's plan step runs under jit per lane and under jit(vmap) over the lanes; op by op (no
+    jit) it runs once per primitive and profile, spread over the activities (eager execution is slow)."""
     tb, probs = compile_tables(profile), NO_NOISE.table()
-    singles = [jax.tree_util.tree_map(lambda x, i=i: x[i], batch) for i in range(M)]
-    keys = jax.random.split(jax.random.PRNGKey(3), M)
-    eager_state = singles[0]
-    for n, (prim, obj) in enumerate(_plan(task, seed=len(task.object_names))):
-        pid, args = jnp.asarray(prim, jnp.int32), jnp.asarray([obj, -1], jnp.int32)
-        batch, vstatus, vcode = VSTEP(batch, pid, args, keys, st, tb, probs)
-        if n < EAGER_STEPS:  # op by op is slow: the first steps of the plan only
-            with jax.disable_jit():
-                eager = step_with(eager_state, pid, args, keys[0], st, tb, probs)
-        for i in range(M):
-            j_state, j_status, j_code = STEP(singles[i], pid, args, keys[i], st, tb, probs)
-            assert _equal(j_state, jax.tree_util.tree_map(lambda x: x[i], batch)), (prim, i, "jit vs vmap")
-            assert (int(j_status), int(j_code)) == (int(vstatus[i]), int(vcode[i])), (prim, i)
-            if i == 0 and n < EAGER_STEPS:
-                assert _equal(eager[0], j_state) and int(eager[1]) == int(j_status), (prim, "eager vs jit")
-                assert int(eager[2]) == int(j_code), (prim, "eager vs jit")
-            singles[i] = j_state
-        if n < EAGER_STEPS:
-            eager_state = eager[0]
+    cells = len(worlds) * len(PROFILES)
+    for a, (task, st, state) in enumerate(worlds):
+        batch = jax.tree_util.tree_map(lambda x: jnp.stack([x] * M), state)
+        singles = [state] * M
+        keys = jax.random.split(jax.random.PRNGKey(a), M)
+        for prim, args in _plan(task, seed=a):
+            pid, jargs = jnp.asarray(prim, jnp.int32), jnp.asarray(args)
+            eager = None
+            if LEAF_IDS.index(prim) % cells == a * len(PROFILES) + PROFILES.index(profile):
+                with jax.disable_jit():
+                    eager = step_with(singles[0], pid, jargs[0], keys[0], st, tb, probs)
+            batch, vstatus, vcode = VSTEP(batch, pid, jargs, keys, st, tb, probs)
+            for i in range(M):
+                j_state, j_status, j_code = STEP(singles[i], pid, jargs[i], keys[i], st, tb, probs)
+                assert _equal(j_state, jax.tree_util.tree_map(lambda x: x[i], batch)), (prim, i, "jit vs vmap")
+                assert (int(j_status), int(j_code)) == (int(vstatus[i]), int(vcode[i])), (prim, i)
+                if eager is not None and i == 0:
+                    assert _equal(eager[0], j_state), (prim, "eager vs jit")
+                    assert (int(eager[1]), int(eager[2])) == (int(j_status), int(j_code)), (prim, "eager vs jit")
+                singles[i] = j_state
 
 
 def _tree(task) -> str:
@@ -83,19 +85,20 @@ def _tree(task) -> str:
             f'<Action ID="RELEASE"/></Sequence></BehaviorTree></root>')
 
 
-@pytest.mark.slow  # 2-5 min on a loaded 2-core CPU (two runner compiles per profile)
+@pytest.mark.slow  # two runner compiles (max_ticks is static): minutes on a loaded 2-core CPU
 @pytest.mark.parametrize("profile", PROFILES)
-def test_finished_episodes_are_absorbing(world, profile):
-    """An episode that ended at tick t ends the same way, with the same world, when the limit allows more."""
-    task, _, instances = world
-    sample = E.compile_sample(_tree(task), task, profile=profile, is_xml=True)
-    assert sample.runnable
-    programs = E.stack_samples([sample])
-    key = jax.random.PRNGKey(5)
-    short = E.run_episodes(programs, instances, key, task=task, profile=profile, max_ticks=20)
-    long = E.run_episodes(programs, instances, key, task=task, profile=profile, max_ticks=200)
-    finished = np.asarray(short.status) != S.RUNNING
-    assert finished.all()
-    for field in ("status", "goal_satisfied", "ticks", "fail_primitive", "fail_code", "n_actions"):
-        assert np.array_equal(np.asarray(getattr(short, field)), np.asarray(getattr(long, field))), field
-    assert _equal(short.final, long.final)
+def test_finished_episodes_are_absorbing(profile):
+    """Episodes that ended within 20 ticks end the same way, with the same world, when 200 are allowed."""
+    for activity in ACTIVITIES:
+        task = load_task(activity)
+        instances = jax.vmap(make_generator(task))(jax.random.split(jax.random.PRNGKey(7), M))
+        sample = E.compile_sample(_tree(task), task, profile=profile, is_xml=True)
+        assert sample.runnable
+        programs = E.stack_samples([sample])
+        key = jax.random.PRNGKey(5)
+        short = E.run_episodes(programs, instances, key, task=task, profile=profile, max_ticks=20, chunk=8)
+        long = E.run_episodes(programs, instances, key, task=task, profile=profile, max_ticks=200, chunk=8)
+        assert (np.asarray(short.status) != S.RUNNING).all()
+        for field in ("status", "goal_satisfied", "ticks", "fail_primitive", "fail_code", "n_actions"):
+            assert np.array_equal(np.asarray(getattr(short, field)), np.asarray(getattr(long, field))), field
+        assert _equal(short.final, long.final)
