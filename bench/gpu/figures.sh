@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# One device call that produces every GPU figure the README quotes (see README "GPU figures").
-# Usage: bench/gpu/figures.sh [world|vlm|all]. Run from the repository root on a CUDA machine with .wheels-gpu carried (README: how to build it).
+# One device call that produces the GPU figures of docs/measurements.md.
+# Usage: bench/gpu/figures.sh [world|vlm|all]. Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
 python3 -m pip install -q --no-deps --no-compile .wheels-gpu/*.whl >"$OUT/pip.log" 2>&1 || echo "pip failed (see pip.log)"
+# the project itself, without dependencies: its entry points (btbatch.sources: the live VLMs of bench.sweep)
+python3 -m pip install -q --no-deps --no-build-isolation -e . >>"$OUT/pip.log" 2>&1 || echo "pip -e . failed (see pip.log)"
 export PYTHONPATH=$PWD:$PWD/.wheels-gpu/site HF_HUB_OFFLINE=1 BTBATCH_JAX_CACHE=off PYTHONUNBUFFERED=1
 step() { local name=$1 lim=$2; shift 2; echo "== $name"; local t0=$(date +%s)
   timeout "$lim" "$@" >"$OUT/$name.out" 2>"$OUT/$name.err"; local rc=$?
