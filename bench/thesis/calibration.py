@@ -29,6 +29,7 @@ import jax
 
 from bench.thesis.corpus import load_thesis
 from mjx_world import episodes as E
+from mjx_world.profiles import PROFILES, Profile
 from mjx_world.task import load_task
 
 #: Samples per batched run and the smallest program bucket: every run of a replay has the same shapes, so
@@ -95,7 +96,7 @@ def load_episodes(episodes_dir: str | pathlib.Path | None = None) -> list[Record
                     dict(r["recorded"])) for r in rows if r.get("recorded")]
 
 
-def replay(eps: Sequence[RecordedEpisode], *, profile: str = "omnigibson") -> list[Replayed]:
+def replay(eps: Sequence[RecordedEpisode], *, profile: str | Profile = "omnigibson") -> list[Replayed]:
     """Replay ``eps`` on their canonical instances, one batched run per activity; result in input order."""
     by_activity: dict[str, list[int]] = collections.defaultdict(list)
     for i, e in enumerate(eps):
@@ -161,11 +162,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.thesis.calibration", description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--episodes", metavar="DIR", help="thesis-episodes folder (default: the embedded corpus)")
-    ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
+    ap.add_argument("--profile", default="omnigibson", choices=PROFILES)
     args = ap.parse_args(argv)
-    rep = report(replay(load_episodes(args.episodes), profile=args.profile))
-    rep["profile"] = args.profile
-    print(json.dumps(rep, indent=1) if args.json else format_report(rep, args.profile))
+    profile = Profile.from_name(args.profile)
+    rep = report(replay(load_episodes(args.episodes), profile=profile))
+    rep["profile"] = profile.name
+    print(json.dumps(rep, indent=1) if args.json else format_report(rep, profile.name))
     return 0
 
 
