@@ -1,7 +1,7 @@
 """``python -m bench.replay EPISODES.jsonl --out OUT.jsonl [--instances M --seed S] [--profile P]``.
 
 Replays recorded (or any) model outputs in the world and writes one verdict line per input line, in input
-order (contract: docs/architecture.md). An input line is ``{"id", "activity", "bt_xml" or "output"}``:
+order (contract: docs/cli.md). An input line is ``{"id", "activity", "bt_xml" or "output"}``:
 ``bt_xml`` is compiled as the executed XML, ``output`` (raw model text) is extracted the way the sweep
 does (the thesis' last ``<root>`` block). Optional: ``task`` (thesis task id) and ``object_mapping`` (BDDL
 instance -> scene object name of the recorded scene, used to resolve scene names like ``radio_89``).
@@ -42,7 +42,7 @@ def _mapping(line: dict):
     """The object mapping of a line: its own, else the recorded one of its thesis task (if any)."""
     if isinstance(line.get("object_mapping"), dict):
         return line["object_mapping"]
-    from mjx_world import thesis_tasks
+    from bench.thesis import tasks as thesis_tasks
     task = line.get("task") or thesis_tasks.TASK_OF.get(line.get("activity"))
     return thesis_tasks.object_mappings().get(task) if task else None
 

@@ -1,7 +1,7 @@
 """``python -m bench.sweep``: sample k outputs per task x model x prompt, compile them, run each task's
 samples on M randomized instances in one batched call, and write verdicts, a summary and a report.
 
-Contract (../shared/docs/architecture.md): ``python -m bench.sweep --model NAME --k K [--tasks ...]
+Contract (docs/cli.md): ``python -m bench.sweep --model NAME --k K [--tasks ...]
 [--instances M] [--prompt cot|zero-shot] --out DIR`` writes
 
 * ``DIR/samples.jsonl``: every sample, appended (flush + fsync) as it is produced; a rerun with the same
@@ -51,7 +51,7 @@ SUMMARY_KEYS = ("task", "activity", "model", "condition")
 # ------------------------------------------------------------------------------------------------ tasks
 def resolve_tasks(spec: str) -> list[TaskRef]:
     """``thesis15`` | ``all`` | a comma list of thesis task ids / activity names | a file with one per line."""
-    from mjx_world import thesis_tasks as tt
+    from bench.thesis import tasks as tt
     spec = (spec or "thesis15").strip()
     if spec == "thesis15":
         return [TaskRef(t, tt.ACTIVITY_OF[t]) for t in tt.THESIS15]
@@ -73,7 +73,7 @@ def resolve_tasks(spec: str) -> list[TaskRef]:
 
 
 def _task_ref(name: str) -> TaskRef:
-    from mjx_world import thesis_tasks as tt
+    from bench.thesis import tasks as tt
     prompt_tasks = tt.prompt_tasks()
     if name in prompt_tasks:
         return TaskRef(name, prompt_tasks[name])
@@ -465,13 +465,13 @@ class Simulator:
     @staticmethod
     def _mapping(tref: TaskRef):
         try:
-            from mjx_world import thesis_tasks
+            from bench.thesis import tasks as thesis_tasks
             return thesis_tasks.object_mappings().get(tref.task)
         except Exception:
             return None
 
     def compile(self, tref: TaskRef, s: Sample):
-        """episodes.Sample (compiled) for one sample; the executed XML of a record is parsed as XML."""
+        """episodes.CompiledSample for one sample; the executed XML of a record is parsed as XML."""
         from mjx_world import episodes
         is_xml = bool(s.meta.get("is_xml", False))
         key = (tref.task, s.text, is_xml)
@@ -596,13 +596,6 @@ def _row_from_verdict(s: Sample, m: int, c, v: Mapping, terms_names: Sequence[st
                         goal_satisfied=bool(v.get("goal_satisfied")), ticks=int(v.get("ticks") or 0))
 
 
-def _first_error(comp) -> str:
-    for d in getattr(comp, "diagnostics", ()):
-        if getattr(d, "severity", "") == "error":
-            return f"{d.code}: {d.message}"[:300]
-    return ""
-
-
 # ------------------------------------------------------------------------------------------------ summary
 def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
     """One row per task x model x condition from the episode rows (module docstring of bench.metrics).
@@ -667,7 +660,7 @@ def table10_view(summary, *, k: int):
                      "tasks_with_k_samples": int((g["n_samples"] >= k).sum()),
                      "robustness_mean": float(g["robustness_mean"].mean()),
                      "robust_fraction": float(g["robust_fraction"].mean())})
-    from .corpus import _model_order
+    from .thesis.corpus import _model_order
     df = pd.DataFrame(rows, columns=cols)
     return df.sort_values(["model", "condition"], key=lambda s: s.map(_model_order) if s.name == "model" else s
                           ).reset_index(drop=True)
@@ -678,14 +671,14 @@ def print_summary(result: dict, console=None) -> None:
     """One screen: Table 10 (x/N per model x condition) next to robustness, timings, paths."""
     from rich.console import Console
     from rich.table import Table
-    from .corpus import MODEL_NAMES
+    from .thesis.corpus import MODEL_NAMES
     if console is None:
         console = Console()
         if not console.is_terminal:       # piped or captured: wide enough for every column
             console = Console(width=170)
     t10 = result["table10"]
     k = int(result["summary"]["k"].iloc[0]) if len(result["summary"]) else 0
-    from .report import THESIS_TABLE10
+    from .thesis.table10 import THESIS_TABLE10
     thesis = str(result["source"]) .startswith("replay") and not result.get("corpus")
     table = Table(title=f"btbatch sweep ({result['source']}, {result['instances']} instances/sample)")
     cols = ["model", "prompt", "BT valid", "SR", f"PASS@{k}"]

@@ -2,7 +2,7 @@
 
 Why: "bad input is data": every model output gets a class, from "no XML at all" to "the plan ran and the
 goal was not met", so a report can say *why* a model fails, not only how often. The classes are the stable
-failure classes of docs/internals.md, in pipeline order (an output stops at the first stage it fails):
+failure classes of docs/architecture.md, in pipeline order (an output stops at the first stage it fails):
 
 no_xml, malformed_xml, not_btcpp, unsupported_node, too_large (front end: the tree never runs);
 unknown_primitive, unknown_object, bad_parameters (naming: at compile time, or when a leaf is ticked);
@@ -17,6 +17,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping, Sequence
+
+import pandas as pd
+
+from mjx_world import failures
 
 FRONT_END = ("no_xml", "malformed_xml", "not_btcpp", "unsupported_node", "too_large")
 NAMING = ("unknown_primitive", "unknown_object", "bad_parameters")
@@ -60,7 +64,6 @@ def bt_valid(front_end_class: str | None) -> bool:
 
 def counts(rows: Iterable[Mapping], by: Sequence[str] = ("model",), column: str = "failure_class"):
     """A DataFrame: one row per ``by`` group, one column per class of :data:`CLASSES` (zeros included)."""
-    import pandas as pd
     df = pd.DataFrame(list(rows))
     if df.empty:
         return pd.DataFrame(columns=list(by) + list(CLASSES))
@@ -74,7 +77,6 @@ def counts(rows: Iterable[Mapping], by: Sequence[str] = ("model",), column: str 
 
 def precondition_detail(rows: Iterable[Mapping], by: Sequence[str] = ("model",)):
     """Counts of ``precondition`` verdicts by (primitive, reason) per group, for the report."""
-    import pandas as pd
     df = pd.DataFrame([r for r in rows if r.get("failure_class") == "precondition"])
     if df.empty:
         return pd.DataFrame(columns=list(by) + ["failure_primitive", "failure_reason", "count"])

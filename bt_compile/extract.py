@@ -2,7 +2,7 @@
 
 Why: the verdict of a recorded episode depends on exactly which string the thesis pipeline handed to its
 executor, so ``mode="thesis"`` reproduces that extraction rule character for character
-(docs/omnigibson-primitives.md §d; the thesis' ``extract_last_bt_xml`` and ``VLMClient.generate_bt``):
+(docs/omnigibson-semantics.md §d; the thesis' ``extract_last_bt_xml`` and ``VLMClient.generate_bt``):
 
 1. If the text contains ``"State Analysis:"``, start from its last occurrence (the local-model server's
    rule; GPT-5 outputs never contain it).
@@ -29,6 +29,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from typing import Any
+
+import yaml
 
 from . import nodes
 from .diagnostics import Diagnostic, error, info, warning
@@ -159,7 +161,6 @@ def parse_scene_analysis(block: str) -> tuple[dict | None, tuple[Diagnostic, ...
     """The mapping under ``scene_analysis:`` (YAML safe loader; never raises). When the block is not valid
     YAML, its ``key: value`` lines are read instead and a ``scene_analysis_invalid`` warning is given."""
     try:
-        import yaml
         loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when present: same safe subset
         data = yaml.load(block, Loader=loader)
     except Exception as exc:  # malformed YAML is ordinary model output

@@ -12,9 +12,9 @@ holds the system to pour). ``runnable`` counts the ``strict`` profile, which imp
 ``sole_reasons`` (the same for activities kept out by that reason alone), ``runnable_activities``,
 ``kept_out`` (activity -> its reasons), ``ruled_out`` (those bddl's own definitions rule out: activity ->
 [[reason, the definition that decides it], ...], :data:`BDDL_DEFINITIONS`), ``world_limits`` (the others:
-activity -> the reasons that are limits of the symbolic world) and the
-issue's two targets (``target_relational``: goals that use only the ten relational/open/toggle predicates;
-``thesis15``: Table 9 of the thesis).
+activity -> the reasons that are limits of the symbolic world), ``target_relational`` (goals that use only
+the ten relational/open/toggle predicates) and, for every named subset the caller passes to :func:`report`
+(e.g. ``thesis15``, Table 9 of the thesis: ``bench.thesis.tasks.THESIS15_ACTIVITIES``), its runnable count.
 """
 from __future__ import annotations
 
@@ -23,6 +23,7 @@ import collections
 import dataclasses
 import json
 import sys
+from typing import Mapping, Sequence
 
 import jax
 import numpy as np
@@ -31,7 +32,7 @@ from mjx_world import bddl_io
 from mjx_world.goal import UnsupportedPredicate, compile_goal
 from mjx_world.state import empty_state
 
-#: What the world's primitives (mjx_world.primitives, docs/omnigibson-primitives.md) can change:
+#: What the world's primitives (mjx_world.primitives, docs/omnigibson-semantics.md) can change:
 #: primitive -> ((predicate, value it can give it), ...). PLACE_ON_TOP also yields the contact relations
 #: OmniGibson reports for a placed object (touching; overlaid/draped for cloth; attached for attachables);
 #: GRASP takes an object off/out of whatever it was in, on or at.
@@ -433,11 +434,10 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
     return Verdict(activity, True, not reasons, reasons, preds, omnigibson_reasons=reasons_in("omnigibson"))
 
 
-def report(problem: int = 0, *, trace: bool = True) -> dict:
-    """The coverage JSON object (contract in docs/architecture.md)."""
+def report(problem: int = 0, *, trace: bool = True, subsets: Mapping[str, Sequence[str]] | None = None) -> dict:
+    """The coverage JSON object (contract in docs/cli.md); ``subsets`` maps a name to activities whose
+    runnable count gets a key of that name."""
     from bddl.activity import get_all_activities, get_instance_count
-
-    from mjx_world.thesis_tasks import THESIS15_ACTIVITIES
 
     acts = sorted(a for a in get_all_activities() if get_instance_count(a) > problem)
     verdicts = [classify(a, problem, trace=trace) for a in acts]
@@ -447,7 +447,6 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
     sole: collections.Counter = collections.Counter(v.reasons[0] for v in verdicts if len(v.reasons) == 1)
     by_name = {v.activity: v for v in verdicts}
     target = [v for v in verdicts if v.loaded and v.goal_predicates and set(v.goal_predicates) <= RELATIONAL_TARGET]
-    thesis = [by_name[a] for a in THESIS15_ACTIVITIES if a in by_name]
     return {
         "problem": problem,
         "activities": len(verdicts),
@@ -458,8 +457,6 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
         "reasons": dict(reasons.most_common()),
         "sole_reasons": dict(sole.most_common()),   # activities that this one reason alone keeps out
         "target_relational": {"activities": len(target), "runnable": sum(v.runnable for v in target)},
-        "thesis15": {"activities": len(thesis), "runnable": sum(v.runnable for v in thesis),
-                     "not_runnable": {v.activity: list(v.reasons) for v in thesis if not v.runnable}},
         "runnable_activities": [v.activity for v in verdicts if v.runnable],
         "kept_out": {v.activity: list(v.reasons) for v in verdicts if not v.runnable},
         # impossible by bddl's own definitions: every reason with the definition that decides it
@@ -468,7 +465,14 @@ def report(problem: int = 0, *, trace: bool = True) -> dict:
         # kept out by a limit of the symbolic world (at least one reason bddl does not decide)
         "world_limits": {v.activity: [r for r in v.reasons if not bddl_definition(r)] for v in verdicts
                          if not v.runnable and not all(bddl_definition(r) for r in v.reasons)},
+        **{name: _subset(by_name, acts) for name, acts in (subsets or {}).items()},
     }
+
+
+def _subset(by_name: Mapping[str, Verdict], activities: Sequence[str]) -> dict:
+    sub = [by_name[a] for a in activities if a in by_name]
+    return {"activities": len(sub), "runnable": sum(v.runnable for v in sub),
+            "not_runnable": {v.activity: list(v.reasons) for v in sub if not v.runnable}}
 
 
 def _table(rep: dict) -> str:
@@ -478,7 +482,6 @@ def _table(rep: dict) -> str:
         f"{rep['runnable']} runnable (profile strict; omnigibson: {by['omnigibson']})",
         f"relational target (goal uses only {', '.join(sorted(RELATIONAL_TARGET))}): "
         f"{rep['target_relational']['runnable']} / {rep['target_relational']['activities']} runnable",
-        f"thesis Table 9: {rep['thesis15']['runnable']} / {rep['thesis15']['activities']} runnable",
         "",
         f"{'activities kept out':>20}  reason",
     ]

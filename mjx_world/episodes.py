@@ -20,11 +20,9 @@ from bt_compile import ast, program as program_mod
 from bt_compile.pytree import pytree_dataclass
 from mjx_world.generator import canonical_state
 from mjx_world.names import make_resolve_arg
+from mjx_world.profiles import as_profile
 from mjx_world.primitives import ProfileTables, WorldStatics
 from mjx_world.state import WorldState
-
-DIALECT = {"omnigibson": "thesis_executor", "strict": "btcpp"}
-
 
 @pytree_dataclass
 class WorldContext:
@@ -38,7 +36,7 @@ class WorldContext:
 
 # ---------------------------------------------------------------------------------------------- compiling
 @dataclass(frozen=True)
-class Sample:
+class CompiledSample:
     """One model output compiled for one task: ``compiled`` is bt_compile's ``Compiled``."""
 
     id: str
@@ -50,14 +48,14 @@ class Sample:
 
 
 def compile_sample(text: str | None, task, *, profile: str = "omnigibson", is_xml: bool = False,
-                   mapping: Mapping[str, str] | None = None, id: str = "") -> Sample:
+                   mapping: Mapping[str, str] | None = None, id: str = "") -> CompiledSample:
     """Compile raw model text (``is_xml=False``: extracted like the thesis did) or an executed XML string."""
     from bt_compile.pipeline import compile_output
 
-    compiled = compile_output("" if text is None else text, dialect=DIALECT[profile], lexical="exact",
+    compiled = compile_output("" if text is None else text, dialect=as_profile(profile).dialect, lexical="exact",
                               extraction="none" if is_xml else "thesis",
                               resolve_arg=make_resolve_arg(task, profile=profile, mapping=mapping))
-    return Sample(id, compiled)
+    return CompiledSample(id, compiled)
 
 
 @functools.lru_cache(maxsize=1)
@@ -67,7 +65,7 @@ def _placeholder() -> program_mod.TickProgram:
     return program_mod.compile_tree(node, resolve_leaf=lambda n: (1, -1))
 
 
-def stack_samples(samples: Sequence[Sample], bucket: int | None = None) -> program_mod.TickProgram:
+def stack_samples(samples: Sequence[CompiledSample], bucket: int | None = None) -> program_mod.TickProgram:
     """Stack the samples' programs [S] (placeholders for non-runnable ones), padded to one bucket (at least
     ``bucket``, so that several groups can share one compiled runner)."""
     progs = [s.compiled.program if s.runnable else _placeholder() for s in samples]

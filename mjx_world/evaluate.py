@@ -366,7 +366,7 @@ def row(v: Verdict, i: int, j: int) -> dict:
 
 def classify(sample, task, r: Mapping[str, Any], goal0: tuple[bool, np.ndarray]) -> dict:
     """The one classifier: the verdict dict of one (sample, instance) (architecture.md's replay contract).
-    ``sample`` is an ``episodes.Sample`` (its front-end verdict when it never runs), ``r`` that episode's
+    ``sample`` is an ``episodes.CompiledSample`` (its front-end verdict when it never runs), ``r`` that episode's
     :class:`Verdict` entries (:func:`row`), ``goal0`` the goal of the untouched instance."""
     if not sample.runnable:
         sat, terms = bool(goal0[0]), np.asarray(goal0[1])
@@ -406,7 +406,7 @@ def classify(sample, task, r: Mapping[str, Any], goal0: tuple[bool, np.ndarray])
 def evaluate_samples(samples: Sequence, task, instances, key, *, profile: str = "omnigibson",
                      max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, bucket: int | None = None,
                      capacity: int | None = None, devices=None) -> tuple[Verdict, tuple[np.ndarray, np.ndarray]]:
-    """Compiled ``episodes.Sample`` s [S] on ``instances``: the :class:`Verdict` [S, M] (non-runnable samples
+    """Compiled ``episodes.CompiledSample`` s [S] on ``instances``: the :class:`Verdict` [S, M] (non-runnable samples
     run a placeholder; :func:`classify` gives them their front-end verdict) and the untouched instances' goal."""
     worlds = draw_instances(task, instances)
     v = evaluate(stack_samples(samples, bucket), task, worlds, key, profile=profile, max_ticks=max_ticks, noise=noise,

@@ -1,6 +1,6 @@
 """Model-written object names -> object slots, the way the recorded pipeline resolved them.
 
-``omnigibson`` follows the thesis bridge's ``_get_object`` (docs/omnigibson-primitives.md §c), in order:
+``omnigibson`` follows the thesis bridge's ``_get_object`` (docs/omnigibson-semantics.md §c), in order:
 
 1. the name is a BDDL instance id of the task (``carton__of__milk.n.01_1``);
 2. the task alias table (generic name -> BDDL ids, generated from the task's synsets, see :func:`alias_table`).
@@ -22,6 +22,8 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 from typing import Callable, Mapping
+
+from mjx_world.profiles import Profile, as_profile
 
 UNRESOLVED = -2
 ABSENT = -1
@@ -177,13 +179,14 @@ def resolve_strict(task, name: str, mapping: Mapping[str, str] | None = None) ->
     return hit[0] if len(hit) == 1 else UNRESOLVED
 
 
-def resolve_name(task, name: str, *, profile: str = "omnigibson", mapping: Mapping[str, str] | None = None) -> int:
+#: ``Profile.name_resolution`` -> resolver
+RESOLVERS = {"omnigibson": resolve_omnigibson, "strict": resolve_strict}
+
+
+def resolve_name(task, name: str, *, profile: str | Profile = "omnigibson",
+                 mapping: Mapping[str, str] | None = None) -> int:
     """Model-written ``name`` -> object slot under ``profile`` (:data:`UNRESOLVED` if it names nothing)."""
-    if profile == "omnigibson":
-        return resolve_omnigibson(task, name, mapping)
-    if profile == "strict":
-        return resolve_strict(task, name, mapping)
-    raise ValueError(f"unknown profile {profile!r}")
+    return RESOLVERS[as_profile(profile).name_resolution](task, name, mapping)
 
 
 def make_resolve_arg(task, *, profile: str = "omnigibson", mapping: Mapping[str, str] | None = None

@@ -1,6 +1,6 @@
 """Fitting the outcome model (:mod:`mjx_world.outcomes`) on the 115 recorded OmniGibson verdicts.
 
-``python -m mjx_world.calibration --fit [--episodes DIR] [--mc N] [--no-save]``:
+``python -m bench.thesis.calibration --fit [--episodes DIR] [--mc N] [--no-save]``:
 
 1. **Exposures.** Every recorded episode's executed XML runs once in the JAX world on its canonical instance
    (deterministic, the calibration replay) with the per-tick leaf trace recorded; the trace's leaf calls are
@@ -227,8 +227,8 @@ def format_fit(rep: dict) -> str:
 
 
 def main(argv, *, load_episodes) -> int:
-    """The ``--fit`` command of :mod:`mjx_world.calibration` (``load_episodes``: its episode loader)."""
-    ap = argparse.ArgumentParser(prog="python -m mjx_world.calibration --fit", description=__doc__.splitlines()[0])
+    """The ``--fit`` command of :mod:`bench.thesis.calibration` (``load_episodes``: its episode loader)."""
+    ap = argparse.ArgumentParser(prog="python -m bench.thesis.calibration --fit", description=__doc__.splitlines()[0])
     ap.add_argument("--fit", action="store_true")
     ap.add_argument("--json", action="store_true", help="print the whole report (with the per-episode data)")
     ap.add_argument("--episodes", metavar="DIR", help="thesis-episodes folder (default: the embedded corpus)")

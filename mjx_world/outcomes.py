@@ -22,7 +22,7 @@ footprint of the target (footprints: x * y extents of :mod:`mjx_world.sizes`, bd
 crowded and small receptacles lose more; ``closed``: the target is openable and not open (only reachable in
 the ``omnigibson`` profile, which never checks it). Every logit is a function of the task statics and the
 current state only; the parameters are the same for every task (``data/outcomes.json``, fitted on the 115
-recorded verdicts by :mod:`mjx_world.outcome_fit`, ``python -m mjx_world.calibration --fit``).
+recorded verdicts by :mod:`mjx_world.outcome_fit`, ``python -m bench.thesis.calibration --fit``).
 
 What a modelled failure does follows the executor: in ``omnigibson`` PLACE_INSIDE / PLACE_ON_TOP *drift*:
 OmniGibson's last fallback reports success (docs/omnigibson-primitives.md, PLACE_INSIDE and PLACE_ON_TOP), so
@@ -205,6 +205,6 @@ NO_OUTCOMES = OutcomeModel()
 
 @functools.lru_cache(maxsize=1)
 def fitted() -> OutcomeModel:
-    """The fitted parameters (``data/outcomes.json``, written by ``python -m mjx_world.calibration --fit``)."""
+    """The fitted parameters (``data/outcomes.json``, written by ``python -m bench.thesis.calibration --fit``)."""
     d = json.loads(DATA.read_text())
     return OutcomeModel(tuple((n, float(d["params"][n])) for n in PARAMS))

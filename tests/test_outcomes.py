@@ -283,7 +283,7 @@ def test_saved_parameters_are_complete_and_their_figures_consistent():
 
 @pytest.mark.slow
 def test_fit_command_reproduces_the_saved_parameters(shared_dir, capsys):
-    from mjx_world import calibration as C
+    from bench.thesis import calibration as C
     assert C.main(["--fit", "--no-save", "--json", "--episodes", str(shared_dir / "data" / "thesis-episodes")]) == 0
     rep = json.loads(capsys.readouterr().out)
     saved = json.loads(OC.DATA.read_text())

@@ -1,6 +1,6 @@
 """Agreement of the symbolic world with the verdicts OmniGibson recorded for the thesis' episodes.
 
-``python -m mjx_world.calibration [--json] [--episodes DIR] [--profile omnigibson]`` replays every episode
+``python -m bench.thesis.calibration [--json] [--episodes DIR] [--profile omnigibson]`` replays every episode
 that has a recorded verdict (``verdicts-calibration.jsonl`` joined by ``id`` with ``outputs.jsonl``): the
 executed XML (``bt_xml``) is compiled in the thesis executor's dialect, names are resolved with the
 episode's own ``object_mapping`` (the BDDL instance -> scene object table of that OmniGibson scene), and the
@@ -8,10 +8,10 @@ tree runs on the canonical instance (instance 0, no noise). It prints agreement 
 goal) and on ``bt_success`` (root status SUCCESS), overall and per task, and lists every disagreement.
 
 Why: the thesis recorded real OmniGibson verdicts; a world whose verdicts differ from them cannot be
-trusted to score new trees. The semantics are fitted to docs/omnigibson-primitives.md, never to episodes;
+trusted to score new trees. The semantics are fitted to docs/omnigibson-semantics.md, never to episodes;
 the remaining disagreements are listed with their explanation in ``tests/data/calibration_disagreements.json``.
 
-By default the episodes come from the corpus embedded in ``bench`` (``bench/data/thesis_outputs.jsonl``,
+By default the episodes come from the corpus embedded in ``bench`` (``bench/thesis/data/thesis_outputs.jsonl``,
 verdicts merged as ``recorded``); ``--episodes DIR`` reads ``outputs.jsonl`` + ``verdicts-calibration.jsonl``
 from a thesis-episodes folder instead. All samples of a task run in one batched call.
 """
@@ -27,13 +27,15 @@ from typing import Iterable, Sequence
 
 import jax
 
+from bench.thesis.corpus import load_thesis
 from mjx_world import episodes as E, evaluate as V
 from mjx_world import outcome_fit
+from mjx_world.profiles import PROFILES, Profile
 from mjx_world.task import load_task
 
 
 @dataclass(frozen=True)
-class Episode:
+class RecordedEpisode:
     """One recorded episode: what was executed and what OmniGibson said about it."""
 
     id: str
@@ -48,7 +50,7 @@ class Episode:
 class Replayed:
     """One episode's recorded and replayed verdicts."""
 
-    episode: Episode
+    episode: RecordedEpisode
     ours: dict         # mjx_world.evaluate.classify(...)
 
     @property
@@ -76,22 +78,22 @@ def _read_jsonl(path: pathlib.Path) -> list[dict]:
     return [json.loads(l) for l in path.read_text(encoding="utf-8").splitlines() if l.strip()]
 
 
-def load_episodes(episodes_dir: str | pathlib.Path | None = None) -> list[Episode]:
+def load_episodes(episodes_dir: str | pathlib.Path | None = None) -> list[RecordedEpisode]:
     """Episodes with a recorded verdict, in file order: from ``episodes_dir`` (a thesis-episodes folder) or,
     by default, from the corpus embedded in ``bench``."""
     if episodes_dir is None:
-        from bench.corpus import load_thesis
         rows = [dict(id=r.id, task=r.task, activity=r.activity, bt_xml=r.bt_xml, object_mapping=r.object_mapping,
                      recorded=r.recorded) for r in load_thesis().records]
     else:
         d = pathlib.Path(episodes_dir)
         verdicts = {v["id"]: v for v in _read_jsonl(d / "verdicts-calibration.jsonl")}
         rows = [dict(r, recorded=verdicts.get(r["id"])) for r in _read_jsonl(d / "outputs.jsonl")]
-    return [Episode(r["id"], r["task"], r["activity"], r["bt_xml"] or "", dict(r.get("object_mapping") or {}),
+    return [RecordedEpisode(r["id"], r["task"], r["activity"], r["bt_xml"] or "", dict(r.get("object_mapping") or {}),
                     dict(r["recorded"])) for r in rows if r.get("recorded")]
 
 
-def replay(eps: Sequence[Episode], *, profile: str = "omnigibson", devices: int | None = None) -> list[Replayed]:
+def replay(eps: Sequence[RecordedEpisode], *, profile: str | Profile = "omnigibson",
+           devices: int | None = None) -> list[Replayed]:
     """Replay ``eps`` on their canonical instances, one batched run per activity; result in input order."""
     by_activity: dict[str, list[int]] = collections.defaultdict(list)
     for i, e in enumerate(eps):
@@ -156,10 +158,10 @@ def format_report(rep: dict, profile: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mjx_world.calibration", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m bench.thesis.calibration", description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--episodes", metavar="DIR", help="thesis-episodes folder (default: the embedded corpus)")
-    ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
+    ap.add_argument("--profile", default="omnigibson", choices=PROFILES)
     ap.add_argument("--fit", action="store_true", help="fit the outcome model instead (mjx_world.outcome_fit; "
                     "options --mc N, --no-save)")
     args, rest = ap.parse_known_args(argv)
@@ -167,9 +169,10 @@ def main(argv: list[str] | None = None) -> int:
         return outcome_fit.main(list(argv if argv is not None else sys.argv[1:]), load_episodes=load_episodes)
     if rest:
         ap.error(f"unrecognized arguments: {' '.join(rest)}")
-    rep = report(replay(load_episodes(args.episodes), profile=args.profile))
-    rep["profile"] = args.profile
-    print(json.dumps(rep, indent=1) if args.json else format_report(rep, args.profile))
+    profile = Profile.from_name(args.profile)
+    rep = report(replay(load_episodes(args.episodes), profile=profile))
+    rep["profile"] = profile.name
+    print(json.dumps(rep, indent=1) if args.json else format_report(rep, profile.name))
     return 0
 
 
