@@ -105,6 +105,12 @@ class Corpus:
         return Corpus(recs, list(self.problems))
 
 
+def display_name(model: str) -> str:
+    """The one display name of a model key, used by the CSVs (``model_name``), the terminal and the report:
+    the thesis' name for its model keys (:data:`MODEL_NAMES`), else the key itself."""
+    return MODEL_NAMES.get(model, model)
+
+
 def _model_order(m: str) -> tuple[int, str]:
     order = list(MODEL_NAMES)
     return (order.index(m) if m in order else len(order), m)

@@ -26,6 +26,7 @@ from typing import Iterable
 import jax
 import numpy as np
 
+from bt_compile import cli
 from mjx_world import episodes as E
 from mjx_world.calibration import GROUP, MIN_BUCKET
 
@@ -130,18 +131,26 @@ def replay_lines(lines: Iterable[str], *, instances: int = 1, seed: int = 0, pro
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m bench.replay", description=__doc__.splitlines()[0])
+    """The CLI: an input that cannot be read (missing, a directory, unreadable, not UTF-8) or an output that
+    cannot be written is one ``error:`` line and exit 2; bad *lines* of a readable input are verdicts."""
+    ap = cli.parser("python -m bench.replay", __doc__.split("\n\n")[0])
     ap.add_argument("episodes", help="input JSONL: {id, activity, bt_xml or output}")
     ap.add_argument("--out", required=True, help="output JSONL, one verdict per input line")
-    ap.add_argument("--instances", type=int, default=1, help="instances per episode (0 = canonical)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
+    ap.add_argument("--instances", type=cli.positive_int, default=1,
+                    help="instances per episode (1 = the canonical one only)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of instances 1..M-1")
+    ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"),
+                    help="primitive semantics (python -m mjx_world.profiles)")
     args = ap.parse_args(argv)
-    if args.instances < 1:
-        ap.error("--instances must be >= 1")
-    with open(args.episodes, encoding="utf-8", errors="replace") as fh:
-        rows = replay_lines(fh, instances=args.instances, seed=args.seed, profile=args.profile)
-    with open(args.out, "w", encoding="utf-8") as fh:
+    try:
+        text = cli.read_text(args.episodes, "episodes file", errors="replace")
+        out_fh = open(args.out, "w", encoding="utf-8")
+    except cli.CliError as e:
+        return cli.fail(str(e))
+    except OSError as e:
+        return cli.fail(f"cannot write --out {args.out!r}: {e.strerror or e}")
+    rows = replay_lines(text.splitlines(), instances=args.instances, seed=args.seed, profile=args.profile)
+    with out_fh as fh:
         for r in rows:
             if args.instances > 1:
                 r.setdefault("success_rate", 0.0)

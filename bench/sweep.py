@@ -63,6 +63,9 @@ def resolve_tasks(spec: str) -> list[TaskRef]:
         names = [n for n in names if n]
     else:
         names = [n.strip() for n in spec.split(",") if n.strip()]
+    if not names:
+        raise TaskError(f"--tasks {spec!r} names no task")
+    check_task_names(names)
     out, seen = [], set()
     for n in names:
         ref = _task_ref(n)
@@ -70,6 +73,34 @@ def resolve_tasks(spec: str) -> list[TaskRef]:
             seen.add(ref.task)
             out.append(ref)
     return out
+
+
+class TaskError(ValueError):
+    """``--tasks`` names something that is no task (the message says which, and what is close)."""
+
+
+def known_task_names() -> list[str]:
+    """Every name ``--tasks`` accepts: the thesis task ids and their activities, and bddl's activities."""
+    from bddl.activity import get_all_activities
+    from mjx_world import thesis_tasks as tt
+    names = set(tt.prompt_tasks()) | set(tt.prompt_tasks().values())
+    try:
+        names |= set(get_all_activities())
+    except Exception:  # pragma: no cover - a bddl without its activity list: thesis names only
+        pass
+    return sorted(names)
+
+
+def check_task_names(names: Sequence[str]) -> None:
+    """:class:`TaskError` for the first name that is no task, with the closest valid names (difflib)."""
+    import difflib
+    known = known_task_names()
+    known_set = set(known)
+    for n in names:
+        if n not in known_set:
+            close = difflib.get_close_matches(n, known, n=3, cutoff=0.6)
+            hint = f"; did you mean {', '.join(close)}?" if close else "; give a BEHAVIOR-1K activity (turning_on_radio) or a thesis task id (00_turning_on_radio)"
+            raise TaskError(f"unknown task {n!r}{hint}")
 
 
 def _task_ref(name: str) -> TaskRef:
@@ -677,35 +708,49 @@ def table10_view(summary, *, k: int):
 
 
 # ------------------------------------------------------------------------------------------------ CLI
-def print_summary(result: dict, console=None) -> None:
-    """One screen: Table 10 (x/N per model x condition) next to robustness, timings, paths."""
+def print_summary(result: dict, console=None, *, wide: bool = False) -> None:
+    """One screen: Table 10 (x/N per model x condition) next to robustness, timings, paths. By default the
+    table fits 80 columns (the thesis' numbers in brackets next to ours); ``wide`` adds the unbiased
+    pass@k (with the number of tasks it covers) and the robust fraction as columns of their own."""
     from rich.console import Console
     from rich.table import Table
-    from .corpus import MODEL_NAMES
+    from .corpus import display_name
     if console is None:
         console = Console()
-        if not console.is_terminal:       # piped or captured: wide enough for every column
-            console = Console(width=170)
+        if not console.is_terminal:       # piped or captured: 80 columns, or wide enough for every column
+            console = Console(width=170 if wide else 80)
     t10 = result["table10"]
     k = int(result["summary"]["k"].iloc[0]) if len(result["summary"]) else 0
     from .report import THESIS_TABLE10
     thesis = str(result["source"]) .startswith("replay") and not result.get("corpus")
     table = Table(title=f"btbatch sweep ({result['source']}, {result['instances']} instances/sample)")
     cols = ["model", "prompt", "BT valid", "SR", f"PASS@{k}"]
-    cols += ["thesis SR", "thesis PASS@3"] if thesis else []
-    cols += [f"pass@{k} (unbiased)", "robustness", "robust ≥95%"]
+    cols += ["thesis SR", "thesis PASS@3"] if thesis and wide else []
+    cols += [f"pass@{k} (unbiased)", "tasks n≥k"] if wide else []
+    cols += ["robustness", "robust ≥95%"] if wide else ["robust"]
     for c in cols:
-        table.add_column(c, justify="left" if c in ("model", "prompt") else "right")
+        table.add_column(c, justify="left" if c in ("model", "prompt") else "right",
+                         overflow="fold", no_wrap=c not in ("model",))
     for _, r in t10.iterrows():
         n = r["tasks"]
         th = THESIS_TABLE10.get((r["model"], r["condition"])) if thesis else None
-        ref = ([f"{th[1]}/15", f"{th[2]}/15"] if th else ["-", "-"]) if thesis else []
-        table.add_row(MODEL_NAMES.get(r["model"], r["model"]), r["condition"], f"{r['bt_valid']}/{n}",
-                      f"{r['sr']}/{n}", f"{r['pass_at_k']}/{n}", *ref,
-                      "-" if _nan(r["pass_at_k_unbiased"]) else f"{r['pass_at_k_unbiased']:.2f}±{r['pass_at_k_se']:.2f}",
-                      "-" if _nan(r["robustness_mean"]) else f"{r['robustness_mean']:.2f}",
-                      "-" if _nan(r["robust_fraction"]) else f"{r['robust_fraction']:.2f}")
+        sr, pk = f"{r['sr']}/{n}", f"{r['pass_at_k']}/{n}"
+        if thesis and not wide:
+            sr += f" ({th[1]})" if th else " (-)"
+            pk += f" ({th[2]})" if th else " (-)"
+        row = [display_name(r["model"]), r["condition"], f"{r['bt_valid']}/{n}", sr, pk]
+        if thesis and wide:
+            row += [f"{th[1]}/15", f"{th[2]}/15"] if th else ["-", "-"]
+        if wide:
+            row += ["-" if _nan(r["pass_at_k_unbiased"]) else f"{r['pass_at_k_unbiased']:.2f}±{r['pass_at_k_se']:.2f}",
+                    f"{r['tasks_with_k_samples']}/{n}"]
+        row.append("-" if _nan(r["robustness_mean"]) else f"{r['robustness_mean']:.2f}")
+        if wide:
+            row.append("-" if _nan(r["robust_fraction"]) else f"{r['robust_fraction']:.2f}")
+        table.add_row(*row)
     console.print(table)
+    if thesis and not wide:
+        console.print("(n) = the thesis' Table 10 (of 15 tasks); --wide adds unbiased pass@k and robust fraction")
     t = result["timings"]
     console.print(f"samples: {result['new_samples']} new, {result['resumed_samples']} resumed; "
                   f"time {t.get('total_s', 0):.1f}s (simulate {t.get('simulate_s', 0):.1f}s)  ->  {result['out']}")
@@ -716,31 +761,66 @@ def _nan(v) -> bool:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m bench.sweep", description=__doc__.split("\n\n")[0])
+    from bt_compile import cli
+    ap = cli.parser("python -m bench.sweep", __doc__.split("\n\n")[0])
     ap.add_argument("--model", required=True, help="replay | replay:<model> | planner | qwen | gemma | smolvlm")
-    ap.add_argument("--k", type=int, default=3, help="samples (attempts) per task x model x prompt")
+    ap.add_argument("--k", type=cli.positive_int, default=3, help="samples (attempts) per task x model x prompt")
     ap.add_argument("--tasks", default="thesis15", help="thesis15 | all | comma list of task ids/activities | FILE")
     ap.add_argument("--out", required=True, help="output directory (a rerun with the same one resumes)")
     ap.add_argument("--prompt", action="append", choices=("cot", "zero-shot"),
                     help="prompt condition (repeatable); default both for replay, cot for live models")
-    ap.add_argument("--instances", type=int, default=None, help="instances per sample (default 4096 GPU / 16 CPU)")
-    ap.add_argument("--noise", type=float, default=0.0, help="action-failure probability on instances 1..M-1")
-    ap.add_argument("--profile", choices=("omnigibson", "strict"), default="omnigibson")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--max-ticks", type=int, default=1000)
+    ap.add_argument("--instances", type=cli.positive_int, default=None,
+                    help="instances per sample (default 4096 GPU / 16 CPU)")
+    ap.add_argument("--noise", type=cli.probability, default=0.0,
+                    help="action-failure probability on instances 1..M-1")
+    ap.add_argument("--profile", choices=("omnigibson", "strict"), default="omnigibson",
+                    help="primitive semantics (python -m mjx_world.profiles)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the instances, noise and live sampling")
+    ap.add_argument("--max-ticks", type=cli.positive_int, default=1000, help="root ticks per episode at most")
     ap.add_argument("--verdicts", choices=("sim", "recorded"), default="sim",
                     help="sim: the simulator; recorded: the thesis' OmniGibson verdicts (8 tasks, no simulation)")
-    ap.add_argument("--corpus", help="replay a user JSONL ({task|activity, model, output|bt_xml}) instead")
+    ap.add_argument("--corpus", help="replay a user JSONL ({task|activity, model, output|bt_xml}) instead "
+                                     "of the thesis corpus")
     ap.add_argument("--text", choices=("executed", "output"), default="executed",
-                    help="replay: compile the executed XML (default) or re-extract from the full output")
+                    help="replay: compile the executed XML or re-extract from the full output")
     ap.add_argument("--weights", help="live models: local model directory")
     ap.add_argument("--adapter", help="live models: LoRA adapter directory")
-    ap.add_argument("--quant", choices=("none", "4bit", "8bit", "bf16", "fp32"), help="live models: quantization")
+    ap.add_argument("--quant", choices=("none", "4bit", "8bit", "bf16", "fp32"),
+                    help="live models: quantization (default: the family's)")
     ap.add_argument("--image-dir", help="live models: one TASK.png (or ACTIVITY.png) per task, instead of a "
                                         "MuJoCo render of its canonical instance (a machine without OpenGL)")
-    ap.add_argument("--no-progress", action="store_true")
-    ap.add_argument("--no-report", action="store_true")
+    ap.add_argument("--wide", action="store_true", help="terminal summary with every column (default: fits 80)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ap.add_argument("--no-report", action="store_true", help="no report.md / report.html / plots")
     return ap
+
+
+def check_args(args) -> None:
+    """:class:`bt_compile.cli.CliError` for arguments that cannot work, before anything runs: unknown tasks
+    (with the closest names), a --tasks / --corpus file or directory that cannot be read, an --out that is
+    a file."""
+    from bt_compile import cli
+    spec = (args.tasks or "").strip()
+    if spec not in ("thesis15", "all"):
+        looks_like_file = os.sep in spec or spec.endswith((".txt", ".lst", ".list"))
+        if Path(spec).exists() and not Path(spec).is_file():
+            raise cli.CliError(f"--tasks {spec!r} is a directory, not a task list file")
+        if Path(spec).is_file():
+            cli.read_text(spec, "--tasks file")
+        elif looks_like_file:
+            raise cli.CliError(f"--tasks file {spec!r} does not exist")
+        try:
+            resolve_tasks(spec)
+        except TaskError as e:
+            raise cli.CliError(str(e)) from None
+    if args.corpus:
+        cli.read_text(args.corpus, "--corpus file", errors="replace")
+    for flag in ("weights", "adapter", "image_dir"):
+        v = getattr(args, flag, None)
+        if v and not Path(v).is_dir():
+            raise cli.CliError(f"--{flag.replace('_', '-')} {v!r} is not a directory")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise cli.CliError(f"--out {args.out!r} is a file, not a directory")
 
 
 def _persistent_cache() -> None:
@@ -759,7 +839,12 @@ def _persistent_cache() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from bt_compile import cli
     args = build_parser().parse_args(argv)
+    try:
+        check_args(args)
+    except cli.CliError as e:
+        return cli.fail(str(e))
     cfg = SweepConfig(model=args.model, k=args.k, tasks=args.tasks, out=args.out, prompt=tuple(args.prompt or ()),
                       instances=args.instances, noise=args.noise, profile=args.profile, seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
@@ -769,9 +854,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = run_sweep(cfg)
     except SourceError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print_summary(result)
+        return cli.fail(str(e))
+    print_summary(result, wide=args.wide)
     return 0
 
 

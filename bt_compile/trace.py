@@ -23,7 +23,8 @@ import sys
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
-from bt_compile import ast
+from bt_compile import ast, cli
+from bt_compile.cli import CliError, load_json, read_text
 from bt_compile.nodes import Kind
 
 DEFAULT_MAX_TICKS = 100
@@ -165,15 +166,18 @@ def _collect(out, cases, items, res, by, stop_at_done):
 
 
 def _read_cases(path: str) -> list[Case]:
+    """The cases of a ``--batch`` file; :class:`bt_compile.cli.CliError` for an unreadable file or a line
+    that is not a case object (``{"xml": ...}``)."""
     cases = []
-    with open(path) as fh:
-        for n, line in enumerate(fh):
-            if not line.strip():
-                continue
-            d = json.loads(line)
-            cases.append(Case(id=d.get("id", n), xml=d["xml"], script=d.get("script") or {},
-                              max_ticks=int(d.get("max_ticks") or DEFAULT_MAX_TICKS),
-                              leaf_kinds=d.get("leaf_kinds") or {}))
+    for n, line in enumerate(read_text(path, "batch file").splitlines()):
+        if not line.strip():
+            continue
+        d = load_json(line, f"{path} line {n + 1}")
+        if not isinstance(d, dict) or not isinstance(d.get("xml"), str):
+            raise CliError(f"{path} line {n + 1}: a case is a JSON object with an \"xml\" string")
+        cases.append(Case(id=d.get("id", n), xml=d["xml"], script=d.get("script") or {},
+                          max_ticks=int(d.get("max_ticks") or DEFAULT_MAX_TICKS),
+                          leaf_kinds=d.get("leaf_kinds") or {}))
     return cases
 
 
@@ -191,34 +195,43 @@ def _enable_compile_cache():
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m bt_compile.trace", description=__doc__.split("\n\n")[0])
-    ap.add_argument("tree", nargs="?", help="TREE.xml")
-    ap.add_argument("--script", help="SCRIPT.json: leaf ID -> list of statuses")
-    ap.add_argument("--max-ticks", type=int, default=DEFAULT_MAX_TICKS)
-    ap.add_argument("--batch", help="CASES.jsonl")
-    ap.add_argument("--mode", choices=("exactly_once", "tick_once"), default="exactly_once")
-    ap.add_argument("--tick-ms", type=int, default=None)
-    ap.add_argument("--leaf-kinds", help="JSON: leaf ID -> stateful|action|condition")
+    """The CLI. Usage errors (a missing or unreadable file, JSON that is not JSON, a single TREE.xml that
+    does not compile) print one ``error:`` line and exit 2; a --batch case that does not compile stays data
+    (its row carries ``"error"``)."""
+    ap = cli.parser("python -m bt_compile.trace", __doc__.split("\n\n")[0])
+    ap.add_argument("tree", nargs="?", help="TREE.xml (BT.CPP v4 XML); or --batch")
+    ap.add_argument("--script", help="SCRIPT.json: leaf ID -> list of statuses (leaves not named succeed)")
+    ap.add_argument("--max-ticks", type=cli.positive_int, default=DEFAULT_MAX_TICKS, help="root ticks at most")
+    ap.add_argument("--batch", help="CASES.jsonl, lines {id, xml, script, max_ticks} (instead of TREE.xml)")
+    ap.add_argument("--mode", choices=("exactly_once", "tick_once"), default="exactly_once",
+                    help="one trace row per tickExactlyOnce or per tickOnce")
+    ap.add_argument("--tick-ms", type=int, default=None, help="timer model: ms per tick (default: the interpreter's)")
+    ap.add_argument("--leaf-kinds", help="JSON: leaf ID -> stateful|action|condition (default: all stateful)")
     args = ap.parse_args(argv)
     if bool(args.tree) == bool(args.batch):
         ap.error("give either TREE.xml (with --script) or --batch CASES.jsonl")
+    try:
+        kinds = cli.load_json(args.leaf_kinds, "--leaf-kinds") if args.leaf_kinds else {}
+        if args.batch:
+            cases = _read_cases(args.batch)
+            for c in cases:
+                c.leaf_kinds = {**kinds, **c.leaf_kinds}
+        else:
+            xml = read_text(args.tree, "tree")
+            script = cli.load_json(read_text(args.script, "script"), args.script) if args.script else {}
+            if not isinstance(script, dict):
+                raise cli.CliError(f"script {args.script!r} must be a JSON object (leaf ID -> statuses)")
+            cases = [Case(id=os.path.basename(args.tree), xml=xml, script=script, max_ticks=args.max_ticks,
+                          leaf_kinds=kinds)]
+    except cli.CliError as e:
+        return cli.fail(str(e))
     _enable_compile_cache()
-    kinds = json.loads(args.leaf_kinds) if args.leaf_kinds else {}
-    if args.batch:
-        cases = _read_cases(args.batch)
-        for c in cases:
-            c.leaf_kinds = {**kinds, **c.leaf_kinds}
-    else:
-        with open(args.tree) as fh:
-            xml = fh.read()
-        script = {}
-        if args.script:
-            with open(args.script) as fh:
-                script = json.load(fh)
-        cases = [Case(id=os.path.basename(args.tree), xml=xml, script=script, max_ticks=args.max_ticks,
-                      leaf_kinds=kinds)]
-    for row in run_cases(cases, mode=args.mode, tick_ms=args.tick_ms):
+    rows = run_cases(cases, mode=args.mode, tick_ms=args.tick_ms)
+    for row in rows:
         sys.stdout.write(json.dumps(row) + "\n")
+    if args.tree and "error" in rows[0] and not rows[0]["trace"]:
+        e = rows[0]["error"]
+        return cli.fail(f"{args.tree}: {e['class']}: {e['message']}")
     return 0
 
 
