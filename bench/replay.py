@@ -9,7 +9,8 @@ instance -> scene object name of the recorded scene, used to resolve scene names
 Output line: ``{"id", "success", "bt_status", "goal_satisfied", "failure": {"class", "primitive",
 "detail"}, "ticks"}`` for instance 0, the canonical instance (the BDDL init as OmniGibson samples it, no
 noise); with ``--instances M`` > 1 also ``"success_rate"`` over the M instances (1..M-1 drawn by the
-instance generator from ``--seed``). Bad input is data: a line that is not a JSON object, lacks fields,
+instance generator from ``--seed``). Added fields (:func:`explain_line`): ``unmet_terms`` (readable BDDL)
+and, with M > 1, ``failure_histogram``: why the instances failed, cause by cause. Bad input is data: a line that is not a JSON object, lacks fields,
 or names an activity bddl does not know gets ``failure.class = "bad_input"``; garbage XML gets the front
 end's class (``no_xml``, ``malformed_xml``, ...). The run never stops for one line's sake.
 
@@ -26,6 +27,7 @@ from typing import Iterable
 import jax
 import numpy as np
 
+from bench import explain
 from bt_compile import cli
 from mjx_world import episodes as E
 from mjx_world.calibration import GROUP, MIN_BUCKET
@@ -48,14 +50,37 @@ def _mapping(line: dict):
     return thesis_tasks.object_mappings().get(task) if task else None
 
 
-def _out(id_, verdicts: list[dict]) -> dict:
+def _out(id_, verdicts: list[dict], task=None) -> dict:
     v = verdicts[0]
     f = v["failure"]
     row = dict(id=id_, success=bool(v["success"]), bt_status=v["bt_status"], goal_satisfied=bool(v["goal_satisfied"]),
                failure={"class": f["klass"], "primitive": f["primitive"], "detail": f["detail"]}, ticks=int(v["ticks"]))
     if len(verdicts) > 1:
         row["success_rate"] = float(np.mean([bool(x["success"]) for x in verdicts]))
+    if task is not None:
+        row.update(explain_line(verdicts, task))
     return row
+
+
+def explain_line(verdicts: list[dict], task) -> dict:
+    """The added fields of an output line (issue #16; the contract's fields stay as they are):
+    ``unmet_terms`` (readable BDDL, instance 0) and, with several instances, ``failure_histogram``: the
+    failure causes over the M instances, most frequent first, ``[{"cause", "count", "instances"}]``
+    (bench.explain.histogram; ``instances``: the first instance indices with that cause)."""
+    from mjx_world.terms import goal_terms, unmet
+    names = goal_terms(task)
+    causes = []
+    for x in verdicts:
+        f = x["failure"]
+        u = unmet(names, x.get("terms") or []) if not x["success"] else []
+        causes.append("" if x["success"] else explain.cause(f["klass"], primitive=f.get("primitive"),
+                                                            reason=f.get("detail"), unmet_terms=u))
+        if len(causes) == 1:
+            first_unmet = u
+    out = {"unmet_terms": first_unmet}
+    if len(verdicts) > 1:
+        out["failure_histogram"] = explain.histogram(causes)
+    return out
 
 
 def parse_lines(lines: Iterable[str]) -> list[tuple[object, dict | None, str]]:
@@ -126,7 +151,7 @@ def replay_lines(lines: Iterable[str], *, instances: int = 1, seed: int = 0, pro
             verdicts = E.run_samples(padded, task, inst, jax.random.fold_in(k_run, lo), profile=profile,
                                      bucket=bucket)
             for i, v in zip(idx[lo:lo + GROUP], verdicts):
-                result[i] = _out(parsed[i][0], v)
+                result[i] = _out(parsed[i][0], v, task)
     return result  # type: ignore[return-value]
 
 

@@ -6,7 +6,10 @@ Contract (../shared/docs/architecture.md): ``python -m bench.sweep --model NAME 
 
 * ``DIR/samples.jsonl``: every sample, appended (flush + fsync) as it is produced; a rerun with the same
   ``--out`` reads it back and samples only what is missing (resume);
-* ``DIR/episodes.parquet`` (``.csv`` without pyarrow): one row per sample x instance with its verdict;
+* ``DIR/episodes.parquet`` (``.csv`` without pyarrow): one row per sample x instance with its verdict and,
+  for every failing episode of every instance, its explanation (bench.explain: readable unmet BDDL terms,
+  failing node / primitive / failure code / XML line, ``failure_cause``);
+* ``DIR/instances.parquet``: per task x instance, what the generator randomized (mjx_world.terms);
 * ``DIR/summary.csv``: one row per task x model x condition (``bt_valid, success_rate, pass_at_k,
   robustness_mean`` and the rest, :func:`summarize`), ``DIR/table10.csv`` per model x condition;
 * ``DIR/report.md``, ``DIR/report.html`` and their PNG plots (bench.report); ``DIR/config.json``.
@@ -42,7 +45,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from . import metrics, taxonomy
+from . import explain, metrics, taxonomy
 from .sources import Sample, Source, SourceError, TaskRef, make_source
 
 SUMMARY_KEYS = ("task", "activity", "model", "condition")
@@ -306,6 +309,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     summary = summarize(episodes, k=cfg.k, n_boot=cfg.n_boot, seed=cfg.seed)
     table10 = table10_view(summary, k=cfg.k)
     ep_path = write_episodes(episodes, out)
+    if sim.instance_notes:
+        write_episodes(pd.DataFrame(sim.instance_notes), out, name="instances")
     summary.to_csv(out / "summary.csv", index=False)
     table10.to_csv(out / "table10.csv", index=False)
     timings["total_s"] = time.perf_counter() - t_start
@@ -326,18 +331,19 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     return result
 
 
-def write_episodes(episodes, out: Path) -> Path:
-    """Parquet when pyarrow is importable, else CSV; list columns are stored as JSON strings."""
+def write_episodes(episodes, out: Path, name: str = "episodes") -> Path:
+    """``NAME.parquet`` when pyarrow is importable, else ``NAME.csv``; list columns are stored as JSON
+    strings."""
     df = episodes.copy()
     for c in df.columns:
         if df[c].map(lambda v: isinstance(v, (list, tuple, dict))).any():
             df[c] = df[c].map(lambda v: json.dumps(v) if isinstance(v, (list, tuple, dict)) else v)
     try:
         import pyarrow  # noqa: F401
-        path = out / "episodes.parquet"
+        path = out / f"{name}.parquet"
         df.to_parquet(path, index=False)
     except ImportError:  # pragma: no cover
-        path = out / "episodes.csv"
+        path = out / f"{name}.csv"
         df.to_csv(path, index=False)
     return path
 
@@ -368,7 +374,7 @@ def _verdict_row(s: Sample, instance: int, *, compile_class, bt_valid, failure: 
         row["failure_primitive"] = failure.primitive
     if failure.reason is not None:
         row["failure_reason"] = failure.reason
-    if failure.terms and instance == 0:
+    if failure.terms:
         row["unmet_terms"] = list(failure.terms)
     if failure.detail:
         row["detail"] = failure.detail[:300]
@@ -424,6 +430,7 @@ class Simulator:
         self._compiled: dict[tuple[str, str, bool], object] = {}
         self._tasks: dict[str, object] = {}
         self._drawn: dict[tuple[str, int], object] = {}   # (activity, M) -> instances drawn by prepare
+        self.instance_notes: list[dict] = []    # (task, instance, randomized literals), note_task
         self.program_bucket: int | None = None   # common buckets of the sweep (prepare)
         self.capacity: int | None = None
 
@@ -457,6 +464,22 @@ class Simulator:
                 self._draw_all(loaded, instances)
             except Exception:   # run_task draws (and reports) per task
                 traceback.print_exc(file=sys.stderr)
+
+    def note_task(self, tref: TaskRef, task, inst) -> tuple[str, ...]:
+        """Remember what each instance of the task randomized (:attr:`instance_notes`, written to
+        ``instances.parquet``) and return the task's readable goal terms (mjx_world.terms)."""
+        from mjx_world import terms as T
+        readable = T.goal_terms(task)
+        try:
+            host = jax_host(inst)
+            names = T.object_names(task)
+            m_count = int(np.asarray(host.present).shape[0])
+            for m in range(m_count):
+                self.instance_notes.append({"task": tref.task, "activity": tref.activity, "instance": m,
+                                            "randomized": T.instance_changes(host, m, names, task.rooms)})
+        except Exception:   # the notes are an extra; the verdicts never depend on them
+            traceback.print_exc(file=sys.stderr)
+        return readable
 
     def task_keys(self, tref: TaskRef):
         """(instances, run, canonical-run) keys of a task: a function of the seed and the task id only."""
@@ -577,6 +600,7 @@ class Simulator:
         t0 = time.perf_counter()
         rows, j = [], 0
         terms_names = tuple(getattr(task, "goal_terms", ()))
+        readable = self.note_task(tref, task, inst)
         for s, c in zip(samples, comps):
             if isinstance(c, Exception):
                 f = taxonomy.Failure("error", detail=f"compile crashed: {type(c).__name__}: {c}")
@@ -585,11 +609,18 @@ class Simulator:
                 continue
             front = c.compiled.failure_class
             for m in range(instances):
-                v = episodes.verdict(c, task, {k2: a[j, m] for k2, a in host.items()}, (g_sat[m], g_terms[m]))
-                rows.append(_row_from_verdict(s, m, c, v, terms_names))
+                r = {k2: a[j, m] for k2, a in host.items()}
+                v = episodes.verdict(c, task, r, (g_sat[m], g_terms[m]))
+                rows.append(_explained(_row_from_verdict(s, m, c, v, terms_names), r if c.runnable else None,
+                                       v, c, readable))
             j += 1
         self.timings["verdict_s"] += time.perf_counter() - t0
         return rows
+
+
+def jax_host(tree):
+    import jax
+    return jax.device_get(tree)
 
 
 @functools.lru_cache(maxsize=64)
@@ -628,6 +659,18 @@ def _row_from_verdict(s: Sample, m: int, c, v: Mapping, terms_names: Sequence[st
     return _verdict_row(s, m, compile_class=front, bt_valid=taxonomy.bt_valid(front), failure=f,
                         success=bool(v.get("success")), bt_status=v.get("bt_status"),
                         goal_satisfied=bool(v.get("goal_satisfied")), ticks=int(v.get("ticks") or 0))
+
+
+def _explained(row: dict, r: Mapping | None, v: Mapping, c, readable: Sequence[str]) -> dict:
+    """``row`` with bench.explain's columns (readable unmet terms, failing node / primitive / code / line,
+    the cause label) for every failing episode; a value already in the row is kept unless explain has one."""
+    fields = explain.episode_fields(r, klass=row["failure_class"], success=bool(row["success"]),
+                                    terms=v.get("terms"), term_names=readable, info=c.compiled.info,
+                                    diagnostics=c.compiled.diagnostics)
+    for k2, val in fields.items():
+        if val is not None or row.get(k2) is None:
+            row[k2] = val
+    return row
 
 
 def _first_error(comp) -> str:
@@ -750,7 +793,7 @@ def print_summary(result: dict, console=None, *, wide: bool = False) -> None:
         table.add_row(*row)
     console.print(table)
     if thesis and not wide:
-        console.print("(n) = the thesis' Table 10 (of 15 tasks); --wide adds unbiased pass@k and robust fraction")
+        console.print("(n): the thesis' Table 10 (15 tasks). --wide: unbiased pass@k, robust fraction")
     t = result["timings"]
     console.print(f"samples: {result['new_samples']} new, {result['resumed_samples']} resumed; "
                   f"time {t.get('total_s', 0):.1f}s (simulate {t.get('simulate_s', 0):.1f}s)  ->  {result['out']}")

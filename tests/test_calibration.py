@@ -85,7 +85,9 @@ def test_replay_cli_classifies_every_line(tmp_path, replayed):
     rows = [json.loads(l) for l in out.read_text().splitlines()]
     assert [r["id"] for r in rows] == ["ok", "raw", "garbage", "prose", "nosuch", "line6", "nofield"]
     for r in rows:
-        assert set(r) == {"id", "success", "bt_status", "goal_satisfied", "failure", "ticks"}
+        # the contract's fields, plus only the added explanation fields (issue #16)
+        assert {"id", "success", "bt_status", "goal_satisfied", "failure", "ticks"} <= set(r)
+        assert set(r) - {"id", "success", "bt_status", "goal_satisfied", "failure", "ticks"} <= {"unmet_terms"}
         assert set(r["failure"]) == {"class", "primitive", "detail"}
     by = {r["id"]: r for r in rows}
     assert by["ok"]["success"] and by["ok"]["bt_status"] == "SUCCESS" and by["ok"]["failure"]["class"] == "none"

@@ -48,6 +48,17 @@ def test_every_output_file_and_its_columns(first_run):
     assert sorted(ep["instance"].unique().tolist()) == list(range(M))
     assert ep["failure_class"].isin(list(sweep.taxonomy.CLASSES)).all()
     assert (ep["success"] == (ep["failure_class"] == "none")).all()
+    # every failing episode of every instance is explained (issue #16): a cause, readable unmet terms
+    fail = ep[~ep["success"].astype(bool)]
+    assert len(fail) and (fail["failure_cause"].fillna("") != "").all()
+    sim_fail = fail[fail["failure_class"] != "error"]
+    assert sim_fail["unmet_terms"].notna().all() and (sim_fail["instance"] > 0).any()
+    unmet = [t for js in sim_fail["unmet_terms"] for t in json.loads(js)]
+    assert unmet and all(t.startswith("(") and "[" not in t for t in unmet)
+    prim = fail[fail["failure_class"] == "precondition"]
+    assert prim["failure_code"].notna().all() and prim["failure_node_id"].notna().all()
+    inst = pd.read_parquet(out / "instances.parquet")
+    assert set(inst["instance"]) == set(range(M)) and set(inst["task"]) == set(TASKS.split(","))
 
     summ = pd.read_csv(out / "summary.csv")
     assert list(summ.columns[:4]) == list(sweep.SUMMARY_KEYS)
@@ -74,10 +85,17 @@ def test_printed_summary_has_thesis_numbers_next_to_ours(first_run):
     from rich.console import Console
     _, res = first_run
     buf = io.StringIO()
-    sweep.print_summary(res, console=Console(file=buf, width=220))
+    sweep.print_summary(res, console=Console(file=buf, width=220), wide=True)
     text = buf.getvalue()
     assert "thesis SR" in text and "thesis PASS@3" in text and "robustness" in text
     assert "13/15" in text and "14/15" in text      # Gemma FT CoT in the thesis' Table 10
+    assert "tasks n≥k" in text
+    # the default summary fits 80 columns, the thesis' numbers in brackets
+    buf = io.StringIO()
+    sweep.print_summary(res, console=Console(file=buf, width=80))
+    lines = buf.getvalue().splitlines()
+    assert max(len(x) for x in lines) <= 80
+    assert any("Gemma-3-4B FT" in x and "(13)" in x and "(14)" in x for x in lines)
 
 
 def test_resume_appends_nothing_and_gives_the_same_summary(first_run):
