@@ -174,3 +174,68 @@ def robustness(success: np.ndarray, *, threshold: float = ROBUST_THRESHOLD, n_bo
     lo, hi = bootstrap_ci(rates, success.shape[1], n_boot=n_boot, alpha=alpha, seed=seed)
     return Robustness(float(rates.mean()), lo, hi, robust_fraction(rates, threshold), success.shape[0],
                       success.shape[1])
+
+
+# ---------------------------------------------------------------- intervals and fixed task sets (issue #16)
+Z95 = 1.959963984540054
+
+
+def wilson(successes: float, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default); (nan, nan) for n = 0. Used for SR
+    and PASS@k counts over tasks and for per-task success rates over samples."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    d = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / d
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def normal_ci(mean: float, se: float, z: float = Z95) -> tuple[float, float]:
+    """``mean ± z·se`` clipped to [0, 1] (for means of per-task pass@k with their exact-bootstrap se)."""
+    if mean is None or se is None or math.isnan(mean) or math.isnan(se):
+        return math.nan, math.nan
+    return max(0.0, mean - z * se), min(1.0, mean + z * se)
+
+
+def bootstrap_mean_ci(values: Sequence[float], *, n_boot: int = 2000, alpha: float = 0.05, seed: int = 0
+                      ) -> tuple[float, float]:
+    """Percentile CI of the mean of ``values`` (NaNs left out) by a seeded bootstrap over the values (over
+    tasks, for the mean robustness of a model)."""
+    v = np.asarray(values, dtype=float)
+    v = v[~np.isnan(v)]
+    if v.size == 0:
+        return math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    means = v[rng.integers(0, v.size, size=(n_boot, v.size))].mean(axis=1)
+    lo, hi = np.quantile(means, [alpha / 2, 1 - alpha / 2])
+    return float(lo), float(hi)
+
+
+@dataclass(frozen=True)
+class PassCurve:
+    """pass@k for k = 1..K over ONE fixed set of tasks (those with n >= K samples), so that the curve can
+    only rise with k. ``mean[k-1]``, ``ci_low/ci_high`` (mean ± 1.96 se, se from the per-task exact
+    bootstrap, tasks independent), ``tasks``: how many tasks the set has, ``excluded``: tasks left out
+    (fewer than K samples)."""
+
+    ks: tuple[int, ...]
+    mean: tuple[float, ...]
+    ci_low: tuple[float, ...]
+    ci_high: tuple[float, ...]
+    tasks: int
+    excluded: int
+
+
+def pass_curve_fixed_set(counts: Sequence[tuple[int, int]], k_max: int) -> PassCurve:
+    """The pass@k curve of one model x prompt from per-task (n samples, c successes), over the tasks with
+    n >= k_max (:class:`PassCurve`)."""
+    keep = [(int(n), int(c)) for n, c in counts if int(n) >= k_max]
+    ks = tuple(range(1, k_max + 1)) if keep else ()
+    means, lows, highs = [], [], []
+    for k in ks:
+        m, se = mean_with_se([pass_at_k(n, c, k) for n, c in keep], [pass_at_k_se(n, c, k) for n, c in keep])
+        lo, hi = normal_ci(m, se)
+        means.append(m), lows.append(lo), highs.append(hi)
+    return PassCurve(ks, tuple(means), tuple(lows), tuple(highs), len(keep), len(counts) - len(keep))

@@ -25,7 +25,8 @@ from typing import Mapping
 import numpy as np
 
 from . import metrics, taxonomy
-from .corpus import MODEL_NAMES, _model_order
+from . import explain, trees
+from .corpus import _model_order, display_name
 
 #: Table 10 of the thesis (fine-tuned rows and GPT-5): (model, prompt) -> (BT Valid, SR, PASS@3) out of 15.
 THESIS_TABLE10: Mapping[tuple[str, str], tuple[int, int, int]] = {
@@ -37,9 +38,24 @@ THESIS_TABLE10: Mapping[tuple[str, str], tuple[int, int, int]] = {
 
 PLOTS = ("success_by_task.png", "failures.png", "robustness.png", "pass_at_k.png")
 
+#: The Table-10 comparison as three tables that fit a page (issue #16), column -> header.
+COMPARISON_TABLES = (
+    ("All tasks: the thesis' Table 10 and the simulator", {
+        "model": "model", "condition": "prompt", "tasks": "tasks", "thesis_bt_valid": "BT valid thesis",
+        "sim_bt_valid": "BT valid sim", "thesis_sr": "SR thesis", "sim_sr": "SR sim", "thesis_pass": "PASS@3 thesis",
+        "sim_pass": "PASS@3 sim"}),
+    ("Released tasks: OmniGibson's recorded verdicts and the simulator", {
+        "model": "model", "condition": "prompt", "recorded_tasks": "tasks", "recorded_sr": "SR recorded",
+        "sim_sr_on_recorded": "SR sim", "recorded_pass": "PASS@3 recorded", "sim_pass_on_recorded": "PASS@3 sim"}),
+    ("Withheld tasks: the thesis (Table 10 minus recorded) and the simulator", {
+        "model": "model", "condition": "prompt", "withheld_tasks": "tasks", "thesis_sr_on_withheld": "SR thesis",
+        "sim_sr_on_withheld": "SR sim", "thesis_pass_on_withheld": "PASS@3 thesis",
+        "sim_pass_on_withheld": "PASS@3 sim"}),
+)
+
 
 def _label(model: str, cond: str) -> str:
-    return f"{MODEL_NAMES.get(model, model)} / {cond}"
+    return f"{display_name(model)} / {cond}"
 
 
 def _groups(df) -> list[tuple[str, str]]:
@@ -55,106 +71,153 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path) -> None:
+    """PNG (for the HTML) plus SVG and PDF (for papers) of one figure."""
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    for ext in (".svg", ".pdf"):
+        fig.savefig(path.with_suffix(ext))
+    _plt().close(fig)
+
+
+def _xlabels(ax, groups, counts=None):
+    labels = [_label(*g) + (f"\n(n={counts[i]})" if counts is not None else "") for i, g in enumerate(groups)]
+    ax.set_xticks(range(len(groups)), labels, rotation=40 if len(groups) > 2 else 0,
+                  ha="right" if len(groups) > 2 else "center", fontsize=7)
+
+
 def plot_success_by_task(summary, path: Path) -> None:
+    """Heatmap task x (model, prompt): success rate of the samples on the canonical instance, with n per
+    cell. Tasks sorted by name; past 40 tasks the cells lose their numbers, past 80 the axis its labels
+    (every task stays a row), so 1 and 1,000 tasks both fit."""
     plt = _plt()
     groups = _groups(summary)
-    tasks = list(dict.fromkeys(summary["task"]))
+    tasks = sorted(dict.fromkeys(summary["task"]))
     grid = np.full((len(tasks), len(groups)), np.nan)
+    ns = np.zeros((len(tasks), len(groups)), int)
     for _, r in summary.iterrows():
-        grid[tasks.index(r["task"]), groups.index((r["model"], r["condition"]))] = r["success_rate"]
-    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * max(len(groups), 1), 1.0 + 0.35 * max(len(tasks), 1)))
-    im = ax.imshow(grid, vmin=0, vmax=1, cmap="viridis", aspect="auto")
-    ax.set_xticks(range(len(groups)), [_label(*g) for g in groups], rotation=45, ha="right", fontsize=7)
-    ax.set_yticks(range(len(tasks)), tasks, fontsize=7)
-    for i in range(len(tasks)):
-        for j in range(len(groups)):
-            if not np.isnan(grid[i, j]):
-                ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=6,
-                        color="white" if grid[i, j] < 0.5 else "black")
-    fig.colorbar(im, ax=ax, label="success on canonical instance (fraction of samples)")
-    ax.set_title("Success by task")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        i, j = tasks.index(r["task"]), groups.index((r["model"], r["condition"]))
+        grid[i, j], ns[i, j] = r["success_rate"], int(r["n_samples"])
+    nt = max(len(tasks), 1)
+    height = min(2.4 + 0.32 * nt, 40.0) if nt <= 80 else min(6 + 0.05 * nt, 40.0)
+    fig, ax = plt.subplots(figsize=(max(6.0, 3.5 + 0.9 * len(groups)), height), layout="constrained")
+    im = ax.imshow(grid, vmin=0, vmax=1, cmap="viridis", aspect="auto", interpolation="nearest")
+    _xlabels(ax, groups)
+    if nt <= 80:
+        ax.set_yticks(range(len(tasks)), tasks, fontsize=7)
+    else:
+        step = int(math.ceil(nt / 60))
+        ax.set_yticks(range(0, nt, step), [tasks[i] for i in range(0, nt, step)], fontsize=5)
+    if nt <= 40:
+        for i in range(len(tasks)):
+            for j in range(len(groups)):
+                if not np.isnan(grid[i, j]):
+                    ax.text(j, i, f"{grid[i, j]:.2f}\nn={ns[i, j]}", ha="center", va="center", fontsize=6,
+                            color="white" if grid[i, j] < 0.5 else "black")
+    ax.set_xlabel("model / prompt")
+    ax.set_ylabel(f"task ({nt})")
+    fig.colorbar(im, ax=ax, label="success rate over samples\n(canonical instance)", shrink=0.8 if nt > 3 else 1.0)
+    ax.set_title("Success by task", fontsize=10)
+    _save(fig, path)
 
 
 def plot_failures(episodes, path: Path) -> None:
+    """Failure classes as the FRACTION of each (model, prompt)'s samples (canonical instance), n on the
+    axis, so models with different sample counts compare."""
     plt = _plt()
     canon = episodes[episodes["instance"] == 0]
     groups = _groups(canon) if len(canon) else []
-    fig, ax = plt.subplots(figsize=(1.5 + 0.9 * max(len(groups), 1), 4.0))
+    n = [int(((canon["model"] == m) & (canon["condition"] == c)).sum()) for m, c in groups]
+    fig, ax = plt.subplots(figsize=(max(6.0, 3.5 + 0.9 * len(groups)), 4.6), layout="constrained")
     bottom = np.zeros(len(groups))
     cmap = plt.get_cmap("tab20")
     for ci, cls in enumerate(taxonomy.CLASSES):
         vals = np.array([int(((canon["model"] == m) & (canon["condition"] == c) & (canon["failure_class"] == cls)).sum())
-                         for m, c in groups], dtype=float)
+                         for m, c in groups], dtype=float) / np.maximum(n, 1)
         if vals.sum() == 0:
             continue
         ax.bar(range(len(groups)), vals, bottom=bottom, label=cls, color=cmap(ci % 20))
         bottom += vals
-    ax.set_xticks(range(len(groups)), [_label(*g) for g in groups], rotation=45, ha="right", fontsize=7)
-    ax.set_ylabel("samples (canonical instance)")
-    ax.set_title("Failure taxonomy")
+    _xlabels(ax, groups, n)
+    ax.set_ylim(0, 1.0)
+    ax.set_xlabel("model / prompt (n = samples)")
+    ax.set_ylabel("fraction of samples (canonical instance)")
+    ax.set_title("Verdict classes", fontsize=10)
     if groups:
-        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), title="class", title_fontsize=7)
+    _save(fig, path)
 
 
-def plot_robustness(episodes, path: Path) -> None:
+def plot_robustness(episodes, path: Path, n_boot: int = 1000) -> None:
+    """Per (model, prompt): the distribution of per-sample success rates over instances (box: quartiles,
+    dots: samples), the mean with its 95 % two-stage bootstrap interval, and the 95 % robust threshold."""
     plt = _plt()
     groups = _groups(episodes) if len(episodes) else []
-    data = []
+    data, cis, n_inst = [], [], int(episodes["instance"].nunique()) if len(episodes) else 0
     for m, c in groups:
         g = episodes[(episodes["model"] == m) & (episodes["condition"] == c)]
-        data.append(g.groupby("sample_key")["success"].mean().to_numpy(dtype=float))
-    fig, ax = plt.subplots(figsize=(1.5 + 0.9 * max(len(groups), 1), 4.0))
+        d = g.groupby("sample_key")["success"].mean().to_numpy(dtype=float)
+        data.append(d)
+        cis.append(metrics.bootstrap_ci(d, n_inst, n_boot=n_boot, seed=0))
+    fig, ax = plt.subplots(figsize=(max(6.0, 3.5 + 0.9 * len(groups)), 4.6), layout="constrained")
+    handles = []
     if data:
-        ax.boxplot(data, showmeans=True)
-        for j, d in enumerate(data, 1):
+        ax.boxplot(data, positions=range(len(groups)), widths=0.5, showfliers=False,
+                   medianprops={"color": "tab:orange"})
+        for j, d in enumerate(data):
             ax.scatter(np.full(d.shape, j) + np.random.default_rng(j).uniform(-0.15, 0.15, d.shape), d, s=6,
-                       alpha=0.5)
-        ax.set_xticks(range(1, len(groups) + 1), [_label(*g) for g in groups], rotation=45, ha="right", fontsize=7)
-    ax.axhline(metrics.ROBUST_THRESHOLD, ls="--", lw=0.8, color="grey")
+                       alpha=0.4, color="tab:blue")
+        means = [float(np.mean(d)) if len(d) else math.nan for d in data]
+        err = np.array([[m - lo, hi - m] for m, (lo, hi) in zip(means, cis)]).T
+        h = ax.errorbar(range(len(groups)), means, yerr=np.nan_to_num(err), fmt="D", color="black", ms=5,
+                        capsize=4, label="mean, 95 % CI (bootstrap)")
+        handles.append(h)
+        _xlabels(ax, groups, [len(d) for d in data])
+    from matplotlib.lines import Line2D
+    handles += [Line2D([], [], color="tab:orange", label="median (box: quartiles)"),
+                Line2D([], [], ls="", marker="o", color="tab:blue", alpha=0.5, ms=4, label="one sample"),
+                ax.axhline(metrics.ROBUST_THRESHOLD, ls="--", lw=0.8, color="grey", label="robust (≥ 0.95)")]
     ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel(f"model / prompt (n = samples, {n_inst} instances each)")
     ax.set_ylabel("per-sample success rate over instances")
-    ax.set_title("Robustness")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    ax.set_title("Robustness over randomized instances", fontsize=10)
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    _save(fig, path)
 
 
-def pass_at_k_curves(summary) -> dict[tuple[str, str], list[tuple[int, float, int]]]:
-    """(model, prompt) -> [(k, mean unbiased pass@k over tasks with n >= k, tasks)] for k = 1..max n."""
+def pass_at_k_curves(summary, k_max: int | None = None) -> dict[tuple[str, str], metrics.PassCurve]:
+    """(model, prompt) -> its pass@k curve for k = 1..k_max over ONE fixed task set: the tasks with at
+    least k_max samples (default: the sweep's k, the ``k`` column), the same set for every k
+    (bench.metrics.pass_curve_fixed_set)."""
     out = {}
     for m, c in _groups(summary):
         g = summary[(summary["model"] == m) & (summary["condition"] == c)]
-        kmax = int(g["n_samples"].max()) if len(g) else 0
-        curve = []
-        for k in range(1, kmax + 1):
-            vals = [metrics.pass_at_k(int(r["n_samples"]), int(round(r["success_rate"] * r["n_samples"])), k)
-                    for _, r in g.iterrows() if r["n_samples"] >= k]
-            if vals:
-                curve.append((k, float(np.mean(vals)), len(vals)))
-        out[(m, c)] = curve
+        km = int(k_max or (g["k"].max() if "k" in g and len(g) else g["n_samples"].max()))
+        counts = [(int(r["n_samples"]), int(round(r["success_rate"] * r["n_samples"]))) for _, r in g.iterrows()]
+        out[(m, c)] = metrics.pass_curve_fixed_set(counts, km)
     return out
 
 
 def plot_pass_at_k(summary, path: Path) -> None:
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for (m, c), curve in pass_at_k_curves(summary).items():
-        if curve:
-            ax.plot([k for k, _, _ in curve], [v for _, v, _ in curve], marker="o", label=_label(m, c))
-    ax.set_xlabel("k")
-    ax.set_ylabel("unbiased pass@k (mean over tasks with n >= k)")
+    from matplotlib.ticker import MaxNLocator
+    fig, ax = plt.subplots(figsize=(7.5, 4.4), layout="constrained")
+    curves = pass_at_k_curves(summary)
+    sets = sorted({(cv.tasks, cv.excluded) for cv in curves.values()})
+    for (m, c), cv in curves.items():
+        if cv.ks:
+            line, = ax.plot(cv.ks, cv.mean, marker="o", label=f"{_label(m, c)} ({cv.tasks} tasks)")
+            ax.fill_between(cv.ks, cv.ci_low, cv.ci_high, color=line.get_color(), alpha=0.12)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("k (samples drawn)")
+    ax.set_ylabel("unbiased pass@k, mean over tasks")
     ax.set_ylim(-0.05, 1.05)
-    ax.set_title("pass@k")
-    ax.legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    k = int(summary["k"].max()) if "k" in summary and len(summary) else 0
+    ax.set_title(f"pass@k over a fixed task set per curve: tasks with ≥ {k} samples "
+                 f"(shaded: 95 % CI)", fontsize=9)
+    if curves:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    _save(fig, path)
 
 
 # ------------------------------------------------------------------------------------------------ thesis comparison
@@ -263,16 +326,47 @@ def md_table(df, columns=None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _ci(lo, hi, nd=2) -> str:
+    return "" if _isnan(lo) or _isnan(hi) else f" [{lo:.{nd}f}, {hi:.{nd}f}]"
+
+
 def _table10_display(table10):
+    """The Table-10 view with 95 % intervals: Wilson over tasks for the counts, mean ± 1.96 se for the
+    unbiased pass@k (over the n tasks with ≥ k samples, stated), a bootstrap over tasks for robustness."""
     import pandas as pd
     rows = []
     for _, r in table10.iterrows():
         n = r["tasks"]
-        rows.append({"model": MODEL_NAMES.get(r["model"], r["model"]), "prompt": r["condition"],
-                     "BT valid": f"{r['bt_valid']}/{n}", "SR": f"{r['sr']}/{n}", "PASS@k": f"{r['pass_at_k']}/{n}",
-                     "pass@k unbiased ± se": "-" if _isnan(r["pass_at_k_unbiased"]) else
-                     f"{r['pass_at_k_unbiased']:.2f} ± {r['pass_at_k_se']:.2f} ({r['tasks_with_k_samples']} tasks)",
-                     "robustness": _fmt(r["robustness_mean"]), "robust ≥95%": _fmt(r["robust_fraction"])})
+        g = lambda c: r[c] if c in r else math.nan
+        rows.append({"model": display_name(r["model"]), "prompt": r["condition"],
+                     "BT valid": f"{r['bt_valid']}/{n}",
+                     "SR [95% CI]": f"{r['sr']}/{n}" + _ci(g("sr_ci_low"), g("sr_ci_high")),
+                     "PASS@k [95% CI]": f"{r['pass_at_k']}/{n}" + _ci(g("pass_at_k_ci_low"), g("pass_at_k_ci_high")),
+                     "pass@k unbiased [95% CI], tasks": "-" if _isnan(r["pass_at_k_unbiased"]) else
+                     f"{r['pass_at_k_unbiased']:.2f}" + _ci(g("pass_at_k_unbiased_ci_low"), g("pass_at_k_unbiased_ci_high"))
+                     + f", n={r['tasks_with_k_samples']}",
+                     "robustness [95% CI]": _fmt(r["robustness_mean"]) + _ci(g("robustness_ci_low"), g("robustness_ci_high")),
+                     "robust ≥95%": _fmt(r["robust_fraction"])})
+    return pd.DataFrame(rows)
+
+
+def _per_task_display(summary):
+    """Per task x model x prompt, tasks sorted by name, with n and 95 % intervals."""
+    import pandas as pd
+    if summary is None or len(summary) == 0:
+        return pd.DataFrame()
+    rows = []
+    s = summary.assign(_o=summary["model"].map(_model_order)).sort_values(["task", "_o", "condition"])
+    for _, r in s.iterrows():
+        g = lambda c: r[c] if c in r else math.nan
+        rows.append({"task": r["task"], "model": display_name(r["model"]), "prompt": r["condition"],
+                     "n": int(r["n_samples"]), "BT valid": int(r["bt_valid"]), "SR": int(r["sr"]),
+                     "PASS@k": int(r["pass_at_k"]),
+                     "success rate [95% CI]": _fmt(r["success_rate"]) + _ci(g("success_rate_ci_low"), g("success_rate_ci_high")),
+                     "pass@k ± se": "-" if _isnan(r["pass_at_k_unbiased"]) else
+                     f"{r['pass_at_k_unbiased']:.2f} ± {r['pass_at_k_se']:.2f}",
+                     "robustness [95% CI]": _fmt(r["robustness_mean"]) + _ci(r["robustness_ci_low"], r["robustness_ci_high"]),
+                     "first failure": _fmt(r["first_failure"])})
     return pd.DataFrame(rows)
 
 
@@ -294,16 +388,16 @@ def comparison_text(cmp, dis, short) -> str:
              "tasks, where the thesis' count is Table 10 minus the recorded count (README: SR@1 over the 15 "
              "reproduces Table 10).\n"]
     view = cmp.copy()
-    view["model"] = view["model"].map(lambda m: MODEL_NAMES.get(m, m))
-    cols = [c for c in ("model", "condition", "tasks", "thesis_bt_valid", "sim_bt_valid", "thesis_sr", "sim_sr",
-                        "thesis_pass", "sim_pass", "recorded_tasks", "recorded_sr", "sim_sr_on_recorded",
-                        "recorded_pass", "sim_pass_on_recorded", "thesis_sr_on_withheld", "sim_sr_on_withheld",
-                        "thesis_pass_on_withheld", "sim_pass_on_withheld") if c in view.columns]
-    lines.append(md_table(view, cols))
+    view["model"] = view["model"].map(display_name)
+    for title, cols in COMPARISON_TABLES:
+        cols = {c: h for c, h in cols.items() if c in view.columns}
+        if len(cols) > 3:
+            lines.append(f"\n**{title}**\n")
+            lines.append(md_table(view[list(cols)].rename(columns=cols)))
     lines.append("\n### Differences and their causes\n")
     any_diff = False
     for _, r in cmp.iterrows():
-        name = f"{MODEL_NAMES.get(r['model'], r['model'])} {r['condition']}"
+        name = f"{display_name(r['model'])} {r['condition']}"
         for metric, th, sim in (("BT valid", r.get("thesis_bt_valid"), r["sim_bt_valid"]),
                                 ("SR", r.get("thesis_sr"), r["sim_sr"]), ("PASS@3", r.get("thesis_pass"), r["sim_pass"])):
             if th is None or _isnan(th) or r["tasks"] != 15 or int(th) == int(sim):
@@ -337,8 +431,11 @@ def comparison_text(cmp, dis, short) -> str:
                               f"success among them (records)")
             lines.append(f"- **{name} {metric}**: thesis {int(th)}/15, simulator {int(sim)}/15 — "
                          + ("; ".join(causes) if causes else "cause not attributed") + ".")
-    if not any_diff:
+    if not any_diff and (cmp["tasks"] == 15).all():
         lines.append("- none: every count equals Table 10.")
+    elif not any_diff:
+        lines.append(f"- not compared: this run has {', '.join(map(str, sorted(set(cmp['tasks']))))} task(s), "
+                     f"Table 10 counts 15.")
     lines.append("\n### Samples where the simulator disagrees with the recorded OmniGibson verdict\n")
     if "xml_edited" in dis and len(dis):
         n_ed = int(dis["xml_edited"].fillna(False).astype(bool).sum())
@@ -400,32 +497,118 @@ def render(out_dir, *, summary, episodes, table10, config: Mapping | None = None
     if cmp is not None:
         md.append(comparison_text(cmp, dis, short))
     md += ["## Per task\n",
-           md_table(summary, [c for c in ("task", "model", "condition", "n_samples", "bt_valid", "sr", "pass_at_k",
-                                          "success_rate", "pass_at_k_unbiased", "pass_at_k_se", "robustness_mean",
-                                          "robustness_ci_low", "robustness_ci_high", "robust_fraction",
-                                          "first_failure") if c in summary.columns]),
-           "## Failure taxonomy (canonical instance, every sample)\n", md_table(fail)]
+           "Tasks sorted by name; n = samples; success rate over the n samples on the canonical instance with its "
+           "Wilson 95 % interval; robustness with its two-stage bootstrap 95 % interval.\n",
+           md_table(_per_task_display(summary)),
+           "## Failure taxonomy (canonical instance, every sample)\n",
+           md_table(fail.assign(model=fail["model"].map(display_name)) if fail is not None and len(fail) else fail)]
     if prec is not None and len(prec):
-        md += ["\n### Precondition failures by primitive and reason\n", md_table(prec)]
+        md += ["\n### Precondition failures by primitive and reason\n",
+               md_table(prec.assign(model=prec["model"].map(display_name)))]
+    causes = explain.group_causes(episodes) if len(episodes) else None
+    if causes is not None and len(causes):
+        n_fail = int((~episodes["success"].astype(bool)).sum())
+        view = causes.head(MAX_CAUSES).copy()
+        view["models"] = view["models"].map(lambda t: ", ".join(display_name(m) for m in t.split(", ")))
+        view["share"] = view["share"].map(lambda v: f"{100 * v:.1f} %")
+        md += ["\n## Failures by cause across instances\n",
+               f"{n_fail} failing episodes (sample × instance) of {len(episodes)}, grouped by cause (the failing "
+               f"primitive, its reason and node for a failed action; the first unmet goal term for a tree that "
+               f"ended without the goal; the compiler's diagnostic for a tree that never ran)"
+               + (f"; the {MAX_CAUSES} most frequent of {len(causes)} causes" if len(causes) > MAX_CAUSES else "")
+               + ". `samples` = distinct samples hit, `instances` = distinct instance indices.\n",
+               md_table(view.rename(columns={"failure_class": "class", "failure_cause": "cause"}))]
+    snippets: list[str] = []
+    md += failing_samples_section(out, episodes, snippets)
     if meta.get("problems"):
         md += ["\n## Corpus lines with problems\n"] + [f"- {getattr(p, 'source', '')}:{getattr(p, 'line', '')}: "
                                                      f"{getattr(p, 'reason', p)}" for p in meta["problems"]]
     md += ["\n## Plots\n"] + [f"![{p}]({p})" for p in paths]
     text = "\n".join(md) + "\n"
     (out / "report.md").write_text(text, encoding="utf-8")
-    (out / "report.html").write_text(_html(text), encoding="utf-8")
+    (out / "report.html").write_text(_html(text, snippets), encoding="utf-8")
     paths["report.md"], paths["report.html"] = out / "report.md", out / "report.html"
     return paths
 
 
-def _html(markdown: str) -> str:
-    """A small markdown subset (headings, lists, pipe tables, images, bold/code) to standalone HTML."""
+MAX_CAUSES = 30
+MAX_FAILING_SAMPLES = 8
+
+
+def _read_trees(out: Path) -> dict[str, str]:
+    p = Path(out) / "trees.jsonl"
+    if not p.exists():
+        return {}
+    got = {}
+    for line in p.read_text(encoding="utf-8").splitlines():
+        try:
+            d = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if d.get("xml"):
+            got[d["sample_key"]] = d["xml"]
+    return got
+
+
+def failing_samples_section(out: Path, episodes, snippets: list[str]) -> list[str]:
+    """The most-failing samples (most failing instances first, at most :data:`MAX_FAILING_SAMPLES`): each
+    with its causes, its tree (``trees/*.svg``: nodes red by how often they failed across instances) and
+    its XML with the failing lines marked. HTML parts go to ``snippets`` (``<!--html:N-->`` markers)."""
+    xml_of = _read_trees(out)
+    if not len(episodes) or "failure_cause" not in episodes.columns or not xml_of:
+        return []
+    f = episodes[~episodes["success"].astype(bool)]
+    if f.empty:
+        return []
+    n_inst = episodes.groupby("sample_key")["instance"].nunique()
+    order = f.groupby("sample_key").size().sort_values(ascending=False, kind="stable")
+    order = [k for k in order.index if k in xml_of][:MAX_FAILING_SAMPLES]
+    (Path(out) / "trees").mkdir(exist_ok=True)
+    md = ["\n## Failing samples: trees and XML\n",
+          f"The {len(order)} samples with the most failing instances. Tree nodes are shaded red by the number of "
+          f"instances in which that node was the failing action (darkest = every failing instance); the XML's "
+          f"failing lines are highlighted.\n"]
+    for key in order:
+        g = f[f["sample_key"] == key]
+        r0 = g.iloc[0]
+        lines = g["failure_line"].dropna().astype(int).value_counts().to_dict() if "failure_line" in g else {}
+        nodes = {}
+        if "failure_node_id" in g:
+            for (ln, nid), cnt in g.dropna(subset=["failure_line", "failure_node_id"]).groupby(
+                    ["failure_line", "failure_node_id"]).size().items():
+                nodes[(int(ln), str(nid))] = int(cnt)
+        hist = explain.histogram(g["failure_cause"].fillna(g["failure_class"]).tolist(),
+                                 examples=g["instance"].tolist(), top=3)
+        title = f"{r0['task']} / {display_name(r0['model'])} / {r0['condition']} / attempt {r0['index']}"
+        md.append(f"### {title}\n")
+        md.append(f"- failed on {len(g)} of {int(n_inst.get(key, len(g)))} instances")
+        for h in hist:
+            md.append(f"- {h['count']}×: `{h['cause']}` (instances {', '.join(map(str, h['instances']))})")
+        svg = trees.tree_svg(xml_of[key], nodes, total=len(g), title=title)
+        name = "".join(ch if ch.isalnum() else "_" for ch in key)[:120] + ".svg"
+        if svg:
+            (Path(out) / "trees" / name).write_text(svg, encoding="utf-8")
+            md.append(f"\n![tree](trees/{name})\n")
+        snippets.append(trees.xml_lines_html(xml_of[key], lines))
+        md.append(f"<!--html:{len(snippets) - 1}-->")
+        md.append("<!--md-->\n```xml\n" + "\n".join(
+            t + ("   <!-- ◀ failed here -->" if i in lines else "") for i, t in enumerate(xml_of[key].splitlines(), 1))
+                  + "\n```\n<!--/md-->")
+    return md
+
+
+def _html(markdown: str, snippets: list[str] | None = None) -> str:
+    """A small markdown subset (headings, lists, pipe tables, images, bold/code) to standalone HTML; tables
+    scroll sideways inside their box rather than run off the page; ``<!--html:N-->`` lines insert
+    ``snippets[N]``, ``<!--md-->`` ... ``<!--/md-->`` blocks are for the markdown file only."""
     import re
     body, table = [], []
+    snippets = snippets or []
+    md_only = False
 
     def inline(s: str) -> str:
         s = html.escape(s)
-        s = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2" style="max-width:100%">', s)
+        s = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2">', s)
         s = re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", s)
         s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
         s = re.sub(r"_\(([^)]*)\)_", r"<i>(\1)</i>", s)
@@ -437,10 +620,20 @@ def _html(markdown: str) -> str:
             cells = [[c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", r.strip())[1:-1]] for r in rows]
             h = "".join(f"<th>{inline(c)}</th>" for c in cells[0])
             b = "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in row) + "</tr>" for row in cells[1:])
-            body.append(f"<table><thead><tr>{h}</tr></thead><tbody>{b}</tbody></table>")
+            body.append(f"<div class='tw'><table><thead><tr>{h}</tr></thead><tbody>{b}</tbody></table></div>")
             table.clear()
 
     for line in markdown.splitlines():
+        if line.startswith("<!--md-->"):
+            md_only = True
+        if md_only:
+            md_only = not line.endswith("<!--/md-->")
+            continue
+        m = re.fullmatch(r"<!--html:(\d+)-->", line.strip())
+        if m:
+            flush()
+            body.append(snippets[int(m.group(1))])
+            continue
         if line.startswith("|"):
             table.append(line)
             continue
@@ -453,8 +646,9 @@ def _html(markdown: str) -> str:
         elif line.strip():
             body.append(f"<p>{inline(line)}</p>")
     flush()
-    style = ("body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}table{border-collapse:collapse;"
-             "font-size:12px;margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px}th{background:#eee}")
+    style = ("body{font-family:sans-serif;max-width:1320px;margin:auto;padding:1em}table{border-collapse:collapse;"
+             "font-size:12px;margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;vertical-align:top}"
+             "th{background:#eee}.tw{max-width:100%;overflow-x:auto}img{max-width:100%;height:auto}")
     return f"<!doctype html><html><head><meta charset='utf-8'><title>btbatch report</title><style>{style}</style>" \
            f"</head><body>{''.join(body)}</body></html>\n"
 

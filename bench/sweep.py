@@ -10,6 +10,7 @@ Contract (../shared/docs/architecture.md): ``python -m bench.sweep --model NAME 
   for every failing episode of every instance, its explanation (bench.explain: readable unmet BDDL terms,
   failing node / primitive / failure code / XML line, ``failure_cause``);
 * ``DIR/instances.parquet``: per task x instance, what the generator randomized (mjx_world.terms);
+  ``DIR/trees.jsonl``: the XML each sample compiled from (the report draws failing samples' trees);
 * ``DIR/summary.csv``: one row per task x model x condition (``bt_valid, success_rate, pass_at_k,
   robustness_mean`` and the rest, :func:`summarize`), ``DIR/table10.csv`` per model x condition;
 * ``DIR/report.md``, ``DIR/report.html`` and their PNG plots (bench.report); ``DIR/config.json``.
@@ -46,6 +47,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from . import explain, metrics, taxonomy
+from .corpus import display_name
 from .sources import Sample, Source, SourceError, TaskRef, make_source
 
 SUMMARY_KEYS = ("task", "activity", "model", "condition")
@@ -304,6 +306,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
         timings.update({f"world_{k}": v for k, v in sim.timings.items()})
 
     episodes = pd.DataFrame(rows)
+    if cfg.verdicts != "recorded":
+        write_trees(out, samples, {t.task: t for t in tasks}, sim)
     if cfg.verdicts == "recorded" and not episodes.empty:
         episodes = episodes[episodes["recorded_available"]].reset_index(drop=True)
     summary = summarize(episodes, k=cfg.k, n_boot=cfg.n_boot, seed=cfg.seed)
@@ -329,6 +333,19 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
         timings["report_s"] = time.perf_counter() - t0
     (out / "timings.json").write_text(json.dumps(timings, indent=2))
     return result
+
+
+def write_trees(out: Path, samples: Sequence[Sample], trefs: Mapping[str, TaskRef], sim) -> None:
+    """``trees.jsonl``: the XML each sample compiled from (``{sample_key, xml}``; the report draws failing
+    samples' trees from it, and ``failure_line`` counts lines of this XML). From the simulator's compile
+    cache: nothing is compiled twice."""
+    with open(out / "trees.jsonl", "w", encoding="utf-8") as fh:
+        for s in samples:
+            try:
+                xml = sim.compile(trefs[s.task], s).compiled.xml
+            except Exception:
+                xml = None
+            fh.write(json.dumps({"sample_key": s.key, "xml": xml}, ensure_ascii=False) + "\n")
 
 
 def write_episodes(episodes, out: Path, name: str = "episodes") -> Path:
@@ -695,7 +712,8 @@ def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
     cols = list(SUMMARY_KEYS) + ["n_samples", "n_instances", "k", "bt_valid", "bt_valid_rate", "sr", "pass_at_k",
                                  "attempts_used", "success_rate", "pass_at_k_unbiased", "pass_at_k_se",
                                  "robustness_mean", "robustness_ci_low", "robustness_ci_high", "robust_fraction",
-                                 "first_failure"] + [f"fail_{c}" for c in taxonomy.CLASSES]
+                                 "first_failure"] + [f"fail_{c}" for c in taxonomy.CLASSES] + [
+                                 "model_name", "success_rate_ci_low", "success_rate_ci_high"]
     if episodes is None or len(episodes) == 0:
         return pd.DataFrame(columns=cols)
     out = []
@@ -723,6 +741,8 @@ def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
                "first_failure": canon["failure_class"].iloc[0] if n else None}
         for cls in taxonomy.CLASSES:
             row[f"fail_{cls}"] = int(fails.get(cls, 0))
+        row["model_name"] = display_name(model)
+        row["success_rate_ci_low"], row["success_rate_ci_high"] = metrics.wilson(c, n)
         out.append(row)
     return pd.DataFrame(out, columns=cols)
 
@@ -732,7 +752,11 @@ def table10_view(summary, *, k: int):
     pass@k +- se, mean robustness."""
     import pandas as pd
     cols = ["model", "condition", "tasks", "bt_valid", "sr", "pass_at_k", "pass_at_k_unbiased", "pass_at_k_se",
-            "tasks_with_k_samples", "robustness_mean", "robust_fraction"]
+            "tasks_with_k_samples", "robustness_mean", "robust_fraction",
+            # 95 % intervals (issue #16): Wilson over tasks for the counts, mean ± 1.96 se for unbiased pass@k,
+            # a bootstrap over tasks for robustness
+            "model_name", "sr_ci_low", "sr_ci_high", "pass_at_k_ci_low", "pass_at_k_ci_high",
+            "pass_at_k_unbiased_ci_low", "pass_at_k_unbiased_ci_high", "robustness_ci_low", "robustness_ci_high"]
     if summary is None or summary.empty:
         return pd.DataFrame(columns=cols)
     rows = []
@@ -744,6 +768,15 @@ def table10_view(summary, *, k: int):
                      "tasks_with_k_samples": int((g["n_samples"] >= k).sum()),
                      "robustness_mean": float(g["robustness_mean"].mean()),
                      "robust_fraction": float(g["robust_fraction"].mean())})
+        n_t = len(g)
+        rows[-1].update(model_name=display_name(model))
+        rows[-1]["sr_ci_low"], rows[-1]["sr_ci_high"] = metrics.wilson(int(g["sr"].sum()), n_t)
+        rows[-1]["pass_at_k_ci_low"], rows[-1]["pass_at_k_ci_high"] = metrics.wilson(int(g["pass_at_k"].sum()), n_t)
+        (rows[-1]["pass_at_k_unbiased_ci_low"], rows[-1]["pass_at_k_unbiased_ci_high"]) = metrics.normal_ci(mean, se)
+        # one task: its own two-stage bootstrap interval (a bootstrap over one task has no spread)
+        (rows[-1]["robustness_ci_low"], rows[-1]["robustness_ci_high"]) = (
+            metrics.bootstrap_mean_ci(g["robustness_mean"].tolist(), seed=0) if n_t > 1 else
+            (float(g["robustness_ci_low"].iloc[0]), float(g["robustness_ci_high"].iloc[0])))
     from .corpus import _model_order
     df = pd.DataFrame(rows, columns=cols)
     return df.sort_values(["model", "condition"], key=lambda s: s.map(_model_order) if s.name == "model" else s
@@ -757,7 +790,6 @@ def print_summary(result: dict, console=None, *, wide: bool = False) -> None:
     pass@k (with the number of tasks it covers) and the robust fraction as columns of their own."""
     from rich.console import Console
     from rich.table import Table
-    from .corpus import display_name
     if console is None:
         console = Console()
         if not console.is_terminal:       # piped or captured: 80 columns, or wide enough for every column
