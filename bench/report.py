@@ -116,7 +116,8 @@ def plot_success_by_task(summary, path: Path) -> None:
                             color="white" if grid[i, j] < 0.5 else "black")
     ax.set_xlabel("model / prompt")
     ax.set_ylabel(f"task ({nt})")
-    fig.colorbar(im, ax=ax, label="success rate over samples\n(canonical instance)", shrink=0.8 if nt > 3 else 1.0)
+    cb = fig.colorbar(im, ax=ax, shrink=0.8 if nt > 3 else 1.0)
+    cb.set_label("success rate\n(canonical instance)", fontsize=7)
     ax.set_title("Success by task", fontsize=10)
     _save(fig, path)
 
@@ -215,7 +216,11 @@ def plot_pass_at_k(summary, path: Path) -> None:
     k = int(summary["k"].max()) if "k" in summary and len(summary) else 0
     ax.set_title(f"pass@k over a fixed task set per curve: tasks with ≥ {k} samples "
                  f"(shaded: 95 % CI)", fontsize=9)
-    if curves:
+    missing = [_label(m, c) for (m, c), cv in curves.items() if not cv.ks]
+    if missing:
+        ax.text(1.02, 0.0, f"no task with ≥ {k} samples (no curve):\n" + "\n".join(missing), fontsize=6,
+                transform=ax.transAxes, va="bottom")
+    if any(cv.ks for cv in curves.values()):
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     _save(fig, path)
 
