@@ -490,14 +490,19 @@ def render(out_dir, *, summary, episodes, table10, config: Mapping | None = None
           f"- verdicts: `{config.get('verdicts', 'sim')}`, profile: `{config.get('profile')}`, instances per sample: "
           f"{meta.get('instances', config.get('instances'))}, noise: {config.get('noise')}, seed: {config.get('seed')}, "
           f"max ticks: {config.get('max_ticks')}",
-          f"- samples: {meta.get('new_samples', '?')} new, {meta.get('resumed_samples', '?')} resumed"
+          (f"- samples: {meta.get('new_samples', '?')} new, {meta.get('resumed_samples', '?')} resumed"
+           if "new_samples" in meta else f"- samples: {episodes['sample_key'].nunique() if len(episodes) else 0}")
+          + (f" ({int(t['reused_samples'])} with stored verdicts, not simulated again)" if t.get("reused_samples") else "")
           + (f"; {len(meta['problems'])} corpus line(s) with problems" if meta.get("problems") else ""),
-          "- time: " + ", ".join(f"{k2} {v:.1f}s" for k2, v in t.items() if isinstance(v, (int, float))) + "\n",
+          "- time: " + ", ".join(f"{k2} {v:.1f}s" for k2, v in t.items() if isinstance(v, (int, float))
+                                 and k2.endswith("_s")) + "\n",
           "## Results per model and prompt (Table-10 view)\n",
           "BT valid / SR / PASS@k count tasks (attempt 1 parses as BT.CPP / attempt 1 succeeds on the canonical "
-          "instance / one of the first k does). Unbiased pass@k (Chen et al. 2021) is averaged over tasks with at "
-          "least k samples, ± its standard error (exact bootstrap over samples, independent tasks). Robustness = "
-          "mean per-sample success rate over the randomized instances; robust = samples with ≥ 95 %.\n",
+          "instance / one of the first k does), with 95 % Wilson intervals of the proportion of tasks. Unbiased "
+          "pass@k (Chen et al. 2021) is averaged over the n tasks with at least k samples, with a 95 % interval "
+          "(mean ± 1.96 se, se from the exact bootstrap over samples, tasks independent). Robustness = mean "
+          "per-sample success rate over the randomized instances, 95 % bootstrap interval over tasks; robust = "
+          "samples with ≥ 95 %. docs/reports.md describes every statistic.\n",
           md_table(_table10_display(table10))]
     if cmp is not None:
         md.append(comparison_text(cmp, dis, short))
@@ -566,11 +571,14 @@ def failing_samples_section(out: Path, episodes, snippets: list[str]) -> list[st
     if f.empty:
         return []
     n_inst = episodes.groupby("sample_key")["instance"].nunique()
-    order = f.groupby("sample_key").size().sort_values(ascending=False, kind="stable")
-    order = [k for k in order.index if k in xml_of][:MAX_FAILING_SAMPLES]
+    # trees that ran first (their failing node can be shown), then by failing instances
+    ran = f.assign(_ran=~f["failure_class"].isin(taxonomy.FRONT_END)).groupby("sample_key").agg(
+        n=("instance", "size"), ran=("_ran", "any"))
+    ran = ran.sort_values(["ran", "n"], ascending=[False, False], kind="stable")
+    order = [k for k in ran.index if k in xml_of][:MAX_FAILING_SAMPLES]
     (Path(out) / "trees").mkdir(exist_ok=True)
     md = ["\n## Failing samples: trees and XML\n",
-          f"The {len(order)} samples with the most failing instances. Tree nodes are shaded red by the number of "
+          f"{len(order)} failing samples: trees that ran first, then by failing instances. Tree nodes are shaded red by the number of "
           f"instances in which that node was the failing action (darkest = every failing instance); the XML's "
           f"failing lines are highlighted.\n"]
     for key in order:

@@ -250,6 +250,7 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     instances = cfg.instances if cfg.instances is not None else default_instances()
     if cfg.verdicts == "recorded":
         instances = 1
+    stored = StoredVerdicts.load(out, cfg, instances)       # before config.json is rewritten
     (out / "config.json").write_text(json.dumps({**cfg.as_dict(), "instances_used": instances,
                                                  "conditions": list(conditions), "source": source.name,
                                                  "tasks_resolved": [t.task for t in tasks]}, indent=2))
@@ -291,8 +292,9 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
         rows: list[dict] = []
         bar = prog.bar("simulating", len(by_task))
         sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed)
+        todo = {t: [s for s in g if not stored.has(s)] for t, g in by_task.items()}
         if cfg.verdicts != "recorded":
-            sim.prepare([(t, by_task.get(t.task, [])) for t in tasks], instances)
+            sim.prepare([(t, todo.get(t.task, [])) for t in tasks], instances)
         for tref in tasks:
             group = by_task.get(tref.task, [])
             if not group:
@@ -300,14 +302,18 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
             if cfg.verdicts == "recorded":
                 rows.extend(recorded_rows(group))
             else:
-                rows.extend(sim.run_task(tref, group, instances))
+                fresh = sim.run_task(tref, todo[tref.task], instances) if todo[tref.task] else []
+                rows.extend(stored.merge(group, fresh))
             prog.advance(bar)
+        timings["simulated_samples"] = sum(len(v) for v in todo.values()) if cfg.verdicts != "recorded" else 0
+        timings["reused_samples"] = len(samples) - timings["simulated_samples"] if cfg.verdicts != "recorded" else 0
         timings["simulate_s"] = time.perf_counter() - t0
         timings.update({f"world_{k}": v for k, v in sim.timings.items()})
 
     episodes = pd.DataFrame(rows)
     if cfg.verdicts != "recorded":
-        write_trees(out, samples, {t.task: t for t in tasks}, sim)
+        write_trees(out, samples, {t.task: t for t in tasks}, sim,
+                    keep={s.key: stored.trees.get(s.key) for s in samples if stored.has(s)})
     if cfg.verdicts == "recorded" and not episodes.empty:
         episodes = episodes[episodes["recorded_available"]].reset_index(drop=True)
     summary = summarize(episodes, k=cfg.k, n_boot=cfg.n_boot, seed=cfg.seed)
@@ -335,17 +341,81 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     return result
 
 
-def write_trees(out: Path, samples: Sequence[Sample], trefs: Mapping[str, TaskRef], sim) -> None:
+class StoredVerdicts:
+    """Resume without re-simulating: the episode rows of a previous run in the same ``--out`` whose verdicts
+    cannot differ from a new simulation's (same instances, profile, seed, max ticks, verdict source and
+    text mode, and no action noise: with noise an episode's key depends on its sample's position in the
+    task's batch, so noisy sweeps simulate everything again). A sample is reused when it has a row for
+    every instance and none of them is a crash (``error``) and its text is unchanged (the key includes it)."""
+
+    FIELDS = ("instances_used", "profile", "seed", "max_ticks", "verdicts", "text", "noise")
+
+    def __init__(self, rows: dict | None = None, trees: dict | None = None, shas: dict | None = None):
+        self.rows: dict[str, list[dict]] = rows or {}
+        self.trees: dict[str, str | None] = trees or {}
+        self.shas: dict[str, str | None] = shas or {}
+
+    @classmethod
+    def load(cls, out: Path, cfg: SweepConfig, instances: int) -> "StoredVerdicts":
+        import pandas as pd
+        try:
+            old = json.loads((out / "config.json").read_text())
+            new = {**cfg.as_dict(), "instances_used": instances}
+            if cfg.noise > 0 or any(old.get(f) != new.get(f) for f in cls.FIELDS):
+                return cls()
+            ep = out / "episodes.parquet"
+            df = pd.read_parquet(ep) if ep.exists() else pd.read_csv(out / "episodes.csv")
+            trees, shas = {}, {}
+            for line in (out / "trees.jsonl").read_text(encoding="utf-8").splitlines():
+                d = json.loads(line)
+                trees[d["sample_key"]], shas[d["sample_key"]] = d.get("xml"), d.get("text_sha")
+        except (OSError, ValueError, KeyError, ImportError):
+            return cls()
+        df = df.astype(object).where(df.notna(), None)
+        rows: dict[str, list[dict]] = {}
+        for key, g in df.groupby("sample_key", sort=False):
+            recs = g.sort_values("instance").to_dict("records")
+            if len(recs) == instances and all(r.get("failure_class") != "error" for r in recs) and key in trees:
+                for r in recs:
+                    for c, v in r.items():
+                        if isinstance(v, str) and v[:1] == "[" and c in ("unmet_terms",):
+                            r[c] = json.loads(v)
+                rows[key] = recs
+        return cls(rows, {k: v for k, v in trees.items() if k in rows}, shas)
+
+    def has(self, s: Sample) -> bool:
+        return s.key in self.rows and self.shas.get(s.key) == _text_sha(s)
+
+    def merge(self, group: Sequence[Sample], fresh: Sequence[dict]) -> list[dict]:
+        """The rows of ``group`` in its order: stored ones where reused, else the fresh simulation's."""
+        by_key: dict[str, list[dict]] = {}
+        for r in fresh:
+            by_key.setdefault(r["sample_key"], []).append(r)
+        out = []
+        for s in group:
+            out.extend(by_key[s.key] if s.key in by_key else self.rows.get(s.key, []))
+        return out
+
+
+def write_trees(out: Path, samples: Sequence[Sample], trefs: Mapping[str, TaskRef], sim,
+                keep: Mapping[str, str | None] | None = None) -> None:
     """``trees.jsonl``: the XML each sample compiled from (``{sample_key, xml}``; the report draws failing
     samples' trees from it, and ``failure_line`` counts lines of this XML). From the simulator's compile
-    cache: nothing is compiled twice."""
+    cache (nothing is compiled twice), or ``keep`` (a resumed run's stored XML)."""
+    keep = keep or {}
     with open(out / "trees.jsonl", "w", encoding="utf-8") as fh:
         for s in samples:
             try:
-                xml = sim.compile(trefs[s.task], s).compiled.xml
+                xml = keep[s.key] if s.key in keep else sim.compile(trefs[s.task], s).compiled.xml
             except Exception:
                 xml = None
-            fh.write(json.dumps({"sample_key": s.key, "xml": xml}, ensure_ascii=False) + "\n")
+            fh.write(json.dumps({"sample_key": s.key, "text_sha": _text_sha(s), "xml": xml}, ensure_ascii=False)
+                     + "\n")
+
+
+def _text_sha(s: Sample) -> str:
+    import hashlib
+    return hashlib.sha1(f"{bool(s.meta.get('is_xml', False))}:{s.text or ''}".encode("utf-8")).hexdigest()[:16]
 
 
 def write_episodes(episodes, out: Path, name: str = "episodes") -> Path:

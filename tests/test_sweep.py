@@ -103,6 +103,15 @@ def test_resume_appends_nothing_and_gives_the_same_summary(first_run):
     lines = (out / "samples.jsonl").read_text().splitlines()
     again = run_sweep(_cfg(out, report=False))
     assert again["new_samples"] == 0 and again["resumed_samples"] == len(lines)
+    # resume simulates nothing: every stored verdict is reused (issue #16), rows identical
+    assert again["timings"]["simulated_samples"] == 0 and again["timings"]["reused_samples"] == len(lines)
+    assert sweep.StoredVerdicts.load(out, _cfg(out), M).rows
+    for changed in (_cfg(out, noise=0.1), _cfg(out, profile="strict"), _cfg(out, seed=1)):
+        assert not sweep.StoredVerdicts.load(out, changed, M).rows     # verdicts could differ: simulate again
+    assert not sweep.StoredVerdicts.load(out, _cfg(out), M + 1).rows
+    cols = ["sample_key", "instance", "success", "failure_class", "failure_cause", "ticks"]
+    pd.testing.assert_frame_equal(again["episodes"][cols].reset_index(drop=True).astype(str),
+                                  res["episodes"][cols].reset_index(drop=True).astype(str))
     assert (out / "samples.jsonl").read_text().splitlines() == lines
     pd.testing.assert_frame_equal(again["summary"].reset_index(drop=True), res["summary"].reset_index(drop=True))
 
