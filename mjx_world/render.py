@@ -11,9 +11,12 @@ creates a GL context, so import this module (or set the variable) before renderi
 
 CLI::
 
-    python -m mjx_world.render ACTIVITY --instance I --out FILE.png [--width 320 --height 240 --seed 0]
-                               [--camera robot|overview] [--problem 0] [--poses layout|state]
-                               [--near OBJECT]
+    python -m mjx_world.render ACTIVITY --instance I --out FILE.png [--width 640 --height 480 --seed 0]
+                               [--camera task|robot|overview] [--problem 0] [--poses layout|state]
+                               [--near OBJECT] [--no-labels]
+
+The CLI draws labels and aims the ``task`` camera at every task object by default; :func:`render` keeps
+the robot camera without labels unless asked (the frames live models were prompted with).
 """
 from __future__ import annotations
 
@@ -37,11 +40,14 @@ import jax  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from mjx_world import labels as labels_lib  # noqa: E402
 from mjx_world import scene as scene_lib  # noqa: E402
 from mjx_world.generator import FAST_COMPILE  # noqa: E402
 from mjx_world.state import WorldState  # noqa: E402
 
-CAMERAS = ("robot", "overview")
+CAMERAS = ("robot", "overview", "task")
+#: default frame size (the robot camera's aspect); 320 x 240 was too coarse to tell objects apart
+WIDTH, HEIGHT = 640, 480
 
 
 class RenderUnavailable(RuntimeError):
@@ -83,9 +89,11 @@ def host_data(scene: scene_lib.Scene, state: WorldState) -> mujoco.MjData:
 
 
 def render_data(model: mujoco.MjModel, data: mujoco.MjData, *, width: int, height: int,
-                camera: str = "robot") -> np.ndarray:
-    """uint8[H, W, 3] from ``camera`` of ``model`` in ``data``; the Renderer is closed before returning."""
-    if camera not in CAMERAS:
+                camera="robot", with_camera: bool = False):
+    """uint8[H, W, 3] from ``camera`` (a camera name or a ``mujoco.MjvCamera``) of ``model`` in ``data``;
+    the Renderer is closed before returning. ``with_camera``: also return the GL camera the frame was
+    drawn with (for projecting labels)."""
+    if isinstance(camera, str) and camera not in CAMERAS:
         raise ValueError(f"unknown camera {camera!r}; choose from {CAMERAS}")
     try:
         renderer = mujoco.Renderer(model, height=height, width=width)
@@ -93,19 +101,34 @@ def render_data(model: mujoco.MjModel, data: mujoco.MjData, *, width: int, heigh
         raise RenderUnavailable(f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}: {e}") from e
     try:
         renderer.update_scene(data, camera=camera)
-        return renderer.render().copy()
+        img = renderer.render().copy()
+        if not with_camera:
+            return img
+        gl = renderer.scene.camera[0]
+        cam = {k: np.array(getattr(gl, k), dtype=float) for k in ("pos", "forward", "up")}
+        cam.update({k: float(getattr(gl, k)) for k in ("frustum_center", "frustum_width", "frustum_bottom",
+                                                        "frustum_top", "frustum_near")})
+        return img, cam
     finally:
         renderer.close()
 
 
-def render(task, state: WorldState, *, width: int = 320, height: int = 240, camera: str = "robot",
-           relayout: bool = True, scene: scene_lib.Scene | None = None) -> np.ndarray:
+def render(task, state: WorldState, *, width: int = WIDTH, height: int = HEIGHT, camera: str = "robot",
+           relayout: bool = True, scene: scene_lib.Scene | None = None, labels: bool = False) -> np.ndarray:
     """uint8[H, W, 3]: what ``camera`` sees in instance ``state`` of ``task`` (``robot``: the agent's head
-    camera facing ``agent_near``; ``overview``: the whole house from above the front)."""
+    camera facing ``agent_near``; ``overview``: the whole house from above the front; ``task``: a camera
+    aimed so that every present task object is in the frame). ``labels``: draw each visible object's name
+    (the name a tree writes) in a box coloured by its category, and a legend of the categories
+    (mjx_world.labels)."""
     sc = scene_lib.build_scene(task) if scene is None else scene
     if relayout:
         state = _jitted(sc)[0](state)
-    return render_data(sc.model, host_data(sc, state), width=width, height=height, camera=camera)
+    data = host_data(sc, state)
+    cam = labels_lib.task_camera(sc, data, state) if camera == "task" else camera
+    if not labels:
+        return render_data(sc.model, data, width=width, height=height, camera=cam)
+    img, gl = render_data(sc.model, data, width=width, height=height, camera=cam, with_camera=True)
+    return labels_lib.draw_labels(img, gl, sc, data, state)
 
 
 def save_png(image: np.ndarray, path: str) -> None:
@@ -119,11 +142,13 @@ def main(argv=None) -> int:
     p.add_argument("activity")
     p.add_argument("--instance", type=int, default=0, help="generator instance (0 = canonical init)")
     p.add_argument("--out", required=True, help="PNG file to write")
-    p.add_argument("--width", type=int, default=320)
-    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--width", type=int, default=WIDTH)
+    p.add_argument("--height", type=int, default=HEIGHT)
+    p.add_argument("--no-labels", action="store_true", help="no object names and category legend")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--problem", type=int, default=0)
-    p.add_argument("--camera", choices=CAMERAS, default="robot")
+    p.add_argument("--camera", choices=CAMERAS, default="task",
+                   help="task: every task object in view; robot: the agent's head camera; overview: the house")
     p.add_argument("--poses", choices=("layout", "state"), default="layout",
                    help="layout: poses from the symbolic relations; state: the instance's own poses")
     p.add_argument("--near", default=None, metavar="OBJECT",
@@ -137,7 +162,7 @@ def main(argv=None) -> int:
         state = state.replace(agent_near=np.asarray(task.slot(args.near), np.int32))
     try:
         img = render(task, state, width=args.width, height=args.height, camera=args.camera,
-                     relayout=args.poses == "layout")
+                     relayout=args.poses == "layout", labels=not args.no_labels)
     except RenderUnavailable as e:
         print(f"render: no GL backend: {e}", file=sys.stderr)
         return 2

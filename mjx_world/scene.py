@@ -39,11 +39,13 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
 from mjx_world import bddl_io, sizes
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.state import WorldState
+from mjx_world.quiet import import_mjx
+
+mjx = import_mjx()   # mujoco.mjx, without its warp notice
 
 # Slot kinds.
 NONE, FREE, FURNITURE, FLOOR, AGENT = 0, 1, 2, 3, 4

@@ -36,12 +36,14 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import scene as scene_lib
 from mjx_world.predicates import BINARY_SLOT
 from mjx_world.state import WorldState
+from mjx_world.quiet import import_mjx
+
+mjx = import_mjx()   # mujoco.mjx, without its warp notice
 
 CHECKED = ("ontop", "inside", "nextto", "under")
 _CHECKED_SLOTS = np.array([BINARY_SLOT[r] for r in CHECKED])
