@@ -17,6 +17,7 @@ simulator so any evaluator can feed them.
 from __future__ import annotations
 
 import collections
+import dataclasses
 from typing import Iterable, Mapping, Sequence
 
 from mjx_world import failures as F
@@ -149,3 +150,70 @@ def group_causes(episodes, by: Sequence[str] = ("failure_class", "failure_cause"
     }).reset_index()
     out["share"] = out["episodes"] / len(f)
     return out.sort_values(["episodes"] + list(by), ascending=[False] + [True] * len(by))[cols].reset_index(drop=True)
+
+
+# ------------------------------------------------------------------------------------------------ names
+@dataclasses.dataclass(frozen=True)
+class NameNotes:
+    """What the resolver did with a tree's object names: ``renames`` (``"radio -> radio_receiver_1"``: a
+    name accepted for a different object name), ``unknown`` (name -> its closest valid names), and
+    ``by_line`` ((line, element ID) -> the object names written on that element)."""
+
+    renames: tuple[str, ...] = ()
+    unknown: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    by_line: Mapping[tuple[int, str], tuple[str, ...]] = dataclasses.field(default_factory=dict)
+
+
+def name_notes(xml: str | None, task, profile: str = "omnigibson", mapping=None) -> NameNotes:
+    """:class:`NameNotes` of one sample's XML against ``task`` (mjx_world.names resolution, the same the
+    world uses; the valid names are those ``python -m mjx_world.objects`` lists)."""
+    import difflib
+    from lxml import etree
+    from mjx_world import names as N
+    from mjx_world.objects import write_name
+    if not xml:
+        return NameNotes()
+    try:
+        root = etree.fromstring(xml.encode("utf-8"), etree.XMLParser(resolve_entities=False, no_network=True))
+    except (etree.XMLSyntaxError, ValueError):
+        return NameNotes()
+    short = _short_names(task)
+    valid = sorted({write_name(task, i, profile) or "" for i in range(len(task.object_names))
+                    if task.object_names[i] and not task.is_agent[i]} - {""})
+    renames, unknown, by_line = [], {}, {}
+    seen = set()
+    for el in root.iter():
+        if not isinstance(el.tag, str):
+            continue
+        vals = tuple(v for k, v in el.attrib.items() if k in N.OBJECT_PORTS)
+        if not vals:
+            continue
+        by_line[(int(el.sourceline or 0), el.get("ID") or el.tag)] = vals
+        for v in vals:
+            if v in seen:
+                continue
+            seen.add(v)
+            slot = N.resolve_name(task, v, profile=profile, mapping=mapping)
+            if slot >= 0:
+                base = short[slot].rsplit("_", 1)[0] if short[slot].rsplit("_", 1)[-1].isdigit() else short[slot]
+                if v.lower() not in (short[slot].lower(), task.object_names[slot].lower(), base.lower()):
+                    renames.append(f"{v} -> {short[slot]}")   # not just a dropped instance number
+            else:
+                unknown[v] = tuple(difflib.get_close_matches(v, valid, n=3, cutoff=0.4))
+    return NameNotes(tuple(renames), unknown, by_line)
+
+
+def _short_names(task):
+    from mjx_world.terms import object_names
+    return object_names(task)
+
+
+def unknown_hint(notes: NameNotes, line: int | None, node_id: str | None) -> str:
+    """``obj 'radio_1' names no object (closest: radio_receiver_1)`` for the failing element, or ""."""
+    vals = notes.by_line.get((int(line or 0), str(node_id)), ())
+    bad = [v for v in vals if v in notes.unknown]
+    if not bad:
+        return ""
+    v = bad[0]
+    close = notes.unknown[v]
+    return f"obj {v!r} names no object" + (f" (closest: {', '.join(close)})" if close else "")

@@ -80,6 +80,10 @@ def resolve_tasks(spec: str) -> list[TaskRef]:
     return out
 
 
+#: --lexical -> bt_compile's lexical mode of primitive names
+LEXICAL = {"strict": "exact", "lenient": "lenient"}
+
+
 class TaskError(ValueError):
     """``--tasks`` names something that is no task (the message says which, and what is close)."""
 
@@ -183,6 +187,7 @@ class SweepConfig:
     adapter: str | None = None
     quant: str | None = None
     image_dir: str | None = None
+    lexical: str = "strict"
     progress: bool = True
     report: bool = True
     n_boot: int = 2000
@@ -291,7 +296,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
             by_task.setdefault(s.task, []).append(s)
         rows: list[dict] = []
         bar = prog.bar("simulating", len(by_task))
-        sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed)
+        sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed,
+                        lexical=LEXICAL[cfg.lexical])
         todo = {t: [s for s in g if not stored.has(s)] for t, g in by_task.items()}
         if cfg.verdicts != "recorded":
             sim.prepare([(t, todo.get(t.task, [])) for t in tasks], instances)
@@ -348,7 +354,7 @@ class StoredVerdicts:
     task's batch, so noisy sweeps simulate everything again). A sample is reused when it has a row for
     every instance and none of them is a crash (``error``) and its text is unchanged (the key includes it)."""
 
-    FIELDS = ("instances_used", "profile", "seed", "max_ticks", "verdicts", "text", "noise")
+    FIELDS = ("instances_used", "profile", "seed", "max_ticks", "verdicts", "text", "noise", "lexical")
 
     def __init__(self, rows: dict | None = None, trees: dict | None = None, shas: dict | None = None):
         self.rows: dict[str, list[dict]] = rows or {}
@@ -511,8 +517,10 @@ class Simulator:
     canonical, noise-free instance of SR), instances 1..M-1 run with action-failure noise.
     """
 
-    def __init__(self, *, profile: str = "omnigibson", max_ticks: int = 1000, noise: float = 0.0, seed: int = 0):
+    def __init__(self, *, profile: str = "omnigibson", max_ticks: int = 1000, noise: float = 0.0, seed: int = 0,
+                 lexical: str = "exact"):
         self.profile, self.max_ticks, self.noise, self.seed = profile, max_ticks, noise, seed
+        self.lexical = lexical
         self.timings: dict[str, float] = {"load_s": 0.0, "compile_s": 0.0, "episodes_s": 0.0, "verdict_s": 0.0}
         self._compiled: dict[tuple[str, str, bool], object] = {}
         self._tasks: dict[str, object] = {}
@@ -610,7 +618,8 @@ class Simulator:
         if key not in self._compiled:
             t0 = time.perf_counter()
             self._compiled[key] = episodes.compile_sample(s.text, self.task_spec(tref), profile=self.profile,
-                                                          is_xml=is_xml, mapping=self._mapping(tref), id=s.key)
+                                                          is_xml=is_xml, mapping=self._mapping(tref), id=s.key,
+                                                          lexical=self.lexical)
             self.timings["compile_s"] += time.perf_counter() - t0
         return self._compiled[key]
 
@@ -695,11 +704,12 @@ class Simulator:
                             for m in range(instances))
                 continue
             front = c.compiled.failure_class
+            notes = explain.name_notes(c.compiled.xml, task, self.profile, self._mapping(tref))
             for m in range(instances):
                 r = {k2: a[j, m] for k2, a in host.items()}
                 v = episodes.verdict(c, task, r, (g_sat[m], g_terms[m]))
                 rows.append(_explained(_row_from_verdict(s, m, c, v, terms_names), r if c.runnable else None,
-                                       v, c, readable))
+                                       v, c, readable, notes))
             j += 1
         self.timings["verdict_s"] += time.perf_counter() - t0
         return rows
@@ -748,15 +758,24 @@ def _row_from_verdict(s: Sample, m: int, c, v: Mapping, terms_names: Sequence[st
                         goal_satisfied=bool(v.get("goal_satisfied")), ticks=int(v.get("ticks") or 0))
 
 
-def _explained(row: dict, r: Mapping | None, v: Mapping, c, readable: Sequence[str]) -> dict:
+def _explained(row: dict, r: Mapping | None, v: Mapping, c, readable: Sequence[str],
+               notes: "explain.NameNotes | None" = None) -> dict:
     """``row`` with bench.explain's columns (readable unmet terms, failing node / primitive / code / line,
-    the cause label) for every failing episode; a value already in the row is kept unless explain has one."""
+    the cause label) for every failing episode; a value already in the row is kept unless explain has one.
+    ``notes``: the sample's name resolution: ``renames`` on every row (``radio -> radio_receiver_1``), and
+    for an unknown object the name and its closest valid ones (``failure_hint``, also in the cause)."""
     fields = explain.episode_fields(r, klass=row["failure_class"], success=bool(row["success"]),
                                     terms=v.get("terms"), term_names=readable, info=c.compiled.info,
                                     diagnostics=c.compiled.diagnostics)
     for k2, val in fields.items():
         if val is not None or row.get(k2) is None:
             row[k2] = val
+    row["renames"] = list(notes.renames) if notes is not None and notes.renames else None
+    hint = explain.unknown_hint(notes, row.get("failure_line"), row.get("failure_node_id")) \
+        if notes is not None and row.get("failure_reason") == "object_unknown" else ""
+    row["failure_hint"] = hint or None
+    if hint:
+        row["failure_cause"] = f"{row['failure_cause']}: {hint}"
     return row
 
 
@@ -934,6 +953,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="live models: quantization (default: the family's)")
     ap.add_argument("--image-dir", help="live models: one TASK.png (or ACTIVITY.png) per task, instead of a "
                                         "MuJoCo render of its canonical instance (a machine without OpenGL)")
+    ap.add_argument("--lexical", choices=tuple(LEXICAL), default="strict",
+                    help="primitive names: strict = canonical only (the thesis executor); lenient = synonyms and "
+                         "case variants rewritten (GRAB -> GRASP)")
     ap.add_argument("--wide", action="store_true", help="terminal summary with every column (default: fits 80)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--no-report", action="store_true", help="no report.md / report.html / plots")
@@ -994,7 +1016,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       instances=args.instances, noise=args.noise, profile=args.profile, seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
                       weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
-                      progress=not args.no_progress, report=not args.no_report)
+                      lexical=args.lexical, progress=not args.no_progress, report=not args.no_report)
     _persistent_cache()
     try:
         result = run_sweep(cfg)

@@ -307,11 +307,13 @@ class Sample:
 
 
 def compile_sample(text: str | None, task, *, profile: str = "omnigibson", is_xml: bool = False,
-                   mapping: Mapping[str, str] | None = None, id: str = "") -> Sample:
-    """Compile raw model text (``is_xml=False``: extracted like the thesis did) or an executed XML string."""
+                   mapping: Mapping[str, str] | None = None, id: str = "", lexical: str = "exact") -> Sample:
+    """Compile raw model text (``is_xml=False``: extracted like the thesis did) or an executed XML string.
+    ``lexical``: ``exact`` (the thesis executor: canonical primitive names only) or ``lenient`` (synonyms and
+    case variants are rewritten to the canonical primitive, bt_compile.library)."""
     from bt_compile.pipeline import compile_output
 
-    compiled = compile_output("" if text is None else text, dialect=DIALECT[profile], lexical="exact",
+    compiled = compile_output("" if text is None else text, dialect=DIALECT[profile], lexical=lexical,
                               extraction="none" if is_xml else "thesis",
                               resolve_arg=make_resolve_arg(task, profile=profile, mapping=mapping))
     return Sample(id, compiled)

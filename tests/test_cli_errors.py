@@ -203,3 +203,19 @@ def test_read_text_not_utf8(tmp_path):
     with pytest.raises(cli.CliError, match="not UTF-8"):
         cli.read_text(str(f), "file")
     assert "\ufffd" in cli.read_text(str(f), "file", errors="replace")
+
+
+def test_sweep_lexical_flag_choices_and_effect(capsys, tmp_path):
+    rc, err = _sweep(capsys, tmp_path, "--lexical", "loose")
+    assert rc == 2
+    _one_line(err, "--lexical")
+    assert sweep.build_parser().parse_args(["--model", "replay", "--out", "x"]).lexical == "strict"
+    from mjx_world import episodes
+    from mjx_world.task import load_task
+    task = load_task("turning_on_radio")
+    xml = ('<root main_tree_to_execute="M"><BehaviorTree ID="M"><Sequence>'
+           '<Action ID="Toggle_On" obj="radio"/></Sequence></BehaviorTree></root>')
+    strict = episodes.compile_sample(xml, task, is_xml=True, lexical=sweep.LEXICAL["strict"])
+    lenient = episodes.compile_sample(xml, task, is_xml=True, lexical=sweep.LEXICAL["lenient"])
+    # strict: the thesis executor's behaviour, the name stays unknown (it fails when ticked); lenient rewrites it
+    assert strict.compiled.info.ids[-1] == "Toggle_On" and lenient.compiled.info.ids[-1] == "TOGGLE_ON"

@@ -106,3 +106,18 @@ def test_replay_adds_a_failure_histogram_over_instances(tmp_path):
     h = row["failure_histogram"]
     assert sum(e["count"] for e in h) == 3 - round(3 * row["success_rate"])
     assert h[0]["cause"] == "precondition: TOGGLE_ON holding_blocks_action"
+
+
+def test_name_notes_report_renames_and_unknown_objects_with_closest_names():
+    task = load_task("turning_on_radio")
+    xml = ('<root main_tree_to_execute="M"><BehaviorTree ID="M"><Sequence>\n'
+           '<Action ID="NAVIGATE_TO" obj="radio"/>\n<Action ID="TOGGLE_ON" obj="radio_reciever"/>\n'
+           '<Action ID="GRASP" obj="radio_receiver_1"/>\n</Sequence></BehaviorTree></root>')
+    notes = explain.name_notes(xml, task, "omnigibson")
+    assert "radio -> radio_receiver_1" in notes.renames
+    assert not any(r.startswith("radio_receiver_1") for r in notes.renames)
+    assert "radio_reciever" in notes.unknown and notes.unknown["radio_reciever"]
+    hint = explain.unknown_hint(notes, 3, "TOGGLE_ON")
+    assert hint.startswith("obj 'radio_reciever' names no object (closest: ") and "radio" in hint
+    assert explain.unknown_hint(notes, 2, "NAVIGATE_TO") == ""
+    assert explain.name_notes("not xml", task) == explain.NameNotes()
