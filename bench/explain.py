@@ -20,21 +20,15 @@ import collections
 import dataclasses
 from typing import Iterable, Mapping, Sequence
 
+from bt_compile.library import PRIMITIVES
 from mjx_world import failures as F
 from mjx_world.terms import unmet
 
 #: failure classes that come from the front end (no node ran): their line is the diagnostic's.
 _NO_RUN = ("no_xml", "malformed_xml", "not_btcpp", "unsupported_node", "too_large")
 
-PRIMITIVE_NAMES: tuple[str, ...] = ()
-
-
 def _prim_name(p: int) -> str | None:
-    global PRIMITIVE_NAMES
-    if not PRIMITIVE_NAMES:
-        from bt_compile.library import PRIMITIVES
-        PRIMITIVE_NAMES = tuple(PRIMITIVES)
-    return PRIMITIVE_NAMES[p] if 0 <= p < len(PRIMITIVE_NAMES) else None
+    return PRIMITIVES[p] if 0 <= p < len(PRIMITIVES) else None
 
 
 def _code_name(code: int) -> str | None:
