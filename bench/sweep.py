@@ -6,7 +6,11 @@ Contract (docs/cli.md): ``python -m bench.sweep --model NAME --k K [--tasks ...]
 
 * ``DIR/samples.jsonl``: every sample, appended (flush + fsync) as it is produced; a rerun with the same
   ``--out`` reads it back and samples only what is missing (resume);
-* ``DIR/episodes.parquet`` (``.csv`` without pyarrow): one row per sample x instance with its verdict;
+* ``DIR/episodes.parquet`` (``.csv`` without pyarrow): one row per sample x instance with its verdict and,
+  for every failing episode of every instance, its explanation (bench.explain: readable unmet BDDL terms,
+  failing node / primitive / failure code / XML line, ``failure_cause``);
+* ``DIR/instances.parquet``: per task x instance, what the generator randomized (mjx_world.terms);
+  ``DIR/trees.jsonl``: the XML each sample compiled from (the report draws failing samples' trees);
 * ``DIR/summary.csv``: one row per task x model x condition (``bt_valid, success_rate, pass_at_k,
   robustness_mean`` and the rest, :func:`summarize`), ``DIR/table10.csv`` per model x condition;
 * ``DIR/report.md``, ``DIR/report.html`` and their PNG plots (bench.report); ``DIR/config.json``.
@@ -42,7 +46,8 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from . import metrics, taxonomy
+from . import explain, metrics, taxonomy
+from .thesis.corpus import display_name
 from .sources import Sample, Source, SourceError, TaskRef, make_source
 
 SUMMARY_KEYS = ("task", "activity", "model", "condition")
@@ -63,6 +68,9 @@ def resolve_tasks(spec: str) -> list[TaskRef]:
         names = [n for n in names if n]
     else:
         names = [n.strip() for n in spec.split(",") if n.strip()]
+    if not names:
+        raise TaskError(f"--tasks {spec!r} names no task")
+    check_task_names(names)
     out, seen = [], set()
     for n in names:
         ref = _task_ref(n)
@@ -70,6 +78,38 @@ def resolve_tasks(spec: str) -> list[TaskRef]:
             seen.add(ref.task)
             out.append(ref)
     return out
+
+
+#: --lexical -> bt_compile's lexical mode of primitive names
+LEXICAL = {"strict": "exact", "lenient": "lenient"}
+
+
+class TaskError(ValueError):
+    """``--tasks`` names something that is no task (the message says which, and what is close)."""
+
+
+def known_task_names() -> list[str]:
+    """Every name ``--tasks`` accepts: the thesis task ids and their activities, and bddl's activities."""
+    from bddl.activity import get_all_activities
+    from mjx_world import thesis_tasks as tt
+    names = set(tt.prompt_tasks()) | set(tt.prompt_tasks().values())
+    try:
+        names |= set(get_all_activities())
+    except Exception:  # pragma: no cover - a bddl without its activity list: thesis names only
+        pass
+    return sorted(names)
+
+
+def check_task_names(names: Sequence[str]) -> None:
+    """:class:`TaskError` for the first name that is no task, with the closest valid names (difflib)."""
+    import difflib
+    known = known_task_names()
+    known_set = set(known)
+    for n in names:
+        if n not in known_set:
+            close = difflib.get_close_matches(n, known, n=3, cutoff=0.6)
+            hint = f"; did you mean {', '.join(close)}?" if close else "; give a BEHAVIOR-1K activity (turning_on_radio) or a thesis task id (00_turning_on_radio)"
+            raise TaskError(f"unknown task {n!r}{hint}")
 
 
 def _task_ref(name: str) -> TaskRef:
@@ -148,6 +188,7 @@ class SweepConfig:
     adapter: str | None = None
     quant: str | None = None
     image_dir: str | None = None
+    lexical: str = "strict"
     progress: bool = True
     report: bool = True
     n_boot: int = 2000
@@ -216,6 +257,7 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     instances = cfg.instances if cfg.instances is not None else default_instances()
     if cfg.verdicts == "recorded":
         instances = 1
+    stored = StoredVerdicts.load(out, cfg, instances)       # before config.json is rewritten
     (out / "config.json").write_text(json.dumps({**cfg.as_dict(), "instances_used": instances,
                                                  "conditions": list(conditions), "source": source.name,
                                                  "tasks_resolved": [t.task for t in tasks]}, indent=2))
@@ -257,9 +299,10 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
         rows: list[dict] = []
         bar = prog.bar("simulating", len(by_task))
         sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed,
-                        devices=cfg.devices, outcomes=cfg.outcomes)
+                        devices=cfg.devices, outcomes=cfg.outcomes, lexical=LEXICAL[cfg.lexical])
+        todo = {t: [s for s in g if not stored.has(s)] for t, g in by_task.items()}
         if cfg.verdicts != "recorded":
-            sim.prepare([(t, by_task.get(t.task, [])) for t in tasks], instances)
+            sim.prepare([(t, todo.get(t.task, [])) for t in tasks], instances)
         for tref in tasks:
             group = by_task.get(tref.task, [])
             if not group:
@@ -267,17 +310,25 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
             if cfg.verdicts == "recorded":
                 rows.extend(recorded_rows(group))
             else:
-                rows.extend(sim.run_task(tref, group, instances))
+                fresh = sim.run_task(tref, todo[tref.task], instances) if todo[tref.task] else []
+                rows.extend(stored.merge(group, fresh))
             prog.advance(bar)
+        timings["simulated_samples"] = sum(len(v) for v in todo.values()) if cfg.verdicts != "recorded" else 0
+        timings["reused_samples"] = len(samples) - timings["simulated_samples"] if cfg.verdicts != "recorded" else 0
         timings["simulate_s"] = time.perf_counter() - t0
         timings.update({f"world_{k}": v for k, v in sim.timings.items()})
 
     episodes = pd.DataFrame(rows)
+    if cfg.verdicts != "recorded":
+        write_trees(out, samples, {t.task: t for t in tasks}, sim,
+                    keep={s.key: stored.trees.get(s.key) for s in samples if stored.has(s)})
     if cfg.verdicts == "recorded" and not episodes.empty:
         episodes = episodes[episodes["recorded_available"]].reset_index(drop=True)
     summary = summarize(episodes, k=cfg.k, n_boot=cfg.n_boot, seed=cfg.seed)
     table10 = table10_view(summary, k=cfg.k)
     ep_path = write_episodes(episodes, out)
+    if sim.instance_notes:
+        write_episodes(pd.DataFrame(sim.instance_notes), out, name="instances")
     summary.to_csv(out / "summary.csv", index=False)
     table10.to_csv(out / "table10.csv", index=False)
     timings["total_s"] = time.perf_counter() - t_start
@@ -298,18 +349,96 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     return result
 
 
-def write_episodes(episodes, out: Path) -> Path:
-    """Parquet when pyarrow is importable, else CSV; list columns are stored as JSON strings."""
+class StoredVerdicts:
+    """Resume without re-simulating: the episode rows of a previous run in the same ``--out`` whose verdicts
+    cannot differ from a new simulation's (same instances, profile, seed, max ticks, verdict source and
+    text mode, and no action noise: with noise an episode's key depends on its sample's position in the
+    task's batch, so noisy sweeps simulate everything again). A sample is reused when it has a row for
+    every instance and none of them is a crash (``error``) and its text is unchanged (the key includes it)."""
+
+    FIELDS = ("instances_used", "profile", "seed", "max_ticks", "verdicts", "text", "noise", "lexical")
+
+    def __init__(self, rows: dict | None = None, trees: dict | None = None, shas: dict | None = None):
+        self.rows: dict[str, list[dict]] = rows or {}
+        self.trees: dict[str, str | None] = trees or {}
+        self.shas: dict[str, str | None] = shas or {}
+
+    @classmethod
+    def load(cls, out: Path, cfg: SweepConfig, instances: int) -> "StoredVerdicts":
+        import pandas as pd
+        try:
+            old = json.loads((out / "config.json").read_text())
+            new = {**cfg.as_dict(), "instances_used": instances}
+            if cfg.noise > 0 or any(old.get(f) != new.get(f) for f in cls.FIELDS):
+                return cls()
+            ep = out / "episodes.parquet"
+            df = pd.read_parquet(ep) if ep.exists() else pd.read_csv(out / "episodes.csv")
+            trees, shas = {}, {}
+            for line in (out / "trees.jsonl").read_text(encoding="utf-8").splitlines():
+                d = json.loads(line)
+                trees[d["sample_key"]], shas[d["sample_key"]] = d.get("xml"), d.get("text_sha")
+        except (OSError, ValueError, KeyError, ImportError):
+            return cls()
+        df = df.astype(object).where(df.notna(), None)
+        rows: dict[str, list[dict]] = {}
+        for key, g in df.groupby("sample_key", sort=False):
+            recs = g.sort_values("instance").to_dict("records")
+            if len(recs) == instances and all(r.get("failure_class") != "error" for r in recs) and key in trees:
+                for r in recs:
+                    for c, v in r.items():
+                        if isinstance(v, str) and v[:1] == "[" and c in ("unmet_terms",):
+                            r[c] = json.loads(v)
+                rows[key] = recs
+        return cls(rows, {k: v for k, v in trees.items() if k in rows}, shas)
+
+    def has(self, s: Sample) -> bool:
+        return s.key in self.rows and self.shas.get(s.key) == _text_sha(s)
+
+    def merge(self, group: Sequence[Sample], fresh: Sequence[dict]) -> list[dict]:
+        """The rows of ``group`` in its order: stored ones where reused, else the fresh simulation's."""
+        by_key: dict[str, list[dict]] = {}
+        for r in fresh:
+            by_key.setdefault(r["sample_key"], []).append(r)
+        out = []
+        for s in group:
+            out.extend(by_key[s.key] if s.key in by_key else self.rows.get(s.key, []))
+        return out
+
+
+def write_trees(out: Path, samples: Sequence[Sample], trefs: Mapping[str, TaskRef], sim,
+                keep: Mapping[str, str | None] | None = None) -> None:
+    """``trees.jsonl``: the XML each sample compiled from (``{sample_key, xml}``; the report draws failing
+    samples' trees from it, and ``failure_line`` counts lines of this XML). From the simulator's compile
+    cache (nothing is compiled twice), or ``keep`` (a resumed run's stored XML)."""
+    keep = keep or {}
+    with open(out / "trees.jsonl", "w", encoding="utf-8") as fh:
+        for s in samples:
+            try:
+                xml = keep[s.key] if s.key in keep else sim.compile(trefs[s.task], s).compiled.xml
+            except Exception:
+                xml = None
+            fh.write(json.dumps({"sample_key": s.key, "text_sha": _text_sha(s), "xml": xml}, ensure_ascii=False)
+                     + "\n")
+
+
+def _text_sha(s: Sample) -> str:
+    import hashlib
+    return hashlib.sha1(f"{bool(s.meta.get('is_xml', False))}:{s.text or ''}".encode("utf-8")).hexdigest()[:16]
+
+
+def write_episodes(episodes, out: Path, name: str = "episodes") -> Path:
+    """``NAME.parquet`` when pyarrow is importable, else ``NAME.csv``; list columns are stored as JSON
+    strings."""
     df = episodes.copy()
     for c in df.columns:
         if df[c].map(lambda v: isinstance(v, (list, tuple, dict))).any():
             df[c] = df[c].map(lambda v: json.dumps(v) if isinstance(v, (list, tuple, dict)) else v)
     try:
         import pyarrow  # noqa: F401
-        path = out / "episodes.parquet"
+        path = out / f"{name}.parquet"
         df.to_parquet(path, index=False)
     except ImportError:  # pragma: no cover
-        path = out / "episodes.csv"
+        path = out / f"{name}.csv"
         df.to_csv(path, index=False)
     return path
 
@@ -341,7 +470,7 @@ def _verdict_row(s: Sample, instance: int, *, compile_class, bt_valid, failure: 
         row["failure_primitive"] = failure.primitive
     if failure.reason is not None:
         row["failure_reason"] = failure.reason
-    if failure.terms and instance == 0:
+    if failure.terms:
         row["unmet_terms"] = list(failure.terms)
     if failure.detail:
         row["detail"] = failure.detail[:300]
@@ -392,14 +521,16 @@ class Simulator:
     """
 
     def __init__(self, *, profile: str = "omnigibson", max_ticks: int = 1000, noise: float = 0.0, seed: int = 0,
-                 devices: int | None = None, outcomes: str = "none"):
+                 devices: int | None = None, outcomes: str = "none", lexical: str = "exact"):
         self.profile, self.max_ticks, self.noise, self.seed = profile, max_ticks, noise, seed
         self.devices = devices   # local devices the rows are sharded over (None: all)
         self.outcomes = outcomes   # "fitted": mjx_world.outcomes.fitted() on instances 1..M-1 (unless noise > 0)
+        self.lexical = lexical
         self.timings: dict[str, float] = {"load_s": 0.0, "compile_s": 0.0, "episodes_s": 0.0, "verdict_s": 0.0}
         self._compiled: dict[tuple[str, str, bool], object] = {}
         self._tasks: dict[str, object] = {}
         self._drawn: dict[tuple[str, int], object] = {}   # (activity, M) -> instances drawn by prepare
+        self.instance_notes: list[dict] = []    # (task, instance, randomized literals), note_task
         self.program_bucket: int | None = None   # common buckets of the sweep (prepare)
         self.capacity: int | None = None
         self.sample_bucket: int | None = None
@@ -435,6 +566,22 @@ class Simulator:
                 self._draw_all(loaded, instances)
             except Exception:   # run_task draws (and reports) per task
                 traceback.print_exc(file=sys.stderr)
+
+    def note_task(self, tref: TaskRef, task, inst) -> tuple[str, ...]:
+        """Remember what each instance of the task randomized (:attr:`instance_notes`, written to
+        ``instances.parquet``) and return the task's readable goal terms (mjx_world.terms)."""
+        from mjx_world import terms as T
+        readable = T.goal_terms(task)
+        try:
+            host = jax_host(inst)
+            names = T.object_names(task)
+            m_count = int(np.asarray(host.present).shape[0])
+            for m in range(m_count):
+                self.instance_notes.append({"task": tref.task, "activity": tref.activity, "instance": m,
+                                            "randomized": T.instance_changes(host, m, names, task.rooms)})
+        except Exception:   # the notes are an extra; the verdicts never depend on them
+            traceback.print_exc(file=sys.stderr)
+        return readable
 
     def task_keys(self, tref: TaskRef):
         """(instances, run, canonical-run) keys of a task: a function of the seed and the task id only."""
@@ -478,7 +625,8 @@ class Simulator:
         if key not in self._compiled:
             t0 = time.perf_counter()
             self._compiled[key] = episodes.compile_sample(s.text, self.task_spec(tref), profile=self.profile,
-                                                          is_xml=is_xml, mapping=self._mapping(tref), id=s.key)
+                                                          is_xml=is_xml, mapping=self._mapping(tref), id=s.key,
+                                                          lexical=self.lexical)
             self.timings["compile_s"] += time.perf_counter() - t0
         return self._compiled[key]
 
@@ -548,6 +696,7 @@ class Simulator:
         t0 = time.perf_counter()
         rows, j = [], 0
         terms_names = tuple(getattr(task, "goal_terms", ()))
+        readable = self.note_task(tref, task, inst)
         for s, c in zip(samples, comps):
             if isinstance(c, Exception):
                 f = taxonomy.Failure("error", detail=f"compile crashed: {type(c).__name__}: {c}")
@@ -555,15 +704,23 @@ class Simulator:
                             for m in range(instances))
                 continue
             front = c.compiled.failure_class
+            notes = explain.name_notes(c.compiled.xml, task, self.profile, self._mapping(tref))
             for m in range(instances):
-                d = evaluate.classify(c, task, evaluate.row(v, j, m) if c.runnable else {}, (g_sat[m], g_terms[m]))
-                row = _row_from_verdict(s, m, c, d, terms_names)
+                r = evaluate.row(v, j, m) if c.runnable else {}
+                d = evaluate.classify(c, task, r, (g_sat[m], g_terms[m]))
+                row = _explained(_row_from_verdict(s, m, c, d, terms_names), r if c.runnable else None,
+                                 d, c, readable, notes)
                 # the outcome model (or uniform noise) failed a step of this episode (code ``noise``)
-                row["modelled_failure"] = bool(c.runnable and NOISE in (v.first_fail_code[j, m], v.fail_code[j, m]))
+                row["modelled_failure"] = bool(c.runnable and NOISE in (r["first_fail_code"], r["fail_code"]))
                 rows.append(row)
             j += 1
         self.timings["verdict_s"] += time.perf_counter() - t0
         return rows
+
+
+def jax_host(tree):
+    import jax
+    return jax.device_get(tree)
 
 
 def _fast_compile() -> dict | None:
@@ -596,6 +753,27 @@ def _row_from_verdict(s: Sample, m: int, c, v: Mapping, terms_names: Sequence[st
                         goal_satisfied=bool(v.get("goal_satisfied")), ticks=int(v.get("ticks") or 0))
 
 
+def _explained(row: dict, r: Mapping | None, v: Mapping, c, readable: Sequence[str],
+               notes: "explain.NameNotes | None" = None) -> dict:
+    """``row`` with bench.explain's columns (readable unmet terms, failing node / primitive / code / line,
+    the cause label) for every failing episode; a value already in the row is kept unless explain has one.
+    ``notes``: the sample's name resolution: ``renames`` on every row (``radio -> radio_receiver_1``), and
+    for an unknown object the name and its closest valid ones (``failure_hint``, also in the cause)."""
+    fields = explain.episode_fields(r, klass=row["failure_class"], success=bool(row["success"]),
+                                    terms=v.get("terms"), term_names=readable, info=c.compiled.info,
+                                    diagnostics=c.compiled.diagnostics)
+    for k2, val in fields.items():
+        if val is not None or row.get(k2) is None:
+            row[k2] = val
+    row["renames"] = list(notes.renames) if notes is not None and notes.renames else None
+    hint = explain.unknown_hint(notes, row.get("failure_line"), row.get("failure_node_id")) \
+        if notes is not None and row.get("failure_reason") == "object_unknown" else ""
+    row["failure_hint"] = hint or None
+    if hint:
+        row["failure_cause"] = f"{row['failure_cause']}: {hint}"
+    return row
+
+
 # ------------------------------------------------------------------------------------------------ summary
 def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
     """One row per task x model x condition from the episode rows (module docstring of bench.metrics).
@@ -611,7 +789,8 @@ def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
     cols = list(SUMMARY_KEYS) + ["n_samples", "n_instances", "k", "bt_valid", "bt_valid_rate", "sr", "pass_at_k",
                                  "attempts_used", "success_rate", "pass_at_k_unbiased", "pass_at_k_se",
                                  "robustness_mean", "robustness_ci_low", "robustness_ci_high", "robust_fraction",
-                                 "first_failure"] + [f"fail_{c}" for c in taxonomy.CLASSES]
+                                 "first_failure"] + [f"fail_{c}" for c in taxonomy.CLASSES] + [
+                                 "model_name", "success_rate_ci_low", "success_rate_ci_high"]
     if episodes is None or len(episodes) == 0:
         return pd.DataFrame(columns=cols)
     out = []
@@ -639,6 +818,8 @@ def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
                "first_failure": canon["failure_class"].iloc[0] if n else None}
         for cls in taxonomy.CLASSES:
             row[f"fail_{cls}"] = int(fails.get(cls, 0))
+        row["model_name"] = display_name(model)
+        row["success_rate_ci_low"], row["success_rate_ci_high"] = metrics.wilson(c, n)
         out.append(row)
     return pd.DataFrame(out, columns=cols)
 
@@ -648,7 +829,11 @@ def table10_view(summary, *, k: int):
     pass@k +- se, mean robustness."""
     import pandas as pd
     cols = ["model", "condition", "tasks", "bt_valid", "sr", "pass_at_k", "pass_at_k_unbiased", "pass_at_k_se",
-            "tasks_with_k_samples", "robustness_mean", "robust_fraction"]
+            "tasks_with_k_samples", "robustness_mean", "robust_fraction",
+            # 95 % intervals (issue #16): Wilson over tasks for the counts, mean ± 1.96 se for unbiased pass@k,
+            # a bootstrap over tasks for robustness
+            "model_name", "sr_ci_low", "sr_ci_high", "pass_at_k_ci_low", "pass_at_k_ci_high",
+            "pass_at_k_unbiased_ci_low", "pass_at_k_unbiased_ci_high", "robustness_ci_low", "robustness_ci_high"]
     if summary is None or summary.empty:
         return pd.DataFrame(columns=cols)
     rows = []
@@ -660,6 +845,15 @@ def table10_view(summary, *, k: int):
                      "tasks_with_k_samples": int((g["n_samples"] >= k).sum()),
                      "robustness_mean": float(g["robustness_mean"].mean()),
                      "robust_fraction": float(g["robust_fraction"].mean())})
+        n_t = len(g)
+        rows[-1].update(model_name=display_name(model))
+        rows[-1]["sr_ci_low"], rows[-1]["sr_ci_high"] = metrics.wilson(int(g["sr"].sum()), n_t)
+        rows[-1]["pass_at_k_ci_low"], rows[-1]["pass_at_k_ci_high"] = metrics.wilson(int(g["pass_at_k"].sum()), n_t)
+        (rows[-1]["pass_at_k_unbiased_ci_low"], rows[-1]["pass_at_k_unbiased_ci_high"]) = metrics.normal_ci(mean, se)
+        # one task: its own two-stage bootstrap interval (a bootstrap over one task has no spread)
+        (rows[-1]["robustness_ci_low"], rows[-1]["robustness_ci_high"]) = (
+            metrics.bootstrap_mean_ci(g["robustness_mean"].tolist(), seed=0) if n_t > 1 else
+            (float(g["robustness_ci_low"].iloc[0]), float(g["robustness_ci_high"].iloc[0])))
     from .thesis.corpus import _model_order
     df = pd.DataFrame(rows, columns=cols)
     return df.sort_values(["model", "condition"], key=lambda s: s.map(_model_order) if s.name == "model" else s
@@ -667,35 +861,48 @@ def table10_view(summary, *, k: int):
 
 
 # ------------------------------------------------------------------------------------------------ CLI
-def print_summary(result: dict, console=None) -> None:
-    """One screen: Table 10 (x/N per model x condition) next to robustness, timings, paths."""
+def print_summary(result: dict, console=None, *, wide: bool = False) -> None:
+    """One screen: Table 10 (x/N per model x condition) next to robustness, timings, paths. By default the
+    table fits 80 columns (the thesis' numbers in brackets next to ours); ``wide`` adds the unbiased
+    pass@k (with the number of tasks it covers) and the robust fraction as columns of their own."""
     from rich.console import Console
     from rich.table import Table
-    from .thesis.corpus import MODEL_NAMES
     if console is None:
         console = Console()
-        if not console.is_terminal:       # piped or captured: wide enough for every column
-            console = Console(width=170)
+        if not console.is_terminal:       # piped or captured: 80 columns, or wide enough for every column
+            console = Console(width=170 if wide else 80)
     t10 = result["table10"]
     k = int(result["summary"]["k"].iloc[0]) if len(result["summary"]) else 0
     from .thesis.table10 import THESIS_TABLE10
     thesis = str(result["source"]) .startswith("replay") and not result.get("corpus")
     table = Table(title=f"btbatch sweep ({result['source']}, {result['instances']} instances/sample)")
     cols = ["model", "prompt", "BT valid", "SR", f"PASS@{k}"]
-    cols += ["thesis SR", "thesis PASS@3"] if thesis else []
-    cols += [f"pass@{k} (unbiased)", "robustness", "robust ≥95%"]
+    cols += ["thesis SR", "thesis PASS@3"] if thesis and wide else []
+    cols += [f"pass@{k} (unbiased)", "tasks n≥k"] if wide else []
+    cols += ["robustness", "robust ≥95%"] if wide else ["robust"]
     for c in cols:
-        table.add_column(c, justify="left" if c in ("model", "prompt") else "right")
+        table.add_column(c, justify="left" if c in ("model", "prompt") else "right",
+                         overflow="fold", no_wrap=c not in ("model",))
     for _, r in t10.iterrows():
         n = r["tasks"]
         th = THESIS_TABLE10.get((r["model"], r["condition"])) if thesis else None
-        ref = ([f"{th[1]}/15", f"{th[2]}/15"] if th else ["-", "-"]) if thesis else []
-        table.add_row(MODEL_NAMES.get(r["model"], r["model"]), r["condition"], f"{r['bt_valid']}/{n}",
-                      f"{r['sr']}/{n}", f"{r['pass_at_k']}/{n}", *ref,
-                      "-" if _nan(r["pass_at_k_unbiased"]) else f"{r['pass_at_k_unbiased']:.2f}±{r['pass_at_k_se']:.2f}",
-                      "-" if _nan(r["robustness_mean"]) else f"{r['robustness_mean']:.2f}",
-                      "-" if _nan(r["robust_fraction"]) else f"{r['robust_fraction']:.2f}")
+        sr, pk = f"{r['sr']}/{n}", f"{r['pass_at_k']}/{n}"
+        if thesis and not wide:
+            sr += f" ({th[1]})" if th else " (-)"
+            pk += f" ({th[2]})" if th else " (-)"
+        row = [display_name(r["model"]), r["condition"], f"{r['bt_valid']}/{n}", sr, pk]
+        if thesis and wide:
+            row += [f"{th[1]}/15", f"{th[2]}/15"] if th else ["-", "-"]
+        if wide:
+            row += ["-" if _nan(r["pass_at_k_unbiased"]) else f"{r['pass_at_k_unbiased']:.2f}±{r['pass_at_k_se']:.2f}",
+                    f"{r['tasks_with_k_samples']}/{n}"]
+        row.append("-" if _nan(r["robustness_mean"]) else f"{r['robustness_mean']:.2f}")
+        if wide:
+            row.append("-" if _nan(r["robust_fraction"]) else f"{r['robust_fraction']:.2f}")
+        table.add_row(*row)
     console.print(table)
+    if thesis and not wide:
+        console.print("(n): the thesis' Table 10 (15 tasks). --wide: unbiased pass@k, robust fraction")
     t = result["timings"]
     console.print(f"samples: {result['new_samples']} new, {result['resumed_samples']} resumed; "
                   f"time {t.get('total_s', 0):.1f}s (simulate {t.get('simulate_s', 0):.1f}s)  ->  {result['out']}")
@@ -706,35 +913,72 @@ def _nan(v) -> bool:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m bench.sweep", description=__doc__.split("\n\n")[0])
+    from bt_compile import cli
+    ap = cli.parser("python -m bench.sweep", __doc__.split("\n\n")[0])
     ap.add_argument("--model", required=True, help="replay | replay:<model> | planner | qwen | gemma | smolvlm")
-    ap.add_argument("--k", type=int, default=3, help="samples (attempts) per task x model x prompt")
+    ap.add_argument("--k", type=cli.positive_int, default=3, help="samples (attempts) per task x model x prompt")
     ap.add_argument("--tasks", default="thesis15", help="thesis15 | all | comma list of task ids/activities | FILE")
     ap.add_argument("--out", required=True, help="output directory (a rerun with the same one resumes)")
     ap.add_argument("--prompt", action="append", choices=("cot", "zero-shot"),
                     help="prompt condition (repeatable); default both for replay, cot for live models")
-    ap.add_argument("--instances", type=int, default=None, help="instances per sample (default 4096 GPU / 16 CPU)")
-    ap.add_argument("--noise", type=float, default=0.0,
+    ap.add_argument("--instances", type=cli.positive_int, default=None,
+                    help="instances per sample (default 4096 GPU / 16 CPU)")
+    ap.add_argument("--noise", type=cli.probability, default=0.0,
                     help="explicit uniform action-failure probability on instances 1..M-1 (replaces --outcomes)")
     ap.add_argument("--outcomes", choices=("fitted", "none"), default="fitted",
                     help="outcome model on instances 1..M-1: the fitted one (docs/robustness.md) or none")
-    ap.add_argument("--profile", choices=("omnigibson", "strict"), default="omnigibson")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--max-ticks", type=int, default=1000)
+    ap.add_argument("--profile", choices=("omnigibson", "strict"), default="omnigibson",
+                    help="primitive semantics (python -m mjx_world.profiles)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the instances, noise and live sampling")
+    ap.add_argument("--max-ticks", type=cli.positive_int, default=1000, help="root ticks per episode at most")
     ap.add_argument("--verdicts", choices=("sim", "recorded"), default="sim",
                     help="sim: the simulator; recorded: the thesis' OmniGibson verdicts (8 tasks, no simulation)")
-    ap.add_argument("--corpus", help="replay a user JSONL ({task|activity, model, output|bt_xml}) instead")
+    ap.add_argument("--corpus", help="replay a user JSONL ({task|activity, model, output|bt_xml}) instead "
+                                     "of the thesis corpus")
     ap.add_argument("--text", choices=("executed", "output"), default="executed",
-                    help="replay: compile the executed XML (default) or re-extract from the full output")
+                    help="replay: compile the executed XML or re-extract from the full output")
     ap.add_argument("--weights", help="live models: local model directory")
     ap.add_argument("--adapter", help="live models: LoRA adapter directory")
-    ap.add_argument("--quant", choices=("none", "4bit", "8bit", "bf16", "fp32"), help="live models: quantization")
+    ap.add_argument("--quant", choices=("none", "4bit", "8bit", "bf16", "fp32"),
+                    help="live models: quantization (default: the family's)")
     ap.add_argument("--image-dir", help="live models: one TASK.png (or ACTIVITY.png) per task, instead of a "
                                         "MuJoCo render of its canonical instance (a machine without OpenGL)")
-    ap.add_argument("--no-progress", action="store_true")
-    ap.add_argument("--no-report", action="store_true")
+    ap.add_argument("--lexical", choices=tuple(LEXICAL), default="strict",
+                    help="primitive names: strict = canonical only (the thesis executor); lenient = synonyms and "
+                         "case variants rewritten (GRAB -> GRASP)")
+    ap.add_argument("--wide", action="store_true", help="terminal summary with every column (default: fits 80)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ap.add_argument("--no-report", action="store_true", help="no report.md / report.html / plots")
     ap.add_argument("--devices", type=int, default=None, help="local devices the rows are sharded over (default all)")
     return ap
+
+
+def check_args(args) -> None:
+    """:class:`bt_compile.cli.CliError` for arguments that cannot work, before anything runs: unknown tasks
+    (with the closest names), a --tasks / --corpus file or directory that cannot be read, an --out that is
+    a file."""
+    from bt_compile import cli
+    spec = (args.tasks or "").strip()
+    if spec not in ("thesis15", "all"):
+        looks_like_file = os.sep in spec or spec.endswith((".txt", ".lst", ".list"))
+        if Path(spec).exists() and not Path(spec).is_file():
+            raise cli.CliError(f"--tasks {spec!r} is a directory, not a task list file")
+        if Path(spec).is_file():
+            cli.read_text(spec, "--tasks file")
+        elif looks_like_file:
+            raise cli.CliError(f"--tasks file {spec!r} does not exist")
+        try:
+            resolve_tasks(spec)
+        except TaskError as e:
+            raise cli.CliError(str(e)) from None
+    if args.corpus:
+        cli.read_text(args.corpus, "--corpus file", errors="replace")
+    for flag in ("weights", "adapter", "image_dir"):
+        v = getattr(args, flag, None)
+        if v and not Path(v).is_dir():
+            raise cli.CliError(f"--{flag.replace('_', '-')} {v!r} is not a directory")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise cli.CliError(f"--out {args.out!r} is a file, not a directory")
 
 
 def _persistent_cache() -> None:
@@ -753,22 +997,27 @@ def _persistent_cache() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from bt_compile import cli
     args = build_parser().parse_args(argv)
+    try:
+        check_args(args)
+    except cli.CliError as e:
+        return cli.fail(str(e))
     cfg = SweepConfig(model=args.model, k=args.k, tasks=args.tasks, out=args.out, prompt=tuple(args.prompt or ()),
                       instances=args.instances, noise=args.noise, outcomes=args.outcomes, profile=args.profile,
                       seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
                       weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
-                      progress=not args.no_progress, report=not args.no_report, devices=args.devices)
+                      lexical=args.lexical, progress=not args.no_progress, report=not args.no_report,
+                      devices=args.devices)
     _persistent_cache()
     from mjx_world.evaluate import initialize_distributed
     initialize_distributed()
     try:
         result = run_sweep(cfg)
     except SourceError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print_summary(result)
+        return cli.fail(str(e))
+    print_summary(result, wide=args.wide)
     return 0
 
 

@@ -172,12 +172,12 @@ def test_sweep_summary_of_a_hand_built_group():
 
 
 # ---------------------------------------------------------------- sources of variation
-def test_wilson_interval_by_hand():
-    lo, hi = M.wilson_interval(8, 10)
+def test_wilson_by_hand():
+    lo, hi = M.wilson(8, 10)
     # p = 0.8, z = 1.96: centre (0.8 + 0.19208) / 1.38416, half-width 1.96 sqrt(0.016 + 0.009604) / 1.38416
     assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
-    assert M.wilson_interval(0, 5)[0] == 0.0 and M.wilson_interval(5, 5)[1] == 1.0
-    assert all(np.isnan(M.wilson_interval(0, 0)))
+    assert M.wilson(0, 5)[0] == 0.0 and M.wilson(5, 5)[1] == 1.0
+    assert all(np.isnan(M.wilson(0, 0)))
     (p, lo, hi), = M.success_probability(np.array([[True, False, True, True]]))
     assert p == 0.75 and lo < 0.75 < hi
 

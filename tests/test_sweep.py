@@ -48,6 +48,17 @@ def test_every_output_file_and_its_columns(first_run):
     assert sorted(ep["instance"].unique().tolist()) == list(range(M))
     assert ep["failure_class"].isin(list(sweep.taxonomy.CLASSES)).all()
     assert (ep["success"] == (ep["failure_class"] == "none")).all()
+    # every failing episode of every instance is explained (issue #16): a cause, readable unmet terms
+    fail = ep[~ep["success"].astype(bool)]
+    assert len(fail) and (fail["failure_cause"].fillna("") != "").all()
+    sim_fail = fail[fail["failure_class"] != "error"]
+    assert sim_fail["unmet_terms"].notna().all() and (sim_fail["instance"] > 0).any()
+    unmet = [t for js in sim_fail["unmet_terms"] for t in json.loads(js)]
+    assert unmet and all(t.startswith("(") and "[" not in t for t in unmet)
+    prim = fail[fail["failure_class"] == "precondition"]
+    assert prim["failure_code"].notna().all() and prim["failure_node_id"].notna().all()
+    inst = pd.read_parquet(out / "instances.parquet")
+    assert set(inst["instance"]) == set(range(M)) and set(inst["task"]) == set(TASKS.split(","))
 
     summ = pd.read_csv(out / "summary.csv")
     assert list(summ.columns[:4]) == list(sweep.SUMMARY_KEYS)
@@ -74,10 +85,17 @@ def test_printed_summary_has_thesis_numbers_next_to_ours(first_run):
     from rich.console import Console
     _, res = first_run
     buf = io.StringIO()
-    sweep.print_summary(res, console=Console(file=buf, width=220))
+    sweep.print_summary(res, console=Console(file=buf, width=220), wide=True)
     text = buf.getvalue()
     assert "thesis SR" in text and "thesis PASS@3" in text and "robustness" in text
     assert "13/15" in text and "14/15" in text      # Gemma FT CoT in the thesis' Table 10
+    assert "tasks n≥k" in text
+    # the default summary fits 80 columns, the thesis' numbers in brackets
+    buf = io.StringIO()
+    sweep.print_summary(res, console=Console(file=buf, width=80))
+    lines = buf.getvalue().splitlines()
+    assert max(len(x) for x in lines) <= 80
+    assert any("Gemma-3-4B FT" in x and "(13)" in x and "(14)" in x for x in lines)
 
 
 def test_resume_appends_nothing_and_gives_the_same_summary(first_run):
@@ -85,6 +103,15 @@ def test_resume_appends_nothing_and_gives_the_same_summary(first_run):
     lines = (out / "samples.jsonl").read_text().splitlines()
     again = run_sweep(_cfg(out, report=False))
     assert again["new_samples"] == 0 and again["resumed_samples"] == len(lines)
+    # resume simulates nothing: every stored verdict is reused (issue #16), rows identical
+    assert again["timings"]["simulated_samples"] == 0 and again["timings"]["reused_samples"] == len(lines)
+    assert sweep.StoredVerdicts.load(out, _cfg(out), M).rows
+    for changed in (_cfg(out, noise=0.1), _cfg(out, profile="strict"), _cfg(out, seed=1)):
+        assert not sweep.StoredVerdicts.load(out, changed, M).rows     # verdicts could differ: simulate again
+    assert not sweep.StoredVerdicts.load(out, _cfg(out), M + 1).rows
+    cols = ["sample_key", "instance", "success", "failure_class", "failure_cause", "ticks"]
+    pd.testing.assert_frame_equal(again["episodes"][cols].reset_index(drop=True).astype(str),
+                                  res["episodes"][cols].reset_index(drop=True).astype(str))
     assert (out / "samples.jsonl").read_text().splitlines() == lines
     pd.testing.assert_frame_equal(again["summary"].reset_index(drop=True), res["summary"].reset_index(drop=True))
 
