@@ -210,8 +210,23 @@ def prepare_inputs(loaded: LoadedModel, prompts: Sequence[str], images: Sequence
     return batch.to(loaded.device)
 
 
+def grammar_budget(max_new_tokens: int, chars_per_token: float = 1.0) -> int:
+    """Characters a constrained answer may have: `max_new_tokens` x `chars_per_token` (1.0: every sample is
+    guaranteed to close its tree within the token limit, since each token spells at least one character)."""
+    return int(max_new_tokens * chars_per_token)
+
+
+def _grammar_processor(loaded: LoadedModel, jobs, inputs, eos, *, max_new_tokens: int, chars_per_token: float):
+    from vlm.constrained import GrammarProcessor
+    from vlm.grammar import task_grammar
+
+    budget = grammar_budget(max_new_tokens, chars_per_token)
+    grammars = [task_grammar(r.prompt, max_chars=budget).lark for r, _ in jobs]
+    return GrammarProcessor(loaded.tokenizer, grammars, prompt_len=inputs["input_ids"].shape[1], eos_ids=eos)
+
+
 def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_tokens, parse,
-              min_new_tokens=None) -> list[Sample]:
+              min_new_tokens=None, constrained=False, chars_per_token=1.0) -> list[Sample]:
     import torch
 
     t0 = time.perf_counter()
@@ -222,6 +237,13 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
     tok = loaded.tokenizer
     eos = _eos_ids(loaded)
     gen_kwargs = dict(max_new_tokens=max_new_tokens, pad_token_id=tok.pad_token_id, eos_token_id=sorted(eos))
+    grammar = None
+    if constrained:
+        from transformers import LogitsProcessorList
+
+        grammar = _grammar_processor(loaded, jobs, inputs, eos, max_new_tokens=max_new_tokens,
+                                     chars_per_token=chars_per_token)
+        gen_kwargs["logits_processor"] = LogitsProcessorList([grammar])
     if min_new_tokens:
         gen_kwargs["min_new_tokens"] = min_new_tokens
     if temperature and temperature > 0:
@@ -246,7 +268,8 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
         samples.append(Sample(task=req.task, index=index, text=text, inference_s=wall, prompt_tokens=int(pt),
                               completion_tokens=int(n), seed=seed, batch_size=len(jobs),
                               amortized_s=wall / len(jobs), finished=fin, xml=xml, scene_analysis=analysis,
-                              meta=dict(req.meta)))
+                              meta={**req.meta, **({"constrained": True, "mask_s": grammar.stats["mask_s"],
+                                                    "mask_steps": grammar.stats["steps"]} if grammar else {})}))
     return samples
 
 
@@ -263,11 +286,14 @@ def sample_requests(
     skip: Iterable[tuple[str, int]] = (),
     parse: bool = True,
     min_new_tokens: int | None = None,
+    constrained: bool = False,
+    chars_per_token: float = 1.0,
 ) -> Iterator[Sample]:
     """k samples per request, batched across samples and tasks; yields each batch's samples when done.
 
     `min_new_tokens` suppresses end-of-turn tokens until that many were generated (vlm.bench_sampling's
-    fixed-length runs); `parse=False` skips bt_compile's extraction.
+    fixed-length runs); `parse=False` skips bt_compile's extraction. `constrained` decodes every row under
+    its task's grammar (vlm.grammar, vlm.constrained), sized to `max_new_tokens` x `chars_per_token` chars.
     """
     if k < 1 or batch_size < 1:
         raise ValueError("k and batch_size must be >= 1")
@@ -276,7 +302,8 @@ def sample_requests(
     for start in range(0, len(jobs), batch_size):
         chunk = jobs[start:start + batch_size]
         yield from _generate(loaded, chunk, temperature=temperature, top_p=top_p, seed=seed + start,
-                             max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens)
+                             max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens,
+                             constrained=constrained, chars_per_token=chars_per_token)
 
 
 @dataclass
@@ -290,6 +317,8 @@ class Sampler:
     top_p: float = 0.9
     max_new_tokens: int | None = None  # None: the checkpoint's generation_config.max_new_tokens, else 1024
     batch_size: int = 8
+    constrained: bool = False  # grammar-constrained decoding (vlm.grammar): every sample a well-formed tree
+    chars_per_token: float = 1.0  # grammar size budget per new token (1.0: no constrained sample is cut off)
 
     def new_token_limit(self) -> int:
         if self.max_new_tokens is not None:
@@ -341,6 +370,7 @@ def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | 
         top_p=sampler.top_p if top_p is None else top_p, seed=seed,
         max_new_tokens=sampler.new_token_limit() if max_new_tokens is None else max_new_tokens,
         batch_size=sampler.batch_size if batch_size is None else batch_size, skip=skip, parse=parse,
+        constrained=sampler.constrained, chars_per_token=sampler.chars_per_token,
     )
 
 
@@ -364,12 +394,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--batch-size", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--image-dir", default=None, help="TASK.png per task (default: MuJoCo render)")
+    ap.add_argument("--constrained", action="store_true",
+                    help="grammar-constrained decoding: every sample a BT.CPP tree of the task's actions/objects")
+    ap.add_argument("--grammar-chars-per-token", type=float, default=1.0,
+                    help="constrained: grammar size per new token (1.0 guarantees no sample is cut off)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     try:
         sampler = open_sampler(args.model, args.weights, adapter=args.adapter, quant=args.quant, device=args.device,
                                image_dir=args.image_dir, temperature=args.temperature, top_p=args.top_p,
-                               max_new_tokens=args.max_new_tokens, batch_size=args.batch_size)
+                               max_new_tokens=args.max_new_tokens, batch_size=args.batch_size,
+                               constrained=args.constrained, chars_per_token=args.grammar_chars_per_token)
         requests = [sampler.request(t.strip(), None, args.prompt) for t in args.tasks.split(",") if t.strip()]
     except (WeightsNotFound, QuantizationUnavailable, ImageRequired) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -378,7 +413,7 @@ def main(argv: list[str] | None = None) -> int:
     n = 0
     for s in sample(sampler, requests, k=args.k, seed=args.seed, skip=cache.done()):
         row = s.as_dict()
-        row.update(model=args.model, condition=args.prompt)
+        row.update(model=args.model + ("+grammar" if args.constrained else ""), condition=args.prompt)
         cache.append(row)
         n += 1
     print(json.dumps({"new_samples": n, "total": len(cache.rows), "out": str(cache.path)}))
