@@ -147,6 +147,7 @@ class SweepConfig:
     adapter: str | None = None
     quant: str | None = None
     image_dir: str | None = None
+    constrained: str = "off"  # live models: off | on | both (vlm.source.constrain)
     progress: bool = True
     report: bool = True
     n_boot: int = 2000
@@ -209,6 +210,9 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     source = source or make_source(cfg.model, corpus=cfg.corpus, text=cfg.text, profile=cfg.profile,
                                    weights=cfg.weights, adapter=cfg.adapter, quant=cfg.quant, seed=cfg.seed,
                                    image_dir=cfg.image_dir)
+    if cfg.constrained != "off":  # grammar-constrained live sampling; vlm only imported for it
+        from vlm.source import constrain
+        source = constrain(source, cfg.constrained)
     tasks = resolve_tasks(cfg.tasks)
     conditions = source.conditions(cfg.prompt or None)
     instances = cfg.instances if cfg.instances is not None else default_instances()
@@ -738,6 +742,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--quant", choices=("none", "4bit", "8bit", "bf16", "fp32"), help="live models: quantization")
     ap.add_argument("--image-dir", help="live models: one TASK.png (or ACTIVITY.png) per task, instead of a "
                                         "MuJoCo render of its canonical instance (a machine without OpenGL)")
+    ap.add_argument("--constrained", nargs="?", const="on", default="off", choices=("off", "on", "both"),
+                    help="live models: grammar-constrained decoding (label MODEL+grammar); both: side by side")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--no-report", action="store_true")
     return ap
@@ -764,7 +770,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       instances=args.instances, noise=args.noise, profile=args.profile, seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
                       weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
-                      progress=not args.no_progress, report=not args.no_report)
+                      constrained=args.constrained, progress=not args.no_progress, report=not args.no_report)
     _persistent_cache()
     try:
         result = run_sweep(cfg)

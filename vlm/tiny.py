@@ -273,6 +273,178 @@ def _smolvlm(out: Path):
     return config, image_processor, {"image_seq_len": (tile // patch) ** 2 // scale**2}
 
 
+# --- published architectures (--size full) and their scaled-down twins (--size reduced, for tests) -------
+#
+# Numbers from each checkpoint's published config.json / preprocessor_config.json on the hub
+# (Qwen/Qwen2.5-VL-3B-Instruct, google/gemma-3-4b-it, HuggingFaceTB/SmolVLM2-500M-Video-Instruct).
+# The tokenizer is still the local byte-level BPE (its few thousand entries sit at the low ids); the
+# embedding and LM head have the published vocabulary size, so memory and bandwidth are the real model's.
+
+FULL_ARCH: dict[str, dict] = {
+    "qwen": dict(
+        vocab=151_936, hidden=2048, intermediate=11_008, layers=36, heads=16, kv_heads=2, head_dim=128,
+        mrope_section=[16, 24, 24], rope_theta=1_000_000.0, tie=True, max_positions=128_000,
+        vision=dict(depth=32, hidden=1280, intermediate=3420, heads=16, patch=14, merge=2, window=112,
+                    fullatt=[7, 15, 23, 31]),
+        min_pixels=3136, max_pixels=12_845_056,
+    ),
+    "gemma": dict(
+        vocab=262_208, hidden=2560, intermediate=10_240, layers=34, heads=8, kv_heads=4, head_dim=256,
+        sliding_window=1024, sliding_pattern=6, rope_theta=1_000_000.0, rope_local_theta=10_000.0,
+        rope_linear_factor=8.0, max_positions=131_072,
+        vision=dict(layers=27, hidden=1152, intermediate=4304, heads=16, image_size=896, patch=14),
+        mm_tokens=256,
+    ),
+    "smolvlm": dict(
+        vocab=49_280, hidden=960, intermediate=2560, layers=32, heads=15, kv_heads=5, head_dim=64,
+        rope_theta=100_000.0, tie=False, max_positions=8192,
+        vision=dict(layers=12, hidden=768, intermediate=3072, heads=12, image_size=512, patch=16),
+        scale_factor=4, longest_edge=2048,
+    ),
+}
+
+
+def reduced_arch(family: str) -> dict:
+    """The published architecture scaled down for CI: same structure (GQA ratio, head_dim/mrope split,
+    sliding pattern, full-attention block pattern, pixel shuffle, tiling), few layers and small widths."""
+    a = json.loads(json.dumps(FULL_ARCH[family]))
+    if family == "qwen":
+        a.update(vocab=4096, hidden=128, intermediate=256, layers=2, heads=4, kv_heads=2, head_dim=32,
+                 mrope_section=[4, 6, 6])
+        a["vision"].update(depth=4, hidden=64, intermediate=96, heads=2, fullatt=[1, 3])
+        a.update(max_pixels=224 * 224)
+    elif family == "gemma":
+        a.update(vocab=4096, hidden=128, intermediate=256, layers=6, heads=4, kv_heads=2, head_dim=32,
+                 sliding_window=64)
+        a["vision"].update(layers=2, hidden=64, intermediate=96, heads=2, image_size=112, patch=14)
+        a.update(mm_tokens=16)
+    else:
+        a.update(vocab=4096, hidden=120, intermediate=256, layers=2, heads=3, kv_heads=1, head_dim=40)
+        a["vision"].update(layers=2, hidden=64, intermediate=96, heads=2, image_size=64, patch=16)
+        a.update(longest_edge=128)
+    return a
+
+
+def _arch_vocab(tok, arch: dict) -> int:
+    return max(arch["vocab"], _padded_vocab(tok))
+
+
+def _qwen_arch(out: Path, arch: dict):
+    from transformers import Qwen2_5_VLConfig, Qwen2VLImageProcessorPil
+
+    tok = build_tokenizer(QWEN_SPECIALS)
+    ids = _token_ids(tok, QWEN_SPECIALS)
+    _save_tokenizer(out, tok, dict(
+        eos_token="<|im_end|>", pad_token="<|endoftext|>",
+        extra_special_tokens={"image_token": "<|image_pad|>", "video_token": "<|video_pad|>",
+                              "vision_start_token": "<|vision_start|>", "vision_end_token": "<|vision_end|>"},
+    ))
+    v = arch["vision"]
+    special = dict(bos_token_id=ids["<|endoftext|>"], eos_token_id=ids["<|im_end|>"], pad_token_id=ids["<|endoftext|>"])
+    config = Qwen2_5_VLConfig(
+        text_config=dict(
+            vocab_size=_arch_vocab(tok, arch), hidden_size=arch["hidden"], intermediate_size=arch["intermediate"],
+            num_hidden_layers=arch["layers"], num_attention_heads=arch["heads"], num_key_value_heads=arch["kv_heads"],
+            max_position_embeddings=arch["max_positions"], rms_norm_eps=1e-6,
+            rope_parameters={"rope_type": "default", "rope_theta": arch["rope_theta"],
+                             "mrope_section": arch["mrope_section"]},
+            tie_word_embeddings=arch["tie"], **special,
+        ),
+        vision_config=dict(
+            depth=v["depth"], hidden_size=v["hidden"], intermediate_size=v["intermediate"], num_heads=v["heads"],
+            patch_size=v["patch"], spatial_merge_size=v["merge"], temporal_patch_size=2, window_size=v["window"],
+            out_hidden_size=arch["hidden"], fullatt_block_indexes=v["fullatt"],
+        ),
+        image_token_id=ids["<|image_pad|>"], video_token_id=ids["<|video_pad|>"],
+        vision_start_token_id=ids["<|vision_start|>"], vision_end_token_id=ids["<|vision_end|>"],
+        tie_word_embeddings=arch["tie"], **special,
+    )
+    image_processor = Qwen2VLImageProcessorPil(
+        min_pixels=arch["min_pixels"], max_pixels=arch["max_pixels"], patch_size=v["patch"], temporal_patch_size=2,
+        merge_size=v["merge"],
+    )
+    return config, image_processor, {}
+
+
+def _gemma_arch(out: Path, arch: dict):
+    from transformers import Gemma3Config, Gemma3ImageProcessorPil
+
+    tok = build_tokenizer(GEMMA_SPECIALS)
+    ids = _token_ids(tok, GEMMA_SPECIALS)
+    _save_tokenizer(out, tok, dict(
+        bos_token="<bos>", eos_token="<eos>", pad_token="<pad>", unk_token="<unk>",
+        extra_special_tokens={"boi_token": "<start_of_image>", "eoi_token": "<end_of_image>",
+                              "image_token": "<image_soft_token>"},
+    ))
+    v = arch["vision"]
+    n = arch["layers"]
+    layer_types = ["full_attention" if (i + 1) % arch["sliding_pattern"] == 0 else "sliding_attention"
+                   for i in range(n)]
+    eos = [ids["<eos>"], ids["<end_of_turn>"]]
+    config = Gemma3Config(
+        text_config=dict(
+            vocab_size=_arch_vocab(tok, arch), hidden_size=arch["hidden"], intermediate_size=arch["intermediate"],
+            num_hidden_layers=n, num_attention_heads=arch["heads"], num_key_value_heads=arch["kv_heads"],
+            head_dim=arch["head_dim"], query_pre_attn_scalar=arch["head_dim"], sliding_window=arch["sliding_window"],
+            max_position_embeddings=arch["max_positions"], layer_types=layer_types,
+            rope_parameters={"full_attention": {"rope_type": "linear", "rope_theta": arch["rope_theta"],
+                                                "factor": arch["rope_linear_factor"]},
+                             "sliding_attention": {"rope_type": "default", "rope_theta": arch["rope_local_theta"]}},
+            bos_token_id=ids["<bos>"], eos_token_id=eos, pad_token_id=ids["<pad>"],
+        ),
+        vision_config=dict(
+            hidden_size=v["hidden"], intermediate_size=v["intermediate"], num_hidden_layers=v["layers"],
+            num_attention_heads=v["heads"], image_size=v["image_size"], patch_size=v["patch"], vision_use_head=False,
+        ),
+        mm_tokens_per_image=arch["mm_tokens"],
+        boi_token_index=ids["<start_of_image>"], eoi_token_index=ids["<end_of_image>"],
+        image_token_index=ids["<image_soft_token>"],
+        bos_token_id=ids["<bos>"], eos_token_id=eos, pad_token_id=ids["<pad>"],
+    )
+    image_processor = Gemma3ImageProcessorPil(
+        size={"height": v["image_size"], "width": v["image_size"]}, do_pan_and_scan=False,
+        image_mean=[0.5, 0.5, 0.5], image_std=[0.5, 0.5, 0.5],
+    )
+    return config, image_processor, {"image_seq_length": arch["mm_tokens"]}
+
+
+def _smolvlm_arch(out: Path, arch: dict):
+    from transformers import SmolVLMConfig, SmolVLMImageProcessorPil
+
+    tok = build_tokenizer(SMOLVLM_SPECIALS)
+    ids = _token_ids(tok, SMOLVLM_SPECIALS)
+    _save_tokenizer(out, tok, dict(
+        bos_token="<|im_start|>", eos_token="<end_of_utterance>", pad_token="<|endoftext|>",
+        unk_token="<|endoftext|>",
+        extra_special_tokens={"fake_image_token": "<fake_token_around_image>", "image_token": "<image>",
+                              "global_image_token": "<global-img>", "end_of_utterance_token": "<end_of_utterance>"},
+    ))
+    v = arch["vision"]
+    tile, patch, scale = v["image_size"], v["patch"], arch["scale_factor"]
+    config = SmolVLMConfig(
+        text_config=dict(
+            model_type="llama", vocab_size=_arch_vocab(tok, arch), hidden_size=arch["hidden"],
+            intermediate_size=arch["intermediate"], num_hidden_layers=arch["layers"],
+            num_attention_heads=arch["heads"], num_key_value_heads=arch["kv_heads"], head_dim=arch["head_dim"],
+            max_position_embeddings=arch["max_positions"], rms_norm_eps=1e-5,
+            rope_parameters={"rope_type": "default", "rope_theta": arch["rope_theta"]},
+            bos_token_id=ids["<|im_start|>"], eos_token_id=ids["<end_of_utterance>"],
+            pad_token_id=ids["<|endoftext|>"], tie_word_embeddings=arch["tie"],
+        ),
+        vision_config=dict(
+            hidden_size=v["hidden"], intermediate_size=v["intermediate"], num_hidden_layers=v["layers"],
+            num_attention_heads=v["heads"], image_size=tile, patch_size=patch,
+        ),
+        scale_factor=scale, image_token_id=ids["<image>"], pad_token_id=ids["<|endoftext|>"],
+        tie_word_embeddings=arch["tie"],
+    )
+    image_processor = SmolVLMImageProcessorPil(
+        do_image_splitting=True, size={"longest_edge": arch["longest_edge"]}, max_image_size={"longest_edge": tile},
+        image_mean=[0.5, 0.5, 0.5], image_std=[0.5, 0.5, 0.5],
+    )
+    return config, image_processor, {"image_seq_len": (tile // patch) ** 2 // scale**2}
+
+
 CHAT_TEMPLATES = {"qwen": QWEN_CHAT_TEMPLATE, "gemma": GEMMA_CHAT_TEMPLATE, "smolvlm": SMOLVLM_CHAT_TEMPLATE}
 
 
@@ -294,24 +466,52 @@ def _save_processor(out: Path, fam, image_processor, processor_kwargs: dict) -> 
 
 
 _BUILDERS = {"qwen": _qwen, "gemma": _gemma, "smolvlm": _smolvlm}
+_ARCH_BUILDERS = {"qwen": _qwen_arch, "gemma": _gemma_arch, "smolvlm": _smolvlm_arch}
+SIZES = ("tiny", "reduced", "full")
+DTYPES = ("bf16", "fp32", "4bit")
 
 
-def build_tiny(family: str, out: str | Path, *, seed: int = 0) -> Path:
-    """Write a tiny random-weight checkpoint of `family` to `out` and return the path."""
+def build_tiny(family: str, out: str | Path, *, seed: int = 0, size: str = "tiny", dtype: str = "fp32") -> Path:
+    """Write a random-weight checkpoint of `family` to `out` and return the path.
+
+    `size`: "tiny" (the original 64-wide test models), "full" (the published architecture, FULL_ARCH) or
+    "reduced" (FULL_ARCH scaled down by `reduced_arch`, same builder). `dtype`: the stored weights, "fp32",
+    "bf16" or "4bit" (bf16 weights plus a bitsandbytes NF4 `quantization_config`, so that `load_model`
+    quantizes them on the GPU; the 4-bit form of a checkpoint is a load-time conversion in transformers).
+    A full model is initialized directly in bf16 on the meta-free CPU path (about 8 GB for Gemma-3-4B).
+    """
     import torch
 
+    if size not in SIZES or dtype not in DTYPES:
+        raise ValueError(f"size must be one of {SIZES} and dtype one of {DTYPES}")
     fam = get_family(family)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    config, image_processor, processor_kwargs = _BUILDERS[fam.name](out)
+    if size == "tiny":
+        config, image_processor, processor_kwargs = _BUILDERS[fam.name](out)
+    else:
+        arch = FULL_ARCH[fam.name] if size == "full" else reduced_arch(fam.name)
+        config, image_processor, processor_kwargs = _ARCH_BUILDERS[fam.name](out, arch)
     torch.manual_seed(seed)
-    model = fam.model_class()(config)
+    store = torch.float32 if dtype == "fp32" else torch.bfloat16
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(store)  # build in the stored dtype: a full model never exists in fp32
+    try:
+        model = fam.model_class()(config)
+    finally:
+        torch.set_default_dtype(previous)
     model.eval()
-    model.save_pretrained(out, safe_serialization=True)
+    if dtype == "4bit":
+        model.config.quantization_config = {
+            "quant_method": "bitsandbytes", "load_in_4bit": True, "bnb_4bit_quant_type": "nf4",
+            "bnb_4bit_compute_dtype": "bfloat16", "bnb_4bit_use_double_quant": True,
+        }
+    model.save_pretrained(out, safe_serialization=True, max_shard_size="4GB")
     _save_processor(out, fam, image_processor, processor_kwargs)
+    n_params = sum(p.numel() for p in model.parameters())
     (out / "TINY.md").write_text(
-        f"Tiny random-weight {fam.name} checkpoint (seed {seed}) built by `python -m vlm.tiny`; "
-        "for tests only, its outputs are noise.\n",
+        f"Random-weight {fam.name} checkpoint ({size}, {dtype}, seed {seed}, {n_params:,} parameters) built by "
+        "`python -m vlm.tiny`; its outputs are noise (tests and speed benchmarks only).\n",
         encoding="utf-8",
     )
     return out
@@ -322,9 +522,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--family", required=True, choices=["qwen", "gemma", "smolvlm"])
     ap.add_argument("--out", required=True, help="directory to write (created)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--size", default="tiny", choices=SIZES,
+                    help="tiny: 64-wide test model; full: the published architecture; reduced: it scaled down")
+    ap.add_argument("--dtype", default=None, choices=DTYPES,
+                    help="stored weights (default fp32 for tiny/reduced, bf16 for full)")
     args = ap.parse_args(argv)
-    path = build_tiny(args.family, args.out, seed=args.seed)
-    print(json.dumps({"family": args.family, "out": str(path)}))
+    dtype = args.dtype or ("bf16" if args.size == "full" else "fp32")
+    path = build_tiny(args.family, args.out, seed=args.seed, size=args.size, dtype=dtype)
+    print(json.dumps({"family": args.family, "size": args.size, "dtype": dtype, "out": str(path)}))
     return 0
 
 
