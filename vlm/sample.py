@@ -40,6 +40,7 @@ from vlm.prompts import build_prompt, chat_messages, render_chat
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
 DEFAULT_MAX_NEW_TOKENS = 1024  # the thesis' answers are 300-900 tokens
+CACHES = ("dynamic", "static", "compile")
 
 
 class ImageRequired(RuntimeError):
@@ -202,12 +203,7 @@ def batch_images(images: Sequence[Any]) -> list | None:
 
 def prepare_inputs(loaded: LoadedModel, prompts: Sequence[str], images: Sequence[Any]):
     """Processor inputs for a batch of (prompt, image) user turns, left-padded, as generation prompts."""
-    proc = loaded.processor
-    imgs = batch_images(images)
-    texts = [render_chat(proc, chat_messages(p, image=imgs is not None), add_generation_prompt=True)
-             for p in prompts]
-    batch = proc(text=texts, images=imgs, return_tensors="pt", padding=True, padding_side="left")
-    return batch.to(loaded.device)
+    return prepare_inputs_cpu(loaded, prompts, images).to(loaded.device)
 
 
 def grammar_budget(max_new_tokens: int, chars_per_token: float = 1.0) -> int:
@@ -225,18 +221,65 @@ def _grammar_processor(loaded: LoadedModel, jobs, inputs, eos, *, max_new_tokens
     return GrammarProcessor(loaded.tokenizer, grammars, prompt_len=inputs["input_ids"].shape[1], eos_ids=eos)
 
 
+def encode_request(loaded: LoadedModel, request: SampleRequest) -> dict:
+    """One request's processor output (CPU tensors, batch of 1): its image is preprocessed once per task."""
+    return dict(prepare_inputs_cpu(loaded, [request.prompt], [request.image]))
+
+
+def prepare_inputs_cpu(loaded: LoadedModel, prompts: Sequence[str], images: Sequence[Any]):
+    """`prepare_inputs` before the move to the model's device."""
+    proc = loaded.processor
+    imgs = batch_images(images)
+    texts = [render_chat(proc, chat_messages(p, image=imgs is not None), add_generation_prompt=True)
+             for p in prompts]
+    return proc(text=texts, images=imgs, return_tensors="pt", padding=True, padding_side="left")
+
+
+#: Per-token processor outputs (left-padded when rows of different lengths are collated) and their pad value
+#: (None: the tokenizer's pad id).
+_TOKEN_KEYS = {"input_ids": None, "attention_mask": 0, "token_type_ids": 0, "mm_token_type_ids": 0}
+
+
+def collate(loaded: LoadedModel, rows: Sequence[dict]):
+    """A left-padded batch from `encode_request` outputs, equal to the processor's own batch of those rows.
+
+    Per-token tensors ([1, T]) are left-padded to the longest row; every other tensor (pixel values, image
+    grids, pixel attention masks) is concatenated along its first axis, as the processors do for a batch.
+    """
+    import torch
+    from transformers import BatchFeature
+
+    width = max(r["input_ids"].shape[1] for r in rows)
+    out = {}
+    for key in rows[0]:
+        if key in _TOKEN_KEYS:
+            pad = loaded.tokenizer.pad_token_id if _TOKEN_KEYS[key] is None else _TOKEN_KEYS[key]
+            parts = [torch.nn.functional.pad(r[key], (width - r[key].shape[1], 0), value=pad) for r in rows]
+        else:
+            parts = [r[key] for r in rows]
+        out[key] = torch.cat(parts, dim=0)
+    return BatchFeature(out).to(loaded.device)
+
+
 def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_tokens, parse,
-              min_new_tokens=None, constrained=False, chars_per_token=1.0) -> list[Sample]:
+              min_new_tokens=None, constrained=False, chars_per_token=1.0, encoded=None,
+              cache: str = "dynamic") -> list[Sample]:
     import torch
 
     t0 = time.perf_counter()
-    inputs = prepare_inputs(loaded, [r.prompt for r, _ in jobs], [r.image for r, _ in jobs])
+    if encoded is None:
+        inputs = prepare_inputs(loaded, [r.prompt for r, _ in jobs], [r.image for r, _ in jobs])
+    else:  # the fast path: every request preprocessed once, batches collated from the cached rows
+        inputs = collate(loaded, [encoded[id(r)] for r, _ in jobs])
     if "pixel_values" in inputs and loaded.dtype is not None:
         inputs["pixel_values"] = inputs["pixel_values"].to(loaded.dtype)
     torch.manual_seed(seed)
     tok = loaded.tokenizer
     eos = _eos_ids(loaded)
     gen_kwargs = dict(max_new_tokens=max_new_tokens, pad_token_id=tok.pad_token_id, eos_token_id=sorted(eos))
+    if cache in ("static", "compile"):  # a preallocated KV cache: no per-step concatenation
+        gen_kwargs["cache_implementation"] = "static"
+        gen_kwargs["disable_compile"] = cache != "compile"  # "compile": transformers' torch.compile'd decode step
     grammar = None
     if constrained:
         from transformers import LogitsProcessorList
@@ -288,22 +331,41 @@ def sample_requests(
     min_new_tokens: int | None = None,
     constrained: bool = False,
     chars_per_token: float = 1.0,
+    fast: bool = True,
+    cache: str = "dynamic",
 ) -> Iterator[Sample]:
     """k samples per request, batched across samples and tasks; yields each batch's samples when done.
 
     `min_new_tokens` suppresses end-of-turn tokens until that many were generated (vlm.bench_sampling's
     fixed-length runs); `parse=False` skips bt_compile's extraction. `constrained` decodes every row under
     its task's grammar (vlm.grammar, vlm.constrained), sized to `max_new_tokens` x `chars_per_token` chars.
+
+    `fast` (default): every request is preprocessed once (its image too) and batches are collated from the
+    cached rows, with jobs grouped by prompt length (shortest first) so a batch pads as little as possible;
+    `fast=False` is the original path (the processor runs on every batch, jobs in request order).
+    `cache`: "dynamic" (transformers' default), "static" (preallocated KV cache) or "compile" (static plus
+    transformers' torch.compile of the decoding step; compiles once per batch shape).
     """
     if k < 1 or batch_size < 1:
         raise ValueError("k and batch_size must be >= 1")
     skip = set(skip)
+    if cache not in CACHES:
+        raise ValueError(f"cache must be one of {CACHES}")
     jobs = [(r, i) for r in requests for i in range(k) if (r.task, i) not in skip]
+    encoded = None
+    if fast and jobs:
+        encoded = {}
+        for r, _ in jobs:
+            if id(r) not in encoded:
+                encoded[id(r)] = encode_request(loaded, r)
+        order = {id(r): n for n, r in enumerate(requests)}
+        jobs.sort(key=lambda j: (encoded[id(j[0])]["input_ids"].shape[1], order[id(j[0])], j[1]))
     for start in range(0, len(jobs), batch_size):
         chunk = jobs[start:start + batch_size]
         yield from _generate(loaded, chunk, temperature=temperature, top_p=top_p, seed=seed + start,
                              max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens,
-                             constrained=constrained, chars_per_token=chars_per_token)
+                             constrained=constrained, chars_per_token=chars_per_token, encoded=encoded,
+                             cache=cache)
 
 
 @dataclass
