@@ -15,6 +15,12 @@ Images: `--image-dir` (TASK.png per task) or, by default, a seeded noise image o
 the size of mjx_world's renders): throughput depends on the image's size, not its content, and a GPU host
 need not render.
 
+`--batch-sizes 8,32,128` runs one measurement per batch size (k = B / tasks, one batch of B) and adds the
+memory-bandwidth bound of a decoding step, (decode weight bytes + the batch's mean KV-cache bytes) / HBM
+bandwidth (`--hbm-tb-s`, default 3.35 for H100 SXM), with `bound_fraction` = measured tokens/s over the
+bound's tokens/s. `--legacy` times the original sampling path (for before/after), `--cache static|compile`
+a preallocated (and compiled) KV cache, `--constrained` grammar-constrained decoding.
+
 Runs anywhere `vlm.load` does: `--quant 4bit` (bitsandbytes NF4, bf16 compute) needs a CUDA GPU;
 `--quant fp32 --device cpu` measures a tiny model on CPU. Build a tiny model with
 `python -m vlm.tiny --family F --out DIR` first.
@@ -71,16 +77,64 @@ def _sync(device: str) -> None:
         torch.cuda.synchronize()
 
 
+H100_SXM_HBM_BYTES_PER_S = 3.35e12  # H100 SXM5 HBM3 peak bandwidth (NVIDIA datasheet)
+
+
+def decode_weight_bytes(loaded) -> int:
+    """Bytes of the parameters a decoding step reads: everything but the vision tower and projector
+    (stored sizes: bf16 2 bytes, bitsandbytes NF4 packed uint8 plus its absmax/quant-state tensors)."""
+    fam = loaded.family
+    total = 0
+    for name, p in list(loaded.model.named_parameters()) + list(loaded.model.named_buffers()):
+        if fam.vision_prefix.split(".")[0] in name or fam.projector_prefix in name:
+            continue
+        total += p.numel() * p.element_size()
+        state = getattr(p, "quant_state", None)
+        if state is not None and getattr(state, "absmax", None) is not None:
+            total += state.absmax.numel() * state.absmax.element_size()
+    return total
+
+
+def kv_bytes_per_row(config, context: float, dtype_bytes: int = 2) -> float:
+    """KV-cache bytes one row's decoding step reads at `context` cached tokens (sliding layers: <= window)."""
+    tc = getattr(config, "text_config", config)
+    layers = tc.num_hidden_layers
+    kv = tc.num_key_value_heads
+    head_dim = getattr(tc, "head_dim", None) or tc.hidden_size // tc.num_attention_heads
+    types = getattr(tc, "layer_types", None) or ["full_attention"] * layers
+    window = getattr(tc, "sliding_window", None)
+    total = 0.0
+    for t in types[:layers]:
+        n = min(context, window) if (t == "sliding_attention" and window) else context
+        total += 2 * kv * head_dim * dtype_bytes * n
+    return total
+
+
+def bandwidth_bound(loaded, *, batch_size: int, prompt_tokens: float, new_tokens: int,
+                    hbm_bytes_per_s: float = H100_SXM_HBM_BYTES_PER_S) -> dict[str, float]:
+    """The memory-bandwidth bound of decoding: every step reads the decode weights once and each row's KV
+    cache (mean context prompt + (new_tokens + 1) / 2); bound step time = bytes / HBM bandwidth."""
+    w = decode_weight_bytes(loaded)
+    kv = batch_size * kv_bytes_per_row(loaded.model.config, prompt_tokens + (new_tokens + 1) / 2)
+    step_s = (w + kv) / hbm_bytes_per_s
+    return {"weight_bytes": w, "kv_bytes_mean": kv, "bound_step_ms": step_s * 1e3,
+            "bound_tokens_per_s": batch_size / step_s, "hbm_bytes_per_s": hbm_bytes_per_s}
+
+
 def measure(loaded, requests, *, k: int, batch_size: int, max_new_tokens: int, ignore_eos: bool,
-            temperature: float, top_p: float, seed: int, repeats: int = 1) -> dict[str, Any]:
+            temperature: float, top_p: float, seed: int, repeats: int = 1, fast: bool = True,
+            cache: str = "dynamic", constrained: bool = False) -> dict[str, Any]:
     """Warm up on one batch, then time `repeats` full passes of k samples per request."""
     import torch
 
     from vlm.sample import sample_requests
 
     kwargs = dict(temperature=temperature, top_p=top_p, max_new_tokens=max_new_tokens,
-                  batch_size=batch_size, min_new_tokens=max_new_tokens if ignore_eos else None)
-    list(sample_requests(loaded, requests[:1], k=min(k, batch_size), seed=seed, **kwargs))  # warm-up
+                  batch_size=batch_size, min_new_tokens=max_new_tokens if ignore_eos else None, fast=fast,
+                  cache=cache, constrained=constrained)
+    warm = dict(kwargs, max_new_tokens=min(max_new_tokens, 16), min_new_tokens=None if constrained else min(
+        max_new_tokens, 16)) if cache == "dynamic" else kwargs  # static/compiled caches: warm the real shapes
+    list(sample_requests(loaded, requests, k=k, seed=seed, **warm))  # warm-up
     if loaded.device.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()
     walls, samples = [], []
@@ -105,6 +159,7 @@ def measure(loaded, requests, *, k: int, batch_size: int, max_new_tokens: int, i
         "batch_latency_s_mean": statistics.fmean(t for _, t in batch_latency),
         "batches": len(batch_latency),
         "finished_fraction": sum(s.finished for s in samples) / len(samples),
+        "step_ms": 1e3 * wall / (len(batch_latency) * max(1, max_new_tokens)),  # prefill included
         "repeat_wall_s": walls,
     }
     if loaded.device.startswith("cuda"):
@@ -133,6 +188,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--image-dir", default=None)
     ap.add_argument("--image-size", default="320x240", help="WxH of the noise image when no --image-dir")
+    ap.add_argument("--batch-sizes", default=None,
+                    help="comma list (e.g. 8,32,128): one JSON line per batch size, k = B / tasks, one batch each")
+    ap.add_argument("--legacy", action="store_true",
+                    help="the original sampling path (processor per batch, request order) for before/after")
+    ap.add_argument("--cache", default="dynamic", choices=["dynamic", "static", "compile"])
+    ap.add_argument("--constrained", action="store_true", help="grammar-constrained decoding (cost per token)")
+    ap.add_argument("--hbm-tb-s", type=float, default=H100_SXM_HBM_BYTES_PER_S / 1e12,
+                    help="HBM bandwidth for the bound (default 3.35, H100 SXM)")
     args = ap.parse_args(argv)
 
     from vlm.load import QuantizationUnavailable, WeightsNotFound, default_quant, load_model
@@ -149,22 +212,38 @@ def main(argv: list[str] | None = None) -> int:
     except (WeightsNotFound, QuantizationUnavailable, ImageRequired) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    batch_size = args.batch_size or args.k * len(tasks)
-    result = measure(loaded, requests, k=args.k, batch_size=batch_size, max_new_tokens=args.max_new_tokens,
-                     ignore_eos=args.ignore_eos, temperature=args.temperature, top_p=args.top_p, seed=args.seed,
-                     repeats=args.repeats)
     import torch
     import transformers
 
+    if args.batch_sizes:
+        plan = [(b // len(tasks), b) for b in (int(x) for x in args.batch_sizes.split(","))]
+    else:
+        plan = [(args.k, args.batch_size or args.k * len(tasks))]
     n_params = sum(p.numel() for p in loaded.model.parameters())
-    report = {
-        "family": args.family, "weights": loaded.weights, "adapter": loaded.adapter, "quant": quant,
-        "device": _device_name(loaded), "k": args.k, "tasks": tasks, "prompt": args.prompt,
-        "batch_size": batch_size, "max_new_tokens": args.max_new_tokens, "ignore_eos": args.ignore_eos,
-        "image_size": [width, height], "params": n_params, "load_s": load_s,
-        "torch": torch.__version__, "transformers": transformers.__version__, **result,
-    }
-    print(json.dumps(report))
+    for k, batch_size in plan:
+        try:
+            result = measure(loaded, requests, k=k, batch_size=batch_size, max_new_tokens=args.max_new_tokens,
+                             ignore_eos=args.ignore_eos, temperature=args.temperature, top_p=args.top_p,
+                             seed=args.seed, repeats=args.repeats, fast=not args.legacy, cache=args.cache,
+                             constrained=args.constrained)
+        except torch.OutOfMemoryError as exc:  # the largest batch that fits is smaller: say so, go on
+            print(json.dumps({"family": args.family, "quant": quant, "batch_size": batch_size,
+                              "error": f"out of memory: {str(exc)[:200]}"}))
+            torch.cuda.empty_cache()
+            continue
+        bound = bandwidth_bound(loaded, batch_size=min(batch_size, k * len(tasks)),
+                                prompt_tokens=result["prompt_tokens_mean"], new_tokens=args.max_new_tokens,
+                                hbm_bytes_per_s=args.hbm_tb_s * 1e12)
+        report = {
+            "family": args.family, "weights": loaded.weights, "adapter": loaded.adapter, "quant": quant,
+            "device": _device_name(loaded), "k": k, "tasks": tasks, "prompt": args.prompt,
+            "batch_size": batch_size, "max_new_tokens": args.max_new_tokens, "ignore_eos": args.ignore_eos,
+            "image_size": [width, height], "params": n_params, "load_s": load_s, "path":
+            "legacy" if args.legacy else "fast", "cache": args.cache, "constrained": args.constrained,
+            "torch": torch.__version__, "transformers": transformers.__version__, **result, **bound,
+            "bound_fraction": result["tokens_per_s"] / bound["bound_tokens_per_s"],
+        }
+        print(json.dumps(report), flush=True)
     return 0
 
 

@@ -471,14 +471,16 @@ SIZES = ("tiny", "reduced", "full")
 DTYPES = ("bf16", "fp32", "4bit")
 
 
-def build_tiny(family: str, out: str | Path, *, seed: int = 0, size: str = "tiny", dtype: str = "fp32") -> Path:
+def build_tiny(family: str, out: str | Path, *, seed: int = 0, size: str = "tiny", dtype: str = "fp32",
+               device: str = "cpu") -> Path:
     """Write a random-weight checkpoint of `family` to `out` and return the path.
 
     `size`: "tiny" (the original 64-wide test models), "full" (the published architecture, FULL_ARCH) or
     "reduced" (FULL_ARCH scaled down by `reduced_arch`, same builder). `dtype`: the stored weights, "fp32",
-    "bf16" or "4bit" (bf16 weights plus a bitsandbytes NF4 `quantization_config`, so that `load_model`
-    quantizes them on the GPU; the 4-bit form of a checkpoint is a load-time conversion in transformers).
-    A full model is initialized directly in bf16 on the meta-free CPU path (about 8 GB for Gemma-3-4B).
+    "bf16" or "4bit" (bitsandbytes NF4, double quantization, bf16 compute, saved pre-quantized: needs a CUDA
+    GPU with bitsandbytes, like loading it; `load_model(..., quant="4bit")` of a bf16 directory is the same).
+    A full model is initialized directly in the stored dtype (never in fp32), on `device` ("cuda" on a GPU
+    host initializes a 4B model in seconds); the saved files do not depend on where it was built.
     """
     import torch
 
@@ -497,18 +499,22 @@ def build_tiny(family: str, out: str | Path, *, seed: int = 0, size: str = "tiny
     previous = torch.get_default_dtype()
     torch.set_default_dtype(store)  # build in the stored dtype: a full model never exists in fp32
     try:
-        model = fam.model_class()(config)
+        with torch.device(device):
+            model = fam.model_class()(config)
     finally:
         torch.set_default_dtype(previous)
     model.eval()
-    if dtype == "4bit":
-        model.config.quantization_config = {
-            "quant_method": "bitsandbytes", "load_in_4bit": True, "bnb_4bit_quant_type": "nf4",
-            "bnb_4bit_compute_dtype": "bfloat16", "bnb_4bit_use_double_quant": True,
-        }
     model.save_pretrained(out, safe_serialization=True, max_shard_size="4GB")
     _save_processor(out, fam, image_processor, processor_kwargs)
     n_params = sum(p.numel() for p in model.parameters())
+    if dtype == "4bit":  # quantize the bf16 checkpoint with bitsandbytes NF4 and store it pre-quantized
+        from vlm.load import load_model
+
+        del model
+        quantized = load_model(fam.name, out, quant="4bit", device=device if device != "cpu" else "cuda")
+        for f in out.glob("model*.safetensors*"):
+            f.unlink()
+        quantized.model.save_pretrained(out, safe_serialization=True, max_shard_size="4GB")
     (out / "TINY.md").write_text(
         f"Random-weight {fam.name} checkpoint ({size}, {dtype}, seed {seed}, {n_params:,} parameters) built by "
         "`python -m vlm.tiny`; its outputs are noise (tests and speed benchmarks only).\n",
@@ -526,9 +532,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="tiny: 64-wide test model; full: the published architecture; reduced: it scaled down")
     ap.add_argument("--dtype", default=None, choices=DTYPES,
                     help="stored weights (default fp32 for tiny/reduced, bf16 for full)")
+    ap.add_argument("--device", default="cpu", help="where the random weights are initialized (cuda: fast)")
     args = ap.parse_args(argv)
     dtype = args.dtype or ("bf16" if args.size == "full" else "fp32")
-    path = build_tiny(args.family, args.out, seed=args.seed, size=args.size, dtype=dtype)
+    path = build_tiny(args.family, args.out, seed=args.seed, size=args.size, dtype=dtype, device=args.device)
     print(json.dumps({"family": args.family, "size": args.size, "dtype": dtype, "out": str(path)}))
     return 0
 

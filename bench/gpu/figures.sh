@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces every GPU figure the README quotes (see README "GPU figures").
-# Usage: bench/gpu/figures.sh [world|vlm|all]. Run from the repository root on a CUDA machine with .wheels-gpu carried (README: how to build it).
+# Usage: bench/gpu/figures.sh [world|vlm|all|vlm-real [smoke|qwen|rest|all]]. Run from the repository root on a CUDA machine with .wheels-gpu carried (README: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
@@ -21,6 +21,8 @@ for f in qwen gemma smolvlm; do
 done
 step pytest_gpu 120 python3 -m pytest -q -p no:cacheprovider tests/test_vlm_gpu.py
 fi
+# Real-size models (issue 14): bench/gpu/vlm_real.sh smoke|qwen|rest|all, each part fits one device command.
+if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-all}"; fi
 if [ "$part" = world ] || [ "$part" = all ]; then
 step throughput4k 100 python3 -m bench.throughput --json --instances 4096
 step throughput_scale 100 python3 -m bench.throughput --json --sweep-instances 4096,16384,65536 --no-baselines --repeats 3

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Real-size VLM sampling figures (issue 14) on one CUDA GPU: full-architecture random-weight checkpoints
+# (python -m vlm.tiny --size full) timed by python -m vlm.bench_sampling, 1,024 forced new tokens.
+# Usage: bench/gpu/vlm_real.sh PART  with PART one of smoke | qwen | rest | all (see below); called by
+# bench/gpu/figures.sh vlm-real. Each step has its own time limit and writes $OUT/NAME.out (JSON lines), so
+# whatever finished comes back from a device call that runs out of time. Wheels (bitsandbytes, llguidance)
+# are installed from .wheels-gpu/ or .whl/ when present.
+set -u
+OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
+for d in .wheels-gpu .whl; do
+  ls $d/*.whl >/dev/null 2>&1 && python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir \
+    --upgrade --target /tmp/site $d/*.whl >>"$OUT/pip.log" 2>&1
+done
+export PYTHONPATH=$PWD:/tmp/site HF_HUB_OFFLINE=1 PYTHONUNBUFFERED=1 TOKENIZERS_PARALLELISM=false
+step() { local name=$1 lim=$2; shift 2; echo "== $name"; local t0=$(date +%s)
+  timeout "$lim" "$@" >"$OUT/$name.out" 2>"$OUT/$name.err"; local rc=$?
+  echo "   rc=$rc $(( $(date +%s) - t0 ))s"; grep '^{' "$OUT/$name.out" | python3 -c '
+import sys, json
+for l in sys.stdin:
+    d = json.loads(l)
+    if "error" in d: print("  ", d.get("batch_size"), d["error"][:120]); continue
+    print("   %s %s b=%s %s/%s: %.2f samples/s %.0f tok/s step %.1f ms bound %.2f ms frac %.3f mem %.1f GiB" % (
+        d["family"], d["quant"], d["batch_size"], d["path"], d["cache"], d["samples_per_s"], d["tokens_per_s"],
+        d["step_ms"], d["bound_step_ms"], d["bound_fraction"], d.get("peak_memory_gib", 0)))' 2>/dev/null
+  [ $rc -ne 0 ] && tail -c 1200 "$OUT/$name.err"; return 0; }
+B="python3 -m vlm.bench_sampling --device cuda --max-new-tokens 1024 --image-size 320x240"
+build() { step build_$1 120 python3 -m vlm.tiny --family $1 --size full --dtype bf16 --device cuda --out /tmp/full_$1; }
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+python3 -c "import torch, transformers; print('torch', torch.__version__, 'transformers', transformers.__version__)"
+part=${1:-all}
+if [ "$part" = smoke ] || [ "$part" = all ]; then  # the CPU-tested paths on the GPU, reduced models (fast)
+  for f in qwen gemma smolvlm; do
+    step red_$f 60 python3 -m vlm.tiny --family $f --size reduced --out /tmp/red_$f
+    step redbench_$f 60 python3 -m vlm.bench_sampling --device cuda --family $f --weights /tmp/red_$f --quant 4bit \
+      --batch-sizes 8 --max-new-tokens 64 --constrained --no-ignore-eos
+  done
+fi
+if [ "$part" = qwen ] || [ "$part" = all ]; then  # the target: Qwen2.5-VL-3B bf16 at batch 64, before/after
+  build qwen
+  step qwen_bf16_b64_legacy 100 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64 --legacy
+  step qwen_bf16_fast 200 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64,8,32,128
+  step qwen_bf16_b64_static 100 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64 --cache static
+  step qwen_nf4_fast 200 $B --family qwen --weights /tmp/full_qwen --quant 4bit --batch-sizes 8,32,128
+fi
+if [ "$part" = rest ] || [ "$part" = all ]; then
+  for f in smolvlm gemma; do
+    build $f
+    step ${f}_bf16_fast 150 $B --family $f --weights /tmp/full_$f --quant bf16 --batch-sizes 8,32,128
+    step ${f}_nf4_fast 150 $B --family $f --weights /tmp/full_$f --quant 4bit --batch-sizes 8,32,128
+  done
+fi
