@@ -132,8 +132,9 @@ def measure(loaded, requests, *, k: int, batch_size: int, max_new_tokens: int, i
     kwargs = dict(temperature=temperature, top_p=top_p, max_new_tokens=max_new_tokens,
                   batch_size=batch_size, min_new_tokens=max_new_tokens if ignore_eos else None, fast=fast,
                   cache=cache, constrained=constrained)
-    warm = dict(kwargs, max_new_tokens=min(max_new_tokens, 16), min_new_tokens=None if constrained else min(
-        max_new_tokens, 16)) if cache == "dynamic" else kwargs  # static/compiled caches: warm the real shapes
+    short = min(max_new_tokens, 16)  # a short warm-up; static/compiled caches and grammars need the real length
+    warm = dict(kwargs, max_new_tokens=short, min_new_tokens=short if ignore_eos else None) if (
+        cache == "dynamic" and not constrained) else kwargs
     list(sample_requests(loaded, requests, k=k, seed=seed, **warm))  # warm-up
     if loaded.device.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()

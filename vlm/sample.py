@@ -471,6 +471,15 @@ def main(argv: list[str] | None = None) -> int:
     except (WeightsNotFound, QuantizationUnavailable, ImageRequired) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if args.constrained:  # a prompt without Allowed Actions, or a limit too small for any tree: say so now
+        from vlm.grammar import GrammarError, task_grammar
+
+        try:
+            for r in requests:
+                task_grammar(r.prompt, max_chars=grammar_budget(sampler.new_token_limit(), args.grammar_chars_per_token))
+        except GrammarError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     cache = SampleCache(Path(args.out) / "samples.jsonl")
     n = 0
     for s in sample(sampler, requests, k=args.k, seed=args.seed, skip=cache.done()):

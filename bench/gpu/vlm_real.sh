@@ -32,7 +32,7 @@ if [ "$part" = smoke ] || [ "$part" = all ]; then  # the CPU-tested paths on the
   for f in qwen gemma smolvlm; do
     step red_$f 60 python3 -m vlm.tiny --family $f --size reduced --out /tmp/red_$f
     step redbench_$f 60 python3 -m vlm.bench_sampling --device cuda --family $f --weights /tmp/red_$f --quant 4bit \
-      --batch-sizes 8 --max-new-tokens 64 --constrained --no-ignore-eos
+      --batch-sizes 8 --max-new-tokens 400 --constrained --no-ignore-eos
   done
 fi
 if [ "$part" = qwen ] || [ "$part" = all ]; then  # the target: Qwen2.5-VL-3B bf16 at batch 64, before/after
