@@ -309,7 +309,7 @@ def reduced_arch(family: str) -> dict:
     sliding pattern, full-attention block pattern, pixel shuffle, tiling), few layers and small widths."""
     a = json.loads(json.dumps(FULL_ARCH[family]))
     if family == "qwen":
-        a.update(vocab=4096, hidden=128, intermediate=256, layers=2, heads=4, kv_heads=2, head_dim=32,
+        a.update(vocab=4096, hidden=256, intermediate=512, layers=2, heads=8, kv_heads=1, head_dim=32,
                  mrope_section=[4, 6, 6])
         a["vision"].update(depth=4, hidden=64, intermediate=96, heads=2, fullatt=[1, 3])
         a.update(max_pixels=224 * 224)

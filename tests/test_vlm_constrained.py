@@ -1,0 +1,207 @@
+"""Grammar-constrained decoding (vlm.grammar, vlm.constrained), the fast sampling path, the reduced
+real-architecture builders (vlm.tiny --size reduced) and bench_sampling's bandwidth bound, on CPU."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import ROOT, VLM_FAMILIES as FAMS, noise_image, require_vlm
+
+torch = require_vlm("llguidance")
+
+from vlm import grammar as G  # noqa: E402
+from vlm.prompts import build_prompt  # noqa: E402
+
+TASKS = ("00_turning_on_radio", "01_picking_up_trash")
+
+
+# ------------------------------------------------------------------------------------------------ grammar
+
+
+def test_vocabulary_from_the_prompt():
+    voc = G.task_vocabulary(build_prompt("13_loading_the_car", "cot").model_text)
+    assert voc.actions == ("NAVIGATE_TO", "GRASP", "PLACE_INSIDE", "OPEN", "CLOSE")
+    assert voc.objects == ("car", "container", "digital_camera", "tennis_racket")
+    with pytest.raises(G.GrammarError):
+        G.task_vocabulary("no lists here")
+
+
+@pytest.mark.parametrize("budget", [300, 700, 1024, 4096])
+def test_fitted_grammar_fits_the_budget_and_grows_with_it(budget):
+    voc = G.task_vocabulary(build_prompt("13_loading_the_car", "cot").model_text)
+    g = G.fit_limits(voc, budget)
+    assert g.max_chars <= budget
+    assert G.fit_limits(voc, 2 * budget).max_chars >= g.max_chars
+    with pytest.raises(G.GrammarError):
+        G.fit_limits(voc, 50)
+
+
+def _matcher(lark, tok):
+    import llguidance
+    import llguidance.hf
+
+    m = llguidance.LLMatcher(llguidance.hf.from_tokenizer(tok), llguidance.LLMatcher.grammar_from_lark(lark))
+    assert not m.is_error(), m.get_error()
+    return m
+
+
+def _accepts(lark, tok, text):
+    m = _matcher(lark, tok)
+    return all(m.consume_token(t) for t in tok.encode(text)) and m.is_accepting()
+
+
+def test_grammar_accepts_task_trees_and_rejects_other_actions_and_objects(tiny_dirs):
+    from transformers import AutoTokenizer
+
+    tok = AutoTokenizer.from_pretrained(tiny_dirs["qwen"])
+    lark = G.task_grammar(build_prompt("00_turning_on_radio", "cot").model_text, max_chars=2048).lark
+    tree = ('<root main_tree_to_execute="MainTree">\n  <BehaviorTree ID="MainTree">\n    <Sequence>\n'
+            '      <Action ID="NAVIGATE_TO" obj="radio_receiver"/>\n      <RetryUntilSuccessful num_attempts="3">\n'
+            '        <Action ID="TOGGLE_ON" obj="radio_receiver"/>\n      </RetryUntilSuccessful>\n    </Sequence>\n'
+            '  </BehaviorTree>\n</root>')
+    analysis = ('scene_analysis:\n  target: "radio_receiver"\n  destination: ""\n  expanded_instruction: "turn it on"\n'
+                '  scene_context: "on the table"\n  expected_sequence: "go, toggle"\nPlan:\n')
+    assert _accepts(lark, tok, tree) and _accepts(lark, tok, analysis + tree)
+    assert not _accepts(lark, tok, tree.replace("TOGGLE_ON", "TOGGLE_OFF"))  # not an allowed action
+    assert not _accepts(lark, tok, tree.replace('obj="radio_receiver"/>\n      <Retry', 'obj="sofa"/>\n      <Retry'))
+    assert not _accepts(lark, tok, tree.replace("<Sequence>", "<Inverter>"))  # the thesis executor rejects it
+    assert not _accepts(lark, tok, tree[:-3])  # an unclosed tree is no sentence
+
+
+# ------------------------------------------------------------------------------- constrained sampling
+
+
+@pytest.fixture(scope="module")
+def qwen(tiny_dirs):
+    from vlm.load import load_model
+
+    return load_model("qwen", tiny_dirs["qwen"], quant="fp32", device="cpu")
+
+
+def _requests():
+    from vlm.sample import SampleRequest
+
+    return [SampleRequest(t, build_prompt(t, "cot").model_text, noise_image(i), meta={"activity": build_prompt(
+        t, "cot").activity}) for i, t in enumerate(TASKS)]
+
+
+def _runnable(sample):
+    from mjx_world import episodes
+    from mjx_world.task import load_task
+
+    return episodes.compile_sample(sample.text, load_task(sample.meta["activity"])).runnable
+
+
+def test_constrained_samples_are_runnable_trees_and_unconstrained_are_not(qwen):
+    from vlm.sample import sample_requests
+
+    kw = dict(k=2, batch_size=4, max_new_tokens=400, seed=0)
+    grammar = list(sample_requests(qwen, _requests(), constrained=True, **kw))
+    assert len(grammar) == 4 and all(s.finished and s.xml for s in grammar)
+    assert all(_runnable(s) for s in grammar), [s.text[-200:] for s in grammar]
+    assert all(s.meta["constrained"] and s.meta["mask_steps"] > 0 for s in grammar)
+    plain = list(sample_requests(qwen, _requests(), **kw))
+    assert not any(_runnable(s) for s in plain)
+
+
+def test_collated_batches_equal_the_processor_batch(tiny_dirs):
+    from vlm.load import load_model
+    from vlm.sample import collate, encode_request, prepare_inputs
+
+    for fam in FAMS:
+        lm = load_model(fam, tiny_dirs[fam], quant="fp32", device="cpu")
+        rows = _requests() + _requests()[1:]  # two prompt lengths: left padding
+        want = prepare_inputs(lm, [r.prompt for r in rows], [r.image for r in rows])
+        got = collate(lm, [encode_request(lm, r) for r in rows])
+        assert set(got) == set(want) and all(torch.equal(got[k], want[k]) for k in want), fam
+
+
+def test_fast_path_groups_by_prompt_length_and_matches_legacy_greedy(qwen):
+    from vlm.sample import sample_requests
+
+    reqs = list(reversed(_requests()))  # the longer prompt first
+    kw = dict(k=2, batch_size=2, max_new_tokens=6, temperature=0, parse=False)
+    fast = list(sample_requests(qwen, reqs, **kw))
+    lens = [s.prompt_tokens for s in fast]
+    assert lens == sorted(lens) and fast[0].task == TASKS[0]  # shortest prompts batched first
+    legacy = {(s.task, s.index): s.text for s in sample_requests(qwen, reqs, fast=False, **kw)}
+    assert {(s.task, s.index): s.text for s in fast} == legacy  # same rows per batch: greedy text identical
+    static = {(s.task, s.index): s.text for s in sample_requests(qwen, reqs, cache="static", **kw)}
+    assert static == legacy
+
+
+# ---------------------------------------------------------------------- reduced real-size architectures
+
+
+@pytest.mark.parametrize("fam", FAMS)
+def test_reduced_architecture_builds_loads_and_samples(fam, tmp_path):
+    from vlm.load import load_model
+    from vlm.sample import sample_requests
+    from vlm.tiny import FULL_ARCH, build_tiny, reduced_arch
+
+    out = build_tiny(fam, tmp_path / fam, size="reduced")
+    cfg = json.loads((out / "config.json").read_text())
+    tc, full = cfg["text_config"], FULL_ARCH[fam]
+    assert tc["num_attention_heads"] // tc["num_key_value_heads"] == full["heads"] // full["kv_heads"]
+    assert tc["num_hidden_layers"] == reduced_arch(fam)["layers"]
+    lm = load_model(fam, out, quant="fp32", device="cpu")
+    got = list(sample_requests(lm, _requests()[:1], k=2, batch_size=2, max_new_tokens=300, constrained=True))
+    assert all(s.finished and _runnable(s) for s in got)
+
+
+def test_full_architectures_have_the_published_sizes():
+    from vlm.families import get_family
+    from vlm.tiny import FULL_ARCH, _ARCH_BUILDERS
+
+    want = {"qwen": 3.75e9, "gemma": 4.30e9, "smolvlm": 0.507e9}  # parameters of the published checkpoints
+    for fam, n in want.items():
+        import tempfile
+        from pathlib import Path
+
+        with tempfile.TemporaryDirectory() as d:
+            config, _, _ = _ARCH_BUILDERS[fam](Path(d), FULL_ARCH[fam])
+        with torch.device("meta"):
+            model = get_family(fam).model_class()(config)
+        assert abs(sum(p.numel() for p in model.parameters()) / n - 1) < 0.01, fam
+
+
+# --------------------------------------------------------------------------------- bandwidth bound
+
+
+def test_kv_bytes_count_sliding_layers_up_to_their_window():
+    from transformers import Gemma3TextConfig
+
+    from vlm.bench_sampling import kv_bytes_per_row
+
+    cfg = Gemma3TextConfig(num_hidden_layers=6, num_key_value_heads=4, head_dim=256, sliding_window=1024,
+                           layer_types=["sliding_attention"] * 5 + ["full_attention"])
+    per_token = 2 * 4 * 256 * 2  # K and V, kv heads x head_dim, bf16
+    assert kv_bytes_per_row(cfg, 512) == 6 * 512 * per_token
+    assert kv_bytes_per_row(cfg, 4096) == (5 * 1024 + 4096) * per_token
+
+
+# --------------------------------------------------------------------------------------- end to end
+
+
+@pytest.mark.slow
+def test_sweep_constrained_both_side_by_side(tiny_dirs, tmp_path):
+    """bench.sweep --constrained both: 100% bt_valid under the grammar, not without it, in one report."""
+    import pandas as pd
+    from PIL import Image
+
+    (tmp_path / "img").mkdir()
+    for i, t in enumerate(TASKS):
+        Image.fromarray(noise_image(i)).save(tmp_path / "img" / f"{t}.png")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "HF_HUB_OFFLINE": "1", "BTBATCH_IMAGE_DIR": str(tmp_path / "img"),
+           "OMP_NUM_THREADS": "1"}
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "bench.sweep", "--model", "qwen", "--weights", str(tiny_dirs["qwen"]), "--tasks",
+           ",".join(TASKS), "--k", "3", "--instances", "4", "--out", str(out), "--no-progress", "--constrained", "both"]
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=1500)
+    assert r.returncode == 0, r.stderr[-2000:]
+    summary = pd.read_csv(out / "summary.csv")
+    by = summary.groupby("model")["bt_valid_rate"].mean()
+    assert by["qwen+grammar"] == 1.0 and by["qwen"] < 1.0
+    assert "qwen+grammar" in (out / "report.md").read_text()
