@@ -358,10 +358,12 @@ def sample_requests(
         for r, _ in jobs:
             if id(r) not in encoded:
                 encoded[id(r)] = encode_request(loaded, r)
-        order = {id(r): n for n, r in enumerate(requests)}
-        jobs.sort(key=lambda j: (encoded[id(j[0])]["input_ids"].shape[1], order[id(j[0])], j[1]))
+        position = {id(j): n for n, j in enumerate(jobs)}
+        jobs.sort(key=lambda j: (encoded[id(j[0])]["input_ids"].shape[1], position[id(j)]))
     for start in range(0, len(jobs), batch_size):
         chunk = jobs[start:start + batch_size]
+        if encoded is not None:  # within a batch, rows (and yielded samples) keep the request order
+            chunk.sort(key=lambda j: position[id(j)])
         yield from _generate(loaded, chunk, temperature=temperature, top_p=top_p, seed=seed + start,
                              max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens,
                              constrained=constrained, chars_per_token=chars_per_token, encoded=encoded,
