@@ -163,6 +163,12 @@ def measure(loaded, requests, *, k: int, batch_size: int, max_new_tokens: int, i
         "step_ms": 1e3 * wall / (len(batch_latency) * max(1, max_new_tokens)),  # prefill included
         "repeat_wall_s": walls,
     }
+    masked = {(s.seed, s.inference_s): s.meta for s in samples if s.meta.get("constrained")}
+    if masked:  # the grammar's cost: host mask time per decoding step (all rows) and per generated token
+        steps = sum(m["mask_steps"] for m in masked.values())
+        mask_s = sum(m["mask_s"] for m in masked.values())
+        out.update(mask_ms_per_step=1e3 * mask_s / max(1, steps), mask_ms_per_token=1e3 * mask_s / max(1, completion),
+                   mask_fraction_of_wall=mask_s / wall)
     if loaded.device.startswith("cuda"):
         out["peak_memory_gib"] = torch.cuda.max_memory_allocated() / 2**30
     return out
