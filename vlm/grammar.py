@@ -30,6 +30,7 @@ import re
 from dataclasses import dataclass
 
 from bt_compile import library
+from vlm.prompts import _split_list as _split  # '[A(obj), B(obj)]' -> items
 
 # --- a small expression tree: rendered to Lark, and measured (longest sentence in characters) -----------
 
@@ -150,22 +151,6 @@ class Grammar:
 
 class GrammarError(ValueError):
     """The prompt names no allowed action / object, or the budget is too small for any tree."""
-
-
-def _split(body: str) -> tuple[str, ...]:
-    body = body.strip()
-    if body.startswith("[") and body.endswith("]"):
-        body = body[1:-1]
-    items, depth, cur = [], 0, ""
-    for ch in body:
-        depth += ch == "("
-        depth -= ch == ")"
-        if ch == "," and depth == 0:
-            items.append(cur.strip())
-            cur = ""
-        else:
-            cur += ch
-    return tuple(x for x in (*items, cur.strip()) if x)
 
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")

@@ -165,12 +165,9 @@ def _padded_vocab(tok) -> int:
     return ((tok.get_vocab_size() + 63) // 64) * 64
 
 
-# --- per-family builders: each returns (config, image_processor, processor_kwargs) ------------------------
+# --- each family's tokenizer and special-token ids (shared by the tiny and the architecture builders) ---
 
-
-def _qwen(out: Path):
-    from transformers import Qwen2_5_VLConfig, Qwen2VLImageProcessorPil
-
+def _qwen_tokenizer(out: Path):
     tok = build_tokenizer(QWEN_SPECIALS)
     ids = _token_ids(tok, QWEN_SPECIALS)
     _save_tokenizer(out, tok, dict(
@@ -178,6 +175,39 @@ def _qwen(out: Path):
         extra_special_tokens={"image_token": "<|image_pad|>", "video_token": "<|video_pad|>",
                               "vision_start_token": "<|vision_start|>", "vision_end_token": "<|vision_end|>"},
     ))
+    return tok, ids
+
+
+def _gemma_tokenizer(out: Path):
+    tok = build_tokenizer(GEMMA_SPECIALS)
+    ids = _token_ids(tok, GEMMA_SPECIALS)
+    _save_tokenizer(out, tok, dict(
+        bos_token="<bos>", eos_token="<eos>", pad_token="<pad>", unk_token="<unk>",
+        extra_special_tokens={"boi_token": "<start_of_image>", "eoi_token": "<end_of_image>",
+                              "image_token": "<image_soft_token>"},
+    ))
+    return tok, ids
+
+
+def _smolvlm_tokenizer(out: Path):
+    tok = build_tokenizer(SMOLVLM_SPECIALS)
+    ids = _token_ids(tok, SMOLVLM_SPECIALS)
+    _save_tokenizer(out, tok, dict(
+        bos_token="<|im_start|>", eos_token="<end_of_utterance>", pad_token="<|endoftext|>",
+        unk_token="<|endoftext|>",
+        extra_special_tokens={"fake_image_token": "<fake_token_around_image>", "image_token": "<image>",
+                              "global_image_token": "<global-img>", "end_of_utterance_token": "<end_of_utterance>"},
+    ))
+    return tok, ids
+
+
+# --- per-family builders: each returns (config, image_processor, processor_kwargs) ------------------------
+
+
+def _qwen(out: Path):
+    from transformers import Qwen2_5_VLConfig, Qwen2VLImageProcessorPil
+
+    tok, ids = _qwen_tokenizer(out)
     hidden = TINY_HIDDEN
     config = Qwen2_5_VLConfig(
         text_config=dict(
@@ -207,13 +237,7 @@ def _qwen(out: Path):
 def _gemma(out: Path):
     from transformers import Gemma3Config, Gemma3ImageProcessorPil
 
-    tok = build_tokenizer(GEMMA_SPECIALS)
-    ids = _token_ids(tok, GEMMA_SPECIALS)
-    _save_tokenizer(out, tok, dict(
-        bos_token="<bos>", eos_token="<eos>", pad_token="<pad>", unk_token="<unk>",
-        extra_special_tokens={"boi_token": "<start_of_image>", "eoi_token": "<end_of_image>",
-                              "image_token": "<image_soft_token>"},
-    ))
+    tok, ids = _gemma_tokenizer(out)
     image_size, patch, mm_tokens = 56, 14, 4  # 4x4 patches avg-pooled 2x2 -> 4 soft tokens per image
     config = Gemma3Config(
         text_config=dict(
@@ -242,14 +266,7 @@ def _gemma(out: Path):
 def _smolvlm(out: Path):
     from transformers import SmolVLMConfig, SmolVLMImageProcessorPil
 
-    tok = build_tokenizer(SMOLVLM_SPECIALS)
-    ids = _token_ids(tok, SMOLVLM_SPECIALS)
-    _save_tokenizer(out, tok, dict(
-        bos_token="<|im_start|>", eos_token="<end_of_utterance>", pad_token="<|endoftext|>",
-        unk_token="<|endoftext|>",
-        extra_special_tokens={"fake_image_token": "<fake_token_around_image>", "image_token": "<image>",
-                              "global_image_token": "<global-img>", "end_of_utterance_token": "<end_of_utterance>"},
-    ))
+    tok, ids = _smolvlm_tokenizer(out)
     tile, patch, scale = 32, 8, 2  # (32/8)^2 = 16 patches, pixel-shuffled by 2 -> 4 tokens per tile
     config = SmolVLMConfig(
         text_config=dict(
@@ -332,13 +349,7 @@ def _arch_vocab(tok, arch: dict) -> int:
 def _qwen_arch(out: Path, arch: dict):
     from transformers import Qwen2_5_VLConfig, Qwen2VLImageProcessorPil
 
-    tok = build_tokenizer(QWEN_SPECIALS)
-    ids = _token_ids(tok, QWEN_SPECIALS)
-    _save_tokenizer(out, tok, dict(
-        eos_token="<|im_end|>", pad_token="<|endoftext|>",
-        extra_special_tokens={"image_token": "<|image_pad|>", "video_token": "<|video_pad|>",
-                              "vision_start_token": "<|vision_start|>", "vision_end_token": "<|vision_end|>"},
-    ))
+    tok, ids = _qwen_tokenizer(out)
     v = arch["vision"]
     special = dict(bos_token_id=ids["<|endoftext|>"], eos_token_id=ids["<|im_end|>"], pad_token_id=ids["<|endoftext|>"])
     config = Qwen2_5_VLConfig(
@@ -369,13 +380,7 @@ def _qwen_arch(out: Path, arch: dict):
 def _gemma_arch(out: Path, arch: dict):
     from transformers import Gemma3Config, Gemma3ImageProcessorPil
 
-    tok = build_tokenizer(GEMMA_SPECIALS)
-    ids = _token_ids(tok, GEMMA_SPECIALS)
-    _save_tokenizer(out, tok, dict(
-        bos_token="<bos>", eos_token="<eos>", pad_token="<pad>", unk_token="<unk>",
-        extra_special_tokens={"boi_token": "<start_of_image>", "eoi_token": "<end_of_image>",
-                              "image_token": "<image_soft_token>"},
-    ))
+    tok, ids = _gemma_tokenizer(out)
     v = arch["vision"]
     n = arch["layers"]
     layer_types = ["full_attention" if (i + 1) % arch["sliding_pattern"] == 0 else "sliding_attention"
@@ -411,14 +416,7 @@ def _gemma_arch(out: Path, arch: dict):
 def _smolvlm_arch(out: Path, arch: dict):
     from transformers import SmolVLMConfig, SmolVLMImageProcessorPil
 
-    tok = build_tokenizer(SMOLVLM_SPECIALS)
-    ids = _token_ids(tok, SMOLVLM_SPECIALS)
-    _save_tokenizer(out, tok, dict(
-        bos_token="<|im_start|>", eos_token="<end_of_utterance>", pad_token="<|endoftext|>",
-        unk_token="<|endoftext|>",
-        extra_special_tokens={"fake_image_token": "<fake_token_around_image>", "image_token": "<image>",
-                              "global_image_token": "<global-img>", "end_of_utterance_token": "<end_of_utterance>"},
-    ))
+    tok, ids = _smolvlm_tokenizer(out)
     v = arch["vision"]
     tile, patch, scale = v["image_size"], v["patch"], arch["scale_factor"]
     config = SmolVLMConfig(
