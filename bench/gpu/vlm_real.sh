@@ -28,7 +28,7 @@ case "$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" in
   *) HBM=3.35;;       # H100 SXM HBM3
 esac
 B="python3 -m vlm.bench_sampling --device cuda --max-new-tokens 1024 --image-size 320x240 --hbm-tb-s $HBM"
-build() { step build_$1 80 python3 -m vlm.tiny --family $1 --size full --dtype bf16 --device cuda --out /tmp/full_$1; }
+build() { step build_$1 70 python3 -m vlm.tiny --family $1 --size full --dtype bf16 --device cuda --out /tmp/full_$1; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python3 -c "import torch, transformers; print('torch', torch.__version__, 'transformers', transformers.__version__)"
 part=${1:-all}
@@ -46,17 +46,15 @@ if [ "$part" = qwen ] || [ "$part" = all ]; then  # the target: Qwen2.5-VL-3B bf
   step qwen_bf16_b64_static 100 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64 --cache static
   step qwen_nf4_fast 200 $B --family qwen --weights /tmp/full_qwen --quant 4bit --batch-sizes 8,32,128
 fi
-if [ "$part" = one-call ]; then  # what fits one 10-minute device command, by priority; the parts above split it all
-  step red_qwen 60 python3 -m vlm.tiny --family qwen --size reduced --out /tmp/red_qwen
-  step redbench_qwen_bf16 60 python3 -m vlm.bench_sampling --device cuda --family qwen --weights /tmp/red_qwen \
+if [ "$part" = one-call ]; then  # what fits one short device command, by priority; the parts above split it all
+  step red_qwen 40 python3 -m vlm.tiny --family qwen --size reduced --out /tmp/red_qwen
+  step redbench_qwen_bf16 40 python3 -m vlm.bench_sampling --device cuda --family qwen --weights /tmp/red_qwen \
     --quant bf16 --batch-sizes 8 --max-new-tokens 400 --constrained --no-ignore-eos
   grep -q '^{"family"' "$OUT/redbench_qwen_bf16.out" || { echo "smoke failed: stopping"; exit 1; }
-  step redbench_qwen_nf4 45 python3 -m vlm.bench_sampling --device cuda --family qwen --weights /tmp/red_qwen \
-    --quant 4bit --batch-sizes 8 --max-new-tokens 400 --constrained --no-ignore-eos
   build qwen
-  step qwen_bf16_b64_legacy 60 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64 --legacy
-  step qwen_bf16_fast 110 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64,8,128
-  step qwen_nf4_b32 55 $B --family qwen --weights /tmp/full_qwen --quant 4bit --batch-sizes 32
+  step qwen_bf16_b64_legacy 55 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64 --legacy
+  step qwen_bf16_fast 100 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64,8,128
+  step qwen_nf4_b32 50 $B --family qwen --weights /tmp/full_qwen --quant 4bit --batch-sizes 32
   rm -rf /tmp/full_qwen
   build smolvlm
   step smolvlm_bf16_fast 60 $B --family smolvlm --weights /tmp/full_smolvlm --quant bf16 --batch-sizes 8,128
