@@ -199,15 +199,19 @@ SOURCES_GROUP = "btbatch.sources"
 def registered_sources() -> dict[str, metadata.EntryPoint]:
     """``--model`` name -> the entry point of its factory, for the sources other packages register (the
     live VLMs of ``vlm``: ``[project.entry-points."btbatch.sources"]`` in pyproject.toml). A factory is called
-    as ``factory(name, weights=..., adapter=..., quant=..., seed=..., image_dir=...)`` and returns a
+    as ``factory(name, weights=..., adapter=..., quant=..., seed=..., image_dir=..., constrained=...)`` and returns a
     :class:`Source`."""
     return {ep.name: ep for ep in metadata.entry_points(group=SOURCES_GROUP)}
 
 
 def make_source(model: str, *, corpus: str | None = None, text: str = "executed", profile: str = "omnigibson",
                 weights: str | None = None, adapter: str | None = None, quant: str | None = None,
-                seed: int = 0, image_dir: str | None = None) -> Source:
-    """The source a ``--model`` name stands for (module docstring)."""
+                seed: int = 0, image_dir: str | None = None, constrained: str = "off") -> Source:
+    """The source a ``--model`` name stands for (module docstring). ``constrained`` (``off`` | ``on`` |
+    ``both``): grammar-constrained decoding, for the live models of a plugin only."""
+    if constrained != "off" and model not in registered_sources():
+        raise SourceError(f"--constrained applies to live models ({', '.join(sorted(registered_sources()))}), "
+                          f"not {model!r}")
     if model == "replay" or model.startswith("replay:"):
         sub = model.split(":", 1)[1] if ":" in model else None
         return ReplaySource(sub or None, corpus, text=text)
@@ -219,7 +223,8 @@ def make_source(model: str, *, corpus: str | None = None, text: str = "executed"
             factory = plugins[model].load()
         except ImportError as e:
             raise SourceError(f"--model {model!r} needs the vlm extras (pip install -e '.[vlm]'): {e}") from e
-        return factory(model, weights=weights, adapter=adapter, quant=quant, seed=seed, image_dir=image_dir)
+        return factory(model, weights=weights, adapter=adapter, quant=quant, seed=seed, image_dir=image_dir,
+                       constrained=constrained)
     names = ", ".join(["replay", "replay:<model>", "planner", *sorted(plugins)])
     raise SourceError(f"unknown --model {model!r}: {names} (sources of other packages register in the "
                       f"entry-point group {SOURCES_GROUP!r}; after a change to it, reinstall: pip install -e .)")

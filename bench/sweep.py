@@ -189,6 +189,7 @@ class SweepConfig:
     quant: str | None = None
     image_dir: str | None = None
     lexical: str = "strict"
+    constrained: str = "off"  # live models: off | on | both (vlm.source.constrain)
     progress: bool = True
     report: bool = True
     n_boot: int = 2000
@@ -251,7 +252,7 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     out.mkdir(parents=True, exist_ok=True)
     source = source or make_source(cfg.model, corpus=cfg.corpus, text=cfg.text, profile=cfg.profile,
                                    weights=cfg.weights, adapter=cfg.adapter, quant=cfg.quant, seed=cfg.seed,
-                                   image_dir=cfg.image_dir)
+                                   image_dir=cfg.image_dir, constrained=cfg.constrained)
     tasks = resolve_tasks(cfg.tasks)
     conditions = source.conditions(cfg.prompt or None)
     instances = cfg.instances if cfg.instances is not None else default_instances()
@@ -947,6 +948,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="primitive names: strict = canonical only (the thesis executor); lenient = synonyms and "
                          "case variants rewritten (GRAB -> GRASP)")
     ap.add_argument("--wide", action="store_true", help="terminal summary with every column (default: fits 80)")
+    ap.add_argument("--constrained", nargs="?", const="on", default="off", choices=("off", "on", "both"),
+                    help="live models: grammar-constrained decoding (label MODEL+grammar); both: side by side")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--no-report", action="store_true", help="no report.md / report.html / plots")
     ap.add_argument("--devices", type=int, default=None, help="local devices the rows are sharded over (default all)")
@@ -1008,8 +1011,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                       seed=args.seed,
                       max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
                       weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
-                      lexical=args.lexical, progress=not args.no_progress, report=not args.no_report,
-                      devices=args.devices)
+                      lexical=args.lexical, constrained=args.constrained, progress=not args.no_progress,
+                      report=not args.no_report, devices=args.devices)
     _persistent_cache()
     from mjx_world.evaluate import initialize_distributed
     initialize_distributed()

@@ -40,6 +40,7 @@ from vlm.prompts import build_prompt, chat_messages, render_chat
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
 DEFAULT_MAX_NEW_TOKENS = 1024  # the thesis' answers are 300-900 tokens
+CACHES = ("dynamic", "static", "compile")
 
 
 class ImageRequired(RuntimeError):
@@ -202,26 +203,90 @@ def batch_images(images: Sequence[Any]) -> list | None:
 
 def prepare_inputs(loaded: LoadedModel, prompts: Sequence[str], images: Sequence[Any]):
     """Processor inputs for a batch of (prompt, image) user turns, left-padded, as generation prompts."""
+    return prepare_inputs_cpu(loaded, prompts, images).to(loaded.device)
+
+
+def grammar_budget(max_new_tokens: int, chars_per_token: float = 1.0) -> int:
+    """Characters a constrained answer may have: `max_new_tokens` x `chars_per_token` (1.0: every sample is
+    guaranteed to close its tree within the token limit, since each token spells at least one character)."""
+    return int(max_new_tokens * chars_per_token)
+
+
+def _grammar_processor(loaded: LoadedModel, jobs, inputs, eos, *, max_new_tokens: int, chars_per_token: float):
+    from vlm.constrained import GrammarProcessor
+    from vlm.grammar import task_grammar
+
+    budget = grammar_budget(max_new_tokens, chars_per_token)
+    grammars = [task_grammar(r.prompt, max_chars=budget).lark for r, _ in jobs]
+    return GrammarProcessor(loaded.tokenizer, grammars, prompt_len=inputs["input_ids"].shape[1], eos_ids=eos)
+
+
+def encode_request(loaded: LoadedModel, request: SampleRequest) -> dict:
+    """One request's processor output (CPU tensors, batch of 1): its image is preprocessed once per task."""
+    return dict(prepare_inputs_cpu(loaded, [request.prompt], [request.image]))
+
+
+def prepare_inputs_cpu(loaded: LoadedModel, prompts: Sequence[str], images: Sequence[Any]):
+    """`prepare_inputs` before the move to the model's device."""
     proc = loaded.processor
     imgs = batch_images(images)
     texts = [render_chat(proc, chat_messages(p, image=imgs is not None), add_generation_prompt=True)
              for p in prompts]
-    batch = proc(text=texts, images=imgs, return_tensors="pt", padding=True, padding_side="left")
-    return batch.to(loaded.device)
+    return proc(text=texts, images=imgs, return_tensors="pt", padding=True, padding_side="left")
+
+
+#: Per-token processor outputs (left-padded when rows of different lengths are collated) and their pad value
+#: (None: the tokenizer's pad id).
+_TOKEN_KEYS = {"input_ids": None, "attention_mask": 0, "token_type_ids": 0, "mm_token_type_ids": 0}
+
+
+def collate(loaded: LoadedModel, rows: Sequence[dict]):
+    """A left-padded batch from `encode_request` outputs, equal to the processor's own batch of those rows.
+
+    Per-token tensors ([1, T]) are left-padded to the longest row; every other tensor (pixel values, image
+    grids, pixel attention masks) is concatenated along its first axis, as the processors do for a batch.
+    """
+    import torch
+    from transformers import BatchFeature
+
+    width = max(r["input_ids"].shape[1] for r in rows)
+    out = {}
+    for key in rows[0]:
+        if key in _TOKEN_KEYS:
+            pad = loaded.tokenizer.pad_token_id if _TOKEN_KEYS[key] is None else _TOKEN_KEYS[key]
+            parts = [torch.nn.functional.pad(r[key], (width - r[key].shape[1], 0), value=pad) for r in rows]
+        else:
+            parts = [r[key] for r in rows]
+        out[key] = torch.cat(parts, dim=0)
+    return BatchFeature(out).to(loaded.device)
 
 
 def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_tokens, parse,
-              min_new_tokens=None) -> list[Generation]:
+              min_new_tokens=None, constrained=False, chars_per_token=1.0, encoded=None,
+              cache: str = "dynamic") -> list[Generation]:
     import torch
 
     t0 = time.perf_counter()
-    inputs = prepare_inputs(loaded, [r.prompt for r, _ in jobs], [r.image for r, _ in jobs])
+    if encoded is None:
+        inputs = prepare_inputs(loaded, [r.prompt for r, _ in jobs], [r.image for r, _ in jobs])
+    else:  # the fast path: every request preprocessed once, batches collated from the cached rows
+        inputs = collate(loaded, [encoded[id(r)] for r, _ in jobs])
     if "pixel_values" in inputs and loaded.dtype is not None:
         inputs["pixel_values"] = inputs["pixel_values"].to(loaded.dtype)
     torch.manual_seed(seed)
     tok = loaded.tokenizer
     eos = _eos_ids(loaded)
     gen_kwargs = dict(max_new_tokens=max_new_tokens, pad_token_id=tok.pad_token_id, eos_token_id=sorted(eos))
+    if cache in ("static", "compile"):  # a preallocated KV cache: no per-step concatenation
+        gen_kwargs["cache_implementation"] = "static"
+        gen_kwargs["disable_compile"] = cache != "compile"  # "compile": transformers' torch.compile'd decode step
+    grammar = None
+    if constrained:
+        from transformers import LogitsProcessorList
+
+        grammar = _grammar_processor(loaded, jobs, inputs, eos, max_new_tokens=max_new_tokens,
+                                     chars_per_token=chars_per_token)
+        gen_kwargs["logits_processor"] = LogitsProcessorList([grammar])
     if min_new_tokens:
         gen_kwargs["min_new_tokens"] = min_new_tokens
     if temperature and temperature > 0:
@@ -246,7 +311,8 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
         samples.append(Generation(task=req.task, index=index, text=text, inference_s=wall, prompt_tokens=int(pt),
                               completion_tokens=int(n), seed=seed, batch_size=len(jobs),
                               amortized_s=wall / len(jobs), finished=fin, xml=xml, scene_analysis=analysis,
-                              meta=dict(req.meta)))
+                              meta={**req.meta, **({"constrained": True, "mask_s": grammar.stats["mask_s"],
+                                                    "mask_steps": grammar.stats["steps"]} if grammar else {})}))
     return samples
 
 
@@ -263,20 +329,45 @@ def sample_requests(
     skip: Iterable[tuple[str, int]] = (),
     parse: bool = True,
     min_new_tokens: int | None = None,
+    constrained: bool = False,
+    chars_per_token: float = 1.0,
+    fast: bool = True,
+    cache: str = "dynamic",
 ) -> Iterator[Generation]:
     """k samples per request, batched across samples and tasks; yields each batch's samples when done.
 
     `min_new_tokens` suppresses end-of-turn tokens until that many were generated (vlm.bench_sampling's
-    fixed-length runs); `parse=False` skips bt_compile's extraction.
+    fixed-length runs); `parse=False` skips bt_compile's extraction. `constrained` decodes every row under
+    its task's grammar (vlm.grammar, vlm.constrained), sized to `max_new_tokens` x `chars_per_token` chars.
+
+    `fast` (default): every request is preprocessed once (its image too) and batches are collated from the
+    cached rows, with jobs grouped by prompt length (shortest first) so a batch pads as little as possible;
+    `fast=False` is the original path (the processor runs on every batch, jobs in request order).
+    `cache`: "dynamic" (transformers' default), "static" (preallocated KV cache) or "compile" (static plus
+    transformers' torch.compile of the decoding step; compiles once per batch shape).
     """
     if k < 1 or batch_size < 1:
         raise ValueError("k and batch_size must be >= 1")
     skip = set(skip)
+    if cache not in CACHES:
+        raise ValueError(f"cache must be one of {CACHES}")
     jobs = [(r, i) for r in requests for i in range(k) if (r.task, i) not in skip]
+    encoded = None
+    if fast and jobs:
+        encoded = {}
+        for r, _ in jobs:
+            if id(r) not in encoded:
+                encoded[id(r)] = encode_request(loaded, r)
+        position = {id(j): n for n, j in enumerate(jobs)}
+        jobs.sort(key=lambda j: (encoded[id(j[0])]["input_ids"].shape[1], position[id(j)]))
     for start in range(0, len(jobs), batch_size):
         chunk = jobs[start:start + batch_size]
+        if encoded is not None:  # within a batch, rows (and yielded samples) keep the request order
+            chunk.sort(key=lambda j: position[id(j)])
         yield from _generate(loaded, chunk, temperature=temperature, top_p=top_p, seed=seed + start,
-                             max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens)
+                             max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens,
+                             constrained=constrained, chars_per_token=chars_per_token, encoded=encoded,
+                             cache=cache)
 
 
 @dataclass
@@ -290,6 +381,8 @@ class Sampler:
     top_p: float = 0.9
     max_new_tokens: int | None = None  # None: the checkpoint's generation_config.max_new_tokens, else 1024
     batch_size: int = 8
+    constrained: bool = False  # grammar-constrained decoding (vlm.grammar): every sample a well-formed tree
+    chars_per_token: float = 1.0  # grammar size budget per new token (1.0: no constrained sample is cut off)
 
     def new_token_limit(self) -> int:
         if self.max_new_tokens is not None:
@@ -341,6 +434,7 @@ def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | 
         top_p=sampler.top_p if top_p is None else top_p, seed=seed,
         max_new_tokens=sampler.new_token_limit() if max_new_tokens is None else max_new_tokens,
         batch_size=sampler.batch_size if batch_size is None else batch_size, skip=skip, parse=parse,
+        constrained=sampler.constrained, chars_per_token=sampler.chars_per_token,
     )
 
 
@@ -364,21 +458,35 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--batch-size", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--image-dir", default=None, help="TASK.png per task (default: MuJoCo render)")
+    ap.add_argument("--constrained", action="store_true",
+                    help="grammar-constrained decoding: every sample a BT.CPP tree of the task's actions/objects")
+    ap.add_argument("--grammar-chars-per-token", type=float, default=1.0,
+                    help="constrained: grammar size per new token (1.0 guarantees no sample is cut off)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     try:
         sampler = open_sampler(args.model, args.weights, adapter=args.adapter, quant=args.quant, device=args.device,
                                image_dir=args.image_dir, temperature=args.temperature, top_p=args.top_p,
-                               max_new_tokens=args.max_new_tokens, batch_size=args.batch_size)
+                               max_new_tokens=args.max_new_tokens, batch_size=args.batch_size,
+                               constrained=args.constrained, chars_per_token=args.grammar_chars_per_token)
         requests = [sampler.request(t.strip(), None, args.prompt) for t in args.tasks.split(",") if t.strip()]
     except (WeightsNotFound, QuantizationUnavailable, ImageRequired) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if args.constrained:  # a prompt without Allowed Actions, or a limit too small for any tree: say so now
+        from vlm.grammar import GrammarError, task_grammar
+
+        try:
+            for r in requests:
+                task_grammar(r.prompt, max_chars=grammar_budget(sampler.new_token_limit(), args.grammar_chars_per_token))
+        except GrammarError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     cache = SampleCache(Path(args.out) / "samples.jsonl")
     n = 0
     for s in sample(sampler, requests, k=args.k, seed=args.seed, skip=cache.done()):
         row = s.as_dict()
-        row.update(model=args.model, condition=args.prompt)
+        row.update(model=args.model + ("+grammar" if args.constrained else ""), condition=args.prompt)
         cache.append(row)
         n += 1
     print(json.dumps({"new_samples": n, "total": len(cache.rows), "out": str(cache.path)}))

@@ -2,11 +2,19 @@
 
 bench does not import vlm (layers: bt_compile <- mjx_world <- bench <- vlm); this module registers
 :class:`VLMSource` under each family name in the entry-point group ``btbatch.sources`` (pyproject.toml), and
-``bench.sources.make_source`` finds it there. Sampling goes through :mod:`vlm.sample` (torch only there).
+``bench.sources.make_source`` finds it there (:func:`live_source`). Sampling goes through :mod:`vlm.sample`
+(torch only there).
+
+``--constrained MODE`` (:func:`constrain`): mode "on" samples under the task grammar (vlm.grammar), labelled
+``FAMILY+grammar``; "both" samples each task unconstrained (``FAMILY``) and constrained (``FAMILY+grammar``)
+from one loaded model, so that the sweep's summary, Table-10 view and report show the two side by side (they
+group by model label; samples.jsonl keeps them apart, so a resumed run samples only what is missing).
 """
 from __future__ import annotations
 
 import contextlib
+import copy
+from dataclasses import replace
 from typing import Iterator, Sequence
 
 from bench.sources import Sample, Source, SourceError, TaskRef, sample_key
@@ -82,3 +90,66 @@ class VLMSource(Source):
                       meta={k2: getattr(out, k2) for k2 in ("seed", "tokens", "prompt_id", "prompt_tokens",
                                                              "completion_tokens", "batch_size", "finished")
                             if hasattr(out, k2)})
+
+SUFFIX = "+grammar"
+MODES = ("off", "on", "both")
+
+
+def _constrained_copy(source):
+    """A shallow copy of a live source that opens a constrained Sampler sharing `source`'s model."""
+    dup = copy.copy(source)
+    dup.name = f"{source.name}{SUFFIX}"
+    base_open = source._open
+
+    def _open():
+        sampler = base_open()
+        if sampler is None:
+            return None
+        if getattr(dup, "_constrained_sampler", None) is None:
+            dup._constrained_sampler = replace(sampler, constrained=True)
+        return dup._constrained_sampler
+
+    dup._open = _open
+    dup._constrained_sampler = None
+    return dup
+
+
+class PairedSource(Source):
+    """Unconstrained then constrained samples of one live model (models(): both labels)."""
+
+    def __init__(self, plain, constrained):
+        self.plain, self.constrained = plain, constrained
+        self.name = f"{plain.name},{constrained.name}"
+        self.default_conditions = plain.default_conditions
+
+    def conditions(self, requested):
+        return self.plain.conditions(requested)
+
+    def models(self) -> tuple[str, ...]:
+        return (self.plain.name, self.constrained.name)
+
+    def samples_many(self, jobs: Sequence, k: int, done: set[str]) -> Iterator:
+        yield from self.plain.samples_many(jobs, k, done)
+        yield from self.constrained.samples_many(jobs, k, done)
+
+    @property
+    def problems(self):
+        return list(getattr(self.plain, "problems", []) or [])
+
+
+def constrain(source, mode: str = "on"):
+    """The sweep source for `--constrained MODE` (module docstring); "off" returns `source` unchanged."""
+    if mode not in MODES:
+        raise ValueError(f"--constrained {mode!r}: choose one of {MODES}")
+    if mode == "off":
+        return source
+    if not (hasattr(source, "family") and hasattr(source, "_open")):
+        raise SourceError(f"--constrained applies to live models (qwen, gemma, smolvlm), not {source.name!r}")
+    grammar = _constrained_copy(source)
+    return grammar if mode == "on" else PairedSource(source, grammar)
+
+
+def live_source(family: str, *, constrained: str = "off", **kwargs) -> Source:
+    """The factory the ``btbatch.sources`` entry points name: a :class:`VLMSource` of ``family`` (``kwargs``:
+    weights, adapter, quant, seed, image_dir), grammar-constrained as ``constrained`` says (:func:`constrain`)."""
+    return constrain(VLMSource(family, **kwargs), constrained)
