@@ -19,6 +19,10 @@ CONTROLS = ("Sequence", "SequenceWithMemory", "ReactiveSequence", "Fallback", "R
             "AsyncSequence", "AsyncFallback", "Parallel", "ParallelAll", "IfThenElse", "WhileDoElse")
 DECORATORS = ("Inverter", "ForceSuccess", "ForceFailure", "RetryUntilSuccessful", "Repeat",
               "KeepRunningUntilFailure", "RunOnce")
+#: the node types of the flow class (bt_compile.flow): sync leaves only
+FLOW_CONTROLS = ("Sequence", "ReactiveSequence", "Fallback", "ReactiveFallback", "IfThenElse", "WhileDoElse")
+FLOW_DECORATORS = ("Inverter", "ForceSuccess", "ForceFailure", "RetryUntilSuccessful", "Repeat",
+                   "KeepRunningUntilFailure")
 #: scripted leaf kinds: compact tag in "name" mode, interpreter kind name
 LEAF_TYPES = {"A": "action", "C": "condition", "R": "stateful"}
 
@@ -47,20 +51,23 @@ def _script(rng, letters: str) -> str:
 
 
 def random_case(seed: int, *, max_nodes: int = 16, max_depth: int = 5, max_children: int = 4,
-                ids: str = "name", allow_infinite: bool = True) -> RandomCase:
+                ids: str = "name", allow_infinite: bool = True, flow: bool = False) -> RandomCase:
     """A random valid tree of at most ``max_nodes`` nodes (deterministic in ``seed``).
 
     ``allow_infinite=False`` excludes Retry/Repeat -1 (needed for ``tick_once``, which BT.CPP loops on
-    forever around an always-failing child).
+    forever around an always-failing child). ``flow=True`` draws only the node types of the flow class
+    (:data:`FLOW_CONTROLS`, :data:`FLOW_DECORATORS`, AlwaysSuccess/AlwaysFailure, sync actions and conditions with
+    S/F scripts); a loop decorator may still land under a reactive node (``bt_compile.flow.flow_ok`` says).
     """
     rng = np.random.default_rng(seed)
     while True:
-        case = _attempt(rng, max_nodes, max_depth, max_children, ids, allow_infinite)
+        case = _attempt(rng, max_nodes, max_depth, max_children, ids, allow_infinite, flow)
         if size(case.root) <= max_nodes:
             return case
 
 
-def _attempt(rng, max_nodes, max_depth, max_children, ids, allow_infinite) -> RandomCase:
+def _attempt(rng, max_nodes, max_depth, max_children, ids, allow_infinite, flow=False) -> RandomCase:
+    controls, decorators = (FLOW_CONTROLS, FLOW_DECORATORS) if flow else (CONTROLS, DECORATORS)
     budget = [max_nodes]
     scripts: dict[str, str] = {}
     kinds: dict[str, str] = {}
@@ -82,9 +89,9 @@ def _attempt(rng, max_nodes, max_depth, max_children, ids, allow_infinite) -> Ra
                 scripts[lid] = _script(rng, "RRSF")
                 kinds[lid] = "stateful"
             return ast.Node(tag=lid, id=lid)
-        tag = "ACR"[int(rng.choice(3, p=[0.3, 0.2, 0.5]))]
+        tag = "AC"[int(rng.choice(2, p=[0.6, 0.4]))] if flow else "ACR"[int(rng.choice(3, p=[0.3, 0.2, 0.5]))]
         name = f"n{k}"
-        scripts[name] = _script(rng, {"A": "SF", "C": "SSFFR" if rng.random() < 0.1 else "SF", "R": "RRSF"}[tag])
+        scripts[name] = _script(rng, {"A": "SF", "C": "SSFFR" if rng.random() < 0.1 and not flow else "SF", "R": "RRSF"}[tag])
         kinds[tag] = LEAF_TYPES[tag]
         return ast.Node(tag=tag, id=tag, attrs=(("name", name),))
 
@@ -93,7 +100,7 @@ def _attempt(rng, max_nodes, max_depth, max_children, ids, allow_infinite) -> Ra
             return leaf()
         budget[0] -= 1
         if rng.random() < 0.4:
-            typ = DECORATORS[int(rng.integers(len(DECORATORS)))]
+            typ = decorators[int(rng.integers(len(decorators)))]
             attrs: tuple = ()
             lo = -1 if allow_infinite else 0
             if typ == "RetryUntilSuccessful":
@@ -103,7 +110,7 @@ def _attempt(rng, max_nodes, max_depth, max_children, ids, allow_infinite) -> Ra
             elif typ == "RunOnce" and rng.random() < 0.5:
                 attrs = (("then_skip", "false" if rng.random() < 0.5 else "true"),)
             return ast.Node(tag=typ, id=typ, attrs=attrs, children=(node(depth + 1),))
-        typ = CONTROLS[int(rng.integers(len(CONTROLS)))]
+        typ = controls[int(rng.integers(len(controls)))]
         if typ in ("IfThenElse", "WhileDoElse"):
             n = int(rng.integers(2, 4))
         else:

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bt_compile import ast, interpreter, program as program_mod
+from bt_compile import ast, flow, interpreter, program as program_mod
 from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import conditions, failures as F
@@ -184,14 +184,57 @@ def chunk_size() -> int:
     return CHUNK.get(jax.default_backend(), CHUNK["default"])
 
 
+def _outputs(r, iterations):
+    ls = r.leaf_state
+    return dict(status=r.status, ticks=r.ticks, fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code,
+                fail_node=ls.last_fail_node, first_fail_primitive=ls.first_fail_prim,
+                first_fail_code=ls.first_fail_code, n_actions=ls.n_actions, error=r.error, final=ls.world,
+                leaf_calls=r.leaf_calls, iterations=iterations)
+
+
 def _one(program, world, ctx, key, *, max_ticks, mode, record_trace=False):
     r = interpreter.run(program, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx), max_ticks=max_ticks,
                         mode=mode, record_trace=record_trace, sync_leaves=True)
-    ls = r.leaf_state
-    out = dict(status=r.status, ticks=r.ticks, fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code,
-               fail_node=ls.last_fail_node, first_fail_primitive=ls.first_fail_prim,
-               first_fail_code=ls.first_fail_code, n_actions=ls.n_actions, error=r.error, final=ls.world)
-    return out, (r.trace_status, r.trace_ticked)
+    return _outputs(r, jnp.asarray(-1, jnp.int32)), (r.trace_status, r.trace_ticked)
+
+
+def _one_flow(program, table, world, ctx, key, *, max_ticks, mode):
+    """:func:`_one` on the flow interpreter (:mod:`bt_compile.flow`; world leaves are synchronous)."""
+    r, iters = flow.run(program, table, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx),
+                        max_ticks=max_ticks, max_wake=interpreter.mode_wake(mode))
+    return _outputs(r, iters)
+
+
+#: Interpreter paths of the episode runner: ``general`` (bt_compile.interpreter, every tree) and ``flow``
+#: (bt_compile.flow, trees of synchronous control flow); ``auto`` runs each row on ``flow`` when its program
+#: compiles to flow tables.
+PATHS = ("auto", "general", "flow")
+
+
+def flow_tables(programs_np):
+    """Per program of a stacked host batch: its ``flow.FlowTable`` or ``None``."""
+    s = int(np.asarray(programs_np.kind).shape[0])
+    return [flow.compile_flow(jax.tree_util.tree_map(lambda x, i=i: np.asarray(x)[i], programs_np)) for i in range(s)]
+
+
+def choose_path(programs_np) -> str:
+    """``flow`` when every program of the host batch compiles to flow tables, else ``general``."""
+    return "flow" if all(t is not None for t in flow_tables(programs_np)) else "general"
+
+
+def chunk_runner(max_ticks: int, mode: str, path: str):
+    """The jitted chunk runner of ``path`` (``general`` | ``flow``); its arguments: :func:`chunk_args`."""
+    return _runners(max_ticks, mode)[0] if path == "general" else _flow_runner(max_ticks, mode)
+
+
+def chunk_args(path: str, programs_np, worlds_np, ctx, key, rows, tables=None):
+    """The arguments of :func:`chunk_runner` for host rows (``tables``: their stacked flow tables; computed
+    when ``None``)."""
+    if path == "general":
+        return programs_np, worlds_np, ctx, key, rows
+    if tables is None:
+        tables = flow.stack(flow_tables(programs_np))
+    return programs_np, tables, worlds_np, ctx, key, rows
 
 
 @functools.lru_cache(maxsize=None)
@@ -215,9 +258,25 @@ def _runners(max_ticks: int, mode: str):
         f = lambda p, k: _one(p, world, ctx, k, max_ticks=max_ticks, mode=mode, record_trace=True)[1]
         return jax.vmap(f)(programs, keys)
 
+    return jax.jit(flat, compiler_options=_compile_opts()), jax.jit(traced)
+
+
+def _compile_opts():
     # On CPU, LLVM's expensive passes cost ~15 % of the runner's compile and nothing measurable at run time.
-    opts = {"xla_llvm_disable_expensive_passes": True} if jax.default_backend() == "cpu" else None
-    return jax.jit(flat, compiler_options=opts), jax.jit(traced)
+    return {"xla_llvm_disable_expensive_passes": True} if jax.default_backend() == "cpu" else None
+
+
+@functools.lru_cache(maxsize=None)
+def _flow_runner(max_ticks: int, mode: str):
+    """``flat`` of :func:`_runners` on the flow path: ``(programs[B], tables[B], worlds[B], ctx, key, rows[B])``."""
+
+    def flat(programs, tables, worlds, ctx, key, rows):
+        TRACE_COUNT["batched"] += 1
+        keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
+        f = lambda p, t, w, k: _one_flow(p, t, w, ctx, k, max_ticks=max_ticks, mode=mode)
+        return jax.vmap(f)(programs, tables, worlds, keys)
+
+    return jax.jit(flat, compiler_options=_compile_opts())
 
 
 @functools.lru_cache(maxsize=None)
@@ -234,7 +293,7 @@ def _gather(tree, idx: np.ndarray):
 def run_episodes(programs: program_mod.TickProgram, instances: WorldState, key, *, task, profile: str = "omnigibson",
                  max_ticks: int = DEFAULT_MAX_TICKS, noise: NoiseConfig = NO_NOISE, mode: str = "tick_once",
                  trace_instance: int | None = None, program_bucket: int | None = None,
-                 capacity: int | None = None, chunk: int | None = None) -> EpisodeResult:
+                 capacity: int | None = None, chunk: int | None = None, path: str = "auto") -> EpisodeResult:
     """Run stacked ``programs`` [S] on every one of ``instances`` [M]: S x M episodes.
 
     The S x M (sample, instance) pairs are flattened into rows and run in chunks of ``chunk`` rows (default
@@ -244,7 +303,8 @@ def run_episodes(programs: program_mod.TickProgram, instances: WorldState, key, 
     buckets (a sweep passes its largest buckets to all tasks). Row r = i * M + j (sample i, instance j) gets
     the key ``fold_in(key, r)``. The goal is evaluated on every final state on the host
     (:func:`mjx_world.goal.compile_goal_host`). ``trace_instance``: also record the per-tick trace (root
-    status, leaf nodes ticked) of that instance for every sample.
+    status, leaf nodes ticked) of that instance for every sample. ``path`` (:data:`PATHS`): the interpreter
+    path; ``auto`` runs the rows of programs with flow tables on :mod:`bt_compile.flow` (same results).
     """
     s = int(programs.kind.shape[0])
     m = int(instances.present.shape[0])
@@ -255,23 +315,45 @@ def run_episodes(programs: program_mod.TickProgram, instances: WorldState, key, 
                                       for i in range(s)])
     worlds = pad_state(instances, cap)
     ctx = make_context(task, profile, noise, cap)
-    flat, traced = _runners(int(max_ticks), mode)
+    if path not in PATHS:
+        raise ValueError(f"path must be one of {PATHS}, not {path!r}")
+    _, traced = _runners(int(max_ticks), mode)
     b = int(chunk or chunk_size())
     n = s * m
-    n_pad = -(-n // b) * b
-    rows = np.arange(n_pad, dtype=np.int32)
-    rows_s = np.minimum(rows // max(m, 1), s - 1)        # padding rows repeat the last episode (discarded)
-    rows_m = np.where(rows < n, rows % max(m, 1), m - 1)
     progs_np = jax.tree_util.tree_map(np.asarray, programs)
     worlds_np = jax.tree_util.tree_map(np.asarray, worlds)
     ctx_np = jax.tree_util.tree_map(np.asarray, ctx)
     key = jnp.asarray(key)
-    parts = []
-    for lo in range(0, n_pad, b):
-        sl = slice(lo, lo + b)
-        parts.append(flat(_gather(progs_np, rows_s[sl]), _gather(worlds_np, rows_m[sl]), ctx_np, key, rows[sl]))
-    parts = jax.device_get(parts)
-    out = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:n].reshape((s, m) + xs[0].shape[1:]), *parts)
+    tables = flow_tables(progs_np) if path != "general" else [None] * s
+    if path == "flow" and any(t is None for t in tables):
+        raise ValueError("path='flow' needs programs of the flow class (bt_compile.flow.compile_flow)")
+    on_flow = np.array([t is not None for t in tables])
+    all_rows = np.arange(n, dtype=np.int32)
+    parts, order = [], []
+    for use_flow in (False, True):                       # each row on its path; row r keeps the key fold_in(key, r)
+        rows = all_rows[on_flow[all_rows // max(m, 1)] == use_flow]
+        if rows.size == 0:
+            continue
+        k = rows.size
+        rows = np.concatenate([rows, np.full(-(-k // b) * b - k, rows[-1], np.int32)])  # padding repeats a row
+        rows_s, rows_m = rows // max(m, 1), rows % max(m, 1)
+        fn = chunk_runner(int(max_ticks), mode, "flow" if use_flow else "general")
+        filler = next((t for t in tables if t is not None), None)     # rows of other programs never read it
+        tab = flow.stack([filler if t is None else t for t in tables]) if use_flow else None
+        chunks = []
+        for lo in range(0, rows.size, b):
+            sl = slice(lo, lo + b)
+            args = chunk_args("flow" if use_flow else "general", _gather(progs_np, rows_s[sl]),
+                              _gather(worlds_np, rows_m[sl]), ctx_np, key, rows[sl],
+                              None if tab is None else _gather(tab, rows_s[sl]))
+            chunks.append(fn(*args))
+        parts.append((k, chunks))
+        order.append(rows[:k])
+    parts = [jax.tree_util.tree_map(lambda *xs, k=k: np.concatenate(xs)[:k], *jax.device_get(c)) for k, c in parts]
+    inv = np.empty(n, np.int64)
+    inv[np.concatenate(order)] = np.arange(n)
+    out = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[inv].reshape((s, m) + xs[0].shape[1:]), *parts)
+    del out["leaf_calls"], out["iterations"]
     out["final"] = unpad_state(out["final"], task.capacity)
     out["goal_satisfied"], out["goal_terms"] = _host_goal(task)(out["final"])
     if trace_instance is not None:

@@ -619,6 +619,16 @@ def compile_tables(profile: str, names: tuple[str, ...] = PRIMITIVES) -> Profile
                          np.array([r.on_noise == "release" for r in rows]))
 
 
+def _materialize(fn):
+    """``fn()`` computed as the body of a one-iteration while loop: a fusion boundary. The :class:`_Edit` arrays
+    (bool[NB, O]) come out of long select chains; fused into the pass over bool[NB, O, O] that applies them,
+    XLA recomputes those chains for every element of the relation tensor (about 400 operations per element,
+    ~100x the cost of the pass itself on CPU)."""
+    init = jax.eval_shape(fn)
+    init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
+    return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
+
+
 def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: ProfileTables, probs):
     """One primitive execution with every table a (possibly traced) argument, so one compiled program
     serves every task and profile: ``-> (state, status, code)``. ``probs``: float32[P+1] noise per row.
@@ -646,7 +656,7 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     fail_release = jnp.where(ok, noisy & jnp.asarray(tb.noise_release)[row], jnp.asarray(tb.release)[row, first])
     apply = ok & ~noisy
     small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
-    edit = _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))
+    edit = _materialize(lambda: _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity))))
     out = small.replace(binary=_apply_edit(state.binary, edit))
     b, u, pose = _after_step(st, out.present, out.binary, out.unary, out.pose)    # sources, washers, recipes
     out = out.replace(binary=b, unary=u, pose=pose)

@@ -1,0 +1,140 @@
+"""``python -m bench.profile --json``: where the episode runner's time and memory traffic go, for one tree and task.
+
+For the compiled chunk runner of :func:`mjx_world.episodes.run_episodes` (one chunk of ``--instances`` rows, the
+planner tree of ``--activity`` in ``--variant``, or ``--tree FILE.xml``) it prints one JSON object:
+
+* ``state_bytes_per_instance``: the padded world state plus the leaf state's counters, per episode row;
+* ``bytes_accessed_per_lane_per_iteration``: XLA's cost analysis of the compiled runner
+  (``jax.jit(f).lower(...).compile().cost_analysis()["bytes accessed"]``) over the lanes. XLA counts a
+  while loop's body once (it does not know the trip count), so this is the traffic of one iteration of every
+  loop of the runner (nested loop bodies once each);
+* ``iterations_per_episode``: the runner's loop iterations a lane needs (the general path with
+  ``sync_leaves``: one per leaf call of the slowest lane plus one; the flow path: one per leaf call plus one
+  per tick end without a leaf call), with ``leaf_calls_per_episode`` / ``n_actions_per_episode`` (means);
+* ``episodes_per_s``: the compiled runner alone, inputs already on the device (median of ``--repeats``), and
+  ``run_episodes_per_s`` of the whole :func:`run_episodes` call (host gathers, goal) at the same rows;
+* ``compile_s``: lowering + XLA compile of the chunk runner.
+
+``--path general|flow|auto`` picks the interpreter path (``auto``: what ``run_episodes`` uses for the tree; see
+docs/performance.md). Numbers depend on the machine; the device string is in the output.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+DEFAULT_ACTIVITY = "putting_away_Halloween_decorations"
+
+
+def _nbytes(tree) -> int:
+    return int(sum(np.asarray(x).nbytes for x in jax.tree_util.tree_leaves(tree)))
+
+
+def _cost(compiled) -> dict:
+    ca = compiled.cost_analysis()
+    if isinstance(ca, (list, tuple)):       # older jax: one dict per computation
+        ca = ca[0] if ca else {}
+    return dict(ca or {})
+
+
+def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson", max_ticks: int = 1000,
+            repeats: int = 3, seed: int = 0, path: str = "auto") -> dict:
+    from bench.throughput import compile_trees, device_string
+    from bt_compile import program as program_mod
+    from mjx_world import episodes as E
+    from mjx_world.generator import sample_instances
+
+    programs, _ = compile_trees([xml], task, profile)
+    batch = program_mod.stack(programs)
+    inst = sample_instances(task, jax.random.PRNGKey(seed), instances)
+    key = jax.random.PRNGKey(seed + 1)
+    cap = E.capacity_bucket(task.capacity)
+    worlds = E.pad_state(inst, cap)
+    ctx = E.make_context(task, profile, E.NO_NOISE, cap)
+    rows = np.arange(instances, dtype=np.int32)
+    progs_np = jax.tree_util.tree_map(lambda x: np.asarray(x)[np.zeros(instances, np.int64)], batch)
+    chosen = E.choose_path(progs_np) if path == "auto" else path
+    fn = E.chunk_runner(int(max_ticks), "tick_once", chosen)
+    args = E.chunk_args(chosen, progs_np, jax.tree_util.tree_map(np.asarray, worlds), ctx, key, rows)
+    args = jax.device_put(args)
+    t0 = time.perf_counter()
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    cost = _cost(compiled)
+    times = []
+    out = None
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(compiled(*args))
+        times.append(time.perf_counter() - t0)
+    run_s = statistics.median(times)
+    n_actions = np.asarray(out["n_actions"])
+    calls = np.asarray(out["leaf_calls"])
+    ticks = np.asarray(out["ticks"])
+    if chosen == "flow":
+        iters = float(np.max(np.asarray(out["iterations"])))
+    else:                                      # sync_leaves: one outer iteration per leaf call (+ the end)
+        iters = float(np.max(calls) + 1)
+    # the whole run_episodes call at the same rows (host gathers and goal included)
+    E.run_episodes(batch, inst, key, task=task, profile=profile, max_ticks=max_ticks, chunk=instances, path=path)
+    t0 = time.perf_counter()
+    E.run_episodes(batch, inst, key, task=task, profile=profile, max_ticks=max_ticks, chunk=instances, path=path)
+    whole_s = time.perf_counter() - t0
+    state_b = _nbytes(jax.tree_util.tree_map(lambda x: x[0], worlds)) + 7 * 4
+    bytes_acc = float(cost.get("bytes accessed", float("nan")))
+    return {"activity": task.activity, "profile": profile, "instances": instances, "path": chosen,
+            "capacity": cap, "program_bucket": int(batch.kind.shape[-1]),
+            "state_bytes_per_instance": state_b,
+            "bytes_accessed": bytes_acc, "flops": float(cost.get("flops", float("nan"))),
+            "bytes_accessed_per_lane_per_iteration": bytes_acc / instances,
+            "iterations_per_episode": iters,
+            "leaf_calls_per_episode": float(calls.mean()), "n_actions_per_episode": float(n_actions.mean()),
+            "ticks_per_episode": float(ticks.mean()),
+            "episodes_per_s": instances / run_s, "run_s_median": run_s, "run_s_all": times,
+            "run_episodes_per_s": instances / whole_s, "compile_s": compile_s, "device": device_string()}
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m bench.profile", description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object (the only output format)")
+    ap.add_argument("--activity", default=DEFAULT_ACTIVITY)
+    ap.add_argument("--tree", help="BT XML file (default: the planner's tree of the activity)")
+    ap.add_argument("--variant", default="plain", choices=("plain", "retry", "fallback"))
+    ap.add_argument("--instances", type=int, default=256, help="rows of the chunk runner")
+    ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
+    ap.add_argument("--max-ticks", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--path", default="auto", choices=("auto", "general", "flow"))
+    return ap
+
+
+def main(argv=None) -> int:
+    a = parser().parse_args(argv)
+    from mjx_world.task import load_task
+    task = load_task(a.activity)
+    if a.tree:
+        with open(a.tree, encoding="utf-8") as f:
+            xml = f.read()
+    else:
+        from bench.planner import plan, to_xml
+        res = plan(task, profile=a.profile)
+        if not res.solved:
+            raise SystemExit(f"planner found no plan for {a.activity}")
+        xml = to_xml(list(res.actions), a.variant)
+    out = measure(task, xml, instances=a.instances, profile=a.profile, max_ticks=a.max_ticks, repeats=a.repeats,
+                  seed=a.seed, path=a.path)
+    json.dump(out, sys.stdout, default=float)
+    sys.stdout.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
