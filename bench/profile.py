@@ -12,7 +12,8 @@ planner tree of ``--activity`` in ``--variant``, or ``--tree FILE.xml``) it prin
   ``sync_leaves``: one per leaf call of the slowest lane plus one; the flow path: one per leaf call plus one
   per tick end without a leaf call), with ``leaf_calls_per_episode`` / ``n_actions_per_episode`` (means);
 * ``episodes_per_s``: the compiled runner alone, inputs already on the device (median of ``--repeats``), and
-  ``run_episodes_per_s`` of the whole :func:`run_episodes` call (host gathers, goal) at the same rows;
+  with ``--whole``, ``run_episodes_per_s`` of the whole :func:`run_episodes` call (host gathers, goal) at the
+  same rows (null without it);
 * ``compile_s``: lowering + XLA compile of the chunk runner.
 
 ``--path general|flow|auto`` picks the interpreter path (``auto``: what ``run_episodes`` uses for the tree; see
@@ -45,7 +46,7 @@ def _cost(compiled) -> dict:
 
 
 def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson", max_ticks: int = 1000,
-            repeats: int = 3, seed: int = 0, path: str = "auto") -> dict:
+            repeats: int = 3, seed: int = 0, path: str = "auto", whole: bool = False) -> dict:
     from bench.throughput import compile_trees, device_string
     from bt_compile import program as program_mod
     from mjx_world import episodes as E
@@ -82,11 +83,12 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
         iters = float(np.max(np.asarray(out["iterations"])))
     else:                                      # sync_leaves: one outer iteration per leaf call (+ the end)
         iters = float(np.max(calls) + 1)
-    # the whole run_episodes call at the same rows (host gathers and goal included)
-    E.run_episodes(batch, inst, key, task=task, profile=profile, max_ticks=max_ticks, chunk=instances, path=path)
-    t0 = time.perf_counter()
-    E.run_episodes(batch, inst, key, task=task, profile=profile, max_ticks=max_ticks, chunk=instances, path=path)
-    whole_s = time.perf_counter() - t0
+    whole_s = None
+    if whole:   # the whole run_episodes call at the same rows (host gathers and goal; a second compile)
+        E.run_episodes(batch, inst, key, task=task, profile=profile, max_ticks=max_ticks, chunk=instances, path=path)
+        t0 = time.perf_counter()
+        E.run_episodes(batch, inst, key, task=task, profile=profile, max_ticks=max_ticks, chunk=instances, path=path)
+        whole_s = time.perf_counter() - t0
     state_b = _nbytes(jax.tree_util.tree_map(lambda x: x[0], worlds)) + 7 * 4
     bytes_acc = float(cost.get("bytes accessed", float("nan")))
     return {"activity": task.activity, "profile": profile, "instances": instances, "path": chosen,
@@ -98,7 +100,7 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
             "leaf_calls_per_episode": float(calls.mean()), "n_actions_per_episode": float(n_actions.mean()),
             "ticks_per_episode": float(ticks.mean()),
             "episodes_per_s": instances / run_s, "run_s_median": run_s, "run_s_all": times,
-            "run_episodes_per_s": instances / whole_s, "compile_s": compile_s, "device": device_string()}
+            "run_episodes_per_s": None if whole_s is None else instances / whole_s, "compile_s": compile_s, "device": device_string()}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -113,6 +115,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--path", default="auto", choices=("auto", "general", "flow"))
+    ap.add_argument("--whole", action="store_true", help="also time the whole run_episodes call (compiles again)")
     return ap
 
 
@@ -130,7 +133,7 @@ def main(argv=None) -> int:
             raise SystemExit(f"planner found no plan for {a.activity}")
         xml = to_xml(list(res.actions), a.variant)
     out = measure(task, xml, instances=a.instances, profile=a.profile, max_ticks=a.max_ticks, repeats=a.repeats,
-                  seed=a.seed, path=a.path)
+                  seed=a.seed, path=a.path, whole=a.whole)
     json.dump(out, sys.stdout, default=float)
     sys.stdout.write("\n")
     return 0

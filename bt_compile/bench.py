@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from bt_compile import flow as flow_mod
 from bt_compile import program, randtree, scripted
 from bt_compile import status as st
 from bt_compile.nodes import Kind
@@ -33,17 +34,24 @@ _ALPHABET = {Kind.ACTION: (st.SUCCESS, st.FAILURE), Kind.CONDITION: (st.SUCCESS,
              Kind.STATEFUL_ACTION: (st.RUNNING, st.RUNNING, st.SUCCESS, st.FAILURE)}
 
 
-def build(n_trees: int, n_instances: int, *, seed: int = 0, max_nodes: int = 16, script_len: int = 4):
+def build(n_trees: int, n_instances: int, *, seed: int = 0, max_nodes: int = 16, script_len: int = 4,
+          flow: bool = False):
     """Random programs and per-instance scripted leaf states, grouped by bucket.
 
-    Returns ``{bucket: (programs [S_b], ScriptState [S_b, M])}`` with numpy-backed states.
+    Returns ``{bucket: (programs [S_b], ScriptState [S_b, M])}`` with numpy-backed states. ``flow``: trees of
+    the flow class (drawn until ``n_trees`` of them compile to flow tables).
     """
     rng = np.random.default_rng(seed)
     groups: dict[int, tuple[list, list]] = {}
-    for t in range(n_trees):
-        case = randtree.random_case(seed * 1_000_003 + t, max_nodes=max_nodes)
+    t = draws = 0
+    while t < n_trees:
+        case = randtree.random_case(seed * 1_000_003 + draws, max_nodes=max_nodes, flow=flow)
+        draws += 1
         prog, info = program.compile_with_info(
             case.root, resolve_leaf=lambda n: (_KINDS[n.id], 0), host=True)
+        if flow and flow_mod.compile_flow(prog) is None:
+            continue
+        t += 1
         n = info.bucket
         script = np.full((n_instances, n, script_len), st.SUCCESS, np.int32)
         length = np.zeros((n_instances, n), np.int32)
@@ -64,22 +72,52 @@ def build(n_trees: int, n_instances: int, *, seed: int = 0, max_nodes: int = 16,
 
 
 def measure(n_trees: int = 64, n_instances: int = 1024, *, max_ticks: int = 100, mode: str = "exactly_once",
-            seed: int = 0, max_nodes: int = 16, repeats: int = 3) -> dict:
+            seed: int = 0, max_nodes: int = 16, repeats: int = 3, flow: bool = False) -> dict:
     """Compile and run every bucket; the run time is the best of ``repeats`` runs (summed over buckets)."""
+    import jax
+
+    groups = build(n_trees, n_instances, seed=seed, max_nodes=max_nodes, flow=flow)
+    base = {"trees": n_trees, "instances": n_instances, "episodes": n_trees * n_instances, "mode": mode,
+            "max_ticks": max_ticks, "buckets": sorted(groups)}
+    device = f"{jax.devices()[0].platform} ({platform.processor() or platform.machine()})"
+    if not flow:
+        out, _ = _measure(groups, "general", n_trees * n_instances, max_ticks=max_ticks, mode=mode, seed=seed,
+                          repeats=repeats)
+        return {**base, **out, "device": device}
+    gen, want = _measure(groups, "general", n_trees * n_instances, max_ticks=max_ticks, mode=mode, seed=seed,
+                         repeats=repeats)
+    fl, got = _measure(groups, "flow", n_trees * n_instances, max_ticks=max_ticks, mode=mode, seed=seed,
+                       repeats=repeats)
+    agree = all(np.array_equal(a, b) for a, b in zip(want, got))
+    return {**base, "flow": fl, "general": gen, "flow_over_general": fl["leaf_ticks_per_s"] / gen["leaf_ticks_per_s"],
+            "agree": agree, "device": device}
+
+
+def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats):
     import jax
 
     from bt_compile import interpreter
 
-    groups = build(n_trees, n_instances, seed=seed, max_nodes=max_nodes)
-    fn = interpreter.runner(scripted.leaf_fn, batch="pm")
+    if path == "flow":
+        fn = flow_mod.runner(scripted.leaf_fn, batch="pm")
+    else:
+        fn = interpreter.runner(scripted.leaf_fn, batch="pm")
     wake = interpreter.mode_wake(mode)
     compile_s = run_s = run_cpu_s = 0.0
     ticks = micro = leaf_calls = 0
     statuses = np.zeros(6, np.int64)
+    seen = []
     for bucket, (progs, states) in sorted(groups.items()):
         s = progs.kind.shape[0]
-        keys = jax.random.split(jax.random.key(seed), s * n_instances).reshape(s, n_instances)
-        args = (progs, jax.tree_util.tree_map(jax.numpy.asarray, states), keys, max_ticks, wake, False)
+        keys = jax.random.split(jax.random.key(seed), s * states.script.shape[1]).reshape(s, -1)
+        states = jax.tree_util.tree_map(jax.numpy.asarray, states)
+        if path == "flow":
+            host = jax.tree_util.tree_map(np.asarray, progs)
+            tables = flow_mod.stack([flow_mod.compile_flow(jax.tree_util.tree_map(lambda x, i=i: x[i], host))
+                                     for i in range(s)])
+            args = (progs, tables, states, keys, max_ticks, wake, False)
+        else:
+            args = (progs, states, keys, max_ticks, wake, False)
         t0 = time.perf_counter()
         compiled = fn.lower(*args).compile()
         compile_s += time.perf_counter() - t0
@@ -88,20 +126,20 @@ def measure(n_trees: int = 64, n_instances: int = 1024, *, max_ticks: int = 100,
             t0, c0 = time.perf_counter(), time.process_time()
             res = jax.block_until_ready(compiled(*args))
             best, best_cpu = min(best, time.perf_counter() - t0), min(best_cpu, time.process_time() - c0)
+        if path == "flow":
+            res = res[0]
         run_s += best
         run_cpu_s += best_cpu
         ticks += int(np.sum(res.ticks))
         micro += int(np.sum(res.micro_ticks))
         leaf_calls += int(np.sum(res.leaf_calls))
         statuses += np.bincount(np.asarray(res.status).ravel(), minlength=6)[:6]
-    episodes = n_trees * n_instances
-    return {"trees": n_trees, "instances": n_instances, "episodes": episodes, "mode": mode,
-            "max_ticks": max_ticks, "buckets": sorted(groups), "compile_s": round(compile_s, 3),
-            "run_s": round(run_s, 4), "run_cpu_s": round(run_cpu_s, 4), "ticks": ticks, "micro_ticks": micro, "leaf_ticks": leaf_calls,
+        seen += [np.asarray(getattr(res, f)) for f in ("status", "ticks", "micro_ticks", "leaf_calls")]
+    return {"compile_s": round(compile_s, 3), "run_s": round(run_s, 4), "run_cpu_s": round(run_cpu_s, 4),
+            "ticks": ticks, "micro_ticks": micro, "leaf_ticks": leaf_calls,
             "ticks_per_s": round(ticks / run_s), "leaf_ticks_per_s": round(leaf_calls / run_s),
             "episodes_per_s": round(episodes / run_s),
-            "final_status": {st.NAMES[i]: int(c) for i, c in enumerate(statuses) if c},
-            "device": f"{jax.devices()[0].platform} ({platform.processor() or platform.machine()})"}
+            "final_status": {st.NAMES[i]: int(c) for i, c in enumerate(statuses) if c}}, seen
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -113,9 +151,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-nodes", type=int, default=16, help="tree size bound (16 = one bucket)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--flow", action="store_true", help="flow-class trees on both interpreters (see above)")
     a = ap.parse_args(argv)
     out = measure(a.trees, a.instances, max_ticks=a.max_ticks, mode=a.mode, seed=a.seed, max_nodes=a.max_nodes,
-                  repeats=a.repeats)
+                  repeats=a.repeats, flow=a.flow)
     sys.stdout.write(json.dumps(out) + "\n")
     return 0
 

@@ -8,7 +8,9 @@ the node's new memory, which children to reset); the array work (resetting/halti
 statuses, calling the leaf function) happens once per event outside the switch, so ``vmap`` over
 programs stays cheap. Under ``vmap`` a ``lax.cond`` is a select that computes both sides, so work that most
 events skip (the leaf call, child resets, tick and micro-tick starts) goes through ``_when``, a while loop of
-at most one iteration, which runs only when some lane needs it.
+at most one iteration, which runs only when some lane needs it. ``run`` is the only entry point (one
+flattened event loop, see its docstring); trees of synchronous control flow can also run on the table-driven
+``bt_compile.flow``, which reproduces its results.
 
 Halting follows BT.CPP exactly (control_node.cpp / decorator_node.cpp): resetting a child halts it
 recursively only if it is RUNNING (its node-specific memory is reset and its own children are reset the
@@ -518,14 +520,6 @@ class _Loop(NamedTuple):
     n_ticked: jax.Array  # int32 (may exceed L: overflow)
 
 
-def _event(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop) -> _Loop:
-    """Handle one event: enter or resume node ``s.cur``."""
-    out, call = _event_step(program, leaf_fn, tick_ms, key, s)
-    slots = jnp.arange(s.ticked.shape[0])
-    ticked = jnp.where(call & (slots == s.n_ticked), s.cur, s.ticked)
-    return out._replace(ticked=ticked)
-
-
 def _calls(program: TickProgram, cur, enter, status):
     """bool[]: whether the event at node ``cur`` (``status``: the stored statuses) calls the leaf function:
     entering a user leaf that is not a StatefulAction with a stored SUCCESS/FAILURE."""
@@ -542,15 +536,6 @@ def _leaf_call(program: TickProgram, leaf_fn, key, s: _Loop, call):
                                           jax.random.fold_in(key, s.events))
     leaf_state = jax.tree_util.tree_map(lambda a, b: jnp.where(call, a, b), new_leaf_state, s.leaf_state)
     return leaf_state, jnp.asarray(leaf_status, jnp.int32)
-
-
-def _event_step(program: TickProgram, leaf_fn, tick_ms: int, key, s: _Loop, topo: _Topo | None = None,
-                extra_roots=None):
-    """``_event`` without the leaf-call buffer write: returns ``(loop, call)`` (``loop.ticked`` unchanged)."""
-    call = _calls(program, s.cur, s.enter, s.tree.status)
-    leaf_state, leaf_status = _leaf_call(program, leaf_fn, key, s, call)
-    out, call = _event_core(program, tick_ms, s, leaf_status, topo, extra_roots)
-    return out._replace(leaf_state=leaf_state), call
 
 
 def _event_core(program: TickProgram, tick_ms: int, s: _Loop, leaf_status, topo: _Topo | None = None,
@@ -618,76 +603,6 @@ def _event_core(program: TickProgram, tick_ms: int, s: _Loop, leaf_status, topo:
                  ticked=s.ticked, n_ticked=s.n_ticked + call.astype(jnp.int32)), call
 
 
-def micro_tick(program: TickProgram, tree: TreeState, leaf_state, key, ticked, n_ticked, *, leaf_fn,
-               tick_ms: int = DEFAULT_TICK_MS, max_events: int | None = None):
-    """One ``executeTick`` of the root (no timer expiry, no clock advance).
-
-    ``ticked``/``n_ticked`` is the leaf-call buffer to append to. Returns
-    ``(tree, leaf_state, root_status, ticked, n_ticked)``; a completed root is reset to IDLE.
-    """
-    max_events = 16 * program.size if max_events is None else max_events
-    start = _Loop(tree=tree, leaf_state=leaf_state, cur=jnp.zeros((), jnp.int32), enter=jnp.ones((), bool),
-                  ret=jnp.asarray(RUNNING, jnp.int32), ret_from=jnp.zeros((), jnp.int32),
-                  done=jnp.zeros((), bool), root=jnp.asarray(RUNNING, jnp.int32), events=jnp.zeros((), jnp.int32),
-                  ticked=ticked, n_ticked=n_ticked)
-    first = jnp.arange(program.size) == 0
-    start = start._replace(tree=tree.replace(entry=jnp.where(first, tree.status, tree.entry)))
-    body = functools.partial(_event, program, leaf_fn, tick_ms, key)
-    out = lax.while_loop(lambda s: ~s.done & (s.events < max_events), body, start)
-    overflow = ~out.done
-    tree = out.tree
-    tree = tree.replace(error=jnp.where(overflow & (tree.error == 0), ERR_EVENT_LIMIT, tree.error))
-    root = jnp.where(overflow | (tree.error != 0), ERROR, out.root)
-    completed = (root == SUCCESS) | (root == FAILURE)
-    tree = tree.replace(status=jnp.where(first & completed, IDLE, tree.status))
-    return tree, out.leaf_state, root, out.ticked, out.n_ticked
-
-
-def outer_tick(program, tree, leaf_state, key, ticked, n_ticked, max_wake, *, leaf_fn,
-               tick_ms: int = DEFAULT_TICK_MS, max_events=None):
-    """One outer tick: fire due timers, then BT.CPP ``tickOnce`` with at most ``max_wake`` extra micro-ticks
-    (a micro-tick, then more while the root is RUNNING and the wake flag is set, clearing the flag each
-    time). ``max_wake = 0`` is ``tickExactlyOnce``. ``max_wake`` may be traced. The clock advances once.
-
-    Returns ``(tree, leaf_state, root, ticked, n_ticked, micro_ticks)``.
-    """
-    tree = _expire_timers(program, tree)
-    mt = functools.partial(micro_tick, program, leaf_fn=leaf_fn, tick_ms=tick_ms, max_events=max_events)
-
-    def cond(c):
-        tree, _, root, _, _, i = c
-        return (i == 0) | ((root == RUNNING) & tree.wake & (i <= max_wake))
-
-    def body(c):
-        tree, leaf_state, _, ticked, n_ticked, i = c
-        tree = tree.replace(wake=tree.wake & (i == 0))  # reading the flag clears it
-        out = mt(tree, leaf_state, jax.random.fold_in(key, i), ticked, n_ticked)
-        return (*out, i + 1)
-
-    tree, leaf_state, root, ticked, n_ticked, i = lax.while_loop(
-        cond, body, (tree, leaf_state, jnp.asarray(RUNNING, jnp.int32), ticked, n_ticked, jnp.zeros((), jnp.int32)))
-    return tree.replace(clock=tree.clock + 1), leaf_state, root, ticked, n_ticked, i
-
-
-def _max_wake(mode: str, max_wake: int) -> int:
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, not {mode!r}")
-    return 0 if mode == "exactly_once" else int(max_wake)
-
-
-def make_tick(leaf_fn, *, tick_ms: int = DEFAULT_TICK_MS, mode: str = "exactly_once", max_events=None,
-              max_wake: int = 64):
-    """``tick(program, tree, leaf_state, key, ticked, n_ticked) -> (tree, leaf_state, root, ticked,
-    n_ticked, micro_ticks)``: one outer tick in ``mode`` (``exactly_once`` | ``tick_once``)."""
-    wake = _max_wake(mode, max_wake)
-
-    def tick(program, tree, leaf_state, key, ticked, n_ticked):
-        return outer_tick(program, tree, leaf_state, key, ticked, n_ticked, wake, leaf_fn=leaf_fn, tick_ms=tick_ms,
-                          max_events=max_events)
-
-    return tick
-
-
 # ------------------------------------------------------------------------------------------------
 # episodes
 
@@ -752,11 +667,11 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
     says whether ``max_wake`` applies. The trace has ``trace_ticks`` rows (default ``max_ticks``, which
     must then be a Python int). See ``runner`` for a cached jitted version.
 
-    Implementation: the outer-tick / micro-tick / event loops of ``outer_tick`` and ``micro_tick`` are
-    flattened into one event loop whose carry holds each lane's phase, so lanes never wait for each other
-    at tick boundaries. Tick-boundary work (timer expiry, micro-tick start and end, clock advance, trace
-    rows) is done by masked updates of the event's iteration; results are identical to nesting
-    ``outer_tick``. The leaf state is carried apart from the tree state and is only touched by the leaf
+    Implementation: BT.CPP's nested loops (outer ticks: timer expiry, then ``tickOnce``'s micro-ticks while
+    the root is RUNNING and the wake flag is set, at most ``max_wake`` extra; micro-ticks: events until the
+    root returns) are flattened into one event loop whose carry holds each lane's phase, so lanes never wait
+    for each other at tick boundaries. Tick-boundary work (timer expiry, micro-tick start and end, clock
+    advance, trace rows) is done by masked updates of the event's iteration. The leaf state is carried apart from the tree state and is only touched by the leaf
     call. ``sync_leaves`` (static) picks the loop shape, which matters under ``vmap`` only:
 
     * ``False``: ONE ``lax.while_loop``, one event of every live lane per iteration; the leaf function runs

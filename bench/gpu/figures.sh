@@ -25,4 +25,7 @@ if [ "$part" = world ] || [ "$part" = all ]; then
 step throughput4k 100 python3 -m bench.throughput --json --instances 4096
 step throughput_scale 100 python3 -m bench.throughput --json --sweep-instances 4096,16384,65536 --no-baselines --repeats 3
 step btbench 60 python3 -m bt_compile.bench --instances 4096
+step btbench_flow 90 python3 -m bt_compile.bench --instances 4096 --flow
+step profile_flow 90 python3 -m bench.profile --json --instances 4096
+step profile_general 120 python3 -m bench.profile --json --instances 4096 --path general
 fi

@@ -1,0 +1,164 @@
+"""bt_compile.flow (host transition tables for synchronous trees) == the general interpreter, field by field.
+
+- random trees of the flow class (every flow node type, Retry/Repeat -1, loop decorators nested in loop
+  decorators, sync actions and conditions with S/F scripts), both tick modes, with and without
+  ``continue_after_done``: root status, ticks, micro-ticks, leaf calls, error, the final leaf state and the
+  whole trace equal the general interpreter's (``RunResult.tree`` is not kept by the flow path);
+- a leaf whose result and state are drawn from its PRNG key: the flow path passes every leaf call the same key;
+- ``compile_flow`` refuses trees outside the class (Parallel, timers, stateful actions, memory sequences,
+  a loop decorator under a reactive node) and they keep running on the general interpreter;
+- ``run_episodes`` on the world: ``path="auto"`` (flow rows), ``"general"`` and a mixed batch give identical
+  EpisodeResults.
+
+The general runner has the configuration of tests/test_interpreter_transforms.py (compiled once per session).
+"""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from bt_compile import flow, interpreter, program, randtree, scripted
+from bt_compile.nodes import Kind
+from bt_compile.parse import parse
+
+KINDS = {"A": Kind.ACTION, "C": Kind.CONDITION, "R": Kind.STATEFUL_ACTION}
+TICKS = 8
+FIELDS = ("status", "ticks", "micro_ticks", "leaf_calls", "error", "trace_status", "trace_ticked", "trace_count")
+
+
+def _cases(seeds, max_nodes=16):
+    progs, states, tables = [], [], []
+    for s in seeds:
+        case = randtree.random_case(s, flow=True, max_nodes=max_nodes)
+        prog, info = program.compile_with_info(case.root, resolve_leaf=lambda n: (KINDS[n.id], 0), host=True,
+                                               bucket=16)
+        table = flow.compile_flow(prog)
+        if table is None:
+            continue
+        progs.append(prog)
+        tables.append(table)
+        states.append(scripted.make_state(info, case.scripts, by="name", host=True))
+    return program.stack(progs), scripted.stack(states), flow.stack(tables)
+
+
+def _same(want, got, what):
+    for f in FIELDS + ("leaf_state",):
+        a = jax.tree_util.tree_leaves(jax.device_get(getattr(want, f)))
+        b = jax.tree_util.tree_leaves(jax.device_get(getattr(got, f)))
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            bad = np.nonzero(np.any((np.asarray(x) != np.asarray(y)).reshape(len(x), -1), axis=1))[0]
+            assert bad.size == 0, (what, f, bad[:5])
+
+
+@pytest.fixture(scope="module")
+def general():
+    return interpreter.runner(scripted.leaf_fn, trace_ticks=TICKS, record_trace=True, tick_ms=40, batch="p")
+
+
+@pytest.fixture(scope="module")
+def cases():
+    progs, states, tables = _cases(range(90_000, 90_000 + 256))
+    assert progs.kind.shape[0] >= 150          # most flow-class draws compile to tables
+    kinds = set(np.asarray(progs.kind).ravel().tolist())
+    assert {Kind.RETRY, Kind.REPEAT, Kind.KEEP_RUNNING_UNTIL_FAILURE, Kind.REACTIVE_SEQUENCE,
+            Kind.WHILE_DO_ELSE, Kind.IF_THEN_ELSE} <= kinds
+    keys = jax.random.split(jax.random.key(7), progs.kind.shape[0])
+    return progs, states, tables, keys
+
+
+@pytest.mark.parametrize("wake", [0, 64], ids=["exactly_once", "tick_once"])
+@pytest.mark.parametrize("again", [False, True], ids=["stop", "continue_after_done"])
+def test_flow_equals_general(general, cases, wake, again):
+    progs, states, tables, keys = cases
+    fl = flow.runner(scripted.leaf_fn, trace_ticks=TICKS, record_trace=True, batch="p")
+    want = general(progs, states, keys, TICKS, wake, again)
+    got, iters = fl(progs, tables, states, keys, TICKS, wake, again)
+    assert int(np.sum(want.leaf_calls)) >= 400 and int(np.max(want.micro_ticks)) > TICKS  # loops yield
+    _same(want, got, "flow vs general")
+    assert int(np.min(iters)) >= 1
+
+
+def _keyed_leaf(state, node, primitive, args, key):
+    """Result and state drawn from the key: any difference in the keys of leaf calls shows."""
+    bits = jax.random.bits(key, dtype=jnp.uint32)
+    return state.at[node].add((bits % 1000).astype(jnp.int32)), jnp.where(bits % 3 == 0, 3, 2).astype(jnp.int32)
+
+
+def test_flow_leaf_keys_equal_general(cases):
+    progs, _, tables, keys = cases
+    states = jnp.zeros((progs.kind.shape[0], 16), jnp.int32)
+    gen = interpreter.runner(_keyed_leaf, trace_ticks=TICKS, record_trace=True, tick_ms=40, batch="p")
+    fl = flow.runner(_keyed_leaf, trace_ticks=TICKS, record_trace=True, batch="p")
+    want = gen(progs, states, keys, TICKS, 64, True)
+    got, _ = fl(progs, tables, states, keys, TICKS, 64, True)
+    _same(want, got, "keyed leaves")
+
+
+def _prog(body):
+    xml = f'<root BTCPP_format="4"><BehaviorTree ID="Main">{body}</BehaviorTree></root>'
+    return program.compile_with_info(parse(xml).doc.trees[0].root, resolve_leaf=lambda n: (KINDS[n.id], 0),
+                                     host=True)[0]
+
+
+@pytest.mark.parametrize("body", [
+    '<Parallel><A name="a"/><A name="b"/></Parallel>',
+    '<Timeout msec="40"><A name="a"/></Timeout>',
+    '<Sequence><R name="r"/></Sequence>',
+    '<SequenceWithMemory><A name="a"/></SequenceWithMemory>',
+    '<ReactiveSequence><C name="c"/><RetryUntilSuccessful num_attempts="2"><A name="a"/></RetryUntilSuccessful>'
+    '</ReactiveSequence>',
+    '<RunOnce><A name="a"/></RunOnce>',
+])
+def test_outside_the_class(body):
+    assert flow.compile_flow(_prog(body)) is None and not flow.flow_ok(_prog(body))
+
+
+def test_sequence_table():
+    """A Sequence of three actions: each leaf's success moves to the next (2 events later), the last one's
+    ends the tick (the root returns in the event after it); any failure returns FAILURE at the root."""
+    t = flow.compile_flow(_prog('<Sequence><A name="a"/><A name="b"/><A name="c"/></Sequence>'))
+    assert tuple(t.first) == (flow.LEAF, 1, 0, 1)
+    assert tuple(t.up[1, 0]) == (flow.LEAF, 2, 0, 1) and tuple(t.up[2, 0]) == (flow.LEAF, 3, 0, 1)
+    assert tuple(t.up[3, 0])[:3] == (flow.ROOT, 0, 2) and tuple(t.up[2, 1])[:3] == (flow.ROOT, 0, 3)
+
+
+PARALLEL = """<root BTCPP_format="4" main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><Sequence>
+  <Parallel success_count="1"><Action ID="OPEN" obj="car"/><Action ID="NAVIGATE_TO" obj="sack"/></Parallel>
+  <Action ID="GRASP" obj="sack"/></Sequence></BehaviorTree></root>"""
+
+
+def test_run_episodes_paths_agree():
+    """World episodes: the planner's three variants on the flow path (auto) == the general interpreter, and a
+    batch mixing them with a Parallel tree (general rows) == the general path, every EpisodeResult field
+    (root status, ticks, first/last failure, n_actions, final worlds, goal)."""
+    from bench.planner import VARIANTS, plan, to_xml
+    from bt_compile.program import stack
+    from mjx_world import episodes as E
+    from mjx_world.generator import sample_instances
+    from mjx_world.primitives import NoiseConfig
+    from mjx_world.task import load_task
+
+    task = load_task("carrying_in_groceries")
+    res = plan(task, profile="omnigibson")
+    xmls = [to_xml(list(res.actions), v) for v in VARIANTS] + [PARALLEL]
+    progs = [E.compile_sample(x, task, is_xml=True).compiled.program for x in xmls]
+    assert [flow.flow_ok(jax.tree_util.tree_map(np.asarray, p)) for p in progs] == [True] * len(VARIANTS) + [False]
+    inst = sample_instances(task, jax.random.PRNGKey(0), 6)
+    noise = NoiseConfig(prob=0.3)                     # failures, retries and keyed noise draws on every path
+    key = jax.random.PRNGKey(4)
+
+    def run(batch, path):
+        return jax.device_get(E.run_episodes(stack(batch), inst, key, task=task, path=path, noise=noise, chunk=16))
+
+    def same(a, b):
+        for f in a.__dataclass_fields__:
+            for x, y in zip(jax.tree_util.tree_leaves(getattr(a, f)), jax.tree_util.tree_leaves(getattr(b, f))):
+                assert np.array_equal(x, y), f
+
+    want = run(progs, "general")
+    same(want, run(progs, "auto"))
+    same(jax.tree_util.tree_map(lambda x: x[:len(VARIANTS)], want), run(progs[:len(VARIANTS)], "flow"))
+    assert int(np.sum(want.n_actions)) > 0 and len(set(np.asarray(want.fail_code).ravel().tolist())) > 1
+    with pytest.raises(ValueError):
+        run(progs, "flow")
