@@ -603,6 +603,12 @@ def _event_core(program: TickProgram, tick_ms: int, s: _Loop, leaf_status, topo:
                  ticked=s.ticked, n_ticked=s.n_ticked + call.astype(jnp.int32)), call
 
 
+def _max_wake(mode: str, max_wake: int) -> int:
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, not {mode!r}")
+    return 0 if mode == "exactly_once" else int(max_wake)
+
+
 # ------------------------------------------------------------------------------------------------
 # episodes
 

@@ -74,7 +74,9 @@ def test_flow_equals_general(general, cases, wake, again):
     fl = flow.runner(scripted.leaf_fn, trace_ticks=TICKS, record_trace=True, batch="p")
     want = general(progs, states, keys, TICKS, wake, again)
     got, iters = fl(progs, tables, states, keys, TICKS, wake, again)
-    assert int(np.sum(want.leaf_calls)) >= 400 and int(np.max(want.micro_ticks)) > TICKS  # loops yield
+    assert int(np.sum(want.leaf_calls)) >= 400
+    # loop decorators yield: extra micro-ticks in tick_once, whole ticks (up to the limit) in exactly_once
+    assert int(np.max(want.micro_ticks)) > TICKS if wake else int(np.max(want.ticks)) == TICKS
     _same(want, got, "flow vs general")
     assert int(np.min(iters)) >= 1
 
@@ -142,7 +144,9 @@ def test_run_episodes_paths_agree():
     task = load_task("carrying_in_groceries")
     res = plan(task, profile="omnigibson")
     xmls = [to_xml(list(res.actions), v) for v in VARIANTS] + [PARALLEL]
-    progs = [E.compile_sample(x, task, is_xml=True).compiled.program for x in xmls]
+    # the BT.CPP dialect keeps the Parallel (the thesis executor's dialect rewrites it into a Sequence)
+    progs = [E.compile_sample(x, task, is_xml=True, profile="strict" if x is PARALLEL else "omnigibson"
+                              ).compiled.program for x in xmls]
     assert [flow.flow_ok(jax.tree_util.tree_map(np.asarray, p)) for p in progs] == [True] * len(VARIANTS) + [False]
     inst = sample_instances(task, jax.random.PRNGKey(0), 6)
     noise = NoiseConfig(prob=0.3)                     # failures, retries and keyed noise draws on every path
