@@ -27,3 +27,21 @@ def test_measure_counts(capsys):
     assert out["episodes"] == 12 and sum(out["final_status"].values()) == 12
     assert out["ticks"] <= 12 * 5 and out["micro_ticks"] == out["ticks"]  # exactly_once: one per tick
     assert out["ticks_per_s"] == round(out["ticks"] / out["run_s"]) and out["compile_s"] > 0
+
+
+def test_build_flow_trees_compile_to_tables():
+    from bt_compile import flow
+    groups = bench.build(6, 2, seed=3, flow=True)
+    assert sum(p.kind.shape[0] for p, _ in groups.values()) == 6
+    for progs, _ in groups.values():
+        host = {k: np.asarray(v) for k, v in progs.__dict__.items()}
+        for i in range(progs.kind.shape[0]):
+            assert flow.flow_ok(type(progs)(**{k: v[i] for k, v in host.items()}))
+
+
+@pytest.mark.slow
+def test_measure_flow_agrees(capsys):
+    assert bench.main(["--trees", "3", "--instances", "4", "--max-ticks", "5", "--repeats", "1", "--flow"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["agree"] is True and out["flow"]["leaf_ticks"] == out["general"]["leaf_ticks"] > 0
+    assert out["flow_over_general"] == out["flow"]["leaf_ticks_per_s"] / out["general"]["leaf_ticks_per_s"]
