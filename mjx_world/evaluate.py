@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec as P
 
-from bt_compile import interpreter, program as program_mod
+from bt_compile import flow, interpreter, program as program_mod
 from bt_compile import status as S
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures as F, outcomes
@@ -202,9 +202,13 @@ def chunk_rows(n_rows: int, n_devices: int, per_row_bytes: int, dev=None) -> int
 
 
 # ------------------------------------------------------------------------------------------------ runner
-def _one(program, world, ctx, key, *, max_ticks, mode):
-    r = interpreter.run(program, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx), max_ticks=max_ticks,
-                        mode=mode, sync_leaves=True, max_wake=MAX_WAKE)
+#: Interpreter paths: ``general`` (bt_compile.interpreter, every tree), ``flow`` (bt_compile.flow: trees of
+#: synchronous control flow compiled to transition tables, same results); ``auto`` runs each row on ``flow``
+#: when its program compiles to flow tables (docs/performance.md).
+PATHS = ("auto", "general", "flow")
+
+
+def _fields(r, iterations):
     ls = r.leaf_state
     bound = jnp.where(r.error == interpreter.ERR_WAKE_LIMIT, BOUND_WAKE,
                       jnp.where(r.error == interpreter.ERR_EVENT_LIMIT, BOUND_EVENTS,
@@ -212,26 +216,55 @@ def _one(program, world, ctx, key, *, max_ticks, mode):
     out = dict(status=r.status, ticks=r.ticks, n_actions=ls.n_actions, first_fail_node=ls.first_fail_node,
                first_fail_primitive=ls.first_fail_prim, first_fail_code=ls.first_fail_code,
                fail_node=ls.last_fail_node, fail_primitive=ls.last_fail_prim, fail_code=ls.last_fail_code,
-               error=r.error, bound=bound.astype(jnp.int32))
+               error=r.error, bound=bound.astype(jnp.int32), leaf_calls=r.leaf_calls,
+               iterations=jnp.asarray(iterations, jnp.int32))
     return out, ls.world
 
 
+def _one(program, world, ctx, key, *, max_ticks, mode):
+    r = interpreter.run(program, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx), max_ticks=max_ticks,
+                        mode=mode, sync_leaves=True, max_wake=MAX_WAKE)
+    return _fields(r, -1)
+
+
+def _one_flow(program, table, world, ctx, key, *, max_ticks, mode):
+    """:func:`_one` on the flow interpreter (world leaves are synchronous)."""
+    r, iters = flow.run(program, table, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx),
+                        max_ticks=max_ticks, max_wake=interpreter.mode_wake(mode, MAX_WAKE))
+    return _fields(r, iters)
+
+
+def flow_tables(programs) -> list:
+    """Per program of a stacked batch [S]: its ``bt_compile.flow.FlowTable``, or ``None`` (general path)."""
+    host = jax.tree_util.tree_map(np.asarray, programs)
+    return [flow.compile_flow(jax.tree_util.tree_map(lambda x, i=i: x[i], host)) for i in range(int(host.kind.shape[0]))]
+
+
 @functools.lru_cache(maxsize=None)
-def _runner(max_ticks: int, mode: str, devices: tuple):
-    """The jitted ``fn(programs[S], worlds[M], ctx, key, rows[D * B], s, m) -> (fields, finals)``: every row's
-    program (row // m) and world (row % m) gathered on the device, rows sharded over ``devices``."""
+def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
+    """The jitted ``fn(programs[S], [tables[S],] worlds[M], ctx, key, rows[D * B], s, m) -> (fields, finals)``:
+    every row's program (row // m) and world (row % m) gathered on the device, rows sharded over ``devices``;
+    ``path`` ``flow`` takes the programs' flow tables too."""
+
+    def take(tree, i):
+        return jax.tree_util.tree_map(lambda x: x[i], tree)
 
     def local(programs, worlds, ctx, key, rows, s, m):
         TRACE_COUNT["batched"] += 1
-        n = s * m
-        ps = jax.tree_util.tree_map(lambda x: x[jnp.minimum(rows // m, s - 1)], programs)
-        ws = jax.tree_util.tree_map(lambda x: x[jnp.where(rows < n, rows % m, m - 1)], worlds)
+        ps, ws = take(programs, jnp.minimum(rows // m, s - 1)), take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
         return jax.vmap(lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode))(ps, ws, keys)
 
+    def local_flow(programs, tables, worlds, ctx, key, rows, s, m):
+        TRACE_COUNT["batched"] += 1
+        i = jnp.minimum(rows // m, s - 1)
+        ps, ts, ws = take(programs, i), take(tables, i), take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
+        keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
+        return jax.vmap(lambda p, t, w, k: _one_flow(p, t, w, ctx, k, max_ticks=max_ticks, mode=mode))(ps, ts, ws, keys)
+
     mesh = Mesh(np.asarray(devices), ("rows",))
-    fn = jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), P(), P(), P("rows"), P(), P()),
-                       out_specs=P("rows"), check_vma=False)
+    fn, specs = (local_flow, (P(),) * 5) if path == "flow" else (local, (P(),) * 4)
+    fn = jax.shard_map(fn, mesh=mesh, in_specs=specs + (P("rows"), P(), P()), out_specs=P("rows"), check_vma=False)
     # On CPU, LLVM's expensive passes cost ~15 % of the runner's compile and nothing measurable at run time.
     opts = {"xla_llvm_disable_expensive_passes": True} if devices[0].platform == "cpu" else None
     return jax.jit(fn, compiler_options=opts), mesh
@@ -298,13 +331,15 @@ def _pad_programs(programs, size: int, s_pad: int):
 def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile: str = "omnigibson",
              noise: NoiseConfig = NO_NOISE, max_ticks: int = DEFAULT_MAX_TICKS, mode: str = "tick_once",
              program_bucket: int | None = None, capacity: int | None = None, sample_bucket: int | None = None,
-             devices: int | tuple | None = None, chunk: int | None = None, final: bool = False):
+             devices: int | tuple | None = None, chunk: int | None = None, final: bool = False,
+             path: str = "auto"):
     """Run stacked ``programs`` [S] on every instance of ``instances`` (a :class:`Draw` or a stacked
     ``WorldState`` [M]): a :class:`Verdict` of NumPy arrays [S, M]; with ``final=True`` also the final world
     states [S, M] (task capacity). Worlds are padded to a capacity bucket (at least ``capacity``), programs to
     at least ``program_bucket`` nodes and S to a power of two (at least ``sample_bucket``), so a sweep that
     passes its largest buckets shares one executable over all its tasks. ``devices``: a count of local devices (default all) or a tuple
-    of devices. ``chunk``: rows per device per call (default :func:`chunk_rows`)."""
+    of devices. ``chunk``: rows per device per call (default :func:`chunk_rows`). ``path`` (:data:`PATHS`): the
+    interpreter; ``auto`` runs the rows of programs with flow tables on :mod:`bt_compile.flow` (same verdicts)."""
     devs = devices if isinstance(devices, tuple) else local_devices(devices)
     worlds = draw_instances(task, instances)
     s = int(programs.kind.shape[0])
@@ -324,27 +359,81 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
     # from the padded batch, so that every call of one (S, M) bucket has the same chunk (and executable)
     b = int(chunk or chunk_rows(s_pad * m_pad, d, row_bytes(size, cap, world_bytes), devs[0]))
     step = b * d
-    n_pad = -(-n // step) * step
-    fn, mesh = _runner(int(max_ticks), mode, devs)
-    repl = jax.sharding.NamedSharding(mesh, P())
-    progs, worlds, ctx = jax.device_put((progs, worlds, ctx), repl)
+    if path not in PATHS:
+        raise ValueError(f"path must be one of {PATHS}, not {path!r}")
+    tables = flow_tables(programs) if path != "general" else [None] * s
+    if path == "flow" and any(t is None for t in tables):
+        raise ValueError("path='flow' needs programs of the flow class (bt_compile.flow.compile_flow)")
+    on_flow = np.array([t is not None for t in tables])
     key = jnp.asarray(key)
     goal = _goal(task, cap)
     si, mi = jnp.asarray(s, jnp.int32), jnp.asarray(m, jnp.int32)
-    parts, finals = [], []
-    for lo in range(0, n_pad, step):
-        rows = jax.device_put(np.arange(lo, lo + step, dtype=np.int32), jax.sharding.NamedSharding(mesh, P("rows")))
-        out, fin = fn(progs, worlds, ctx, key, rows, si, mi)
-        out["goal_satisfied"], out["goal_terms"] = goal(fin)
-        parts.append(out)
+    all_rows = np.arange(n, dtype=np.int32)
+    parts, finals, order = [], [], []
+    for use_flow in (False, True):           # each row on its path; row r keeps the key fold_in(key, r)
+        sel = all_rows[on_flow[all_rows // m] == use_flow]
+        if sel.size == 0:
+            continue
+        k = sel.size
+        sel_pad = np.concatenate([sel, np.full(-(-k // step) * step - k, sel[-1], np.int32)])  # repeats a row
+        fn, mesh = _runner(int(max_ticks), mode, devs, "flow" if use_flow else "general")
+        repl = jax.sharding.NamedSharding(mesh, P())
+        if use_flow:
+            filler = next(t for t in tables if t is not None)        # rows of other programs never read it
+            tab = [filler if t is None else t for t in tables]
+            prefix = jax.device_put((progs, flow.stack(tab + [tab[-1]] * (s_pad - s)), worlds, ctx), repl)
+        else:
+            prefix = jax.device_put((progs, worlds, ctx), repl)
+        chunks, fins = [], []
+        for lo in range(0, sel_pad.size, step):
+            rows = jax.device_put(sel_pad[lo:lo + step], jax.sharding.NamedSharding(mesh, P("rows")))
+            out, fin = fn(*prefix, key, rows, si, mi)
+            out["goal_satisfied"], out["goal_terms"] = goal(fin)
+            del out["leaf_calls"], out["iterations"]
+            chunks.append(out)
+            if final:
+                fins.append(unpad_state(fin, task.capacity))
+        cat = lambda *xs, k=k: np.concatenate(xs)[:k]
+        parts.append(jax.tree_util.tree_map(cat, *jax.device_get(chunks)))
         if final:
-            finals.append(unpad_state(fin, task.capacity))
-    parts = jax.device_get(parts)
-    shape = lambda x: np.concatenate(x)[:n].reshape((s, m) + x[0].shape[1:])
-    v = Verdict(**jax.tree_util.tree_map(lambda *xs: shape(xs), *parts))
+            finals.append(jax.tree_util.tree_map(cat, *jax.device_get(fins)))
+        order.append(sel)
+    inv = np.empty(n, np.int64)
+    inv[np.concatenate(order)] = np.arange(n)
+    shape = lambda *xs: np.concatenate(xs)[inv].reshape((s, m) + xs[0].shape[1:])
+    v = Verdict(**jax.tree_util.tree_map(shape, *parts))
     if not final:
         return v
-    return v, jax.tree_util.tree_map(lambda *xs: shape(xs), *jax.device_get(finals))
+    return v, jax.tree_util.tree_map(shape, *finals)
+
+
+def chunk_call(programs: program_mod.TickProgram, task, instances, key, *, rows: int, profile: str = "omnigibson",
+               noise: NoiseConfig = NO_NOISE, max_ticks: int = DEFAULT_MAX_TICKS, mode: str = "tick_once",
+               path: str = "auto"):
+    """The jitted runner :func:`evaluate` calls for rows ``0 .. rows-1`` of ``programs`` [S] x ``instances`` on one
+    device, with its arguments: ``(fn, args, path)`` (``path``: the interpreter chosen; ``fn(*args)`` gives the
+    runner's fields, leaf calls and loop iterations included, and the final states). For cost analysis and
+    timing (bench.profile)."""
+    devs = local_devices(1)
+    worlds = draw_instances(task, instances)
+    s, m = int(programs.kind.shape[0]), int(worlds.present.shape[0])
+    cap = capacity_bucket(task.capacity)
+    progs = _pad_programs(programs, int(programs.kind.shape[-1]), pow2(s, 8))
+    worlds = pad_state(worlds, cap)
+    tables = flow_tables(programs) if path != "general" else [None] * s
+    chosen = "flow" if path == "flow" or (path == "auto" and all(t is not None for t in tables)) else "general"
+    fn, mesh = _runner(int(max_ticks), mode, devs, chosen)
+    ctx = make_context(task, profile, noise, cap)
+    if chosen == "flow":
+        tab = tables + [tables[-1]] * (pow2(s, 8) - s)
+        prefix = (progs, flow.stack(tab), worlds, ctx)
+    else:
+        prefix = (progs, worlds, ctx)
+    r = jax.device_put(np.arange(rows, dtype=np.int32), jax.sharding.NamedSharding(mesh, P("rows")))
+    args = jax.device_put(prefix, jax.sharding.NamedSharding(mesh, P())) + (jnp.asarray(key), r,
+                                                                             jnp.asarray(s, jnp.int32),
+                                                                             jnp.asarray(m, jnp.int32))
+    return fn, args, chosen
 
 
 def initial_goal(task, instances) -> tuple[np.ndarray, np.ndarray]:

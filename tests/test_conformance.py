@@ -12,7 +12,7 @@ import pytest
 
 from bench.thesis.tasks import THESIS15_ACTIVITIES
 from bt_compile import status as S
-from mjx_world import episodes as E
+from mjx_world import episodes as E, evaluate as V
 from mjx_world.generator import canonical_state, make_generator
 from mjx_world.primitives import NO_NOISE, PRIMITIVES, compile_tables, statics_from_task, step_with
 from mjx_world.profiles import PROFILES
@@ -96,9 +96,11 @@ def test_finished_episodes_are_absorbing(profile):
         assert sample.runnable
         programs = E.stack_samples([sample])
         key = jax.random.PRNGKey(5)
-        short = E.run_episodes(programs, instances, key, task=task, profile=profile, max_ticks=20, chunk=8)
-        long = E.run_episodes(programs, instances, key, task=task, profile=profile, max_ticks=200, chunk=8)
+        short, short_final = V.evaluate(programs, task, instances, key, profile=profile, max_ticks=20, chunk=8,
+                                        final=True)
+        long, long_final = V.evaluate(programs, task, instances, key, profile=profile, max_ticks=200, chunk=8,
+                                      final=True)
         assert (np.asarray(short.status) != S.RUNNING).all()
         for field in ("status", "goal_satisfied", "ticks", "fail_primitive", "fail_code", "n_actions"):
             assert np.array_equal(np.asarray(getattr(short, field)), np.asarray(getattr(long, field))), field
-        assert _equal(short.final, long.final)
+        assert _equal(short_final, long_final)

@@ -32,4 +32,7 @@ step btbench 60 python3 -m bt_compile.bench --instances 4096
 # the evaluator at scale (docs/engine.md): 65,536 and 262,144 instances x 8 samples, each in one call
 step engine65k 150 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
 step engine262k 240 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
+step btbench_flow 90 python3 -m bt_compile.bench --instances 4096 --flow
+step profile_flow 90 python3 -m bench.profile --json --instances 4096
+step profile_general 120 python3 -m bench.profile --json --instances 4096 --path general
 fi
