@@ -13,7 +13,7 @@ Two dialects (the executor being modelled):
   first tick (required ports, IfThenElse/WhileDoElse child counts) and what the interpreter does not
   model (blackboard/script nodes and attributes). SubTree remapping per ``bt_compile.subtree``. Every
   error is blocking. The registered world leaves are the library's primitives and conditions (with
-  ``lexical="lenient"`` also their variants). tests/test_validate.py checks this dialect differentially
+  ``lexical="lenient"`` also their variants). tests/bt_compile/test_validate.py checks this dialect differentially
   against BT.CPP 4.8.2 itself (behaviortreepy): whatever BT.CPP refuses to build is never runnable here.
 * ``"thesis_executor"``: the thesis' Python executor (docs/omnigibson-semantics.md §d): ``main_tree_to_execute``
   defaults to ``MainTree`` (an explicitly named tree), only the first child element is used, the factory
@@ -28,7 +28,7 @@ Two dialects (the executor being modelled):
   synchronously (Timeout -> its child, Parallel -> ParallelAll / Sequence of ForceSuccess, empty
   controls -> AlwaysSuccess/AlwaysFailure). Elements in an XML namespace fail (xml.etree sees
   ``{uri}tag``). Its reference is the recorded verdicts: the trees it declares unrunnable are exactly the
-  60 recorded ``ticks == 0`` parse failures (tests/test_thesis_outputs.py).
+  60 recorded ``ticks == 0`` parse failures (tests/bt_compile/test_thesis_outputs.py).
 
 Lexical canonicalisation (``bt_compile.library``): synonyms (``GRAB`` -> GRASP), solitary variants,
 case variants and two-parameter placements (``<PUT_IN obj="bottle" dest="fridge"/>`` -> ``PLACE_INSIDE

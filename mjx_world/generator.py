@@ -10,7 +10,7 @@ the init leaves open: extra wildcard instances, unspecified open/toggled states,
 room (among those whose bddl inventory lists the category) and support (its floor or a piece of furniture;
 inside it when the furniture has an interior, e.g. a cabinet or fridge, which may start closed),
 the agent's start position within its room and the furniture layout. Every init literal holds in every
-instance (tests/test_generator.py checks it with bddl's own evaluation). ``sample_instances`` stacks M
+instance (tests/mjx_world/test_generator.py checks it with bddl's own evaluation). ``sample_instances`` stacks M
 instances with instance 0 the canonical one. Action-failure noise belongs to the dynamics
 (``primitives.NoiseConfig``), not to the instance.
 """

@@ -33,7 +33,7 @@ the hand keeps it), so Retry / Fallback can recover.
 Hook into the world: :meth:`OutcomeModel.outcome_table` makes an :class:`OutcomeTable` (a pytree of arrays,
 traced like the uniform noise table it replaces in ``WorldContext.noise``); ``primitives.step_with`` calls
 :meth:`OutcomeTable.prob` and :meth:`OutcomeTable.silent_row`. :mod:`mjx_world.reference` implements the same
-model with its own code (tests/test_outcomes.py checks agreement in distribution).
+model with its own code (tests/mjx_world/test_outcomes.py checks agreement in distribution).
 """
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ Two uses:
   written from the same specification (the primitive x profile table :data:`mjx_world.profiles.TABLE`, whose
   check and effect *names* it interprets with its own code, and docs/omnigibson-semantics.md), not from the
   JAX code's arrays, so a divergence between the two shows up as a differing status, failure code or state
-  (tests/test_reference_world.py);
+  (tests/mjx_world/test_reference_world.py);
 * **throughput baseline**: what a conventional Python simulator driven by BehaviorTree.CPP or py_trees costs
   per episode (:mod:`bench.baselines`). It is written to be reasonably fast for plain Python (scalar reads,
   in-place updates, goal quantifiers as loops over the few slots of a type), not handicapped.

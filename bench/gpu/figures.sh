@@ -21,7 +21,7 @@ for f in qwen gemma smolvlm; do
   step samp4_$f 60 python3 -m vlm.bench_sampling --family $f --weights /tmp/t_$f --quant 4bit --k 8
   step sampbf_$f 45 python3 -m vlm.bench_sampling --family $f --weights /tmp/t_$f --quant bf16 --k 8
 done
-step pytest_gpu 120 python3 -m pytest -q -p no:cacheprovider tests/test_vlm_gpu.py
+step pytest_gpu 120 python3 -m pytest -q -p no:cacheprovider tests/vlm/test_vlm_gpu.py
 fi
 # Real-size models (issue 14): bench/gpu/vlm_real.sh smoke|qwen|rest|all, each part fits one device command.
 if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-all}"; fi

@@ -10,7 +10,7 @@
 - the evaluator (``mjx_world.evaluate``) on the world: ``path="auto"`` (flow rows), ``"general"`` and a mixed batch give identical
   EpisodeResults.
 
-The general runner has the configuration of tests/test_interpreter_transforms.py (compiled once per session).
+The general runner has the configuration of tests/bt_compile/test_interpreter_transforms.py (compiled once per session).
 """
 import jax
 import jax.numpy as jnp

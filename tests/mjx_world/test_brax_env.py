@@ -89,7 +89,7 @@ def test_failed_action_reports_its_reason():
 
 
 def test_vmap_equals_per_instance_jit():
-    """vmap(step) over N envs equals jit(step) of each (reset is the generator: tests/test_generator.py)."""
+    """vmap(step) over N envs equals jit(step) of each (reset is the generator: tests/mjx_world/test_generator.py)."""
     env, reset, step, vreset, vstep = _env()
     keys = jax.random.split(jax.random.PRNGKey(3), N)
     bs = vreset(keys)

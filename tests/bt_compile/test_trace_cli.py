@@ -1,7 +1,7 @@
 """End-to-end tests of ``python -m bt_compile.trace`` (subprocess, files on disk), including the
 acceptance check: 300 random trees through ``--batch`` agree trace for trace with behaviortreepy.
 
-Run ``python tests/test_trace_cli.py [N]`` to print the acceptance result for N trees.
+Run ``python tests/bt_compile/test_trace_cli.py [N]`` to print the acceptance result for N trees.
 """
 import json
 import os
@@ -13,10 +13,10 @@ import pytest
 
 from bt_compile import randtree
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1]))
 from btcpp_harness import Harness  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 G1 = ('<root BTCPP_format="4"><BehaviorTree ID="Main"><Sequence><C/><RetryUntilSuccessful num_attempts="3">'
       '<A/></RetryUntilSuccessful></Sequence></BehaviorTree></root>')
 

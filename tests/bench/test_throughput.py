@@ -3,7 +3,7 @@ py_trees on the reference world) give the JAX path's verdicts episode by episode
 and instances, so that the ratio compares like with like.
 
 Every JAX run here uses one instance, the groceries planner trees (bucket of S = 8 rows) and the default tick
-limit, the shapes tests/test_planner.py also runs, so the whole session compiles the batched runner once."""
+limit, the shapes tests/bench/test_planner.py also runs, so the whole session compiles the batched runner once."""
 from __future__ import annotations
 
 import json

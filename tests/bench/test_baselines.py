@@ -1,7 +1,7 @@
 """bench.baselines: the py_trees driver ticks like real BehaviorTree.CPP call for call, both drivers are
 rebuilt faithfully from compiled programs, and an episode on the reference world gives OmniGibson's outcome.
 (That both baselines give the JAX path's verdicts on the same trees and instances is tested with the
-throughput CLI, tests/test_throughput.py, which runs both paths.)"""
+throughput CLI, tests/bench/test_throughput.py, which runs both paths.)"""
 from __future__ import annotations
 
 import jax

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from bench import cli
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _main_modules(*packages: str) -> set[str]:

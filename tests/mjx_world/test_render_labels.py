@@ -16,7 +16,7 @@ from mjx_world import labels, render  # noqa: E402
 from mjx_world import scene as sl  # noqa: E402
 from mjx_world.task import load_task  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("activity", ["turning_on_radio", "putting_away_Halloween_decorations"])

@@ -11,7 +11,7 @@ import jax
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1]))
 from test_goal_vs_bddl import bddl_evaluate, random_states  # noqa: E402
 
 from mjx_world import episodes as E, evaluate as V  # noqa: E402

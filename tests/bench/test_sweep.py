@@ -2,7 +2,7 @@
 corrupt sample lines and garbage outputs, and the one-line error of a live model without weights.
 
 The two tasks (00, 01) have recorded OmniGibson verdicts; their programs and capacity fall in the same buckets
-as tests/test_episodes.py, so both files share one compiled episode runner in a pytest process.
+as tests/mjx_world/test_episodes.py, so both files share one compiled episode runner in a pytest process.
 """
 import io
 import json

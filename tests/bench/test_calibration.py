@@ -14,7 +14,7 @@ import pytest
 from bench import replay
 from bench.thesis import calibration as C
 
-DISAGREEMENTS = Path(__file__).parent / "data" / "calibration_disagreements.json"
+DISAGREEMENTS = Path(__file__).parents[1] / "data" / "calibration_disagreements.json"
 #: success agreement may not drop below the listed state (115 - listed success disagreements)
 TARGET = 0.97
 
