@@ -4,10 +4,12 @@
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
-python3 -m pip install -q --no-deps --no-compile .wheels-gpu/*.whl >"$OUT/pip.log" 2>&1 || echo "pip failed (see pip.log)"
+# wheels (and sdists such as bddl's) of what the GPU image lacks: bddl (world), bitsandbytes and llguidance (vlm)
+python3 -m pip install -q --no-deps --no-compile --no-build-isolation --target /tmp/site .wheels-gpu/*.whl .wheels-gpu/*.tar.gz \
+  >"$OUT/pip.log" 2>&1 || echo "pip failed (see pip.log)"
 # the project itself, without dependencies: its entry points (btbatch.sources: the live VLMs of bench.sweep)
 python3 -m pip install -q --no-deps --no-build-isolation -e . >>"$OUT/pip.log" 2>&1 || echo "pip -e . failed (see pip.log)"
-export PYTHONPATH=$PWD:$PWD/.wheels-gpu/site HF_HUB_OFFLINE=1 BTBATCH_JAX_CACHE=off PYTHONUNBUFFERED=1
+export PYTHONPATH=$PWD:/tmp/site HF_HUB_OFFLINE=1 BTBATCH_JAX_CACHE=off PYTHONUNBUFFERED=1
 step() { local name=$1 lim=$2; shift 2; echo "== $name"; local t0=$(date +%s)
   timeout "$lim" "$@" >"$OUT/$name.out" 2>"$OUT/$name.err"; local rc=$?
   echo "   rc=$rc $(( $(date +%s) - t0 ))s"; tail -c 600 "$OUT/$name.out"; [ $rc -ne 0 ] && tail -c 1500 "$OUT/$name.err"; }
@@ -26,13 +28,11 @@ fi
 # Real-size models (issue 14): bench/gpu/vlm_real.sh smoke|qwen|rest|all, each part fits one device command.
 if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-all}"; fi
 if [ "$part" = world ] || [ "$part" = all ]; then
-step throughput4k 100 python3 -m bench.throughput --json --instances 4096
-step throughput_scale 100 python3 -m bench.throughput --json --sweep-instances 4096,16384,65536 --no-baselines --repeats 3
-step btbench 60 python3 -m bt_compile.bench --instances 4096
-# the evaluator at scale (docs/engine.md): 65,536 and 262,144 instances x 8 samples, each in one call
+# the evaluator at scale (docs/engine.md): 65,536 and 262,144 instances x 8 samples, each in one call; the
+# steps' limits add up to one 10-minute device command
 step engine65k 150 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
-step engine262k 240 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
-step btbench_flow 90 python3 -m bt_compile.bench --instances 4096 --flow
-step profile_flow 90 python3 -m bench.profile --json --instances 4096
-step profile_general 120 python3 -m bench.profile --json --instances 4096 --path general
+step engine262k 200 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
+step throughput4k 60 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3
+step profile_flow 60 python3 -m bench.profile --json --instances 4096
+step btbench_flow 60 python3 -m bt_compile.bench --instances 4096 --flow
 fi
