@@ -15,7 +15,7 @@ import pytest
 from bench import baselines, throughput
 from bench.planner import VARIANTS, plan, to_xml
 from mjx_world.task import load_task
-from tests.test_baselines import HALLUCINATED, WRONG_ORDER
+from test_baselines import HALLUCINATED, WRONG_ORDER
 
 ACTIVITY = "carrying_in_groceries"
 N_INSTANCES = 6           # instance 0 is the canonical one; each runs alone (M = 1 keeps the compiled shape shared)
