@@ -20,7 +20,7 @@ COMMANDS: dict[str, str] = {
     "coverage": "mjx_world.coverage",
     "profiles": "mjx_world.profiles",
     "render": "mjx_world.render",
-    "objects": "mjx_world.objects",
+    "objects": "bench.objects",
     "replay": "bench.replay",
     "sweep": "bench.sweep",
     "throughput": "bench.throughput",

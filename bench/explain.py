@@ -160,11 +160,11 @@ class NameNotes:
 
 def name_notes(xml: str | None, task, profile: str = "omnigibson", mapping=None) -> NameNotes:
     """:class:`NameNotes` of one sample's XML against ``task`` (mjx_world.names resolution, the same the
-    world uses; the valid names are those ``python -m mjx_world.objects`` lists)."""
+    world uses; the valid names are those ``python -m bench.objects`` lists)."""
     import difflib
     from lxml import etree
     from mjx_world import names as N
-    from mjx_world.objects import write_name
+    from mjx_world.names import write_name
     if not xml:
         return NameNotes()
     try:

@@ -91,7 +91,7 @@ class TaskError(ValueError):
 def known_task_names() -> list[str]:
     """Every name ``--tasks`` accepts: the thesis task ids and their activities, and bddl's activities."""
     from bddl.activity import get_all_activities
-    from mjx_world import thesis_tasks as tt
+    from bench.thesis import tasks as tt
     names = set(tt.prompt_tasks()) | set(tt.prompt_tasks().values())
     try:
         names |= set(get_all_activities())

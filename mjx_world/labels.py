@@ -1,5 +1,5 @@
 """Labels on rendered frames (issue #16): each present object's name (the one a tree writes in the
-``omnigibson`` profile, as ``python -m mjx_world.objects`` lists it) in a box coloured by its OmniGibson category, projected from its
+``omnigibson`` profile, as ``python -m bench.objects`` lists it) in a box coloured by its OmniGibson category, projected from its
 body position; a legend of the categories; and a ``task`` camera aimed so every present task object is
 in the frame. Host-side NumPy + PIL, off the hot path.
 """
@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 
 from mjx_world import terms as T
+from mjx_world.names import write_name
 
 
 def category_colour(category: str) -> tuple[int, int, int]:
@@ -77,7 +78,6 @@ def draw_labels(img: np.ndarray, gl: dict, scene, data, state) -> np.ndarray:
         font = ImageFont.truetype("DejaVuSans.ttf", size)
     except OSError:
         font = ImageFont.load_default()
-    from mjx_world.objects import write_name
     short = T.object_names(task)
     names = [(write_name(task, i, "omnigibson") or short[i]) if short[i] else "" for i in range(len(short))]
     pres = np.asarray(state.present)

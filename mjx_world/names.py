@@ -24,6 +24,7 @@ from functools import lru_cache
 from typing import Callable, Mapping
 
 from mjx_world.profiles import Profile, as_profile
+from mjx_world.terms import short_name
 
 UNRESOLVED = -2
 ABSENT = -1
@@ -204,3 +205,17 @@ def make_resolve_arg(task, *, profile: str = "omnigibson", mapping: Mapping[str,
         return cache[value]
 
     return resolve_arg
+
+
+def write_name(task, i: int, profile: str) -> str | None:
+    """The first of the slot's names that the profile's resolver maps back to slot ``i``: the short BDDL
+    name (``cabinet_1``), the BDDL id, the OmniGibson category (``bottom_cabinet``), the generic name; None if
+    none does (the object cannot be named in this profile)."""
+    cands = [short_name(task.object_names[i]), task.object_names[i], task.categories[i], task.generic_names[i]]
+    for c in dict.fromkeys(x for x in cands if x):
+        try:
+            if resolve_name(task, c, profile=profile) == i:
+                return c
+        except Exception:
+            continue
+    return None

@@ -1,4 +1,4 @@
-"""``python -m mjx_world.objects ACTIVITY [--profile P] [--json]``: the names a tree can use for an activity.
+"""``python -m bench.objects ACTIVITY [--profile P] [--json]``: the names a tree can use for an activity.
 
 Lists every object of the activity's canonical instance (problem 0): the name to write in ``obj=...``
 (the first of ``pumpkin_1``, the BDDL id ``pumpkin.n.02_1``, the category ``bottom_cabinet``, the generic
@@ -19,6 +19,7 @@ from bt_compile import cli
 from bt_compile.library import PRIMITIVES
 from mjx_world import names as N
 from mjx_world import terms as T
+from mjx_world.names import write_name
 
 #: bddl abilities worth showing (bddl has many more; these are the ones the primitives check); "graspable"
 #: is added by the world's own rule
@@ -28,7 +29,7 @@ SHOWN_ABILITIES = ("openable", "toggleable", "fillable", "cookable", "sliceable"
 
 def describe(activity: str, profile: str = "omnigibson") -> dict:
     """The listing of one activity as a dict (see the module docstring)."""
-    from mjx_world import thesis_tasks
+    from bench.thesis import tasks as thesis_tasks
     from mjx_world.task import load_task
     task = load_task(activity)
     short = T.object_names(task)
@@ -51,20 +52,6 @@ def describe(activity: str, profile: str = "omnigibson") -> dict:
     return {"activity": activity, "thesis_task": tid, "profile": profile, "objects": objs,
             "goal": list(T.goal_terms(task)), "allowed_primitives": allowed,
             "example_tree": example_tree(objs, allowed)}
-
-
-def write_name(task, i: int, profile: str) -> str | None:
-    """The first of the slot's names that the profile's resolver maps back to slot ``i``: the short BDDL
-    name (``cabinet_1``), the BDDL id, the OmniGibson category (``bottom_cabinet``), the generic name; None if
-    none does (the object cannot be named in this profile)."""
-    cands = [T.short_name(task.object_names[i]), task.object_names[i], task.categories[i], task.generic_names[i]]
-    for c in dict.fromkeys(x for x in cands if x):
-        try:
-            if N.resolve_name(task, c, profile=profile) == i:
-                return c
-        except Exception:
-            continue
-    return None
 
 
 def example_tree(objs: list[dict], allowed: list[str]) -> str:
@@ -105,13 +92,13 @@ def _text(d: dict) -> str:
 
 
 def main(argv=None) -> int:
-    ap = cli.parser("python -m mjx_world.objects", __doc__.split("\n\n")[0])
+    ap = cli.parser("python -m bench.objects", __doc__.split("\n\n")[0])
     ap.add_argument("activity", help="a BEHAVIOR-1K activity (turning_on_radio) or a thesis task id")
     ap.add_argument("--profile", choices=("omnigibson", "strict"), default="omnigibson",
                     help="name resolution and primitive semantics")
     ap.add_argument("--json", action="store_true", help="print JSON instead of text")
     args = ap.parse_args(argv)
-    from mjx_world import thesis_tasks
+    from bench.thesis import tasks as thesis_tasks
     activity = thesis_tasks.prompt_tasks().get(args.activity, args.activity)
     try:
         d = describe(activity, args.profile)

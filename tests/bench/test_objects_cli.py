@@ -1,8 +1,9 @@
-"""``python -m mjx_world.objects ACTIVITY``: the names a user can write, and an example tree that compiles
+"""``python -m bench.objects ACTIVITY``: the names a user can write, and an example tree that compiles
 with every name resolved (issue #16)."""
 import json
 
-from mjx_world import episodes, objects
+from bench import objects
+from mjx_world import episodes
 from mjx_world.task import load_task
 
 
