@@ -30,9 +30,11 @@ if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-all}"; fi
 if [ "$part" = world ] || [ "$part" = all ]; then
 # the evaluator at scale (docs/engine.md): 65,536 and 262,144 instances x 8 samples, each in one call; the
 # steps' limits add up to one 10-minute device command
-step engine65k 150 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
-step engine262k 200 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
-step throughput4k 60 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3
-step profile_flow 60 python3 -m bench.profile --json --instances 4096
-step btbench_flow 60 python3 -m bt_compile.bench --instances 4096 --flow
+step engine65k 120 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
+# issue 17: samples whose success varies across 256 instances, both profiles, with and without the outcome model
+step variation256 170 python3 -m bench.variation --instances 256 --json
+step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
+step throughput4k 45 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3
+step profile_flow 45 python3 -m bench.profile --json --instances 4096
+step btbench_flow 40 python3 -m bt_compile.bench --instances 4096 --flow
 fi
