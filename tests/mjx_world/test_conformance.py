@@ -37,8 +37,8 @@ def _equal(a, b) -> bool:
 @pytest.fixture(scope="module")
 def worlds():
     tasks = [load_task(a) for a in ACTIVITIES]
-    cap = max(E.capacity_bucket(t.capacity) for t in tasks)
-    return [(t, statics_from_task(t).padded(cap), E.pad_state(canonical_state(t), cap)) for t in tasks]
+    cap = max(V.capacity_bucket(t.capacity) for t in tasks)
+    return [(t, statics_from_task(t).padded(cap), V.pad_state(canonical_state(t), cap)) for t in tasks]
 
 
 def _plan(task, seed: int) -> list[tuple[int, np.ndarray]]:
