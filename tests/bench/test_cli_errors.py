@@ -6,6 +6,7 @@ import json
 import pytest
 
 from bench import replay, sweep
+from bench import task_select
 from bt_compile import cli, trace
 
 
@@ -215,7 +216,7 @@ def test_sweep_lexical_flag_choices_and_effect(capsys, tmp_path):
     task = load_task("turning_on_radio")
     xml = ('<root main_tree_to_execute="M"><BehaviorTree ID="M"><Sequence>'
            '<Action ID="Toggle_On" obj="radio"/></Sequence></BehaviorTree></root>')
-    strict = episodes.compile_sample(xml, task, is_xml=True, lexical=sweep.LEXICAL["strict"])
-    lenient = episodes.compile_sample(xml, task, is_xml=True, lexical=sweep.LEXICAL["lenient"])
+    strict = episodes.compile_sample(xml, task, is_xml=True, lexical=task_select.LEXICAL["strict"])
+    lenient = episodes.compile_sample(xml, task, is_xml=True, lexical=task_select.LEXICAL["lenient"])
     # strict: the thesis executor's behaviour, the name stays unknown (it fails when ticked); lenient rewrites it
     assert strict.compiled.info.ids[-1] == "Toggle_On" and lenient.compiled.info.ids[-1] == "TOGGLE_ON"

@@ -148,9 +148,9 @@ def test_bootstrap_ci_stage_one_hand_case():
 
 
 def test_sweep_summary_of_a_hand_built_group():
-    """bench.sweep.summarize on 4 attempts x 3 instances: every column against hand-computed values."""
+    """bench.summary.summarize on 4 attempts x 3 instances: every column against hand-computed values."""
     import pandas as pd
-    from bench.sweep import summarize
+    from bench.summary import summarize
     success = {1: [False, False, False], 2: [True, True, True], 3: [True, False, True], 4: [False, False, False]}
     klass = {1: "precondition", 2: "none", 3: "none", 4: "no_xml"}
     rows = [{"task": "t", "activity": "a", "model": "m", "condition": "cot", "index": i, "instance": j,

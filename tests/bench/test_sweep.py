@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from bench import sweep
+from bench import store, summary, taxonomy
 from bench.sweep import SweepConfig, run_sweep
 
 TASKS = "00_turning_on_radio,01_picking_up_trash"
@@ -46,7 +47,7 @@ def test_every_output_file_and_its_columns(first_run):
             "failure_class", "failure_label", "compile_class", "recorded_success", "recorded_bt_valid",
             "ticks", "xml_edited"} <= set(ep.columns)
     assert sorted(ep["instance"].unique().tolist()) == list(range(M))
-    assert ep["failure_class"].isin(list(sweep.taxonomy.CLASSES)).all()
+    assert ep["failure_class"].isin(list(taxonomy.CLASSES)).all()
     assert (ep["success"] == (ep["failure_class"] == "none")).all()
     # every failing episode of every instance is explained (issue #16): a cause, readable unmet terms
     fail = ep[~ep["success"].astype(bool)]
@@ -61,16 +62,16 @@ def test_every_output_file_and_its_columns(first_run):
     assert set(inst["instance"]) == set(range(M)) and set(inst["task"]) == set(TASKS.split(","))
 
     summ = pd.read_csv(out / "summary.csv")
-    assert list(summ.columns[:4]) == list(sweep.SUMMARY_KEYS)
+    assert list(summ.columns[:4]) == list(summary.SUMMARY_KEYS)
     assert {"bt_valid", "sr", "pass_at_k", "pass_at_k_unbiased", "pass_at_k_se", "robustness_mean",
             "robustness_ci_low", "robustness_ci_high", "robust_fraction"} <= set(summ.columns)
-    assert len(summ) == ep.groupby(list(sweep.SUMMARY_KEYS)).ngroups
+    assert len(summ) == ep.groupby(list(summary.SUMMARY_KEYS)).ngroups
     assert (summ["n_instances"] == M).all()
     assert ((summ["robustness_ci_low"] <= summ["robustness_mean"] + 1e-12)
             & (summ["robustness_mean"] <= summ["robustness_ci_high"] + 1e-12)).all()
     # summary rows are recomputable from the episodes: SR is attempt 1's canonical verdict
-    canon = ep[(ep["instance"] == 0)].sort_values("index").groupby(list(sweep.SUMMARY_KEYS))["success"].first()
-    got = summ.set_index(list(sweep.SUMMARY_KEYS))["sr"].astype(bool)
+    canon = ep[(ep["instance"] == 0)].sort_values("index").groupby(list(summary.SUMMARY_KEYS))["success"].first()
+    got = summ.set_index(list(summary.SUMMARY_KEYS))["sr"].astype(bool)
     assert canon.astype(bool).reindex(got.index).tolist() == got.tolist()
 
     t10 = pd.read_csv(out / "table10.csv")
@@ -85,14 +86,14 @@ def test_printed_summary_has_thesis_numbers_next_to_ours(first_run):
     from rich.console import Console
     _, res = first_run
     buf = io.StringIO()
-    sweep.print_summary(res, console=Console(file=buf, width=220), wide=True)
+    summary.print_summary(res, console=Console(file=buf, width=220), wide=True)
     text = buf.getvalue()
     assert "thesis SR" in text and "thesis PASS@3" in text and "robustness" in text
     assert "13/15" in text and "14/15" in text      # Gemma FT CoT in the thesis' Table 10
     assert "tasks n≥k" in text
     # the default summary fits 80 columns, the thesis' numbers in brackets
     buf = io.StringIO()
-    sweep.print_summary(res, console=Console(file=buf, width=80))
+    summary.print_summary(res, console=Console(file=buf, width=80))
     lines = buf.getvalue().splitlines()
     assert max(len(x) for x in lines) <= 80
     assert any("Gemma-3-4B FT" in x and "(13)" in x and "(14)" in x for x in lines)
@@ -105,10 +106,10 @@ def test_resume_appends_nothing_and_gives_the_same_summary(first_run):
     assert again["new_samples"] == 0 and again["resumed_samples"] == len(lines)
     # resume simulates nothing: every stored verdict is reused (issue #16), rows identical
     assert again["timings"]["simulated_samples"] == 0 and again["timings"]["reused_samples"] == len(lines)
-    assert sweep.StoredVerdicts.load(out, _cfg(out), M).rows
+    assert store.StoredVerdicts.load(out, _cfg(out), M).rows
     for changed in (_cfg(out, noise=0.1), _cfg(out, profile="strict"), _cfg(out, seed=1)):
-        assert not sweep.StoredVerdicts.load(out, changed, M).rows     # verdicts could differ: simulate again
-    assert not sweep.StoredVerdicts.load(out, _cfg(out), M + 1).rows
+        assert not store.StoredVerdicts.load(out, changed, M).rows     # verdicts could differ: simulate again
+    assert not store.StoredVerdicts.load(out, _cfg(out), M + 1).rows
     cols = ["sample_key", "instance", "success", "failure_class", "failure_cause", "ticks"]
     pd.testing.assert_frame_equal(again["episodes"][cols].reset_index(drop=True).astype(str),
                                   res["episodes"][cols].reset_index(drop=True).astype(str))
@@ -138,7 +139,7 @@ def test_corrupt_lines_and_garbage_outputs_never_stop_the_sweep(first_run, tmp_p
                               corpus=str(corpus), progress=False, report=False))
     ep = g["episodes"]
     assert len(ep) == 4 * M and not ep["success"].any()
-    assert set(ep["failure_class"]) <= set(sweep.taxonomy.CLASSES) - {"none", "error"}
+    assert set(ep["failure_class"]) <= set(taxonomy.CLASSES) - {"none", "error"}
     assert len(g["problems"]) >= 1                   # the non-JSON corpus line is reported, not fatal
 
 

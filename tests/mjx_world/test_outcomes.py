@@ -294,7 +294,7 @@ def test_fit_command_reproduces_the_saved_parameters(shared_dir, capsys):
 def test_uniform_noise_through_the_outcome_table_is_the_noise_table():
     """make_context always carries an OutcomeTable: for a NoiseConfig its probabilities are exactly the noise
     table's (bit for bit), never silent; the sweep's default is the fitted model, ``--noise`` replaces it."""
-    from bench import sweep
+    from bench import simulate, sweep
     from mjx_world.primitives import NoiseConfig
     task = _task(TOYS)
     st = statics_from_task(task)
@@ -307,6 +307,6 @@ def test_uniform_noise_through_the_outcome_table_is_the_noise_table():
     assert not bool(OC.uniform_table(NoiseConfig(), task, "omnigibson").active)
     assert sweep.SweepConfig(model="replay").outcomes == "fitted"
     assert sweep.build_parser().parse_args(["--model", "replay", "--out", "x"]).outcomes == "fitted"
-    assert sweep.Simulator(outcomes="fitted")._noise() == OC.fitted()
-    assert sweep.Simulator(noise=0.1, outcomes="fitted")._noise() == NoiseConfig(prob=0.1)
-    assert not sweep.Simulator(outcomes="none")._noise().active
+    assert simulate.Simulator(outcomes="fitted")._noise() == OC.fitted()
+    assert simulate.Simulator(noise=0.1, outcomes="fitted")._noise() == NoiseConfig(prob=0.1)
+    assert not simulate.Simulator(outcomes="none")._noise().active
