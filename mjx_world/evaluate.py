@@ -328,6 +328,16 @@ def _pad_programs(programs, size: int, s_pad: int):
     return programs
 
 
+def _prefix(progs, tables, worlds, ctx, use_flow: bool) -> tuple:
+    """The replicated arguments of :func:`_runner`'s function: programs [S_pad] (, their flow tables stacked to
+    S_pad: rows of general-path programs never read theirs), worlds, task tables."""
+    if not use_flow:
+        return progs, worlds, ctx
+    filler = next(t for t in tables if t is not None)
+    tab = [filler if t is None else t for t in tables]
+    return progs, flow.stack(tab + [tab[-1]] * (int(progs.kind.shape[0]) - len(tab))), worlds, ctx
+
+
 def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile: str = "omnigibson",
              noise: NoiseConfig = NO_NOISE, max_ticks: int = DEFAULT_MAX_TICKS, mode: str = "tick_once",
              program_bucket: int | None = None, capacity: int | None = None, sample_bucket: int | None = None,
@@ -377,13 +387,7 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
         k = sel.size
         sel_pad = np.concatenate([sel, np.full(-(-k // step) * step - k, sel[-1], np.int32)])  # repeats a row
         fn, mesh = _runner(int(max_ticks), mode, devs, "flow" if use_flow else "general")
-        repl = jax.sharding.NamedSharding(mesh, P())
-        if use_flow:
-            filler = next(t for t in tables if t is not None)        # rows of other programs never read it
-            tab = [filler if t is None else t for t in tables]
-            prefix = jax.device_put((progs, flow.stack(tab + [tab[-1]] * (s_pad - s)), worlds, ctx), repl)
-        else:
-            prefix = jax.device_put((progs, worlds, ctx), repl)
+        prefix = jax.device_put(_prefix(progs, tables, worlds, ctx, use_flow), jax.sharding.NamedSharding(mesh, P()))
         chunks, fins = [], []
         for lo in range(0, sel_pad.size, step):
             rows = jax.device_put(sel_pad[lo:lo + step], jax.sharding.NamedSharding(mesh, P("rows")))
@@ -424,11 +428,7 @@ def chunk_call(programs: program_mod.TickProgram, task, instances, key, *, rows:
     chosen = "flow" if path == "flow" or (path == "auto" and all(t is not None for t in tables)) else "general"
     fn, mesh = _runner(int(max_ticks), mode, devs, chosen)
     ctx = make_context(task, profile, noise, cap)
-    if chosen == "flow":
-        tab = tables + [tables[-1]] * (pow2(s, 8) - s)
-        prefix = (progs, flow.stack(tab), worlds, ctx)
-    else:
-        prefix = (progs, worlds, ctx)
+    prefix = _prefix(progs, tables, worlds, ctx, chosen == "flow")
     r = jax.device_put(np.arange(rows, dtype=np.int32), jax.sharding.NamedSharding(mesh, P("rows")))
     args = jax.device_put(prefix, jax.sharding.NamedSharding(mesh, P())) + (jnp.asarray(key), r,
                                                                              jnp.asarray(s, jnp.int32),
