@@ -142,10 +142,11 @@ class Simulator:
     def note_task(self, tref: TaskRef, task, inst) -> tuple[str, ...]:
         """Remember what each instance of the task randomized (:attr:`instance_notes`, written to
         ``instances.parquet``) and return the task's readable goal terms (mjx_world.terms)."""
+        import jax
         from mjx_world import terms as T
         readable = T.goal_terms(task)
         try:
-            host = jax_host(inst)
+            host = jax.device_get(inst)
             names = T.object_names(task)
             m_count = int(np.asarray(host.present).shape[0])
             for m in range(m_count):
@@ -289,18 +290,12 @@ class Simulator:
         return rows
 
 
-def jax_host(tree):
-    import jax
-    return jax.device_get(tree)
-
-
 def _fast_compile() -> dict | None:
     """XLA options for executables that run once on little data (the per-task instance generators): no
     backend optimization on CPU (where compiling dominates); the defaults elsewhere."""
     import jax
-    if jax.default_backend() != "cpu":
-        return None
-    return {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+    from mjx_world.generator import FAST_COMPILE
+    return FAST_COMPILE if jax.default_backend() == "cpu" else None
 
 
 def _stable_hash(text: str) -> int:
