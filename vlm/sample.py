@@ -207,8 +207,9 @@ def prepare_inputs(loaded: LoadedModel, prompts: Sequence[str], images: Sequence
 
 
 def grammar_budget(max_new_tokens: int, chars_per_token: float = 1.0) -> int:
-    """Characters a constrained answer may have: `max_new_tokens` x `chars_per_token` (1.0: every sample is
-    guaranteed to close its tree within the token limit, since each token spells at least one character)."""
+    """The budget a task grammar is fitted to (vlm.grammar.fit_grammar: its scene-analysis text may take at
+    most half): `max_new_tokens` x `chars_per_token`. At 1.0 (default) the analysis block cannot use more
+    than half the tokens; trees are unbounded, and the processor's forced completion closes them in time."""
     return int(max_new_tokens * chars_per_token)
 
 
@@ -217,8 +218,9 @@ def _grammar_processor(loaded: LoadedModel, jobs, inputs, eos, *, max_new_tokens
     from vlm.grammar import task_grammar
 
     budget = grammar_budget(max_new_tokens, chars_per_token)
-    grammars = [task_grammar(r.prompt, max_chars=budget).lark for r, _ in jobs]
-    return GrammarProcessor(loaded.tokenizer, grammars, prompt_len=inputs["input_ids"].shape[1], eos_ids=eos)
+    grammars = [task_grammar(r.prompt, max_chars=budget) for r, _ in jobs]
+    return GrammarProcessor(loaded.tokenizer, grammars, prompt_len=inputs["input_ids"].shape[1], eos_ids=eos,
+                            max_new_tokens=max_new_tokens)
 
 
 def encode_request(loaded: LoadedModel, request: SampleRequest) -> dict:
@@ -312,7 +314,8 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
                               completion_tokens=int(n), seed=seed, batch_size=len(jobs),
                               amortized_s=wall / len(jobs), finished=fin, xml=xml, scene_analysis=analysis,
                               meta={**req.meta, **({"constrained": True, "mask_s": grammar.stats["mask_s"],
-                                                    "mask_steps": grammar.stats["steps"]} if grammar else {})}))
+                                                    "mask_steps": grammar.stats["steps"],
+                                                    "forced_rows": grammar.stats["forced_rows"]} if grammar else {})}))
     return samples
 
 

@@ -28,14 +28,14 @@ def test_vocabulary_from_the_prompt():
         G.task_vocabulary("no lists here")
 
 
-@pytest.mark.parametrize("budget", [300, 700, 1024, 4096])
+@pytest.mark.parametrize("budget", [400, 700, 1024, 4096])
 def test_fitted_grammar_fits_the_budget_and_grows_with_it(budget):
     voc = G.task_vocabulary(build_prompt("13_loading_the_car", "cot").model_text)
-    g = G.fit_limits(voc, budget)
-    assert g.max_chars <= budget
-    assert G.fit_limits(voc, 2 * budget).max_chars >= g.max_chars
+    g = G.fit_grammar(voc, budget)
+    assert g.min_tokens() <= budget and g.analysis_chars <= budget // 2
+    assert G.fit_grammar(voc, 2 * budget).text_chars >= g.text_chars
     with pytest.raises(G.GrammarError):
-        G.fit_limits(voc, 50)
+        G.fit_grammar(voc, 50)
 
 
 def _matcher(lark, tok):
@@ -52,15 +52,22 @@ def _accepts(lark, tok, text):
     return all(m.consume_token(t) for t in tok.encode(text)) and m.is_accepting()
 
 
-def test_grammar_accepts_task_trees_and_rejects_other_actions_and_objects(tiny_dirs):
+RADIO_TREE = ('<root main_tree_to_execute="MainTree">\n  <BehaviorTree ID="MainTree">\n    <Sequence>\n'
+              '      <Action ID="NAVIGATE_TO" obj="radio_receiver"/>\n      <RetryUntilSuccessful num_attempts="3">\n'
+              '        <Action ID="TOGGLE_ON" obj="radio_receiver"/>\n      </RetryUntilSuccessful>\n    </Sequence>\n'
+              '  </BehaviorTree>\n</root>')
+
+
+@pytest.fixture(scope="module")
+def qwen_tok(tiny_dirs):
     from transformers import AutoTokenizer
 
-    tok = AutoTokenizer.from_pretrained(tiny_dirs["qwen"])
+    return AutoTokenizer.from_pretrained(tiny_dirs["qwen"])
+
+
+def test_grammar_accepts_task_trees_and_rejects_other_actions_and_objects(qwen_tok):
+    tok, tree = qwen_tok, RADIO_TREE
     lark = G.task_grammar(build_prompt("00_turning_on_radio", "cot").model_text, max_chars=2048).lark
-    tree = ('<root main_tree_to_execute="MainTree">\n  <BehaviorTree ID="MainTree">\n    <Sequence>\n'
-            '      <Action ID="NAVIGATE_TO" obj="radio_receiver"/>\n      <RetryUntilSuccessful num_attempts="3">\n'
-            '        <Action ID="TOGGLE_ON" obj="radio_receiver"/>\n      </RetryUntilSuccessful>\n    </Sequence>\n'
-            '  </BehaviorTree>\n</root>')
     analysis = ('scene_analysis:\n  target: "radio_receiver"\n  destination: ""\n  expanded_instruction: "turn it on"\n'
                 '  scene_context: "on the table"\n  expected_sequence: "go, toggle"\nPlan:\n')
     assert _accepts(lark, tok, tree) and _accepts(lark, tok, analysis + tree)
@@ -68,6 +75,72 @@ def test_grammar_accepts_task_trees_and_rejects_other_actions_and_objects(tiny_d
     assert not _accepts(lark, tok, tree.replace('obj="radio_receiver"/>\n      <Retry', 'obj="sofa"/>\n      <Retry'))
     assert not _accepts(lark, tok, tree.replace("<Sequence>", "<Inverter>"))  # the thesis executor rejects it
     assert not _accepts(lark, tok, tree[:-3])  # an unclosed tree is no sentence
+
+
+def _big_tree(voc, depth=5, children=40, seed=0):
+    """A tree larger than any recorded or planned one (those: 4 levels, 36 children, 90 leaves, 6,102 chars)."""
+    import random
+
+    rng = random.Random(seed)
+    leaves = [0]
+
+    def node(level, n_children, indent):
+        pad, inner = ("\n" + " " * min(i, G.INDENT) for i in (indent, indent + 2))
+        if level == depth:
+            leaves[0] += 1
+            return G._leaf(rng.choice(voc.actions), rng.choice(voc.objects))
+        if level % 2 == 1:  # a retry around a control, inside the nesting
+            return (f'<RetryUntilSuccessful num_attempts="{rng.randint(1, 9)}">{inner}'
+                    + node(level + 1, n_children, indent + 2) + f"{pad}</RetryUntilSuccessful>")
+        c = rng.choice(G.CONTROL_NODES)
+        n = n_children if level == 0 else 2
+        return f"<{c}>" + "".join(inner + node(level + 1, n_children, indent + 2) for _ in range(n)) + f"{pad}</{c}>"
+
+    body = node(0, children, 4)
+    return (f'<root main_tree_to_execute="MainTree">\n  <BehaviorTree ID="MainTree">\n    {body}\n'
+            f'  </BehaviorTree>\n</root>'), leaves[0]
+
+
+def test_grammar_accepts_trees_larger_than_real_ones_and_rejects_malformed(qwen_tok):
+    prompt = build_prompt("13_loading_the_car", "cot").model_text
+    voc = G.task_vocabulary(prompt)
+    lark = G.task_grammar(prompt, max_chars=1024).lark  # the size of the tree is not bounded by the budget
+    tree, leaves = _big_tree(voc)
+    assert leaves >= 100 and len(tree) > 6102 and tree.count("<Sequence>") + tree.count("<Fallback>") > 40
+    assert _accepts(lark, qwen_tok, tree)
+    leaf = G._leaf("OPEN", "car")
+    wrap = lambda body: (f'<root main_tree_to_execute="MainTree">\n<BehaviorTree ID="MainTree">\n{body}\n'
+                         '</BehaviorTree>\n</root>')
+    assert _accepts(lark, qwen_tok, wrap(f"<Fallback>\n{leaf}\n{leaf}\n</Fallback>"))
+    for bad in [
+        f"<Sequence>\n{leaf}\n</Fallback>",  # mismatched closing tag
+        "<Sequence>\n</Sequence>",  # a control without children
+        f'<Sequence>\n<RetryUntilSuccessful num_attempts="3">\n{leaf}\n{leaf}\n</RetryUntilSuccessful>\n</Sequence>',
+        f'<Sequence>\n<RetryUntilSuccessful num_attempts="0">\n{leaf}\n</RetryUntilSuccessful>\n</Sequence>',
+        f"<Sequence>\n<!-- open the car -->\n{leaf}\n</Sequence>",  # comments are not offered
+        f'<Sequence>\n<Condition ID="IS_OPEN" obj="car"/>\n</Sequence>',
+        leaf,  # the top node is a control
+        f"<Sequence>\n{leaf}\n</Sequence>\n<Sequence>\n{leaf}\n</Sequence>",  # two roots in one tree
+    ]:
+        assert not _accepts(lark, qwen_tok, wrap(bad)), bad
+    assert not _accepts(lark, qwen_tok, tree.replace("</Sequence>", "", 1))
+
+
+def test_tracker_completes_every_prefix_within_its_reserve(qwen_tok):
+    prompt = build_prompt("13_loading_the_car", "cot").model_text
+    g = G.task_grammar(prompt, max_chars=1024)
+    tree, _ = _big_tree(g.vocabulary, depth=4, children=6)
+    cuts = [i + 1 for i, ch in enumerate(tree) if ch == ">"]
+    for cut in cuts[::3] + [0]:
+        t = g.tracker()
+        t.feed(tree[:cut])
+        assert t.at_boundary == (cut > 0) and not t.closed or cut == len(tree)
+        done = tree[:cut] + t.completion()
+        assert _accepts(g.lark, qwen_tok, done), done[-300:]
+        assert len(t.completion()) <= t.reserve()
+    t = g.tracker()
+    t.feed(tree)
+    assert t.closed and t.completion() == ""
 
 
 # ------------------------------------------------------------------------------- constrained sampling
