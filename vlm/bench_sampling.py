@@ -160,11 +160,14 @@ def measure(loaded, requests, *, k: int, batch_size: int, max_new_tokens: int, i
         "batch_latency_s_mean": statistics.fmean(t for _, t in batch_latency),
         "batches": len(batch_latency),
         "finished_fraction": sum(s.finished for s in samples) / len(samples),
+        "batch_size_used": max(s.batch_size for s in samples),
+        "compiled": any(s.meta.get("compiled") for s in samples),
         "step_ms": 1e3 * wall / (len(batch_latency) * max(1, max_new_tokens)),  # prefill included
         "repeat_wall_s": walls,
     }
     masked = {(s.seed, s.inference_s): s.meta for s in samples if s.meta.get("constrained")}
     if masked:  # the grammar's cost: host mask time per decoding step (all rows) and per generated token
+        out["forced_completions"] = sum(m.get("forced_rows", 0) for m in masked.values())
         steps = sum(m["mask_steps"] for m in masked.values())
         mask_s = sum(m["mask_s"] for m in masked.values())
         out.update(mask_ms_per_step=1e3 * mask_s / max(1, steps), mask_ms_per_token=1e3 * mask_s / max(1, completion),
@@ -172,6 +175,12 @@ def measure(loaded, requests, *, k: int, batch_size: int, max_new_tokens: int, i
     if loaded.device.startswith("cuda"):
         out["peak_memory_gib"] = torch.cuda.max_memory_allocated() / 2**30
     return out
+
+
+def _batch_size(text: str):
+    from vlm.sample import _batch_size as parse
+
+    return parse(text)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -185,7 +194,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--k", type=int, default=8, help="samples per task")
     ap.add_argument("--tasks", default=",".join(DEFAULT_TASKS), help="comma-separated thesis task ids / activities")
     ap.add_argument("--prompt", default="cot", choices=["cot", "zero-shot"])
-    ap.add_argument("--batch-size", type=int, default=None, help="default: every sample in one batch (k x tasks)")
+    ap.add_argument("--batch-size", type=_batch_size, default=None,
+                    help="default: every sample in one batch (k x tasks); 'max': the largest batch that fits "
+                         "(halved on out-of-memory)")
     ap.add_argument("--max-new-tokens", type=int, default=256)
     ap.add_argument("--ignore-eos", action=argparse.BooleanOptionalAction, default=True,
                     help="generate exactly --max-new-tokens per sample (default on)")
@@ -199,7 +210,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma list (e.g. 8,32,128): one JSON line per batch size, k = B / tasks, one batch each")
     ap.add_argument("--legacy", action="store_true",
                     help="the original sampling path (processor per batch, request order) for before/after")
-    ap.add_argument("--cache", default="dynamic", choices=["dynamic", "static", "compile"])
+    ap.add_argument("--cache", default="dynamic", choices=["dynamic", "static", "compile"],
+                    help="compile: static KV cache and the decoding step through torch.compile "
+                         "(mode reduce-overhead on CUDA, default on CPU; vlm.sample.compile_config)")
     ap.add_argument("--constrained", action="store_true", help="grammar-constrained decoding (cost per token)")
     ap.add_argument("--hbm-tb-s", type=float, default=H100_SXM_HBM_BYTES_PER_S / 1e12,
                     help="HBM bandwidth for the bound (default 3.35, H100 SXM)")
@@ -238,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
                               "error": f"out of memory: {str(exc)[:200]}"}))
             torch.cuda.empty_cache()
             continue
-        bound = bandwidth_bound(loaded, batch_size=min(batch_size, k * len(tasks)),
+        bound = bandwidth_bound(loaded, batch_size=result["batch_size_used"],
                                 prompt_tokens=result["prompt_tokens_mean"], new_tokens=args.max_new_tokens,
                                 hbm_bytes_per_s=args.hbm_tb_s * 1e12)
         report = {

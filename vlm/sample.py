@@ -263,6 +263,24 @@ def collate(loaded: LoadedModel, rows: Sequence[dict]):
     return BatchFeature(out).to(loaded.device)
 
 
+def compile_mode(device: str) -> str:
+    """torch.compile's mode for the decoding step with a static cache: "reduce-overhead" on CUDA (the
+    step replayed as a CUDA graph: no per-kernel launch cost, the overhead that dominates small-batch
+    decoding), "default" elsewhere (CUDA graphs do not exist on CPU; inductor still fuses the step)."""
+    return "reduce-overhead" if str(device).startswith("cuda") else "default"
+
+
+def compile_config(device: str):
+    """transformers' CompileConfig for `cache="compile"`: fixed shapes (`dynamic=False`: the static cache
+    keeps every decoding step's shapes equal, so the step compiles once per batch shape), `compile_mode`,
+    and compiling on every device (transformers compiles only on accelerators unless told to)."""
+    from transformers import CompileConfig
+
+    cfg = CompileConfig(fullgraph=False, dynamic=False, mode=compile_mode(device))
+    cfg._compile_all_devices = True
+    return cfg
+
+
 def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_tokens, parse,
               min_new_tokens=None, constrained=False, chars_per_token=1.0, encoded=None,
               cache: str = "dynamic") -> list[Generation]:
@@ -281,7 +299,9 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
     gen_kwargs = dict(max_new_tokens=max_new_tokens, pad_token_id=tok.pad_token_id, eos_token_id=sorted(eos))
     if cache in ("static", "compile"):  # a preallocated KV cache: no per-step concatenation
         gen_kwargs["cache_implementation"] = "static"
-        gen_kwargs["disable_compile"] = cache != "compile"  # "compile": transformers' torch.compile'd decode step
+        gen_kwargs["disable_compile"] = cache != "compile"
+        if cache == "compile":  # the decoding step through torch.compile (transformers compiles the forward)
+            gen_kwargs["compile_config"] = compile_config(loaded.device)
     grammar = None
     if constrained:
         from transformers import LogitsProcessorList
@@ -297,6 +317,7 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
         gen_kwargs.update(do_sample=False)
     with torch.inference_mode():
         out = loaded.model.generate(**inputs, **gen_kwargs)
+    compiled = cache == "compile" and getattr(loaded.model, "_compiled_call", None) is not None
     new = out[:, inputs["input_ids"].shape[1]:].tolist()
     texts, counts, finished = [], [], []
     for row in new:
@@ -313,7 +334,7 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
         samples.append(Generation(task=req.task, index=index, text=text, inference_s=wall, prompt_tokens=int(pt),
                               completion_tokens=int(n), seed=seed, batch_size=len(jobs),
                               amortized_s=wall / len(jobs), finished=fin, xml=xml, scene_analysis=analysis,
-                              meta={**req.meta, **({"constrained": True, "mask_s": grammar.stats["mask_s"],
+                              meta={**req.meta, **({"compiled": True} if compiled else {}), **({"constrained": True, "mask_s": grammar.stats["mask_s"],
                                                     "mask_steps": grammar.stats["steps"],
                                                     "forced_rows": grammar.stats["forced_rows"]} if grammar else {})}))
     return samples
@@ -328,7 +349,7 @@ def sample_requests(
     top_p: float = 0.9,
     seed: int = 0,
     max_new_tokens: int = 1024,
-    batch_size: int = 8,
+    batch_size: int | str = 8,
     skip: Iterable[tuple[str, int]] = (),
     parse: bool = True,
     min_new_tokens: int | None = None,
@@ -347,10 +368,15 @@ def sample_requests(
     cached rows, with jobs grouped by prompt length (shortest first) so a batch pads as little as possible;
     `fast=False` is the original path (the processor runs on every batch, jobs in request order).
     `cache`: "dynamic" (transformers' default), "static" (preallocated KV cache) or "compile" (static plus
-    transformers' torch.compile of the decoding step; compiles once per batch shape).
+    transformers' torch.compile of the decoding step, `compile_config`; compiles once per batch shape).
+    `batch_size="max"`: the largest batch that fits, every job in one batch first, halved (and the batch
+    retried) on a CUDA out-of-memory error until it fits.
     """
-    if k < 1 or batch_size < 1:
-        raise ValueError("k and batch_size must be >= 1")
+    import torch
+
+    shrink = batch_size == "max"
+    if k < 1 or (not shrink and (not isinstance(batch_size, int) or batch_size < 1)):
+        raise ValueError("k must be >= 1 and batch_size >= 1 or 'max'")
     skip = set(skip)
     if cache not in CACHES:
         raise ValueError(f"cache must be one of {CACHES}")
@@ -363,14 +389,25 @@ def sample_requests(
                 encoded[id(r)] = encode_request(loaded, r)
         position = {id(j): n for n, j in enumerate(jobs)}
         jobs.sort(key=lambda j: (encoded[id(j[0])]["input_ids"].shape[1], position[id(j)]))
-    for start in range(0, len(jobs), batch_size):
-        chunk = jobs[start:start + batch_size]
+    size, start = (max(1, len(jobs)) if shrink else batch_size), 0
+    while start < len(jobs):
+        chunk = jobs[start:start + size]
         if encoded is not None:  # within a batch, rows (and yielded samples) keep the request order
             chunk.sort(key=lambda j: position[id(j)])
-        yield from _generate(loaded, chunk, temperature=temperature, top_p=top_p, seed=seed + start,
-                             max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens,
-                             constrained=constrained, chars_per_token=chars_per_token, encoded=encoded,
-                             cache=cache)
+        try:
+            out = _generate(loaded, chunk, temperature=temperature, top_p=top_p, seed=seed + start,
+                            max_new_tokens=max_new_tokens, parse=parse, min_new_tokens=min_new_tokens,
+                            constrained=constrained, chars_per_token=chars_per_token, encoded=encoded,
+                            cache=cache)
+        except torch.OutOfMemoryError:
+            if not shrink or size == 1:
+                raise
+            if torch.cuda.is_available():
+                torch.cuda.empty_cache()
+            size = max(1, size // 2)  # the largest batch that fits: halve and retry this batch
+            continue
+        yield from out
+        start += len(chunk)
 
 
 @dataclass
@@ -385,7 +422,8 @@ class Sampler:
     max_new_tokens: int | None = None  # None: the checkpoint's generation_config.max_new_tokens, else 1024
     batch_size: int = 8
     constrained: bool = False  # grammar-constrained decoding (vlm.grammar): every sample a well-formed tree
-    chars_per_token: float = 1.0  # grammar size budget per new token (1.0: no constrained sample is cut off)
+    chars_per_token: float = 1.0  # grammar budget per new token (1.0: the analysis block takes at most half)
+    cache: str = "dynamic"  # KV cache: dynamic | static | compile (static + torch.compile'd decoding step)
 
     def new_token_limit(self) -> int:
         if self.max_new_tokens is not None:
@@ -437,11 +475,20 @@ def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | 
         top_p=sampler.top_p if top_p is None else top_p, seed=seed,
         max_new_tokens=sampler.new_token_limit() if max_new_tokens is None else max_new_tokens,
         batch_size=sampler.batch_size if batch_size is None else batch_size, skip=skip, parse=parse,
-        constrained=sampler.constrained, chars_per_token=sampler.chars_per_token,
+        constrained=sampler.constrained, chars_per_token=sampler.chars_per_token, cache=sampler.cache,
     )
 
 
 # -------------------------------------------------------------------------------------------------- CLI
+
+
+def _batch_size(text: str) -> int | str:
+    if text == "max":
+        return text
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be >= 1 or 'max'")
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -458,7 +505,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--temperature", type=float, default=0.7)
     ap.add_argument("--top-p", type=float, default=0.9)
     ap.add_argument("--max-new-tokens", type=int, default=None, help="default: the checkpoint's, else 1024")
-    ap.add_argument("--batch-size", type=int, default=8)
+    ap.add_argument("--batch-size", type=_batch_size, default=8,
+                    help="rows per batch, or 'max': the largest batch that fits (halved on out-of-memory)")
+    ap.add_argument("--cache", default="dynamic", choices=CACHES,
+                    help="KV cache; compile: static cache and the decoding step through torch.compile")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--image-dir", default=None, help="TASK.png per task (default: MuJoCo render)")
     ap.add_argument("--constrained", action="store_true",
@@ -471,7 +521,8 @@ def main(argv: list[str] | None = None) -> int:
         sampler = open_sampler(args.model, args.weights, adapter=args.adapter, quant=args.quant, device=args.device,
                                image_dir=args.image_dir, temperature=args.temperature, top_p=args.top_p,
                                max_new_tokens=args.max_new_tokens, batch_size=args.batch_size,
-                               constrained=args.constrained, chars_per_token=args.grammar_chars_per_token)
+                               constrained=args.constrained, chars_per_token=args.grammar_chars_per_token,
+                               cache=args.cache)
         requests = [sampler.request(t.strip(), None, args.prompt) for t in args.tasks.split(",") if t.strip()]
     except (WeightsNotFound, QuantizationUnavailable, ImageRequired) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -182,3 +182,55 @@ def test_bench_sources_live_model(tiny_dirs, tmp_path, monkeypatch):
         assert s.inference_s > 0 and 1 <= s.meta["tokens"] <= 5  # the checkpoint's limit applies
     rest = list(src.samples(task, "cot", 3, {sample_key(task.task, "cot", "qwen", i) for i in (1, 2)}))
     assert [s.index for s in rest] == [3]
+
+
+# ------------------------------------------------------------------------------------------ torch.compile
+
+
+def _compile_unavailable() -> str | None:
+    """Why torch.compile (inductor) cannot run on this machine, or None when it can."""
+    try:
+        f = torch.compile(lambda x: x * 2 + 1, backend="inductor", dynamic=False)
+        assert torch.equal(f(torch.ones(3)), torch.full((3,), 3.0))
+    except Exception as exc:  # e.g. no C++ compiler for inductor's CPU kernels
+        return f"torch.compile cannot run on this CPU: {type(exc).__name__}: {str(exc)[:200]}"
+    return None
+
+
+def test_compiled_decoding_equals_eager_greedy(loaded):
+    """cache="compile" (static cache, the decoding step through torch.compile) gives the eager tokens."""
+    from vlm.sample import SampleRequest, compile_config, sample_requests
+
+    why = _compile_unavailable()
+    if why:
+        pytest.skip(why)
+    assert compile_config("cpu").mode == "default" and compile_config("cuda:0").mode == "reduce-overhead"
+    lm = loaded["qwen"]
+    reqs = [SampleRequest(t, P.build_prompt(t, "cot").model_text, _image(i)) for i, t in enumerate(TASKS)]
+    kw = dict(k=2, batch_size=4, max_new_tokens=6, min_new_tokens=6, temperature=0, parse=False)
+    eager = [s.text for s in sample_requests(lm, reqs, **kw)]
+    compiled = list(sample_requests(lm, reqs, cache="compile", **kw))
+    assert all(s.meta.get("compiled") for s in compiled)  # it really went through torch.compile
+    assert [s.text for s in compiled] == eager
+    assert all(s.completion_tokens == 6 for s in compiled)
+
+
+def test_largest_batch_that_fits_halves_on_out_of_memory(loaded, monkeypatch):
+    """batch_size="max": one batch of every job, halved and retried on out-of-memory until it fits."""
+    from vlm import sample as S
+
+    real, sizes = S._generate, []
+
+    def tight(loaded, jobs, **kw):  # a device that fits 3 rows
+        sizes.append(len(jobs))
+        if len(jobs) > 3:
+            raise torch.OutOfMemoryError("CUDA out of memory (simulated)")
+        return real(loaded, jobs, **kw)
+
+    monkeypatch.setattr(S, "_generate", tight)
+    reqs = [S.SampleRequest(t, P.build_prompt(t, "cot").model_text, _image(i)) for i, t in enumerate(TASKS)]
+    got = list(S.sample_requests(loaded["qwen"], reqs, k=4, batch_size="max", max_new_tokens=2, parse=False))
+    assert sizes[:3] == [8, 4, 2] and all(n <= 2 for n in sizes[2:])
+    assert sorted((s.task, s.index) for s in got) == [(t, i) for t in TASKS for i in range(4)]
+    with pytest.raises(torch.OutOfMemoryError):
+        list(S.sample_requests(loaded["qwen"], reqs, k=4, batch_size=8, max_new_tokens=2, parse=False))
