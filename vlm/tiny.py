@@ -292,7 +292,10 @@ def _smolvlm(out: Path):
 # --- published architectures (--size full) and their scaled-down twins (--size reduced, for tests) -------
 #
 # Numbers from each checkpoint's published config.json / preprocessor_config.json on the hub
-# (Qwen/Qwen2.5-VL-3B-Instruct, google/gemma-3-4b-it, HuggingFaceTB/SmolVLM2-500M-Video-Instruct).
+# (Qwen/Qwen2.5-VL-3B-Instruct, google/gemma-3-4b-it, HuggingFaceTB/SmolVLM2-500M-Video-Instruct; keys a hub
+# config leaves out take transformers' config defaults). Sources per number: docs/vlm.md; the test
+# tests/vlm/test_vlm_constrained.py::test_full_architectures_are_the_published_configs compares every
+# built config and the parameter counts (3,754,622,976 / 4,300,079,472 / 507,482,304) with them.
 # The tokenizer is still the local byte-level BPE (its few thousand entries sit at the low ids); the
 # embedding and LM head have the published vocabulary size, so memory and bandwidth are the real model's.
 
@@ -363,7 +366,7 @@ def _qwen_arch(out: Path, arch: dict):
         vision_config=dict(
             depth=v["depth"], hidden_size=v["hidden"], intermediate_size=v["intermediate"], num_heads=v["heads"],
             patch_size=v["patch"], spatial_merge_size=v["merge"], temporal_patch_size=2, window_size=v["window"],
-            out_hidden_size=arch["hidden"], fullatt_block_indexes=v["fullatt"],
+            out_hidden_size=arch["hidden"], fullatt_block_indexes=v["fullatt"], tokens_per_second=2,
         ),
         image_token_id=ids["<|image_pad|>"], video_token_id=ids["<|video_pad|>"],
         vision_start_token_id=ids["<|vision_start|>"], vision_end_token_id=ids["<|vision_end|>"],

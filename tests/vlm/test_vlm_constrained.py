@@ -224,20 +224,54 @@ def test_reduced_architecture_builds_loads_and_samples(fam, tmp_path):
     assert all(s.finished and _runnable(s) for s in got)
 
 
-def test_full_architectures_have_the_published_sizes():
+PUBLISHED = json.loads((ROOT / "tests" / "vlm" / "data" / "published_configs.json").read_text())
+
+
+def _text_value(tc, key):
+    rope = tc.rope_parameters or {}
+    if key == "head_dim":
+        return getattr(tc, "head_dim", None) or tc.hidden_size // tc.num_attention_heads
+    if key == "mrope_section":
+        return rope["mrope_section"]
+    if key == "rope_theta":
+        return rope.get("full_attention", rope).get("rope_theta")
+    if key == "rope_local_base_freq":
+        return rope["sliding_attention"]["rope_theta"]
+    if key == "rope_scaling":
+        full = rope["full_attention"]
+        return {"factor": full["factor"], "rope_type": full["rope_type"]}
+    if key == "sliding_window_pattern":  # every 6th layer global, the others sliding
+        types = tc.layer_types
+        pattern = [i for i, t in enumerate(types) if t == "full_attention"]
+        assert set(types) == {"sliding_attention", "full_attention"}
+        assert pattern == list(range(5, len(types), 6)), pattern
+        return 6
+    return getattr(tc, key)
+
+
+@pytest.mark.parametrize("fam", FAMS)
+def test_full_architectures_are_the_published_configs(fam, tmp_path):
+    """vlm.tiny --size full: every cited number of the published config (tests/vlm/data), and the parameter
+    count of the published checkpoint (built on the meta device: no memory)."""
     from vlm.families import get_family
     from vlm.tiny import FULL_ARCH, _ARCH_BUILDERS
 
-    want = {"qwen": 3.75e9, "gemma": 4.30e9, "smolvlm": 0.507e9}  # parameters of the published checkpoints
-    for fam, n in want.items():
-        import tempfile
-        from pathlib import Path
-
-        with tempfile.TemporaryDirectory() as d:
-            config, _, _ = _ARCH_BUILDERS[fam](Path(d), FULL_ARCH[fam])
-        with torch.device("meta"):
-            model = get_family(fam).model_class()(config)
-        assert abs(sum(p.numel() for p in model.parameters()) / n - 1) < 0.01, fam
+    want = PUBLISHED[fam]
+    config, image_processor, processor_kwargs = _ARCH_BUILDERS[fam](tmp_path, FULL_ARCH[fam])
+    tc, vc = config.text_config, config.vision_config
+    got_text = {k: _text_value(tc, k) for k in want["text"]}
+    assert got_text == want["text"]
+    assert {k: getattr(vc, k) for k in want["vision"]} == want["vision"]
+    for key in ("tie_word_embeddings", "scale_factor", "mm_tokens_per_image"):
+        if key in want:
+            assert getattr(config, key) == want[key], key
+    proc = {**image_processor.to_dict(), **processor_kwargs}
+    if "min_pixels" not in proc and "shortest_edge" in proc["size"]:  # transformers 5 keeps them in `size`
+        proc.update(min_pixels=proc["size"]["shortest_edge"], max_pixels=proc["size"]["longest_edge"])
+    assert {k: proc[k] for k in want["processor"]} == want["processor"]
+    with torch.device("meta"):
+        model = get_family(fam).model_class()(config)
+    assert sum(p.numel() for p in model.parameters()) == want["params"]
 
 
 # --------------------------------------------------------------------------------- bandwidth bound
