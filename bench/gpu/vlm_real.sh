@@ -1,12 +1,28 @@
 #!/usr/bin/env bash
-# Real-size VLM sampling figures (issue 14) on one CUDA GPU: full-architecture random-weight checkpoints
-# (python -m vlm.tiny --size full) timed by python -m vlm.bench_sampling, 1,024 forced new tokens.
-# Usage: bench/gpu/vlm_real.sh PART  with PART one of smoke | qwen | rest | all (see below); called by
-# bench/gpu/figures.sh vlm-real. Each step has its own time limit and writes $OUT/NAME.out (JSON lines), so
-# whatever finished comes back from a device call that runs out of time. Wheels (bitsandbytes, llguidance)
-# are installed from .wheels-gpu/ or .whl/ when present.
+# Real-size VLM sampling figures (issue 14): full-architecture random-weight checkpoints (python -m vlm.tiny
+# --size full) timed by python -m vlm.bench_sampling, 1,024 forced new tokens, batch 8 / 32 / 128, the
+# original sampling path ("before", --legacy) and the fast one ("after"), with the bandwidth bound's fraction.
+#
+# Usage: bench/gpu/vlm_real.sh PART, PART one of
+#   smoke                      reduced models through every path the parts use (fast, legacy, static, compile,
+#                              constrained, NF4), a few tokens: minutes
+#   F-Q, F in qwen gemma smolvlm, Q in bf16 nf4 (e.g. gemma-nf4)
+#                              "after": build, the fast path at 8,32,128
+#   F-Q-legacy                 "before": the original path (--legacy) at 8,32,128 (builds unless kept)
+#   F-compile                  the fast path with static cache + torch.compile (reduce-overhead: CUDA graphs)
+#                              at 8,32,128, bf16 (one compile per batch size, untimed warm-up)
+#   qwen-target                Qwen2.5-VL-3B bf16 at batch 64 (the issue's >= 50% target): legacy, fast,
+#                              static cache, torch.compile
+#   all                        every part above in order (a host without a per-command limit)
+# Each part fits one 10-minute device command: every step has its own time limit (they add up to < 560 s)
+# and writes $OUT/NAME.out (one JSON line per batch size, as it finishes), so what finished comes back
+# even when a step runs out of time. A part builds its checkpoint in /tmp unless a warm machine kept it.
+# VLM_REAL_DEVICE=cpu runs the smoke part on a CPU host (fp32 instead of bf16/NF4, fewer tokens): the
+# same commands and flags, what CI-sized machines can check. Wheels (bitsandbytes, llguidance) are
+# installed from .wheels-gpu/ or .whl/ when present.
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
+DEV=${VLM_REAL_DEVICE:-cuda}
 for d in .wheels-gpu .whl; do
   ls $d/*.whl >/dev/null 2>&1 && python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir \
     --upgrade --target /tmp/site $d/*.whl >>"$OUT/pip.log" 2>&1
@@ -19,53 +35,71 @@ import sys, json
 for l in sys.stdin:
     d = json.loads(l)
     if "error" in d: print("  ", d.get("batch_size"), d["error"][:120]); continue
-    print("   %s %s b=%s %s/%s: %.2f samples/s %.0f tok/s step %.1f ms bound %.2f ms frac %.3f mem %.1f GiB" % (
-        d["family"], d["quant"], d["batch_size"], d["path"], d["cache"], d["samples_per_s"], d["tokens_per_s"],
-        d["step_ms"], d["bound_step_ms"], d["bound_fraction"], d.get("peak_memory_gib", 0)))' 2>/dev/null
+    if "samples_per_s" not in d: print("  ", l.strip()[:160]); continue
+    print("   %s %s b=%s %s/%s%s: %.2f samples/s %.0f tok/s step %.1f ms bound %.2f ms frac %.3f mem %.1f GiB%s" % (
+        d["family"], d["quant"], d["batch_size_used"], d["path"], d["cache"], "+grammar" if d["constrained"] else "",
+        d["samples_per_s"], d["tokens_per_s"], d["step_ms"], d["bound_step_ms"], d["bound_fraction"],
+        d.get("peak_memory_gib", 0), " mask %.2f ms/token" % d["mask_ms_per_token"] if "mask_ms_per_token" in d
+        else ""))' 2>/dev/null
   [ $rc -ne 0 ] && tail -c 1200 "$OUT/$name.err"; return 0; }
-case "$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" in
-  *H200*) HBM=4.8;;   # H200 HBM3e
-  *) HBM=3.35;;       # H100 SXM HBM3
-esac
-B="python3 -m vlm.bench_sampling --device cuda --max-new-tokens 1024 --image-size 320x240 --hbm-tb-s $HBM"
-build() { step build_$1 70 python3 -m vlm.tiny --family $1 --size full --dtype bf16 --device cuda --out /tmp/full_$1; }
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+if [ "$DEV" = cuda ]; then
+  case "$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" in
+    *H200*) HBM=4.8;;   # H200 HBM3e
+    *) HBM=3.35;;       # H100 SXM HBM3
+  esac
+  nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+  BF=bf16; NF=4bit; TOK=1024; SMOKE_TOK=400
+else
+  HBM=0.05; BF=fp32; NF=fp32; TOK=16; SMOKE_TOK=400  # a CPU has no HBM: the bound is only computed
+  export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+fi
 python3 -c "import torch, transformers; print('torch', torch.__version__, 'transformers', transformers.__version__)"
+B="python3 -m vlm.bench_sampling --device $DEV --max-new-tokens $TOK --image-size 320x240 --hbm-tb-s $HBM"
+build() {  # build FAMILY SIZE: the checkpoint in /tmp/SIZE_FAMILY unless a warm machine kept it
+  [ -f /tmp/$2_$1/TINY.md ] && { echo "== build_$2_$1 (kept)"; return 0; }
+  local dt=bf16; [ "$DEV" = cpu ] || [ "$2" = reduced ] && dt=fp32
+  step build_$2_$1 100 python3 -m vlm.tiny --family $1 --size $2 --dtype $dt --device $DEV --out /tmp/$2_$1; }
+family_part() {  # family_part FAMILY QUANT NAME [bench flags]: 8,32,128 at 1,024 forced tokens
+  local f=$1 q=$2 name=$3; shift 3; build $f full
+  step ${f}_${name} 450 $B --family $f --weights /tmp/full_$f --quant $q --batch-sizes 8,32,128 "$@"; }
 part=${1:-all}
-if [ "$part" = smoke ] || [ "$part" = all ]; then  # the CPU-tested paths on the GPU, reduced models (fast)
+run_part() {
+  case "$1" in
+  smoke)  # every path of the parts on reduced models (and the grammar's cost per token), a few tokens
+    for f in qwen gemma smolvlm; do
+      build $f reduced
+      R="python3 -m vlm.bench_sampling --device $DEV --family $f --weights /tmp/reduced_$f --image-size 320x240 --hbm-tb-s $HBM"
+      step smoke_${f}_paths 150 $R --quant $BF --batch-sizes 2,4 --max-new-tokens 16
+      step smoke_${f}_legacy 60 $R --quant $BF --batch-sizes 4 --max-new-tokens 16 --legacy
+      step smoke_${f}_nf4 60 $R --quant $NF --batch-sizes 4 --max-new-tokens 16
+      step smoke_${f}_grammar 120 $R --quant $BF --batch-sizes 4 --max-new-tokens $SMOKE_TOK --constrained --no-ignore-eos
+      step smoke_${f}_free 120 $R --quant $BF --batch-sizes 4 --max-new-tokens $SMOKE_TOK --no-ignore-eos
+    done
+    R="python3 -m vlm.bench_sampling --device $DEV --family qwen --weights /tmp/reduced_qwen --image-size 320x240 --hbm-tb-s $HBM"
+    step smoke_qwen_static 60 $R --quant $BF --batch-sizes 4 --max-new-tokens 16 --cache static
+    step smoke_qwen_compile 240 $R --quant $BF --batch-sizes 4 --max-new-tokens 16 --cache compile
+    step smoke_qwen_max 60 $R --quant $BF --k 4 --batch-size max --max-new-tokens 16;;
+  qwen-bf16|gemma-bf16|smolvlm-bf16) family_part ${1%%-*} $BF bf16_fast;;
+  qwen-nf4|gemma-nf4|smolvlm-nf4) family_part ${1%%-*} $NF nf4_fast;;
+  qwen-bf16-legacy|gemma-bf16-legacy|smolvlm-bf16-legacy) family_part ${1%%-*} $BF bf16_legacy --legacy;;
+  qwen-nf4-legacy|gemma-nf4-legacy|smolvlm-nf4-legacy) family_part ${1%%-*} $NF nf4_legacy --legacy;;
+  qwen-compile|gemma-compile|smolvlm-compile) family_part ${1%%-*} $BF bf16_compile --cache compile;;
+  qwen-target)  # Qwen2.5-VL-3B bf16 at batch 64: the issue's target (>= 50% of the bound)
+    build qwen full
+    step qwen_target_legacy 110 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --legacy
+    step qwen_target_fast 110 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64
+    step qwen_target_static 110 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --cache static
+    step qwen_target_compile 200 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --cache compile;;
+  *) echo "unknown part $1 (smoke, F-bf16, F-nf4, F-bf16-legacy, F-nf4-legacy, F-compile for F in qwen gemma smolvlm, qwen-target, all)"
+     exit 2;;
+  esac
+}
+if [ "$part" = all ]; then
+  for p in smoke qwen-target; do run_part $p; done
   for f in qwen gemma smolvlm; do
-    step red_$f 60 python3 -m vlm.tiny --family $f --size reduced --out /tmp/red_$f
-    step redbench_$f 60 python3 -m vlm.bench_sampling --device cuda --family $f --weights /tmp/red_$f --quant 4bit \
-      --batch-sizes 8 --max-new-tokens 400 --constrained --no-ignore-eos
+    for p in bf16 nf4 bf16-legacy nf4-legacy compile; do run_part $f-$p; done
+    rm -rf /tmp/full_$f
   done
-fi
-if [ "$part" = qwen ] || [ "$part" = all ]; then  # the target: Qwen2.5-VL-3B bf16 at batch 64, before/after
-  build qwen
-  step qwen_bf16_b64_legacy 100 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64 --legacy
-  step qwen_bf16_fast 200 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64,8,32,128
-  step qwen_bf16_b64_static 100 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64 --cache static
-  step qwen_nf4_fast 200 $B --family qwen --weights /tmp/full_qwen --quant 4bit --batch-sizes 8,32,128
-fi
-if [ "$part" = one-call ]; then  # what fits one short device command, by priority; the parts above split it all
-  step red_qwen 40 python3 -m vlm.tiny --family qwen --size reduced --out /tmp/red_qwen
-  step redbench_qwen_bf16 40 python3 -m vlm.bench_sampling --device cuda --family qwen --weights /tmp/red_qwen \
-    --quant bf16 --batch-sizes 8 --max-new-tokens 400 --constrained --no-ignore-eos
-  grep -q '^{"family"' "$OUT/redbench_qwen_bf16.out" || { echo "smoke failed: stopping"; exit 1; }
-  build qwen
-  step qwen_bf16_b64_legacy 55 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64 --legacy
-  step qwen_bf16_fast 100 $B --family qwen --weights /tmp/full_qwen --quant bf16 --batch-sizes 64,8,128
-  step qwen_nf4_b32 50 $B --family qwen --weights /tmp/full_qwen --quant 4bit --batch-sizes 32
-  rm -rf /tmp/full_qwen
-  build smolvlm
-  step smolvlm_bf16_fast 60 $B --family smolvlm --weights /tmp/full_smolvlm --quant bf16 --batch-sizes 8,128
-  step smolvlm_nf4_b32 40 $B --family smolvlm --weights /tmp/full_smolvlm --quant 4bit --batch-sizes 32
-  build gemma
-  step gemma_bf16_b32 60 $B --family gemma --weights /tmp/full_gemma --quant bf16 --batch-sizes 32
-fi
-if [ "$part" = rest ] || [ "$part" = all ]; then
-  for f in smolvlm gemma; do
-    build $f
-    step ${f}_bf16_fast 150 $B --family $f --weights /tmp/full_$f --quant bf16 --batch-sizes 8,32,128
-    step ${f}_nf4_fast 150 $B --family $f --weights /tmp/full_$f --quant 4bit --batch-sizes 8,32,128
-  done
+else
+  run_part "$part"
 fi

@@ -234,3 +234,19 @@ def test_largest_batch_that_fits_halves_on_out_of_memory(loaded, monkeypatch):
     assert sorted((s.task, s.index) for s in got) == [(t, i) for t in TASKS for i in range(4)]
     with pytest.raises(torch.OutOfMemoryError):
         list(S.sample_requests(loaded["qwen"], reqs, k=4, batch_size=8, max_new_tokens=2, parse=False))
+
+
+def test_fast_path_preprocesses_each_task_once(loaded, monkeypatch):
+    """The processor (image included) runs once per task, not once per sample or batch; legacy: per batch."""
+    from vlm import sample as S
+
+    calls = []
+    real = S.prepare_inputs_cpu
+    monkeypatch.setattr(S, "prepare_inputs_cpu", lambda lm, prompts, images: calls.append(len(prompts)) or real(
+        lm, prompts, images))
+    reqs = [S.SampleRequest(t, P.build_prompt(t, "cot").model_text, _image(i)) for i, t in enumerate(TASKS)]
+    got = list(S.sample_requests(loaded["qwen"], reqs, k=3, batch_size=2, max_new_tokens=2, parse=False))
+    assert len(got) == 6 and calls == [1, 1]  # two tasks: two processor calls for three batches
+    calls.clear()
+    list(S.sample_requests(loaded["qwen"], reqs, k=3, batch_size=2, max_new_tokens=2, parse=False, fast=False))
+    assert calls == [2, 2, 2]
