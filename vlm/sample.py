@@ -317,7 +317,9 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
         gen_kwargs.update(do_sample=False)
     with torch.inference_mode():
         out = loaded.model.generate(**inputs, **gen_kwargs)
-    compiled = cache == "compile" and getattr(loaded.model, "_compiled_call", None) is not None
+    quantizer = getattr(loaded.model, "hf_quantizer", None)  # some quantizations run eager (transformers)
+    compiled = (cache == "compile" and getattr(loaded.model, "_compiled_call", None) is not None
+                and (quantizer is None or quantizer.is_compileable))
     new = out[:, inputs["input_ids"].shape[1]:].tolist()
     texts, counts, finished = [], [], []
     for row in new:
@@ -334,9 +336,10 @@ def _generate(loaded: LoadedModel, jobs, *, temperature, top_p, seed, max_new_to
         samples.append(Generation(task=req.task, index=index, text=text, inference_s=wall, prompt_tokens=int(pt),
                               completion_tokens=int(n), seed=seed, batch_size=len(jobs),
                               amortized_s=wall / len(jobs), finished=fin, xml=xml, scene_analysis=analysis,
-                              meta={**req.meta, **({"compiled": True} if compiled else {}), **({"constrained": True, "mask_s": grammar.stats["mask_s"],
-                                                    "mask_steps": grammar.stats["steps"],
-                                                    "forced_rows": grammar.stats["forced_rows"]} if grammar else {})}))
+                              meta={**req.meta, **({"compiled": True} if compiled else {}),
+                                    **({"constrained": True, "mask_s": grammar.stats["mask_s"],
+                                        "mask_steps": grammar.stats["steps"],
+                                        "forced_rows": grammar.stats["forced_rows"]} if grammar else {})}))
     return samples
 
 

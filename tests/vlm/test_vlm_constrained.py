@@ -175,6 +175,8 @@ def test_constrained_samples_are_runnable_trees_and_unconstrained_are_not(qwen):
     assert len(grammar) == 4 and all(s.finished and s.xml for s in grammar)
     assert all(_runnable(s) for s in grammar), [s.text[-200:] for s in grammar]
     assert all(s.meta["constrained"] and s.meta["mask_steps"] > 0 for s in grammar)
+    assert all(s.completion_tokens <= 400 for s in grammar)
+    assert any(s.meta["forced_rows"] for s in grammar)  # 400 tokens: the trees were closed by the forced completion
     plain = list(sample_requests(qwen, _requests(), **kw))
     assert not any(_runnable(s) for s in plain)
 
