@@ -4,8 +4,9 @@
 # original sampling path ("before", --legacy) and the fast one ("after"), with the bandwidth bound's fraction.
 #
 # Usage: bench/gpu/vlm_real.sh PART, PART one of
-#   smoke                      reduced models through every path the parts use (fast, legacy, static, compile,
-#                              constrained, NF4), a few tokens: minutes
+#   smoke                      reduced models of the three families through the paths the parts use (fast,
+#                              legacy, NF4, constrained vs free at 400 tokens: the grammar's cost), few tokens
+#   smoke-cache                reduced qwen with static cache, torch.compile and --batch-size max
 #   F-Q, F in qwen gemma smolvlm, Q in bf16 nf4 (e.g. gemma-nf4)
 #                              "after": build, the fast path at 8,32,128
 #   F-Q-legacy                 "before": the original path (--legacy) at 8,32,128 (builds unless kept)
@@ -14,10 +15,10 @@
 #   qwen-target                Qwen2.5-VL-3B bf16 at batch 64 (the issue's >= 50% target): legacy, fast,
 #                              static cache, torch.compile
 #   all                        every part above in order (a host without a per-command limit)
-# Each part fits one 10-minute device command: every step has its own time limit (they add up to < 560 s)
-# and writes $OUT/NAME.out (one JSON line per batch size, as it finishes), so what finished comes back
-# even when a step runs out of time. A part builds its checkpoint in /tmp unless a warm machine kept it.
-# VLM_REAL_DEVICE=cpu runs the smoke part on a CPU host (fp32 instead of bf16/NF4, fewer tokens): the
+# Each part is meant for one 10-minute device command: every step has its own time limit (a cap: a full
+# part's build + bench caps add up to 550 s) and writes $OUT/NAME.out (one JSON line per batch size, as
+# it finishes), so what finished comes back even when a step runs out of time. A part builds its checkpoint in /tmp unless a warm machine kept it.
+# VLM_REAL_DEVICE=cpu runs the smoke parts on a CPU host (fp32 instead of bf16/NF4, fewer tokens): the
 # same commands and flags, what CI-sized machines can check. Wheels (bitsandbytes, llguidance) are
 # installed from .wheels-gpu/ or .whl/ when present.
 set -u
@@ -74,7 +75,9 @@ run_part() {
       step smoke_${f}_nf4 60 $R --quant $NF --batch-sizes 4 --max-new-tokens 16
       step smoke_${f}_grammar 120 $R --quant $BF --batch-sizes 4 --max-new-tokens $SMOKE_TOK --constrained --no-ignore-eos
       step smoke_${f}_free 120 $R --quant $BF --batch-sizes 4 --max-new-tokens $SMOKE_TOK --no-ignore-eos
-    done
+    done;;
+  smoke-cache)  # the preallocated and the compiled KV cache, and the largest batch that fits
+    build qwen reduced
     R="python3 -m vlm.bench_sampling --device $DEV --family qwen --weights /tmp/reduced_qwen --image-size 320x240 --hbm-tb-s $HBM"
     step smoke_qwen_static 60 $R --quant $BF --batch-sizes 4 --max-new-tokens 16 --cache static
     step smoke_qwen_compile 240 $R --quant $BF --batch-sizes 4 --max-new-tokens 16 --cache compile
@@ -86,16 +89,16 @@ run_part() {
   qwen-compile|gemma-compile|smolvlm-compile) family_part ${1%%-*} $BF bf16_compile --cache compile;;
   qwen-target)  # Qwen2.5-VL-3B bf16 at batch 64: the target (>= 50% of the bound)
     build qwen full
-    step qwen_target_legacy 110 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --legacy
-    step qwen_target_fast 110 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64
-    step qwen_target_static 110 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --cache static
-    step qwen_target_compile 200 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --cache compile;;
-  *) echo "unknown part $1 (smoke, F-bf16, F-nf4, F-bf16-legacy, F-nf4-legacy, F-compile for F in qwen gemma smolvlm, qwen-target, all)"
+    step qwen_target_legacy 90 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --legacy
+    step qwen_target_fast 90 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64
+    step qwen_target_static 90 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --cache static
+    step qwen_target_compile 180 $B --family qwen --weights /tmp/full_qwen --quant $BF --batch-sizes 64 --cache compile;;
+  *) echo "unknown part $1 (smoke, smoke-cache, F-bf16, F-nf4, F-bf16-legacy, F-nf4-legacy, F-compile for F in qwen gemma smolvlm, qwen-target, all)"
      exit 2;;
   esac
 }
 if [ "$part" = all ]; then
-  for p in smoke qwen-target; do run_part $p; done
+  for p in smoke smoke-cache qwen-target; do run_part $p; done
   for f in qwen gemma smolvlm; do
     for p in bf16 nf4 bf16-legacy nf4-legacy compile; do run_part $f-$p; done
     rm -rf /tmp/full_$f
