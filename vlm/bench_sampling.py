@@ -19,7 +19,8 @@ need not render.
 memory-bandwidth bound of a decoding step, (decode weight bytes + the batch's mean KV-cache bytes) / HBM
 bandwidth (`--hbm-tb-s`, default 3.35 for H100 SXM), with `bound_fraction` = measured tokens/s over the
 bound's tokens/s. `--legacy` times the original sampling path (for before/after), `--cache static|compile`
-a preallocated (and compiled) KV cache, `--constrained` grammar-constrained decoding.
+a preallocated (and torch.compile'd: vlm.sample.compile_config) KV cache, `--constrained` grammar-constrained
+decoding, `--batch-size max` the largest batch that fits (halved on out-of-memory; `batch_size_used`).
 
 Runs anywhere `vlm.load` does: `--quant 4bit` (bitsandbytes NF4, bf16 compute) needs a CUDA GPU;
 `--quant fp32 --device cpu` measures a tiny model on CPU. Build a tiny model with
