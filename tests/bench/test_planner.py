@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from bench import planner
+from bench.planner import cli, expand, heuristic, view
 from bt_compile.parse import parse
 from mjx_world import names
 from mjx_world.generator import canonical_state
@@ -86,15 +87,15 @@ def test_goal_distance_is_zero_exactly_when_the_goal_holds():
     task = load_task("turning_on_radio")
     state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
     radio = task.slot("radio_receiver.n.01_1")
-    assert planner.goal_distance(task, planner._as_view(state)) == 1.0
+    assert planner.goal_distance(task, view.as_view(state)) == 1.0
     unary = state.unary.copy()
     unary[UNARY_SLOT["toggled_on"], radio] = True
     done = state.replace(unary=unary)
-    assert planner.goal_distance(task, planner._as_view(done)) == 0.0
+    assert planner.goal_distance(task, view.as_view(done)) == 0.0
     assert bool(compile_goal(task)(done)[0])
     # a placement goal costs grasp + place per object still to move
     trash = load_task("picking_up_trash")
-    view = planner._as_view(jax.tree_util.tree_map(np.asarray, canonical_state(trash)))
+    view = view.as_view(jax.tree_util.tree_map(np.asarray, canonical_state(trash)))
     assert planner.goal_distance(trash, view) == 6.0
 
 
@@ -108,28 +109,29 @@ def test_strict_heuristic_charges_for_a_closed_destination():
     shut = state.replace(unary=unary)
     openable = np.zeros(task.capacity, bool)
     openable[box] = True
-    plain = planner.goal_distance(task, planner._as_view(shut))
-    strict = planner.goal_distance(task, planner._as_view(shut, openable))
+    plain = planner.goal_distance(task, view.as_view(shut))
+    strict = planner.goal_distance(task, view.as_view(shut, openable))
     assert strict - plain == 5.0  # five tools go inside the toolbox
     unary[UNARY_SLOT["open"], box] = True
     opened = state.replace(unary=unary)
     # open: no surcharge, but the goal wants it closed again (one CLOSE)
-    assert planner.goal_distance(task, planner._as_view(opened, openable)) == plain + 1.0
+    assert planner.goal_distance(task, view.as_view(opened, openable)) == plain + 1.0
 
 
 def _view(task, state, profile="omnigibson"):
-    return planner._as_view(jax.tree_util.tree_map(np.asarray, state), carry=planner._grasp_carries(profile))
+    return view.as_view(jax.tree_util.tree_map(np.asarray, state), carry=view.grasp_carries(profile))
 
 
 def _apply(task, state, steps):
     """``state`` after the macro steps ``steps`` ((primitive, instance id), ...), each through the world's step."""
     cands = [(p, task.slot(o)) for p, o in steps]
-    expander = planner.Expander(task, "omnigibson", cands)
+    expander = expand.Expander(task, "omnigibson", cands)
     state = jax.tree_util.tree_map(np.asarray, state)
-    for k, (_p, o) in enumerate(cands):
-        succ, ok = expander(state, np.array([c != int(state.agent_near) for _, c in cands]))
-        assert ok[k], steps[k]
-        state = jax.tree_util.tree_map(lambda x, k=k: x[k], succ)
+    for k in range(len(cands)):
+        idx, succ, ok = expander(state)
+        j = int(np.flatnonzero(idx == k)[0]) if k in idx else None
+        assert j is not None and ok[j], steps[k]
+        state = jax.tree_util.tree_map(lambda x, j=j: x[j], succ)
     return state
 
 
@@ -158,13 +160,13 @@ def test_relations_that_must_be_redone_do_not_count():
     canon = canonical_state(task)
     boxed = _apply(task, canon, [("GRASP", "steak.n.01_1"), ("PLACE_INSIDE", "tupperware.n.01_1")])
     steak = task.slot("steak.n.01_1")
-    assert steak in planner._pending(task, _view(task, boxed))
+    assert steak in heuristic.pending(task, _view(task, boxed))
     assert planner.goal_distance(task, _view(task, boxed)) == planner.goal_distance(task, _view(task, canon))
     # the world agrees: under omnigibson the steak stays behind when the box is taken
     moved = _apply(task, boxed, [("GRASP", "tupperware.n.01_1")])
     assert not moved.binary[BINARY_SLOT["inside"], steak, task.slot("tupperware.n.01_1")]
     # where a grasp carries the contents (strict) the steak still has its thermal detour to make
-    assert steak in planner._pending(task, _view(task, boxed, "strict"))
+    assert steak in heuristic.pending(task, _view(task, boxed, "strict"))
 
 
 def test_forpairs_cost_is_an_assignment():
@@ -180,8 +182,8 @@ def test_forpairs_cost_is_an_assignment():
     assert planner.cost(pairs, _view(task, both), task) == 2.0
     apart = _apply(task, both, [("GRASP", "apple.n.01_2"), ("PLACE_INSIDE", "tupperware.n.01_2")])
     assert planner.cost(pairs, _view(task, apart), task) == 0.0
-    assert planner._assignment_cost(np.array([[0.0, 2.0], [0.0, 2.0]]), 2) == 2.0
-    assert planner._assignment_cost(np.array([[np.inf, np.inf], [0.0, 1.0]]), 2) == float("inf")
+    assert heuristic.assignment_cost(np.array([[0.0, 2.0], [0.0, 2.0]]), 2) == 2.0
+    assert heuristic.assignment_cost(np.array([[np.inf, np.inf], [0.0, 1.0]]), 2) == float("inf")
 
 
 def test_plan_carrying_in_groceries_solves_it_through_the_pipeline(groceries):
@@ -305,7 +307,7 @@ def test_thesis15_plans_are_short_and_navigate_before_acting(thesis_plans):
         if not res.solved:
             continue
         task = load_task(activity)
-        h0 = planner.goal_distance(task, planner._as_view(jax.tree_util.tree_map(np.asarray, canonical_state(task))))
+        h0 = planner.goal_distance(task, view.as_view(jax.tree_util.tree_map(np.asarray, canonical_state(task))))
         manipulations = [a for a in res.actions if a[0] != "NAVIGATE_TO"]
         assert len(manipulations) <= 2 * h0, (activity, res.actions)
         near = None
@@ -337,7 +339,7 @@ def test_solve_keeps_a_row_per_activity_resumes_and_times_out(tmp_path, monkeypa
     rows = [json.loads(x) for x in out.read_text().splitlines()]
     assert [(r["activity"], r["solved"], r["budget"]) for r in rows] == [("turning_on_radio", True, 200)]
     out.write_text(out.read_text() + '{"activity": "picking_up_tr')
-    monkeypatch.setattr(planner, "plan", lambda *a, **k: (_ for _ in ()).throw(AssertionError("planned again")))
+    monkeypatch.setattr(cli, "plan", lambda *a, **k: (_ for _ in ()).throw(AssertionError("planned again")))
     rep = planner.solve(["turning_on_radio", "no_such_activity_xyz"], budget=200, out=str(out))
     assert rep["per_activity"]["turning_on_radio"]["solved"], "kept from the file, not planned again"
     assert "error" in rep["per_activity"]["no_such_activity_xyz"] and rep["activities"] == 2

@@ -1,0 +1,138 @@
+"""The candidate steps of a task: which (primitive, object) pairs the search tries at all.
+
+Relevance pruning: only objects the goal mentions (constants and quantifier domains) and the containers /
+supports they start in are acted on, widened by what the goal's predicates need (tools, sources, vessels,
+heat sources, machines); only the placement primitives that can change a goal predicate
+(``mjx_world.coverage.PRIMITIVE_EFFECTS``) are tried, plus RELEASE to free the hand."""
+from __future__ import annotations
+
+import numpy as np
+
+from mjx_world import predicates
+from mjx_world.bddl_io import And, Const, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
+from mjx_world.coverage import PRIMITIVE_EFFECTS
+from mjx_world.profiles import IMPLEMENTED, as_profile
+from mjx_world.transitions import KIND_HEAT
+
+from . import tables
+from .view import NEEDS_HAND_TOOL, PARTICLE_PREDS, STATE_PRIMS, THERMAL_PREDS, as_view, domain, holdings
+
+
+def _relevant(task, state) -> tuple[set[int], set[str]]:
+    """Objects the goal mentions (constants, quantifier domains) plus their initial containers/supports, and
+    the goal's predicates (polarity ignored)."""
+    view = as_view(state)
+    rel: set[int] = set()
+    preds: set[str] = set()
+    for atom, _pol in atoms_with_polarity(task.goal):
+        preds.add(atom.pred)
+        rel.update(a.slot for a in atom.args if isinstance(a, Const))
+    for expr in _quantifiers(task.goal):
+        types = (expr.type,) if isinstance(expr, Quant) else (expr.type1, expr.type2)
+        for t in types:
+            rel.update(domain(task, t, view))
+    support = [predicates.BINARY_SLOT[p] for p in ("inside", "ontop")]
+    for o in list(rel):
+        for p in support:
+            rel.update(int(b) for b in np.flatnonzero(view.binary[p, o]))
+    rel = {o for o in rel if view.present[o] and not task.is_agent[o]}
+    return rel, preds
+
+
+def _quantifiers(expr):
+    if isinstance(expr, (Quant, Pairs)):
+        yield expr
+        yield from _quantifiers(expr.body)
+    elif isinstance(expr, Not):
+        yield from _quantifiers(expr.child)
+    elif isinstance(expr, (And, Or)):
+        for c in expr.children:
+            yield from _quantifiers(c)
+    elif isinstance(expr, Imply):
+        yield from _quantifiers(expr.antecedent)
+        yield from _quantifiers(expr.consequent)
+
+
+def _establishers(preds: set[str]) -> set[str]:
+    """Placement primitives whose effects (``mjx_world.coverage.PRIMITIVE_EFFECTS``, the world's own table of
+    what each primitive can change) touch one of the goal's predicates: PLACE_ON_TOP for overlaid, draped,
+    attached and touching too."""
+    return {q for q, effs in PRIMITIVE_EFFECTS.items() if q.startswith("PLACE_") and any(p in preds for p, _ in effs)}
+
+
+def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
+    """Every (primitive, slot) the search may apply (slot -1: no argument); which succeed in a given state is
+    the world's business."""
+    rel, preds = _relevant(task, state)
+    none = np.zeros(task.capacity, bool)
+    openable = task.abilities.get("openable", none)
+    movable = sorted(o for o in rel if not task.is_fixed[o] and not task.is_substance[o])
+    if any(q in NEEDS_HAND_TOOL for p in preds for q in STATE_PRIMS.get(p, ())):
+        present = np.asarray(state.present, bool)
+        movable += [o for o in range(task.n_objects) if present[o] and not task.is_fixed[o]
+                    and not task.is_agent[o] and not task.is_substance[o] and o not in rel]
+    place_for = as_profile(profile).place_for
+    places = sorted({place_for[p] for p in preds if p in place_for} | _establishers(preds))
+    extra = sorted({q for p in preds for q in STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")
+                    and q in IMPLEMENTED[profile]})
+    toggleable = task.abilities.get("toggleable", none)
+    steps_toggle: list[tuple[str, int]] = []
+    if preds & PARTICLE_PREDS:
+        # cleaning: the tool may first have to be soaked (a cleaner from a bottle, water from a sink that must be
+        # on) and a vacuum switched on; pouring needs something that holds the system, or a container filled
+        # in a running sink; so sources, filled containers and toggleable tools join the search
+        present = np.asarray(state.present, bool)
+        pt = tables.particles(task)
+        holders = holdings(state).any(axis=1)
+        sources = np.asarray(pt.makes).any(axis=1)
+        holders |= sources | np.asarray(pt.applies).any(axis=1)
+        held_ok = [int(o) for o in np.flatnonzero(holders & present) if not task.is_substance[o]]
+        rel = rel | set(held_ok)
+        machines = (np.asarray(pt.washer) | np.asarray(pt.dryer)) & present     # wash / dry what is inside
+        if machines.any():
+            rel = rel | {int(o) for o in np.flatnonzero(machines)}
+            places = sorted(set(places) | {"PLACE_INSIDE"})
+            steps_toggle += [(p, int(o)) for o in np.flatnonzero(machines) for p in ("TOGGLE_ON", "TOGGLE_OFF")]
+        if "POUR" in extra:
+            movable = sorted(set(movable) | {o for o in held_ok if not task.is_fixed[o] and not task.is_agent[o]})
+            if (sources & present).any():
+                places = sorted(set(places) | {"PLACE_INSIDE"})
+        extra = sorted(set(extra) | {"WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
+        tools = [o for o in movable if task.abilities.get("particleRemover", none)[o]]
+        steps_toggle += [("TOGGLE_ON", o) for o in sorted(rel | set(tools)) if toggleable[o]]
+    if preds & THERMAL_PREDS:
+        # heating / cooling happens where a source acts: on its burner or inside it, switched on / closed
+        sources = np.asarray(tables.thermal(task).source) & np.asarray(state.present, bool)
+        rel = rel | {int(o) for o in np.flatnonzero(sources)}
+        places = sorted(set(places) | {"PLACE_ON_TOP", "PLACE_INSIDE", "PLACE_NEAR_HEATING_ELEMENT"})
+        steps_toggle += [(p, o) for o in np.flatnonzero(sources) for p in ("TOGGLE_ON", "TOGGLE_OFF") if toggleable[o]]
+    if "real" in preds:
+        # transition rules: inputs go into a vessel (or are cut with a slicer), which is then toggled on,
+        # heated or stirred; systems are poured in
+        ts = tables.transitions(task)
+        present = np.asarray(state.present, bool)
+        rows = ts.kind != 0
+        inputs = ts.inp[rows].any(axis=(0, 1)) & present
+        vessels = ts.vessel[rows].any(axis=0) & present
+        tools = (np.asarray(task.abilities.get("slicer", none), bool) | np.asarray(ts.mixing_tool, bool)) & present
+        holders = (holdings(state) & ts.inp[rows].any(axis=(0, 1))[None, :]).any(axis=1)
+        new = {int(o) for o in np.flatnonzero(inputs | vessels | tools | (holders & present))
+               if not task.is_substance[o] and not task.is_agent[o]}
+        rel = rel | new
+        movable = sorted(set(movable) | {o for o in new if not task.is_fixed[o]})
+        places = sorted(set(places) | {"PLACE_INSIDE"})
+        extra = sorted(set(extra) | ({"CUT", "POUR"} & IMPLEMENTED[profile]))
+        steps_toggle += [("TOGGLE_ON", o) for o in np.flatnonzero(vessels) if toggleable[o]]
+        if (ts.kind == KIND_HEAT).any():
+            sources = np.asarray(tables.thermal(task).source) & present
+            rel = rel | {int(o) for o in np.flatnonzero(sources)}
+            places = sorted(set(places) | {"PLACE_ON_TOP", "PLACE_NEAR_HEATING_ELEMENT"})
+            steps_toggle += [("TOGGLE_ON", o) for o in np.flatnonzero(sources) if toggleable[o]]
+    steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
+    steps += [(p, o) for p in places for o in sorted(rel)]
+    steps += [(p, o) for o in sorted(rel) if openable[o] for p in ("OPEN", "CLOSE")]
+    steps += [(p, o) for p in extra for o in sorted(rel)]
+    steps += steps_toggle
+    steps.append(("RELEASE", -1))
+    return list(dict.fromkeys(steps))
+

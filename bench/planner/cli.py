@@ -1,0 +1,186 @@
+"""A classical symbolic planner over the btbatch world: the "full state knowledge" ceiling row.
+
+``python -m bench.planner ACTIVITY`` prints a plan; ``python -m bench.planner --tasks all --budget N [--limit K]
+[--seconds S] [--out ROWS.jsonl] --json`` reports how many runnable activities are solved within N expanded
+states (and S seconds) each, overall and per goal category (:data:`GOAL_CATEGORIES`); ``--out`` keeps a row
+per activity as it finishes and resumes from it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import sys
+import time
+
+from bddl.activity import get_all_activities, get_instance_count
+
+from bench.thesis.tasks import THESIS15_ACTIVITIES, activity
+from mjx_world.coverage import classify, goal_needs
+from mjx_world.task import load_task
+
+from .emit import VARIANTS
+from .expand import warm
+from .search import plan
+
+def runnable_activities(problem: int = 0, profile: str = "strict") -> list[str]:
+    """Every bddl activity ``mjx_world.coverage.classify`` calls runnable under ``profile`` (loads, goal
+    compiles, every goal predicate is changeable by a primitive of that profile), sorted."""
+    acts = sorted(a for a in get_all_activities() if get_instance_count(a) > problem)
+    ok = (lambda v: v.runnable) if profile == "strict" else (lambda v: v.runnable_omnigibson)
+    return [a for a in acts if ok(classify(a, problem, trace=False))]
+
+
+#: goal categories of the solve report, first match wins: (name, goal (predicate, polarity) pairs)
+GOAL_CATEGORIES = (
+    ("recipe", {("real", True), ("real", False)}),
+    ("cooking", {("cooked", True), ("hot", True), ("hot", False), ("frozen", True), ("frozen", False)}),
+    ("cleaning", {("covered", False), ("saturated", True), ("saturated", False)}),
+    ("pouring", {("contains", True), ("filled", True), ("covered", True), ("contains", False), ("filled", False)}),
+    ("attaching", {("attached", True)}),
+    ("folding", {("folded", True), ("unfolded", True)}),
+)
+
+
+def goal_category(task) -> str:
+    """The activity's goal category (:data:`GOAL_CATEGORIES`; ``relational`` when none matches)."""
+    needs = goal_needs(task)
+    return next((name for name, pairs in GOAL_CATEGORIES if needs & pairs), "relational")
+
+
+def _stored_rows(out: str | None, activities, key: dict) -> dict[str, dict]:
+    """Rows of ``out`` (JSON lines) for ``activities`` planned with the same ``key`` (profile, budget, cap)."""
+    rows: dict[str, dict] = {}
+    if not out or not os.path.exists(out):
+        return rows
+    wanted = set(activities)
+    with open(out) as f:
+        for line in f:
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:       # a line cut off by a kill
+                continue
+            if r.get("activity") in wanted and all(r.get(k) == v for k, v in key.items()):
+                rows[r["activity"]] = {k: v for k, v in r.items() if k != "activity" and k not in key}
+    return rows
+
+
+def _plan_row(act: str, profile: str, budget: int, max_seconds: float | None) -> dict:
+    """One activity's row: solved, plan length, expansions, category, ``compile_seconds`` (the batched step's
+    compile for a capacity this process has not seen, shared by every later task of that capacity) and
+    ``seconds`` (load + search, the part ``max_seconds`` limits); ``error`` where the planner crashed."""
+    t0 = time.perf_counter()
+    row: dict = {}
+    try:
+        task = load_task(act)
+        row["category"] = goal_category(task)
+        row["compile_seconds"] = round(warm(task, profile), 2)
+        t0 += row["compile_seconds"]
+        res = plan(task, profile=profile, max_expansions=budget, max_seconds=max_seconds)
+        row.update(solved=res.solved, actions=len(res.actions), expanded=res.expanded_states)
+    except Exception as e:  # noqa: BLE001 - reported per activity
+        row.update(solved=False, error=f"{type(e).__name__}: {e}"[:200])
+    row["seconds"] = round(time.perf_counter() - t0, 2)
+    if max_seconds is not None and not row["solved"] and "error" not in row:
+        # the search stops at the deadline; an exhausted frontier or budget is no time-out
+        row["timed_out"] = row["seconds"] >= max_seconds and row["expanded"] < budget
+    return row
+
+
+def report(rows: dict[str, dict], **key) -> dict:
+    """The solve report of ``rows`` (activity -> row): solved / runnable overall and per goal category."""
+    solved = sum(bool(r["solved"]) for r in rows.values())
+    by_category: dict[str, dict[str, int]] = {}
+    for r in rows.values():
+        c = by_category.setdefault(r.get("category", "unknown"), {"runnable": 0, "solved": 0})
+        c["runnable"] += 1
+        c["solved"] += int(r["solved"])
+    return {**key, "activities": len(rows), "solved": solved, "solve_rate": solved / max(len(rows), 1),
+            "by_category": dict(sorted(by_category.items())),
+            "compile_seconds": round(sum(r.get("compile_seconds", 0.0) for r in rows.values()), 2),
+            "timed_out": sorted(a for a, r in rows.items() if r.get("timed_out")),
+            "unsolved": sorted(a for a, r in rows.items() if not r["solved"]), "per_activity": rows}
+
+
+def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_seconds: float | None = None,
+          log=None, out: str | None = None) -> dict:
+    """Plan each activity's canonical instance within ``budget`` expanded states (and ``max_seconds`` of wall
+    clock each, if given; see :func:`_plan_row`), and :func:`report` the rows. A planner crash on an exotic
+    activity is a data point (``error``), not a stop.
+
+    ``out``: a JSON-lines file that gets one row per activity as soon as it is planned (``{"activity", ...}``);
+    activities already in it (from an interrupted run with the same profile, budget and ``max_seconds``) are
+    not planned again, so a long run that is killed keeps what it found and resumes."""
+    key = {"profile": str(profile), "budget": budget, "max_seconds": max_seconds}
+    rows = _stored_rows(out, activities, key)
+    sink = open(out, "a") if out else None
+    try:
+        for act in activities:
+            if act in rows:
+                continue
+            rows[act] = _plan_row(act, profile, budget, max_seconds)
+            if sink:
+                sink.write(json.dumps({"activity": act, **key, **rows[act]}) + "\n")
+                sink.flush()
+            if log:
+                log(f"{act}: {rows[act]}")
+    finally:
+        if sink:
+            sink.close()
+    return report({a: rows[a] for a in activities if a in rows}, **key)
+
+
+def _task_list(spec: str, limit: int | None, seed: int, profile: str = "strict") -> list[str]:
+    """``thesis15`` | ``all`` (the set runnable under ``profile``) | a comma-separated list | a file of names;
+    ``limit``: a seeded sample of that many."""
+
+    if spec == "thesis15":
+        acts = list(THESIS15_ACTIVITIES)
+    elif spec == "all":
+        acts = runnable_activities(profile=profile)
+    elif os.path.isfile(spec):
+        acts = [activity(t) for t in open(spec).read().split()]
+    else:
+        acts = [activity(t.strip()) for t in spec.split(",") if t.strip()]
+    if limit is not None and limit < len(acts):
+        acts = sorted(random.Random(seed).sample(acts, limit))
+    return acts
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.planner", description=__doc__.splitlines()[0])
+    ap.add_argument("activity", nargs="?", help="bddl activity (or thesis task id) to plan; prints the XML")
+    ap.add_argument("--tasks", help="thesis15 | all (runnable activities) | a,b,c | FILE: report the solve rate")
+    ap.add_argument("--limit", type=int, help="with --tasks: a seeded sample of this many activities")
+    ap.add_argument("--budget", type=int, default=2000, help="expanded states per activity")
+    ap.add_argument("--seconds", type=float, help="with --tasks: wall-clock limit per activity (timed_out rows)")
+    ap.add_argument("--out", help="with --tasks: append one JSON line per activity as it is planned; resume from it")
+    ap.add_argument("--json", action="store_true", help="with --tasks: print the full JSON report")
+    ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
+    ap.add_argument("--variant", default="plain", choices=VARIANTS)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    if args.tasks:
+        rep = solve(_task_list(args.tasks, args.limit, args.seed, args.profile), profile=args.profile,
+                    budget=args.budget, max_seconds=args.seconds, out=args.out,
+                    log=None if args.json else (lambda s: print(s, file=sys.stderr)))
+        if args.json:
+            print(json.dumps(rep))
+        else:
+            print(f"{rep['solved']}/{rep['activities']} solved ({rep['profile']}, budget {rep['budget']}, "
+                  f"{rep['max_seconds']} s cap, {rep['compile_seconds']} s compiling the step apart); "
+                  f"unsolved: {', '.join(rep['unsolved']) or 'none'}")
+            for cat, c in rep["by_category"].items():
+                print(f"  {cat}: {c['solved']}/{c['runnable']} solved")
+        return 0
+    if not args.activity:
+        ap.error("give an activity or --tasks")
+    res = plan(load_task(activity(args.activity)), profile=args.profile, variant=args.variant,
+               max_expansions=args.budget)
+    if not res.solved:
+        print(f"no plan found ({res.expanded_states} states expanded)", file=sys.stderr)
+        return 1
+    sys.stdout.write(res.xml)
+    return 0
+

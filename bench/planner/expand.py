@@ -1,0 +1,140 @@
+"""Successors of a search state: every candidate macro step, evaluated with the world's own batched step.
+
+A macro step is ``NAVIGATE_TO(x)`` (unless the agent is already near ``x``) then ``PRIMITIVE(x)``, as the
+thesis' trees are written; it succeeds when both do. Primitive semantics are
+:func:`mjx_world.primitives.step_with` under the profile with no noise (the semantics trees are scored with),
+so a plan found here is valid in the simulator by construction.
+
+Cost of an expansion (why large cooking tasks keep up):
+
+* **Hand pruning.** A candidate whose primitive the profile's table (``Semantics.checks``) fails on the hand
+  alone (``holding`` with an empty hand, ``hand_free`` while holding, ``hand_free_or_same`` holding another
+  object, a target that is the held object) is not evaluated: the world would fail it, and only successful
+  steps are edges. Roughly half of a task's candidates need the other hand state.
+* **One navigation per target.** ``NAVIGATE_TO(x)`` depends on the state and ``x`` only, so it runs once per
+  distinct target, not once per candidate, and each candidate starts from its target's navigated state.
+* **Fixed chunks.** Lanes go through one jitted, vmapped step of :data:`CHUNK` lanes (padding lanes use
+  primitive id -1, which the world fails as an unknown primitive), the task and profile tables traced
+  arguments (as in :func:`mjx_world.evaluate.evaluate`): every task of one capacity (and table shape) shares
+  one compile, whatever its candidate count.
+
+Worlds keep the task's own capacity (a multiple of 8), not the episode runner's bucket: a step's cost grows
+with the square of the capacity (a 40-slot cooking task padded to 64 expanded 2.7x slower).
+"""
+from __future__ import annotations
+
+import functools
+import time
+
+import jax
+import numpy as np
+
+from bt_compile import status as S
+from mjx_world.evaluate import make_context
+from mjx_world.generator import canonical_state
+from mjx_world.primitives import PRIMITIVE_ID, step_with
+from mjx_world.profiles import semantics
+
+#: lanes of one batched step call (a multiple of 8; one compile per task capacity)
+CHUNK = 32
+
+_NAVIGATE = PRIMITIVE_ID["NAVIGATE_TO"]
+
+
+@functools.lru_cache(maxsize=None)
+def _batched_step():
+    """``step(states[K], primitive[K], args[K, 2], ctx) -> (states[K], status[K])``: the world's own
+    :func:`mjx_world.primitives.step_with`, vmapped and jitted once; the task and profile tables are traced
+    arguments, so every task of one capacity shares one compile."""
+
+    def one(state, prim, args, ctx):
+        key = jax.random.PRNGKey(0)  # noise-free context: the key is never used for a draw that matters
+        out, status, _code = step_with(state, prim, args, key, ctx.statics, ctx.tables, ctx.noise)
+        return out, status
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, 0, None)))
+
+
+def hand_rule(profile, primitive: str) -> tuple[bool, bool, bool, bool]:
+    """What ``primitive``'s checks under ``profile`` ask of the hand alone: (needs an object in hand, needs an
+    empty hand, needs an empty hand or the target in it, the target must not be the held object)."""
+    checks = {name for name, _on_fail in semantics(profile, primitive).checks}
+    return ("holding" in checks, "hand_free" in checks, "hand_free_or_same" in checks,
+            bool(checks & {"target_not_held", "tool_not_target"}))
+
+
+def _take(tree, idx: np.ndarray):
+    return jax.tree_util.tree_map(lambda x: x[idx], tree)
+
+
+class Expander:
+    """All candidate macro steps of one state: ``expander(state) -> (index int[m], states[m], ok bool[m])``,
+    the candidates the hand leaves possible (indices into ``candidates``), their successor states (a numpy
+    pytree with a leading axis) and whether the macro step succeeded; ``navigates(state)`` says which
+    candidates start with a NAVIGATE_TO."""
+
+    def __init__(self, task, profile, candidates: list[tuple[str, int]], chunk: int = CHUNK):
+        self.task, self.candidates, self.chunk = task, candidates, chunk
+        self.ctx = make_context(task, profile, capacity=int(task.capacity))
+        self.prims = np.array([PRIMITIVE_ID[p] for p, _ in candidates], np.int32)
+        self.objs = np.array([o for _, o in candidates], np.int32)
+        rules = np.array([hand_rule(profile, p) for p, _ in candidates], bool).reshape(len(candidates), 4)
+        self.needs_held, self.needs_free, self.free_or_same, self.not_held = rules.T.reshape(4, len(candidates))
+        self.lanes = 0   # lanes evaluated so far (search effort; padding excluded)
+
+    def navigates(self, state) -> np.ndarray:
+        """bool[K]: candidate ``k`` navigates to its target first (it has one, and the agent is not near it)."""
+        return (self.objs >= 0) & (self.objs != int(state.agent_near))
+
+    def feasible(self, held: int) -> np.ndarray:
+        """bool[K]: the candidates whose hand checks pass with ``held`` in hand (-1: empty)."""
+        if held < 0:
+            return ~self.needs_held
+        return ~self.needs_free & (~self.free_or_same | (self.objs == held)) & ~(self.not_held & (self.objs == held))
+
+    def _step(self, states, prims: np.ndarray, objs: np.ndarray):
+        """The world's step on ``len(prims)`` lanes (numpy pytree ``states`` with that leading axis), in chunks."""
+        n, c = len(prims), self.chunk
+        step = _batched_step()
+        outs, stats = [], []
+        for i in range(0, n, c):
+            m = min(c, n - i)
+            pad = np.concatenate([np.arange(i, i + m), np.full(c - m, i)])   # padding lanes repeat a real one
+            args = np.full((c, 2), -1, np.int32)
+            args[:m, 0] = objs[i:i + m]
+            p = np.full(c, -1, np.int32)
+            p[:m] = prims[i:i + m]
+            out, st = step(_take(states, pad), p, args, self.ctx)
+            outs.append(jax.tree_util.tree_map(lambda x, m=m: np.asarray(x)[:m], out))
+            stats.append(np.asarray(st)[:m])
+        self.lanes += n
+        return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *outs), np.concatenate(stats)
+
+    def __call__(self, state):
+        idx = np.flatnonzero(self.feasible(int(state.held)))
+        if idx.size == 0:
+            return idx, None, np.zeros(0, bool)
+        nav = self.navigates(state)[idx]
+        base = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], state)
+        targets, where = np.unique(self.objs[idx][nav], return_inverse=True)
+        start = np.zeros(idx.size, np.int64)              # row 0: the state itself; 1 + j: navigated to targets[j]
+        nav_ok = np.ones(idx.size, bool)
+        if targets.size:
+            s_nav, st_nav = self._step(_take(base, np.zeros(targets.size, np.int64)),
+                                       np.full(targets.size, _NAVIGATE, np.int32), targets.astype(np.int32))
+            base = jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b]), base, s_nav)
+            start[nav] = 1 + where.reshape(-1)
+            nav_ok[nav] = st_nav[where.reshape(-1)] == S.SUCCESS
+        states, st = self._step(_take(base, start), self.prims[idx], self.objs[idx])
+        return idx, states, nav_ok & (st == S.SUCCESS)
+
+
+def warm(task, profile) -> float:
+    """Compile the batched step for ``task``'s capacity (and table shapes) unless this process already has:
+    one call on padding lanes of its canonical instance. Returns the seconds it took (about 0 once compiled);
+    the solve report keeps it apart from the search time, since every task of that capacity shares it."""
+    t0 = time.perf_counter()
+    state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    Expander(task, profile, [])._step(jax.tree_util.tree_map(lambda x: x[None], state), np.full(1, -1, np.int32),
+                                      np.full(1, -1, np.int32))
+    return time.perf_counter() - t0

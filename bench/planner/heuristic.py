@@ -1,0 +1,249 @@
+"""The search's heuristic: a relaxed action count over the goal expression (:func:`goal_distance`).
+
+A placement atom costs grasp + place (one less with the object in hand); under ``strict`` a closed
+destination costs one OPEN more (placing inside needs it open there), so the search opens containers before
+filling. A thermal atom (hot / cooked / frozen) costs the placement that exposes the object to a suitable heat
+source or sink plus the source's activation (toggle on, close), not one action; a relation that holds but must
+be redone counts as undone (its object still has to make a thermal detour, or, where a grasp leaves contents
+behind, its container still has to move: :func:`pending`), so the search freezes the food and takes the box to
+the fridge before it fills the box; ``forpairs`` costs a minimum-cost assignment (distinct partners), not each
+row's cheapest partner; ``real`` (a transition rule's output) costs the rule's missing inputs.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment  # scipy comes with jax
+
+from mjx_world import predicates
+from mjx_world.bddl_io import And, Atom, Expr, Imply, Not, Or, Pairs, Quant
+from mjx_world.transitions import KIND_CUT
+
+from . import tables
+from .view import PLACEMENT, THERMAL_PREDS, StateView, atom_holds, domain, slot_of
+
+
+def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) -> float:
+    holds = atom_holds(atom, env, view)
+    if atom.pred in PLACEMENT and len(atom.args) == 2:
+        x = slot_of(atom.args[0], env)
+        if holds == want and not (want and view.pending and x in view.pending):
+            return 0.0
+        # a relation that holds but will have to be redone (pending) is as good as undone
+        in_hand = x == view.held
+        shut = (want and atom.pred == "inside" and view.closed is not None
+                and bool(view.closed[slot_of(atom.args[1], env)]))
+        return ((1.0 if in_hand else 2.0) + shut) if want else (0.0 if in_hand else 1.0)
+    if holds == want:
+        return 0.0
+    if atom.pred in THERMAL_PREDS and len(atom.args) == 1 and task is not None:
+        return _thermal_cost(task, atom.pred, slot_of(atom.args[0], env), view, want)
+    return 1.0
+
+
+def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool = True) -> float:
+    """Estimated primitive count to give ``expr`` the truth value ``want`` in ``view`` (negation pushed in)."""
+    env = env or {}
+    if isinstance(expr, Atom) and expr.pred == "real" and want and len(expr.args) == 1:
+        return _real_cost(task, slot_of(expr.args[0], env), view)
+    if isinstance(expr, Atom):
+        return _atom_cost(expr, env, view, want, task)
+    if isinstance(expr, Not):
+        return cost(expr.child, view, task, env, not want)
+    if isinstance(expr, Imply):
+        return cost(Or((Not(expr.antecedent), expr.consequent)), view, task, env, want)
+    if isinstance(expr, (And, Or)):
+        parts = [cost(c, view, task, env, want) for c in expr.children]
+        every = isinstance(expr, And) == want  # and-true / or-false: every child must comply
+        if not parts:
+            return 0.0 if every else float("inf")
+        return sum(parts) if every else min(parts)
+    if isinstance(expr, Quant):
+        return _quant_cost(expr, view, task, env, want)
+    if isinstance(expr, Pairs):
+        return _pairs_cost(expr, view, task, env, want)
+    return 0.0
+
+
+def _real_cost(task, x: int, view: StateView) -> float:
+    """Relaxed steps until a transition rule makes ``x`` real: for the cheapest rule that makes it, two steps
+    (grasp, place / pour) per input still missing from its best vessel, plus one to start it (toggle on,
+    heat, stir, cut)."""
+    if view.unary[predicates.UNARY_SLOT["real"], x]:
+        return 0.0
+    ts = tables.transitions(task)
+    inside = view.binary[predicates.BINARY_SLOT["inside"]]
+    hold = view.binary[predicates.BINARY_SLOT["contains"]] | view.binary[predicates.BINARY_SLOT["filled"]]
+    exists = view.present & ~view.unary[predicates.UNARY_SLOT["future"]]
+    best = float("inf")
+    for r in np.flatnonzero((ts.out_obj[:, :, x].any(axis=1) | ts.out_sys[:, x]) & (ts.kind != 0)):
+        if ts.kind[r] == KIND_CUT:
+            best = min(best, 2.0 if (ts.inp[r, 0] & exists).any() else float("inf"))
+            continue
+        for v in np.flatnonzero(ts.vessel[r] & exists):
+            miss = 0.0
+            for g in np.flatnonzero(ts.inp_used[r]):
+                if ts.inp_sys[r, g]:
+                    miss += 0.0 if (hold[v] & ts.inp[r, g]).any() else 2.0
+                else:
+                    miss += 2.0 * max(0, int(ts.count[r, g]) - int((ts.inp[r, g] & exists & inside[:, v]).sum()))
+            best = min(best, miss + 1.0)
+    return best if best < float("inf") else 1.0
+
+
+def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> float:
+    dom = domain(task, expr.type, view)
+    true_c = [cost(expr.body, view, task, {**env, expr.var: s}, True) for s in dom]
+    false_c = [cost(expr.body, view, task, {**env, expr.var: s}, False) for s in dom]
+    if expr.kind == "forall":
+        return sum(true_c) if want else min(false_c, default=float("inf"))
+    if expr.kind == "exists":
+        return min(true_c, default=float("inf")) if want else sum(false_c)
+    if expr.n > len(dom):  # forn: exactly n
+        return float("inf") if want else 0.0
+    exact = sum(false_c) + sum(sorted(t - f for t, f in zip(true_c, false_c))[: expr.n])
+    return exact if want else (0.0 if exact > 0 else 1.0)
+
+
+def _pairs_cost(expr: Pairs, view: StateView, task, env: dict, want: bool) -> float:
+    """forpairs / fornpairs: bddl counts the rows *and* the columns with a satisfied pair, so ``need`` pairs
+    must hold on distinct objects of both types (two apples in one box leave the second box empty). The
+    estimate is the cheapest such set of pairs: a minimum-cost assignment (each row's cheapest column alone
+    would send every apple to the same box)."""
+    d1, d2 = domain(task, expr.type1, view), domain(task, expr.type2, view)
+    if not d1 or not d2:
+        est = 0.0 if expr.kind == "forpairs" else (float("inf") if expr.n > 0 else 0.0)
+        return est if want else (0.0 if est > 0 else 1.0)
+    c = np.array([[cost(expr.body, view, task, {**env, expr.var1: a, expr.var2: b}, True) if b != a else np.inf
+                   for b in d2] for a in d1])
+    need = min(len(d1), len(d2)) if expr.kind == "forpairs" else expr.n
+    done = c == 0
+    if done.any(axis=1).sum() >= need and done.any(axis=0).sum() >= need:
+        est = 0.0   # bddl's test holds (rows and columns covered) even where no matching of that size does
+    else:
+        est = assignment_cost(c, need)
+    return est if want else (0.0 if est > 0 else 1.0)
+
+
+def assignment_cost(c: np.ndarray, need: int) -> float:
+    """Sum of the ``need`` cheapest pairs of a minimum-cost assignment of rows to distinct columns of ``c``
+    (inf where no pair can hold); inf when fewer than ``need`` pairs can."""
+    if need <= 0:
+        return 0.0
+    finite = np.isfinite(c)
+    big = (np.max(c[finite]) if finite.any() else 0.0) * c.size + 1.0
+    rows, cols = linear_sum_assignment(np.where(finite, c, big))
+    picked = np.sort(c[rows, cols])
+    return float(np.sum(picked[:need])) if len(picked) >= need else float("inf")
+
+
+def goal_distance(task, view: StateView) -> float:
+    """The heuristic value of ``view`` for ``task.goal`` (0 when the relaxed goal holds)."""
+    if view.pending is None:
+        view = dataclasses.replace(view, pending=pending(task, view))
+    return cost(task.goal, view, task)
+
+
+# ------------------------------------------------------------------------------------------ heating / cooling
+# A thermal goal (hot / cooked / frozen) is reached where a source acts (mjx_world.thermal.settle): the object
+# must be in or on a suitable source (directly or through one holder), which must be active. Counting such an
+# atom as one action (as any other unary state) hides that detour: the search would put the food into its box
+# first and then face a valley (take it out again, freeze it, put it back). So a thermal atom costs the
+# placement that exposes the object plus what activates the source, and a relation of an object that still has
+# to make that detour does not count as done.
+def _suits(th, pred: str, x: int, s: int, want: bool) -> bool:
+    """Source ``s`` gives object ``x`` the value ``want`` of ``pred`` when it acts on it (thermal.settle)."""
+    t = float(th.source_c[s])
+    if pred == "hot":
+        return bool(th.heatable[x]) and (t >= float(th.heat_c[x])) == want
+    if pred == "frozen":
+        return bool(th.freezable[x]) and (t <= float(th.freeze_c[x])) == want
+    return want and bool(th.cookable[x]) and t >= float(th.cook_c[x])   # cooked: never undone
+
+
+def _at_source(th, view: StateView, x: int, s: int) -> bool:
+    """``x`` is where ``s`` acts on it: inside it (or also on it, without ``needs_inside``), directly or
+    through one holder it is in or on (thermal.settle's exposure test, activity aside)."""
+    inside, ontop = view.binary[predicates.BINARY_SLOT["inside"]], view.binary[predicates.BINARY_SLOT["ontop"]]
+    rel = inside[:, s] if th.needs_inside[s] else inside[:, s] | ontop[:, s]
+    return bool(rel[x] or np.any((inside[x] | ontop[x]) & rel))
+
+
+def _activation_cost(th, view: StateView, s: int, placing: bool) -> float:
+    """Actions that make ``s`` act: TOGGLE_ON if it must be on; CLOSE if it must be closed and is open; under
+    strict, placing into a closed source needs an OPEN first and then the CLOSE."""
+    u = view.unary
+    toggle = bool(th.needs_toggle[s]) and not bool(u[predicates.UNARY_SLOT["toggled_on"], s])
+    close = bool(th.needs_closed[s]) and bool(u[predicates.UNARY_SLOT["open"], s])
+    if placing and th.needs_inside[s] and view.closed is not None and view.closed[s]:
+        return float(toggle) + 1.0 + float(th.needs_closed[s])     # OPEN, place, CLOSE again if it must be
+    return float(toggle) + float(close)
+
+
+def _thermal_cost(task, pred: str, x: int, view: StateView, want: bool) -> float:
+    """Cheapest way to give ``x`` the value ``want`` of ``pred``: over the suitable present sources, (grasp +)
+    place it there unless it already is, plus the source's activation. One action when no source suits (the
+    coverage check keeps such goals out; the old unit cost)."""
+    th = tables.thermal(task)
+    best = float("inf")
+    for s in np.flatnonzero(th.source & view.present):
+        if s == x or not _suits(th, pred, x, s, want):
+            continue
+        there = _at_source(th, view, x, s)
+        # the placement the goal already asks for (the food into its box, the box into the fridge) exposes it:
+        # that placement is counted by its own atom
+        on_the_way = not there and want and _destination_at_source(task, th, view, x, s)
+        move = 0.0 if there or on_the_way else (1.0 if x == view.held else 2.0)
+        best = min(best, move + _activation_cost(th, view, s, not there))
+    return best if np.isfinite(best) else 1.0
+
+
+def _destination_at_source(task, th, view: StateView, x: int, s: int) -> bool:
+    """Some goal destination ``d`` of ``x`` (``inside`` / ``ontop`` ``x d``, :func:`goal_requirements`) is, or
+    by its own goal will be, where ``s`` acts on what it holds: ``d`` directly in ``s`` (or on it, for a source
+    with a heating element)."""
+    rels = ("inside",) if th.needs_inside[s] else ("inside", "ontop")
+    places = tables.goal_places(task)
+    for d in tables.goal_destinations(task).get(x, ()):
+        if d == s or not view.present[d]:
+            continue
+        if any(view.binary[predicates.BINARY_SLOT[r], d, s] or (r, s) in places.get(d, ()) for r in rels):
+            return True
+    return False
+
+
+# ------------------------------------------------------------------------------------------ relations to redo
+def pending(task, view: StateView) -> frozenset[int]:
+    """Objects whose goal relations (inside / ontop / ... them as first argument) cannot stay as they are:
+
+    * an object with a thermal goal it lacks, which is not where a suitable source acts on it: it must make the
+      detour to the source and come back;
+    * where a grasp leaves contents behind (``view.carry`` False: the omnigibson profile), the contents of an
+      object that must still move itself (its own positive placement goal does not hold): taking the box to
+      the fridge empties it, so filling it first is wasted.
+    """
+    th = tables.thermal(task)
+    out: set[int] = set()
+    for xs, alts in tables.goal_requirements(task):
+        if len(alts) != 1 or alts[0][0] not in THERMAL_PREDS:
+            continue
+        pred = alts[0][0]
+        u = view.unary[predicates.UNARY_SLOT[pred]]
+        for x in xs:
+            if view.present[x] and not u[x] and not any(
+                    _suits(th, pred, x, s, True) and _at_source(th, view, x, s)
+                    for s in np.flatnonzero(th.source & view.present) if s != x):
+                out.add(int(x))
+    if not view.carry:
+        inside, ontop = view.binary[predicates.BINARY_SLOT["inside"]], view.binary[predicates.BINARY_SLOT["ontop"]]
+        movers = set()
+        for xs, alts in tables.goal_requirements(task):
+            if all(p in PLACEMENT and p in predicates.BINARY_SLOT and ys for p, ys in alts):
+                movers |= {int(x) for x in xs if view.present[x] and not task.is_fixed[x] and not any(
+                    view.binary[predicates.BINARY_SLOT[p], x, list(ys)].any() for p, ys in alts)}
+        for m in movers:
+            out |= {int(c) for c in np.flatnonzero((inside[:, m] | ontop[:, m]) & view.present)}
+    return frozenset(out)
+
+

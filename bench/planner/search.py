@@ -1,0 +1,112 @@
+"""Greedy best-first search over the symbolic world state, and :func:`plan` (search + XML).
+
+Only successful steps are edges (a plan is a Sequence: any failure fails the tree); states are deduplicated on
+their symbolic facts (relations, hand, last navigation target). The frontier is ordered by the heuristic
+(:func:`bench.planner.heuristic.goal_distance`), ties broken by depth, so plateaus (grasp-then-place) are
+searched breadth-first. The goal test is the compiled BDDL goal (:func:`bench.planner.tables.goal_reached`).
+"""
+from __future__ import annotations
+
+import functools
+import heapq
+import itertools
+import time
+from dataclasses import dataclass
+
+import jax
+import numpy as np
+
+from mjx_world.generator import canonical_state
+from mjx_world.profiles import as_profile
+
+from .candidates import candidate_steps
+from .emit import VARIANTS, object_name, to_xml
+from .expand import Expander
+from .heuristic import goal_distance
+from .tables import goal_reached
+from .view import as_view, grasp_carries, state_key
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A plan: ``xml`` (BT.CPP v4, ``None`` if unsolved), ``actions`` ((primitive, object name), ...) in
+    execution order, ``expanded_states`` (search effort), ``solved`` (goal reached within the limits)."""
+
+    xml: str | None
+    actions: tuple[tuple[str, str | None], ...]
+    expanded_states: int
+    solved: bool
+    slots: tuple[tuple[str, int], ...] = ()   # (primitive, object slot, -1 for none) in execution order
+
+
+def _openable(task, profile) -> np.ndarray | None:
+    """bool[O] openable objects where placing inside needs an open container (the heuristic charges an OPEN)."""
+    if not as_profile(profile).places_inside_open_only:
+        return None
+    openable = np.zeros(task.capacity, bool)
+    ab = np.asarray(task.abilities.get("openable", openable), bool)[: task.capacity]
+    openable[: ab.shape[0]] = ab
+    return openable
+
+
+def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max_expansions: int = 5000,
+           max_seconds: float | None = None):
+    """Greedy best-first search from ``state``: ``(steps or None, expanded_states)``.
+
+    ``steps`` are (primitive, slot) pairs including the NAVIGATE_TO of each macro step; ``max_depth`` bounds
+    the primitive count of a plan; ``max_seconds`` (wall clock from the call, compiles included, checked
+    between expansions) the search time.
+    """
+    deadline = None if max_seconds is None else time.perf_counter() + max_seconds
+    state = jax.tree_util.tree_map(np.asarray, state)
+    candidates = candidate_steps(task, profile, state)
+    expander = Expander(task, profile, candidates)
+    if goal_reached(task, state):
+        return (), 0
+    view = functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile))
+    counter = itertools.count()
+    frontier = [(goal_distance(task, view(state)), 0, next(counter), state, ())]
+    seen = {state_key(state)}
+    expanded = 0
+    while frontier and expanded < max_expansions and (deadline is None or time.perf_counter() < deadline):
+        _h, depth, _c, st, steps = heapq.heappop(frontier)
+        expanded += 1
+        navigate = expander.navigates(st)
+        idx, succ, ok = expander(st)
+        for j in np.flatnonzero(ok):
+            k = int(idx[j])
+            length = 2 if navigate[k] else 1
+            if depth + length > max_depth:
+                continue
+            nxt = jax.tree_util.tree_map(lambda x, j=j: x[j], succ)
+            key = state_key(nxt)
+            if key in seen:
+                continue
+            seen.add(key)
+            prim, obj = candidates[k]
+            new_steps = steps + ((("NAVIGATE_TO", obj),) if navigate[k] else ()) + ((prim, obj),)
+            h = goal_distance(task, view(nxt))
+            if h == 0 and goal_reached(task, nxt):
+                return new_steps, expanded
+            heapq.heappush(frontier, (h, depth + length, next(counter), nxt, new_steps))
+    return None, expanded
+
+
+def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain", max_depth: int = 96,
+         max_expansions: int = 5000, max_seconds: float | None = None) -> PlanResult:
+    """Plan ``task`` from ``state`` (its canonical instance when ``None``) under ``profile``.
+
+    ``variant``: ``plain`` (a flat Sequence), ``retry`` (RetryUntilSuccessful num_attempts=3 around each
+    GRASP) or ``fallback`` (each manipulation in a Fallback whose alternative re-navigates, and for a
+    placement re-grasps, then tries again). The search is the same for every variant.
+    """
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; expected one of {VARIANTS}")
+    if state is None:
+        state = canonical_state(task)
+    steps, expanded = search(task, state, profile=profile, max_depth=max_depth, max_expansions=max_expansions,
+                             max_seconds=max_seconds)
+    if steps is None:
+        return PlanResult(None, (), expanded, False)
+    named = [(p, None if s < 0 else object_name(task, s, profile)) for p, s in steps]
+    return PlanResult(to_xml(named, variant), tuple(named), expanded, True, tuple(steps))

@@ -1,0 +1,109 @@
+"""Per-task tables the planner reads at every expansion, computed once per task (``lru_cache`` on the task):
+the world's thermal, transition and particle tables, what the goal asks of single objects, and the jitted goal
+test."""
+from __future__ import annotations
+
+import functools
+
+import jax
+import numpy as np
+
+from mjx_world.bddl_io import And, Atom, Const, Or, Pairs, Quant
+from mjx_world.goal import compile_goal
+from mjx_world.particles import tables_from_task as particle_tables
+from mjx_world.thermal import tables_from_task as thermal_tables
+from mjx_world.transitions import tables_from_task as transition_tables
+@functools.lru_cache(maxsize=256)
+def goal_places(task) -> dict[int, frozenset[tuple[str, int]]]:
+    """object -> the (relation, support) pairs a single-alternative goal requirement (:func:`goal_requirements`)
+    allows it: ``forall ?tupperware: inside ?tupperware ?fridge`` gives each tupperware {(inside, fridge)}."""
+    out: dict[int, set] = {}
+    for xs, alts in goal_requirements(task):
+        if len(alts) == 1 and alts[0][0] in ("inside", "ontop"):
+            for x in xs:
+                out.setdefault(x, set()).update((alts[0][0], y) for y in alts[0][1])
+    return {x: frozenset(v) for x, v in out.items()}
+
+
+@functools.lru_cache(maxsize=256)
+def goal_destinations(task) -> dict[int, frozenset[int]]:
+    """object -> the supports it must end up in or on (any of them), from :func:`goal_places`."""
+    return {x: frozenset(y for _r, y in v) for x, v in goal_places(task).items()}
+
+
+@functools.lru_cache(maxsize=256)
+def thermal(task):
+    """The task's heat sources and sinks (:func:`mjx_world.thermal.tables_from_task`)."""
+    return thermal_tables(task)
+
+
+def transitions(task):
+    """The task's transition rules (:func:`mjx_world.transitions.tables_from_task`, cached per task there)."""
+    return transition_tables(task)
+
+
+@functools.lru_cache(maxsize=256)
+def particles(task):
+    """The task's particle tables (:func:`mjx_world.particles.tables_from_task`)."""
+    return particle_tables(task)
+
+
+@functools.lru_cache(maxsize=256)
+def goal_requirements(task) -> tuple[tuple[tuple[int, ...], tuple[tuple[str, tuple[int, ...]], ...]], ...]:
+    """What every way of satisfying the goal needs of single objects: (first-argument slots, alternatives
+    ((predicate, second-argument slots), ...)); each of those slots must satisfy one alternative with some slot
+    of its second argument (none for a unary predicate).
+
+    Collected through ``and`` / ``forall`` / ``forpairs`` / ``exists`` only, from atoms whose first argument is
+    a constant or a universally quantified variable; the second argument may be any slot of its domain
+    (``exists ?p - platter: ontop ?muffin ?p``); an ``or`` of atoms about the same first argument gives one
+    requirement with several alternatives (``ontop ?platter ?tray or ontop ?platter ?table``). Atoms under
+    ``not`` / ``imply`` / ``forn`` or other disjunctions, or about an existentially chosen object, are left
+    out: no single object is bound to them."""
+    out = []
+
+    def slots(term, types):
+        if isinstance(term, Const):
+            return (term.slot,)
+        return tuple(int(i) for i in np.flatnonzero(task.domain(types[term.name]))) if term.name in types else ()
+
+    def bound(atom, universal):
+        return bool(atom.args) and (isinstance(atom.args[0], Const) or atom.args[0].name in universal)
+
+    def alt(atom, types):
+        return atom.pred, (slots(atom.args[1], types) if len(atom.args) > 1 else ())
+
+    def walk(expr, types, universal):
+        if isinstance(expr, Atom) and bound(expr, universal):
+            out.append((slots(expr.args[0], types), (alt(expr, types),)))
+        elif isinstance(expr, Or) and expr.children and all(
+                isinstance(c, Atom) and bound(c, universal) and c.args[0] == expr.children[0].args[0]
+                for c in expr.children):
+            out.append((slots(expr.children[0].args[0], types), tuple(alt(c, types) for c in expr.children)))
+        elif isinstance(expr, And):
+            for c in expr.children:
+                walk(c, types, universal)
+        elif isinstance(expr, Quant) and expr.kind in ("forall", "exists"):
+            walk(expr.body, {**types, expr.var: expr.type},
+                 universal | {expr.var} if expr.kind == "forall" else universal - {expr.var})
+        elif isinstance(expr, Pairs) and expr.kind == "forpairs":
+            # bddl covers min(|S1|, |S2|) rows and columns: every object of the smaller type has a partner
+            n1, n2 = int(task.domain(expr.type1).sum()), int(task.domain(expr.type2).sum())
+            every = {v for v, ok in ((expr.var1, n1 <= n2), (expr.var2, n2 <= n1)) if ok}
+            walk(expr.body, {**types, expr.var1: expr.type1, expr.var2: expr.type2},
+                 (universal - {expr.var1, expr.var2}) | every)
+
+    walk(task.goal, {}, frozenset())
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=64)
+def goal_fn(task):
+    return jax.jit(lambda s: compile_goal(task)(s)[0])
+
+
+def goal_reached(task, state) -> bool:
+    """The goal test: the compiled BDDL goal (:func:`mjx_world.goal.compile_goal`, what episodes are scored
+    with). The search calls it only where the heuristic is 0 (the relaxed goal holds), so it compiles once
+    per task and runs rarely."""
+    return bool(goal_fn(task)(state))

@@ -1,0 +1,85 @@
+"""The symbolic facts the planner reads: a state's :class:`StateView` (numpy arrays in ``WorldState`` layout),
+its identity for deduplication, and the goal predicates' groups."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjx_world import predicates
+from mjx_world.bddl_io import Atom, Const
+from mjx_world.profiles import semantics
+
+#: goal predicate -> further primitives that can change it (target = the atom's object)
+STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled_on": ("TOGGLE_ON", "TOGGLE_OFF"),
+               "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE", "POUR"),
+               "saturated": ("SOAK_UNDER", "SOAK_INSIDE"), "filled": ("POUR", "FLIP"), "contains": ("POUR", "FLIP"),
+               "hot": ("PLACE_NEAR_HEATING_ELEMENT",), "cooked": ("PLACE_NEAR_HEATING_ELEMENT",),
+               "frozen": (), "folded": ("FOLD", "UNFOLD"), "unfolded": ("FOLD", "UNFOLD")}
+NEEDS_HAND_TOOL = frozenset({"CUT", "WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
+PARTICLE_PREDS = frozenset({"covered", "saturated", "filled", "contains"})
+THERMAL_PREDS = frozenset({"hot", "cooked", "frozen"})
+#: binary relations a placement primitive can establish (heuristic cost: grasp + place)
+PLACEMENT = frozenset({"inside", "ontop", "nextto", "under", "touching", "overlaid", "draped", "attached"})
+
+
+@dataclass(frozen=True)
+class StateView:
+    """The symbolic facts the heuristic reads (numpy arrays in ``WorldState`` layout)."""
+
+    binary: np.ndarray   # bool[NB, O, O]
+    unary: np.ndarray    # bool[NU, O]
+    present: np.ndarray  # bool[O]
+    held: int            # slot in hand, -1 if empty
+    closed: np.ndarray | None = None  # bool[O] closed openables, where placing inside needs them open (strict)
+    carry: bool = True   # a grasped container takes its contents along (the profile's GRASP effect)
+    pending: frozenset[int] | None = None  # objects that still have to move (:func:`pending`); None: not yet known
+
+
+def slot_of(term, env: dict) -> int:
+    return term.slot if isinstance(term, Const) else env[term.name]
+
+
+def atom_holds(atom: Atom, env: dict, view: StateView) -> bool:
+    slots = [slot_of(a, env) for a in atom.args]
+    if atom.pred in predicates.BINARY_SLOT and len(slots) == 2:
+        return bool(view.binary[predicates.BINARY_SLOT[atom.pred], slots[0], slots[1]])
+    if atom.pred in predicates.UNARY_SLOT and len(slots) == 1:
+        return bool(view.unary[predicates.UNARY_SLOT[atom.pred], slots[0]])
+    return False
+
+
+def domain(task, synset: str, view: StateView) -> list[int]:
+    return [int(i) for i in np.flatnonzero(task.domain(synset) & view.present)]
+
+
+def as_view(state, openable: np.ndarray | None = None, carry: bool = True) -> StateView:
+    """The heuristic's view of ``state``; ``openable`` (bool[O], given where placing inside needs an open
+    container) makes a closed destination cost one OPEN more, so the search opens before it fills; ``carry``:
+    whether a grasp takes the contents along (else filling a container that must still move is wasted)."""
+    unary = np.asarray(state.unary, bool)
+    closed = None if openable is None else openable & ~unary[predicates.UNARY_SLOT["open"]]
+    return StateView(binary=np.asarray(state.binary, bool), unary=unary,
+                     present=np.asarray(state.present, bool), held=int(state.held), closed=closed, carry=carry)
+
+
+def grasp_carries(profile: str) -> bool:
+    """Under ``profile``, GRASP takes a container's contents along (``mjx_world.profiles``: ``grasp_carry``)."""
+    return semantics(profile, "GRASP").effect == "grasp_carry"
+
+
+def state_key(state) -> bytes:
+    """Symbolic identity of a state: relations, presence, hand and last navigation target (poses ignored)."""
+    return b"".join((np.packbits(np.asarray(state.binary, bool)).tobytes(),
+                     np.packbits(np.asarray(state.unary, bool)).tobytes(),
+                     np.packbits(np.asarray(state.present, bool)).tobytes(),
+                     np.asarray([int(state.held), int(state.agent_near)], np.int32).tobytes()))
+
+
+_HOLD_SLOTS = [predicates.BINARY_SLOT[p] for p in ("contains", "filled", "insource")]
+
+
+def holdings(state) -> np.ndarray:
+    """bool[holder, system]: what each object contains, is filled with or is a source of in ``state``."""
+    return np.asarray(state.binary, bool)[_HOLD_SLOTS].any(axis=0)
+
