@@ -15,7 +15,7 @@ from mjx_world.profiles import IMPLEMENTED, as_profile
 from mjx_world.transitions import KIND_HEAT
 
 from . import tables
-from .view import NEEDS_HAND_TOOL, PARTICLE_PREDS, STATE_PRIMS, THERMAL_PREDS, as_view, domain, holdings
+from .view import NEEDS_HAND_TOOL, PARTICLE_PREDS, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view, domain, holdings
 
 
 def _relevant(task, state) -> tuple[set[int], set[str]]:
@@ -97,7 +97,10 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
             movable = sorted(set(movable) | {o for o in held_ok if not task.is_fixed[o] and not task.is_agent[o]})
             if (sources & present).any():
                 places = sorted(set(places) | {"PLACE_INSIDE"})
-        extra = sorted(set(extra) | {"WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
+        if preds & SURFACE_PREDS:
+            # wiping and soaking only change covered / saturated: a goal of filled / contains alone (pouring,
+            # a recipe's product in its pot) never needs them, and they are half the candidates of a full hand
+            extra = sorted(set(extra) | {"WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
         tools = [o for o in movable if task.abilities.get("particleRemover", none)[o]]
         steps_toggle += [("TOGGLE_ON", o) for o in sorted(rel | set(tools)) if toggleable[o]]
     if preds & THERMAL_PREDS:

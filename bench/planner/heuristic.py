@@ -18,7 +18,8 @@ from scipy.optimize import linear_sum_assignment  # scipy comes with jax
 
 from mjx_world import predicates
 from mjx_world.bddl_io import And, Atom, Expr, Imply, Not, Or, Pairs, Quant
-from mjx_world.transitions import KIND_CUT
+from mjx_world.thermal import ROOM_C
+from mjx_world.transitions import KIND_CUT, KIND_HEAT, KIND_MACHINE
 
 from . import tables
 from .view import PLACEMENT, THERMAL_PREDS, StateView, atom_holds, domain, slot_of
@@ -67,15 +68,19 @@ def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool 
 
 
 def _real_cost(task, x: int, view: StateView) -> float:
-    """Relaxed steps until a transition rule makes ``x`` real: for the cheapest rule that makes it, two steps
-    (grasp, place / pour) per input still missing from its best vessel, plus one to start it (toggle on,
-    heat, stir, cut)."""
+    """Relaxed steps until a transition rule makes ``x`` real: for the cheapest rule that makes it and its best
+    vessel, two steps (grasp, place / pour) per input still missing from the vessel (one when that input or
+    the holder of that system is in hand), plus what starts the rule: for a heat rule, the vessel's way to one
+    of the rule's heat sources and the source's activation (:func:`_activation_cost`), as for a thermal atom;
+    for a machine, switching it on; else one step (stir, cut)."""
     if view.unary[predicates.UNARY_SLOT["real"], x]:
         return 0.0
     ts = tables.transitions(task)
     inside = view.binary[predicates.BINARY_SLOT["inside"]]
     hold = view.binary[predicates.BINARY_SLOT["contains"]] | view.binary[predicates.BINARY_SLOT["filled"]]
     exists = view.present & ~view.unary[predicates.UNARY_SLOT["future"]]
+    held = view.held
+    in_hand = hold[held] if held >= 0 else np.zeros(hold.shape[1], bool)
     best = float("inf")
     for r in np.flatnonzero((ts.out_obj[:, :, x].any(axis=1) | ts.out_sys[:, x]) & (ts.kind != 0)):
         if ts.kind[r] == KIND_CUT:
@@ -84,12 +89,32 @@ def _real_cost(task, x: int, view: StateView) -> float:
         for v in np.flatnonzero(ts.vessel[r] & exists):
             miss = 0.0
             for g in np.flatnonzero(ts.inp_used[r]):
+                inp = ts.inp[r, g]
                 if ts.inp_sys[r, g]:
-                    miss += 0.0 if (hold[v] & ts.inp[r, g]).any() else 2.0
+                    miss += 0.0 if (hold[v] & inp).any() else (1.0 if (in_hand & inp).any() else 2.0)
                 else:
-                    miss += 2.0 * max(0, int(ts.count[r, g]) - int((ts.inp[r, g] & exists & inside[:, v]).sum()))
-            best = min(best, miss + 1.0)
+                    need = max(0, int(ts.count[r, g]) - int((inp & exists & inside[:, v]).sum()))
+                    miss += 2.0 * need - float(need > 0 and held >= 0 and bool(inp[held]))
+            best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists))
     return best if best < float("inf") else 1.0
+
+
+def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray) -> float:
+    """Relaxed steps that make rule ``r`` fire in vessel ``v`` once its inputs are there."""
+    if ts.kind[r] == KIND_MACHINE:
+        return 0.0 if view.unary[predicates.UNARY_SLOT["toggled_on"], v] else 1.0
+    if ts.kind[r] != KIND_HEAT:
+        return 1.0
+    th = tables.thermal(task)
+    hot = np.asarray(th.source, bool) & (np.asarray(th.source_c) > ROOM_C)   # transitions: any hotter source
+    sources = (hot if ts.any_source[r] else ts.source[r]) & exists
+    best = float("inf")
+    for s in np.flatnonzero(sources):
+        if s == v:
+            continue
+        there = _at_source(th, view, v, int(s))
+        best = min(best, (0.0 if there else (1.0 if v == view.held else 2.0)) + _activation_cost(th, view, int(s), not there))
+    return best if np.isfinite(best) else 1.0
 
 
 def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> float:

@@ -1,15 +1,14 @@
 """Per-task tables the planner reads at every expansion, computed once per task (``lru_cache`` on the task):
-the world's thermal, transition and particle tables, what the goal asks of single objects, and the jitted goal
-test."""
+the world's thermal, transition and particle tables, what the goal asks of single objects, and the goal
+test on the host."""
 from __future__ import annotations
 
 import functools
 
-import jax
 import numpy as np
 
 from mjx_world.bddl_io import And, Atom, Const, Or, Pairs, Quant
-from mjx_world.goal import compile_goal
+from mjx_world.goal import compile_goal_host
 from mjx_world.particles import tables_from_task as particle_tables
 from mjx_world.thermal import tables_from_task as thermal_tables
 from mjx_world.transitions import tables_from_task as transition_tables
@@ -97,13 +96,14 @@ def goal_requirements(task) -> tuple[tuple[tuple[int, ...], tuple[tuple[str, tup
     return tuple(out)
 
 
-@functools.lru_cache(maxsize=64)
-def goal_fn(task):
-    return jax.jit(lambda s: compile_goal(task)(s)[0])
+@functools.lru_cache(maxsize=256)
+def host_goal(task):
+    """The goal on the host (:func:`mjx_world.goal.compile_goal_host`, the function a sweep scores episodes
+    with: :func:`mjx_world.goal.compile_goal`'s semantics without an XLA compile per task)."""
+    return compile_goal_host(task)
 
 
 def goal_reached(task, state) -> bool:
-    """The goal test: the compiled BDDL goal (:func:`mjx_world.goal.compile_goal`, what episodes are scored
-    with). The search calls it only where the heuristic is 0 (the relaxed goal holds), so it compiles once
-    per task and runs rarely."""
-    return bool(goal_fn(task)(state))
+    """The goal test (:func:`host_goal`). The search calls it only where the heuristic is 0 (the relaxed
+    goal holds)."""
+    return bool(host_goal(task)(state)[0])

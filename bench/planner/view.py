@@ -18,6 +18,8 @@ STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled_
                "frozen": (), "folded": ("FOLD", "UNFOLD"), "unfolded": ("FOLD", "UNFOLD")}
 NEEDS_HAND_TOOL = frozenset({"CUT", "WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
 PARTICLE_PREDS = frozenset({"covered", "saturated", "filled", "contains"})
+#: what WIPE / SOAK_UNDER / SOAK_INSIDE change (mjx_world.coverage.PRIMITIVE_EFFECTS)
+SURFACE_PREDS = frozenset({"covered", "saturated"})
 THERMAL_PREDS = frozenset({"hot", "cooked", "frozen"})
 #: binary relations a placement primitive can establish (heuristic cost: grasp + place)
 PLACEMENT = frozenset({"inside", "ontop", "nextto", "under", "touching", "overlaid", "draped", "attached"})

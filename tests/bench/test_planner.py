@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bench import planner
-from bench.planner import cli, expand, heuristic, view
+from bench.planner import candidates, cli, expand, heuristic, view
 from bt_compile.parse import parse
 from mjx_world import names
 from mjx_world.generator import canonical_state
@@ -38,6 +38,16 @@ def _run_canonical(task, xmls, profile="omnigibson"):
     res = evaluate(stack([pad(c.program, size) for c in compiled]), task, canonical_instances(task, 1),
                    jax.random.PRNGKey(0), profile=profile)
     return np.asarray(res.goal_satisfied)[:, 0], np.asarray(res.status)[:, 0]
+
+
+def _run_reference(task, res, profile="omnigibson"):
+    """The plan's primitives stepped one by one in the reference world (mjx_world.reference, its own code)
+    from the canonical instance: (every step succeeded, the goal holds at the end)."""
+    from bt_compile import status as S
+    from mjx_world.reference import ReferenceWorld
+    world = ReferenceWorld(task, profile, canonical_state(task))
+    ok = all(world.step(prim, [slot] if slot >= 0 else [])[0] == S.SUCCESS for prim, slot in res.slots)
+    return ok, world.goal_satisfied()
 
 
 @pytest.fixture(scope="module")
@@ -135,6 +145,41 @@ def _apply(task, state, steps):
     return state
 
 
+@pytest.mark.parametrize("profile", ["omnigibson", "strict"])
+def test_expander_agrees_with_the_reference_world_step_by_step(profile):
+    """Every candidate macro step of a state, hand-pruned or not: the expander calls it a success exactly when
+    the reference world's NAVIGATE_TO (unless already near) then PRIMITIVE both succeed, and its successor
+    has the reference world's relations and hand (empty hand, then holding, then near a target)."""
+    from bt_compile import status as S
+    from mjx_world.reference import ReferenceWorld
+    task = load_task("carrying_in_groceries")
+    state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    cands = candidates.candidate_steps(task, profile, state)
+    expander = expand.Expander(task, profile, cands)
+    world = ReferenceWorld(task, profile, state)
+    checked = pruned = 0
+    for _ in range(3):
+        idx, succ, ok = expander(state)
+        nav = expander.navigates(state)
+        pruned += len(cands) - len(idx)
+        for k, (prim, obj) in enumerate(cands):
+            world.reset(state)
+            good = (not nav[k] or world.step("NAVIGATE_TO", [obj])[0] == S.SUCCESS) and \
+                world.step(prim, [obj] if obj >= 0 else [])[0] == S.SUCCESS
+            mine = k in idx and bool(ok[list(idx).index(k)])
+            assert mine == good, (profile, int(state.held), prim, task.object_names[obj] if obj >= 0 else None)
+            if good:
+                j = list(idx).index(k)
+                ref = world.state()
+                assert (succ.binary[j] == ref.binary).all() and (succ.unary[j] == ref.unary).all(), (prim, obj)
+                assert int(succ.held[j]) == ref.held and int(succ.agent_near[j]) == ref.agent_near, (prim, obj)
+                checked += 1
+        # next: the first successful GRASP (then the hand is full), then a navigation-free successor
+        j = next(j for j in np.flatnonzero(ok) if cands[idx[j]][0] == ("GRASP" if _ == 0 else cands[idx[j]][0]))
+        state = jax.tree_util.tree_map(lambda x, j=j: x[j], succ)
+    assert checked > 10 and pruned > 0
+
+
 def test_thermal_atoms_cost_the_detour_through_a_source():
     """frozen(x) costs what exposes x to the fridge (grasp + place inside it), not one action; nothing extra
     once the placement the goal asks for anyway (the steak into a box) exposes it, or once it is frozen."""
@@ -222,11 +267,12 @@ def thesis_plans():
     for activity in THESIS15_ACTIVITIES:
         task = load_task(activity)
         res = planner.plan(task, max_expansions=_BUDGET)
-        goal = status = None
+        goal = status = ref = None
         if res.solved:
             g, st = _run_canonical(task, [res.xml])
             goal, status = bool(g[0]), int(st[0])
-        out[activity] = (res, goal, status)
+            ref = _run_reference(task, res)
+        out[activity] = (res, goal, status, ref)
     return out
 
 
@@ -234,10 +280,11 @@ def thesis_plans():
                                       if a in _WORLD_GAPS else a for a in THESIS15_ACTIVITIES])
 def test_planner_solves_every_thesis15_task_on_the_canonical_instance(thesis_plans, activity):
     """Acceptance (issue #4): the plan reaches the BDDL goal with SUCCESS when the JAX pipeline executes it."""
-    res, goal, status = thesis_plans[activity]
+    res, goal, status, ref = thesis_plans[activity]
     assert res.solved, (activity, res.expanded_states)
     assert set(_tags(res.xml)) <= THESIS_EXECUTOR_TAGS
     assert (goal, status) == (True, 2), (activity, res.actions)
+    assert ref == (True, True), (activity, res.actions)     # the reference world agrees, step by step
 
 
 #: runnable (mjx_world.coverage) activities outside the thesis, with containers, toggles and doors
@@ -263,6 +310,7 @@ def test_planner_solves_non_thesis_runnable_activities(activity):
     assert res.solved, (activity, res.expanded_states)
     goal, status = _run_canonical(task, [res.xml])
     assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
+    assert _run_reference(task, res) == (True, True), (activity, res.actions)
 
 
 #: strict-profile activities: POUR (wine from the bucket into four bottles, corked: attached; fertilizer and
@@ -283,6 +331,7 @@ def test_planner_uses_transition_rules(activity, profile):
     assert res.solved and ("CUT", res.actions[-1][1]) in res.actions, (activity, res.expanded_states)
     goal, status = _run_canonical(task, [res.xml], profile=profile)
     assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
+    assert _run_reference(task, res, profile) == (True, True), (activity, res.actions)
 
 
 @pytest.mark.parametrize("activity", STRICT)
@@ -295,6 +344,7 @@ def test_planner_solves_pouring_folding_and_contact_activities_in_strict(activit
     assert res.solved, (activity, res.expanded_states)
     goal, status = _run_canonical(task, [res.xml], profile="strict")
     assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
+    assert _run_reference(task, res, "strict") == (True, True), (activity, res.actions)
     if not v.runnable_omnigibson:      # the same plan fails under the thesis' bridge (a ghost primitive)
         goal, status = _run_canonical(task, [res.xml], profile="omnigibson")
         assert goal.tolist() == [False], activity
@@ -303,7 +353,7 @@ def test_planner_solves_pouring_folding_and_contact_activities_in_strict(activit
 def test_thesis15_plans_are_short_and_navigate_before_acting(thesis_plans):
     """Plans are the thesis' shape: NAVIGATE_TO before each manipulation of a new object, no wasted steps
     beyond one navigation + action per goal atom changed (the relaxed goal distance bounds the length)."""
-    for activity, (res, _g, _s) in thesis_plans.items():
+    for activity, (res, _g, _s, _r) in thesis_plans.items():
         if not res.solved:
             continue
         task = load_task(activity)
