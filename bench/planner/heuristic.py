@@ -22,7 +22,7 @@ from mjx_world.thermal import ROOM_C
 from mjx_world.transitions import KIND_CUT, KIND_HEAT, KIND_MACHINE
 
 from . import tables
-from .view import PLACEMENT, THERMAL_PREDS, StateView, atom_holds, domain, slot_of
+from .view import PLACEMENT, THERMAL_PREDS, StateView, atom_holds, domain, holdings_of, slot_of
 
 
 def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) -> float:
@@ -40,7 +40,43 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
         return 0.0
     if atom.pred in THERMAL_PREDS and len(atom.args) == 1 and task is not None:
         return _thermal_cost(task, atom.pred, slot_of(atom.args[0], env), view, want)
+    if atom.pred == "covered" and len(atom.args) == 2 and task is not None:
+        x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
+        return _uncover_cost(task, s, view) if not want else _cover_cost(task, x, s, view)
     return 1.0
+
+
+def _fixed(task, view: StateView) -> np.ndarray:
+    """bool[O]: what cannot be picked up (the task's fixed objects, padded to the view's capacity)."""
+    out = np.zeros(view.present.shape[0], bool)
+    fixed = np.asarray(task.is_fixed, bool)[: out.shape[0]]
+    out[: fixed.shape[0]] = fixed
+    return out
+
+
+def _uncover_cost(task, s: int, view: StateView) -> float:
+    """Relaxed steps to wipe system ``s`` off a surface: over the present tools that can remove it
+    (bddl particleRemover, :func:`mjx_world.particles.removable`), grasp it (unless held), switch it on
+    and soak it in a saturating system where it needs that, then WIPE. One step when no tool can."""
+    pt = tables.particles(task)
+    sat = view.binary[predicates.BINARY_SLOT["saturated"]]
+    on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
+    best = float("inf")
+    for t in np.flatnonzero(np.asarray(pt.support)[:, s] & view.present & ~_fixed(task, view)):
+        toggle = bool(pt.needs_toggle[t, s]) and not bool(on[t])
+        soak = bool(pt.needs_sat[t, s]) and not bool((np.asarray(pt.sat_with)[s] & sat[t]).any())
+        best = min(best, float(view.held != t) + toggle + soak + 1.0)
+    return best if np.isfinite(best) else 1.0
+
+
+def _cover_cost(task, x: int, s: int, view: StateView) -> float:
+    """Relaxed steps to cover ``x`` with system ``s``: grasp (unless held) something that holds, makes or
+    applies it, and POUR. One step when nothing does."""
+    pt = tables.particles(task)
+    holders = (holdings_of(view)[:, s] | np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s]) & view.present
+    holders[x] = False
+    cands = np.flatnonzero(holders & ~_fixed(task, view))
+    return min((float(view.held != h) + 1.0 for h in cands), default=1.0)
 
 
 def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool = True) -> float:

@@ -81,6 +81,11 @@ def state_key(state) -> bytes:
 _HOLD_SLOTS = [predicates.BINARY_SLOT[p] for p in ("contains", "filled", "insource")]
 
 
+def holdings_of(view: StateView) -> np.ndarray:
+    """:func:`holdings` of a view."""
+    return view.binary[_HOLD_SLOTS].any(axis=0)
+
+
 def holdings(state) -> np.ndarray:
     """bool[holder, system]: what each object contains, is filled with or is a source of in ``state``."""
     return np.asarray(state.binary, bool)[_HOLD_SLOTS].any(axis=0)
