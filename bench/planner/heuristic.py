@@ -40,7 +40,7 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
         return 0.0
     if atom.pred in THERMAL_PREDS and len(atom.args) == 1 and task is not None:
         return _thermal_cost(task, atom.pred, slot_of(atom.args[0], env), view, want)
-    if atom.pred == "covered" and len(atom.args) == 2 and task is not None:
+    if atom.pred == "covered" and len(atom.args) == 2 and task is not None and view.refined:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
         return _uncover_cost(task, s, view) if not want else _cover_cost(task, x, s, view)
     return 1.0

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import jax
 import numpy as np
 
+from mjx_world.bddl_io import atoms_with_polarity
 from mjx_world.generator import canonical_state
 from mjx_world.profiles import as_profile
 
@@ -56,6 +57,11 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
     ``steps`` are (primitive, slot) pairs including the NAVIGATE_TO of each macro step; ``max_depth`` bounds
     the primitive count of a plan; ``max_seconds`` (wall clock from the call, compiles included, checked
     between expansions) the search time.
+
+    Where the goal has ``covered`` atoms, two heuristics take turns (a queue each, one shared set of expanded
+    states): the refined one (a stain costs its tool's grasp, switch-on and soak) and the plain one (one
+    action per atom), so a task whose tool detour the refined estimate gets wrong is still found by the
+    other. Elsewhere both would agree and one queue is searched.
     """
     deadline = None if max_seconds is None else time.perf_counter() + max_seconds
     state = jax.tree_util.tree_map(np.asarray, state)
@@ -63,13 +69,21 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
     expander = Expander(task, profile, candidates)
     if goal_reached(task, state):
         return (), 0
-    view = functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile))
+    modes = (True, False) if "covered" in _goal_preds(task) else (True,)
+    views = [functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile), refined=m)
+             for m in modes]
     counter = itertools.count()
-    frontier = [(goal_distance(task, view(state)), 0, next(counter), state, ())]
-    seen = {state_key(state)}
-    expanded = 0
-    while frontier and expanded < max_expansions and (deadline is None or time.perf_counter() < deadline):
-        _h, depth, _c, st, steps = heapq.heappop(frontier)
+    key0 = state_key(state)
+    frontiers = [[(goal_distance(task, v(state)), 0, next(counter), key0, state, ())] for v in views]
+    seen, done = {key0}, set()
+    expanded = turn = 0
+    while any(frontiers) and expanded < max_expansions and (deadline is None or time.perf_counter() < deadline):
+        queue = frontiers[turn % len(frontiers)] or next(f for f in frontiers if f)
+        turn += 1
+        _h, depth, _c, key, st, steps = heapq.heappop(queue)
+        if key in done:                 # expanded from the other queue already
+            continue
+        done.add(key)
         expanded += 1
         navigate = expander.navigates(st)
         idx, succ, ok = expander(st)
@@ -85,11 +99,17 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
             seen.add(key)
             prim, obj = candidates[k]
             new_steps = steps + ((("NAVIGATE_TO", obj),) if navigate[k] else ()) + ((prim, obj),)
-            h = goal_distance(task, view(nxt))
-            if h == 0 and goal_reached(task, nxt):
+            hs = [goal_distance(task, v(nxt)) for v in views]
+            if min(hs) == 0 and goal_reached(task, nxt):
                 return new_steps, expanded
-            heapq.heappush(frontier, (h, depth + length, next(counter), nxt, new_steps))
+            c = next(counter)
+            for f, h in zip(frontiers, hs):
+                heapq.heappush(f, (h, depth + length, c, key, nxt, new_steps))
     return None, expanded
+
+
+def _goal_preds(task) -> set[str]:
+    return {atom.pred for atom, _pol in atoms_with_polarity(task.goal)}
 
 
 def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain", max_depth: int = 96,

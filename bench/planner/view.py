@@ -36,6 +36,7 @@ class StateView:
     closed: np.ndarray | None = None  # bool[O] closed openables, where placing inside needs them open (strict)
     carry: bool = True   # a grasped container takes its contents along (the profile's GRASP effect)
     pending: frozenset[int] | None = None  # objects that still have to move (:func:`pending`); None: not yet known
+    refined: bool = True  # particle atoms cost their tool / holder detours (else one action each)
 
 
 def slot_of(term, env: dict) -> int:
@@ -55,14 +56,15 @@ def domain(task, synset: str, view: StateView) -> list[int]:
     return [int(i) for i in np.flatnonzero(task.domain(synset) & view.present)]
 
 
-def as_view(state, openable: np.ndarray | None = None, carry: bool = True) -> StateView:
+def as_view(state, openable: np.ndarray | None = None, carry: bool = True, refined: bool = True) -> StateView:
     """The heuristic's view of ``state``; ``openable`` (bool[O], given where placing inside needs an open
     container) makes a closed destination cost one OPEN more, so the search opens before it fills; ``carry``:
     whether a grasp takes the contents along (else filling a container that must still move is wasted)."""
     unary = np.asarray(state.unary, bool)
     closed = None if openable is None else openable & ~unary[predicates.UNARY_SLOT["open"]]
     return StateView(binary=np.asarray(state.binary, bool), unary=unary,
-                     present=np.asarray(state.present, bool), held=int(state.held), closed=closed, carry=carry)
+                     present=np.asarray(state.present, bool), held=int(state.held), closed=closed, carry=carry,
+                     refined=refined)
 
 
 def grasp_carries(profile: str) -> bool:

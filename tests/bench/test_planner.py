@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from bench import planner
-from bench.planner import candidates, cli, expand, heuristic, view
+from bench.planner import candidates, cli, expand, heuristic
+from bench.planner import view as pview
 from bt_compile.parse import parse
 from mjx_world import names
 from mjx_world.generator import canonical_state
@@ -97,15 +98,15 @@ def test_goal_distance_is_zero_exactly_when_the_goal_holds():
     task = load_task("turning_on_radio")
     state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
     radio = task.slot("radio_receiver.n.01_1")
-    assert planner.goal_distance(task, view.as_view(state)) == 1.0
+    assert planner.goal_distance(task, pview.as_view(state)) == 1.0
     unary = state.unary.copy()
     unary[UNARY_SLOT["toggled_on"], radio] = True
     done = state.replace(unary=unary)
-    assert planner.goal_distance(task, view.as_view(done)) == 0.0
+    assert planner.goal_distance(task, pview.as_view(done)) == 0.0
     assert bool(compile_goal(task)(done)[0])
     # a placement goal costs grasp + place per object still to move
     trash = load_task("picking_up_trash")
-    view = view.as_view(jax.tree_util.tree_map(np.asarray, canonical_state(trash)))
+    view = pview.as_view(jax.tree_util.tree_map(np.asarray, canonical_state(trash)))
     assert planner.goal_distance(trash, view) == 6.0
 
 
@@ -119,17 +120,17 @@ def test_strict_heuristic_charges_for_a_closed_destination():
     shut = state.replace(unary=unary)
     openable = np.zeros(task.capacity, bool)
     openable[box] = True
-    plain = planner.goal_distance(task, view.as_view(shut))
-    strict = planner.goal_distance(task, view.as_view(shut, openable))
+    plain = planner.goal_distance(task, pview.as_view(shut))
+    strict = planner.goal_distance(task, pview.as_view(shut, openable))
     assert strict - plain == 5.0  # five tools go inside the toolbox
     unary[UNARY_SLOT["open"], box] = True
     opened = state.replace(unary=unary)
     # open: no surcharge, but the goal wants it closed again (one CLOSE)
-    assert planner.goal_distance(task, view.as_view(opened, openable)) == plain + 1.0
+    assert planner.goal_distance(task, pview.as_view(opened, openable)) == plain + 1.0
 
 
 def _view(task, state, profile="omnigibson"):
-    return view.as_view(jax.tree_util.tree_map(np.asarray, state), carry=view.grasp_carries(profile))
+    return pview.as_view(jax.tree_util.tree_map(np.asarray, state), carry=pview.grasp_carries(profile))
 
 
 def _apply(task, state, steps):
@@ -357,7 +358,7 @@ def test_thesis15_plans_are_short_and_navigate_before_acting(thesis_plans):
         if not res.solved:
             continue
         task = load_task(activity)
-        h0 = planner.goal_distance(task, view.as_view(jax.tree_util.tree_map(np.asarray, canonical_state(task))))
+        h0 = planner.goal_distance(task, pview.as_view(jax.tree_util.tree_map(np.asarray, canonical_state(task))))
         manipulations = [a for a in res.actions if a[0] != "NAVIGATE_TO"]
         assert len(manipulations) <= 2 * h0, (activity, res.actions)
         near = None
