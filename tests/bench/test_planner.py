@@ -199,6 +199,21 @@ def test_thermal_atoms_cost_the_detour_through_a_source():
     assert planner.goal_distance(task, _view(task, done)) == planner.goal_distance(task, _view(task, box_in_fridge)) - 2
 
 
+def test_particle_atoms_cost_their_tool_detour():
+    """clean_decking: the mud comes off with the scrub brush once it is grasped and soaked (three steps, one
+    less once it is in hand), the bleach goes on from its atomizer (grasp + POUR); the plain view counts one
+    action each (the second queue of the search)."""
+    task = load_task("clean_decking")
+    canon = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    leaves, bleach, mud, board = task.goal.children
+    refined, plain = pview.as_view(canon), pview.as_view(canon, refined=False)
+    assert [planner.cost(c, refined, task) for c in (bleach, mud)] == [2.0, 3.0]
+    assert [planner.cost(c, plain, task) for c in (bleach, mud)] == [1.0, 1.0]
+    brush = task.slot("scrub_brush.n.01_1")
+    held = pview.as_view(canon.replace(held=np.int32(brush)))
+    assert planner.cost(mud, held, task) == 2.0
+
+
 def test_relations_that_must_be_redone_do_not_count():
     """A steak put into a box in the cabinet must still go to the fridge (and, under omnigibson, a box taken
     to the fridge leaves its contents behind): the relaxed cost does not drop for that placement."""
