@@ -16,7 +16,8 @@ def _main_modules(*packages: str) -> set[str]:
     for pkg in packages:
         for f in (ROOT / pkg).rglob("*.py"):
             if 'if __name__ == "__main__"' in f.read_text(encoding="utf-8"):
-                out.add(".".join(f.relative_to(ROOT).with_suffix("").parts))
+                parts = f.relative_to(ROOT).with_suffix("").parts
+                out.add(".".join(parts[:-1] if parts[-1] == "__main__" else parts))   # a package's __main__
     return out
 
 
