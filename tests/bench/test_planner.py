@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from bench import planner
+from bench.planner import candidates, cli, expand, heuristic
+from bench.planner import view as pview
 from bt_compile.parse import parse
 from mjx_world import names
 from mjx_world.generator import canonical_state
@@ -37,6 +39,16 @@ def _run_canonical(task, xmls, profile="omnigibson"):
     res = evaluate(stack([pad(c.program, size) for c in compiled]), task, canonical_instances(task, 1),
                    jax.random.PRNGKey(0), profile=profile)
     return np.asarray(res.goal_satisfied)[:, 0], np.asarray(res.status)[:, 0]
+
+
+def _run_reference(task, res, profile="omnigibson"):
+    """The plan's primitives stepped one by one in the reference world (mjx_world.reference, its own code)
+    from the canonical instance: (every step succeeded, the goal holds at the end)."""
+    from bt_compile import status as S
+    from mjx_world.reference import ReferenceWorld
+    world = ReferenceWorld(task, profile, canonical_state(task))
+    ok = all(world.step(prim, [slot] if slot >= 0 else [])[0] == S.SUCCESS for prim, slot in res.slots)
+    return ok, world.goal_satisfied()
 
 
 @pytest.fixture(scope="module")
@@ -86,15 +98,15 @@ def test_goal_distance_is_zero_exactly_when_the_goal_holds():
     task = load_task("turning_on_radio")
     state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
     radio = task.slot("radio_receiver.n.01_1")
-    assert planner.goal_distance(task, planner._as_view(state)) == 1.0
+    assert planner.goal_distance(task, pview.as_view(state)) == 1.0
     unary = state.unary.copy()
     unary[UNARY_SLOT["toggled_on"], radio] = True
     done = state.replace(unary=unary)
-    assert planner.goal_distance(task, planner._as_view(done)) == 0.0
+    assert planner.goal_distance(task, pview.as_view(done)) == 0.0
     assert bool(compile_goal(task)(done)[0])
     # a placement goal costs grasp + place per object still to move
     trash = load_task("picking_up_trash")
-    view = planner._as_view(jax.tree_util.tree_map(np.asarray, canonical_state(trash)))
+    view = pview.as_view(jax.tree_util.tree_map(np.asarray, canonical_state(trash)))
     assert planner.goal_distance(trash, view) == 6.0
 
 
@@ -108,29 +120,65 @@ def test_strict_heuristic_charges_for_a_closed_destination():
     shut = state.replace(unary=unary)
     openable = np.zeros(task.capacity, bool)
     openable[box] = True
-    plain = planner.goal_distance(task, planner._as_view(shut))
-    strict = planner.goal_distance(task, planner._as_view(shut, openable))
+    plain = planner.goal_distance(task, pview.as_view(shut))
+    strict = planner.goal_distance(task, pview.as_view(shut, openable))
     assert strict - plain == 5.0  # five tools go inside the toolbox
     unary[UNARY_SLOT["open"], box] = True
     opened = state.replace(unary=unary)
     # open: no surcharge, but the goal wants it closed again (one CLOSE)
-    assert planner.goal_distance(task, planner._as_view(opened, openable)) == plain + 1.0
+    assert planner.goal_distance(task, pview.as_view(opened, openable)) == plain + 1.0
 
 
 def _view(task, state, profile="omnigibson"):
-    return planner._as_view(jax.tree_util.tree_map(np.asarray, state), carry=planner._grasp_carries(profile))
+    return pview.as_view(jax.tree_util.tree_map(np.asarray, state), carry=pview.grasp_carries(profile))
 
 
 def _apply(task, state, steps):
     """``state`` after the macro steps ``steps`` ((primitive, instance id), ...), each through the world's step."""
     cands = [(p, task.slot(o)) for p, o in steps]
-    expander = planner.Expander(task, "omnigibson", cands)
+    expander = expand.Expander(task, "omnigibson", cands)
     state = jax.tree_util.tree_map(np.asarray, state)
-    for k, (_p, o) in enumerate(cands):
-        succ, ok = expander(state, np.array([c != int(state.agent_near) for _, c in cands]))
-        assert ok[k], steps[k]
-        state = jax.tree_util.tree_map(lambda x, k=k: x[k], succ)
+    for k in range(len(cands)):
+        idx, succ, ok = expander(state)
+        j = int(np.flatnonzero(idx == k)[0]) if k in idx else None
+        assert j is not None and ok[j], steps[k]
+        state = jax.tree_util.tree_map(lambda x, j=j: x[j], succ)
     return state
+
+
+@pytest.mark.parametrize("profile", ["omnigibson", "strict"])
+def test_expander_agrees_with_the_reference_world_step_by_step(profile):
+    """Every candidate macro step of a state, hand-pruned or not: the expander calls it a success exactly when
+    the reference world's NAVIGATE_TO (unless already near) then PRIMITIVE both succeed, and its successor
+    has the reference world's relations and hand (empty hand, then holding, then near a target)."""
+    from bt_compile import status as S
+    from mjx_world.reference import ReferenceWorld
+    task = load_task("carrying_in_groceries")
+    state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    cands = candidates.candidate_steps(task, profile, state)
+    expander = expand.Expander(task, profile, cands)
+    world = ReferenceWorld(task, profile, state)
+    checked = pruned = 0
+    for _ in range(3):
+        idx, succ, ok = expander(state)
+        nav = expander.navigates(state)
+        pruned += len(cands) - len(idx)
+        for k, (prim, obj) in enumerate(cands):
+            world.reset(state)
+            good = (not nav[k] or world.step("NAVIGATE_TO", [obj])[0] == S.SUCCESS) and \
+                world.step(prim, [obj] if obj >= 0 else [])[0] == S.SUCCESS
+            mine = k in idx and bool(ok[list(idx).index(k)])
+            assert mine == good, (profile, int(state.held), prim, task.object_names[obj] if obj >= 0 else None)
+            if good:
+                j = list(idx).index(k)
+                ref = world.state()
+                assert (succ.binary[j] == ref.binary).all() and (succ.unary[j] == ref.unary).all(), (prim, obj)
+                assert int(succ.held[j]) == ref.held and int(succ.agent_near[j]) == ref.agent_near, (prim, obj)
+                checked += 1
+        # next: the first successful GRASP (then the hand is full), then a navigation-free successor
+        j = next(j for j in np.flatnonzero(ok) if cands[idx[j]][0] == ("GRASP" if _ == 0 else cands[idx[j]][0]))
+        state = jax.tree_util.tree_map(lambda x, j=j: x[j], succ)
+    assert checked > 10 and pruned > 0
 
 
 def test_thermal_atoms_cost_the_detour_through_a_source():
@@ -151,6 +199,21 @@ def test_thermal_atoms_cost_the_detour_through_a_source():
     assert planner.goal_distance(task, _view(task, done)) == planner.goal_distance(task, _view(task, box_in_fridge)) - 2
 
 
+def test_particle_atoms_cost_their_tool_detour():
+    """clean_decking: the mud comes off with the scrub brush once it is grasped and soaked (three steps, one
+    less once it is in hand), the bleach goes on from its atomizer (grasp + POUR); the plain view counts one
+    action each (the second queue of the search)."""
+    task = load_task("clean_decking")
+    canon = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    leaves, bleach, mud, board = task.goal.children
+    refined, plain = pview.as_view(canon), pview.as_view(canon, refined=False)
+    assert [planner.cost(c, refined, task) for c in (bleach, mud)] == [2.0, 3.0]
+    assert [planner.cost(c, plain, task) for c in (bleach, mud)] == [1.0, 1.0]
+    brush = task.slot("scrub_brush.n.01_1")
+    held = pview.as_view(canon.replace(held=np.int32(brush)))
+    assert planner.cost(mud, held, task) == 2.0
+
+
 def test_relations_that_must_be_redone_do_not_count():
     """A steak put into a box in the cabinet must still go to the fridge (and, under omnigibson, a box taken
     to the fridge leaves its contents behind): the relaxed cost does not drop for that placement."""
@@ -158,13 +221,13 @@ def test_relations_that_must_be_redone_do_not_count():
     canon = canonical_state(task)
     boxed = _apply(task, canon, [("GRASP", "steak.n.01_1"), ("PLACE_INSIDE", "tupperware.n.01_1")])
     steak = task.slot("steak.n.01_1")
-    assert steak in planner._pending(task, _view(task, boxed))
+    assert steak in heuristic.pending(task, _view(task, boxed))
     assert planner.goal_distance(task, _view(task, boxed)) == planner.goal_distance(task, _view(task, canon))
     # the world agrees: under omnigibson the steak stays behind when the box is taken
     moved = _apply(task, boxed, [("GRASP", "tupperware.n.01_1")])
     assert not moved.binary[BINARY_SLOT["inside"], steak, task.slot("tupperware.n.01_1")]
     # where a grasp carries the contents (strict) the steak still has its thermal detour to make
-    assert steak in planner._pending(task, _view(task, boxed, "strict"))
+    assert steak in heuristic.pending(task, _view(task, boxed, "strict"))
 
 
 def test_forpairs_cost_is_an_assignment():
@@ -180,8 +243,8 @@ def test_forpairs_cost_is_an_assignment():
     assert planner.cost(pairs, _view(task, both), task) == 2.0
     apart = _apply(task, both, [("GRASP", "apple.n.01_2"), ("PLACE_INSIDE", "tupperware.n.01_2")])
     assert planner.cost(pairs, _view(task, apart), task) == 0.0
-    assert planner._assignment_cost(np.array([[0.0, 2.0], [0.0, 2.0]]), 2) == 2.0
-    assert planner._assignment_cost(np.array([[np.inf, np.inf], [0.0, 1.0]]), 2) == float("inf")
+    assert heuristic.assignment_cost(np.array([[0.0, 2.0], [0.0, 2.0]]), 2) == 2.0
+    assert heuristic.assignment_cost(np.array([[np.inf, np.inf], [0.0, 1.0]]), 2) == float("inf")
 
 
 def test_plan_carrying_in_groceries_solves_it_through_the_pipeline(groceries):
@@ -220,11 +283,12 @@ def thesis_plans():
     for activity in THESIS15_ACTIVITIES:
         task = load_task(activity)
         res = planner.plan(task, max_expansions=_BUDGET)
-        goal = status = None
+        goal = status = ref = None
         if res.solved:
             g, st = _run_canonical(task, [res.xml])
             goal, status = bool(g[0]), int(st[0])
-        out[activity] = (res, goal, status)
+            ref = _run_reference(task, res)
+        out[activity] = (res, goal, status, ref)
     return out
 
 
@@ -232,10 +296,11 @@ def thesis_plans():
                                       if a in _WORLD_GAPS else a for a in THESIS15_ACTIVITIES])
 def test_planner_solves_every_thesis15_task_on_the_canonical_instance(thesis_plans, activity):
     """Acceptance (issue #4): the plan reaches the BDDL goal with SUCCESS when the JAX pipeline executes it."""
-    res, goal, status = thesis_plans[activity]
+    res, goal, status, ref = thesis_plans[activity]
     assert res.solved, (activity, res.expanded_states)
     assert set(_tags(res.xml)) <= THESIS_EXECUTOR_TAGS
     assert (goal, status) == (True, 2), (activity, res.actions)
+    assert ref == (True, True), (activity, res.actions)     # the reference world agrees, step by step
 
 
 #: runnable (mjx_world.coverage) activities outside the thesis, with containers, toggles and doors
@@ -261,6 +326,7 @@ def test_planner_solves_non_thesis_runnable_activities(activity):
     assert res.solved, (activity, res.expanded_states)
     goal, status = _run_canonical(task, [res.xml])
     assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
+    assert _run_reference(task, res) == (True, True), (activity, res.actions)
 
 
 #: strict-profile activities: POUR (wine from the bucket into four bottles, corked: attached; fertilizer and
@@ -281,6 +347,7 @@ def test_planner_uses_transition_rules(activity, profile):
     assert res.solved and ("CUT", res.actions[-1][1]) in res.actions, (activity, res.expanded_states)
     goal, status = _run_canonical(task, [res.xml], profile=profile)
     assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
+    assert _run_reference(task, res, profile) == (True, True), (activity, res.actions)
 
 
 @pytest.mark.parametrize("activity", STRICT)
@@ -293,6 +360,7 @@ def test_planner_solves_pouring_folding_and_contact_activities_in_strict(activit
     assert res.solved, (activity, res.expanded_states)
     goal, status = _run_canonical(task, [res.xml], profile="strict")
     assert goal.tolist() == [True] and status.tolist() == [2], (activity, res.actions)
+    assert _run_reference(task, res, "strict") == (True, True), (activity, res.actions)
     if not v.runnable_omnigibson:      # the same plan fails under the thesis' bridge (a ghost primitive)
         goal, status = _run_canonical(task, [res.xml], profile="omnigibson")
         assert goal.tolist() == [False], activity
@@ -301,11 +369,11 @@ def test_planner_solves_pouring_folding_and_contact_activities_in_strict(activit
 def test_thesis15_plans_are_short_and_navigate_before_acting(thesis_plans):
     """Plans are the thesis' shape: NAVIGATE_TO before each manipulation of a new object, no wasted steps
     beyond one navigation + action per goal atom changed (the relaxed goal distance bounds the length)."""
-    for activity, (res, _g, _s) in thesis_plans.items():
+    for activity, (res, _g, _s, _r) in thesis_plans.items():
         if not res.solved:
             continue
         task = load_task(activity)
-        h0 = planner.goal_distance(task, planner._as_view(jax.tree_util.tree_map(np.asarray, canonical_state(task))))
+        h0 = planner.goal_distance(task, pview.as_view(jax.tree_util.tree_map(np.asarray, canonical_state(task))))
         manipulations = [a for a in res.actions if a[0] != "NAVIGATE_TO"]
         assert len(manipulations) <= 2 * h0, (activity, res.actions)
         near = None
@@ -337,7 +405,7 @@ def test_solve_keeps_a_row_per_activity_resumes_and_times_out(tmp_path, monkeypa
     rows = [json.loads(x) for x in out.read_text().splitlines()]
     assert [(r["activity"], r["solved"], r["budget"]) for r in rows] == [("turning_on_radio", True, 200)]
     out.write_text(out.read_text() + '{"activity": "picking_up_tr')
-    monkeypatch.setattr(planner, "plan", lambda *a, **k: (_ for _ in ()).throw(AssertionError("planned again")))
+    monkeypatch.setattr(cli, "plan", lambda *a, **k: (_ for _ in ()).throw(AssertionError("planned again")))
     rep = planner.solve(["turning_on_radio", "no_such_activity_xyz"], budget=200, out=str(out))
     assert rep["per_activity"]["turning_on_radio"]["solved"], "kept from the file, not planned again"
     assert "error" in rep["per_activity"]["no_such_activity_xyz"] and rep["activities"] == 2
