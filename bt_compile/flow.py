@@ -35,7 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from bt_compile.interpreter import ERR_LEAF_IDLE, ERR_SYNC_RUNNING, ERR_WAKE_LIMIT, RunResult, _when
+from bt_compile.interpreter import ERR_LEAF_IDLE, ERR_SYNC_RUNNING, ERR_WAKE_LIMIT, RunResult
+from bt_compile.machine.halt import _when
 from bt_compile.nodes import Kind
 from bt_compile.pytree import pytree_dataclass
 from bt_compile.status import ERROR, FAILURE, RUNNING, SUCCESS
