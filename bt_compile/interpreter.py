@@ -28,9 +28,12 @@ counts, a missing required parameter) give root status ``ERROR`` and an error co
 
 Every loop is bounded, and an exhausted bound ends the episode: ``max_ticks`` outer ticks (root still
 RUNNING), ``max_events`` events within one micro-tick (root ERROR, ``ERR_EVENT_LIMIT``) and, in ``tick_once``,
-``max_wake`` extra micro-ticks within one outer tick (root RUNNING, ``ERR_WAKE_LIMIT``: BT.CPP's ``tickOnce``
-would keep looping, e.g. ``RetryUntilSuccessful num_attempts="-1"`` over a failing leaf, so the tick never
-returns). Callers classify both codes with the tick limit (``mjx_world.evaluate.classify``).
+a number of extra micro-ticks within one outer tick (root RUNNING, ``ERR_WAKE_LIMIT``). That number is
+``bt_compile.machine.wake.wake_cap``: every wake-up a program of finite loops can need in one tick (up to
+``WAKE_CEIL``), so ``RetryUntilSuccessful num_attempts="100"`` runs its 100 attempts in one tick as BT.CPP does,
+and ``max_wake`` where BT.CPP's ``tickOnce`` may loop forever (``num_attempts="-1"`` over a failing leaf, a
+yielding node under a reactive node). Callers classify both codes with the tick limit
+(``mjx_world.evaluate.classify``).
 """
 from __future__ import annotations
 
@@ -44,6 +47,7 @@ from jax import lax
 
 from bt_compile.machine.events import _calls, _event_core, _leaf_call, _Loop, _max_wake
 from bt_compile.machine.halt import _expire_marks, _expire_timers, _topo, _when
+from bt_compile.machine.wake import wake_cap
 from bt_compile.machine.state import (DEFAULT_TICK_MS, ERR_CHILD_COUNT, ERR_CHILD_IDLE, ERR_EVENT_LIMIT,
                                       ERR_LEAF_IDLE, ERR_MISSING_PARAM, ERR_NONE, ERR_PADDING, ERR_PARALLEL_THRESHOLD,
                                       ERR_SKIPPED_CONDITION, ERR_SYNC_RUNNING, ERR_WAKE_LIMIT, ERROR_NAMES, MODES,
@@ -148,6 +152,7 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
     static_ev = isinstance(max_ev, (int, np.integer)) and int(max_ev) >= 1
     first = jnp.arange(n) == 0
     topo = _topo(program)
+    wake = wake_cap(program, topo.anc, wake)  # finite loops: every wake-up they need (machine/wake.py)
 
     def live(root, t):
         return jnp.where(until_error, root != ERROR, root == RUNNING) & (t < max_ticks)
