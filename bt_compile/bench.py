@@ -12,11 +12,17 @@ Output: one JSON line, e.g. ``{"trees": 64, "instances": 1024, "episodes": 65536
 "run_s": ..., "ticks": ..., "ticks_per_s": ..., "leaf_ticks_per_s": ..., ...}``. ``ticks`` counts the
 outer ticks episodes actually executed (an episode stops when its root is no longer RUNNING, or at
 ``--max-ticks``); ``leaf_ticks`` counts leaf-function calls.
+
+``corpus`` (with ``--corpus JSONL``, default the thesis corpus ``bench/thesis/data/thesis_outputs.jsonl`` when run
+from the repository root; ``--corpus ""`` skips it): how many model outputs of a corpus (records with ``bt_xml``
+or ``output``) compile to a program, and of those how many take the flow tables (``bt_compile.flow``) and how
+many the general event machine, the choice ``mjx_world.evaluate`` makes per row.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
@@ -25,7 +31,7 @@ import jax
 import numpy as np
 
 from bt_compile import flow as flow_mod
-from bt_compile import interpreter, program, randtree, scripted
+from bt_compile import interpreter, pipeline, program, randtree, scripted
 from bt_compile import status as st
 from bt_compile.nodes import Kind
 
@@ -137,6 +143,28 @@ def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats
             "final_status": {st.NAMES[i]: int(c) for i, c in enumerate(statuses) if c}}, seen
 
 
+THESIS_CORPUS = "bench/thesis/data/thesis_outputs.jsonl"
+
+
+def corpus_paths(path: str) -> dict:
+    """Which interpreter each model output of the JSONL corpus ``path`` runs on (see the module docstring)."""
+    counts = {"records": 0, "no_program": 0, "flow": 0, "general": 0}
+    with open(path, encoding="utf-8") as fh:
+        for line in fh:
+            if not line.strip():
+                continue
+            rec = json.loads(line)
+            counts["records"] += 1
+            text = rec.get("output") or rec.get("bt_xml") or ""
+            comp = pipeline.compile_output(text)
+            if comp.program is None:
+                counts["no_program"] += 1
+            else:
+                counts["flow" if flow_mod.flow_ok(comp.program) else "general"] += 1
+    ran = counts["flow"] + counts["general"]
+    return {"path": path, **counts, "flow_fraction": round(counts["flow"] / ran, 4) if ran else None}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bt_compile.bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--trees", type=int, default=64, help="S random trees")
@@ -147,9 +175,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--flow", action="store_true", help="flow-class trees on both interpreters (see above)")
+    ap.add_argument("--corpus", default=THESIS_CORPUS, help="JSONL of model outputs: which path each takes "
+                    "(skipped where the file is absent; \"\" skips it)")
     a = ap.parse_args(argv)
     out = measure(a.trees, a.instances, max_ticks=a.max_ticks, mode=a.mode, seed=a.seed, max_nodes=a.max_nodes,
                   repeats=a.repeats, flow=a.flow)
+    if a.corpus and os.path.isfile(a.corpus):
+        out["corpus"] = corpus_paths(a.corpus)
     sys.stdout.write(json.dumps(out) + "\n")
     return 0
 

@@ -193,9 +193,10 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
             call = call & (jnp.where(start, 0, c.events) < max_ev)
         return call
 
-    def step(c: _Flat, leaf_status) -> _Flat:
-        """One event of ``c`` (``leaf_status``: the leaf function's result, read only if the event calls it)."""
-        c, s, k_micro, extra, _ = prelude(c)
+    def step(c: _Flat, leaf_status, pre=None) -> _Flat:
+        """One event of ``c`` (``leaf_status``: the leaf function's result, read only if the event calls it;
+        ``pre``: ``prelude(c)`` where the caller has it)."""
+        c, s, k_micro, extra, _ = prelude(c) if pre is None else pre
         i, cnt = c.i, c.cnt
         # --- one event
         if static_ev:
@@ -246,10 +247,10 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
 
     no_leaf = jnp.asarray(SUCCESS, jnp.int32)  # a status never read (see _event_core)
 
-    def leaf(c: _Flat, leaf_state):
+    def leaf(c: _Flat, leaf_state, pre=None):
         """The leaf call of ``c``'s next event, if it has one: ``(leaf_state, status)`` (under ``vmap``, run
-        only when some lane calls)."""
-        _, s, k_micro, _, call = prelude(c)
+        only when some lane calls; ``pre`` as in ``step``)."""
+        _, s, k_micro, _, call = prelude(c) if pre is None else pre
         return _when(call, lambda x: _leaf_call(program, leaf_fn, k_micro, s._replace(leaf_state=x[0]), call),
                      (leaf_state, no_leaf))
 
@@ -265,8 +266,9 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
         def body(carry):
             """One event (with its leaf call, if any)."""
             c, leaf_state = carry
-            leaf_state, status = leaf(c, leaf_state)
-            return step(c, status), leaf_state
+            pre = prelude(c)  # once for both (XLA does not merge the while loops of two copies)
+            leaf_state, status = leaf(c, leaf_state, pre)
+            return step(c, status, pre), leaf_state
 
     z = jnp.zeros((), jnp.int32)
     running = jnp.asarray(RUNNING, jnp.int32)

@@ -64,14 +64,16 @@ def _reset(program: TickProgram, tree: TreeState, roots: jax.Array, topo: _Topo 
 
     The halted set is every RUNNING node with a RUNNING root among its ancestors-or-self such that all
     nodes between are RUNNING: the deepest such root is deeper than the deepest non-RUNNING
-    ancestor-or-self (masked maxima over the ancestor matrix of ``_topo``).
+    ancestor-or-self (one masked maximum over the ancestor matrix of ``_topo``).
     """
     topo = _topo(program) if topo is None else topo
     good = tree.status == RUNNING
     r = roots & good
-    rd = jnp.max(jnp.where(topo.anc & r[None, :], topo.dep1[None, :], 0), axis=1)
-    bd = jnp.max(jnp.where(topo.anc & ~good[None, :], topo.dep1[None, :], 0), axis=1)
-    halted = good & (rd > bd)
+    # r and ~good are disjoint and depths along a root path distinct: the deepest marked ancestor-or-self
+    # (2 * depth + 1 for a root, 2 * depth for a non-RUNNING node) is a root iff rd > bd
+    mark = jnp.where(r, 2 * topo.dep1 + 1, jnp.where(good, 0, 2 * topo.dep1))
+    deepest = jnp.max(jnp.where(topo.anc, mark[None, :], 0), axis=1)
+    halted = good & (deepest % 2 == 1)
     parent_halted = jnp.any(topo.par & halted[None, :], axis=1)
     to_idle = roots | halted | parent_halted
     clear = topo.clear & halted[:, None]

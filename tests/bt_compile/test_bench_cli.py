@@ -45,3 +45,16 @@ def test_measure_flow_agrees(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["agree"] is True and out["flow"]["leaf_ticks"] == out["general"]["leaf_ticks"] > 0
     assert out["flow_over_general"] == out["flow"]["leaf_ticks_per_s"] / out["general"]["leaf_ticks_per_s"]
+
+
+def test_corpus_paths_counts_each_path(tmp_path):
+    """Every record is counted once: no program (a front-end verdict), flow tables or the general machine."""
+    seq = '<root BTCPP_format="4"><BehaviorTree ID="M"><Sequence><Action ID="OPEN" obj="a"/></Sequence></BehaviorTree></root>'
+    par = ('<root BTCPP_format="4"><BehaviorTree ID="M"><Parallel success_count="1" failure_count="1">'
+           '<Action ID="OPEN" obj="a"/><Action ID="CLOSE" obj="a"/></Parallel></BehaviorTree></root>')
+    path = tmp_path / "c.jsonl"
+    path.write_text("\n".join(json.dumps(r) for r in ({"bt_xml": seq}, {"bt_xml": par}, {"output": "no xml here"},
+                                                      {"bt_xml": seq})) + "\n")
+    out = bench.corpus_paths(str(path))
+    assert (out["records"], out["no_program"], out["flow"], out["general"]) == (4, 1, 2, 1)
+    assert out["flow_fraction"] == round(2 / 3, 4)
