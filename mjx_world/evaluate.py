@@ -22,8 +22,8 @@ Data flow (docs/engine.md):
   (:func:`chunk_rows`) and, on CPU, by :data:`CPU_LANES`.
 
 Bounds (``bt_compile.interpreter``): ``max_ticks`` outer ticks, 16 x program size events within one
-micro-tick, ``MAX_WAKE`` wake-ups within one tick. An episode that exhausts one ends there; ``Verdict.bound``
-names it (:data:`BOUND_NAMES`) and :func:`classify` gives it the class ``tick_limit``.
+micro-tick, ``MAX_WAKE`` wake-ups within one tick (more for finite loops: ``bt_compile.machine.wake``). An
+episode that exhausts one ends there; ``Verdict.bound`` names it (:data:`BOUND_NAMES`) and :func:`classify` gives it the class ``tick_limit``.
 """
 from __future__ import annotations
 
@@ -474,7 +474,8 @@ def classify(sample, task, r: Mapping[str, Any], goal0: tuple[bool, np.ndarray])
         fail = dict(klass="none", primitive=None, detail="")
     elif bound == BOUND_WAKE:
         fail = dict(klass="tick_limit", primitive=None,
-                    detail=f"wake-ups: root still RUNNING and woken after {MAX_WAKE} wake-ups in tick {int(r['ticks'])}")
+                    detail=f"wake-ups: root still RUNNING and woken after every allowed wake-up (at least {MAX_WAKE}) "
+                           f"in tick {int(r['ticks'])}")
     elif bound == BOUND_EVENTS:
         fail = dict(klass="tick_limit", primitive=None,
                     detail=f"events within one tick: more than 16 x program size in tick {int(r['ticks'])}")

@@ -25,7 +25,7 @@ ERR_SKIPPED_CONDITION = 6  # IfThenElse / WhileDoElse condition returned SKIPPED
 ERR_MISSING_PARAM = 7  # "Missing parameter [...]" at first tick
 ERR_EVENT_LIMIT = 8  # more events in one micro-tick than max_events (runaway loop)
 ERR_PADDING = 9  # ticked a padding slot (corrupt program)
-ERR_WAKE_LIMIT = 10  # tick_once: the root still RUNNING and woken after max_wake extra micro-ticks (BT.CPP loops on)
+ERR_WAKE_LIMIT = 10  # tick_once: the root still RUNNING and woken after the wake-up bound (machine/wake.py)
 ERROR_NAMES = ("none", "sync_running", "leaf_idle", "child_idle", "parallel_threshold", "child_count",
                "skipped_condition", "missing_param", "event_limit", "padding", "wake_limit")
 

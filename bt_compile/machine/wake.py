@@ -25,8 +25,9 @@ import jax.numpy as jnp
 from bt_compile.nodes import Kind
 from bt_compile.program import TickProgram
 
-#: The most wake-ups one tick may take however large a finite loop is (beyond it: ``ERR_WAKE_LIMIT``).
-WAKE_CEIL = 1 << 14
+#: The most wake-ups one tick may take however large a finite loop is (beyond it: ``ERR_WAKE_LIMIT``): an episode
+#: that exhausts it has made about as many leaf calls as one that exhausts the default 1000 ticks.
+WAKE_CEIL = 1 << 10
 
 _LOOPS = (Kind.RETRY, Kind.REPEAT)
 _SEQ_YIELDS = (Kind.SEQUENCE_WITH_MEMORY, Kind.ASYNC_SEQUENCE, Kind.ASYNC_FALLBACK)

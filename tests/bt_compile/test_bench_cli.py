@@ -49,7 +49,8 @@ def test_measure_flow_agrees(capsys):
 
 def test_corpus_paths_counts_each_path(tmp_path):
     """Every record is counted once: no program (a front-end verdict), flow tables or the general machine."""
-    seq = '<root BTCPP_format="4"><BehaviorTree ID="M"><Sequence><Action ID="OPEN" obj="a"/></Sequence></BehaviorTree></root>'
+    seq = ('<root BTCPP_format="4"><BehaviorTree ID="M"><Sequence><Action ID="OPEN" obj="a"/></Sequence>'
+           '</BehaviorTree></root>')
     par = ('<root BTCPP_format="4"><BehaviorTree ID="M"><Parallel success_count="1" failure_count="1">'
            '<Action ID="OPEN" obj="a"/><Action ID="CLOSE" obj="a"/></Parallel></BehaviorTree></root>')
     path = tmp_path / "c.jsonl"

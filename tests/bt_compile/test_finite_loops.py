@@ -106,7 +106,7 @@ def test_wake_bound_per_program():
     assert bound('<KeepRunningUntilFailure><RetryUntilSuccessful num_attempts="3"><A name="a"/>'
                  '</RetryUntilSuccessful></KeepRunningUntilFailure>') == -1
     assert bound('<Repeat num_cycles="1000000"><Repeat num_cycles="1000000"><A name="a"/></Repeat></Repeat>') \
-        == wake.WAKE_CEIL
+        == wake.WAKE_CEIL == 1024
 
 
 def test_unbounded_finite_loop_keeps_the_bound():
