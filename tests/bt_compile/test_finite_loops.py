@@ -15,7 +15,7 @@ import pytest
 
 from bt_compile import flow, interpreter, program, scripted
 from bt_compile import status as st
-from bt_compile.machine import wake
+from bt_compile.machine import halt, wake
 from bt_compile.nodes import Kind
 from bt_compile.parse import parse
 
@@ -94,7 +94,7 @@ def test_wake_bound_per_program():
     """``W`` of machine/wake.py for a few shapes (-1: unbounded); unbounded trees keep ``max_wake``."""
     def bound(body):
         _, prog, _ = _compile(body)
-        return int(wake.wake_bound(prog, interpreter._topo(prog).anc))
+        return int(wake.wake_bound(prog, halt._topo(prog).anc))
 
     assert bound('<Sequence><A name="a"/><A name="b"/></Sequence>') == 1
     assert bound('<RetryUntilSuccessful num_attempts="100"><A name="a"/></RetryUntilSuccessful>') == 100
