@@ -13,7 +13,7 @@ import jax.numpy as jnp
 from bt_compile import status as S
 from bt_compile.library import CONDITION_BASE, CONDITIONS
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
-from mjx_world.state import WorldState, in_scene
+from mjx_world.state import WorldState, in_scene, row as state_row
 
 CONDITION_ID = {c: CONDITION_BASE + i for i, c in enumerate(CONDITIONS)}
 
@@ -22,9 +22,8 @@ _valid = in_scene
 
 
 def _relation(state: WorldState, pred: str, a, b):
-    o = state.capacity
-    row = state.binary[BINARY_SLOT[pred], jnp.clip(a, 0, o - 1)]          # bool[O]
-    specific = row[jnp.clip(b, 0, o - 1)] & _valid(state, b)
+    row = state_row(state, BINARY_SLOT[pred], a)          # bool[O]
+    specific = row[jnp.clip(b, 0, state.capacity - 1)] & _valid(state, b)
     return _valid(state, a) & jnp.where(b == -1, jnp.any(row & state.present), specific)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from mjx_world import knowledge
 from mjx_world.predicates import BINARY, BINARY_SLOT, UNARY, UNARY_SLOT
 from mjx_world.primitives import NEXTTO_DX, ONTOP_DZ, statics_from_task
-from mjx_world.state import NO_OBJECT, WorldState
+from mjx_world.state import NO_OBJECT, WorldState, make_state
 
 ROOM_SPACING_M = 10.0   # room r is centred at (r * ROOM_SPACING_M, 0, 0)
 FURNITURE_SPACING_M = 2.0
@@ -160,7 +160,7 @@ def canonical_state(task) -> WorldState:
         agent_room = int(room[floors[0]]) if floors.size else 0
         room[a] = agent_room
     agent_pos = pose[a] if a >= 0 else np.zeros(3, np.float32)
-    return WorldState(
+    return make_state(
         present=jnp.asarray(present), binary=jnp.asarray(binary), unary=jnp.asarray(unary),
         room=jnp.asarray(room), pose=jnp.asarray(pose), held=jnp.asarray(NO_OBJECT, jnp.int32),
         agent_near=jnp.asarray(NO_OBJECT, jnp.int32), agent_pos=jnp.asarray(agent_pos, jnp.float32),

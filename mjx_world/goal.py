@@ -22,7 +22,7 @@ from bddl.parsing import scan_tokens
 
 from mjx_world import bddl_io, predicates
 from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant, Var
-from mjx_world.state import WorldState
+from mjx_world.state import WorldState, test
 from mjx_world.task import thaw
 
 Env = Mapping[str, jax.Array]          # variable name -> int32[] slot
@@ -59,7 +59,7 @@ def _atom(expr: Atom) -> Callable[[WorldState, Env], jax.Array]:
             getters.append(lambda env, n=a.name: env[n])
     if len(getters) == 2:
         g0, g1 = getters
-        return lambda st, env: st.binary[slot, g0(env), g1(env)]
+        return lambda st, env: test(st, slot, g0(env), g1(env))
     (g0,) = getters
     return lambda st, env: st.unary[slot, g0(env)]
 
@@ -318,9 +318,9 @@ def init_literal_fn(task, literals=None) -> CondFn:
     rooms_arg = a1                                                   # inroom: second arg is a room index
 
     def fn(st: WorldState) -> jax.Array:
-        n_b, n_u = st.binary.shape[0], st.unary.shape[0]
+        n_b, n_u = st.rel.shape[0], st.unary.shape[0]
         unary = st.unary[jnp.clip(p, 0, n_u - 1), a0]
-        binary = st.binary[jnp.clip(p, 0, n_b - 1), a0, jnp.clip(a1, 0, st.capacity - 1)]
+        binary = test(st, jnp.clip(p, 0, n_b - 1), a0, jnp.clip(a1, 0, st.capacity - 1))
         inroom = st.room[a0] == rooms_arg
         val = jnp.where(kind == 0, unary, jnp.where(kind == 1, binary, inroom))
         present = st.present[a0] & jnp.where(kind == 1, st.present[jnp.clip(a1, 0, st.capacity - 1)], True)

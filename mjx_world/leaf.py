@@ -51,14 +51,16 @@ def world_leaf(c: WorldContext, ls: EpisodeLeafState, node, primitive, args, key
     it."""
     args = jnp.asarray(args, jnp.int32)
     obj = jnp.where(args[0] != -1, args[0], args[1])          # first given object port
-    world, st_p, code = step_with(ls.world, primitive, jnp.stack([obj, args[1]]), key, c.statics, c.tables, c.noise)
     is_cond = primitive >= conditions.CONDITION_BASE
+    # a condition skips the step's writes (no select over the whole world here)
+    world, st_p, code = step_with(ls.world, primitive, jnp.stack([obj, args[1]]), key, c.statics, c.tables, c.noise,
+                                  skip=is_cond)
     st_c = conditions.condition_status(ls.world, primitive, args)
     failed = ~is_cond & (code != F.NONE)
     first = failed & (ls.first_fail_code == F.NONE)
     pick = lambda cnd, new, old: jnp.where(cnd, new, old).astype(jnp.int32)
     ls = ls.replace(
-        world=jax.tree_util.tree_map(lambda a, b: jnp.where(is_cond, a, b), ls.world, world),
+        world=world,
         first_fail_node=pick(first, node, ls.first_fail_node),
         first_fail_prim=pick(first, primitive, ls.first_fail_prim),
         first_fail_code=pick(first, code, ls.first_fail_code),

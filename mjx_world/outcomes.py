@@ -50,6 +50,7 @@ from bt_compile.pytree import pytree_dataclass
 from mjx_world import sizes
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.primitives import PRIMITIVE_ID, PRIMITIVES
+from mjx_world.state import col
 
 #: parameter names (logits); order = the theta vector of the fit
 PARAMS: tuple[str, ...] = ("inside_bias", "inside_fill", "inside_closed", "ontop_bias", "ontop_fill", "grasp",
@@ -123,7 +124,7 @@ class OutcomeTable:
         area = jnp.asarray(self.area)
         th = jnp.asarray(self.theta)
         others = state.present & (jnp.arange(o) != h)
-        rel = jnp.where(fam == INSIDE, state.binary[_INSIDE_SLOT, :, tc], state.binary[_ONTOP_SLOT, :, tc])
+        rel = jnp.where(fam == INSIDE, col(state, _INSIDE_SLOT, tc), col(state, _ONTOP_SLOT, tc))
         load = jnp.where(h >= 0, area[hc], 0.0) + jnp.sum(jnp.where(rel & others, area, 0.0))
         log_fill = jnp.log(jnp.clip(load / area[tc], *FILL_RANGE))
         closed = (jnp.asarray(st.openable)[tc] & ~state.unary[_OPEN_SLOT, tc]).astype(jnp.float32)

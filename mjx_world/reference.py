@@ -36,7 +36,7 @@ from mjx_world.bddl_io import And, Atom, Const, Imply, Not, Or, Pairs, Quant
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.primitives import (APPROACH_M, HAND_OFFSET, NEXTTO_DX, NO_NOISE, ONTOP_DZ, PRIMITIVE_ID, PRIMITIVES,
                                   NoiseConfig, statics_from_task)
-from mjx_world.state import NO_OBJECT, WorldState
+from mjx_world.state import NO_OBJECT, WorldState, make_state
 
 _INSIDE, _ONTOP, _NEXTTO, _UNDER, _TOUCHING = (BINARY_SLOT[p] for p in ("inside", "ontop", "nextto", "under",
                                                                         "touching"))
@@ -164,7 +164,7 @@ class ReferenceWorld:
 
     def state(self) -> WorldState:
         """The current state as a :class:`WorldState` of numpy arrays (copies)."""
-        return WorldState(present=self.present.copy(), binary=self.binary.copy(), unary=self.unary.copy(),
+        return make_state(present=self.present.copy(), binary=self.binary.copy(), unary=self.unary.copy(),
                           room=self.room.copy(), pose=self.pose.copy(), held=np.int32(self.held),
                           agent_near=np.int32(self.agent_near), agent_pos=self.agent_pos.copy(),
                           agent_room=np.int32(self.agent_room))

@@ -3,22 +3,64 @@
 O is the object capacity of the activity (its BDDL objects plus distractors, padded); every array is
 indexed by object slot, and ``present`` masks the slots this instance uses. Static per-activity data
 (names, categories, abilities) lives in ``mjx_world.task.TaskSpec``, never here.
+
+The binary relations are stored as bit rows: ``rel[p, a]`` is a uint32[W] bitset over the second object
+(W = ceil(O / 32) words; bit ``b % 32`` of word ``b // 32`` is "(pred a b)"). The hot loop reads and writes
+them through :func:`row`, :func:`col`, :func:`test` and :func:`pack`; everything else may keep using the
+unpacked view ``state.binary`` (bool[..., NB, O, O]) and ``state.replace(binary=...)``, which packs.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import predicates
 
 NO_OBJECT = -1
+WORD = 32
+
+
+def words(capacity: int) -> int:
+    """W: uint32 words of one bit row over ``capacity`` objects."""
+    return -(-int(capacity) // WORD)
+
+
+def _xp(a):
+    return np if isinstance(a, (np.ndarray, np.bool_, bool)) else jnp
+
+
+def pack(mask):
+    """bool[..., O] -> uint32[..., W]: the bit row of ``mask`` (NumPy in, NumPy out)."""
+    xp = _xp(mask)
+    mask = xp.asarray(mask, bool)
+    o = mask.shape[-1]
+    w = words(o)
+    m = xp.pad(mask, [(0, 0)] * (mask.ndim - 1) + [(0, w * WORD - o)]).reshape(mask.shape[:-1] + (w, WORD))
+    return xp.sum(m.astype(xp.uint32) << xp.arange(WORD, dtype=xp.uint32), axis=-1, dtype=xp.uint32)
+
+
+def unpack(bits, capacity: int):
+    """uint32[..., W] -> bool[..., O]: the inverse of :func:`pack`."""
+    xp = _xp(bits)
+    b = (bits[..., :, None] >> xp.arange(WORD, dtype=xp.uint32)) & xp.uint32(1)
+    return b.astype(bool).reshape(bits.shape[:-1] + (bits.shape[-1] * WORD,))[..., :capacity]
+
+
+def bit(i, capacity: int):
+    """uint32[W]: the row with only bit ``i`` set (no bit when ``i`` is outside [0, O))."""
+    w = jnp.arange(words(capacity))
+    one = jnp.left_shift(jnp.uint32(1), (jnp.asarray(i) % WORD).astype(jnp.uint32))
+    return jnp.where((w == jnp.asarray(i) // WORD) & (i >= 0) & (i < capacity), one, jnp.uint32(0))
 
 
 @pytree_dataclass
 class WorldState:
     present: jax.Array   # bool[O]          slot holds an object in this instance
-    binary: jax.Array    # bool[NB, O, O]   binary[p, a, b]: "(pred a b)" holds, p in predicates.BINARY
+    rel: jax.Array       # uint32[NB, O, W] rel[p, a]: bit row over b of "(pred a b)", p in predicates.BINARY
     unary: jax.Array     # bool[NU, O]      unary[p, a], p in predicates.UNARY
     room: jax.Array      # int32[O]         room index of each object (-1: none / not a room-bound object)
     pose: jax.Array      # float32[O, 3]    object positions (MJX body poses; kept consistent with relations)
@@ -30,6 +72,47 @@ class WorldState:
     @property
     def capacity(self) -> int:
         return self.present.shape[-1]
+
+    @property
+    def binary(self):
+        """bool[..., NB, O, O]: the relations unpacked (``binary[p, a, b]``), for code outside the hot loop."""
+        return unpack(self.rel, self.capacity)
+
+
+def _replace(self, **changes):
+    """``replace`` that also takes ``binary=`` (bool[..., NB, O, O]) and packs it into ``rel``."""
+    if "binary" in changes:
+        changes["rel"] = pack(changes.pop("binary"))
+    return dataclasses.replace(self, **changes)
+
+
+WorldState.replace = _replace
+
+
+def make_state(*, binary, **fields) -> WorldState:
+    """A :class:`WorldState` from the unpacked relations ``binary`` (bool[..., NB, O, O]) and the other fields."""
+    return WorldState(rel=pack(binary), **fields)
+
+
+def row(state: WorldState, slot, a):
+    """bool[O]: ``binary[slot, clip(a)]`` (what ``a`` is related to by ``slot``), one row unpacked."""
+    return unpack(state.rel[slot, jnp.clip(a, 0, state.capacity - 1)], state.capacity)
+
+
+def col(state: WorldState, slot, b):
+    """bool[O]: ``binary[slot, :, clip(b)]`` (what is related to ``b`` by ``slot``)."""
+    bc = jnp.clip(b, 0, state.capacity - 1)
+    return ((state.rel[slot, :, bc // WORD] >> (bc % WORD).astype(jnp.uint32)) & jnp.uint32(1)).astype(bool)
+
+
+def test(state: WorldState, slot, a, b):
+    """bool[...]: ``binary[slot, a, b]`` with array indexing's rules (a negative index counts from the end, one
+    out of range is clamped); ``slot``, ``a``, ``b`` broadcast."""
+    o = state.capacity
+    fix = lambda i: jnp.clip(jnp.where(i < 0, i + o, i), 0, o - 1)
+    bc = fix(jnp.asarray(b))
+    w = state.rel[slot, fix(jnp.asarray(a)), bc // WORD]
+    return ((w >> (bc % WORD).astype(jnp.uint32)) & jnp.uint32(1)).astype(bool)
 
 
 def in_scene(state: WorldState, i):
@@ -45,7 +128,7 @@ def empty_state(capacity: int) -> WorldState:
     o = capacity
     return WorldState(
         present=jnp.zeros((o,), bool),
-        binary=jnp.zeros((len(predicates.BINARY), o, o), bool),
+        rel=jnp.zeros((len(predicates.BINARY), o, words(o)), jnp.uint32),
         unary=jnp.zeros((len(predicates.UNARY), o), bool),
         room=jnp.full((o,), -1, jnp.int32),
         pose=jnp.zeros((o, 3), jnp.float32),
