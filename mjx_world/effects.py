@@ -19,9 +19,9 @@ from mjx_world import profiles
 from mjx_world.relations import (_ATTACHED, _CONTAINS, _COVERED, _DRAPED, _FILLED, _FOLDED, _INSIDE, _INSOURCE,
                                  _MIRROR, _NB, _NEXTTO, _NSUP, _ONTOP, _OPEN, _OVERLAID, _SATURATED, _SLICED,
                                  _TOGGLED, _TOUCHING, _UNDER, _UNFOLDED, _apply_edit, _at_index, _contents, _edit,
-                                 _onehot, _packed, _select, _select_small, _slot_mask, _slot_row, _support_clear,
+                                 _if, _onehot, _select, _select_small, _slot_mask, _slot_row, _support_clear,
                                  _take, _valid)
-from mjx_world.state import NO_OBJECT, WorldState, row as rel_row, unpack
+from mjx_world.state import NO_OBJECT, WorldState, bit, pack, row as rel_row
 from mjx_world.statics import WorldStatics
 
 APPROACH_M = 1.0      # NAVIGATE_TO stops this far short of the object (the bridge's default approach distance)
@@ -105,11 +105,11 @@ def _navigate(state: WorldState, t, set_near):
 
 
 def _support_template(state: WorldState, t):
-    """bool[NB, O]: ``t``'s support relations (to others), the rows its contents take over when they stay
+    """uint32[NB, W]: ``t``'s support relations (to others), the rows its contents take over when they stay
     behind (only the support slots 0 .. len(SUPPORT)-1 are used)."""
     o = state.capacity
-    sup = unpack(state.rel[:_NSUP, jnp.clip(t, 0, o - 1)], o)
-    return jnp.pad(sup, ((0, _NB - _NSUP), (0, 0))) & ~_onehot(t, o)[None, :]
+    sup = state.rel[:_NSUP, jnp.clip(t, 0, o - 1)] & ~bit(t, o)[None, :]
+    return jnp.pad(sup, ((0, _NB - _NSUP), (0, 0)))
 
 
 def _flip(state: WorldState, t):
@@ -117,7 +117,7 @@ def _flip(state: WorldState, t):
     cleared). The relation edit only."""
     o = state.capacity
     every = jnp.ones(o, bool)
-    return _edit(o, copy_rows=_contents(state, t), template=_support_template(state, t), unset_x=_at_index(t, o),
+    return _edit(o, copy_rows=pack(_contents(state, t)), template=_support_template(state, t), unset_x=_at_index(t, o),
                  unset_row=_slot_mask(_CONTAINS, every) | _slot_mask(_FILLED, every))
 
 
@@ -128,7 +128,7 @@ def _grasp(state: WorldState, t, carry):
     contents = _contents(state, t)
     trow = _onehot(t, o)
     rows, cols = _support_clear(t, o)
-    edit = _edit(o, copy_rows=contents & ~carry, template=_support_template(state, t), clear_rows=rows,
+    edit = _edit(o, copy_rows=pack(contents & ~carry), template=_support_template(state, t), clear_rows=rows,
                  clear_cols=cols)
     carried = contents & carry
     pose = _move(state, t, _hand_pos(state), carried)
@@ -144,9 +144,9 @@ def _release(state: WorldState, st: WorldStatics):
     f = floor_of_room(state, st, state.agent_room)
     rows, cols = _support_clear(h, o)
     held = h >= 0
-    on_floor = (_slot_row(_ONTOP, f, o) | _slot_row(_TOUCHING, f, o)) & (f >= 0)
-    edit = _edit(o, clear_rows=rows & held, clear_cols=cols & held, set_x=jnp.where(held, h, -1), set_row=on_floor,
-                 set_y=jnp.where(held, h, -1), set_col=_slot_row(_TOUCHING, f, o) & (f >= 0))
+    on_floor = _if(f >= 0, _slot_row(_ONTOP, f, o) | _slot_row(_TOUCHING, f, o))
+    edit = _edit(o, clear_rows=_if(held, rows), clear_cols=_if(held, cols), set_x=jnp.where(held, h, -1),
+                 set_row=on_floor, set_y=jnp.where(held, h, -1), set_col=_if(f >= 0, _slot_row(_TOUCHING, f, o)))
     floor_pos = jnp.concatenate([state.agent_pos[:2], jnp.zeros((1,))])
     pose = _move(state, h, floor_pos, _contents(state, h))
     s = state.replace(pose=pose, held=jnp.asarray(NO_OBJECT, jnp.int32))
@@ -173,14 +173,14 @@ def _place(state: WorldState, st: WorldStatics, t, rel, carry):
     on_floor = flat & (f >= 0) & (f != t)
     ontop = rel == REL_ONTOP
     # an object put on another touches it; cloth overlays it, a drapeable drapes over it, two attachables attach
-    contact = ((_slot_row(_TOUCHING, tx, o) & (ontop | (rel == REL_ATTACHED)))
-               | (_slot_row(_TOUCHING, f, o) & on_floor))
-    set_row = (_slot_row(jnp.asarray(_REL_SLOT)[rel], tx, o) | (_slot_row(_ONTOP, f, o) & on_floor) | contact
-               | (_slot_row(_OVERLAID, tx, o) & ontop & _take(st.cloth, h))
-               | (_slot_row(_DRAPED, tx, o) & ontop & _take(st.drapeable, h))
-               | (_slot_row(_ATTACHED, tx, o) & ontop & _take(st.attachable, h) & _take(st.attachable, t)))
+    contact = (_if(ontop | (rel == REL_ATTACHED), _slot_row(_TOUCHING, tx, o))
+               | _if(on_floor, _slot_row(_TOUCHING, f, o)))
+    set_row = (_slot_row(jnp.asarray(_REL_SLOT)[rel], tx, o) | _if(on_floor, _slot_row(_ONTOP, f, o)) | contact
+               | _if(ontop & _take(st.cloth, h), _slot_row(_OVERLAID, tx, o))
+               | _if(ontop & _take(st.drapeable, h), _slot_row(_DRAPED, tx, o))
+               | _if(ontop & _take(st.attachable, h) & _take(st.attachable, t), _slot_row(_ATTACHED, tx, o)))
     edit = _edit(o, clear_rows=rows, clear_cols=cols, set_x=hx, set_row=set_row, set_y=hx,
-                 set_col=(_slot_row(_NEXTTO, tx, o) & (rel == REL_NEXTTO)) | contact)
+                 set_col=_if(rel == REL_NEXTTO, _slot_row(_NEXTTO, tx, o)) | contact)
     base = jnp.where(flat, state.pose[tc] * jnp.array([1.0, 1.0, 0.0]), state.pose[tc])
     pose = _move(state, h, base + jnp.asarray(_REL_OFFSET)[rel], contents)
     room = jnp.where(_onehot(h, o) | contents, room_t, state.room)
@@ -189,7 +189,7 @@ def _place(state: WorldState, st: WorldStatics, t, rel, carry):
 
 def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     """Effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``: (the state with every
-    field but ``binary`` updated, the :class:`_Edit` of ``binary``)."""
+    field but ``rel`` updated, the :class:`mjx_world.relations._Edit` of ``rel``)."""
     nav, set_near, op, rel, carry, uslot, uval = (params[i] for i in range(7))
     o = state.capacity
     carry = carry.astype(bool)
@@ -227,7 +227,7 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
 def _effect(state: WorldState, st: WorldStatics, t, params):
     """Apply one effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``."""
     s, e = _effect_parts(state, st, t, params)
-    return s.replace(rel=_apply_edit(state.rel, _packed(e)))
+    return s.replace(rel=_apply_edit(state.rel, e))
 
 
 def apply_effect(name: str, state: WorldState, st: WorldStatics, t):

@@ -31,7 +31,7 @@ from mjx_world.checks import CHECK_INDEX, CHECK_NAMES, _all_checks, evaluate_che
 from mjx_world.effects import (APPROACH_M, EFFECT_PARAMS, HAND_OFFSET, NEXTTO_DX, ONTOP_DZ, UNDER_DZ, _effect_parts,
                                _release, apply_effect, floor_of_room, particle_sets)
 from mjx_world.relations import (_CONTAINS, _FILLED, _FUTURE, _INSIDE, _TOGGLED, SUPPORT, _apply_edit, _edit,
-                                 _packed, _select, _select_small)
+                                 _select, _select_small)
 from mjx_world.predicates import UNARY_SLOT
 from mjx_world.state import WorldState
 from mjx_world.statics import (CONTAINER_SYNSET, GROUND_CATEGORIES, WorldStatics, has_dynamics, make_statics,
@@ -149,7 +149,7 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     if skip is not None:
         apply, fail_release = apply & ~skip, fail_release & ~skip
     small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
-    edit = _materialize(lambda: _packed(_select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity)))))
+    edit = _materialize(lambda: _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity))))
     out = small.replace(rel=_apply_edit(state.rel, edit))
     if st.dynamic:      # sources, washers, recipes (static: tasks without any compile without these passes)
         b, u, pose = _after_step(st, out.present, out.binary, out.unary, out.pose)

@@ -1,10 +1,9 @@
 """The relation slots the primitives use and the edit of the relations one step makes.
 
 The relations are bit rows (``WorldState.rel``: uint32[NB, O, W], :mod:`mjx_world.state`). An effect changes
-them only in a few rows and columns, so it is described by a small :class:`_Edit` (arrays of NB x O at most);
-a step selects among the edits of its possible outcomes (effect / release on failure / nothing), packs the
-chosen one (:func:`_packed`) and applies it in a single elementwise pass over the bit rows
-(:func:`_apply_edit`). Also the small helpers every effect and check uses (one-hot slots, masked gathers,
+them only in a few rows and columns, so it is described by a small :class:`_Edit` (bit rows uint32[NB, W]);
+a step selects among the edits of its possible outcomes (effect / release on failure / nothing) and applies the
+chosen one in a single elementwise pass over the bit rows (:func:`_apply_edit`). Also the small helpers every effect and check uses (one-hot slots, masked gathers,
 selects of the small state fields).
 """
 from __future__ import annotations
@@ -15,7 +14,7 @@ import numpy as np
 
 from bt_compile.pytree import pytree_dataclass
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
-from mjx_world.state import WorldState, bit, col, in_scene, pack
+from mjx_world.state import WorldState, bit, col, in_scene, pack, unpack, words
 
 #: Support and contact relations of an object (cleared when it is grasped or placed elsewhere).
 SUPPORT = ("inside", "ontop", "nextto", "under", "touching", "overlaid", "attached", "draped")
@@ -70,63 +69,63 @@ _SYM[[BINARY_SLOT["nextto"], BINARY_SLOT["touching"]]] = True
 class _Edit:
     """``binary'[s, x, y]``: ((sup[s] & copy_rows[x]) ? template[s, y] : binary[s, x, y]) with
     ``clear_rows[s, x]`` / ``clear_cols[s, y]`` cleared, then ``set_row[s, y]`` set in row ``set_x`` and
-    ``set_col[s, x]`` set in column ``set_y`` (``sup`` = the support slots :data:`SUPPORT`)."""
+    ``set_col[s, x]`` set in column ``set_y`` (``sup`` = the support slots :data:`SUPPORT`). Every mask is a
+    bit row over objects (:func:`mjx_world.state.pack`; uint32[NB, W], ``copy_rows`` uint32[W]): the edits of a
+    step's outcomes are selected at that size."""
 
-    copy_rows: jax.Array   # bool[O]
-    template: jax.Array    # bool[NB, O]
-    clear_rows: jax.Array  # bool[NB, O]
-    clear_cols: jax.Array  # bool[NB, O]
+    copy_rows: jax.Array   # uint32[W]      rows x that take the template
+    template: jax.Array    # uint32[NB, W]  over y
+    clear_rows: jax.Array  # uint32[NB, W]  over x
+    clear_cols: jax.Array  # uint32[NB, W]  over y
     set_x: jax.Array       # int32[]  (no slot when outside [0, O))
-    set_row: jax.Array     # bool[NB, O]
+    set_row: jax.Array     # uint32[NB, W]  over y
     set_y: jax.Array       # int32[]
-    set_col: jax.Array     # bool[NB, O]
+    set_col: jax.Array     # uint32[NB, W]  over x
     unset_x: jax.Array     # int32[]  row whose entries ``unset_row[s, y]`` are cleared
-    unset_row: jax.Array   # bool[NB, O]
+    unset_row: jax.Array   # uint32[NB, W]  over y
+
+
+def _if(c, bits):
+    """``bits`` where ``c`` (bool[], traced) holds, else no bits."""
+    return jnp.where(c, bits, jnp.uint32(0))
 
 
 def _edit(o, *, copy_rows=None, template=None, clear_rows=None, clear_cols=None, set_x=-1, set_row=None,
           set_y=-1, set_col=None, unset_x=-1, unset_row=None) -> _Edit:
-    z = jnp.zeros((_NB, o), bool)
-    pick = lambda v: z if v is None else jnp.broadcast_to(jnp.asarray(v, bool), (_NB, o))
-    return _Edit(jnp.zeros(o, bool) if copy_rows is None else copy_rows, pick(template), pick(clear_rows),
-                 pick(clear_cols), jnp.asarray(set_x, jnp.int32), pick(set_row), jnp.asarray(set_y, jnp.int32),
-                 pick(set_col), jnp.asarray(unset_x, jnp.int32), pick(unset_row))
-
-
-def _packed(e: _Edit) -> _Edit:
-    """The edit with its row-shaped masks (over the second object: ``template``, ``clear_cols``, ``set_row``,
-    ``unset_row``) packed into bit rows uint32[NB, W] (:func:`mjx_world.state.pack`)."""
-    return e.replace(template=pack(e.template), clear_cols=pack(e.clear_cols), set_row=pack(e.set_row),
-                     unset_row=pack(e.unset_row))
+    z = jnp.zeros((_NB, words(o)), jnp.uint32)
+    pick = lambda v: z if v is None else jnp.broadcast_to(jnp.asarray(v, jnp.uint32), z.shape)
+    return _Edit(jnp.zeros(words(o), jnp.uint32) if copy_rows is None else copy_rows, pick(template),
+                 pick(clear_rows), pick(clear_cols), jnp.asarray(set_x, jnp.int32), pick(set_row),
+                 jnp.asarray(set_y, jnp.int32), pick(set_col), jnp.asarray(unset_x, jnp.int32), pick(unset_row))
 
 
 def _apply_edit(rel, e: _Edit):
-    """The edited bit rows uint32[NB, O, W] for a :func:`_packed` edit: one elementwise pass."""
+    """The edited bit rows uint32[NB, O, W]: one elementwise pass (the masks over x unpacked first)."""
     o = rel.shape[-2]
     zero = jnp.uint32(0)
-    copy = jnp.asarray(_SUP)[:, None, None] & e.copy_rows[None, :, None]
+    copy = jnp.asarray(_SUP)[:, None, None] & unpack(e.copy_rows, o)[None, :, None]
     r = jnp.where(copy, e.template[:, None, :], rel)
-    r = jnp.where(e.clear_rows[:, :, None], zero, r) & ~e.clear_cols[:, None, :]
+    r = jnp.where(unpack(e.clear_rows, o)[:, :, None], zero, r) & ~e.clear_cols[:, None, :]
     r = r & ~jnp.where(_onehot(e.unset_x, o)[None, :, None], e.unset_row[:, None, :], zero)
     return (r | jnp.where(_onehot(e.set_x, o)[None, :, None], e.set_row[:, None, :], zero)
-            | jnp.where(e.set_col[:, :, None], bit(e.set_y, o)[None, None, :], zero))
+            | jnp.where(unpack(e.set_col, o)[:, :, None], bit(e.set_y, o)[None, None, :], zero))
 
 
 def _support_clear(a, o):
     """(clear_rows, clear_cols) removing ``a``'s support relations: a inside/ontop/nextto/under/touching *, and
     * nextto/touching a."""
-    row = _onehot(a, o)[None, :]
-    return jnp.asarray(_SUP)[:, None] & row, jnp.asarray(_SYM)[:, None] & row
+    row = bit(a, o)[None, :]
+    return _if(jnp.asarray(_SUP)[:, None], row), _if(jnp.asarray(_SYM)[:, None], row)
 
 
 def _slot_mask(slot, mask):
-    """bool[NB, O]: ``mask`` (bool[O]) in row ``slot``, nothing elsewhere."""
-    return (jnp.arange(_NB) == slot)[:, None] & mask[None, :]
+    """uint32[NB, W]: the objects ``mask`` (bool[O]) in row ``slot``, nothing elsewhere."""
+    return _if((jnp.arange(_NB) == slot)[:, None], pack(mask)[None, :])
 
 
 def _slot_row(slot, i, o):
-    """bool[NB, O]: only (slot, i) (nothing when ``i`` is outside [0, O))."""
-    return _slot_mask(slot, _onehot(i, o))
+    """uint32[NB, W]: only (slot, i) (nothing when ``i`` is outside [0, O))."""
+    return _if((jnp.arange(_NB) == slot)[:, None], bit(i, o)[None, :])
 
 
 def _select(c, a, b):
