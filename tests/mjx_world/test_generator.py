@@ -84,8 +84,9 @@ def test_the_checks_can_fail():
     task, batch = _instances("carrying_in_groceries")
     s = _at(batch, 5)
     pos = next(l for l in task.init if l.positive and l.pred == "inside")
-    broken = s.replace(binary=s.binary.copy())
-    broken.binary[BINARY_SLOT[pos.pred], pos.args[0], pos.args[1]] = False
+    binary = np.array(s.binary)            # state.binary is an unpacked copy of the bit rows
+    binary[BINARY_SLOT[pos.pred], pos.args[0], pos.args[1]] = False
+    broken = s.replace(binary=binary)
     assert _bddl_holds(task, broken) == (False, 1)
     assert np.asarray(init_literal_fn(task)(broken)).sum() == len(task.init) - 1
     task, batch = next(_instances(a) for a in ACTIVITIES
