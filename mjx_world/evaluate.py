@@ -46,7 +46,7 @@ from mjx_world.generator import FAST_COMPILE, sample_instances
 from mjx_world.goal import compile_goal
 from mjx_world.leaf import init_leaf_state, make_world_leaf
 from mjx_world.primitives import NO_NOISE, PRIMITIVES, NoiseConfig, compile_tables, statics_from_task
-from mjx_world.state import WorldState
+from mjx_world.state import WorldState, pack, words
 
 DEFAULT_MAX_TICKS = 1000   # the thesis executor's --max-ticks default
 MAX_WAKE = 64              # tick_once: extra micro-ticks within one tick (interpreter.run's default max_wake)
@@ -123,14 +123,21 @@ def pad_state(state: WorldState, capacity: int) -> WorldState:
         xp = np if isinstance(x, np.ndarray) else jnp        # host arrays stay on the host (no XLA op)
         return xp.pad(x, widths, constant_values=fill)
 
-    return state.replace(present=pad(state.present, [0], False), binary=pad(state.binary, [1, 2], False),
+    # the bit rows: zero rows for the new slots, zero words where the capacity needs more (no unpacking)
+    rel = pad(state.rel, [1], 0)
+    more = words(capacity) - state.rel.shape[-1]
+    if more:
+        xp = np if isinstance(rel, np.ndarray) else jnp
+        rel = xp.pad(rel, [(0, 0)] * (rel.ndim - 1) + [(0, more)])
+    return state.replace(present=pad(state.present, [0], False), rel=rel,
                          unary=pad(state.unary, [1], False), room=pad(state.room, [0], -1),
                          pose=pad(state.pose, [0], 0.0))
 
 
 def unpad_state(state: WorldState, capacity: int) -> WorldState:
     """Inverse of :func:`pad_state` (any leading batch axes)."""
-    return state.replace(present=state.present[..., :capacity], binary=state.binary[..., :capacity, :capacity],
+    keep = pack(np.ones(capacity, bool))          # uint32[W']: the bits of the first ``capacity`` objects
+    return state.replace(present=state.present[..., :capacity], rel=state.rel[..., :capacity, :keep.shape[0]] & keep,
                          unary=state.unary[..., :capacity], room=state.room[..., :capacity],
                          pose=state.pose[..., :capacity, :])
 
