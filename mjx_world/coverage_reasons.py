@@ -1,0 +1,264 @@
+"""What keeps one activity out of the world, per kind of need (:mod:`mjx_world.coverage` collects them):
+the goal's atoms with their quantifier domains, and for the stains, pours, emptyings, heat and recipes its
+goal asks for, whether the task's own objects can do it under bddl's ability parameters and recipes."""
+from __future__ import annotations
+
+import numpy as np
+
+from mjx_world import bddl_io, profiles
+from mjx_world import particles as P
+from mjx_world import thermal as TH
+from mjx_world import transitions as TR
+
+
+def _atoms_with_domains(expr, task, env=None, positive=True):
+    """Yield (atom, polarity, per-argument slot lists): a constant's slot, a variable's quantifier domain."""
+    env = env or {}
+    if isinstance(expr, bddl_io.Atom):
+        yield expr, positive, [[a.slot] if isinstance(a, bddl_io.Const) else env.get(a.name, []) for a in expr.args]
+    elif isinstance(expr, bddl_io.Not):
+        yield from _atoms_with_domains(expr.child, task, env, not positive)
+    elif isinstance(expr, (bddl_io.And, bddl_io.Or)):
+        for c in expr.children:
+            yield from _atoms_with_domains(c, task, env, positive)
+    elif isinstance(expr, bddl_io.Imply):
+        yield from _atoms_with_domains(expr.antecedent, task, env, not positive)
+        yield from _atoms_with_domains(expr.consequent, task, env, positive)
+    elif isinstance(expr, bddl_io.Quant):
+        inner = {**env, expr.var: [int(i) for i in np.flatnonzero(task.domain(expr.type))]}
+        yield from _atoms_with_domains(expr.body, task, inner, positive)
+        if expr.kind == "forn":
+            yield from _atoms_with_domains(expr.body, task, inner, not positive)
+    elif isinstance(expr, bddl_io.Pairs):
+        inner = {**env, expr.var1: [int(i) for i in np.flatnonzero(task.domain(expr.type1))],
+                 expr.var2: [int(i) for i in np.flatnonzero(task.domain(expr.type2))]}
+        yield from _atoms_with_domains(expr.body, task, inner, positive)
+
+
+def _init_holdings(task) -> dict[str, np.ndarray]:
+    """bool[holder, system] per particle relation (contains, filled, insource): the init's positive literals."""
+    o = task.capacity
+    out = {p: np.zeros((o, o), bool) for p in ("contains", "filled", "insource")}
+    for lit in task.init:
+        if lit.positive and lit.pred in out and len(lit.args) == 2:
+            out[lit.pred][lit.args[0], lit.args[1]] = True
+    return out
+
+
+def particle_reasons(task, profile: str = "strict") -> list[str]:
+    """Why the task's own objects cannot clean / soak what its goal asks (empty if they can): every system a
+    goal says must stop covering something needs a tool of the task that removes it, and a cleaner it must
+    be soaked in first needs a bottle, container or source of the task that holds it; every system a goal
+    says must saturate a tool needs that tool to take it up and a holder of it. A static check on bddl's
+    ability parameters (:mod:`mjx_world.particles`) and the init; the planner checks real plans."""
+    pt = P.tables_from_task(task)
+    o = task.capacity
+    # holder x system: a fillable container that contains / is filled with it in the init (SOAK_INSIDE), or a
+    # particle source of it (SOAK_UNDER); an atomizer that is "insource" of a spray is a particle *applier*,
+    # which soaks a tool held in front of it in ``strict`` only (OmniGibson's _soak_under takes sources)
+    none = np.zeros(o, bool)
+    sprayers = any(c == "source_or_applier" for c, _ in profiles.semantics(profile, "SOAK_UNDER").checks)
+    can_hold = {"contains": task.abilities.get("fillable", none), "filled": task.abilities.get("fillable", none),
+                "insource": task.abilities.get("particleSource", none) | (pt.applier if sprayers else none)}
+    holds = np.any([pairs & can_hold[p][:, None] for p, pairs in _init_holdings(task).items()], axis=0)
+    gives = pt.makes | (pt.applies if sprayers else np.zeros_like(pt.applies))
+    available = (holds | gives).any(axis=0)                          # systems some object can give a tool
+    tools = np.flatnonzero(pt.support.any(axis=1))
+
+    def soakable(t, k):                                               # tool t can take up system k
+        return available[k] and pt.support[t, k] and not pt.needs_sat[t, k]
+
+    def can_remove(t, s):
+        return pt.support[t, s] and (not pt.needs_sat[t, s]
+                                     or any(soakable(t, k) for k in np.flatnonzero(pt.sat_with[s])))
+
+    # a washer lifts what it lists, with a cleaner in it: poured in (strict) or already there
+    washers = np.flatnonzero(pt.washer)
+    in_washer = holds[washers].any(axis=0) if washers.size else np.zeros(o, bool)
+    cleaners = in_washer | (available if "POUR" in profiles.IMPLEMENTED[profile] else np.zeros(o, bool))
+
+    def washable(s):
+        return bool(washers.size) and pt.wash_removes[s] and (not pt.wash_needs[s].any()
+                                                              or bool((pt.wash_needs[s] & cleaners).any()))
+
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if atom.pred == "covered" and not pol and len(doms) == 2:
+            for s in doms[1]:
+                if not any(can_remove(t, s) for t in tools) and not washable(s):
+                    out.append(f"no tool of the task removes {task.synsets[s]}")
+        elif atom.pred == "saturated" and not pol and len(doms) == 2:
+            if not pt.dryer.any():
+                out.append("nothing of the task dries " + ", ".join(task.synsets[x] for x in doms[0]))
+        elif atom.pred == "saturated" and pol and len(doms) == 2:
+            for s in doms[1]:
+                if not any(soakable(t, s) for t in doms[0]):
+                    out.append(f"nothing of the task soaks a tool with {task.synsets[s]}")
+    return out
+
+
+def pour_reasons(task, profile: str = "strict") -> list[str]:
+    """Why the task's own objects cannot give its goal the ``contains`` / ``filled`` / ``covered`` it asks
+    (empty if they can): a static check on the init and bddl's abilities (:mod:`mjx_world.particles`).
+
+    A system reaches a container by POUR (``strict``) from something graspable that holds it (contains /
+    filled / insource in the init, or a source / applier ability; filling needs one that is filled with it or
+    makes it), or from a particle source that produces it (a sink: the container is put in it, or a graspable
+    container is filled there and poured). A system covers an object only by POUR onto it."""
+    pt = P.tables_from_task(task)
+    o = task.capacity
+    none = np.zeros(o, bool)
+    fillable = np.asarray(task.abilities.get("fillable", none), bool)
+    graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
+    init = _init_holdings(task)
+    holds = pt.makes | pt.applies | init["contains"] | init["filled"] | init["insource"]   # holder x system
+    fills = pt.makes | init["filled"]
+    rule_holds, rule_fills = _rule_holders(task, fillable & graspable, (fills | init["insource"]).any(axis=0))
+    holds |= rule_holds                                            # what transition rules make, where
+    fills = fills | rule_fills
+    sources = pt.makes.any(axis=0)                                 # systems some running source produces
+    pour = "POUR" in profiles.IMPLEMENTED[profile]
+    carrier = pour and bool((graspable & fillable).any())          # fill something in the sink, pour it on
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if not pol or atom.pred not in ("contains", "filled", "covered") or len(doms) != 2:
+            continue
+        for x in doms[0]:
+            for s in doms[1]:
+                via_pour = pour and bool(((fills if atom.pred == "filled" else holds)[:, s] & graspable).any())
+                if atom.pred == "covered":
+                    if not (via_pour or (sources[s] and carrier)):
+                        out.append(f"nothing of the task pours {task.synsets[s]}")
+                elif not fillable[x]:
+                    out.append(f"{task.synsets[x]} is not fillable")
+                elif not (via_pour or (sources[s] and (graspable[x] or carrier))
+                          or (rule_fills if atom.pred == "filled" else rule_holds)[x, s]):
+                    if atom.pred == "filled" and rule_holds[:, s].any():     # made, but no quantity fills
+                        out.append(f"the world does not fill {task.synsets[x]} with {task.synsets[s]} made by "
+                                   f"a recipe from objects")
+                    else:
+                        out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
+                                   f"{task.synsets[x]} with {task.synsets[s]}")
+    return out
+
+
+def empty_reasons(task, profile: str = "strict") -> list[str]:
+    """Why the task cannot empty what its goal says must stop containing / being filled with a system it
+    holds in the init (empty if it can): FLIP (turning it over, ``strict``) empties a graspable holder; POUR
+    keeps what it pours (no amounts)."""
+    o = task.capacity
+    graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
+    init = _init_holdings(task)
+    held = init["contains"] | init["filled"]
+    can = "FLIP" in profiles.IMPLEMENTED[profile]
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if pol or atom.pred not in ("contains", "filled") or len(doms) != 2:
+            continue
+        for x in doms[0]:
+            if any(held[x, s] for s in doms[1]) and not (can and graspable[x]):
+                out.append(f"nothing of the task empties {task.synsets[x]}")
+    return out
+
+
+def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
+    """bool[holder, system] twice: the systems the task's transition rules make, in their vessels (a
+    blender's smoothie) or, for a cut, in a container the object can be cut in (``carriers``); and those that
+    fill their vessel, because an input system can fill it (``filling``: bool[system], what something of the
+    task is filled with or produces; water boiled in a full kettle)."""
+    o = task.capacity
+    out, fill = np.zeros((o, o), bool), np.zeros((o, o), bool)
+    try:
+        ts = TR.tables_from_task(task)
+    except ValueError:              # rules that do not fit: transition_reasons says so
+        return out, fill
+    for r in np.flatnonzero(ts.kind != TR.KIND_NONE):
+        where = carriers if ts.kind[r] == TR.KIND_CUT else ts.vessel[r]
+        made = where[:, None] & ts.out_sys[r][None, :]
+        out |= made
+        sys_in = (ts.inp[r] & (ts.inp_used[r] & ts.inp_sys[r])[:, None]).any(axis=0)
+        if ts.kind[r] != TR.KIND_CUT and (sys_in & filling).any():
+            fill |= made
+    return out, fill
+
+
+def transition_reasons(task) -> list[str]:
+    """Why the task's transition rules (:mod:`mjx_world.transitions`) cannot make what its goal asks to be
+    ``real`` (empty if they can): a future object or system needs a rule that makes it, a cutting rule a
+    slicer of the task, a mixing rule a mixing tool."""
+    try:
+        ts = TR.tables_from_task(task)
+    except ValueError as e:
+        return [f"transition rules: {e}"]
+    o = task.capacity
+    future = np.zeros(o, bool)
+    for lit in task.init:
+        if lit.positive and lit.pred == "future":
+            future[lit.args[0]] = True
+    slicer = np.asarray(task.abilities.get("slicer", np.zeros(o, bool)), bool) & ~np.asarray(task.is_fixed, bool)[:o]
+    can_fire = np.array([(k == TR.KIND_CUT and slicer.any()) or (k == TR.KIND_MIX and ts.mixing_tool.any())
+                         or k in (TR.KIND_MACHINE, TR.KIND_HEAT) for k in ts.kind])
+    # a recipe needs as many objects of each input as it counts (two raw eggs: a task with one cannot), each
+    # there from the start or made by a recipe that can run (cookie dough, then cookies): a fixpoint
+    avail = np.zeros(o, bool)
+    avail[: len(task.synsets)] = [bool(x) for x in task.synsets]
+    avail &= ~future
+    usable = np.zeros(len(ts.kind), bool)
+    for _ in range(TR.MAX_HIDDEN_DEPTH + 2):
+        usable = can_fire & np.array([all((ts.inp[r, g] & avail).sum() >= (1 if ts.inp_sys[r, g] else ts.count[r, g])
+                                          for g in np.flatnonzero(ts.inp_used[r])) for r in range(len(ts.kind))])
+        avail = avail | ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
+    makes = ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
+    used = (ts.inp.any(axis=1) & usable[:, None]).any(axis=0)
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if atom.pred != "real" or len(doms) != 1:
+            continue
+        for x in doms[0]:
+            if pol and future[x] and not makes[x]:
+                out.append(f"no transition rule of the task makes {task.synsets[x]}")
+            elif not pol and not future[x] and not used[x]:
+                out.append(f"no transition rule of the task uses up {task.synsets[x]}")
+    return out
+
+
+def thermal_reasons(task) -> list[str]:
+    """Why the task's own heat sources and sinks cannot give its goal objects the hot / cooked / frozen state
+    the goal asks (empty if they can): cooking needs a source at or above the object's cook temperature,
+    freezing one at or below its freeze temperature, and so on (bddl's parameters, :mod:`mjx_world.thermal`)."""
+    th = TH.tables_from_task(task)
+    temps = th.source_c[th.source & task.task_mask]
+    wants = {("cooked", True): ("cookable", lambda o: (temps >= th.cook_c[o]).any(), "cooks"),
+             ("hot", True): ("heatable", lambda o: (temps >= th.heat_c[o]).any(), "heats"),
+             ("hot", False): ("heatable", lambda o: (temps < th.heat_c[o]).any(), "cools"),
+             ("frozen", True): ("freezable", lambda o: (temps <= th.freeze_c[o]).any(), "freezes"),
+             ("frozen", False): ("freezable", lambda o: (temps > th.freeze_c[o]).any(), "thaws")}
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        key = (atom.pred, pol)
+        if key not in wants or len(doms) != 1:
+            continue
+        ability, ok, verb = wants[key]
+        for o in doms[0]:
+            if not getattr(th, ability)[o]:
+                out.append(f"{task.synsets[o]} is not {ability}")
+            elif not ok(o):
+                out.append(f"no heat source or sink of the task {verb} {task.synsets[o]}")
+    return out
+
+
+def preds_true_at_init(task) -> set[str]:
+    """Predicates of which some atom the goal negates is true in the init. A negated atom that no init
+    literal makes true (a bowl that must not contain what is not made yet) asks the plan to avoid it, not to
+    undo it, so it needs no primitive that makes it false."""
+    init = {}
+    for lit in task.init:
+        if lit.positive:
+            init.setdefault(lit.pred, set()).add(tuple(lit.args))
+    init["contains"] = init.get("contains", set()) | init.get("filled", set())     # filled implies contains
+    out = set()
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if not pol and any(len(args) == len(doms) and all(a in d for a, d in zip(args, doms))
+                           for args in init.get(atom.pred, ())):
+            out.add(atom.pred)
+    return out
