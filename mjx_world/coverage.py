@@ -31,8 +31,8 @@ import jax
 from bddl.activity import get_all_activities, get_instance_count
 
 from mjx_world import bddl_io, profiles
-from mjx_world.coverage_reasons import (empty_reasons, particle_reasons, pour_reasons, preds_true_at_init,
-                                       thermal_reasons, transition_reasons)
+from mjx_world.coverage_reasons import (empty_reasons, fire_reasons, particle_reasons, pour_reasons,
+                                       preds_true_at_init, thermal_reasons, transition_reasons)
 from mjx_world.goal import UnsupportedPredicate, compile_goal
 from mjx_world.state import empty_state
 from mjx_world.task import load_task
@@ -71,6 +71,7 @@ PRIMITIVE_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
 #: sinks act on whatever is placed on or in them.
 TRANSITION_EFFECTS: dict[str, tuple[tuple[str, bool], ...]] = {
     "heat sources and sinks": (("hot", True), ("hot", False), ("cooked", True), ("frozen", True), ("frozen", False)),
+    "fire (mjx_world.fire)": (("on_fire", True),),
     "running particle sources": (("filled", True), ("contains", True)),
     "transition rules": (("real", True), ("real", False)),
     "washers and dryers": (("covered", False), ("covered", True), ("saturated", True), ("saturated", False)),
@@ -127,6 +128,9 @@ BDDL_DEFINITIONS: dict[str, str] = {
                                                 "reaches the object's cookable temperature",
     "no heat source or sink of the task heats": "bddl heatSource temperatures of the task's sources: none reaches the "
                                                 "object's heatable temperature",
+    "no heat source of the task ignites": "bddl heatSource temperatures of the task's sources and flammable "
+                                          "ignition / fire temperatures of its objects: none is hotter than the "
+                                          "object's ignition temperature, directly or through burning objects",
     "no heat source or sink of the task freezes": "bddl coldSource temperatures of the task's sources: none reaches "
                                                   "the object's freezable temperature",
 }
@@ -167,7 +171,7 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
                       if (pred, pol) not in can and (pol or pred in true_at_init)]
         if not out:
             out += (particle_reasons(task, profile) + pour_reasons(task, profile) + empty_reasons(task, profile)
-                    + thermal_reasons(task)
+                    + thermal_reasons(task) + fire_reasons(task)
                     + transition_reasons(task))
         return tuple(dict.fromkeys(out))
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from mjx_world import bddl_io, profiles
+from mjx_world import fire as FI
 from mjx_world import particles as P
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
@@ -246,6 +247,27 @@ def thermal_reasons(task) -> list[str]:
                 out.append(f"no heat source or sink of the task {verb} {task.synsets[o]}")
     return out
 
+
+def fire_reasons(task) -> list[str]:
+    """Why the task cannot set its goal objects on fire (empty if it can; :mod:`mjx_world.fire`): the object
+    must be bddl-``flammable``, and a heat source of the task must be hotter than its ignition temperature, or
+    a flammable object of the task such a source lights (and so on) must burn hotter than that."""
+    th, fs = TH.tables_from_task(task), FI.tables_from_task(task)
+    mask = np.asarray(task.task_mask, bool)[: fs.flammable.shape[0]]
+    temps = th.source_c[th.source & task.task_mask]
+    lit = fs.flammable & mask & np.array([(temps > c).any() for c in fs.ignition_c])
+    for _ in range(FI.MAX_CHAIN):
+        lit |= fs.flammable & mask & np.array([(fs.fire_c[lit] > c).any() for c in fs.ignition_c])
+    out = []
+    for atom, pol, doms in _atoms_with_domains(task.goal, task):
+        if (atom.pred, pol) != ("on_fire", True) or len(doms) != 1:
+            continue
+        for o in doms[0]:
+            if not fs.flammable[o]:
+                out.append(f"{task.synsets[o]} is not flammable")
+            elif not lit[o]:
+                out.append(f"no heat source of the task ignites {task.synsets[o]}")
+    return out
 
 def preds_true_at_init(task) -> set[str]:
     """Predicates of which some atom the goal negates is true in the init. A negated atom that no init

@@ -25,6 +25,7 @@ from mjx_world import failures as F
 from mjx_world import knowledge
 from mjx_world import particles as P
 from mjx_world import profiles
+from mjx_world import fire as FI   # hook (cover): on_fire, mjx_world/fire.py
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
@@ -87,6 +88,7 @@ class WorldStatics:
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
     thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
     transitions: TR.TransitionStatics  # the task's recipes (slicing, cooking, blending, ...)
+    fire: FI.FireStatics           # hook (cover): what burns and at what temperature (mjx_world.fire)
     #: static: the task has something that acts after every primitive (a heat source, a particle source, a
     #: washer or dryer, a transition rule). Part of the treedef, so a runner for tasks without any is compiled
     #: without those passes (a skipped ``lax.cond`` inside the interpreter loop still cost ~30 %).
@@ -118,7 +120,7 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
             else:
                 a[v.astype(int)] = True
         return a
-    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions", "dynamic")]
+    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions", "fire", "dynamic")]
     unknown = set(masks) - set(names)
     if unknown:
         raise TypeError(f"unknown statics {sorted(unknown)}")
@@ -127,7 +129,8 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
     st = WorldStatics(**{n: arr(masks.get(n)) for n in names},
                       particles=P.empty_tables(capacity) if particles is None else particles,
                       thermal=TH.empty_thermal(capacity) if thermal is None else thermal,
-                      transitions=TR.empty_transitions(capacity) if transitions is None else transitions)
+                      transitions=TR.empty_transitions(capacity) if transitions is None else transitions,
+                      fire=FI.empty_fire(capacity))
     return st.replace(dynamic=has_dynamics(st))
 
 
@@ -135,7 +138,7 @@ def has_dynamics(st: WorldStatics) -> bool:
     """Does anything act after a primitive in this task (see ``WorldStatics.dynamic``)? Concrete tables only."""
     pt = st.particles
     return bool(np.any(st.thermal.source) or np.any(pt.makes) or np.any(pt.washer) or np.any(pt.dryer)
-                or st.transitions.active)
+                or st.transitions.active or st.fire.active)
 
 
 def statics_from_task(task) -> WorldStatics:
@@ -165,7 +168,7 @@ def statics_from_task(task) -> WorldStatics:
         fillable=ability("fillable"), cloth=ability("cloth"), drapeable=ability("drapeable"),
         attachable=ability("attachable"), hook=hook, screwable=screwable, receptacle=ability("fillable") | container,
         particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
-        transitions=TR.tables_from_task(task),
+        transitions=TR.tables_from_task(task), fire=FI.tables_from_task(task),
     )
     return st.replace(dynamic=has_dynamics(st))
 
@@ -701,6 +704,7 @@ def _after_step(st: WorldStatics, present, binary, unary, pose):
         return binary, unary, pose
     pt = st.particles
     u = TH.settle(st.thermal, present, binary, unary)
+    u = FI.ignite(st.fire, st.thermal, present, binary, u)      # hook (cover): fires start and spread
     b = P.fill_from_sources(pt, st.fillable, present, binary, u, _INSIDE, _FILLED, _CONTAINS, _TOGGLED)
     b, u = P.launder(pt, present, b, u, _TOGGLED, st.particle_remover, UNARY_SLOT["real"], _FUTURE)
     return TR.fire(st.transitions, st.thermal, present, b, u, pose)

@@ -330,7 +330,26 @@ def profile_table_markdown() -> str:
     lines += [f"| {n} | {F.name(c)} | {d} |" for n, (c, d) in CHECKS.items()]
     lines += ["", "| effect | does |", "|---|---|"]
     lines += [f"| {n} | {d} |" for n, d in EFFECTS.items()]
+    lines += ["", "| after every primitive (both profiles) | does |", "|---|---|"]
+    lines += [f"| {n} | {d} |" for n, d in DYNAMICS.items()]
     return "\n".join(lines) + "\n"
+
+
+#: What the world does by itself after every executed primitive, in both profiles (the JAX world's
+#: ``primitives._after_step`` and the reference world's ``reference_dynamics.Dynamics``), in their order.
+DYNAMICS: dict[str, str] = {
+    "heat (mjx_world.thermal)": "an active heat source / sink gives what it acts on (in it, or on it / its element; "
+                                "directly or through one holder) its temperature: hot, frozen, and cooked once "
+                                "reached; no ambient decay",
+    "fire (mjx_world.fire)": "only where the goal names on_fire: a flammable object an active source hotter than its "
+                             "ignition temperature acts on catches fire, and so does one in or on a burning object "
+                             "burning hotter than that (chains of up to 8); never put out",
+    "sources (mjx_world.particles)": "a running particle source fills (filled, contains) the fillable objects inside it",
+    "washers and dryers (mjx_world.particles)": "a running washer removes the systems washer.json lists from what is "
+                                                "in it (with a cleaner it needs) and wets it; a running dryer dries it",
+    "recipes (mjx_world.transitions)": "the task's transition rules fire in order: cut objects become their pieces, "
+                                       "inputs in a running machine / heated vessel / mixed vessel become outputs",
+}
 
 
 DOC_HEADER = """# The primitive × profile table

@@ -88,6 +88,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         self._th = jax.tree_util.tree_map(np.asarray, st.thermal)      # numpy tables, read element-wise
         self._pt = jax.tree_util.tree_map(np.asarray, st.particles)
         self._tr = jax.tree_util.tree_map(np.asarray, st.transitions)
+        self._fire = jax.tree_util.tree_map(np.asarray, st.fire)
         self._rows = {p: profiles.semantics(profile, p) for p in PRIMITIVES}
         # an outcome model (mjx_world.outcomes.OutcomeModel) or uniform noise (NoiseConfig)
         self._model = noise if hasattr(noise, "outcome_table") and noise.active else None
@@ -175,6 +176,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         (docs: :mod:`mjx_world.thermal`). Returns (status, failure_code)."""
         out = self._step(primitive, args)
         self._heat_and_cool()
+        self._ignite()
         self._run_sources()
         self._launder()
         self._fire_rules()

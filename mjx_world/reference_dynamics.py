@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from mjx_world import fire as FI
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
 from mjx_world.reference_tables import (_CONTAINS, _COOKED, _COVERED, _FILLED, _FROZEN, _FUTURE, _HOT, _INSIDE,
-                                        _INSOURCE, _ONTOP, _OPEN, _REAL, _SATURATED, _SLICED, _SUPPORT, _TOGGLED)
+                                        _INSOURCE, _ON_FIRE, _ONTOP, _OPEN, _REAL, _SATURATED, _SLICED, _SUPPORT, _TOGGLED)
 
 
 class Dynamics:
@@ -174,3 +175,27 @@ class Dynamics:
             self.unary[_FROZEN, o] = bool(th.freezable[o] and c <= th.freeze_c[o])
             if th.cookable[o] and c >= th.cook_c[o]:
                 self.unary[_COOKED, o] = True
+
+    def _ignite(self) -> None:
+        """Fire (:mod:`mjx_world.fire`, only for a task whose goal names ``on_fire``): a flammable object an
+        active source hotter than its ignition temperature acts on catches fire; so does one in or on a burning
+        object (directly or through one holder) whose fire is hotter than that, along up to ``MAX_CHAIN``
+        objects; nothing puts a fire out."""
+        fs, th = self._fire, self._th
+        if not fs.active:
+            return
+        for h in np.flatnonzero(th.source & self.present):
+            if self._active_source(h):
+                for x in np.flatnonzero(self._exposed_to(h)):
+                    if fs.flammable[x] and th.source_c[h] > fs.ignition_c[x]:
+                        self.unary[_ON_FIRE, x] = True
+        rests = self.binary[_INSIDE] | self.binary[_ONTOP]            # x in / on y
+        for _ in range(FI.MAX_CHAIN):
+            burning = np.flatnonzero(self.unary[_ON_FIRE] & self.present)
+            catch = []
+            for x in np.flatnonzero(fs.flammable & self.present & ~self.unary[_ON_FIRE]):
+                for f in burning:
+                    if fs.fire_c[f] > fs.ignition_c[x] and (rests[x, f] or (rests[x] & rests[:, f]).any()):
+                        catch.append(x)
+                        break
+            self.unary[_ON_FIRE, catch] = True

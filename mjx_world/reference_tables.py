@@ -14,6 +14,7 @@ _OPEN, _CLOSED, _TOGGLED, _SLICED = (UNARY_SLOT[p] for p in ("open", "closed", "
 _HOT, _COOKED, _FROZEN = (UNARY_SLOT[p] for p in ("hot", "cooked", "frozen"))
 _FOLDED, _UNFOLDED = UNARY_SLOT["folded"], UNARY_SLOT["unfolded"]
 _FUTURE, _REAL = UNARY_SLOT["future"], UNARY_SLOT["real"]
+_ON_FIRE = UNARY_SLOT["on_fire"]
 #: an object's support relations (cleared when it is picked up or placed elsewhere); nextto/touching are
 #: symmetric, so they are also cleared where the object is the second argument
 _OVERLAID, _ATTACHED, _DRAPED = (BINARY_SLOT[p] for p in ("overlaid", "attached", "draped"))

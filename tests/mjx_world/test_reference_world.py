@@ -31,7 +31,8 @@ ACTIVITIES = ("putting_away_Halloween_decorations", "carrying_in_groceries", "se
               "can_beans",                # POUR from a filled stockpot, a sink that fills what is in it
               "slicing_vegetables",       # transition rules: CUT dices (slicing + dicing composed)
               "make_a_strawberry_slushie",  # a blender that blends what is in it when toggled on
-              "clean_a_flat_panel_monitor")  # a rag soaked in front of a sprayer (strict)
+              "clean_a_flat_panel_monitor",  # a rag soaked in front of a sprayer (strict)
+              "setting_the_fire")         # fire (mjx_world.fire): a lighter lights paper, paper lights wood
 CAPACITY = 32          # every activity is padded to it (absent slots), so one compiled program serves all
 SEQUENCES = 24         # random action sequences per (activity, configuration)
 STEPS = 64
@@ -200,6 +201,23 @@ def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     return PRIMITIVES.index(name), t
 
 
+def fire_action(rng, world: ReferenceWorld, st: WorldStatics):
+    """A step towards a fire (mjx_world.fire): grasp something flammable, go to a heat source, hold it to the
+    source's element or put it on something burning, light the source."""
+    from mjx_world.predicates import UNARY_SLOT
+    flam = np.flatnonzero(np.asarray(st.fire.flammable) & world.present)
+    src = np.flatnonzero(np.asarray(st.thermal.source) & world.present)
+    if not len(flam) or not len(src):
+        return None
+    burning = np.flatnonzero(world.unary[UNARY_SLOT["on_fire"]] & world.present)
+    u = rng.random()
+    if world.held >= 0:
+        if len(burning) and u < 0.4:
+            return "PLACE_ON_TOP", int(rng.choice(burning))
+        return ("NAVIGATE_TO" if u < 0.7 else "PLACE_NEAR_HEATING_ELEMENT"), int(rng.choice(src))
+    return ("TOGGLE_ON" if u < 0.3 else "NAVIGATE_TO" if u < 0.5 else "GRASP"), int(rng.choice(src if u < 0.5 else flam))
+
+
 def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, attaching: bool = False):
     """Drive the reference world with random actions chosen from its own state; after each step also query a
     random condition. Returns the actions (the JAX world replays them) and the per-step outcomes."""
@@ -211,7 +229,8 @@ def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, 
         u = rng.random()
         guided = (particle_action(rng, world, st) if u < 0.15 else
                   transition_action(rng, world, st) if u < 0.3 and st.transitions.active else
-                  attach_action(rng, world, st) if attaching and 0.3 <= u < 0.38 else None)
+                  attach_action(rng, world, st) if attaching and 0.3 <= u < 0.38 else
+                  fire_action(rng, world, st) if st.fire.active and 0.38 <= u < 0.55 else None)
         if guided is not None:
             p, a = guided[0], (guided[1], -1)
         status, code = world.step(p, a)
@@ -353,6 +372,15 @@ def test_the_random_sequences_fire_transition_rules(rollouts):
         made += int((fut[:, :-1] & ~fut[:, 1:]).sum())
         used += int((~fut[:, :-1] & fut[:, 1:]).sum())
     assert made > 0 and used > 0, (made, used)
+
+
+def test_the_random_sequences_start_fires(rollouts):
+    """Not vacuous for fire: in setting_the_fire some object catches fire in both worlds (they agree step by
+    step, checked above)."""
+    from mjx_world.predicates import UNARY_SLOT
+    lit = sum(int(r["ref"]["unary"][:, -1, UNARY_SLOT["on_fire"]].sum()) for r in rollouts
+              if r["activity"] == "setting_the_fire")
+    assert lit > 0
 
 
 def test_reference_world_reset_copies_and_restarts():
