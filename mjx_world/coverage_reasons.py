@@ -36,6 +36,15 @@ def _atoms_with_domains(expr, task, env=None, positive=True):
         yield from _atoms_with_domains(expr.body, task, inner, positive)
 
 
+def _init_relation(task, pred: str) -> np.ndarray:
+    """bool[a, b]: the init's positive ``(pred a b)`` literals."""
+    out = np.zeros((task.capacity, task.capacity), bool)
+    for lit in task.init:
+        if lit.positive and lit.pred == pred and len(lit.args) == 2:
+            out[lit.args[0], lit.args[1]] = True
+    return out
+
+
 def _init_holdings(task) -> dict[str, np.ndarray]:
     """bool[holder, system] per particle relation (contains, filled, insource): the init's positive literals."""
     o = task.capacity
@@ -120,12 +129,18 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
     sources = pt.makes.any(axis=0)                                 # systems some running source produces
     pour = "POUR" in profiles.IMPLEMENTED[profile]
     carrier = pour and bool((graspable & fillable).any())          # fill something in the sink, pour it on
+    # what already holds in the init needs no pour (a hot tub filled with water that must stay filled, a
+    # chicken covered with gravy that must stay covered)
+    already = {"contains": init["contains"] | init["filled"], "filled": init["filled"],
+               "covered": _init_relation(task, "covered")}
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):
         if not pol or atom.pred not in ("contains", "filled", "covered") or len(doms) != 2:
             continue
         for x in doms[0]:
             for s in doms[1]:
+                if already[atom.pred][x, s]:
+                    continue
                 via_pour = pour and bool(((fills if atom.pred == "filled" else holds)[:, s] & graspable).any())
                 if atom.pred == "covered":
                     if not (via_pour or (sources[s] and carrier)):
@@ -234,6 +249,7 @@ def thermal_reasons(task) -> list[str]:
              ("hot", False): ("heatable", lambda o: (temps < th.heat_c[o]).any(), "cools"),
              ("frozen", True): ("freezable", lambda o: (temps <= th.freeze_c[o]).any(), "freezes"),
              ("frozen", False): ("freezable", lambda o: (temps > th.freeze_c[o]).any(), "thaws")}
+    init = {(lit.pred, lit.args[0]) for lit in task.init if lit.positive and len(lit.args) == 1}
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):
         key = (atom.pred, pol)
@@ -241,6 +257,8 @@ def thermal_reasons(task) -> list[str]:
             continue
         ability, ok, verb = wants[key]
         for o in doms[0]:
+            if ((atom.pred, o) in init) == pol:
+                continue                       # the init already has it (a hot dish that must stay hot)
             if not getattr(th, ability)[o]:
                 out.append(f"{task.synsets[o]} is not {ability}")
             elif not ok(o):

@@ -245,3 +245,56 @@ def test_ruled_out_activities_are_ruled_out_by_bddls_definitions(rep):
                                 ), (a, r.get("rule_name"))
                 checked += 1
     assert checked >= 40
+
+
+def test_ruled_out_heat_fire_and_holdings_are_decided_by_bddl(rep):
+    """The other bddl verdicts, re-derived from bddl's raw files: for "no heat source ... cooks / heats X",
+    every heatSource / coldSource of the activity is below X's cookable / heatable temperature and none is
+    hotter than any flammable object's ignition temperature (so no fire could heat it either); for "nothing
+    of the task pours / gives / fills ... S", no init literal holds S, no object of the activity is a
+    particleSource / particleApplier of S, and the activity's goal does not already hold in its init."""
+    from bddl.object_taxonomy import ObjectTaxonomy
+    tax = ObjectTaxonomy()
+    ab = lambda s: tax.get_abilities(s) if tax.is_valid_synset(s) else {}
+    checked = 0
+    for a, reasons in rep["ruled_out"].items():
+        cond = Conditions(a, 0, "omnigibson")
+        objs = [s for s, names in cond.parsed_objects.items() for _ in names]
+        init = [tuple(x) for x in cond.parsed_initial_conditions]
+        sources = [float((ab(o).get("heatSource") or ab(o).get("coldSource"))["temperature"]) for o in objs
+                   if "temperature" in (ab(o).get("heatSource") or ab(o).get("coldSource") or {})]
+        ignition = [float(ab(o)["flammable"].get("ignition_temperature", 250.0)) for o in objs if "flammable" in ab(o)]
+        for reason, _ in reasons:
+            m = re.match(r"no heat source or sink of the task (cooks|heats) (\S+)$", reason)
+            if m:
+                verb, obj = m.groups()
+                key, default = {"cooks": ("cookable", 70.0), "heats": ("heatable", 40.0)}[verb]
+                need = float(ab(obj)[key].get(f"{key[:-4]}_temperature", default))
+                assert all(t < need for t in sources), (a, reason, sources)
+                assert not ignition or all(t <= min(ignition) for t in sources), (a, sources)
+                checked += 1
+            m = re.match(r"nothing of the task (pours|gives|fills) (?:(\S+) with )?(\S+)$", reason)
+            if m:
+                verb, holder, system = m.groups()
+                holds = {x[-1].rsplit("_", 1)[0] for x in init if x[0] in ("contains", "filled", "insource")}
+                makes = {s for o in objs for k in ("particleSource", "particleApplier")
+                         for s in (ab(o).get(k) or {}).get("conditions", {})}
+                if verb == "fills":      # filling needs something filled with it or a source of it
+                    holds = {x[-1].rsplit("_", 1)[0] for x in init if x[0] in ("filled", "insource")}
+                    makes = {s for o in objs for s in (ab(o).get("particleSource") or {}).get("conditions", {})}
+                assert system not in holds | makes, (a, reason)
+                if holder:               # the goal's atom is not already true in the init
+                    assert not any(x[0] in ("filled", "contains") and x[1].rsplit("_", 1)[0] == holder
+                                   and x[2].rsplit("_", 1)[0] == system for x in init), (a, reason)
+                checked += 1
+    assert checked >= 8
+
+
+def test_goals_already_true_in_the_init_need_no_pour_or_heat():
+    """A hot tub filled with water that must stay filled, a chicken covered with gravy that must stay covered:
+    runnable (they were counted as ruled out before)."""
+    for a in ("adding_chemicals_to_hot_tub", "putting_roast_in_oven"):
+        v = coverage.classify(a, trace=False)
+        assert v.runnable, (a, v.reasons)
+    t = load_task("putting_roast_in_oven")
+    assert coverage.pour_reasons(t) == []

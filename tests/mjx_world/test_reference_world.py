@@ -70,7 +70,7 @@ def padded_state(state: WorldState, capacity: int) -> WorldState:
 def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
     """The task's fixedness/agent/floor with random ability masks (each ability on a third of the slots)."""
     abilities = {f: rng.random(capacity) < 1 / 3 for f in WorldStatics.__dataclass_fields__
-                 if f not in ("fixed", "agent", "floor", "particles", "thermal", "transitions", "dynamic")}
+                 if f not in ("fixed", "agent", "floor", "particles", "thermal", "transitions", "fire", "dynamic")}
     # particle tables: random tool/system abilities, so every particle check passes and fails somewhere
     parts = jax.tree_util.tree_map(lambda a: rng.random(np.shape(a)) < 1 / 3, base.particles)
     makes = np.asarray(parts.makes).copy()
@@ -83,7 +83,12 @@ def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
         else rng.choice(temps, np.shape(a)).astype(np.float32), base.thermal)
     src = np.asarray(therm.source).copy()
     src[np.flatnonzero(src)[MAX_SOURCES:]] = False          # the dynamics consider at most MAX_SOURCES
-    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src), dynamic=True)
+    fire = base.fire
+    if fire.active:      # fire: random flammables and ignition / fire temperatures (only where it is tracked)
+        fire = fire.replace(flammable=rng.random(capacity) < 1 / 2,
+                            ignition_c=rng.choice(temps, capacity).astype(np.float32),
+                            fire_c=rng.choice(temps, capacity).astype(np.float32))
+    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src), fire=fire, dynamic=True)
 
 
 def random_argument(rng, world: ReferenceWorld) -> int:
@@ -213,9 +218,11 @@ def fire_action(rng, world: ReferenceWorld, st: WorldStatics):
     u = rng.random()
     if world.held >= 0:
         if len(burning) and u < 0.4:
-            return "PLACE_ON_TOP", int(rng.choice(burning))
-        return ("NAVIGATE_TO" if u < 0.7 else "PLACE_NEAR_HEATING_ELEMENT"), int(rng.choice(src))
-    return ("TOGGLE_ON" if u < 0.3 else "NAVIGATE_TO" if u < 0.5 else "GRASP"), int(rng.choice(src if u < 0.5 else flam))
+            return PRIMITIVES.index("PLACE_ON_TOP"), int(rng.choice(burning))
+        name = "NAVIGATE_TO" if u < 0.7 else "PLACE_NEAR_HEATING_ELEMENT"
+        return PRIMITIVES.index(name), int(rng.choice(src))
+    name = "TOGGLE_ON" if u < 0.3 else "NAVIGATE_TO" if u < 0.5 else "GRASP"
+    return PRIMITIVES.index(name), int(rng.choice(src if u < 0.5 else flam))
 
 
 def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, attaching: bool = False):
