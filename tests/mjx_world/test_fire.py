@@ -19,6 +19,14 @@ from mjx_world.reference import ReferenceWorld
 from mjx_world.task import load_task
 
 ON_FIRE = UNARY_SLOT["on_fire"]
+#: the newspaper lit at the lighter, the lighter off again, the paper in the fireplace, one log on it, the
+#: other log in hand
+LIT_AND_STACKED = [("GRASP", "newspaper.n.03_1"), ("NAVIGATE_TO", "cigar_lighter.n.01_1"),
+                   ("PLACE_NEAR_HEATING_ELEMENT", "cigar_lighter.n.01_1"),
+                   ("TOGGLE_ON", "cigar_lighter.n.01_1"), ("TOGGLE_OFF", "cigar_lighter.n.01_1"),
+                   ("GRASP", "newspaper.n.03_1"), ("NAVIGATE_TO", "wood_fireplace.n.01_1"),
+                   ("PLACE_INSIDE", "wood_fireplace.n.01_1"), ("GRASP", "firewood.n.01_1"),
+                   ("PLACE_ON_TOP", "newspaper.n.03_1"), ("GRASP", "firewood.n.01_2")]
 
 
 def _run(task, plan, st=None, profile="strict"):
@@ -64,12 +72,7 @@ def test_a_lighter_lights_a_stack_in_one_step():
 
 def test_the_fire_outlives_its_source_and_spreads_through_a_holder():
     t = load_task("setting_the_fire")
-    plan = [("GRASP", "newspaper.n.03_1"), ("NAVIGATE_TO", "cigar_lighter.n.01_1"),
-            ("PLACE_NEAR_HEATING_ELEMENT", "cigar_lighter.n.01_1"),
-            ("TOGGLE_ON", "cigar_lighter.n.01_1"), ("TOGGLE_OFF", "cigar_lighter.n.01_1"),
-            ("GRASP", "newspaper.n.03_1"), ("NAVIGATE_TO", "wood_fireplace.n.01_1"),
-            ("PLACE_INSIDE", "wood_fireplace.n.01_1"), ("GRASP", "firewood.n.01_1"),
-            ("PLACE_ON_TOP", "newspaper.n.03_1"), ("GRASP", "firewood.n.01_2"), ("PLACE_ON_TOP", "firewood.n.01_1")]
+    plan = LIT_AND_STACKED + [("PLACE_ON_TOP", "firewood.n.01_1")]
     s, n, trace, ref = _run(t, plan)
     news = n["newspaper.n.03_1"]
     assert trace[3][news] and trace[4][news]                    # lit by the lighter, burning after it is off
@@ -100,12 +103,7 @@ def test_the_fire_terms_of_setting_the_fire_are_reachable():
     does not give: a placement limit, not fire's.)"""
     t = load_task("setting_the_fire")
     goal = compile_goal(t)
-    plan = [("GRASP", "newspaper.n.03_1"), ("NAVIGATE_TO", "cigar_lighter.n.01_1"),
-            ("PLACE_NEAR_HEATING_ELEMENT", "cigar_lighter.n.01_1"),
-            ("TOGGLE_ON", "cigar_lighter.n.01_1"), ("TOGGLE_OFF", "cigar_lighter.n.01_1"),
-            ("GRASP", "newspaper.n.03_1"), ("NAVIGATE_TO", "wood_fireplace.n.01_1"),
-            ("PLACE_INSIDE", "wood_fireplace.n.01_1"), ("GRASP", "firewood.n.01_1"),
-            ("PLACE_ON_TOP", "newspaper.n.03_1"), ("GRASP", "firewood.n.01_2"), ("PLACE_ON_TOP", "newspaper.n.03_1")]
+    plan = LIT_AND_STACKED + [("PLACE_ON_TOP", "newspaper.n.03_1")]
     s, n, _, ref = _run(t, plan)
     sat, terms = goal(s)
     assert bool(np.asarray(terms)[t.goal_terms.index("on_fire(?newspaper.n.03_1)")])
