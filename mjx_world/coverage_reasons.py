@@ -8,6 +8,7 @@ import numpy as np
 from mjx_world import bddl_io, profiles
 from mjx_world import fire as FI
 from mjx_world import particles as P
+from mjx_world import quantity as QU
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
 
@@ -151,7 +152,8 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
                           or (rule_fills if atom.pred == "filled" else rule_holds)[x, s]):
                     if atom.pred == "filled" and rule_holds[:, s].any():     # made, but no quantity fills
                         out.append(f"the world does not fill {task.synsets[x]} with {task.synsets[s]} made by "
-                                   f"a recipe from objects")
+                                   f"a recipe from objects (no object of the task it is made from is 20 % of "
+                                   f"its volume, and amounts do not add up)")
                     else:
                         out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
                                    f"{task.synsets[x]} with {task.synsets[s]}")
@@ -188,6 +190,7 @@ def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
         ts = TR.tables_from_task(task)
     except ValueError:              # rules that do not fit: transition_reasons says so
         return out, fill
+    qs = QU.tables_from_task(task, ts)
     for r in np.flatnonzero(ts.kind != TR.KIND_NONE):
         where = carriers if ts.kind[r] == TR.KIND_CUT else ts.vessel[r]
         made = where[:, None] & ts.out_sys[r][None, :]
@@ -195,6 +198,9 @@ def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
         sys_in = (ts.inp[r] & (ts.inp_used[r] & ts.inp_sys[r])[:, None]).any(axis=0)
         if ts.kind[r] != TR.KIND_CUT and (sys_in & filling).any():
             fill |= made
+        elif ts.kind[r] == TR.KIND_CUT:      # an object big enough for the container, cut in it (mjx_world.quantity)
+            big = (ts.inp[r, 0][:, None] & qs.fills).any(axis=0) & carriers
+            fill |= big[:, None] & ts.out_sys[r][None, :]
     return out, fill
 
 

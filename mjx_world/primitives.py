@@ -26,6 +26,7 @@ from mjx_world import knowledge
 from mjx_world import particles as P
 from mjx_world import profiles
 from mjx_world import fire as FI   # hook (cover): on_fire, mjx_world/fire.py
+from mjx_world import quantity as QU   # hook (cover): a diced object fills its vessel
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
@@ -89,6 +90,7 @@ class WorldStatics:
     thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
     transitions: TR.TransitionStatics  # the task's recipes (slicing, cooking, blending, ...)
     fire: FI.FireStatics           # hook (cover): what burns and at what temperature (mjx_world.fire)
+    quantity: QU.QuantityStatics   # hook (cover): what a cut object fills (mjx_world.quantity)
     #: static: the task has something that acts after every primitive (a heat source, a particle source, a
     #: washer or dryer, a transition rule). Part of the treedef, so a runner for tasks without any is compiled
     #: without those passes (a skipped ``lax.cond`` inside the interpreter loop still cost ~30 %).
@@ -120,7 +122,7 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
             else:
                 a[v.astype(int)] = True
         return a
-    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions", "fire", "dynamic")]
+    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions", "fire", "quantity", "dynamic")]
     unknown = set(masks) - set(names)
     if unknown:
         raise TypeError(f"unknown statics {sorted(unknown)}")
@@ -130,7 +132,7 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
                       particles=P.empty_tables(capacity) if particles is None else particles,
                       thermal=TH.empty_thermal(capacity) if thermal is None else thermal,
                       transitions=TR.empty_transitions(capacity) if transitions is None else transitions,
-                      fire=FI.empty_fire(capacity))
+                      fire=FI.empty_fire(capacity), quantity=QU.empty_quantity(capacity))
     return st.replace(dynamic=has_dynamics(st))
 
 
@@ -160,6 +162,7 @@ def statics_from_task(task) -> WorldStatics:
     for i, s in enumerate(synsets[:o]):
         floor[i] = bool(s) and s.split(".")[0] in GROUND_CATEGORIES
         container[i] = bool(s) and knowledge.is_a(s, CONTAINER_SYNSET)
+    ts = TR.tables_from_task(task)
     st = WorldStatics(
         openable=ability("openable"), toggleable=ability("toggleable"),
         fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
@@ -168,7 +171,7 @@ def statics_from_task(task) -> WorldStatics:
         fillable=ability("fillable"), cloth=ability("cloth"), drapeable=ability("drapeable"),
         attachable=ability("attachable"), hook=hook, screwable=screwable, receptacle=ability("fillable") | container,
         particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
-        transitions=TR.tables_from_task(task), fire=FI.tables_from_task(task),
+        transitions=ts, fire=FI.tables_from_task(task), quantity=QU.tables_from_task(task, ts),
     )
     return st.replace(dynamic=has_dynamics(st))
 
@@ -707,7 +710,8 @@ def _after_step(st: WorldStatics, present, binary, unary, pose):
     u = FI.ignite(st.fire, st.thermal, present, binary, u)      # hook (cover): fires start and spread
     b = P.fill_from_sources(pt, st.fillable, present, binary, u, _INSIDE, _FILLED, _CONTAINS, _TOGGLED)
     b, u = P.launder(pt, present, b, u, _TOGGLED, st.particle_remover, UNARY_SLOT["real"], _FUTURE)
-    return TR.fire(st.transitions, st.thermal, present, b, u, pose)
+    b1, u1, pose = TR.fire(st.transitions, st.thermal, present, b, u, pose)
+    return QU.fill_by_cut(st.quantity, present, b, u, b1, u1), u1, pose   # hook (cover)
 
 
 def make_step(st: WorldStatics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):

@@ -349,6 +349,8 @@ DYNAMICS: dict[str, str] = {
                                                 "in it (with a cleaner it needs) and wets it; a running dryer dries it",
     "recipes (mjx_world.transitions)": "the task's transition rules fire in order: cut objects become their pieces, "
                                        "inputs in a running machine / heated vessel / mixed vessel become outputs",
+    "quantity (mjx_world.quantity)": "a container an object was cut in is filled with its diced system when the "
+                                     "object's volume is at least 20 % of the container's (bddl's bounding boxes)",
 }
 
 

@@ -89,6 +89,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         self._pt = jax.tree_util.tree_map(np.asarray, st.particles)
         self._tr = jax.tree_util.tree_map(np.asarray, st.transitions)
         self._fire = jax.tree_util.tree_map(np.asarray, st.fire)
+        self._quantity = jax.tree_util.tree_map(np.asarray, st.quantity)
         self._rows = {p: profiles.semantics(profile, p) for p in PRIMITIVES}
         # an outcome model (mjx_world.outcomes.OutcomeModel) or uniform noise (NoiseConfig)
         self._model = noise if hasattr(noise, "outcome_table") and noise.active else None
@@ -179,7 +180,9 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         self._ignite()
         self._run_sources()
         self._launder()
+        before = self.binary.copy(), self.unary.copy()
         self._fire_rules()
+        self._fill_by_cut(*before)
         return out
 
     def _step(self, primitive, args: Sequence[int]) -> tuple[int, int]:

@@ -199,3 +199,17 @@ class Dynamics:
                         catch.append(x)
                         break
             self.unary[_ON_FIRE, catch] = True
+
+    def _fill_by_cut(self, binary_before: np.ndarray, unary_before: np.ndarray) -> None:
+        """A container an object was in when a cut rule diced it, and that contains the diced system now, is
+        filled with it when the object is big enough for it (:mod:`mjx_world.quantity`)."""
+        q = self._quantity
+        if not q.active:
+            return
+        for x in np.flatnonzero(self.present & q.fills.any(axis=1)):
+            if not (unary_before[_SLICED, x] and not unary_before[_FUTURE, x] and self.unary[_FUTURE, x]):
+                continue
+            for c in np.flatnonzero(binary_before[_INSIDE, x] & q.fills[x]):
+                for sys in np.flatnonzero(q.dices_into[x]):
+                    if self.binary[_CONTAINS, c, sys]:
+                        self.binary[_FILLED, c, sys] = True

@@ -70,7 +70,8 @@ def padded_state(state: WorldState, capacity: int) -> WorldState:
 def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
     """The task's fixedness/agent/floor with random ability masks (each ability on a third of the slots)."""
     abilities = {f: rng.random(capacity) < 1 / 3 for f in WorldStatics.__dataclass_fields__
-                 if f not in ("fixed", "agent", "floor", "particles", "thermal", "transitions", "fire", "dynamic")}
+                 if f not in ("fixed", "agent", "floor", "particles", "thermal", "transitions", "fire", "quantity",
+                             "dynamic")}
     # particle tables: random tool/system abilities, so every particle check passes and fails somewhere
     parts = jax.tree_util.tree_map(lambda a: rng.random(np.shape(a)) < 1 / 3, base.particles)
     makes = np.asarray(parts.makes).copy()

@@ -162,3 +162,29 @@ def test_a_hidden_intermediate_is_made_and_used_up():
     assert u(s, "real", n["cappuccino.n.01_1"]) and b(s, "contains", n[cup], n["cappuccino.n.01_1"])
     assert not b(s, "contains", n[cup], e) and not b(s, "filled", n[cup], e), "the espresso is used up"
     assert bool(compile_goal(t)(s)[0])
+
+
+def test_a_steak_diced_in_a_bowl_fills_it_a_carrot_does_not_fill_a_jar():
+    """mjx_world.quantity: the diced system of an object cut inside a container fills it when the object's
+    volume is at least 20 % of the container's (OmniGibson's Filled proportion; bddl's bounding boxes): a
+    steak in a bowl does (91 %); a carrot in a mason jar only makes it contain diced carrot (8 %)."""
+    from mjx_world import quantity as Q
+    t = load_task("canning_food")
+    q = statics_from_task(t).quantity
+    n = {nm: i for i, nm in enumerate(t.object_names)}
+    assert q.active and q.fills[n["steak.n.01_1"], n["bowl.n.01_1"]]
+    assert q.dices_into[n["steak.n.01_1"], n["diced__steak.n.01_1"]]
+    plan = [("NAVIGATE_TO", "cabinet.n.01_1"), ("OPEN", "cabinet.n.01_1"), ("GRASP", "bowl.n.01_1"),
+            ("NAVIGATE_TO", "countertop.n.01_1"), ("PLACE_ON_TOP", "countertop.n.01_1"),
+            ("NAVIGATE_TO", "electric_refrigerator.n.01_1"), ("OPEN", "electric_refrigerator.n.01_1"),
+            ("GRASP", "steak.n.01_1"), ("NAVIGATE_TO", "bowl.n.01_1"), ("PLACE_INSIDE", "bowl.n.01_1"),
+            ("GRASP", "carving_knife.n.01_1"), ("NAVIGATE_TO", "steak.n.01_1"), ("CUT", "steak.n.01_1")]
+    s, n = _run(t, plan)
+    b = np.asarray(s.binary)
+    bowl, diced = n["bowl.n.01_1"], n["diced__steak.n.01_1"]
+    assert b[BINARY_SLOT["contains"], bowl, diced] and b[BINARY_SLOT["filled"], bowl, diced]
+    t2 = load_task("preserving_vegetables")
+    q2 = statics_from_task(t2).quantity
+    n2 = {nm: i for i, nm in enumerate(t2.object_names)}
+    assert not q2.fills[n2["carrot.n.03_1"], n2["mason_jar.n.01_1"]]
+    assert Q.FILL_PROPORTION == 0.2
