@@ -23,8 +23,10 @@ from bt_compile import status as S
 from bt_compile.library import PRIMITIVES as LIBRARY_PRIMITIVES
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures as F
+from mjx_world import fire as FI   # hook (cover): on_fire, mjx_world/fire.py
 from mjx_world import particles as P
 from mjx_world import profiles
+from mjx_world import quantity as QU   # hook (cover): a diced object fills its vessel
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
 from mjx_world.checks import CHECK_INDEX, CHECK_NAMES, _all_checks, evaluate_check
@@ -171,9 +173,11 @@ def _after_step(st: WorldStatics, present, binary, unary, pose):
         return binary, unary, pose
     pt = st.particles
     u = TH.settle(st.thermal, present, binary, unary)
+    u = FI.ignite(st.fire, st.thermal, present, binary, u)      # hook (cover): fires start and spread
     b = P.fill_from_sources(pt, st.fillable, present, binary, u, _INSIDE, _FILLED, _CONTAINS, _TOGGLED)
     b, u = P.launder(pt, present, b, u, _TOGGLED, st.particle_remover, UNARY_SLOT["real"], _FUTURE)
-    return TR.fire(st.transitions, st.thermal, present, b, u, pose)
+    b1, u1, pose = TR.fire(st.transitions, st.thermal, present, b, u, pose)
+    return QU.fill_by_cut(st.quantity, present, b, u, b1, u1), u1, pose   # hook (cover)
 
 
 def make_step(st: WorldStatics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):

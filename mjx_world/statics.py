@@ -11,8 +11,10 @@ import numpy as np
 
 from bt_compile.pytree import pytree_dataclass, static_field
 from mjx_world import attach as AT
+from mjx_world import fire as FI   # hook (cover): on_fire, mjx_world/fire.py
 from mjx_world import knowledge
 from mjx_world import particles as P
+from mjx_world import quantity as QU   # hook (cover): a diced object fills its vessel
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
 
@@ -51,6 +53,8 @@ class WorldStatics:
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
     thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
     transitions: TR.TransitionStatics  # the task's recipes (slicing, cooking, blending, ...)
+    fire: FI.FireStatics           # hook (cover): what burns and at what temperature (mjx_world.fire)
+    quantity: QU.QuantityStatics   # hook (cover): what a cut object fills (mjx_world.quantity)
     #: static: the task has something that acts after every primitive (a heat source, a particle source, a
     #: washer or dryer, a transition rule). Part of the treedef, so a runner for tasks without any is compiled
     #: without those passes (a skipped ``lax.cond`` inside the interpreter loop still cost ~30 %).
@@ -82,7 +86,7 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
             else:
                 a[v.astype(int)] = True
         return a
-    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions", "dynamic")]
+    names = [f for f in WorldStatics.__dataclass_fields__ if f not in ("particles", "thermal", "transitions", "fire", "quantity", "dynamic")]
     unknown = set(masks) - set(names)
     if unknown:
         raise TypeError(f"unknown statics {sorted(unknown)}")
@@ -91,7 +95,8 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
     st = WorldStatics(**{n: arr(masks.get(n)) for n in names},
                       particles=P.empty_tables(capacity) if particles is None else particles,
                       thermal=TH.empty_thermal(capacity) if thermal is None else thermal,
-                      transitions=TR.empty_transitions(capacity) if transitions is None else transitions)
+                      transitions=TR.empty_transitions(capacity) if transitions is None else transitions,
+                      fire=FI.empty_fire(capacity), quantity=QU.empty_quantity(capacity))
     return st.replace(dynamic=has_dynamics(st))
 
 
@@ -99,7 +104,7 @@ def has_dynamics(st: WorldStatics) -> bool:
     """Does anything act after a primitive in this task (see ``WorldStatics.dynamic``)? Concrete tables only."""
     pt = st.particles
     return bool(np.any(st.thermal.source) or np.any(pt.makes) or np.any(pt.washer) or np.any(pt.dryer)
-                or st.transitions.active)
+                or st.transitions.active or st.fire.active)
 
 
 def statics_from_task(task) -> WorldStatics:
@@ -121,6 +126,7 @@ def statics_from_task(task) -> WorldStatics:
     for i, s in enumerate(synsets[:o]):
         floor[i] = bool(s) and s.split(".")[0] in GROUND_CATEGORIES
         container[i] = bool(s) and knowledge.is_a(s, CONTAINER_SYNSET)
+    ts = TR.tables_from_task(task)
     st = WorldStatics(
         openable=ability("openable"), toggleable=ability("toggleable"),
         fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
@@ -129,6 +135,6 @@ def statics_from_task(task) -> WorldStatics:
         fillable=ability("fillable"), cloth=ability("cloth"), drapeable=ability("drapeable"),
         attachable=ability("attachable"), hook=hook, screwable=screwable, receptacle=ability("fillable") | container,
         particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
-        transitions=TR.tables_from_task(task),
+        transitions=ts, fire=FI.tables_from_task(task), quantity=QU.tables_from_task(task, ts),
     )
     return st.replace(dynamic=has_dynamics(st))
