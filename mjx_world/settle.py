@@ -39,6 +39,7 @@ import numpy as np
 
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import scene as scene_lib
+from mjx_world.generator import FAST_COMPILE  # XLA options that cut mjx.step's compile time on CPU
 from mjx_world.predicates import BINARY_SLOT
 from mjx_world.state import WorldState
 from mjx_world.quiet import import_mjx
@@ -52,8 +53,6 @@ GAP_TOL = 0.03           # m an object may hover above its support and still be 
 CONTACT_TOL = 0.01       # m: a contact with dist below this counts as touching
 NEXTTO_GAP = 0.25        # m largest horizontal gap between footprints for "nextto"
 DEFAULT_STEPS = 200      # 1 s at the scene's 5 ms timestep
-# XLA options that cut the (large) compile time of mjx.step on CPU at a small runtime cost.
-FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 
 
 @pytree_dataclass

@@ -13,14 +13,13 @@ from brax.envs.wrappers import training
 from bt_compile import status as S
 from mjx_world import failures, primitives
 from mjx_world.brax_env import BehaviorEnv, flatten_world, observation_layout
+from mjx_world.generator import FAST_COMPILE
 from mjx_world.goal import compile_goal
 from mjx_world.predicates import BINARY, UNARY, UNARY_SLOT
 
 RADIO = "radio_receiver.n.01_1"
 N = 8
 
-
-FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 
 
 def fast_jit(fn):

@@ -26,6 +26,7 @@ from bddl.activity import get_all_activities, get_goal_conditions, evaluate_goal
 from bddl import trivial_backend as tb
 
 from mjx_world import bddl_io, predicates
+from mjx_world.generator import FAST_COMPILE
 from mjx_world.goal import compile_goal
 from mjx_world.state import empty_state
 from mjx_world.task import load_task, thaw
@@ -103,8 +104,6 @@ def random_states(task, n: int, seed: int):
         out.append((present, unary, binary))
     return out
 
-
-FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 
 
 def _batched_goal(task, batch):

@@ -2,7 +2,7 @@
 
 The fast tests use MuJoCo's C contacts (``mj_forward``) as the reference, MJX's collision pass alone, and C's
 ``mj_step`` for the margin's effect on resting bodies; the physics tests compile ``mjx.step`` (about 20 s
-per scene with ``settle.FAST_COMPILE`` on a 2-core CPU, minutes without) and are marked slow."""
+per scene with ``generator.FAST_COMPILE`` on a 2-core CPU, minutes without) and are marked slow."""
 from __future__ import annotations
 
 import functools
