@@ -62,7 +62,7 @@ def test_plots_survive_one_and_a_thousand_tasks(tmp_path, n_tasks):
 def test_per_task_table_is_sorted_and_uses_display_names():
     s = _summary(3).assign(bt_valid=1, sr=0, pass_at_k=1, pass_at_k_unbiased=0.5, pass_at_k_se=0.1,
                            robustness_mean=0.5, robustness_ci_low=0.4, robustness_ci_high=0.6, first_failure="none")
-    d = report._per_task_display(s)
+    d = report.per_task_display(s)
     assert d["task"].tolist() == sorted(d["task"].tolist())
     assert set(d["model"]) == {"Gemma-3-4B FT", "GPT-5"}
 

@@ -1,0 +1,4 @@
+"""``python -m bench.report DIR``."""
+from .cli import main
+
+raise SystemExit(main())
