@@ -69,7 +69,7 @@ class StoredVerdicts:
         try:
             old = json.loads((out / "config.json").read_text())
             new = {**cfg.as_dict(), "instances_used": instances}
-            if cfg.noise > 0 or any(old.get(f) != new.get(f) for f in cls.FIELDS):
+            if cfg.world.noise > 0 or any(old.get(f) != new.get(f) for f in cls.FIELDS):
                 return cls()
             ep = out / "episodes.parquet"
             df = pd.read_parquet(ep) if ep.exists() else pd.read_csv(out / "episodes.csv")

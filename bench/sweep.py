@@ -35,10 +35,17 @@ import argparse
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Sequence
 
+import jax
+import pandas as pd
+
+from bt_compile import cli
+from mjx_world.evaluate import initialize_distributed
+
+from . import report
 from .simulate import Simulator, recorded_rows
 from .store import SampleStore, StoredVerdicts, write_episodes, write_trees
 from .summary import print_summary, summarize, table10_view
@@ -47,44 +54,84 @@ from .sources import Sample, Source, SourceError, make_source
 
 
 # ------------------------------------------------------------------------------------------------ config
-@dataclass
-class SweepConfig:
+@dataclass(frozen=True)
+class SourceConfig:
+    """Where the texts come from (:func:`bench.sources.make_source`) and how many: ``--model``, ``--k``,
+    ``--tasks``, ``--prompt``, the replay options (``--corpus``, ``--text``) and the live-model options."""
+
     model: str
     k: int = 3
     tasks: str = "thesis15"
-    out: str = "runs/sweep"
     prompt: tuple[str, ...] = ()
-    instances: int | None = None
-    noise: float = 0.0
-    outcomes: str = "fitted"
-    profile: str = "omnigibson"
-    seed: int = 0
-    max_ticks: int = 1000
-    verdicts: str = "sim"
     corpus: str | None = None
     text: str = "executed"
     weights: str | None = None
     adapter: str | None = None
     quant: str | None = None
     image_dir: str | None = None
-    lexical: str = "strict"
     constrained: str = "off"  # live models: off | on | both (vlm.source.constrain)
-    progress: bool = True
-    report: bool = True
-    n_boot: int = 2000
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """How verdicts are made: ``--verdicts`` (the simulator, or the thesis' recorded OmniGibson verdicts) and
+    the simulator's instances, outcome model or noise, semantics profile, tick bound, lexicon and devices."""
+
+    verdicts: str = "sim"
+    instances: int | None = None
+    noise: float = 0.0
+    outcomes: str = "fitted"
+    profile: str = "omnigibson"
+    max_ticks: int = 1000
+    lexical: str = "strict"
     devices: int | None = None   # local devices the rows are sharded over (None: all)
 
+
+@dataclass(frozen=True)
+class MetricConfig:
+    """The statistics of the summary (bench.summary): bootstrap resamples of the intervals."""
+
+    n_boot: int = 2000
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """Where and how the run is written: ``--out``, progress bars, the report."""
+
+    out: str = "runs/sweep"
+    progress: bool = True
+    report: bool = True
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """One sweep: its source, world, metric and output settings, and the seed of the instances, noise, live
+    sampling and bootstrap."""
+
+    source: SourceConfig
+    world: WorldConfig = field(default_factory=WorldConfig)
+    metric: MetricConfig = field(default_factory=MetricConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    seed: int = 0
+
+    #: ``config.json``'s keys, in its order (flat, as StoredVerdicts and bench.report read it)
+    FLAT = ("model", "k", "tasks", "out", "prompt", "instances", "noise", "outcomes", "profile", "seed",
+            "max_ticks", "verdicts", "corpus", "text", "weights", "adapter", "quant", "image_dir", "lexical",
+            "constrained", "progress", "report", "n_boot", "devices")
+
     def as_dict(self) -> dict:
-        d = dict(self.__dict__)
-        d["prompt"] = list(self.prompt)
-        return d
+        """The flat settings (``config.json``)."""
+        groups = (self.source, self.world, self.metric, self.output)
+        values = {f.name: getattr(g, f.name) for g in groups for f in fields(g)}
+        values["seed"] = self.seed
+        values["prompt"] = list(self.source.prompt)
+        return {k: values[k] for k in self.FLAT}
 
 
 def default_instances() -> int:
     """4096 on an accelerator, 16 on CPU: the README command (``--model replay --k 3``, 214 samples x 15
     tasks) then stays under a minute on a fresh 2-core CPU; pass ``--instances`` for finer robustness."""
     try:
-        import jax
         return 16 if jax.default_backend() == "cpu" else 4096
     except Exception:  # pragma: no cover
         return 16
@@ -121,23 +168,84 @@ class _Progress:
             self.p.update(bar, advance=n, **kw)
 
 
+# ------------------------------------------------------------------------------------------------ verdicts
+class SimulatedVerdicts:
+    """``--verdicts sim``: every sample on M instances through :class:`bench.simulate.Simulator`; a rerun in the
+    same ``--out`` reuses the stored verdicts that cannot differ (:class:`bench.store.StoredVerdicts`)."""
+
+    def __init__(self, cfg: SweepConfig, out: Path):
+        w = cfg.world
+        self.instances = w.instances if w.instances is not None else default_instances()
+        self.stored = StoredVerdicts.load(out, cfg, self.instances)       # before config.json is rewritten
+        self.sim = Simulator(profile=w.profile, max_ticks=w.max_ticks, noise=w.noise, seed=cfg.seed,
+                             devices=w.devices, outcomes=w.outcomes, lexical=LEXICAL[w.lexical])
+        self.todo: dict[str, list[Sample]] = {}
+
+    def prepare(self, tasks, by_task: dict[str, list[Sample]]) -> None:
+        self.todo = {t: [s for s in g if not self.stored.has(s)] for t, g in by_task.items()}
+        self.sim.prepare([(t, self.todo.get(t.task, [])) for t in tasks], self.instances)
+
+    def rows(self, tref, group: list[Sample]) -> list[dict]:
+        todo = self.todo[tref.task]
+        fresh = self.sim.run_task(tref, todo, self.instances) if todo else []
+        return self.stored.merge(group, fresh)
+
+    def timings(self, samples: list[Sample]) -> dict[str, float]:
+        simulated = sum(len(v) for v in self.todo.values())
+        return {"simulated_samples": simulated, "reused_samples": len(samples) - simulated,
+                **{f"world_{k}": v for k, v in self.sim.timings.items()}}
+
+    def finish(self, out: Path, samples: list[Sample], tasks, episodes):
+        """The episode table as written; trees.jsonl and instances.parquet beside it."""
+        write_trees(out, samples, {t.task: t for t in tasks}, self.sim,
+                    keep={s.key: self.stored.trees.get(s.key) for s in samples if self.stored.has(s)})
+        if self.sim.instance_notes:
+            write_episodes(pd.DataFrame(self.sim.instance_notes), out, name="instances")
+        return episodes
+
+
+class RecordedVerdicts:
+    """``--verdicts recorded``: the thesis' OmniGibson verdicts (instance 0 only, no simulation), kept for the
+    samples that have one."""
+
+    instances = 1
+
+    def __init__(self, cfg: SweepConfig, out: Path):
+        pass
+
+    def prepare(self, tasks, by_task) -> None:
+        pass
+
+    def rows(self, tref, group: list[Sample]) -> list[dict]:
+        return recorded_rows(group)
+
+    def timings(self, samples) -> dict[str, float]:
+        return {"simulated_samples": 0, "reused_samples": 0}
+
+    def finish(self, out: Path, samples, tasks, episodes):
+        if episodes.empty:
+            return episodes
+        return episodes[episodes["recorded_available"]].reset_index(drop=True)
+
+
+#: ``--verdicts`` -> where the verdicts come from
+VERDICTS = {"sim": SimulatedVerdicts, "recorded": RecordedVerdicts}
+
+
 # ------------------------------------------------------------------------------------------------ run
 def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -> dict:
     """The whole sweep; returns ``{"summary": DataFrame, "episodes": DataFrame, "table10": DataFrame,
     "timings": {...}, "out": Path}``."""
-    import pandas as pd
     t_start = time.perf_counter()
-    out = Path(cfg.out)
+    src, out = cfg.source, Path(cfg.output.out)
     out.mkdir(parents=True, exist_ok=True)
-    source = source or make_source(cfg.model, corpus=cfg.corpus, text=cfg.text, profile=cfg.profile,
-                                   weights=cfg.weights, adapter=cfg.adapter, quant=cfg.quant, seed=cfg.seed,
-                                   image_dir=cfg.image_dir, constrained=cfg.constrained)
-    tasks = resolve_tasks(cfg.tasks)
-    conditions = source.conditions(cfg.prompt or None)
-    instances = cfg.instances if cfg.instances is not None else default_instances()
-    if cfg.verdicts == "recorded":
-        instances = 1
-    stored = StoredVerdicts.load(out, cfg, instances)       # before config.json is rewritten
+    source = source or make_source(src.model, corpus=src.corpus, text=src.text, profile=cfg.world.profile,
+                                   weights=src.weights, adapter=src.adapter, quant=src.quant, seed=cfg.seed,
+                                   image_dir=src.image_dir, constrained=src.constrained)
+    tasks = resolve_tasks(src.tasks)
+    conditions = source.conditions(src.prompt or None)
+    verdicts = VERDICTS[cfg.world.verdicts](cfg, out)
+    instances = verdicts.instances
     (out / "config.json").write_text(json.dumps({**cfg.as_dict(), "instances_used": instances,
                                                  "conditions": list(conditions), "source": source.name,
                                                  "tasks_resolved": [t.task for t in tasks]}, indent=2))
@@ -146,7 +254,7 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
     new = 0
     timings: dict[str, float] = {}
 
-    with _Progress(cfg.progress) as prog:
+    with _Progress(cfg.output.progress) as prog:
         # 1. sampling (appended as produced)
         t0 = time.perf_counter()
         jobs = [(tref, cond) for tref in tasks for cond in conditions]
@@ -154,7 +262,7 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
         try:
             # live models batch across tasks (Source.samples_many); every sample is stored as it comes
             seen: set[tuple[str, str]] = set()
-            for s in source.samples_many(jobs, cfg.k, set(store.samples)):
+            for s in source.samples_many(jobs, src.k, set(store.samples)):
                 store.append(s)
                 new += 1
                 if (s.task, s.condition) not in seen:
@@ -168,47 +276,30 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
         wanted = {(t.task, c) for t in tasks for c in conditions}
         models = set(source.models())
         samples = [s for s in store.samples.values()
-                   if (s.task, s.condition) in wanted and s.model in models and s.index <= cfg.k]
+                   if (s.task, s.condition) in wanted and s.model in models and s.index <= src.k]
         samples.sort(key=lambda s: ([t.task for t in tasks].index(s.task), s.model, s.condition, s.index))
 
-        # 2. compile + simulate, one batched call per task
+        # 2. verdicts, one batched call per task
         t0 = time.perf_counter()
         by_task: dict[str, list[Sample]] = {}
         for s in samples:
             by_task.setdefault(s.task, []).append(s)
         rows: list[dict] = []
         bar = prog.bar("simulating", len(by_task))
-        sim = Simulator(profile=cfg.profile, max_ticks=cfg.max_ticks, noise=cfg.noise, seed=cfg.seed,
-                        devices=cfg.devices, outcomes=cfg.outcomes, lexical=LEXICAL[cfg.lexical])
-        todo = {t: [s for s in g if not stored.has(s)] for t, g in by_task.items()}
-        if cfg.verdicts != "recorded":
-            sim.prepare([(t, todo.get(t.task, [])) for t in tasks], instances)
+        verdicts.prepare(tasks, by_task)
         for tref in tasks:
             group = by_task.get(tref.task, [])
             if not group:
                 continue
-            if cfg.verdicts == "recorded":
-                rows.extend(recorded_rows(group))
-            else:
-                fresh = sim.run_task(tref, todo[tref.task], instances) if todo[tref.task] else []
-                rows.extend(stored.merge(group, fresh))
+            rows.extend(verdicts.rows(tref, group))
             prog.advance(bar)
-        timings["simulated_samples"] = sum(len(v) for v in todo.values()) if cfg.verdicts != "recorded" else 0
-        timings["reused_samples"] = len(samples) - timings["simulated_samples"] if cfg.verdicts != "recorded" else 0
+        timings.update(verdicts.timings(samples))
         timings["simulate_s"] = time.perf_counter() - t0
-        timings.update({f"world_{k}": v for k, v in sim.timings.items()})
 
-    episodes = pd.DataFrame(rows)
-    if cfg.verdicts != "recorded":
-        write_trees(out, samples, {t.task: t for t in tasks}, sim,
-                    keep={s.key: stored.trees.get(s.key) for s in samples if stored.has(s)})
-    if cfg.verdicts == "recorded" and not episodes.empty:
-        episodes = episodes[episodes["recorded_available"]].reset_index(drop=True)
-    summary = summarize(episodes, k=cfg.k, n_boot=cfg.n_boot, seed=cfg.seed)
-    table10 = table10_view(summary, k=cfg.k)
+    episodes = verdicts.finish(out, samples, tasks, pd.DataFrame(rows))
+    summary = summarize(episodes, k=src.k, n_boot=cfg.metric.n_boot, seed=cfg.seed)
+    table10 = table10_view(summary, k=src.k)
     ep_path = write_episodes(episodes, out)
-    if sim.instance_notes:
-        write_episodes(pd.DataFrame(sim.instance_notes), out, name="instances")
     summary.to_csv(out / "summary.csv", index=False)
     table10.to_csv(out / "table10.csv", index=False)
     timings["total_s"] = time.perf_counter() - t_start
@@ -216,9 +307,8 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
               "episodes_path": ep_path, "new_samples": new, "resumed_samples": resumed,
               "instances": instances, "source": source.name, "conditions": conditions,
               "problems": list(getattr(source, "problems", []) or []), "torn_lines": store.torn_lines,
-              "corpus": cfg.corpus}
-    if cfg.report:
-        from . import report
+              "corpus": src.corpus}
+    if cfg.output.report:
         t0 = time.perf_counter()
         report.render(out, summary=summary, episodes=episodes, table10=table10, config=cfg.as_dict(),
                       meta={k: v for k, v in result.items() if k in ("timings", "instances", "source",
@@ -230,7 +320,6 @@ def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from bt_compile import cli
     ap = cli.parser("python -m bench.sweep", __doc__.split("\n\n")[0])
     ap.add_argument("--model", required=True, help="replay | replay:<model> | planner | qwen | gemma | smolvlm")
     ap.add_argument("--k", type=cli.positive_int, default=3, help="samples (attempts) per task x model x prompt")
@@ -276,7 +365,6 @@ def check_args(args) -> None:
     """:class:`bt_compile.cli.CliError` for arguments that cannot work, before anything runs: unknown tasks
     (with the closest names), a --tasks / --corpus file or directory that cannot be read, an --out that is
     a file."""
-    from bt_compile import cli
     spec = (args.tasks or "").strip()
     if spec not in ("thesis15", "all"):
         looks_like_file = os.sep in spec or spec.endswith((".txt", ".lst", ".list"))
@@ -308,7 +396,6 @@ def _persistent_cache() -> None:
     if path.lower() == "off":
         return
     try:
-        import jax
         jax.config.update("jax_compilation_cache_dir", path)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     except Exception:  # pragma: no cover - an old jax without the cache: run without it
@@ -316,21 +403,21 @@ def _persistent_cache() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from bt_compile import cli
     args = build_parser().parse_args(argv)
     try:
         check_args(args)
     except cli.CliError as e:
         return cli.fail(str(e))
-    cfg = SweepConfig(model=args.model, k=args.k, tasks=args.tasks, out=args.out, prompt=tuple(args.prompt or ()),
-                      instances=args.instances, noise=args.noise, outcomes=args.outcomes, profile=args.profile,
-                      seed=args.seed,
-                      max_ticks=args.max_ticks, verdicts=args.verdicts, corpus=args.corpus, text=args.text,
-                      weights=args.weights, adapter=args.adapter, quant=args.quant, image_dir=args.image_dir,
-                      lexical=args.lexical, constrained=args.constrained, progress=not args.no_progress,
-                      report=not args.no_report, devices=args.devices)
+    cfg = SweepConfig(
+        source=SourceConfig(model=args.model, k=args.k, tasks=args.tasks, prompt=tuple(args.prompt or ()),
+                            corpus=args.corpus, text=args.text, weights=args.weights, adapter=args.adapter,
+                            quant=args.quant, image_dir=args.image_dir, constrained=args.constrained),
+        world=WorldConfig(verdicts=args.verdicts, instances=args.instances, noise=args.noise,
+                          outcomes=args.outcomes, profile=args.profile, max_ticks=args.max_ticks,
+                          lexical=args.lexical, devices=args.devices),
+        output=OutputConfig(out=args.out, progress=not args.no_progress, report=not args.no_report),
+        seed=args.seed)
     _persistent_cache()
-    from mjx_world.evaluate import initialize_distributed
     initialize_distributed()
     try:
         result = run_sweep(cfg)

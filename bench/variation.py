@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from bench import metrics
-from bench.sweep import SweepConfig, run_sweep
+from bench.sweep import OutputConfig, SourceConfig, SweepConfig, WorldConfig, run_sweep
 
 KEY = ["task", "model", "condition", "index"]
 
@@ -68,9 +68,10 @@ def run(*, model: str, k: int, instances: int, profile: str, tasks: str = "thesi
     base = Path(out or tempfile.mkdtemp(prefix="btbatch-variation-"))
     tables = {}
     for outcomes in ("fitted", "none"):
-        cfg = SweepConfig(model=model, k=k, tasks=tasks, out=str(base / f"{profile}-{outcomes}"),
-                          instances=instances, outcomes=outcomes, profile=profile, seed=seed, progress=False,
-                          report=False)
+        cfg = SweepConfig(SourceConfig(model=model, k=k, tasks=tasks),
+                          WorldConfig(instances=instances, outcomes=outcomes, profile=profile),
+                          output=OutputConfig(out=str(base / f"{profile}-{outcomes}"), progress=False, report=False),
+                          seed=seed)
         tables[outcomes] = run_sweep(cfg)["episodes"]
     return dict(profile=profile, **analyse(tables["fitted"], tables["none"]))
 

@@ -4,6 +4,7 @@ corrupt sample lines and garbage outputs, and the one-line error of a live model
 The two tasks (00, 01) have recorded OmniGibson verdicts; their programs and capacity fall in the same buckets
 as tests/mjx_world/test_episodes.py, so both files share one compiled episode runner in a pytest process.
 """
+import dataclasses
 import io
 import json
 
@@ -12,15 +13,18 @@ import pytest
 
 from bench import sweep
 from bench import store, summary, taxonomy
-from bench.sweep import SweepConfig, run_sweep
+from bench.sweep import MetricConfig, OutputConfig, SourceConfig, SweepConfig, WorldConfig, run_sweep
 
 TASKS = "00_turning_on_radio,01_picking_up_trash"
 M = 4
 
 
-def _cfg(out, **kw):
-    return SweepConfig(model=kw.pop("model", "replay"), k=3, tasks=TASKS, out=str(out), instances=M,
-                       progress=False, n_boot=200, **kw)
+def _cfg(out, *, report=True, seed=0, **kw):
+    """A small sweep's config; ``kw`` are SourceConfig or WorldConfig fields."""
+    source = {f.name: kw.pop(f.name) for f in dataclasses.fields(SourceConfig) if f.name in kw}
+    return SweepConfig(SourceConfig(**{"model": "replay", "k": 3, "tasks": TASKS, **source}),
+                       WorldConfig(**{"instances": M, **kw}), MetricConfig(n_boot=200),
+                       OutputConfig(out=str(out), progress=False, report=report), seed=seed)
 
 
 @pytest.fixture(scope="module")
@@ -135,8 +139,9 @@ def test_corrupt_lines_and_garbage_outputs_never_stop_the_sweep(first_run, tmp_p
              '<Action ID="FLY_TO_MOON" obj="radio_receiver"/></BehaviorTree></root>'},
             {"task": "01_picking_up_trash", "model": "junk", "output": ""}]
     corpus.write_text("\n".join(json.dumps(x) for x in rows) + "\nnot json either\n")
-    g = run_sweep(SweepConfig(model="replay", k=3, tasks=TASKS, out=str(tmp_path / "g"), instances=M,
-                              corpus=str(corpus), progress=False, report=False))
+    g = run_sweep(SweepConfig(SourceConfig(model="replay", k=3, tasks=TASKS, corpus=str(corpus)),
+                              WorldConfig(instances=M),
+                              output=OutputConfig(out=str(tmp_path / "g"), progress=False, report=False)))
     ep = g["episodes"]
     assert len(ep) == 4 * M and not ep["success"].any()
     assert set(ep["failure_class"]) <= set(taxonomy.CLASSES) - {"none", "error"}
@@ -188,3 +193,17 @@ def test_live_sources_batch_across_tasks_and_skip_what_is_stored():
     keys = [sample_key(s.task, s.condition, s.model, s.index) for s in got]
     assert len(keys) == 7 and not set(keys) & done and all(s.text.endswith(f":{s.index - 1}") for s in got)
     assert {s.meta["batch_size"] for s in got} == {4}
+
+
+def test_config_groups_write_the_flat_config_json(first_run):
+    """The nested SweepConfig writes config.json with the flat keys, in the order, that earlier runs wrote (a
+    resume compares them; bench.report reads them)."""
+    out, _ = first_run
+    flat = ["model", "k", "tasks", "out", "prompt", "instances", "noise", "outcomes", "profile", "seed",
+            "max_ticks", "verdicts", "corpus", "text", "weights", "adapter", "quant", "image_dir", "lexical",
+            "constrained", "progress", "report", "n_boot", "devices"]
+    written = json.loads((out / "config.json").read_text())
+    assert list(written)[:len(flat)] == flat
+    assert written["instances"] == M and written["n_boot"] == 200 and written["prompt"] == []
+    d = _cfg(out, noise=0.1, text="output", seed=3).as_dict()
+    assert (d["noise"], d["text"], d["seed"], d["model"]) == (0.1, "output", 3, "replay")

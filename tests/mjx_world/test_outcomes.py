@@ -305,7 +305,7 @@ def test_uniform_noise_through_the_outcome_table_is_the_noise_table():
     assert probs == [float(x) for x in noise.table()]
     assert not np.asarray(tab.silent).any() and bool(tab.active)
     assert not bool(OC.uniform_table(NoiseConfig(), task, "omnigibson").active)
-    assert sweep.SweepConfig(model="replay").outcomes == "fitted"
+    assert sweep.SweepConfig(sweep.SourceConfig(model="replay")).world.outcomes == "fitted"
     assert sweep.build_parser().parse_args(["--model", "replay", "--out", "x"]).outcomes == "fitted"
     assert simulate.Simulator(outcomes="fitted")._noise() == OC.fitted()
     assert simulate.Simulator(noise=0.1, outcomes="fitted")._noise() == NoiseConfig(prob=0.1)
