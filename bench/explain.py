@@ -18,11 +18,17 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import difflib
 from typing import Iterable, Mapping, Sequence
+
+import pandas as pd
+from lxml import etree
 
 from bt_compile.library import PRIMITIVES
 from mjx_world import failures as F
-from mjx_world.terms import unmet
+from mjx_world import names as N
+from mjx_world.names import write_name
+from mjx_world.terms import object_names, unmet
 
 #: failure classes that come from the front end (no node ran): their line is the diagnostic's.
 _NO_RUN = ("no_xml", "malformed_xml", "not_btcpp", "unsupported_node", "too_large")
@@ -126,7 +132,6 @@ def group_causes(episodes, by: Sequence[str] = ("failure_class", "failure_cause"
     """The report's failures by cause across instances: one row per cause with ``episodes`` (count),
     ``share`` (of all failing episodes), ``samples`` (distinct samples it hit), ``instances`` (distinct
     instance indices), ``tasks`` and ``models`` (sorted, comma-joined). Most frequent first."""
-    import pandas as pd
     cols = list(by) + ["episodes", "share", "samples", "instances", "tasks", "models"]
     if episodes is None or len(episodes) == 0 or "failure_cause" not in episodes.columns:
         return pd.DataFrame(columns=cols)
@@ -161,10 +166,6 @@ class NameNotes:
 def name_notes(xml: str | None, task, profile: str = "omnigibson", mapping=None) -> NameNotes:
     """:class:`NameNotes` of one sample's XML against ``task`` (mjx_world.names resolution, the same the
     world uses; the valid names are those ``python -m bench.objects`` lists)."""
-    import difflib
-    from lxml import etree
-    from mjx_world import names as N
-    from mjx_world.names import write_name
     if not xml:
         return NameNotes()
     try:
@@ -198,7 +199,6 @@ def name_notes(xml: str | None, task, profile: str = "omnigibson", mapping=None)
 
 
 def _short_names(task):
-    from mjx_world.terms import object_names
     return object_names(task)
 
 

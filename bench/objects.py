@@ -12,14 +12,19 @@ Actions" for a thesis task, else the Primitive Action Library) and an example tr
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import sys
+
+from bddl.activity import get_all_activities
 
 from bt_compile import cli
 from bt_compile.library import PRIMITIVES
 from mjx_world import names as N
 from mjx_world import terms as T
 from mjx_world.names import write_name
+from bench.thesis import tasks as thesis_tasks
+from mjx_world.task import load_task
 
 #: bddl abilities worth showing (bddl has many more; these are the ones the primitives check); "graspable"
 #: is added by the world's own rule
@@ -29,8 +34,6 @@ SHOWN_ABILITIES = ("openable", "toggleable", "fillable", "cookable", "sliceable"
 
 def describe(activity: str, profile: str = "omnigibson") -> dict:
     """The listing of one activity as a dict (see the module docstring)."""
-    from bench.thesis import tasks as thesis_tasks
-    from mjx_world.task import load_task
     task = load_task(activity)
     short = T.object_names(task)
     objs = []
@@ -98,13 +101,10 @@ def main(argv=None) -> int:
                     help="name resolution and primitive semantics")
     ap.add_argument("--json", action="store_true", help="print JSON instead of text")
     args = ap.parse_args(argv)
-    from bench.thesis import tasks as thesis_tasks
     activity = thesis_tasks.prompt_tasks().get(args.activity, args.activity)
     try:
         d = describe(activity, args.profile)
     except Exception as e:   # bddl raises for an activity it does not know
-        import difflib
-        from bddl.activity import get_all_activities
         close = difflib.get_close_matches(activity, list(get_all_activities()), n=3)
         return cli.fail(f"unknown activity {activity!r}" + (f"; did you mean {', '.join(close)}?" if close else "")
                         + f" ({type(e).__name__})")

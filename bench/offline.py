@@ -33,7 +33,9 @@ from functools import lru_cache
 from typing import Iterable, Mapping
 
 import numpy as np
+import sacrebleu
 from lxml import etree
+from rouge_score import rouge_scorer
 
 from bt_compile import nodes as _nodes
 from bt_compile.extract import extract as _extract
@@ -118,7 +120,6 @@ def jaccard(a: frozenset, b: frozenset) -> float:
 
 @lru_cache(maxsize=1)
 def _rouge_scorer():
-    from rouge_score import rouge_scorer
     return rouge_scorer.RougeScorer(list(ROUGE_TYPES), use_stemmer=True)
 
 
@@ -128,7 +129,6 @@ def _lexical_text(text: str | None, xml: str | None) -> str:
 
 def lexical_scores(prediction: str, reference: str) -> dict:
     """BLEU (sacrebleu sentence BLEU, 0-100) and ROUGE F-measures (0-1) of two strings."""
-    import sacrebleu
     bleu = sacrebleu.sentence_bleu(prediction, [reference]).score if prediction or reference else 0.0
     scores = _rouge_scorer().score(reference, prediction)
     return {"bleu": float(bleu), **{k: float(scores[k].fmeasure) for k in ROUGE_TYPES}}
@@ -198,7 +198,6 @@ def aggregate(rows: Iterable[Mapping]) -> dict:
     out["inference_s_n"] = len(times)
     out["bleu_sentence_mean"] = _mean_std([r["bleu"] for r in rows])[0]
     if all("bleu_hypothesis" in r and "bleu_reference" in r for r in rows):
-        import sacrebleu
         hyps = [r["bleu_hypothesis"] for r in rows]
         refs = [r["bleu_reference"] for r in rows]
         out["bleu"] = float(sacrebleu.corpus_bleu(hyps, [refs]).score)

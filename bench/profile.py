@@ -31,6 +31,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bench.planner import plan, to_xml
+from bench.throughput import compile_trees, device_string
+from bt_compile import program as program_mod
+from mjx_world import evaluate as V
+from mjx_world.generator import sample_instances
+from mjx_world.task import load_task
+
 DEFAULT_ACTIVITY = "putting_away_Halloween_decorations"
 
 
@@ -47,10 +54,6 @@ def _cost(compiled) -> dict:
 
 def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson", max_ticks: int = 1000,
             repeats: int = 3, seed: int = 0, path: str = "auto", whole: bool = False) -> dict:
-    from bench.throughput import compile_trees, device_string
-    from bt_compile import program as program_mod
-    from mjx_world import evaluate as V
-    from mjx_world.generator import sample_instances
 
     programs, _ = compile_trees([xml], task, profile)
     batch = program_mod.stack(programs)
@@ -116,13 +119,11 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     a = parser().parse_args(argv)
-    from mjx_world.task import load_task
     task = load_task(a.activity)
     if a.tree:
         with open(a.tree, encoding="utf-8") as f:
             xml = f.read()
     else:
-        from bench.planner import plan, to_xml
         res = plan(task, profile=a.profile)
         if not res.solved:
             raise SystemExit(f"planner found no plan for {a.activity}")

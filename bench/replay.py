@@ -31,6 +31,9 @@ import numpy as np
 from bench import explain
 from bt_compile import cli
 from mjx_world import episodes as E, evaluate as V
+from bench.thesis import tasks as thesis_tasks
+from mjx_world.task import load_task
+from mjx_world.terms import goal_terms, unmet
 
 #: Failure class of lines that are not a runnable episode description (not JSON, missing fields, unknown activity).
 BAD_INPUT = "bad_input"
@@ -45,7 +48,6 @@ def _mapping(line: dict):
     """The object mapping of a line: its own, else the recorded one of its thesis task (if any)."""
     if isinstance(line.get("object_mapping"), dict):
         return line["object_mapping"]
-    from bench.thesis import tasks as thesis_tasks
     task = line.get("task") or thesis_tasks.TASK_OF.get(line.get("activity"))
     return thesis_tasks.object_mappings().get(task) if task else None
 
@@ -67,7 +69,6 @@ def explain_line(verdicts: list[dict], task) -> dict:
     ``unmet_terms`` (readable BDDL, instance 0) and, with several instances, ``failure_histogram``: the
     failure causes over the M instances, most frequent first, ``[{"cause", "count", "instances"}]``
     (bench.explain.histogram; ``instances``: the first instance indices with that cause)."""
-    from mjx_world.terms import goal_terms, unmet
     names = goal_terms(task)
     causes = []
     for x in verdicts:
@@ -110,7 +111,6 @@ def parse_lines(lines: Iterable[str]) -> list[tuple[object, dict | None, str]]:
 def replay_lines(lines: Iterable[str], *, instances: int = 1, seed: int = 0, profile: str = "omnigibson",
                  devices: int | None = None) -> list[dict]:
     """Verdict dicts (output lines) for the input ``lines``, in order."""
-    from mjx_world.task import load_task
 
     parsed = parse_lines(lines)
     result: list[dict | None] = [None] * len(parsed)

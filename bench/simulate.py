@@ -7,9 +7,20 @@ from __future__ import annotations
 import sys
 import time
 import traceback
+import zlib
 from typing import Mapping, Sequence
 
+import jax
 import numpy as np
+
+from bench.thesis import tasks as thesis_tasks
+from bt_compile.pipeline import compile_output
+from mjx_world import episodes, evaluate, terms as T
+from mjx_world.failures import NOISE
+from mjx_world.generator import FAST_COMPILE, canonical_state, make_generator
+from mjx_world.outcomes import fitted
+from mjx_world.primitives import NO_NOISE, NoiseConfig
+from mjx_world.task import load_task
 
 from . import explain, taxonomy
 from .sources import Sample, TaskRef
@@ -58,7 +69,6 @@ def recorded_rows(samples: Sequence[Sample]) -> list[dict]:
     where it has one, else goal_unmet with the recorded unsatisfied terms (the reason is a hand annotation,
     kept as detail).
     """
-    from bt_compile.pipeline import compile_output
     rows = []
     for s in samples:
         rec = s.recorded
@@ -113,7 +123,6 @@ class Simulator:
         With ``instances``, also draw every task's M instances in ONE jitted call (one XLA compile for all
         the per-task generators instead of one each). Failures here are left for :meth:`run_task` to report
         as verdicts."""
-        from mjx_world import evaluate
         sizes, caps, loaded = [], [], []
         for tref, samples in groups:
             try:
@@ -142,8 +151,6 @@ class Simulator:
     def note_task(self, tref: TaskRef, task, inst) -> tuple[str, ...]:
         """Remember what each instance of the task randomized (:attr:`instance_notes`, written to
         ``instances.parquet``) and return the task's readable goal terms (mjx_world.terms)."""
-        import jax
-        from mjx_world import terms as T
         readable = T.goal_terms(task)
         try:
             host = jax.device_get(inst)
@@ -158,13 +165,10 @@ class Simulator:
 
     def task_keys(self, tref: TaskRef):
         """(instances, run, canonical-run) keys of a task: a function of the seed and the task id only."""
-        import jax
         key = jax.random.fold_in(jax.random.PRNGKey(self.seed), _stable_hash(tref.task))
         return jax.random.split(key, 3)
 
     def _draw_all(self, loaded, m: int) -> None:
-        import jax
-        from mjx_world.generator import canonical_state, make_generator
         gens = tuple(make_generator(task, randomize=True) for _, task in loaded)
         keys = np.stack([np.asarray(jax.random.split(self.task_keys(tref)[0], m - 1)) for tref, _ in loaded])
         fn = jax.jit(lambda ks: tuple(jax.vmap(g)(k) for g, k in zip(gens, ks)), compiler_options=_fast_compile())
@@ -176,7 +180,6 @@ class Simulator:
 
     def task_spec(self, tref: TaskRef):
         if tref.activity not in self._tasks:
-            from mjx_world.task import load_task
             t0 = time.perf_counter()
             self._tasks[tref.activity] = load_task(tref.activity)
             self.timings["load_s"] += time.perf_counter() - t0
@@ -185,14 +188,12 @@ class Simulator:
     @staticmethod
     def _mapping(tref: TaskRef):
         try:
-            from bench.thesis import tasks as thesis_tasks
             return thesis_tasks.object_mappings().get(tref.task)
         except Exception:
             return None
 
     def compile(self, tref: TaskRef, s: Sample):
         """episodes.CompiledSample for one sample; the executed XML of a record is parsed as XML."""
-        from mjx_world import episodes
         is_xml = bool(s.meta.get("is_xml", False))
         key = (tref.task, s.text, is_xml)
         if key not in self._compiled:
@@ -207,22 +208,18 @@ class Simulator:
         """The task's M instances: the evaluator's ``Draw(m, key)`` (``generator.sample_instances``: instance 0
         canonical, 1..M-1 from the generator, compiled without XLA's optimizations), or the same states drawn
         for every task at once by :meth:`prepare`."""
-        from mjx_world import evaluate
         if (task.activity, m) in self._drawn:
             return self._drawn[(task.activity, m)]
         return evaluate.draw_instances(task, evaluate.Draw(m, key))
 
     def _noise(self):
-        from mjx_world.primitives import NO_NOISE, NoiseConfig
         if self.noise <= 0:
             if self.outcomes == "fitted":
-                from mjx_world.outcomes import fitted
                 return fitted()
             return NO_NOISE
         return NoiseConfig(prob=float(self.noise))
 
     def _run(self, task, comps, inst, key, noise):
-        from mjx_world import episodes, evaluate
         t0 = time.perf_counter()
         v = evaluate.evaluate(episodes.stack_samples(comps, self.program_bucket), task, inst, key,
                               profile=self.profile, max_ticks=self.max_ticks, noise=noise,
@@ -233,10 +230,6 @@ class Simulator:
 
     def run_task(self, tref: TaskRef, samples: Sequence[Sample], instances: int) -> list[dict]:
         """Verdict rows for every sample x instance of one task (never raises for a sample's sake)."""
-        import jax
-        from mjx_world import evaluate
-        from mjx_world.failures import NOISE
-        from mjx_world.primitives import NO_NOISE
         try:
             task = self.task_spec(tref)
         except Exception as e:
@@ -293,13 +286,10 @@ class Simulator:
 def _fast_compile() -> dict | None:
     """XLA options for executables that run once on little data (the per-task instance generators): no
     backend optimization on CPU (where compiling dominates); the defaults elsewhere."""
-    import jax
-    from mjx_world.generator import FAST_COMPILE
     return FAST_COMPILE if jax.default_backend() == "cpu" else None
 
 
 def _stable_hash(text: str) -> int:
-    import zlib
     return zlib.crc32(text.encode("utf-8")) & 0x7FFFFFFF
 
 

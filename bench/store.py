@@ -3,10 +3,13 @@ resume), the verdicts of a previous run that a resume reuses (:class:`StoredVerd
 parquet tables (:func:`write_episodes`)."""
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
 from typing import Mapping, Sequence
+
+import pandas as pd
 
 from .sources import Sample, TaskRef
 
@@ -65,7 +68,6 @@ class StoredVerdicts:
 
     @classmethod
     def load(cls, out: Path, cfg, instances: int) -> "StoredVerdicts":
-        import pandas as pd
         try:
             old = json.loads((out / "config.json").read_text())
             new = {**cfg.as_dict(), "instances_used": instances}
@@ -122,7 +124,6 @@ def write_trees(out: Path, samples: Sequence[Sample], trefs: Mapping[str, TaskRe
 
 
 def _text_sha(s: Sample) -> str:
-    import hashlib
     return hashlib.sha1(f"{bool(s.meta.get('is_xml', False))}:{s.text or ''}".encode("utf-8")).hexdigest()[:16]
 
 

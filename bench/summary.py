@@ -6,9 +6,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
+from rich.console import Console
+from rich.table import Table
 
 from . import metrics, taxonomy
-from .thesis.corpus import display_name
+from .thesis.corpus import _model_order, display_name
+from .thesis.table10 import THESIS_TABLE10
 
 
 SUMMARY_KEYS = ("task", "activity", "model", "condition")
@@ -25,7 +29,6 @@ def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
     95 %), robust_fraction (samples with >= 95 % instance success), first_failure (class of attempt 1) and
     fail_<class> counts over samples (canonical instance).
     """
-    import pandas as pd
     cols = list(SUMMARY_KEYS) + ["n_samples", "n_instances", "k", "bt_valid", "bt_valid_rate", "sr", "pass_at_k",
                                  "attempts_used", "success_rate", "pass_at_k_unbiased", "pass_at_k_se",
                                  "robustness_mean", "robustness_ci_low", "robustness_ci_high", "robust_fraction",
@@ -67,7 +70,6 @@ def summarize(episodes, *, k: int, n_boot: int = 2000, seed: int = 0):
 def table10_view(summary, *, k: int):
     """Per model x condition over tasks: BT Valid / SR / PASS@k counts (as Table 10, "x/N"), mean unbiased
     pass@k +- se, mean robustness."""
-    import pandas as pd
     cols = ["model", "condition", "tasks", "bt_valid", "sr", "pass_at_k", "pass_at_k_unbiased", "pass_at_k_se",
             "tasks_with_k_samples", "robustness_mean", "robust_fraction",
             # 95 % intervals (issue #16): Wilson over tasks for the counts, mean ± 1.96 se for unbiased pass@k,
@@ -94,7 +96,6 @@ def table10_view(summary, *, k: int):
         (rows[-1]["robustness_ci_low"], rows[-1]["robustness_ci_high"]) = (
             metrics.bootstrap_mean_ci(g["robustness_mean"].tolist(), seed=0) if n_t > 1 else
             (float(g["robustness_ci_low"].iloc[0]), float(g["robustness_ci_high"].iloc[0])))
-    from .thesis.corpus import _model_order
     df = pd.DataFrame(rows, columns=cols)
     return df.sort_values(["model", "condition"], key=lambda s: s.map(_model_order) if s.name == "model" else s
                           ).reset_index(drop=True)
@@ -105,15 +106,12 @@ def print_summary(result: dict, console=None, *, wide: bool = False) -> None:
     """One screen: Table 10 (x/N per model x condition) next to robustness, timings, paths. By default the
     table fits 80 columns (the thesis' numbers in brackets next to ours); ``wide`` adds the unbiased
     pass@k (with the number of tasks it covers) and the robust fraction as columns of their own."""
-    from rich.console import Console
-    from rich.table import Table
     if console is None:
         console = Console()
         if not console.is_terminal:       # piped or captured: 80 columns, or wide enough for every column
             console = Console(width=170 if wide else 80)
     t10 = result["table10"]
     k = int(result["summary"]["k"].iloc[0]) if len(result["summary"]) else 0
-    from .thesis.table10 import THESIS_TABLE10
     thesis = str(result["source"]) .startswith("replay") and not result.get("corpus")
     table = Table(title=f"btbatch sweep ({result['source']}, {result['instances']} instances/sample)")
     cols = ["model", "prompt", "BT valid", "SR", f"PASS@{k}"]

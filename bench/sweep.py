@@ -41,6 +41,7 @@ from typing import Sequence
 
 import jax
 import pandas as pd
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from bt_compile import cli
 from mjx_world.evaluate import initialize_distributed
@@ -144,12 +145,8 @@ class _Progress:
     def __init__(self, enabled: bool):
         self.p = None
         if enabled:
-            try:
-                from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-                self.p = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                  TimeElapsedColumn(), transient=False)
-            except ImportError:  # pragma: no cover
-                self.p = None
+            self.p = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                              TimeElapsedColumn(), transient=False)
 
     def __enter__(self):
         if self.p:

@@ -2,8 +2,14 @@
 names (:func:`resolve_tasks`); an unknown name is refused with the closest valid ones (:class:`TaskError`)."""
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 from typing import Sequence
+
+from bddl.activity import get_all_activities
+
+from bench.thesis import tasks as tt
+from mjx_world import coverage
 
 from .sources import TaskRef
 
@@ -11,7 +17,6 @@ from .sources import TaskRef
 # ------------------------------------------------------------------------------------------------ tasks
 def resolve_tasks(spec: str) -> list[TaskRef]:
     """``thesis15`` | ``all`` | a comma list of thesis task ids / activity names | a file with one per line."""
-    from bench.thesis import tasks as tt
     spec = (spec or "thesis15").strip()
     if spec == "thesis15":
         return [TaskRef(t, tt.ACTIVITY_OF[t]) for t in tt.THESIS15]
@@ -45,8 +50,6 @@ class TaskError(ValueError):
 
 def known_task_names() -> list[str]:
     """Every name ``--tasks`` accepts: the thesis task ids and their activities, and bddl's activities."""
-    from bddl.activity import get_all_activities
-    from bench.thesis import tasks as tt
     names = set(tt.prompt_tasks()) | set(tt.prompt_tasks().values())
     try:
         names |= set(get_all_activities())
@@ -57,7 +60,6 @@ def known_task_names() -> list[str]:
 
 def check_task_names(names: Sequence[str]) -> None:
     """:class:`TaskError` for the first name that is no task, with the closest valid names (difflib)."""
-    import difflib
     known = known_task_names()
     known_set = set(known)
     for n in names:
@@ -68,7 +70,6 @@ def check_task_names(names: Sequence[str]) -> None:
 
 
 def _task_ref(name: str) -> TaskRef:
-    from bench.thesis import tasks as tt
     prompt_tasks = tt.prompt_tasks()
     if name in prompt_tasks:
         return TaskRef(name, prompt_tasks[name])
@@ -80,5 +81,4 @@ def _task_ref(name: str) -> TaskRef:
 
 def _runnable_activities() -> list[str]:
     """Every activity mjx_world.coverage reports as loading and running (problem 0)."""
-    from mjx_world import coverage
     return list(coverage.report(0)["runnable_activities"])

@@ -30,7 +30,14 @@ import time
 import jax
 import numpy as np
 
-from mjx_world.evaluate import initialize_distributed, local_devices
+from bench.baselines import reference_world, run_baseline
+from bench.planner import plan, to_xml
+from bench.thesis.tasks import THESIS15_ACTIVITIES
+from bt_compile.program import stack
+from mjx_world.episodes import compile_sample
+from mjx_world.evaluate import evaluate, initialize_distributed, local_devices
+from mjx_world.generator import sample_instances
+from mjx_world.task import load_task
 
 DEFAULT_ACTIVITY = "putting_away_Halloween_decorations"
 VARIANT_CYCLE = ("plain", "retry", "fallback")
@@ -44,7 +51,6 @@ def device_string() -> str:
 
 def planner_trees(task, samples: int, profile: str) -> list[str]:
     """S planner trees for ``task``'s canonical instance, cycling through the structural variants."""
-    from bench.planner import plan, to_xml
     res = plan(task, profile=profile)          # one search; the variants only differ in their XML
     if not res.solved:
         raise RuntimeError(f"planner found no plan for {task.activity} under {profile}")
@@ -55,7 +61,6 @@ def planner_trees(task, samples: int, profile: str) -> list[str]:
 def compile_trees(xmls, task, profile: str):
     """Compile XML texts as the sweep does (:func:`mjx_world.episodes.compile_sample`: the profile's dialect
     and name resolution); returns (programs, seconds). Raises on a tree that does not compile."""
-    from mjx_world.episodes import compile_sample
     t0 = time.perf_counter()
     programs = []
     for xml in xmls:
@@ -69,8 +74,6 @@ def compile_trees(xmls, task, profile: str):
 def time_jax(programs, instances, task, *, profile: str, max_ticks: int, repeats: int, seed: int,
              devices: int | None = None) -> dict:
     """Run the batch once (compile), then ``repeats`` timed runs; returns figures and the last result."""
-    from bt_compile.program import stack
-    from mjx_world.evaluate import evaluate
     batch = stack(programs)
     key = jax.random.PRNGKey(seed + 1)
 
@@ -100,7 +103,6 @@ def instance_states(instances, m: int) -> list:
 
 def reference_factory(task, profile: str):
     """``new_world(state) -> ReferenceWorld``: the baselines' reset."""
-    from bench.baselines import reference_world
     return lambda state: reference_world(task, profile, state)
 
 
@@ -109,7 +111,6 @@ def time_baselines(programs, instances, task, result, *, profile: str, max_ticks
     """Each driver over the S programs x first ``m`` instances: its figures, and ``agreement``, the fraction of
     episodes whose verdict equals the JAX path's in every field (goal, root status, primitive executions,
     last failure code)."""
-    from bench.baselines import run_baseline
     states = instance_states(instances, m)
     new_world = reference_factory(task, profile)
     jax_fields = np.stack([np.asarray(result.goal_satisfied, np.int64)[:, :m], np.asarray(result.status)[:, :m],
@@ -138,7 +139,6 @@ def time_baselines(programs, instances, task, result, *, profile: str, max_ticks
 def measure(task, xmls, *, instances: int, profile: str = "omnigibson", max_ticks: int = 1000, repeats: int = 5,
             seed: int = 0, baselines: bool = False, baseline_instances: int = 256, devices: int | None = None) -> dict:
     """The throughput figures of ``xmls`` on ``task`` at M = ``instances`` (see the module docstring)."""
-    from mjx_world.generator import sample_instances
     programs, xml_compile_s = compile_trees(xmls, task, profile)
     inst = sample_instances(task, jax.random.PRNGKey(seed), instances)
     fig = time_jax(programs, inst, task, profile=profile, max_ticks=max_ticks, repeats=repeats, seed=seed,
@@ -176,7 +176,6 @@ def ratios(fig: dict) -> dict:
 def _suite_activities(name: str) -> list[str]:
     if name != "thesis15":
         raise ValueError(f"unknown suite {name!r}; expected thesis15")
-    from bench.thesis.tasks import THESIS15_ACTIVITIES
     return list(THESIS15_ACTIVITIES)
 
 
@@ -190,7 +189,6 @@ def _trees_for(task, args) -> list[str]:
 
 def run_cli(args) -> dict:
     """The JSON object the CLI prints."""
-    from mjx_world.task import load_task
     common = dict(profile=args.profile, max_ticks=args.max_ticks, repeats=args.repeats, seed=args.seed,
                   baselines=args.baselines, baseline_instances=args.baseline_instances, devices=args.devices)
     if args.suite:

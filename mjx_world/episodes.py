@@ -23,6 +23,7 @@ from mjx_world.names import make_resolve_arg
 from mjx_world.profiles import as_profile
 from mjx_world.primitives import ProfileTables, WorldStatics
 from mjx_world.state import WorldState
+from bt_compile.pipeline import compile_output
 
 @pytree_dataclass
 class WorldContext:
@@ -52,7 +53,6 @@ def compile_sample(text: str | None, task, *, profile: str = "omnigibson", is_xm
     """Compile raw model text (``is_xml=False``: extracted like the thesis did) or an executed XML string.
     ``lexical``: ``exact`` (the thesis executor: canonical primitive names only) or ``lenient`` (synonyms and
     case variants are rewritten to the canonical primitive, bt_compile.library)."""
-    from bt_compile.pipeline import compile_output
 
     compiled = compile_output("" if text is None else text, dialect=as_profile(profile).dialect, lexical=lexical,
                               extraction="none" if is_xml else "thesis",

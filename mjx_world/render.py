@@ -44,6 +44,7 @@ from mjx_world import labels as labels_lib  # noqa: E402
 from mjx_world import scene as scene_lib  # noqa: E402
 from mjx_world.generator import FAST_COMPILE  # noqa: E402
 from mjx_world.state import WorldState  # noqa: E402
+from mjx_world.task import load_task
 
 CAMERAS = ("robot", "overview", "task")
 #: default frame size (the robot camera's aspect); 320 x 240 was too coarse to tell objects apart
@@ -154,7 +155,6 @@ def main(argv=None) -> int:
     p.add_argument("--near", default=None, metavar="OBJECT",
                    help="BDDL instance the agent stands at and faces (as after NAVIGATE_TO OBJECT)")
     args = p.parse_args(argv)
-    from mjx_world.task import load_task
 
     task = load_task(args.activity, args.problem)
     state = scene_lib.initial_state(task, args.instance, args.seed)

@@ -21,6 +21,9 @@ from pathlib import Path
 from typing import Iterable
 
 from vlm.finetune import read_dataset, split_turns, user_text
+from bench import offline
+from vlm.load import QuantizationUnavailable, WeightsNotFound, default_quant, load_model
+from vlm.sample import SampleCache, SampleRequest, sample_requests, to_pil
 
 
 def score_rows(rows: Iterable[dict]) -> tuple[list[dict], dict]:
@@ -28,7 +31,6 @@ def score_rows(rows: Iterable[dict]) -> tuple[list[dict], dict]:
 
     The metrics are bench.offline's (shared with the sweep's reports), not recomputed here.
     """
-    from bench import offline
 
     scored = []
     for r in rows:
@@ -60,7 +62,6 @@ def table_markdown(agg: dict, *, title: str) -> str:
 def evaluate(loaded, data: str | Path, out: str | Path, *, temperature: float = 0.0, top_p: float = 1.0,
              max_new_tokens: int = 1024, batch_size: int = 1, seed: int = 0, limit: int | None = None) -> dict:
     """Generate for every record of `data` (resuming from out/predictions.jsonl) and score."""
-    from vlm.sample import SampleCache, SampleRequest, sample_requests, to_pil
 
     rows = read_dataset(data)[: limit or None]
     out = Path(out)
@@ -107,7 +108,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
-    from vlm.load import QuantizationUnavailable, WeightsNotFound, default_quant, load_model
 
     try:
         loaded = load_model(args.model, args.weights, adapter=args.adapter, merge_adapter=True,

@@ -42,6 +42,8 @@ from typing import Sequence
 
 from vlm.families import get_family
 from vlm.prompts import render_chat, without_images
+from vlm.load import QuantizationUnavailable, WeightsNotFound, load_model
+from vlm.sample import batch_images
 
 
 @dataclass
@@ -142,7 +144,6 @@ class Collator:
     def __call__(self, rows: Sequence[dict]) -> dict:
         import torch
 
-        from vlm.sample import batch_images
 
         proc = self.processor
         pad_id = proc.tokenizer.pad_token_id
@@ -202,7 +203,6 @@ def prepare_model(family: str, weights: str, *, quant: str, device: str, cfg: Fi
     """Base model (4-bit on GPU, fp32/bf16 on CPU) with fresh LoRA adapters, plus its processor."""
     from peft import get_peft_model, prepare_model_for_kbit_training
 
-    from vlm.load import load_model
 
     loaded = load_model(family, weights, quant=quant, device=device)
     model = loaded.model
@@ -304,7 +304,6 @@ def main(argv: list[str] | None = None) -> int:
              "max_length": args.max_length, "seed": args.seed}
     cfg = thesis_config(args.model, save_each_epoch=args.save_each_epoch,
                         **{k: v for k, v in given.items() if v is not None})
-    from vlm.load import QuantizationUnavailable, WeightsNotFound
 
     try:
         log = finetune(args.model, args.weights, args.data, args.out, cfg=cfg, quant=args.quant, device=args.device,

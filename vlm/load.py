@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -124,7 +125,6 @@ def _allow_smolvlm_without_num2words(cls: type) -> None:
     it to spell out frame counts in video prompts. btbatch sends images only, so the missing function is
     replaced by one that raises if a video prompt ever asks for it; images are processed identically.
     """
-    import importlib
 
     module = importlib.import_module(cls.__module__)
     if hasattr(module, "num2words") and not module.num2words:
