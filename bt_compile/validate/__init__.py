@@ -49,7 +49,7 @@ from ..diagnostics import CODE_CLASS, Diagnostic, has_errors
 from ..subtree import ROOT
 from .context import Ctx
 from .document import dedupe, document_checks, select_main, tree_depth
-from .expand import expand
+from .expansion import expand
 from .result import BTCPP, DIALECTS, LEXICAL, THESIS, Limits, Validation
 
 __all__ = ["Diagnostic", "Limits", "Validation", "validate", "CODE_CLASS", "DIALECTS", "LEXICAL"]

@@ -10,7 +10,7 @@ from .result import BTCPP, THESIS
 
 
 class Ctx:
-    """Mutable accumulator of one validate() call (kept private; the result is immutable)."""
+    """Mutable accumulator of one validate() call (internal to bt_compile.validate; the result is immutable)."""
 
     def __init__(self, doc, dialect, lexical, allowed, scene_objects, limits):
         self.doc = doc

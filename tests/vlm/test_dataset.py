@@ -230,3 +230,8 @@ def test_images_are_rendered_and_referenced(tmp_path):
     with Image.open(tmp_path / rows[0]["image"]) as im:
         assert im.size == (96, 72)
         assert np.asarray(im.convert("RGB")).reshape(-1, 3).std(0).max() > 0  # not a blank frame
+
+
+def test_help_description_is_the_package_docstring():
+    from vlm.dataset.builder import DESCRIPTION
+    assert DESCRIPTION == D.__doc__.splitlines()[0]

@@ -35,16 +35,16 @@ Augmentation is the thesis' (§4.1.4-4.1.5), done by rules instead of an LLM:
 
 Modules: :mod:`~vlm.dataset.tree` (the label trees and their XML), :mod:`~vlm.dataset.structure` (structural
 augmentation), :mod:`~vlm.dataset.lexicon` (lexical augmentation), :mod:`~vlm.dataset.episode` (one planned
-instance -> candidate records), :mod:`~vlm.dataset.verify` (labels compiled and run on their instance),
-:mod:`~vlm.dataset.build` (splits, records, the dataset and its command line).
+instance -> candidate records), :mod:`~vlm.dataset.verification` (labels compiled and run on their instance),
+:mod:`~vlm.dataset.builder` (splits, records, the dataset and its command line).
 """
 from __future__ import annotations
 
-from .build import SPLITS, build, main, record, split_activities
+from .builder import SPLITS, build, main, record, split_activities
 from .episode import Candidate, episodes_for, object_names_for_prompt, scene_analysis, workflow
 from .lexicon import allowed_action_list, lexical_augment
 from .structure import (MIXED, STRUCTURES, Augmented, _ORDER, add_condition, add_fallback, add_retry,
                         add_subtree, add_timeout, applicable, augment, choose_structure)
 from .tree import Node, Tree, action, comment_for, leaves, linear_tree, to_xml
-from .verify import compile_label, instances_for, verify
+from .verification import compile_label, instances_for, verify
 from .vocabulary import PLACEMENTS

@@ -1,6 +1,6 @@
 """``python -m vlm.dataset``."""
 import sys
 
-from .build import main
+from .builder import main
 
 sys.exit(main())

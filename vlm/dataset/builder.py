@@ -16,7 +16,10 @@ from mjx_world.task import load_task
 from vlm.prompts import chat_messages
 
 from .episode import Candidate, episodes_for
-from .verify import instances_for, stable_seed, verify
+from .verification import instances_for, stable_seed, verify
+
+#: ``--help``'s description: the first line of the package's docstring
+DESCRIPTION = "A simulator-verified training set in the thesis' two-turn format (§4.1): ``python -m vlm.dataset``."
 
 
 SPLITS = ("train", "val", "test")
@@ -104,7 +107,7 @@ def build(activities: Sequence[str], out: str | Path, *, instances: int = 2, ima
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m vlm.dataset", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m vlm.dataset", description=DESCRIPTION)
     ap.add_argument("--tasks", required=True, help="comma-separated activities / thesis task ids, 'thesis15', or a file")
     ap.add_argument("--instances", type=int, default=2, help="instances per activity (0 = canonical)")
     ap.add_argument("--out", required=True)
