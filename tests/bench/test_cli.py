@@ -12,10 +12,13 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _main_modules(*packages: str) -> set[str]:
+    """Modules ``python -m`` runs: those with a ``__main__`` guard, and sub-packages with a ``__main__.py``."""
     out = set()
     for pkg in packages:
         for f in (ROOT / pkg).rglob("*.py"):
-            if 'if __name__ == "__main__"' in f.read_text(encoding="utf-8"):
+            if f.name == "__main__.py":
+                out.add(".".join(f.parent.relative_to(ROOT).parts))
+            elif 'if __name__ == "__main__"' in f.read_text(encoding="utf-8"):
                 out.add(".".join(f.relative_to(ROOT).with_suffix("").parts))
     return out
 
