@@ -21,10 +21,12 @@ Instance 0 is the canonical instance (BDDL init as OmniGibson samples it, never 
 come from the task's generator and run with the fitted outcome model (``mjx_world.outcomes``, docs/robustness.md;
 ``--outcomes none`` switches it off); ``--noise P`` replaces it by explicit uniform action-failure noise.
 
-Stages, one module each: :mod:`bench.task_select` (``--tasks``), :mod:`bench.sources` (where texts come
+Settings: :mod:`bench.sweep_config` (``SweepConfig`` and its groups). Stages, one module each:
+:mod:`bench.task_select` (``--tasks``), :mod:`bench.sources` (where texts come
 from), :mod:`bench.store` (samples.jsonl, stored verdicts, tables), :mod:`bench.simulate` (compile every sample
 once, one shared compiled runner for every task through :mod:`mjx_world.evaluate`, explained rows),
-:mod:`bench.summary` (tables, terminal) and :mod:`bench.report`.
+:mod:`bench.verdicts` (``--verdicts``: the simulator or the recorded verdicts), :mod:`bench.summary` (tables,
+terminal) and :mod:`bench.report`.
 
 Nothing a sample contains stops the sweep: compile errors are verdicts; a crash in btbatch's own code for
 one sample or task is recorded as the class ``error`` with its message.
@@ -35,7 +37,6 @@ import argparse
 import json
 import os
 import time
-from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Sequence
 
@@ -47,95 +48,13 @@ from bt_compile import cli
 from mjx_world.evaluate import initialize_distributed
 
 from . import report
-from .simulate import Simulator, recorded_rows
-from .store import SampleStore, StoredVerdicts, write_episodes, write_trees
-from .summary import print_summary, summarize, table10_view
-from .task_select import LEXICAL, TaskError, resolve_tasks
 from .sources import Sample, Source, SourceError, make_source
-
-
-# ------------------------------------------------------------------------------------------------ config
-@dataclass(frozen=True)
-class SourceConfig:
-    """Where the texts come from (:func:`bench.sources.make_source`) and how many: ``--model``, ``--k``,
-    ``--tasks``, ``--prompt``, the replay options (``--corpus``, ``--text``) and the live-model options."""
-
-    model: str
-    k: int = 3
-    tasks: str = "thesis15"
-    prompt: tuple[str, ...] = ()
-    corpus: str | None = None
-    text: str = "executed"
-    weights: str | None = None
-    adapter: str | None = None
-    quant: str | None = None
-    image_dir: str | None = None
-    constrained: str = "off"  # live models: off | on | both (vlm.source.constrain)
-
-
-@dataclass(frozen=True)
-class WorldConfig:
-    """How verdicts are made: ``--verdicts`` (the simulator, or the thesis' recorded OmniGibson verdicts) and
-    the simulator's instances, outcome model or noise, semantics profile, tick bound, lexicon and devices."""
-
-    verdicts: str = "sim"
-    instances: int | None = None
-    noise: float = 0.0
-    outcomes: str = "fitted"
-    profile: str = "omnigibson"
-    max_ticks: int = 1000
-    lexical: str = "strict"
-    devices: int | None = None   # local devices the rows are sharded over (None: all)
-
-
-@dataclass(frozen=True)
-class MetricConfig:
-    """The statistics of the summary (bench.summary): bootstrap resamples of the intervals."""
-
-    n_boot: int = 2000
-
-
-@dataclass(frozen=True)
-class OutputConfig:
-    """Where and how the run is written: ``--out``, progress bars, the report."""
-
-    out: str = "runs/sweep"
-    progress: bool = True
-    report: bool = True
-
-
-@dataclass(frozen=True)
-class SweepConfig:
-    """One sweep: its source, world, metric and output settings, and the seed of the instances, noise, live
-    sampling and bootstrap."""
-
-    source: SourceConfig
-    world: WorldConfig = field(default_factory=WorldConfig)
-    metric: MetricConfig = field(default_factory=MetricConfig)
-    output: OutputConfig = field(default_factory=OutputConfig)
-    seed: int = 0
-
-    #: ``config.json``'s keys, in its order (flat, as StoredVerdicts and bench.report read it)
-    FLAT = ("model", "k", "tasks", "out", "prompt", "instances", "noise", "outcomes", "profile", "seed",
-            "max_ticks", "verdicts", "corpus", "text", "weights", "adapter", "quant", "image_dir", "lexical",
-            "constrained", "progress", "report", "n_boot", "devices")
-
-    def as_dict(self) -> dict:
-        """The flat settings (``config.json``)."""
-        groups = (self.source, self.world, self.metric, self.output)
-        values = {f.name: getattr(g, f.name) for g in groups for f in fields(g)}
-        values["seed"] = self.seed
-        values["prompt"] = list(self.source.prompt)
-        return {k: values[k] for k in self.FLAT}
-
-
-def default_instances() -> int:
-    """4096 on an accelerator, 16 on CPU: the README command (``--model replay --k 3``, 214 samples x 15
-    tasks) then stays under a minute on a fresh 2-core CPU; pass ``--instances`` for finer robustness."""
-    try:
-        return 16 if jax.default_backend() == "cpu" else 4096
-    except Exception:  # pragma: no cover
-        return 16
+from .store import SampleStore, write_episodes
+from .summary import print_summary, summarize, table10_view
+from .sweep_config import (MetricConfig, OutputConfig, SourceConfig, SweepConfig, WorldConfig,  # noqa: F401
+                           default_instances)
+from .task_select import LEXICAL, TaskError, resolve_tasks
+from .verdicts import VERDICTS, RecordedVerdicts, SimulatedVerdicts  # noqa: F401
 
 
 # ------------------------------------------------------------------------------------------------ progress
@@ -166,69 +85,6 @@ class _Progress:
 
 
 # ------------------------------------------------------------------------------------------------ verdicts
-class SimulatedVerdicts:
-    """``--verdicts sim``: every sample on M instances through :class:`bench.simulate.Simulator`; a rerun in the
-    same ``--out`` reuses the stored verdicts that cannot differ (:class:`bench.store.StoredVerdicts`)."""
-
-    def __init__(self, cfg: SweepConfig, out: Path):
-        w = cfg.world
-        self.instances = w.instances if w.instances is not None else default_instances()
-        self.stored = StoredVerdicts.load(out, cfg, self.instances)       # before config.json is rewritten
-        self.sim = Simulator(profile=w.profile, max_ticks=w.max_ticks, noise=w.noise, seed=cfg.seed,
-                             devices=w.devices, outcomes=w.outcomes, lexical=LEXICAL[w.lexical])
-        self.todo: dict[str, list[Sample]] = {}
-
-    def prepare(self, tasks, by_task: dict[str, list[Sample]]) -> None:
-        self.todo = {t: [s for s in g if not self.stored.has(s)] for t, g in by_task.items()}
-        self.sim.prepare([(t, self.todo.get(t.task, [])) for t in tasks], self.instances)
-
-    def rows(self, tref, group: list[Sample]) -> list[dict]:
-        todo = self.todo[tref.task]
-        fresh = self.sim.run_task(tref, todo, self.instances) if todo else []
-        return self.stored.merge(group, fresh)
-
-    def timings(self, samples: list[Sample]) -> dict[str, float]:
-        simulated = sum(len(v) for v in self.todo.values())
-        return {"simulated_samples": simulated, "reused_samples": len(samples) - simulated,
-                **{f"world_{k}": v for k, v in self.sim.timings.items()}}
-
-    def finish(self, out: Path, samples: list[Sample], tasks, episodes):
-        """The episode table as written; trees.jsonl and instances.parquet beside it."""
-        write_trees(out, samples, {t.task: t for t in tasks}, self.sim,
-                    keep={s.key: self.stored.trees.get(s.key) for s in samples if self.stored.has(s)})
-        if self.sim.instance_notes:
-            write_episodes(pd.DataFrame(self.sim.instance_notes), out, name="instances")
-        return episodes
-
-
-class RecordedVerdicts:
-    """``--verdicts recorded``: the thesis' OmniGibson verdicts (instance 0 only, no simulation), kept for the
-    samples that have one."""
-
-    instances = 1
-
-    def __init__(self, cfg: SweepConfig, out: Path):
-        pass
-
-    def prepare(self, tasks, by_task) -> None:
-        pass
-
-    def rows(self, tref, group: list[Sample]) -> list[dict]:
-        return recorded_rows(group)
-
-    def timings(self, samples) -> dict[str, float]:
-        return {"simulated_samples": 0, "reused_samples": 0}
-
-    def finish(self, out: Path, samples, tasks, episodes):
-        if episodes.empty:
-            return episodes
-        return episodes[episodes["recorded_available"]].reset_index(drop=True)
-
-
-#: ``--verdicts`` -> where the verdicts come from
-VERDICTS = {"sim": SimulatedVerdicts, "recorded": RecordedVerdicts}
-
-
 # ------------------------------------------------------------------------------------------------ run
 def run_sweep(cfg: SweepConfig, *, source: Source | None = None, console=None) -> dict:
     """The whole sweep; returns ``{"summary": DataFrame, "episodes": DataFrame, "table10": DataFrame,
