@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|vlm|all|vlm-real [smoke|qwen|rest|all]]. Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|vlm|all|vlm-real PART] (engine: world without the variation run, ~7 min; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
@@ -26,13 +26,13 @@ done
 step pytest_gpu 120 python3 -m pytest -q -p no:cacheprovider tests/vlm/test_vlm_gpu.py
 fi
 # Real-size models (issue 14): bench/gpu/vlm_real.sh smoke|qwen|rest|all, each part fits one device command.
-if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-all}"; fi
-if [ "$part" = world ] || [ "$part" = all ]; then
+if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-smoke}"; fi
+if [ "$part" = world ] || [ "$part" = engine ] || [ "$part" = all ]; then
 # the evaluator at scale (docs/engine.md): 65,536 and 262,144 instances x 8 samples, each in one call; the
 # steps' limits add up to one 10-minute device command
 step engine65k 120 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
 # issue 17: samples whose success varies across 256 instances, both profiles, with and without the outcome model
-step variation256 170 python3 -m bench.variation --instances 256 --json
+[ "$part" = engine ] || step variation256 170 python3 -m bench.variation --instances 256 --json
 step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
 step throughput4k 45 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3
 step profile_flow 45 python3 -m bench.profile --json --instances 4096
