@@ -35,7 +35,7 @@ from bench.planner import plan, to_xml
 from bench.thesis.tasks import THESIS15_ACTIVITIES
 from bt_compile.program import stack
 from mjx_world.episodes import compile_sample
-from mjx_world.evaluate import evaluate, initialize_distributed, local_devices
+from mjx_world.evaluate import evaluate, initialize_distributed, local_devices, split_host
 from mjx_world.generator import sample_instances
 from mjx_world.task import load_task
 
@@ -266,11 +266,14 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--devices", type=int, default=None, help="local devices the rows are sharded over (default all)")
+    ap.add_argument("--cpu-devices", type=int, default=None, metavar="N",
+                    help="present the host CPU as N JAX devices, so N row chunks run at once (CPU only; e.g. 2x the cores)")
     return ap
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    split_host(args.cpu_devices)
     initialize_distributed()
     out = run_cli(args)
     json.dump(out, sys.stdout, default=float)

@@ -49,3 +49,18 @@ def test_four_devices_give_the_verdicts_of_one():
     assert len(one["status"]) == 3 and len(one["status"][0]) == 5
     assert set(one["bound"][1]) == {3}                 # the endless retry: wake-ups, on every instance
     assert len(set(one["fail_code"][0] + one["fail_code"][2])) > 1, one   # the noise made rows differ
+
+
+def test_split_host_presents_the_cpu_as_n_devices():
+    """split_host(n) before JAX starts: n CPU devices; after (as in this process): a clear error; n <= 1: no-op."""
+    import jax    # this process' backend starts below, after the subprocess check
+
+    from mjx_world.evaluate import split_host
+
+    code = "from mjx_world.evaluate import split_host; split_host(3); import jax; print(len(jax.devices('cpu')))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "3", r.stderr[-1000:]
+    assert split_host(None) is False and split_host(1) is False
+    jax.devices()
+    with pytest.raises(RuntimeError, match="before JAX"):
+        split_host(2)
