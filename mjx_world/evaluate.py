@@ -33,7 +33,6 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import jax
-from jax._src import xla_bridge   # backends_are_initialized: split_host must come first
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec as P
@@ -181,12 +180,13 @@ def split_host(n: int | None) -> bool:
     """Present the host CPU as ``n`` JAX devices (``jax_num_cpu_devices``) so that :func:`evaluate` runs that many
     row chunks at once, one per device; returns whether it applied. It must run before JAX starts its backends
     (first device query or computation): afterwards it raises ``RuntimeError``. ``None`` or ``n <= 1`` does
-    nothing. On a 2-core CPU, 4 devices gave 1.3x the episodes/s of one (docs/performance.md)."""
+    nothing. On a 2-core CPU, 2 devices gave 1.3-2x the episodes/s of one (docs/performance.md)."""
     if not n or n <= 1:
         return False
-    if xla_bridge.backends_are_initialized():
-        raise RuntimeError("split_host must run before JAX's first device query or computation")
-    jax.config.update("jax_num_cpu_devices", int(n))
+    try:
+        jax.config.update("jax_num_cpu_devices", int(n))
+    except RuntimeError as e:   # JAX refuses once a backend exists
+        raise RuntimeError("split_host must run before JAX's first device query or computation") from e
     return True
 
 
