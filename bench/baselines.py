@@ -311,10 +311,11 @@ def _pt_leaf(pt, slot: WorldSlot, node: TreeNode):
 
 
 # ------------------------------------------------------------------------------------------ episodes
-def reference_world(task, profile: str, state):
+def reference_world(task, profile: str, state, statics=None):
     """A fresh :class:`mjx_world.reference.ReferenceWorld` of ``task`` under ``profile`` in ``state`` (a
-    ``WorldState``, e.g. one instance of the JAX generator): the baselines' reset."""
-    return ReferenceWorld(task, profile, state)
+    ``WorldState``, e.g. one instance of the JAX generator): the baselines' reset. ``statics``: the task's
+    ``WorldStatics``, built once per task by the caller (building them is ~15x the rest of a reset)."""
+    return ReferenceWorld(task, profile, state, statics=statics)
 
 
 def make_driver(driver: str, program):

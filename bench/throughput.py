@@ -37,6 +37,7 @@ from bt_compile.program import stack
 from mjx_world.episodes import compile_sample
 from mjx_world.evaluate import evaluate, initialize_distributed, local_devices, split_host
 from mjx_world.generator import sample_instances
+from mjx_world.primitives import statics_from_task
 from mjx_world.task import load_task
 
 DEFAULT_ACTIVITY = "putting_away_Halloween_decorations"
@@ -102,8 +103,9 @@ def instance_states(instances, m: int) -> list:
 
 
 def reference_factory(task, profile: str):
-    """``new_world(state) -> ReferenceWorld``: the baselines' reset."""
-    return lambda state: reference_world(task, profile, state)
+    """``new_world(state) -> ReferenceWorld``: the baselines' reset (the task's statics built once, here)."""
+    st = statics_from_task(task)
+    return lambda state: reference_world(task, profile, state, statics=st)
 
 
 def time_baselines(programs, instances, task, result, *, profile: str, max_ticks: int, m: int,
