@@ -11,7 +11,6 @@ Actions" for a thesis task, else the Primitive Action Library) and an example tr
 """
 from __future__ import annotations
 
-import argparse
 import difflib
 import json
 import sys
@@ -20,7 +19,6 @@ from bddl.activity import get_all_activities
 
 from bt_compile import cli
 from bt_compile.library import PRIMITIVES
-from mjx_world import names as N
 from mjx_world import terms as T
 from mjx_world.names import write_name
 from bench.thesis import tasks as thesis_tasks

@@ -19,7 +19,6 @@ sharded over ``--devices`` local devices (default all).
 """
 from __future__ import annotations
 
-import argparse
 import collections
 import json
 import sys
@@ -29,6 +28,7 @@ import jax
 import numpy as np
 
 from bench import explain
+from bench.jsonl import json_objects
 from bt_compile import cli
 from mjx_world import episodes as E, evaluate as V
 from bench.thesis import tasks as thesis_tasks
@@ -87,16 +87,9 @@ def explain_line(verdicts: list[dict], task) -> dict:
 def parse_lines(lines: Iterable[str]) -> list[tuple[object, dict | None, str]]:
     """(id, line dict or None, problem) per non-empty input line; ``problem`` is empty for usable lines."""
     out = []
-    for n, raw in enumerate(lines, 1):
-        if not raw.strip():
-            continue
-        try:
-            d = json.loads(raw)
-        except json.JSONDecodeError as e:
-            out.append((f"line{n}", None, f"not JSON: {e.msg}"))
-            continue
-        if not isinstance(d, dict):
-            out.append((f"line{n}", None, "not a JSON object"))
+    for n, _raw, d, problem in json_objects(lines):
+        if problem:
+            out.append((f"line{n}", None, problem))
             continue
         id_ = d.get("id", f"line{n}")
         if not isinstance(d.get("activity"), str) or not d["activity"]:

@@ -15,12 +15,11 @@ its executor fails unknown leaves and names only when they are ticked.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Mapping, Sequence
 
 import pandas as pd
 
-from mjx_world import failures
 
 FRONT_END = ("no_xml", "malformed_xml", "not_btcpp", "unsupported_node", "too_large")
 NAMING = ("unknown_primitive", "unknown_object", "bad_parameters")

@@ -153,7 +153,7 @@ def xml_lines_html(xml: str, lines: Mapping[int, int] | None = None) -> str:
     rows = []
     for i, text in enumerate(xml.splitlines(), 1):
         k = lines.get(i, 0)
-        mark = f' style="background:#fdd"' if k else ""
+        mark = ' style="background:#fdd"' if k else ""
         note = f"  ◀ failed in {k} episode(s)" if k else ""
         rows.append(f'<span{mark}>{i:4d}  {html.escape(text)}<b style="color:#c00">{note}</b></span>')
     return '<pre style="font-size:11px;line-height:1.3;overflow-x:auto;border:1px solid #ccc;padding:4px">' + \

@@ -16,7 +16,6 @@ Extensions: ``--mode tick_once`` (rows per ``tickOnce``), ``--tick-ms`` (timer m
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys

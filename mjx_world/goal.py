@@ -21,7 +21,7 @@ import numpy as np
 from bddl.parsing import scan_tokens
 
 from mjx_world import bddl_io, predicates
-from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant, Var
+from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant
 from mjx_world.state import WorldState, test
 from mjx_world.task import thaw
 

@@ -46,7 +46,7 @@ def render(out_dir, *, summary, episodes, table10, config: Mapping | None = None
                                         by=("model", "condition")) if len(episodes) else None
 
     t = meta.get("timings", {})
-    md = [f"# btbatch sweep report\n",
+    md = ["# btbatch sweep report\n",
           f"- source: `{meta.get('source', config.get('model'))}`, tasks: `{config.get('tasks')}`, k = {k}, "
           f"prompts: {', '.join(config.get('prompt') or []) or 'source default'}",
           f"- verdicts: `{config.get('verdicts', 'sim')}`, profile: `{config.get('profile')}`, instances per sample: "

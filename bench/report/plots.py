@@ -154,7 +154,6 @@ def plot_pass_at_k(summary, path: Path) -> None:
     from matplotlib.ticker import MaxNLocator
     fig, ax = plt.subplots(figsize=(7.5, 4.4), layout="constrained")
     curves = pass_at_k_curves(summary)
-    sets = sorted({(cv.tasks, cv.excluded) for cv in curves.values()})
     for (m, c), cv in curves.items():
         if cv.ks:
             line, = ax.plot(cv.ks, cv.mean, marker="o", label=f"{group_label(m, c)} ({cv.tasks} tasks)")

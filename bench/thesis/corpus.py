@@ -26,6 +26,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Iterable, Mapping
 
+from bench.jsonl import json_objects
+
 #: Thesis model keys -> display names (Table 10's rows).
 MODEL_NAMES: Mapping[str, str] = {
     "adapter": "Gemma-3-4B FT",
@@ -146,16 +148,9 @@ def load_jsonl(path: str | Path) -> Corpus:
     problems: list[Problem] = []
     counters: dict[tuple[str, str, str], int] = defaultdict(int)
     with open(path, encoding="utf-8", errors="replace") as fh:
-        for lineno, raw in enumerate(fh, 1):
-            if not raw.strip():
-                continue
-            try:
-                d = json.loads(raw)
-            except json.JSONDecodeError as e:
-                problems.append(Problem(str(path), lineno, f"not JSON: {e.msg}", raw[:200]))
-                continue
-            if not isinstance(d, dict):
-                problems.append(Problem(str(path), lineno, "not a JSON object", raw[:200]))
+        for lineno, raw, d, problem in json_objects(fh):
+            if problem:
+                problems.append(Problem(str(path), lineno, problem, raw[:200]))
                 continue
             task = d.get("task") or d.get("activity")
             activity = d.get("activity") or _activity_of(task)
