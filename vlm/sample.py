@@ -360,6 +360,7 @@ def sample_requests(
     chars_per_token: float = 1.0,
     fast: bool = True,
     cache: str = "dynamic",
+    encoded: dict | None = None,
 ) -> Iterator[Generation]:
     """k samples per request, batched across samples and tasks; yields each batch's samples when done.
 
@@ -370,6 +371,8 @@ def sample_requests(
     `fast` (default): every request is preprocessed once (its image too) and batches are collated from the
     cached rows, with jobs grouped by prompt length (shortest first) so a batch pads as little as possible;
     `fast=False` is the original path (the processor runs on every batch, jobs in request order).
+    `encoded`: a dict (``id(request)`` -> processor row) the caller keeps to share the preprocessing between
+    calls on the same requests and model (``vlm.source``'s ``--constrained both``); rows missing are added.
     `cache`: "dynamic" (transformers' default), "static" (preallocated KV cache) or "compile" (static plus
     transformers' torch.compile of the decoding step, `compile_config`; compiles once per batch shape).
     `batch_size="max"`: the largest batch that fits, every job in one batch first, halved (and the batch
@@ -384,9 +387,10 @@ def sample_requests(
     if cache not in CACHES:
         raise ValueError(f"cache must be one of {CACHES}")
     jobs = [(r, i) for r in requests for i in range(k) if (r.task, i) not in skip]
-    encoded = None
-    if fast and jobs:
-        encoded = {}
+    if not (fast and jobs):
+        encoded = None
+    else:
+        encoded = {} if encoded is None else encoded
         for r, _ in jobs:
             if id(r) not in encoded:
                 encoded[id(r)] = encode_request(loaded, r)
@@ -460,8 +464,8 @@ def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | 
            temperature: float | None = None, top_p: float | None = None, seed: int = 0,
            max_new_tokens: int | None = None, batch_size: int | None = None, skip=(), parse: bool = True,
            task: str | None = None, activity: str | None = None, condition: str = "cot", n: int | None = None,
-           image: Any = None) -> Iterator[Generation]:
-    """Sample k outputs per request from a `LoadedModel` or `Sampler`.
+           image: Any = None, encoded: dict | None = None) -> Iterator[Generation]:
+    """Sample k outputs per request from a `LoadedModel` or `Sampler` (`encoded`: `sample_requests`).
 
     Two call forms: `sample(loaded, requests, k=...)`, or (bench.sources) `sample(sampler, task=..., activity=...,
     condition=..., n=..., seed=...)` which builds the request from the task's prompt and image.
@@ -479,6 +483,7 @@ def sample(loaded, requests: Sequence[SampleRequest] | None = None, *, k: int | 
         max_new_tokens=sampler.new_token_limit() if max_new_tokens is None else max_new_tokens,
         batch_size=sampler.batch_size if batch_size is None else batch_size, skip=skip, parse=parse,
         constrained=sampler.constrained, chars_per_token=sampler.chars_per_token, cache=sampler.cache,
+        encoded=encoded,
     )
 
 

@@ -41,6 +41,10 @@ class VLMSource(Source):
         self.max_new_tokens = max_new_tokens
         self._vsample = vsample
         self._sampler = None
+        # requests and their processor rows of the condition being sampled, shared with the constrained copy
+        # of ``--constrained both`` (copy.copy keeps the same dict), so each task's image is rendered and
+        # preprocessed once for both labels; emptied when a condition is done
+        self._inputs: dict = {"requests": {}, "rows": {}}
 
     def _open(self) -> vsample.Sampler:
         if self._sampler is None:
@@ -50,9 +54,11 @@ class VLMSource(Source):
                                                                       if x is not None})
         return self._sampler
 
-    def samples_many(self, jobs: Sequence[tuple[TaskRef, str]], k: int, done: set[str]) -> Iterator[Sample]:
+    def samples_many(self, jobs: Sequence[tuple[TaskRef, str]], k: int, done: set[str], *,
+                     keep_inputs: bool = False) -> Iterator[Sample]:
         """Every job's missing samples, batched across tasks (``vlm.sample.sample_requests``: the sampler's
-        batch size of rows per generate call, not k), one condition after another; yields as batches finish."""
+        batch size of rows per generate call, not k), one condition after another; yields as batches finish.
+        `keep_inputs`: keep the condition's requests and processor rows for a second source sharing them."""
         conditions = list(dict.fromkeys(c for _, c in jobs))
         for cond in conditions:
             tasks = [t for t, c in jobs if c == cond]
@@ -63,9 +69,23 @@ class VLMSource(Source):
             by_task = {t.task: t for t in tasks}
             with self._one_line_errors():
                 sampler = self._open()
-                requests = [sampler.request(t.task, t.activity, cond) for t in tasks]
-                for out in self._vsample.sample(sampler, requests, k=k, seed=self.seed, skip=skip):
+                requests = [self._request(sampler, t, cond) for t in tasks]
+                for out in self._vsample.sample(sampler, requests, k=k, seed=self.seed, skip=skip,
+                                                encoded=self._inputs["rows"]):
                     yield self._sample(by_task[out.task], cond, out.index + 1, out)
+            if not keep_inputs:
+                self.release_inputs()
+
+    def _request(self, sampler, t: TaskRef, cond: str):
+        key = (t.task, t.activity, cond)
+        if key not in self._inputs["requests"]:
+            self._inputs["requests"][key] = sampler.request(t.task, t.activity, cond)
+        return self._inputs["requests"][key]
+
+    def release_inputs(self) -> None:
+        """Forget the kept requests and processor rows (images and pixel tensors)."""
+        self._inputs["requests"].clear()
+        self._inputs["rows"].clear()
 
     def samples(self, task: TaskRef, condition: str, k: int, done: set[str]) -> Iterator[Sample]:
         yield from self.samples_many([(task, condition)], k, done)
@@ -129,8 +149,13 @@ class PairedSource(Source):
         return (self.plain.name, self.constrained.name)
 
     def samples_many(self, jobs: Sequence, k: int, done: set[str]) -> Iterator:
-        yield from self.plain.samples_many(jobs, k, done)
-        yield from self.constrained.samples_many(jobs, k, done)
+        """Per condition, the plain samples then the constrained ones, on the same rendered and preprocessed
+        inputs (the two sources share them: :meth:`VLMSource.release_inputs` after both)."""
+        for cond in dict.fromkeys(c for _, c in jobs):
+            part = [j for j in jobs if j[1] == cond]
+            yield from self.plain.samples_many(part, k, done, keep_inputs=True)
+            yield from self.constrained.samples_many(part, k, done, keep_inputs=True)
+            self.plain.release_inputs()
 
     @property
     def problems(self):

@@ -184,6 +184,32 @@ def test_bench_sources_live_model(tiny_dirs, tmp_path, monkeypatch):
     assert [s.index for s in rest] == [3]
 
 
+def test_constrained_both_preprocesses_each_task_once(tiny_dirs, tmp_path, monkeypatch):
+    """--constrained both: the plain and grammar labels share each task's request and processor row (one
+    processor call per task and condition, not two), and the kept inputs are released afterwards."""
+    import shutil
+
+    from bench.sources import TaskRef, make_source
+    from vlm import sample as S
+
+    d = tmp_path / "qwen"
+    shutil.copytree(tiny_dirs["qwen"], d)
+    gen = json.loads((d / "generation_config.json").read_text())
+    (d / "generation_config.json").write_text(json.dumps({**gen, "max_new_tokens": 300}))  # a tree fits
+    monkeypatch.setenv("BTBATCH_IMAGE_DIR", str(_image_dir(tmp_path / "img")))
+    calls = []
+    real = S.prepare_inputs_cpu
+    monkeypatch.setattr(S, "prepare_inputs_cpu", lambda lm, prompts, images: calls.append(len(prompts)) or real(
+        lm, prompts, images))
+    src = make_source("qwen", weights=str(d), quant="none", constrained="both")
+    jobs = [(TaskRef(t, t.split("_", 1)[1]), c) for t in TASKS for c in ("cot", "zero-shot")]
+    got = list(src.samples_many(jobs, 1, set()))
+    assert sorted({s.model for s in got}) == ["qwen", "qwen+grammar"] and len(got) == 2 * 2 * 2
+    assert calls == [1] * 4  # 2 tasks x 2 conditions, shared by both labels
+    assert not src.plain._inputs["requests"] and not src.plain._inputs["rows"]
+    assert src.plain._inputs is src.constrained._inputs
+
+
 # ------------------------------------------------------------------------------------------ torch.compile
 
 
