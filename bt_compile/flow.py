@@ -37,7 +37,7 @@ from jax import lax
 
 from bt_compile.interpreter import ERR_LEAF_IDLE, ERR_SYNC_RUNNING, ERR_WAKE_LIMIT, RunResult
 from bt_compile.machine import wake as wake_mod
-from bt_compile.machine.halt import _topo, _when
+from bt_compile.machine.halt import _when
 from bt_compile.nodes import Kind
 from bt_compile.pytree import pytree_dataclass
 from bt_compile.status import ERROR, FAILURE, RUNNING, SUCCESS
@@ -223,7 +223,7 @@ def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_w
     L = (4 * n if trace_len is None else trace_len) if record_trace else 1
     T = (int(max_ticks) if trace_ticks is None else trace_ticks) if record_trace else 1
     max_ticks = jnp.asarray(max_ticks, jnp.int32)
-    wake_cap = wake_mod.wake_cap(program, _topo(program).anc, max_wake)  # exact for finite loops
+    wake_cap = wake_mod.wake_cap(program, max_wake)  # exact for finite loops
     until_error = jnp.asarray(continue_after_done, bool)
     idx = jnp.arange(n)
     i32 = lambda v: jnp.asarray(v, jnp.int32)

@@ -152,7 +152,7 @@ def run(program: TickProgram, leaf_state, key, *, leaf_fn, max_ticks, mode: str 
     static_ev = isinstance(max_ev, (int, np.integer)) and int(max_ev) >= 1
     first = jnp.arange(n) == 0
     topo = _topo(program)
-    wake = wake_cap(program, topo.anc, wake)  # finite loops: every wake-up they need (machine/wake.py)
+    wake = wake_cap(program, wake)  # finite loops: every wake-up they need (machine/wake.py)
 
     def live(root, t):
         return jnp.where(until_error, root != ERROR, root == RUNNING) & (t < max_ticks)

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bt_compile import ast, nodes
+from bt_compile.machine import wake as wake_mod
 from bt_compile.nodes import Kind
 from bt_compile.pytree import pytree_dataclass
 
@@ -65,6 +66,7 @@ class TickProgram:
     leaf_id: jax.Array  # int32[N]   primitive / condition / scripted symbol id from resolve_leaf, -1 else
     args: jax.Array  # int32[N, A] resolved argument ids, ARG_ABSENT = -1
     n_nodes: jax.Array  # int32[]    number of real nodes
+    wake_bound: jax.Array  # int32[]    wake-ups one tick may need (machine/wake.py, -1: unbounded), from the host
 
     @property
     def size(self) -> int:
@@ -256,7 +258,8 @@ def _compile(root, resolve_leaf, resolve_arg, bucket, host=False):
         subtree_end[i] = j
     prog = TickProgram(kind=kind, parent=parent, position=position, n_children=n_children,
                        subtree_end=subtree_end, depth=depth, param=param, param_error=param_error,
-                       leaf_id=leaf_id, args=args, n_nodes=np.asarray(n, np.int32))
+                       leaf_id=leaf_id, args=args, n_nodes=np.asarray(n, np.int32),
+                       wake_bound=np.asarray(wake_mod.wake_bound(kind, parent, param, n_children, n), np.int32))
     if not host:
         prog = jax.tree_util.tree_map(jnp.asarray, prog)
     info = ProgramInfo(tuple(ids), tuple(names), tuple(kinds), tuple(lines), size)

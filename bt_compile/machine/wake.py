@@ -14,6 +14,7 @@ below a node that ticks a finished child again on every micro-tick (ReactiveSequ
 WhileDoElse re-tick their earlier children, KeepRunningUntilFailure its child). There BT.CPP may loop
 without end, and the caller's ``max_wake`` stays the bound (``ERR_WAKE_LIMIT``, classified as a tick limit).
 
+:func:`wake_bound` computes ``W`` on the host when a program is compiled (``TickProgram.wake_bound``);
 :func:`wake_cap` is the bound the interpreters use: ``0`` stays ``0`` (``exactly_once``), otherwise
 ``max(max_wake, min(W, WAKE_CEIL))`` for a bounded program and ``max_wake`` for an unbounded one.
 """
@@ -21,9 +22,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from bt_compile.nodes import Kind
-from bt_compile.program import TickProgram
 
 #: The most wake-ups one tick may take however large a finite loop is (beyond it: ``ERR_WAKE_LIMIT``): an episode
 #: that exhausts it has made about as many leaf calls as one that exhausts the default 1000 ticks.
@@ -34,34 +35,37 @@ _SEQ_YIELDS = (Kind.SEQUENCE_WITH_MEMORY, Kind.ASYNC_SEQUENCE, Kind.ASYNC_FALLBA
 _RETICK = (Kind.REACTIVE_SEQUENCE, Kind.REACTIVE_FALLBACK, Kind.WHILE_DO_ELSE, Kind.KEEP_RUNNING_UNTIL_FAILURE)
 
 
-def _any_kind(kind, kinds):
-    out = jnp.zeros(kind.shape, bool)
-    for k in kinds:
-        out = out | (kind == int(k))
-    return out
+def wake_bound(kind, parent, param, n_children, n_nodes) -> int:
+    """``W`` of the module docstring, capped at ``WAKE_CEIL``, or -1 for an unbounded program: computed on the host
+    from one program's tables (numpy, pre-order: a parent precedes its children), once per program at compile time
+    (``TickProgram.wake_bound``), so the interpreters read one scalar instead of an ancestor product per lane."""
+    kind, parent = np.asarray(kind), np.asarray(parent)
+    lim, nch, n = np.asarray(param)[:, 0], np.asarray(n_children), int(n_nodes)
+    loops, seqs, reticks = (frozenset(int(k) for k in ks) for ks in (_LOOPS, _SEQ_YIELDS, _RETICK))
+    total, endless, reticked = 1, False, False
+    mult = [1] * n  # product of the loop limits strictly above each node (pre-order: the parent's is known)
+    retick_above = [False] * n  # a re-ticking node strictly above
+    for i in range(n):
+        k, p = int(kind[i]), int(parent[i])
+        if p >= 0:
+            kp = int(kind[p])
+            mult[i] = min(mult[p] * (max(int(lim[p]), 0) if kp in loops else 1), 1 << 40)
+            retick_above[i] = retick_above[p] or kp in reticks
+        if k in loops:
+            yields = max(int(lim[i]) - 1, 0)
+            endless = endless or int(lim[i]) < 0
+        elif k in seqs:
+            yields = max(int(nch[i]) - 1, 0)
+        else:
+            yields = 0
+        total = min(total + yields * mult[i], 1 << 40)
+        reticked = reticked or (yields > 0 and retick_above[i])
+    return -1 if endless or reticked else int(min(total, WAKE_CEIL))
 
 
-def wake_bound(program: TickProgram, anc: jax.Array) -> jax.Array:
-    """int32[]: ``W`` of the module docstring, capped at ``WAKE_CEIL``, or -1 for an unbounded program.
-    ``anc`` (bool[N, N], ``anc[i, a]``: a is i or an ancestor of i) is ``halt._topo(program).anc``."""
-    kind = program.kind
-    lim = program.param[:, 0]
-    real = jnp.arange(kind.shape[-1]) < program.n_nodes
-    loop = _any_kind(kind, _LOOPS) & real
-    seq = _any_kind(kind, _SEQ_YIELDS) & real
-    yields = jnp.where(loop, jnp.maximum(lim - 1, 0), jnp.where(seq, jnp.maximum(program.n_children - 1, 0), 0))
-    strict = anc & ~jnp.eye(kind.shape[-1], dtype=bool)  # strict[i, a]: a is an ancestor of i
-    mult = jnp.prod(jnp.where(strict & loop[None, :], jnp.maximum(lim, 0)[None, :], 1).astype(jnp.float32), axis=1)
-    total = 1.0 + jnp.sum(yields.astype(jnp.float32) * mult)
-    endless = jnp.any(loop & (lim < 0))
-    reticked = jnp.any((yields > 0)[:, None] & strict & _any_kind(kind, _RETICK)[None, :])
-    w = jnp.minimum(total, float(WAKE_CEIL)).astype(jnp.int32)
-    return jnp.where(endless | reticked, -1, w)
-
-
-def wake_cap(program: TickProgram, anc: jax.Array, max_wake) -> jax.Array:
+def wake_cap(program, max_wake) -> jax.Array:
     """int32[]: the wake-ups one tick may take: 0 for ``max_wake = 0`` (``exactly_once``), else
-    ``max(max_wake, W)`` where the program is bounded and ``max_wake`` where it is not."""
+    ``max(max_wake, W)`` where the program is bounded (``W = program.wake_bound``) and ``max_wake`` where it is
+    not (``W = -1``)."""
     max_wake = jnp.asarray(max_wake, jnp.int32)
-    w = wake_bound(program, anc)
-    return jnp.where(max_wake > 0, jnp.maximum(max_wake, w), 0)
+    return jnp.where(max_wake > 0, jnp.maximum(max_wake, program.wake_bound), 0)

@@ -13,9 +13,9 @@ import jax
 import numpy as np
 import pytest
 
-from bt_compile import flow, interpreter, program, scripted
+from bt_compile import flow, interpreter, program, randtree, scripted
 from bt_compile import status as st
-from bt_compile.machine import halt, wake
+from bt_compile.machine import wake
 from bt_compile.nodes import Kind
 from bt_compile.parse import parse
 
@@ -94,7 +94,7 @@ def test_wake_bound_per_program():
     """``W`` of machine/wake.py for a few shapes (-1: unbounded); unbounded trees keep ``max_wake``."""
     def bound(body):
         _, prog, _ = _compile(body)
-        return int(wake.wake_bound(prog, halt._topo(prog).anc))
+        return int(prog.wake_bound)
 
     assert bound('<Sequence><A name="a"/><A name="b"/></Sequence>') == 1
     assert bound('<RetryUntilSuccessful num_attempts="100"><A name="a"/></RetryUntilSuccessful>') == 100
@@ -107,6 +107,35 @@ def test_wake_bound_per_program():
                  '</RetryUntilSuccessful></KeepRunningUntilFailure>') == -1
     assert bound('<Repeat num_cycles="1000000"><Repeat num_cycles="1000000"><A name="a"/></Repeat></Repeat>') \
         == wake.WAKE_CEIL == 1024
+
+
+def _reference_bound(prog) -> int:
+    """``W`` straight from the module docstring's formula, with each node's ancestors walked explicitly."""
+    kind, parent, lim = np.asarray(prog.kind), np.asarray(prog.parent), np.asarray(prog.param)[:, 0]
+    nch, n = np.asarray(prog.n_children), int(prog.n_nodes)
+    loops = {int(Kind.RETRY), int(Kind.REPEAT)}
+    seqs = {int(Kind.SEQUENCE_WITH_MEMORY), int(Kind.ASYNC_SEQUENCE), int(Kind.ASYNC_FALLBACK)}
+    reticks = {int(Kind.REACTIVE_SEQUENCE), int(Kind.REACTIVE_FALLBACK), int(Kind.WHILE_DO_ELSE),
+               int(Kind.KEEP_RUNNING_UNTIL_FAILURE)}
+    total, unbounded = 1, any(int(kind[i]) in loops and lim[i] < 0 for i in range(n))
+    for i in range(n):
+        k = int(kind[i])
+        y = max(int(lim[i]) - 1, 0) if k in loops else max(int(nch[i]) - 1, 0) if k in seqs else 0
+        above, a = [], int(parent[i])
+        while a >= 0:
+            above.append(a)
+            a = int(parent[a])
+        unbounded |= y > 0 and any(int(kind[a]) in reticks for a in above)
+        total += y * int(np.prod([max(int(lim[a]), 0) for a in above if int(kind[a]) in loops]))
+    return -1 if unbounded else min(total, wake.WAKE_CEIL)
+
+
+def test_wake_bound_of_random_trees():
+    """The host-side bound stored in every compiled program equals the formula on 300 random trees."""
+    for seed in range(300):
+        case = randtree.random_case(seed, max_nodes=24)
+        prog = program.compile_tree(case.root, resolve_leaf=lambda n: (_KINDS[n.id], 0))
+        assert int(prog.wake_bound) == _reference_bound(prog), seed
 
 
 def test_unbounded_finite_loop_keeps_the_bound():
