@@ -109,7 +109,7 @@ def _event_core(program: TickProgram, tick_ms: int, s: _Loop, leaf_status, topo:
               nch=nch, p0=program.param[cur, 0], p1=program.param[cur, 1],
               ticks=ticks_for_msec(program.param[cur, 0], tick_ms), clock=tree.clock,
               leaf=jnp.asarray(leaf_status, jnp.int32), next_open=next_open, n_completed=n_completed)
-    d = lax.switch(jnp.asarray(_BRANCH_OF_KIND)[kind], _BRANCHES, ctx)
+    d = _materialize(lambda x: lax.switch(jnp.asarray(_BRANCH_OF_KIND)[x.kind], _BRANCHES, x), ctx, s.events >= 0)
     err = jnp.where(s.enter & (program.param_error[cur] != 0), ERR_MISSING_PARAM, d.err)
 
     # children resets requested by the node, then its own memory and status
@@ -142,6 +142,15 @@ def _event_core(program: TickProgram, tick_ms: int, s: _Loop, leaf_status, topo:
                  enter=~returning, ret=d.rstat, ret_from=cur,
                  done=root_done | (err != 0), root=jnp.where(err != 0, ERROR, d.rstat), events=s.events + 1,
                  ticked=s.ticked, n_ticked=s.n_ticked + call.astype(jnp.int32)), call
+
+
+def _materialize(fn, x, always):
+    """``fn(x)`` computed once inside a while loop of one iteration (``always`` is true at run time but not known to
+    the compiler, so the loop stays): its outputs are the loop's buffers, so XLA cannot fuse (and so repeat) the
+    scalar computation of ``fn`` into every element of the [N] and [N, 4] updates that read it."""
+    out = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(fn, x))
+    return lax.while_loop(lambda c: c[2], lambda c: (c[0], fn(c[0]), jnp.zeros((), bool)),
+                          (x, out, jnp.asarray(always, bool)))[1]
 
 
 def _max_wake(mode: str, max_wake: int) -> int:
