@@ -15,7 +15,7 @@ import numpy as np
 from jax import lax
 
 from bt_compile.machine.controls import _conditional, _leaf, _parallel, _parallel_all, _reactive, _seq_like
-from bt_compile.machine.decision import _RETURN, Ctx
+from bt_compile.machine.decision import _RETURN, Ctx, Decision
 from bt_compile.machine.decorators import _loop_decorator, _once_and_timers, _simple_decorator
 from bt_compile.machine.halt import _reset, _Topo, _when
 from bt_compile.machine.state import _KIND_FLAGS, _NKIND, ERR_MISSING_PARAM, MODES, TreeState
@@ -109,7 +109,8 @@ def _event_core(program: TickProgram, tick_ms: int, s: _Loop, leaf_status, topo:
               nch=nch, p0=program.param[cur, 0], p1=program.param[cur, 1],
               ticks=ticks_for_msec(program.param[cur, 0], tick_ms), clock=tree.clock,
               leaf=jnp.asarray(leaf_status, jnp.int32), next_open=next_open, n_completed=n_completed)
-    d = _materialize(lambda x: lax.switch(jnp.asarray(_BRANCH_OF_KIND)[x.kind], _BRANCHES, x), ctx, s.events >= 0)
+    d = _unpack(_materialize(lambda x: _pack(lax.switch(jnp.asarray(_BRANCH_OF_KIND)[x.kind], _BRANCHES, x)), ctx,
+                             s.events >= 0))
     err = jnp.where(s.enter & (program.param_error[cur] != 0), ERR_MISSING_PARAM, d.err)
 
     # children resets requested by the node, then its own memory and status
@@ -142,6 +143,24 @@ def _event_core(program: TickProgram, tick_ms: int, s: _Loop, leaf_status, topo:
                  enter=~returning, ret=d.rstat, ret_from=cur,
                  done=root_done | (err != 0), root=jnp.where(err != 0, ERROR, d.rstat), events=s.events + 1,
                  ticked=s.ticked, n_ticked=s.n_ticked + call.astype(jnp.int32)), call
+
+
+def _pack(d: Decision):
+    """A ``Decision`` as 3 int32 words and its memory row (one fused computation per word instead of one per field):
+    ``a`` = act | set_running << 1 | wake << 2 | mark << 3 | clear << 4 | rstat << 5 | err << 8, ``b`` = (tpos + 1) |
+    (lo + 1) << 16, ``c`` = (hi + 1) | (exc + 1) << 16 (positions lie in [-1, N], N <= 256)."""
+    b32 = lambda x: jnp.asarray(x, jnp.int32)
+    a = (b32(d.act) | b32(d.set_running) << 1 | b32(d.wake) << 2 | b32(d.mark) << 3 | b32(d.clear) << 4
+         | b32(d.rstat) << 5 | b32(d.err) << 8)
+    return a, (d.tpos + 1) | (d.lo + 1) << 16, (d.hi + 1) | (d.exc + 1) << 16, d.m
+
+
+def _unpack(w) -> Decision:
+    a, b, c, m = w
+    bit = lambda i: ((a >> i) & 1) == 1
+    lo16 = lambda x: (x & 0xFFFF) - 1
+    return Decision(act=a & 1, tpos=lo16(b), rstat=(a >> 5) & 7, set_running=bit(1), m=m, lo=lo16(b >> 16),
+                    hi=lo16(c), exc=lo16(c >> 16), wake=bit(2), err=(a >> 8) & 0xFF, mark=bit(3), clear=bit(4))
 
 
 def _materialize(fn, x, always):
