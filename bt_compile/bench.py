@@ -17,6 +17,12 @@ outer ticks episodes actually executed (an episode stops when its root is no lon
 from the repository root; ``--corpus ""`` skips it): how many model outputs of a corpus (records with ``bt_xml``
 or ``output``) compile to a program, and of those how many take the flow tables (``bt_compile.flow``) and how
 many the general event machine, the choice ``mjx_world.evaluate`` makes per row.
+
+``--cost`` adds, per bucket and path, what XLA says of the compiled runner: ``cost_analysis()``'s flops and bytes
+accessed per lane (XLA counts each loop body once, so per lane per iteration plus the episode's prefix), and the
+compiled HLO's instruction count, fusions and while loops (``cost`` in the output). For a time per fusion, run
+the compiled call under ``jax.profiler.trace(DIR, create_perfetto_trace=True)`` and sum the trace's events by
+name: the fusion names are those of ``compiled.as_text()``.
 """
 from __future__ import annotations
 
@@ -24,6 +30,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import sys
 import time
 
@@ -79,26 +86,39 @@ def build(n_trees: int, n_instances: int, *, seed: int = 0, max_nodes: int = 16,
 
 
 def measure(n_trees: int = 64, n_instances: int = 1024, *, max_ticks: int = 100, mode: str = "exactly_once",
-            seed: int = 0, max_nodes: int = 16, repeats: int = 3, flow: bool = False) -> dict:
-    """Compile and run every bucket; the run time is the best of ``repeats`` runs (summed over buckets)."""
+            seed: int = 0, max_nodes: int = 16, repeats: int = 3, flow: bool = False, cost: bool = False) -> dict:
+    """Compile and run every bucket; the run time is the best of ``repeats`` runs (summed over buckets).
+    ``cost``: also XLA's cost analysis and HLO counts of every bucket's executable (``cost_of``)."""
     groups = build(n_trees, n_instances, seed=seed, max_nodes=max_nodes, flow=flow)
     base = {"trees": n_trees, "instances": n_instances, "episodes": n_trees * n_instances, "mode": mode,
             "max_ticks": max_ticks, "buckets": sorted(groups)}
     device = f"{jax.devices()[0].platform} ({platform.processor() or platform.machine()})"
     if not flow:
         out, _ = _measure(groups, "general", n_trees * n_instances, max_ticks=max_ticks, mode=mode, seed=seed,
-                          repeats=repeats)
+                          repeats=repeats, cost=cost)
         return {**base, **out, "device": device}
     gen, want = _measure(groups, "general", n_trees * n_instances, max_ticks=max_ticks, mode=mode, seed=seed,
-                         repeats=repeats)
+                         repeats=repeats, cost=cost)
     fl, got = _measure(groups, "flow", n_trees * n_instances, max_ticks=max_ticks, mode=mode, seed=seed,
-                       repeats=repeats)
+                       repeats=repeats, cost=cost)
     agree = all(np.array_equal(a, b) for a, b in zip(want, got))
     return {**base, "flow": fl, "general": gen, "flow_over_general": fl["leaf_ticks_per_s"] / gen["leaf_ticks_per_s"],
             "agree": agree, "device": device}
 
 
-def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats):
+def cost_of(compiled, lanes: int) -> dict:
+    """XLA's view of one compiled runner over ``lanes`` lanes: ``cost_analysis()`` per lane (each loop body counted
+    once) and the optimized HLO's instruction, fusion and while-loop counts."""
+    ca = compiled.cost_analysis()
+    ca = (ca[0] if isinstance(ca, (list, tuple)) else ca) or {}
+    text = compiled.as_text()
+    ops = re.findall(r"^\s+(?:ROOT )?%\S+ = .*?([a-z][\w-]*)\(", text, flags=re.M)  # the opcode: first `word(`
+    return {"bytes_accessed_per_lane": round(float(ca.get("bytes accessed", 0.0)) / lanes, 1),
+            "flops_per_lane": round(float(ca.get("flops", 0.0)) / lanes, 1), "hlo_instructions": len(ops),
+            "fusions": ops.count("fusion"), "whiles": ops.count("while"), "selects": ops.count("select")}
+
+
+def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats, cost=False):
     if path == "flow":
         fn = flow_mod.runner(scripted.leaf_fn, batch="pm")
     else:
@@ -108,6 +128,7 @@ def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats
     ticks = micro = leaf_calls = 0
     statuses = np.zeros(6, np.int64)
     seen = []
+    costs = {}
     for bucket, (progs, states) in sorted(groups.items()):
         s = progs.kind.shape[0]
         keys = jax.random.split(jax.random.key(seed), s * states.script.shape[1]).reshape(s, -1)
@@ -122,6 +143,8 @@ def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats
         t0 = time.perf_counter()
         compiled = fn.lower(*args).compile()
         compile_s += time.perf_counter() - t0
+        if cost:
+            costs[str(bucket)] = cost_of(compiled, s * states.script.shape[1])
         best, best_cpu = float("inf"), float("inf")
         for _ in range(max(1, repeats)):
             t0, c0 = time.perf_counter(), time.process_time()
@@ -136,11 +159,14 @@ def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats
         leaf_calls += int(np.sum(res.leaf_calls))
         statuses += np.bincount(np.asarray(res.status).ravel(), minlength=6)[:6]
         seen += [np.asarray(getattr(res, f)) for f in ("status", "ticks", "micro_ticks", "leaf_calls")]
-    return {"compile_s": round(compile_s, 3), "run_s": round(run_s, 4), "run_cpu_s": round(run_cpu_s, 4),
-            "ticks": ticks, "micro_ticks": micro, "leaf_ticks": leaf_calls,
-            "ticks_per_s": round(ticks / run_s), "leaf_ticks_per_s": round(leaf_calls / run_s),
-            "episodes_per_s": round(episodes / run_s),
-            "final_status": {st.NAMES[i]: int(c) for i, c in enumerate(statuses) if c}}, seen
+    out = {"compile_s": round(compile_s, 3), "run_s": round(run_s, 4), "run_cpu_s": round(run_cpu_s, 4),
+           "ticks": ticks, "micro_ticks": micro, "leaf_ticks": leaf_calls,
+           "ticks_per_s": round(ticks / run_s), "leaf_ticks_per_s": round(leaf_calls / run_s),
+           "episodes_per_s": round(episodes / run_s),
+           "final_status": {st.NAMES[i]: int(c) for i, c in enumerate(statuses) if c}}
+    if cost:
+        out["cost"] = costs
+    return out, seen
 
 
 THESIS_CORPUS = "bench/thesis/data/thesis_outputs.jsonl"
@@ -175,11 +201,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--flow", action="store_true", help="flow-class trees on both interpreters (see above)")
+    ap.add_argument("--cost", action="store_true", help="XLA cost analysis and HLO counts per bucket (see above)")
     ap.add_argument("--corpus", default=THESIS_CORPUS, help="JSONL of model outputs: which path each takes "
                     "(skipped where the file is absent; \"\" skips it)")
     a = ap.parse_args(argv)
     out = measure(a.trees, a.instances, max_ticks=a.max_ticks, mode=a.mode, seed=a.seed, max_nodes=a.max_nodes,
-                  repeats=a.repeats, flow=a.flow)
+                  repeats=a.repeats, flow=a.flow, cost=a.cost)
     if a.corpus and os.path.isfile(a.corpus):
         out["corpus"] = corpus_paths(a.corpus)
     sys.stdout.write(json.dumps(out) + "\n")

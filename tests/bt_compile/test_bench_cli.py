@@ -59,3 +59,16 @@ def test_corpus_paths_counts_each_path(tmp_path):
     out = bench.corpus_paths(str(path))
     assert (out["records"], out["no_program"], out["flow"], out["general"]) == (4, 1, 2, 1)
     assert out["flow_fraction"] == round(2 / 3, 4)
+
+
+def test_cost_of_counts_the_compiled_hlo():
+    """``--cost``'s figures come from the executable: bytes per lane scale with the array, a loop is a while."""
+    import jax
+    import jax.numpy as jnp
+    x = jnp.zeros((8, 1000), jnp.float32)
+    looped = jax.jit(lambda v, n: jax.lax.while_loop(lambda c: c[1] < n, lambda c: (c[0] * 2.0 + 1.0, c[1] + 1),
+                                                     (v, 0))[0]).lower(x, 3).compile()
+    out = bench.cost_of(looped, 8)
+    assert out["whiles"] >= 1 and out["hlo_instructions"] > out["whiles"]
+    assert out["bytes_accessed_per_lane"] >= 2 * 4 * 1000  # reads and writes its 1,000 floats at least once
+    assert out["flops_per_lane"] > 0
