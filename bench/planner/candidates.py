@@ -18,6 +18,10 @@ from . import tables
 from .view import NEEDS_HAND_TOOL, PARTICLE_PREDS, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view, domain, holdings
 
 
+#: placements that expose a vessel to a heat source with a heating element
+_ON_SOURCE = frozenset({"PLACE_ON_TOP", "PLACE_NEAR_HEATING_ELEMENT"})
+
+
 def _relevant(task, state) -> tuple[set[int], set[str]]:
     """Objects the goal mentions (constants, quantifier domains) plus their initial containers/supports, and
     the goal's predicates (polarity ignored)."""
@@ -31,12 +35,14 @@ def _relevant(task, state) -> tuple[set[int], set[str]]:
         types = (expr.type,) if isinstance(expr, Quant) else (expr.type1, expr.type2)
         for t in types:
             rel.update(domain(task, t, view))
-    support = [predicates.BINARY_SLOT[p] for p in ("inside", "ontop")]
-    for o in list(rel):
-        for p in support:
-            rel.update(int(b) for b in np.flatnonzero(view.binary[p, o]))
-    rel = {o for o in rel if view.present[o] and not task.is_agent[o]}
+    rel = {o for o in rel | _supports(view, rel) if view.present[o] and not task.is_agent[o]}
     return rel, preds
+
+
+def _supports(view, objs) -> set[int]:
+    """What the objects ``objs`` are inside or on top of in ``view`` (a closed fridge to open, a shelf)."""
+    support = [predicates.BINARY_SLOT[p] for p in ("inside", "ontop")]
+    return {int(b) for o in objs for p in support for b in np.flatnonzero(view.binary[p, o])}
 
 
 def _quantifiers(expr):
@@ -73,6 +79,7 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
                     and not task.is_agent[o] and not task.is_substance[o] and o not in rel]
     place_for = as_profile(profile).place_for
     places = sorted({place_for[p] for p in preds if p in place_for} | _establishers(preds))
+    near_only: set[int] | None = None   # where a recipe's heat rule alone adds PLACE_ON_TOP / NEAR: its sources
     extra = sorted({q for p in preds for q in STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")
                     and q in IMPLEMENTED[profile]})
     toggleable = task.abilities.get("toggleable", none)
@@ -121,7 +128,8 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         holders = (holdings(state) & ts.inp[rows].any(axis=(0, 1))[None, :]).any(axis=1)
         new = {int(o) for o in np.flatnonzero(inputs | vessels | tools | (holders & present))
                if not task.is_substance[o] and not task.is_agent[o]}
-        rel = rel | new
+        # and where they are: the inputs in a closed fridge need it opened
+        rel = rel | new | {o for o in _supports(as_view(state), new) if present[o] and not task.is_agent[o]}
         movable = sorted(set(movable) | {o for o in new if not task.is_fixed[o]})
         places = sorted(set(places) | {"PLACE_INSIDE"})
         extra = sorted(set(extra) | ({"CUT", "POUR"} & IMPLEMENTED[profile]))
@@ -129,12 +137,21 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         if (ts.kind == KIND_HEAT).any():
             sources = np.asarray(tables.thermal(task).source) & present
             rel = rel | {int(o) for o in np.flatnonzero(sources)}
-            places = sorted(set(places) | {"PLACE_ON_TOP", "PLACE_NEAR_HEATING_ELEMENT"})
+            near_only = {int(o) for o in np.flatnonzero(sources)} if not set(places) & _ON_SOURCE else None
+            places = sorted(set(places) | _ON_SOURCE)
             steps_toggle += [("TOGGLE_ON", o) for o in np.flatnonzero(sources) if toggleable[o]]
+    # FLIP only empties (and unloads) its target: no positive filled / contains needs it; POUR onto what is not
+    # fillable only covers it
+    emptied = {atom.pred for atom, pol in atoms_with_polarity(task.goal) if not pol} & {"filled", "contains"}
+    fillable = task.abilities.get("fillable", none)
+    targets = {p: [o for o in sorted(rel) if near_only is None or p not in _ON_SOURCE or o in near_only]
+               for p in places}
+    targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds]
+    targets["FLIP"] = sorted(rel) if emptied else []
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
-    steps += [(p, o) for p in places for o in sorted(rel)]
+    steps += [(p, o) for p in places for o in targets[p]]
     steps += [(p, o) for o in sorted(rel) if openable[o] for p in ("OPEN", "CLOSE")]
-    steps += [(p, o) for p in extra for o in sorted(rel)]
+    steps += [(p, o) for p in extra for o in targets.get(p, sorted(rel))]
     steps += steps_toggle
     steps.append(("RELEASE", -1))
     return list(dict.fromkeys(steps))

@@ -11,6 +11,10 @@ Cost of an expansion (why large cooking tasks keep up):
   alone (``holding`` with an empty hand, ``hand_free`` while holding, ``hand_free_or_same`` holding another
   object, a target that is the held object) is not evaluated: the world would fail it, and only successful
   steps are edges. Roughly half of a task's candidates need the other hand state.
+* **Static pruning.** A candidate whose target fails one of the profile's checks that read only the task's
+  static abilities (:data:`STATIC_CHECKS`: a PLACE_INSIDE into an apple, a POUR onto what is neither fillable
+  nor coverable, a CUT of what is not sliceable) fails in every state (:func:`static_feasible`, once per
+  task), so it is never evaluated.
 * **One navigation per target.** ``NAVIGATE_TO(x)`` depends on the state and ``x`` only, so it runs once per
   distinct target, not once per candidate, and each candidate starts from its target's navigated state.
 * **Fixed chunks.** Lanes go through one jitted, vmapped step of :data:`CHUNK` lanes (padding lanes use
@@ -55,6 +59,33 @@ def _batched_step():
     return jax.jit(jax.vmap(one, in_axes=(0, 0, 0, None)))
 
 
+
+def target_abilities(st) -> dict[str, np.ndarray]:
+    """The checks of :data:`mjx_world.profiles.CHECKS` that read only the target's static abilities (no state,
+    no hand), as :func:`mjx_world.checks.evaluate_check` computes them from the task's statics: name -> bool[O]
+    over the slots. A target failing one fails that primitive in every state of the task."""
+    a = {n: np.asarray(getattr(st, n), bool) for n in ("openable", "toggleable", "sliceable", "particle_source",
+                                                        "receptacle", "fillable", "cloth")}
+    coverable = np.asarray(st.particles.coverable, bool)
+    return {**a, "graspable": ~np.asarray(st.fixed, bool) & ~np.asarray(st.agent, bool),
+            "source_or_applier": a["particle_source"] | np.asarray(st.particles.applier, bool),
+            "heat_source": np.asarray(st.thermal.source, bool),
+            "heat_element": ~np.asarray(st.thermal.needs_inside, bool),
+            "coverable": coverable, "pour_target": a["fillable"] | coverable,
+            "hang_support": np.asarray(st.fixed, bool) | np.asarray(st.hook, bool)}
+
+
+def static_feasible(profile, candidates: list[tuple[str, int]], statics) -> np.ndarray:
+    """bool[K]: the candidates whose target passes every static check (:func:`target_abilities`) of its
+    primitive's row under ``profile``; the others fail in every state."""
+    ab = target_abilities(statics)
+    ok = np.ones(len(candidates), bool)
+    for k, (prim, obj) in enumerate(candidates):
+        if obj >= 0:
+            ok[k] = all(bool(ab[c][obj]) for c, _f in semantics(profile, prim).checks if c in ab)
+    return ok
+
+
 def hand_rule(profile, primitive: str) -> tuple[bool, bool, bool, bool]:
     """What ``primitive``'s checks under ``profile`` ask of the hand alone: (needs an object in hand, needs an
     empty hand, needs an empty hand or the target in it, the target must not be the held object)."""
@@ -81,16 +112,21 @@ class Expander:
         rules = np.array([hand_rule(profile, p) for p, _ in candidates], bool).reshape(len(candidates), 4)
         self.needs_held, self.needs_free, self.free_or_same, self.not_held = rules.T.reshape(4, len(candidates))
         self.lanes = 0   # lanes evaluated so far (search effort; padding excluded)
+        self.static_ok = static_feasible(profile, candidates, self.ctx.statics)
 
     def navigates(self, state) -> np.ndarray:
         """bool[K]: candidate ``k`` navigates to its target first (it has one, and the agent is not near it)."""
         return (self.objs >= 0) & (self.objs != int(state.agent_near))
 
     def feasible(self, held: int) -> np.ndarray:
-        """bool[K]: the candidates whose hand checks pass with ``held`` in hand (-1: empty)."""
+        """bool[K]: the candidates whose hand checks pass with ``held`` in hand (-1: empty), static ones aside."""
         if held < 0:
             return ~self.needs_held
         return ~self.needs_free & (~self.free_or_same | (self.objs == held)) & ~(self.not_held & (self.objs == held))
+
+    def pruned(self, state) -> np.ndarray:
+        """bool[K]: the candidates worth evaluating in ``state``: :meth:`feasible` and :func:`static_feasible`."""
+        return self.feasible(int(state.held)) & self.static_ok
 
     def _step(self, states, prims: np.ndarray, objs: np.ndarray):
         """The world's step on ``len(prims)`` lanes (numpy pytree ``states`` with that leading axis), in chunks."""
@@ -111,7 +147,7 @@ class Expander:
         return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *outs), np.concatenate(stats)
 
     def __call__(self, state):
-        idx = np.flatnonzero(self.feasible(int(state.held)))
+        idx = np.flatnonzero(self.pruned(state))
         if idx.size == 0:
             return idx, None, np.zeros(0, bool)
         nav = self.navigates(state)[idx]

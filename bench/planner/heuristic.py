@@ -123,20 +123,71 @@ def _real_cost(task, x: int, view: StateView) -> float:
             best = min(best, 2.0 if (ts.inp[r, 0] & exists).any() else float("inf"))
             continue
         for v in np.flatnonzero(ts.vessel[r] & exists):
-            miss = 0.0
+            miss, detour = 0.0, False
             for g in np.flatnonzero(ts.inp_used[r]):
                 inp = ts.inp[r, g]
                 if ts.inp_sys[r, g]:
-                    miss += 0.0 if (hold[v] & inp).any() else (1.0 if (in_hand & inp).any() else 2.0)
+                    c, away = _system_input_cost(task, int(v), inp, view, hold, in_hand)
+                    miss, detour = miss + c, detour or away
                 else:
-                    need = max(0, int(ts.count[r, g]) - int((inp & exists & inside[:, v]).sum()))
+                    there = inp & exists & inside[:, v]
+                    need = max(0, int(ts.count[r, g]) - int(there.sum()))
                     miss += 2.0 * need - float(need > 0 and held >= 0 and bool(inp[held]))
-            best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists))
+                    miss += _shut_in(view, inp & exists & ~there, need, inside)
+            best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists, away=detour))
     return best if best < float("inf") else 1.0
 
 
-def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray) -> float:
-    """Relaxed steps that make rule ``r`` fire in vessel ``v`` once its inputs are there."""
+def _shut_in(view: StateView, cands: np.ndarray, need: int, inside: np.ndarray) -> float:
+    """Under ``strict`` (``view.closed`` known), the OPENs before ``need`` of the objects ``cands`` (bool[O]) can
+    be grasped: one per closed container the cheapest choice has to open (the ones outside any first)."""
+    if need <= 0 or view.closed is None:
+        return 0.0
+    shut = inside[:, view.closed]                               # bool[O, C]: o is inside closed container c
+    free = int((cands & ~shut.any(axis=1)).sum())
+    if free >= need:
+        return 0.0
+    # the rest come from closed containers, the fullest first
+    counts = sorted((int((cands & shut[:, c]).sum()) for c in range(shut.shape[1])), reverse=True)
+    opened, got = 0, free
+    for n in counts:
+        if got >= need or n == 0:
+            break
+        opened, got = opened + 1, got + n
+    return float(opened)
+
+
+def _system_input_cost(task, v: int, inp: np.ndarray, view: StateView, hold: np.ndarray,
+                       in_hand: np.ndarray) -> tuple[float, bool]:
+    """Relaxed steps until vessel ``v`` holds one of the systems ``inp`` (bool[O]), and whether ``v`` must leave
+    where it is for it: 0 if it does; POUR (1) from a held holder; grasp + POUR (2) from a movable holder,
+    source or applier; else the vessel goes into a fixed source of it (a sink: grasp + place, one less with
+    the vessel in hand, nothing if it is in there) and the source is switched on where it must be, after which
+    the vessel has to come back (``True``); 2 when nothing holds it."""
+    if (hold[v] & inp).any():
+        return 0.0, False
+    if (in_hand & inp).any():
+        return 1.0, False
+    pt = tables.particles(task)
+    insource = view.binary[predicates.BINARY_SLOT["insource"]]
+    makes = (np.asarray(pt.makes) | insource)[:, inp].any(axis=1) & view.present
+    holders = (hold[:, inp].any(axis=1) | makes | np.asarray(pt.applies)[:, inp].any(axis=1)) & view.present
+    holders[v] = False
+    fixed = _fixed(task, view)
+    if (holders & ~fixed).any():
+        return 2.0, False
+    inside = view.binary[predicates.BINARY_SLOT["inside"]]
+    on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
+    best = float("inf")
+    for f in np.flatnonzero(makes & fixed):
+        toggle = bool((np.asarray(pt.makes_needs_toggle)[f] & inp).all()) and not bool(on[f])
+        best = min(best, (0.0 if inside[v, f] else (1.0 if view.held == v else 2.0)) + toggle)
+    return (best, True) if np.isfinite(best) else (2.0, False)
+
+
+def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray, away: bool = False) -> float:
+    """Relaxed steps that make rule ``r`` fire in vessel ``v`` once its inputs are there; ``away``: ``v`` must
+    first leave for an input (:func:`_system_input_cost`), so being at a heat source now does not count."""
     if ts.kind[r] == KIND_MACHINE:
         return 0.0 if view.unary[predicates.UNARY_SLOT["toggled_on"], v] else 1.0
     if ts.kind[r] != KIND_HEAT:
@@ -148,7 +199,7 @@ def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray) -
     for s in np.flatnonzero(sources):
         if s == v:
             continue
-        there = _at_source(th, view, v, int(s))
+        there = _at_source(th, view, v, int(s)) and not away
         best = min(best, (0.0 if there else (1.0 if v == view.held else 2.0)) + _activation_cost(th, view, int(s), not there))
     return best if np.isfinite(best) else 1.0
 

@@ -61,7 +61,9 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
     Where the goal has ``covered`` atoms, two heuristics take turns (a queue each, one shared set of expanded
     states): the refined one (a stain costs its tool's grasp, switch-on and soak) and the plain one (one
     action per atom), so a task whose tool detour the refined estimate gets wrong is still found by the
-    other. Elsewhere both would agree and one queue is searched.
+    other. Elsewhere both would agree and one queue is searched. Where it has ``real`` atoms (a recipe), a
+    further queue breaks ties deepest first: a recipe's plateaus (pour one input after another, the holders
+    put down in between) are long, and breadth-first over them spends the time on equivalent orders.
     """
     deadline = None if max_seconds is None else time.perf_counter() + max_seconds
     state = jax.tree_util.tree_map(np.asarray, state)
@@ -69,18 +71,21 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
     expander = Expander(task, profile, candidates)
     if goal_reached(task, state):
         return (), 0
-    modes = (True, False) if "covered" in _goal_preds(task) else (True,)
+    preds = _goal_preds(task)
+    # (refined particle costs, ties deepest first) per queue
+    modes = [(True, False)] + [(False, False)] * ("covered" in preds) + [(True, True)] * ("real" in preds)
     views = [functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile), refined=m)
-             for m in modes]
+             for m, _deep in modes]
+    sign = [-1 if deep else 1 for _m, deep in modes]
     counter = itertools.count()
     key0 = state_key(state)
-    frontiers = [[(goal_distance(task, v(state)), 0, next(counter), key0, state, ())] for v in views]
+    frontiers = [[(goal_distance(task, v(state)), 0, next(counter), key0, state, (), 0)] for v in views]
     seen, done = {key0}, set()
     expanded = turn = 0
     while any(frontiers) and expanded < max_expansions and (deadline is None or time.perf_counter() < deadline):
         queue = frontiers[turn % len(frontiers)] or next(f for f in frontiers if f)
         turn += 1
-        _h, depth, _c, key, st, steps = heapq.heappop(queue)
+        _h, _tie, _c, key, st, steps, depth = heapq.heappop(queue)
         if key in done:                 # expanded from the other queue already
             continue
         done.add(key)
@@ -103,8 +108,8 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
             if min(hs) == 0 and goal_reached(task, nxt):
                 return new_steps, expanded
             c = next(counter)
-            for f, h in zip(frontiers, hs):
-                heapq.heappush(f, (h, depth + length, c, key, nxt, new_steps))
+            for f, h, sg in zip(frontiers, hs, sign):
+                heapq.heappush(f, (h, sg * (depth + length), c, key, nxt, new_steps, depth + length))
     return None, expanded
 
 
