@@ -412,3 +412,42 @@ def test_solve_keeps_a_row_per_activity_resumes_and_times_out(tmp_path, monkeypa
     monkeypatch.undo()
     rep = planner.solve(["turning_on_radio"], budget=200, max_seconds=0.0)
     assert rep["solved"] == 0 and rep["timed_out"] == ["turning_on_radio"]
+
+
+@pytest.mark.parametrize("activity", ["make_jamaican_jerk_seasoning", "clean_a_dirty_tent"])
+def test_statically_pruned_candidates_fail_in_the_reference_world(activity):
+    """A candidate the expander never evaluates because its target lacks an ability its primitive's checks read
+    (expand.static_feasible) fails in the reference world, with the hand empty and holding each movable
+    candidate object; the pruning is not empty on a recipe task."""
+    from bt_compile import status as S
+    from mjx_world.reference import ReferenceWorld
+    task = load_task(activity)
+    state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    cands = candidates.candidate_steps(task, "strict", state)
+    expander = expand.Expander(task, "strict", cands)
+    pruned = [c for c, ok in zip(cands, expander.static_ok) if not ok]
+    assert pruned or activity != "make_jamaican_jerk_seasoning"
+    world = ReferenceWorld(task, "strict", state)
+    grasps = [None] + [o for p, o in cands if p == "GRASP"]
+    for held in grasps:
+        for prim, obj in pruned:
+            world.reset(state)
+            if held is not None:
+                assert world.step("NAVIGATE_TO", [held])[0] == S.SUCCESS
+                if world.step("GRASP", [held])[0] != S.SUCCESS:
+                    break
+            world.step("NAVIGATE_TO", [obj])
+            assert world.step(prim, [obj])[0] == S.FAILURE, (held, prim, task.object_names[obj])
+
+
+def test_planner_solves_a_blender_recipe_through_the_pipeline():
+    """make_jamaican_jerk_seasoning (strict): chili and two cloves from the closed fridge into the blender,
+    brown sugar and cayenne poured in, the blender switched on, the seasoning poured into the bowl; the plan
+    reaches the goal through mjx_world.evaluate on the canonical instance and in the reference world."""
+    task = load_task("make_jamaican_jerk_seasoning")
+    res = planner.plan(task, profile="strict", max_expansions=2000)
+    assert res.solved, res.expanded_states
+    assert ("OPEN", "electric_refrigerator") in res.actions and ("TOGGLE_ON", "blender") in res.actions
+    goal, status = _run_canonical(task, [res.xml], profile="strict")
+    assert goal.tolist() == [True] and status.tolist() == [2], res.actions
+    assert _run_reference(task, res, "strict") == (True, True), res.actions
