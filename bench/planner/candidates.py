@@ -84,6 +84,7 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
                     and q in IMPLEMENTED[profile]})
     toggleable = task.abilities.get("toggleable", none)
     steps_toggle: list[tuple[str, int]] = []
+    to_open: set[int] = set()   # containers opened (and closed) only to take something out
     if preds & PARTICLE_PREDS:
         # cleaning: the tool may first have to be soaked (a cleaner from a bottle, water from a sink that must be
         # on) and a vacuum switched on; pouring needs something that holds the system, or a container filled
@@ -110,6 +111,8 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
             extra = sorted(set(extra) | {"WIPE", "SOAK_UNDER", "SOAK_INSIDE"})
         tools = [o for o in movable if task.abilities.get("particleRemover", none)[o]]
         steps_toggle += [("TOGGLE_ON", o) for o in sorted(rel | set(tools)) if toggleable[o]]
+        # a sponge or a soap bottle in a closed cabinet: the cabinet must be opened first
+        to_open |= {o for o in _supports(as_view(state), set(tools) | set(held_ok)) if openable[o]} - rel
     if preds & THERMAL_PREDS:
         # heating / cooling happens where a source acts: on its burner or inside it, switched on / closed
         sources = np.asarray(tables.thermal(task).source) & np.asarray(state.present, bool)
@@ -150,7 +153,7 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     targets["FLIP"] = sorted(rel) if emptied else []
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in targets[p]]
-    steps += [(p, o) for o in sorted(rel) if openable[o] for p in ("OPEN", "CLOSE")]
+    steps += [(p, o) for o in sorted(rel | to_open) if openable[o] for p in ("OPEN", "CLOSE")]
     steps += [(p, o) for p in extra for o in targets.get(p, sorted(rel))]
     steps += steps_toggle
     steps.append(("RELEASE", -1))

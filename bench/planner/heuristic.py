@@ -65,7 +65,7 @@ def _uncover_cost(task, s: int, view: StateView) -> float:
     for t in np.flatnonzero(np.asarray(pt.support)[:, s] & view.present & ~_fixed(task, view)):
         toggle = bool(pt.needs_toggle[t, s]) and not bool(on[t])
         soak = bool(pt.needs_sat[t, s]) and not bool((np.asarray(pt.sat_with)[s] & sat[t]).any())
-        best = min(best, float(view.held != t) + toggle + soak + 1.0)
+        best = min(best, _reach(view, int(t)) + toggle + soak + 1.0)
     return best if np.isfinite(best) else 1.0
 
 
@@ -76,7 +76,16 @@ def _cover_cost(task, x: int, s: int, view: StateView) -> float:
     holders = (holdings_of(view)[:, s] | np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s]) & view.present
     holders[x] = False
     cands = np.flatnonzero(holders & ~_fixed(task, view))
-    return min((float(view.held != h) + 1.0 for h in cands), default=1.0)
+    return min((_reach(view, int(h)) + 1.0 for h in cands), default=1.0)
+
+
+def _reach(view: StateView, o: int) -> float:
+    """Steps until ``o`` is in hand: 0 if it is, else the grasp, and under ``strict`` the OPEN of a closed
+    container it is inside."""
+    if view.held == o:
+        return 0.0
+    shut = view.closed is not None and bool((view.binary[predicates.BINARY_SLOT["inside"], o] & view.closed).any())
+    return 1.0 + shut
 
 
 def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool = True) -> float:

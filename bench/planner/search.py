@@ -50,12 +50,18 @@ def _openable(task, profile) -> np.ndarray | None:
     return openable
 
 
-def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max_expansions: int = 5000,
+#: the primitive-count bound of a plan: at least this, and at least :data:`DEPTH_PER_ACTION` primitives per action
+#: the heuristic counts at the start (twelve chips to place and cover three times need more than 96)
+MIN_DEPTH, DEPTH_PER_ACTION = 96, 3
+
+
+def search(task, state, *, profile: str = "omnigibson", max_depth: int | None = None, max_expansions: int = 5000,
            max_seconds: float | None = None):
     """Greedy best-first search from ``state``: ``(steps or None, expanded_states)``.
 
     ``steps`` are (primitive, slot) pairs including the NAVIGATE_TO of each macro step; ``max_depth`` bounds
-    the primitive count of a plan; ``max_seconds`` (wall clock from the call, compiles included, checked
+    the primitive count of a plan (``None``: :data:`MIN_DEPTH`, or :data:`DEPTH_PER_ACTION` per action of the
+    start's heuristic where that is more); ``max_seconds`` (wall clock from the call, compiles included, checked
     between expansions) the search time.
 
     Where the goal has ``covered`` atoms, two heuristics take turns (a queue each, one shared set of expanded
@@ -80,6 +86,9 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int = 96, max
     counter = itertools.count()
     key0 = state_key(state)
     frontiers = [[(goal_distance(task, v(state)), 0, next(counter), key0, state, (), 0)] for v in views]
+    if max_depth is None:
+        h0 = max(f[0][0] for f in frontiers)
+        max_depth = max(MIN_DEPTH, int(DEPTH_PER_ACTION * h0) if np.isfinite(h0) else MIN_DEPTH)
     seen, done = {key0}, set()
     expanded = turn = 0
     while any(frontiers) and expanded < max_expansions and (deadline is None or time.perf_counter() < deadline):
@@ -117,7 +126,7 @@ def _goal_preds(task) -> set[str]:
     return {atom.pred for atom, _pol in atoms_with_polarity(task.goal)}
 
 
-def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain", max_depth: int = 96,
+def plan(task, state=None, *, profile: str = "omnigibson", variant: str = "plain", max_depth: int | None = None,
          max_expansions: int = 5000, max_seconds: float | None = None) -> PlanResult:
     """Plan ``task`` from ``state`` (its canonical instance when ``None``) under ``profile``.
 

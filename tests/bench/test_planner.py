@@ -332,9 +332,10 @@ def test_planner_solves_non_thesis_runnable_activities(activity):
 #: strict-profile activities: POUR (wine from the bucket into four bottles, corked: attached; fertilizer and
 #: herbicide sprayed on a lawn; beans ladled into canisters), FOLD, and the contact relations a placement makes
 #: (a fitted sheet overlaid on the bed; a quilt draped over a rail); a rag soaked in front of a rubbing-alcohol
-#: sprayer before it lifts the stain; a bird cage whose goal only forbids what nothing puts there
+#: sprayer before it lifts the stain; a bird cage whose goal only forbids what nothing puts there; a sponge taken
+#: out of a closed cabinet (opened first), soaked under the sink once it is on
 STRICT = ("adding_chemicals_to_lawn", "can_beans", "fold_bandanas", "changing_sheets", "clean_a_quilt",
-          "clean_a_flat_panel_monitor", "set_up_a_bird_cage")
+          "clean_a_flat_panel_monitor", "set_up_a_bird_cage", "clean_a_longboard")
 
 
 @pytest.mark.parametrize("activity,profile", [("halve_an_egg", "omnigibson"), ("halve_an_egg", "strict"),
