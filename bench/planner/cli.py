@@ -148,12 +148,17 @@ def _task_list(spec: str, limit: int | None, seed: int, profile: str = "strict")
     return acts
 
 
+#: the expansion budget of a timed run (``--seconds`` without ``--budget``)
+TIMED_BUDGET = 100_000
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.planner", description=__doc__.splitlines()[0])
     ap.add_argument("activity", nargs="?", help="bddl activity (or thesis task id) to plan; prints the XML")
     ap.add_argument("--tasks", help="thesis15 | all (runnable activities) | a,b,c | FILE: report the solve rate")
     ap.add_argument("--limit", type=int, help="with --tasks: a seeded sample of this many activities")
-    ap.add_argument("--budget", type=int, default=2000, help="expanded states per activity")
+    ap.add_argument("--budget", type=int, help="expanded states per activity (default 2000; with --seconds "
+                                                 f"{TIMED_BUDGET}, so the wall clock decides)")
     ap.add_argument("--seconds", type=float, help="with --tasks: wall-clock limit per activity (timed_out rows)")
     ap.add_argument("--out", help="with --tasks: append one JSON line per activity as it is planned; resume from it")
     ap.add_argument("--json", action="store_true", help="with --tasks: print the full JSON report")
@@ -161,6 +166,8 @@ def main(argv=None) -> int:
     ap.add_argument("--variant", default="plain", choices=VARIANTS)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    if args.budget is None:
+        args.budget = TIMED_BUDGET if args.seconds is not None else 2000
     if args.tasks:
         rep = solve(_task_list(args.tasks, args.limit, args.seed, args.profile), profile=args.profile,
                     budget=args.budget, max_seconds=args.seconds, out=args.out,

@@ -452,3 +452,14 @@ def test_planner_solves_a_blender_recipe_through_the_pipeline():
     goal, status = _run_canonical(task, [res.xml], profile="strict")
     assert goal.tolist() == [True] and status.tolist() == [2], res.actions
     assert _run_reference(task, res, "strict") == (True, True), res.actions
+
+
+def test_a_timed_run_is_limited_by_the_clock_not_the_default_budget(monkeypatch):
+    """``--seconds`` without ``--budget`` (the issue's ``--tasks all --seconds 60`` run) gets
+    ``cli.TIMED_BUDGET`` expansions; an untimed run keeps 2000, and a given ``--budget`` wins."""
+    seen = []
+    monkeypatch.setattr(cli, "solve", lambda acts, **k: seen.append(k["budget"]) or cli.report({}, **k))
+    for argv in (["--tasks", "turning_on_radio", "--seconds", "60"], ["--tasks", "turning_on_radio"],
+                 ["--tasks", "turning_on_radio", "--seconds", "60", "--budget", "50"]):
+        assert cli.main(argv) == 0
+    assert seen == [cli.TIMED_BUDGET, 2000, 50]
