@@ -131,7 +131,7 @@ def pad_state(state: WorldState, capacity: int) -> WorldState:
         rel = xp.pad(rel, [(0, 0)] * (rel.ndim - 1) + [(0, more)])
     return state.replace(present=pad(state.present, [0], False), rel=rel,
                          unary=pad(state.unary, [1], False), room=pad(state.room, [0], -1),
-                         pose=pad(state.pose, [0], 0.0))
+                         pose=pad(state.pose, [0], 0.0), clock=pad(state.clock, [0], 0))
 
 
 def unpad_state(state: WorldState, capacity: int) -> WorldState:
@@ -139,7 +139,7 @@ def unpad_state(state: WorldState, capacity: int) -> WorldState:
     keep = pack(np.ones(capacity, bool))          # uint32[W']: the bits of the first ``capacity`` objects
     return state.replace(present=state.present[..., :capacity], rel=state.rel[..., :capacity, :keep.shape[0]] & keep,
                          unary=state.unary[..., :capacity], room=state.room[..., :capacity],
-                         pose=state.pose[..., :capacity, :])
+                         pose=state.pose[..., :capacity, :], clock=state.clock[..., :capacity])
 
 
 def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE, capacity: int | None = None):

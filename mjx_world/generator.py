@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_world import ambient as AM   # hook (cover): the init's hot / frozen counts
 from mjx_world import knowledge
 from mjx_world.predicates import BINARY, BINARY_SLOT, UNARY, UNARY_SLOT
 from mjx_world.primitives import NEXTTO_DX, ONTOP_DZ, statics_from_task
@@ -164,7 +165,8 @@ def canonical_state(task) -> WorldState:
         present=jnp.asarray(present), binary=jnp.asarray(binary), unary=jnp.asarray(unary),
         room=jnp.asarray(room), pose=jnp.asarray(pose), held=jnp.asarray(NO_OBJECT, jnp.int32),
         agent_near=jnp.asarray(NO_OBJECT, jnp.int32), agent_pos=jnp.asarray(agent_pos, jnp.float32),
-        agent_room=jnp.asarray(agent_room, jnp.int32))
+        agent_room=jnp.asarray(agent_room, jnp.int32),
+        clock=AM.initial_clock(st.thermal, jnp.asarray(unary)))   # hook (cover): ambient cooling
 
 
 def _distractor_tables(task, st, canon):

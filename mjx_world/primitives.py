@@ -27,7 +27,7 @@ from mjx_world import fire as FI   # hook (cover): on_fire, mjx_world/fire.py
 from mjx_world import particles as P
 from mjx_world import profiles
 from mjx_world import quantity as QU   # hook (cover): a diced object fills its vessel
-from mjx_world import thermal as TH
+from mjx_world import ambient as AM   # hook (cover): heat then ambient cooling, mjx_world/ambient.py
 from mjx_world import transitions as TR
 from mjx_world.checks import CHECK_INDEX, CHECK_NAMES, _all_checks, evaluate_check
 from mjx_world.effects import (APPROACH_M, EFFECT_PARAMS, HAND_OFFSET, NEXTTO_DX, ONTOP_DZ, UNDER_DZ, _effect_parts,
@@ -154,30 +154,31 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     edit = _materialize(lambda: _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity))))
     out = small.replace(rel=_apply_edit(state.rel, edit))
     if st.dynamic:      # sources, washers, recipes (static: tasks without any compile without these passes)
-        b, u, pose = _after_step(st, out.present, out.binary, out.unary, out.pose)
-        out = out.replace(binary=b, unary=u, pose=pose)
+        b, u, pose, clock = _after_step(st, out.present, out.binary, out.unary, out.pose, out.clock)
+        out = out.replace(binary=b, unary=u, pose=pose, clock=clock)
         if skip is not None:    # a skipped leaf (a condition) leaves the world as it was
-            out = out.replace(**{f: jnp.where(skip, getattr(state, f), getattr(out, f)) for f in ("rel", "unary", "pose")})
+            out = out.replace(**{f: jnp.where(skip, getattr(state, f), getattr(out, f))
+                                 for f in ("rel", "unary", "pose", "clock")})
     code = jnp.where(ok, jnp.where(noisy & ~drift, F.NOISE, F.NONE),
                      jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)
     return out, status, code
 
 
-def _after_step(st: WorldStatics, present, binary, unary, pose):
+def _after_step(st: WorldStatics, present, binary, unary, pose, clock):
     """What the world does by itself after a primitive: heat sources and sinks act (:mod:`mjx_world.thermal`),
     running particle sources fill what is in them, washers and dryers run (:mod:`mjx_world.particles`), and
     the task's transition rules fire (:mod:`mjx_world.transitions`). Skipped at trace time for a task without
     any (``st.dynamic``, static); otherwise each pass skips itself when its own tables are empty."""
     if not st.dynamic:
-        return binary, unary, pose
+        return binary, unary, pose, clock
     pt = st.particles
-    u = TH.settle(st.thermal, present, binary, unary)
+    u, clock = AM.settle(st.thermal, present, binary, unary, clock)   # hook (cover): heat, ambient cooling
     u = FI.ignite(st.fire, st.thermal, present, binary, u)      # hook (cover): fires start and spread
     b = P.fill_from_sources(pt, st.fillable, present, binary, u, _INSIDE, _FILLED, _CONTAINS, _TOGGLED)
     b, u = P.launder(pt, present, b, u, _TOGGLED, st.particle_remover, UNARY_SLOT["real"], _FUTURE)
     b1, u1, pose = TR.fire(st.transitions, st.thermal, present, b, u, pose)
-    return QU.fill_by_cut(st.quantity, present, b, u, b1, u1), u1, pose   # hook (cover)
+    return QU.fill_by_cut(st.quantity, present, b, u, b1, u1), u1, pose, clock   # hook (cover)
 
 
 def make_step(st: WorldStatics, profile: str = "omnigibson", noise: NoiseConfig = NO_NOISE):

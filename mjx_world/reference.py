@@ -112,6 +112,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         self.agent_near = int(state.agent_near)
         self.agent_pos = np.array(state.agent_pos, np.float32)
         self.agent_room = int(state.agent_room)
+        self.clock = np.array(state.clock, np.int64)          # hook (cover): mjx_world.ambient
         self.capacity = int(self.present.shape[0])
 
     def state(self) -> WorldState:
@@ -119,7 +120,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         return make_state(present=self.present.copy(), binary=self.binary.copy(), unary=self.unary.copy(),
                           room=self.room.copy(), pose=self.pose.copy(), held=np.int32(self.held),
                           agent_near=np.int32(self.agent_near), agent_pos=self.agent_pos.copy(),
-                          agent_room=np.int32(self.agent_room))
+                          agent_room=np.int32(self.agent_room), clock=self.clock.astype(np.uint8))
 
     def _valid(self, i: int) -> bool:
         """In the scene: present and not ``future`` (not made yet, or used up, by a transition rule)."""

@@ -3,8 +3,11 @@ running particle sources, transition rules): the JAX world's ``primitives._world
 in plain Python. Internal to :mod:`mjx_world.reference` (a mixin of :class:`~mjx_world.reference.ReferenceWorld`)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from mjx_world import ambient as AM
 from mjx_world import fire as FI
 from mjx_world import thermal as TH
 from mjx_world import transitions as TR
@@ -160,8 +163,6 @@ class Dynamics:
         cooked is set once reached (the source farthest from room temperature wins; unexposed objects keep
         their states)."""
         th = self._th
-        if not (th.source & self.present).any():
-            return
         best = np.full(self.capacity, -1)
         for h in np.flatnonzero(th.source & self.present):
             if not self._active_source(h):
@@ -175,6 +176,26 @@ class Dynamics:
             self.unary[_FROZEN, o] = bool(th.freezable[o] and c <= th.freeze_c[o])
             if th.cookable[o] and c >= th.cook_c[o]:
                 self.unary[_COOKED, o] = True
+        if th.ambient:          # hook (cover): cooling and thawing at room temperature (mjx_world.ambient)
+            self._relax(best)
+
+    def _relax(self, best: np.ndarray) -> None:
+        """An object a source acts on (``best[o]`` its source) counts the primitives its source's temperature
+        lasts at room temperature; every other one counts down, and is no longer hot nor frozen at the last."""
+        th = self._th
+        for o in range(self.capacity):
+            if best[o] >= 0:
+                c = float(th.source_c[best[o]])
+                if th.heatable[o] and c >= th.heat_c[o]:
+                    self.clock[o] = primitives_until(c, float(th.heat_c[o]))
+                elif th.freezable[o] and c <= th.freeze_c[o]:
+                    self.clock[o] = primitives_until(c, float(th.freeze_c[o]))
+                else:
+                    self.clock[o] = 0
+            elif self.clock[o] > 0:
+                self.clock[o] -= 1
+                if self.clock[o] == 0:
+                    self.unary[_HOT, o] = self.unary[_FROZEN, o] = False
 
     def _ignite(self) -> None:
         """Fire (:mod:`mjx_world.fire`, only for a task whose goal names ``on_fire``): a flammable object an
@@ -213,3 +234,18 @@ class Dynamics:
                 for sys in np.flatnonzero(q.dices_into[x]):
                     if self.binary[_CONTAINS, c, sys]:
                         self.binary[_FILLED, c, sys] = True
+
+
+def primitives_until(start_c: float, threshold_c: float) -> int:
+    """How many primitives at room temperature take an object from ``start_c`` across ``threshold_c``
+    (OmniGibson's decay ``T(t) = 23 + (T0 - 23) exp(-0.02 t)``, :data:`mjx_world.ambient.PRIMITIVE_S` seconds a
+    primitive; float32 arithmetic like the JAX world's): the least ``n`` with ``|T(n) - 23| < |threshold - 23|``,
+    capped at :data:`mjx_world.ambient.CLOCK_MAX`, which is also the count where it never crosses."""
+    f = np.float32
+    above, limit = f(start_c) - f(AM.ROOM_C), f(threshold_c) - f(AM.ROOM_C)
+    if abs(above) < abs(limit):
+        return 0
+    if above * limit <= 0:
+        return AM.CLOCK_MAX
+    t = math.log(float(abs(above)) / max(float(abs(limit)), 1e-6)) / (AM.DECAY_PER_S * AM.PRIMITIVE_S)
+    return int(min(max(math.floor(t) + 1, 1), AM.CLOCK_MAX))

@@ -68,6 +68,8 @@ class WorldState:
     agent_near: jax.Array  # int32[]        object the agent last navigated to, NO_OBJECT at start
     agent_pos: jax.Array   # float32[3]     agent base position
     agent_room: jax.Array  # int32[]        room the agent is in
+    clock: jax.Array     # uint8[O]         hook (cover): primitives the hot / frozen state still lasts away
+                         #                  from a source (mjx_world.ambient; 0: none counted)
 
     @property
     def capacity(self) -> int:
@@ -90,7 +92,10 @@ WorldState.replace = _replace
 
 
 def make_state(*, binary, **fields) -> WorldState:
-    """A :class:`WorldState` from the unpacked relations ``binary`` (bool[..., NB, O, O]) and the other fields."""
+    """A :class:`WorldState` from the unpacked relations ``binary`` (bool[..., NB, O, O]) and the other fields
+    (``clock`` defaults to zeros: no count)."""
+    if "clock" not in fields:
+        fields["clock"] = _xp(fields["present"]).zeros(fields["present"].shape, np.uint8)
     return WorldState(rel=pack(binary), **fields)
 
 
@@ -136,4 +141,5 @@ def empty_state(capacity: int) -> WorldState:
         agent_near=jnp.asarray(NO_OBJECT, jnp.int32),
         agent_pos=jnp.zeros((3,), jnp.float32),
         agent_room=jnp.asarray(-1, jnp.int32),
+        clock=jnp.zeros((o,), jnp.uint8),
     )

@@ -103,7 +103,7 @@ def make_statics(capacity: int, particles: P.ParticleStatics | None = None,
 def has_dynamics(st: WorldStatics) -> bool:
     """Does anything act after a primitive in this task (see ``WorldStatics.dynamic``)? Concrete tables only."""
     pt = st.particles
-    return bool(np.any(st.thermal.source) or np.any(pt.makes) or np.any(pt.washer) or np.any(pt.dryer)
+    return bool(np.any(st.thermal.source) or st.thermal.ambient or np.any(pt.makes) or np.any(pt.washer) or np.any(pt.dryer)
                 or st.transitions.active or st.fire.active)
 
 

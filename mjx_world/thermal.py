@@ -18,7 +18,8 @@ every executed primitive (:func:`settle`)
   tests see through such nesting;
 * an exposed object takes the temperature of its source (of the one farthest from room temperature when
   several apply): ``hot`` and ``frozen`` are set from it, ``cooked`` is set once reached and never cleared;
-* an object that is not exposed keeps its states (no ambient cooling or thawing).
+* an object that is not exposed cools or thaws at room temperature after a number of primitives
+  (:mod:`mjx_world.ambient`, the per-object ``WorldState.clock``).
 
 Every temperature and requirement comes from bddl's ability parameters; the defaults are OmniGibson's
 (``object_states/heated.py``, ``frozen.py``, ``cooked.py`` macros).
@@ -29,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bt_compile.pytree import pytree_dataclass
+from bt_compile.pytree import pytree_dataclass, static_field
 from mjx_world import knowledge
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 
@@ -56,6 +57,9 @@ class ThermalStatics:
     freeze_c: np.ndarray        # float32
     cookable: np.ndarray        # bool
     cook_c: np.ndarray          # float32
+    #: static: objects can cool or thaw at room temperature here (a source, or an init hot / frozen object;
+    #: :mod:`mjx_world.ambient`); the ambient pass is traced only then
+    ambient: bool = static_field(default=False)
 
 
 def empty_thermal(capacity: int) -> ThermalStatics:
@@ -97,7 +101,9 @@ def thermal_tables(synsets, is_substance, capacity: int) -> ThermalStatics:
 
 
 def tables_from_task(task) -> ThermalStatics:
-    return thermal_tables(task.synsets, task.is_substance, task.capacity)
+    th = thermal_tables(task.synsets, task.is_substance, task.capacity)
+    starts = any(lit.positive and lit.pred in ("hot", "frozen") for lit in task.init)
+    return th.replace(ambient=bool(th.source.any() or starts))     # hook (cover): ambient cooling
 
 
 def exposure(th: ThermalStatics, present, binary, unary):
@@ -118,18 +124,27 @@ def exposure(th: ThermalStatics, present, binary, unary):
     return idx, take(th.source_c), exposed
 
 
+def hit_temperature(th: ThermalStatics, present, binary, unary):
+    """``(hit bool[O], temp float32[O])``: which objects an active source acts on, and the temperature of the
+    one farthest from room temperature among those acting on each (JAX; :func:`exposure`)."""
+    _, temp_k, exposed = exposure(th, present, binary, unary)
+    delta = jnp.where(exposed, jnp.abs(temp_k - ROOM_C)[None, :], -1.0)
+    return jnp.any(exposed, axis=1), temp_k[jnp.argmax(delta, axis=1)]
+
+
+def apply(th: ThermalStatics, hit, temp, u):
+    """The unary states after the sources acted (``hit``, ``temp`` from :func:`hit_temperature`)."""
+    hot = jnp.where(hit, th.heatable & (temp >= th.heat_c), u[_HOT])
+    frozen = jnp.where(hit, th.freezable & (temp <= th.freeze_c), u[_FROZEN])
+    cooked = u[_COOKED] | (hit & th.cookable & (temp >= th.cook_c))
+    return u.at[_HOT].set(hot).at[_FROZEN].set(frozen).at[_COOKED].set(cooked)
+
+
 def settle(th: ThermalStatics, present, binary, unary):
     """The unary states after the sources have acted (JAX; returns the new ``unary``). ``present`` bool[O],
     ``binary`` bool[NB, O, O], ``unary`` bool[NU, O]. A task without sources skips the whole pass
     (``lax.cond`` on static data stays a branch under ``vmap``); the exposure test is :func:`exposure`."""
     def act(u):
-        _, temp_k, exposed = exposure(th, present, binary, u)
-        delta = jnp.where(exposed, jnp.abs(temp_k - ROOM_C)[None, :], -1.0)
-        temp = temp_k[jnp.argmax(delta, axis=1)]
-        hit = jnp.any(exposed, axis=1)
-        hot = jnp.where(hit, th.heatable & (temp >= th.heat_c), u[_HOT])
-        frozen = jnp.where(hit, th.freezable & (temp <= th.freeze_c), u[_FROZEN])
-        cooked = u[_COOKED] | (hit & th.cookable & (temp >= th.cook_c))
-        return u.at[_HOT].set(hot).at[_FROZEN].set(frozen).at[_COOKED].set(cooked)
+        return apply(th, *hit_temperature(th, present, binary, u), u)
 
     return jax.lax.cond(jnp.any(jnp.asarray(th.source)), act, lambda u: u, unary)

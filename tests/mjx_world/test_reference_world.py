@@ -47,7 +47,7 @@ NOISE = NoiseConfig(per_primitive=(("PLACE_ON_TOP", 1.0), ("PLACE_INSIDE", 1.0),
 #: (profile, noise, random ability masks)
 CONFIGS = [("omnigibson", NO_NOISE, False), ("strict", NO_NOISE, False), ("omnigibson", NOISE, False),
            ("strict", NO_NOISE, True), ("omnigibson", NO_NOISE, True)]
-SYMBOLIC = ("present", "binary", "unary", "room", "held", "agent_near", "agent_room")
+SYMBOLIC = ("present", "binary", "unary", "room", "held", "agent_near", "agent_room", "clock")
 
 
 # ------------------------------------------------------------------------------------------ inputs
@@ -64,7 +64,7 @@ def padded_state(state: WorldState, capacity: int) -> WorldState:
     e = capacity - s.present.shape[0]
     return s.replace(present=_pad(s.present, [0], False, e), binary=_pad(s.binary, [1, 2], False, e),
                      unary=_pad(s.unary, [1], False, e), room=_pad(s.room, [0], -1, e),
-                     pose=_pad(s.pose, [0], 0.0, e))
+                     pose=_pad(s.pose, [0], 0.0, e), clock=_pad(s.clock, [0], 0, e))
 
 
 def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
@@ -89,7 +89,9 @@ def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
         fire = fire.replace(flammable=rng.random(capacity) < 1 / 2,
                             ignition_c=rng.choice(temps, capacity).astype(np.float32),
                             fire_c=rng.choice(temps, capacity).astype(np.float32))
-    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src), fire=fire, dynamic=True)
+    # ambient cooling on (mjx_world.ambient): objects the random sources heat or freeze count down afterwards
+    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src, ambient=True), fire=fire,
+                        dynamic=True)
 
 
 def random_argument(rng, world: ReferenceWorld) -> int:
@@ -266,7 +268,7 @@ def _jax_rollout():
             s, status, code = step_with(s, p, a, k, st, tb, probs)
             cond = conditions.condition_status(s, c, ca)
             rec = dict(status=status, code=code, cond=cond, present=s.present, binary=s.binary, unary=s.unary,
-                       room=s.room, held=s.held, agent_near=s.agent_near, agent_room=s.agent_room)
+                       room=s.room, held=s.held, agent_near=s.agent_near, agent_room=s.agent_room, clock=s.clock)
             return s, rec
 
         return jax.lax.scan(body, state, (prims, args, cids, cargs, keys))
