@@ -131,6 +131,10 @@ BDDL_DEFINITIONS: dict[str, str] = {
     "no heat source of the task ignites": "bddl heatSource temperatures of the task's sources and flammable "
                                           "ignition / fire temperatures of its objects: none is hotter than the "
                                           "object's ignition temperature, directly or through burning objects",
+    "no amount of the task's objects fills": "bddl inventory bounding boxes (mjx_world.sizes) and OmniGibson's "
+                                              "VOLUME_FILL_PROPORTION (0.2): every object of the task that a cut "
+                                              "makes into the system, together, is under 20 % of the container's "
+                                              "volume",
     "no heat source or sink of the task freezes": "bddl coldSource temperatures of the task's sources: none reaches "
                                                   "the object's freezable temperature",
 }

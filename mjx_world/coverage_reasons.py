@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjx_world import bddl_io, profiles
+from mjx_world import ambient as AM
+from mjx_world import bddl_io, profiles, sizes
 from mjx_world import fire as FI
 from mjx_world import particles as P
 from mjx_world import quantity as QU
@@ -151,9 +152,7 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
                 elif not (via_pour or (sources[s] and (graspable[x] or carrier))
                           or (rule_fills if atom.pred == "filled" else rule_holds)[x, s]):
                     if atom.pred == "filled" and rule_holds[:, s].any():     # made, but no quantity fills
-                        out.append(f"the world does not fill {task.synsets[x]} with {task.synsets[s]} made by "
-                                   f"a recipe from objects (no object of the task it is made from is 20 % of "
-                                   f"its volume, and amounts do not add up)")
+                        out.append(_fill_amount_reason(task, x, s))
                     else:
                         out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
                                    f"{task.synsets[x]} with {task.synsets[s]}")
@@ -177,6 +176,27 @@ def empty_reasons(task, profile: str = "strict") -> list[str]:
             if any(held[x, s] for s in doms[1]) and not (can and graspable[x]):
                 out.append(f"nothing of the task empties {task.synsets[x]}")
     return out
+
+
+def _fill_amount_reason(task, x: int, s: int) -> str:
+    """Why diced pieces do not fill ``x`` with system ``s``: when every object of the task that a cut makes
+    into ``s`` is, all together, under OmniGibson's 20 % of ``x``'s volume (bddl's bounding boxes,
+    :mod:`mjx_world.quantity`), no amount of them could (bddl decides); otherwise the world's amounts, which do
+    not add up, are the limit."""
+    try:
+        qs = QU.tables_from_task(task, TR.tables_from_task(task))
+    except ValueError:
+        qs = None
+    ext, _ = sizes.slot_extents(task)
+    vol = np.prod(np.asarray(ext, np.float64), axis=-1)
+    share = 0.0
+    if qs is not None and vol[x] > 0:
+        share = float(vol[np.flatnonzero(np.asarray(qs.dices_into)[: vol.shape[0], s])].sum() / vol[x])
+    if share < QU.FILL_PROPORTION:
+        return (f"no amount of the task's objects fills {task.synsets[x]} with {task.synsets[s]}: what the task "
+                f"dices into it is {share:.0%} of its volume together")
+    return (f"the world does not fill {task.synsets[x]} with {task.synsets[s]} made by a recipe from objects "
+            f"(no object of the task it is made from is 20 % of its volume, and amounts do not add up)")
 
 
 def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
@@ -252,9 +272,11 @@ def thermal_reasons(task) -> list[str]:
     temps = th.source_c[th.source & task.task_mask]
     wants = {("cooked", True): ("cookable", lambda o: (temps >= th.cook_c[o]).any(), "cooks"),
              ("hot", True): ("heatable", lambda o: (temps >= th.heat_c[o]).any(), "heats"),
-             ("hot", False): ("heatable", lambda o: (temps < th.heat_c[o]).any(), "cools"),
+             # room temperature cools and thaws too (mjx_world.ambient), below a heat / above a freeze threshold
+             ("hot", False): ("heatable", lambda o: (temps < th.heat_c[o]).any() or th.heat_c[o] > AM.ROOM_C, "cools"),
              ("frozen", True): ("freezable", lambda o: (temps <= th.freeze_c[o]).any(), "freezes"),
-             ("frozen", False): ("freezable", lambda o: (temps > th.freeze_c[o]).any(), "thaws")}
+             ("frozen", False): ("freezable", lambda o: (temps > th.freeze_c[o]).any() or th.freeze_c[o] < AM.ROOM_C,
+                                 "thaws")}
     init = {(lit.pred, lit.args[0]) for lit in task.init if lit.positive and len(lit.args) == 1}
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):
