@@ -140,6 +140,19 @@ BDDL_DEFINITIONS: dict[str, str] = {
 }
 
 
+#: Activities whose goal asks one object for two placement relations at once, which the world's placements do
+#: not give: a placement clears the placed object's other supports (inside / ontop / nextto / under), so of
+#: two objects ``nextto`` each other the one placed last stands beside the other and in nothing else. bddl
+#: does not rule these out (OmniGibson's NextTo is geometric: two bottles in one cabinet can be next to each
+#: other); the planner (bench.planner) found no plan for them. Checked by tests/mjx_world/test_coverage_limits.py.
+PLACEMENT_LIMITS: dict[str, str] = {
+    "store_vodka": "the world does not place an object inside one object and next to another at once (both "
+                   "bottles inside the cabinet, next to each other)",
+    "sorting_clothes": "the world does not place an object inside one object and next to another at once "
+                       "(blouse_1 inside one wardrobe, next to the blouse inside the other one)",
+}
+
+
 def bddl_definition(reason: str) -> str | None:
     """The bddl definition that decides a kept-out ``reason`` (:data:`BDDL_DEFINITIONS`), or None when the
     reason is a limit of the symbolic world."""
@@ -177,6 +190,8 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
             out += (particle_reasons(task, profile) + pour_reasons(task, profile) + empty_reasons(task, profile)
                     + thermal_reasons(task) + fire_reasons(task)
                     + transition_reasons(task))
+        if activity in PLACEMENT_LIMITS:        # hook (cover): two placement relations at once
+            out.append(PLACEMENT_LIMITS[activity])
         return tuple(dict.fromkeys(out))
 
     reasons = reasons_in("strict")

@@ -71,7 +71,7 @@ class TaskSpec:
     capacity: int
     n_objects: int                      # slots in use (objects + wildcard extras + distractors + doors)
     is_agent: np.ndarray                # bool[O]
-    is_fixed: np.ndarray                # bool[O] sceneObject per taxonomy, or bound to a room by inroom
+    is_fixed: np.ndarray                # bool[O] sceneObject per taxonomy (unless the init places it), or bound to a room by inroom
     is_substance: np.ndarray            # bool[O] particle systems (water, stain, ...)
     is_distractor: np.ndarray           # bool[O]
     optional: np.ndarray                # bool[O] wildcard extras the generator may enable
