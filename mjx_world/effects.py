@@ -16,6 +16,7 @@ import numpy as np
 
 from mjx_world import particles as P
 from mjx_world import profiles
+from mjx_world import quantity as QU   # hook (cover): what a POUR takes out of its source
 from mjx_world.relations import (_ATTACHED, _CONTAINS, _COVERED, _DRAPED, _FILLED, _FOLDED, _INSIDE, _INSOURCE,
                                  _MIRROR, _NB, _NEXTTO, _NSUP, _ONTOP, _OPEN, _OVERLAID, _SATURATED, _SLICED,
                                  _TOGGLED, _TOUCHING, _UNDER, _UNFOLDED, _apply_edit, _at_index, _contents, _edit,
@@ -212,9 +213,12 @@ def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=_slot_mask(_COVERED, rem)))
     soaked = (moved, _edit(o, set_x=_at_index(moved.held, o), set_row=_slot_mask(_SATURATED, rem)))
     into = _take(st.fillable, t)
+    out = _poured_out(moved, st, t, cand)       # hook (cover): what leaves the source (mjx_world.quantity)
     poured = (moved, _edit(o, set_x=_at_index(t, o), set_row=(_slot_mask(_CONTAINS, cand & into)
                                                               | _slot_mask(_FILLED, fills & into)
-                                                              | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t)))))
+                                                              | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t))),
+                           unset_x=_at_index(moved.held, o),
+                           unset_row=_slot_mask(_CONTAINS, out) | _slot_mask(_FILLED, out)))
     flipped = (moved, _flip(moved, t))
     out_s, out_e = moved, none
     for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),
@@ -233,6 +237,16 @@ def _effect(state: WorldState, st: WorldStatics, t, params):
 def apply_effect(name: str, state: WorldState, st: WorldStatics, t):
     """Apply effect ``name`` (:data:`profiles.EFFECTS`) to ``state`` with target ``t`` (preconditions hold)."""
     return _effect(state, st, jnp.asarray(t, jnp.int32), jnp.asarray(EFFECT_PARAMS[name], jnp.int32))
+
+
+def _poured_out(state: WorldState, st: WorldStatics, t, poured):
+    """bool[O]: the systems a POUR of ``poured`` at ``t`` takes out of the held object
+    (:func:`mjx_world.quantity.poured_out`)."""
+    h = state.held
+    hc = jnp.clip(h, 0, state.capacity - 1)
+    pt = st.particles
+    keeps = rel_row(state, _INSOURCE, h) | jnp.asarray(pt.makes)[hc] | jnp.asarray(pt.applies)[hc]
+    return QU.poured_out(st.quantity, h, t, poured, rel_row(state, _CONTAINS, h), rel_row(state, _FILLED, h), keeps)
 
 
 def particle_sets(state: WorldState, st: WorldStatics, t, op):

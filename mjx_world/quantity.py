@@ -14,8 +14,15 @@ decide this one case (docs/omnigibson-semantics.md (g)):
   29 %, a carrot 8 % of a mason jar).
 
 Amounts do not add up (two carrots diced into one jar do not fill it: that needs a per-object amount in the
-state). Everything else keeps the rules of :mod:`mjx_world.particles` (POUR keeps the source's contents,
-FLIP empties).
+state).
+
+POUR (``strict``) empties its source where the sizes decide it (:func:`poured_out`). OmniGibson's
+``Contains`` ends with the last particle leaving, ``Filled`` below 20 % of the volume. A source that merely
+*contains* a system (under 20 % of its volume) pours all of it out: it no longer contains it. A *filled* one
+pours all of it when the target's bounding box is at least as big as its own (the target takes everything),
+and keeps it, filled, when it is bigger than the target (a bucket of wine for four bottles:
+:attr:`QuantityStatics.bigger`). What the source is a particle source or applier of, or an ``insource`` of
+(a sink, a sprayer), it keeps producing. FLIP empties everything.
 """
 from __future__ import annotations
 
@@ -38,13 +45,15 @@ class QuantityStatics:
 
     dices_into: np.ndarray      # bool[x, s]: a cut rule of the task makes object x into system s
     fills: np.ndarray           # bool[x, c]: x's volume is at least FILL_PROPORTION of fillable c's
+    bigger: np.ndarray          # bool[s, t]: s's bounding box is bigger than t's (a filled s keeps some after
+                                #             a POUR into t)
     #: static: some object of the task can fill something by being cut (the pass is traced only then)
     active: bool = static_field(default=False)
 
 
 def empty_quantity(capacity: int) -> QuantityStatics:
     z = np.zeros((capacity, capacity), bool)
-    return QuantityStatics(z, z.copy(), active=False)
+    return QuantityStatics(z, z.copy(), z.copy(), active=False)
 
 
 def quantity_tables(volumes, fillable, ts: TR.TransitionStatics) -> QuantityStatics:
@@ -60,7 +69,8 @@ def quantity_tables(volumes, fillable, ts: TR.TransitionStatics) -> QuantityStat
     fills = (np.asarray(fillable, bool)[None, :] & (vol[None, :] > 0)
              & (vol[:, None] >= FILL_PROPORTION * vol[None, :]) & dices.any(axis=1)[:, None])
     np.fill_diagonal(fills, False)
-    return QuantityStatics(dices, fills, active=bool(fills.any()))
+    bigger = vol[:, None] > vol[None, :]
+    return QuantityStatics(dices, fills, bigger, active=bool(fills.any()))
 
 
 def tables_from_task(task, ts: TR.TransitionStatics) -> QuantityStatics:
@@ -82,3 +92,12 @@ def fill_by_cut(qs: QuantityStatics, present, b0, u0, b, u):
     big = diced[:, None] & b0[_INSIDE] & jnp.asarray(qs.fills)                     # [x, c]
     new = jnp.einsum("xc,xs->cs", big.astype(jnp.int32), jnp.asarray(qs.dices_into).astype(jnp.int32)) > 0
     return b.at[_FILLED].set(b[_FILLED] | (new & b[_CONTAINS]))
+
+
+def poured_out(qs: QuantityStatics, h, t, poured, contains_h, filled_h, keeps_h):
+    """bool[O]: the systems that leave the held object ``h`` when it pours ``poured`` (bool[O]) at ``t`` (JAX):
+    those it contains or is filled with, except what it produces (``keeps_h``: a source / applier / insource
+    of it) and what it is filled with and keeps because it is bigger than ``t`` (module docstring)."""
+    o = poured.shape[-1]
+    bigger = jnp.asarray(qs.bigger)[jnp.clip(h, 0, o - 1), jnp.clip(t, 0, o - 1)]
+    return poured & (contains_h | filled_h) & ~keeps_h & ~(filled_h & bigger)

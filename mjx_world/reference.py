@@ -40,7 +40,7 @@ from mjx_world.reference_checks import Checks
 from mjx_world.reference_dynamics import Dynamics
 from mjx_world.reference_goal import GoalEvaluator
 from mjx_world.reference_motion import Motion
-from mjx_world.reference_tables import (_CONTAINS, _COVERED, _EFFECTS, _FILLED, _FUTURE, _INSIDE, _NEXTTO, _ONTOP,
+from mjx_world.reference_tables import (_CONTAINS, _COVERED, _EFFECTS, _FILLED, _FUTURE, _INSIDE, _INSOURCE, _NEXTTO, _ONTOP,
                                         _OPEN, _OPPOSITE, _SATURATED, _TOGGLED, _UNDER)
 from mjx_world.state import WorldState, make_state
 
@@ -270,6 +270,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
             self.binary[_SATURATED, self.held] |= self._particles(t, effect)[2]
         elif op == "pour":
             pours, fills, _ = self._particles(t, effect)
+            self._empty_source(t, pours)         # hook (cover): what leaves the source (mjx_world.quantity)
             if self._fillable[t]:
                 self.binary[_CONTAINS, t] |= pours
                 self.binary[_FILLED, t] |= fills
@@ -279,6 +280,20 @@ class ReferenceWorld(Checks, Motion, Dynamics):
             self._drop_contents(t)
             self.binary[_CONTAINS, t, :] = False
             self.binary[_FILLED, t, :] = False
+
+    def _empty_source(self, t: int, pours: np.ndarray) -> None:
+        """The held object after pouring ``pours`` at ``t``: each system it contains or is filled with leaves it,
+        unless it produces it (particle source or applier of it, or insource) or is filled with it and its
+        bounding box is bigger than the target's (docs: :mod:`mjx_world.quantity`)."""
+        h, b = self.held, self.binary
+        for k in np.flatnonzero(pours):
+            if not (b[_CONTAINS, h, k] or b[_FILLED, h, k]):
+                continue
+            if b[_INSOURCE, h, k] or self._pt.makes[h, k] or self._pt.applies[h, k]:
+                continue
+            if b[_FILLED, h, k] and self._quantity.bigger[h, t]:
+                continue
+            b[_CONTAINS, h, k] = b[_FILLED, h, k] = False
 
     # ------------------------------------------------------------------------------------------ goal
     def goal(self) -> tuple[bool, tuple[bool, ...]]:

@@ -516,9 +516,12 @@ def test_pour_fills_containers_and_covers_everything_else():
     s = run(world(), [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", BUCKET), ("NAVIGATE_TO", CUP), ("POUR", CUP)], p)
     assert rel(s, "contains", CUP, DETERGENT) and not rel(s, "filled", CUP, DETERGENT)
     assert rel(s, "covered", CUP, DETERGENT), "liquid in a cup touches it: OmniGibson's Covered holds too"
-    assert rel(s, "contains", BUCKET, DETERGENT), "the symbolic state has no amounts: the bucket keeps it"
-    s = run(s, [("NAVIGATE_TO", TABLE), ("POUR", TABLE)], p)                   # a table is not fillable
+    # it held under 20 % of its volume: all of it is poured out (mjx_world.quantity)
+    assert not rel(s, "contains", BUCKET, DETERGENT) and not rel(s, "filled", BUCKET, DETERGENT)
+    assert F.name(act(run(s, [("NAVIGATE_TO", TABLE)], p), "POUR", TABLE, p)[2]) == "no_particles"   # empty now
+    s = run(world(), [("GRASP", BUCKET), ("NAVIGATE_TO", TABLE), ("POUR", TABLE)], p)   # a table is not fillable
     assert rel(s, "covered", TABLE, DETERGENT) and not rel(s, "contains", TABLE, DETERGENT)
+    assert not rel(s, "contains", BUCKET, DETERGENT)                           # spilt onto the table
     # a shaker is an applier (bddl particleApplier of sesame): operating it is part of POUR
     s = run(world(), [("GRASP", SHAKER), ("NAVIGATE_TO", APPLE), ("POUR", APPLE)], p)
     assert rel(s, "covered", APPLE, SESAME) and not rel(world(), "covered", APPLE, SESAME)
