@@ -10,9 +10,10 @@ holds the system to pour). ``runnable`` counts the ``strict`` profile, which imp
 ``runnable_by_profile`` gives both. The JSON object carries
 ``activities``, ``loaded``, ``runnable``, ``reasons`` (reason -> number of activities it keeps out),
 ``sole_reasons`` (the same for activities kept out by that reason alone), ``runnable_activities``,
-``kept_out`` (activity -> its reasons), ``ruled_out`` (those bddl's own definitions rule out: activity ->
-[[reason, the definition that decides it], ...], :data:`BDDL_DEFINITIONS`), ``world_limits`` (the others:
-activity -> the reasons that are limits of the symbolic world), ``target_relational`` (goals that use only
+``kept_out`` (activity -> its reasons), ``ruled_out`` (those bddl's own definitions rule out, by at least one
+reason: activity -> [[reason, the definition that decides it], ...] for those reasons,
+:data:`BDDL_DEFINITIONS`), ``world_limits`` (the others: activity -> the reasons that are limits of the
+symbolic world), ``target_relational`` (goals that use only
 the ten relational/open/toggle predicates) and, for every named subset the caller passes to :func:`report`
 (e.g. ``thesis15``, Table 9 of the thesis: ``bench.thesis.tasks.THESIS15_ACTIVITIES``), its runnable count.
 
@@ -31,7 +32,7 @@ import jax
 from bddl.activity import get_all_activities, get_instance_count
 
 from mjx_world import bddl_io, profiles
-from mjx_world.coverage_reasons import (empty_reasons, fire_reasons, particle_reasons, pour_reasons,
+from mjx_world.coverage_reasons import (bddl_makes, empty_reasons, fire_reasons, particle_reasons, pour_reasons,
                                        preds_true_at_init, thermal_reasons, transition_reasons)
 from mjx_world.goal import UnsupportedPredicate, compile_goal
 from mjx_world.state import empty_state
@@ -107,8 +108,9 @@ class Verdict:
 
 
 #: Kept-out reasons that bddl's own definitions decide, by their opening words -> the definition that rules
-#: the activity out. An activity every reason of which is one of these is *impossible* (``ruled_out``); any
-#: other reason is a limit of the symbolic world (``world_limits``).
+#: the activity out. An activity with one of these reasons is *impossible* (``ruled_out``: every reason stands
+#: in the way); any other reason is a limit of the symbolic world (``world_limits``, for an activity with no
+#: reason bddl decides).
 BDDL_DEFINITIONS: dict[str, str] = {
     "no tool of the task removes": "bddl particleRemover conditions (object_taxonomy abilities) of the task's "
                                    "tools: none removes the system, or only saturated with a cleaner no object of the "
@@ -224,11 +226,12 @@ def report(problem: int = 0, *, trace: bool = True, subsets: Mapping[str, Sequen
         "runnable_activities": [v.activity for v in verdicts if v.runnable],
         "kept_out": {v.activity: list(v.reasons) for v in verdicts if not v.runnable},
         # impossible by bddl's own definitions: every reason with the definition that decides it
-        "ruled_out": {v.activity: [[r, bddl_definition(r)] for r in v.reasons] for v in verdicts
-                      if not v.runnable and v.loaded and all(bddl_definition(r) for r in v.reasons)},
+        # (one reason bddl decides is enough: every reason stands in the way; the reasons listed are those)
+        "ruled_out": {v.activity: [[r, bddl_definition(r)] for r in v.reasons if bddl_definition(r)]
+                      for v in verdicts if not v.runnable and v.loaded and any(bddl_definition(r) for r in v.reasons)},
         # kept out by a limit of the symbolic world (at least one reason bddl does not decide)
         "world_limits": {v.activity: [r for r in v.reasons if not bddl_definition(r)] for v in verdicts
-                         if not v.runnable and not all(bddl_definition(r) for r in v.reasons)},
+                         if not v.runnable and not (v.loaded and any(bddl_definition(r) for r in v.reasons))},
         **{name: _subset(by_name, acts) for name, acts in (subsets or {}).items()},
     }
 

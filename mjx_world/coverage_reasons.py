@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from mjx_world import ambient as AM
-from mjx_world import bddl_io, profiles, sizes
+from mjx_world import bddl_io, knowledge, profiles, sizes
 from mjx_world import fire as FI
 from mjx_world import particles as P
 from mjx_world import quantity as QU
@@ -224,6 +224,55 @@ def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
     return out, fill
 
 
+_SYSTEM_ABILITIES = {"liquid", "physicalSubstance", "visualSubstance"}
+
+
+def bddl_makes(task, synset: str, depth: int = 4) -> bool:
+    """Could bddl's recipes make ``synset`` from the activity's own objects (bddl's counts, up to ``depth``
+    chained recipes)? Each input in its recipe's count (a system counts once; a recipe run ``k`` times needs
+    ``k`` times its object inputs and yields ``k`` times its outputs: a tomato sliced gives two halves), the
+    container / machine and heat source the recipe names among the activity's objects, a slicer for slicing /
+    dicing, a mixing tool for mixing. Input states (cooked, ...) and sharing one object between two recipes
+    are not checked: an upper bound, so that a ``False`` is bddl's verdict."""
+    future = {lit.args[0] for lit in task.init if lit.positive and lit.pred == "future"}
+    objs = [s for i, (s, m) in enumerate(zip(task.synsets, task.task_mask)) if m and s and i not in future]
+    count = lambda s: sum(knowledge.is_a(o, s) for o in objs)
+    has = lambda s: count(s) > 0
+    ab = lambda s: knowledge.abilities(s) if s else {}
+    tools = {"slicing": any("slicer" in ab(o) for o in objs), "dicing": any("slicer" in ab(o) for o in objs),
+             "mixing_stick": any("mixingTool" in ab(o) for o in objs)}
+
+    def enough(s: str, n: int, d: int) -> bool:
+        if _SYSTEM_ABILITIES & set(ab(s)):
+            n = 1
+        short = n - count(s)
+        if short <= 0:
+            return True
+        if d == 0:
+            return False
+        for r in TR.all_rules():
+            made = sum(k for out, k in r.outputs if knowledge.is_a(out, s))
+            if not made or not tools.get(r.family, True):
+                continue
+            if r.vessels and not any(has(v) for v in r.vessels) or r.sources and not any(has(h) for h in r.sources):
+                continue
+            runs = -(-short // made)
+            if all(enough(m, c * runs, d - 1) for m, c in r.inputs):
+                return True
+        return False
+
+    return enough(synset, 1, depth)
+
+
+def _unmade_reason(task, synset: str) -> str:
+    """Why the task's rules do not make ``synset``: bddl's own recipes cannot either (bddl decides), or they
+    could and the world's rule selection (one slot per hidden intermediate, composed cuts) is the limit."""
+    if not bddl_makes(task, synset):
+        return f"no transition rule of the task makes {synset}"
+    return (f"the world's rules do not make {synset} from the task's objects (bddl's recipes do: counted "
+            f"intermediates)")
+
+
 def transition_reasons(task) -> list[str]:
     """Why the task's transition rules (:mod:`mjx_world.transitions`) cannot make what its goal asks to be
     ``real`` (empty if they can): a future object or system needs a rule that makes it, a cutting rule a
@@ -258,7 +307,7 @@ def transition_reasons(task) -> list[str]:
             continue
         for x in doms[0]:
             if pol and future[x] and not makes[x]:
-                out.append(f"no transition rule of the task makes {task.synsets[x]}")
+                out.append(_unmade_reason(task, task.synsets[x]))
             elif not pol and not future[x] and not used[x]:
                 out.append(f"no transition rule of the task uses up {task.synsets[x]}")
     return out

@@ -76,3 +76,40 @@ def test_sorting_clothes_is_a_placement_limit():
     v = coverage.classify("sorting_clothes", trace=False)
     assert not v.runnable and coverage.PLACEMENT_LIMITS["sorting_clothes"] in v.reasons
     assert set(coverage.PLACEMENT_LIMITS) <= {"store_vodka", "sorting_clothes"}
+
+
+def test_preserving_vegetables_is_ruled_out_by_bddls_sizes():
+    """Both carrots diced into the mason jar are, by bddl's bounding boxes, under OmniGibson's 20 % of it."""
+    from mjx_world import sizes
+    task = load_task("preserving_vegetables")
+    ext, _ = sizes.slot_extents(task)
+    vol = np.prod(np.asarray(ext, np.float64), axis=-1)
+    carrots = [k for k, s in enumerate(task.synsets) if s == "carrot.n.03"]
+    jar = task.synsets.index("mason_jar.n.01")
+    assert len(carrots) == 2 and vol[carrots].sum() < 0.2 * vol[jar]
+    v = coverage.classify("preserving_vegetables", trace=False)
+    assert v.reasons and all(coverage.bddl_definition(r) for r in v.reasons), v.reasons
+
+
+def test_make_pasta_sauce_is_a_world_limit_not_bddls():
+    """bddl's marinara recipe needs six tomato halves, five cloves, a diced onion, four basil leaves, marjoram,
+    sugar and salt in a stockpot in the oven: the activity has three tomatoes and a knife (slicing gives two
+    halves each), an onion to halve and dice, and the rest. The world's rules cannot count six halves in one
+    hidden slot, so coverage lists it as a world limit, not as ruled out by bddl."""
+    import json
+    import pathlib
+
+    import bddl
+    from bddl.activity import Conditions
+    tm = pathlib.Path(bddl.__file__).parent / "generated_data" / "transition_map" / "tm_jsons"
+    marinara = next(r for r in json.loads((tm / "heat_cook.json").read_text()) if r.get("rule_name") == "marinara")
+    objs = [s for s, names in Conditions("make_pasta_sauce", 0, "omnigibson").parsed_objects.items() for _ in names]
+    halves = next(r for r in json.loads((tm / "slicing.json").read_text())
+                  if "beefsteak_tomato.n.01" in r["input_synsets"])["output_synsets"]["half__beefsteak_tomato.n.01"]
+    assert objs.count("beefsteak_tomato.n.01") * halves >= marinara["input_synsets"]["half__beefsteak_tomato.n.01"]
+    assert objs.count("clove.n.03") >= 5 and objs.count("basil.n.03") >= 4 and "vidalia_onion.n.01" in objs
+    assert {"carving_knife.n.01", "stockpot.n.01", "oven.n.01"} <= set(objs)
+    rep = coverage.classify("make_pasta_sauce", trace=False)
+    assert not rep.runnable and not any(coverage.bddl_definition(r) for r in rep.reasons), rep.reasons
+    assert coverage.bddl_makes(load_task("make_pasta_sauce"), "cooked__marinara.n.01")
+    assert not coverage.bddl_makes(load_task("make_popsicles"), "ice_lolly.n.01")   # 2 of 6 raspberries

@@ -419,3 +419,25 @@ def test_the_random_sequences_soak_tools_at_sprayers(rollouts):
             & (args[..., 0] >= 0) & (r["ref"]["status"] == S.SUCCESS)
         done[r["config"][0]] = done.get(r["config"][0], 0) + int(hit.sum())
     assert done["strict"] > 0 and done["omnigibson"] == 0, done
+
+
+def test_the_random_sequences_cool_thaw_and_empty_sources(rollouts):
+    """Not vacuous for ambient cooling (mjx_world.ambient: random sources with ambient on) and for POUR
+    emptying its source (mjx_world.quantity): somewhere a hot or frozen object's count runs out and the state
+    lapses, and somewhere a successful strict POUR leaves the held object without a system it contained."""
+    from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
+    lapsed = emptied = 0
+    pour = PRIMITIVES.index("POUR")
+    for r in rollouts:
+        ref = r["ref"]
+        clock, u = ref["clock"], ref["unary"]                      # [seq, step, O], [seq, step, NU, O]
+        held = (u[:, :-1, UNARY_SLOT["hot"]] | u[:, :-1, UNARY_SLOT["frozen"]]) & (clock[:, :-1] == 1)
+        lapsed += int((held & (clock[:, 1:] == 0) & ~u[:, 1:, UNARY_SLOT["hot"]] & ~u[:, 1:, UNARY_SLOT["frozen"]]).sum())
+        if r["config"][0] != "strict":
+            continue
+        c = ref["binary"][:, :, BINARY_SLOT["contains"]]           # [seq, step, O, O]
+        for q, k in np.argwhere((r["actions"][0] == pour) & (ref["status"] == S.SUCCESS)):
+            if k and ref["held"][q, k - 1] >= 0:
+                h = ref["held"][q, k - 1]
+                emptied += int((c[q, k - 1, h] & ~c[q, k, h]).any())
+    assert lapsed > 0 and emptied > 0, (lapsed, emptied)
