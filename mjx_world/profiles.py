@@ -108,9 +108,10 @@ EFFECTS: dict[str, str] = {
     "soak_inside": "saturated(held, s) for every system s in the container that the tool takes up now",
     "pour": "every system s the held object holds or applies: into a fillable target contains(target, s), and "
             "filled(target, s) if the held object is filled with s or a source of it; and covered(target, s) "
-            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); the held object keeps "
-            "its contents: the symbolic state has no amounts, and a full pot fills several jars (FLIP dumps "
-            "everything)",
+            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); the held object loses "
+            "what it merely contains, and what it is filled with unless its bounding box is bigger than the "
+            "target's (a full pot fills several jars); what it is a source / applier / insource of it keeps "
+            "(mjx_world.quantity; FLIP dumps everything)",
     "fold": "folded(target), not unfolded(target)",
     "unfold": "unfolded(target), not folded(target)",
     "attach_nav": "navigate to target; release; attached(held, target) and touching (both ways), no other support "
@@ -340,7 +341,8 @@ def profile_table_markdown() -> str:
 DYNAMICS: dict[str, str] = {
     "heat (mjx_world.thermal)": "an active heat source / sink gives what it acts on (in it, or on it / its element; "
                                 "directly or through one holder) its temperature: hot, frozen, and cooked once "
-                                "reached; no ambient decay",
+                                "reached; away from every source, hot / frozen lapse at room temperature after "
+                                "the primitives OmniGibson's 0.02/s decay to 23 °C takes (mjx_world.ambient)",
     "fire (mjx_world.fire)": "only where the goal names on_fire: a flammable object an active source hotter than its "
                              "ignition temperature acts on catches fire, and so does one in or on a burning object "
                              "burning hotter than that (chains of up to 8); never put out",
