@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -14,8 +13,6 @@ from mjx_world import ambient as AM
 from mjx_world import coverage
 from mjx_world.generator import canonical_state
 from mjx_world.predicates import UNARY_SLOT
-from mjx_world.primitives import PRIMITIVES, compile_tables, statics_from_task, step_with
-from mjx_world.reference import ReferenceWorld
 from mjx_world.reference_dynamics import primitives_until
 from mjx_world.task import load_task
 
@@ -48,48 +45,34 @@ def test_lapse_edges():
     assert np.array_equal(jx, ref)
 
 
-def _run(activity, plan, profile="strict"):
-    """The plan in both worlds from the canonical init: per step (jax clock, jax unary, ref clock, ref unary)."""
-    task = load_task(activity)
-    st, s = statics_from_task(task), canonical_state(task)
-    tb = compile_tables(profile)
-    step = jax.jit(lambda s, p, a: step_with(s, p, a, jax.random.PRNGKey(0), st, tb, jnp.zeros(len(PRIMITIVES))))
-    w = ReferenceWorld(task, profile, s)
-    out = []
-    for name, obj in plan:
-        s, status, _ = step(s, jnp.int32(PRIMITIVES.index(name)), jnp.array([obj, -1], jnp.int32))
-        ref = w.step(name, (obj, -1))
-        assert int(status) == ref[0], (name, obj)
-        out.append((np.asarray(s.clock), np.asarray(s.unary), w.clock.copy(), w.unary.copy()))
-    return task, out
+def _run(both_worlds, activity, plan):
+    """Per step (clock, unary); the two worlds agree on both after every step (conftest.run_both)."""
+    task, states, _ = both_worlds(activity, plan, succeed=False)
+    return task, [(np.asarray(x.clock), np.asarray(x.unary)) for x in states]
 
 
-def test_a_cake_taken_out_of_the_oven_cools_after_the_count_of_the_ovens_temperature():
-    task, steps = _run("cool_cakes", [("NAVIGATE_TO", 1), ("OPEN", 1), ("GRASP", 0), ("NAVIGATE_TO", 2),
+def test_a_cake_taken_out_of_the_oven_cools_after_the_count_of_the_ovens_temperature(both_worlds):
+    task, steps = _run(both_worlds, "cool_cakes", [("NAVIGATE_TO", 1), ("OPEN", 1), ("GRASP", 0), ("NAVIGATE_TO", 2),
                                       ("PLACE_ON_TOP", 2)] + [("NAVIGATE_TO", 1), ("NAVIGATE_TO", 2)] * 40)
     assert task.synsets[0] == "fruitcake.n.02" and task.synsets[1] == "oven.n.01"
     n = closed_form(250.0, 40.0)                   # the oven's temperature (bddl), the cake's heat temperature
-    hot = [bool(u[_HOT, 0]) for _, u, _, _ in steps]
+    hot = [bool(u[_HOT, 0]) for _, u in steps]
     # the first NAVIGATE_TO leaves it in the closed, running oven (count n); OPEN stops the oven
     assert steps[0][0][0] == n and hot[: n] == [True] * n and hot[n] is False
-    for jc, ju, rc, ru in steps:
-        assert np.array_equal(jc, rc) and np.array_equal(ju, ru)
 
 
-def test_a_cake_left_in_the_running_oven_stays_hot():
-    _, steps = _run("cool_cakes", [("NAVIGATE_TO", 2)] * 100)
-    assert all(bool(u[_HOT, 0]) for _, u, _, _ in steps)
+def test_a_cake_left_in_the_running_oven_stays_hot(both_worlds):
+    _, steps = _run(both_worlds, "cool_cakes", [("NAVIGATE_TO", 2)] * 100)
+    assert all(bool(u[_HOT, 0]) for _, u in steps)
 
 
-def test_frozen_chicken_out_of_the_fridge_thaws():
+def test_frozen_chicken_out_of_the_fridge_thaws(both_worlds):
     task = load_task("defrost_meat")
     chicken, fridge = task.synsets.index("chicken.n.01"), task.synsets.index("electric_refrigerator.n.01")
-    task, steps = _run("defrost_meat", [("NAVIGATE_TO", fridge), ("OPEN", fridge)] + [("NAVIGATE_TO", chicken)] * 40)
+    task, steps = _run(both_worlds, "defrost_meat", [("NAVIGATE_TO", fridge), ("OPEN", fridge)] + [("NAVIGATE_TO", chicken)] * 40)
     n = closed_form(-18.0, 0.0)
-    frozen = [bool(u[_FROZEN, chicken]) for _, u, _, _ in steps]
+    frozen = [bool(u[_FROZEN, chicken]) for _, u in steps]
     assert frozen[: n] == [True] * n and not any(frozen[n:])
-    for jc, ju, rc, ru in steps:
-        assert np.array_equal(jc, rc) and np.array_equal(ju, ru)
 
 
 def test_the_inits_hot_and_frozen_objects_start_counted():

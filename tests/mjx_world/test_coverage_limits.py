@@ -2,38 +2,18 @@
 world's placements cannot give, and a sceneObject the activity places (not bound to a room) can be carried."""
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bt_compile import status as S
 from mjx_world import coverage
-from mjx_world.generator import canonical_state
 from mjx_world.goal import compile_goal
 from mjx_world.predicates import BINARY_SLOT
-from mjx_world.primitives import PRIMITIVES, compile_tables, statics_from_task, step_with
-from mjx_world.reference import ReferenceWorld
 from mjx_world.task import load_task
 
 _INSIDE, _NEXTTO = BINARY_SLOT["inside"], BINARY_SLOT["nextto"]
 
 
-def _both(activity, plan, profile="strict"):
-    """The plan in the JAX world and the reference world from the canonical init; both must agree."""
-    task = load_task(activity)
-    st, s = statics_from_task(task), canonical_state(task)
-    tb = compile_tables(profile)
-    step = jax.jit(lambda s, p, a: step_with(s, p, a, jax.random.PRNGKey(0), st, tb, jnp.zeros(len(PRIMITIVES))))
-    w = ReferenceWorld(task, profile, s)
-    for name, obj in plan:
-        s, status, code = step(s, jnp.int32(PRIMITIVES.index(name)), jnp.array([obj, -1], jnp.int32))
-        assert (int(status), int(code)) == w.step(name, (obj, -1)), (name, obj)
-        assert int(status) == S.SUCCESS, (activity, name, obj, int(code))
-        assert np.array_equal(np.asarray(s.binary), w.binary)
-    return task, s, w
-
-
-def test_lawn_chairs_the_activity_places_can_be_carried_to_the_lawn():
+def test_lawn_chairs_the_activity_places_can_be_carried_to_the_lawn(both_worlds):
     """lawn_chair is a bddl sceneObject, but carrying_out_garden_furniture places its chairs on the floor
     (no inroom): objects the activity's sampler imports, which its goal moves to the lawn."""
     task = load_task("carrying_out_garden_furniture")
@@ -43,12 +23,12 @@ def test_lawn_chairs_the_activity_places_can_be_carried_to_the_lawn():
     plan = [p for x in (*chairs, barrow) for p in (("NAVIGATE_TO", x), ("GRASP", x), ("NAVIGATE_TO", lawn),
                                                    ("PLACE_ON_TOP", lawn))]
     for profile in ("strict", "omnigibson"):
-        task, s, w = _both("carrying_out_garden_furniture", plan, profile)
-        assert bool(compile_goal(task)(s)[0]) and w.goal()[0], profile
+        task, states, w = both_worlds("carrying_out_garden_furniture", plan, profile)
+        assert bool(compile_goal(task)(states[-1])[0]) and w.goal()[0], profile
     assert coverage.classify("carrying_out_garden_furniture", trace=False).runnable
 
 
-def test_store_vodka_needs_two_placements_of_one_bottle():
+def test_store_vodka_needs_two_placements_of_one_bottle(both_worlds):
     """Both bottles in the cabinet satisfy every term but nextto; placing one next to the other takes it out
     of the cabinet (the world's placement clears the placed object's supports), so coverage lists the activity
     as a world limit. The goal does hold where both relations stand (the goal is not the obstacle)."""
@@ -57,10 +37,11 @@ def test_store_vodka_needs_two_placements_of_one_bottle():
     b1, b2, cab = i["bottle__of__vodka.n.01_1"], i["bottle__of__vodka.n.01_2"], i["cabinet.n.01_1"]
     ins = [("NAVIGATE_TO", cab), ("OPEN", cab)] + [p for b in (b1, b2) for p in (
         ("NAVIGATE_TO", b), ("GRASP", b), ("NAVIGATE_TO", cab), ("PLACE_INSIDE", cab))]
-    task, s, w = _both("store_vodka", ins)
+    task, states, _ = both_worlds("store_vodka", ins)
     goal = compile_goal(task)
-    assert not bool(goal(s)[0])
-    task, s2, _ = _both("store_vodka", ins + [("GRASP", b2), ("NAVIGATE_TO", b1), ("PLACE_NEXT_TO", b1)])
+    assert not bool(goal(states[-1])[0])
+    task, states, _ = both_worlds("store_vodka", ins + [("GRASP", b2), ("NAVIGATE_TO", b1), ("PLACE_NEXT_TO", b1)])
+    s2 = states[-1]
     b = np.asarray(s2.binary)
     assert b[_NEXTTO, b2, b1] and b[_NEXTTO, b1, b2] and b[_INSIDE, b1, cab] and not b[_INSIDE, b2, cab]
     assert not bool(goal(s2)[0])

@@ -228,6 +228,22 @@ def fire_action(rng, world: ReferenceWorld, st: WorldStatics):
     return PRIMITIVES.index(name), int(rng.choice(src if u < 0.5 else flam))
 
 
+def pour_action(rng, world: ReferenceWorld, st: WorldStatics):
+    """strict: a step towards a POUR that takes something out of its source (mjx_world.quantity): hold an
+    object that contains or is filled with a system, go to a fillable object, pour at it; None elsewhere."""
+    from mjx_world.predicates import BINARY_SLOT
+    if world.profile != "strict":
+        return None
+    holds = (world.binary[BINARY_SLOT["contains"]] | world.binary[BINARY_SLOT["filled"]]).any(axis=1)
+    holders = np.flatnonzero(holds & world.present & ~np.asarray(st.fixed))
+    targets = np.flatnonzero(np.asarray(st.fillable) & world.present)
+    if world.held < 0 or not holds[world.held]:
+        return (PRIMITIVES.index("GRASP"), int(rng.choice(holders))) if holders.size else None
+    if world.agent_near < 0 or world.agent_near == world.held or rng.random() < 0.4:
+        return (PRIMITIVES.index("NAVIGATE_TO"), int(rng.choice(targets))) if targets.size else None
+    return PRIMITIVES.index("POUR"), world.agent_near
+
+
 def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, attaching: bool = False):
     """Drive the reference world with random actions chosen from its own state; after each step also query a
     random condition. Returns the actions (the JAX world replays them) and the per-step outcomes."""
@@ -240,7 +256,8 @@ def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, 
         guided = (particle_action(rng, world, st) if u < 0.15 else
                   transition_action(rng, world, st) if u < 0.3 and st.transitions.active else
                   attach_action(rng, world, st) if attaching and 0.3 <= u < 0.38 else
-                  fire_action(rng, world, st) if st.fire.active and 0.38 <= u < 0.55 else None)
+                  fire_action(rng, world, st) if st.fire.active and 0.38 <= u < 0.55 else
+                  pour_action(rng, world, st) if 0.55 <= u < 0.62 else None)
         if guided is not None:
             p, a = guided[0], (guided[1], -1)
         status, code = world.step(p, a)
@@ -435,7 +452,7 @@ def test_the_random_sequences_cool_thaw_and_empty_sources(rollouts):
         lapsed += int((held & (clock[:, 1:] == 0) & ~u[:, 1:, UNARY_SLOT["hot"]] & ~u[:, 1:, UNARY_SLOT["frozen"]]).sum())
         if r["config"][0] != "strict":
             continue
-        c = ref["binary"][:, :, BINARY_SLOT["contains"]]           # [seq, step, O, O]
+        c = ref["binary"][:, :, BINARY_SLOT["contains"]] | ref["binary"][:, :, BINARY_SLOT["filled"]]
         for q, k in np.argwhere((r["actions"][0] == pour) & (ref["status"] == S.SUCCESS)):
             if k and ref["held"][q, k - 1] >= 0:
                 h = ref["held"][q, k - 1]
