@@ -161,8 +161,8 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
 
 def empty_reasons(task, profile: str = "strict") -> list[str]:
     """Why the task cannot empty what its goal says must stop containing / being filled with a system it
-    holds in the init (empty if it can): FLIP (turning it over, ``strict``) empties a graspable holder; POUR
-    keeps what it pours (no amounts)."""
+    holds in the init (empty if it can): FLIP (turning it over, ``strict``) empties a graspable holder (so
+    does POUR where the sizes decide it, :func:`mjx_world.quantity.poured_out`; a graspable holder suffices)."""
     o = task.capacity
     graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
     init = _init_holdings(task)

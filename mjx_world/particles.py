@@ -28,8 +28,8 @@ Two more ways particles move, beyond OmniGibson's symbolic primitives (which hav
 * **POUR** (``strict`` profile; :func:`pourable`): the held object pours or sprays every system it holds
   (contains / filled / insource in the state) or makes (source / applier abilities) into a fillable target
   (``contains``, and ``filled`` when it is filled with the system or a source of it) and onto its surface
-  (``covered``, as OmniGibson's contact-based Covered reports for liquid in a bowl too). Its own contents are
-  not used up: the symbolic state has no quantities.
+  (``covered``, as OmniGibson's contact-based Covered reports for liquid in a bowl too). What leaves the
+  held object is decided by bddl's bounding boxes (:func:`mjx_world.quantity.poured_out`).
 * **Running sources fill containers** (both profiles, like OmniGibson's ``ParticleSource`` under physics;
   :func:`fill_from_sources`): after every primitive, a source that produces a system now fills every
   fillable object inside it (a pot in a running sink), i.e. sets ``filled`` and ``contains``.
