@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjx_world import bddl_io, profiles
+from mjx_world import ambient as AM
+from mjx_world import bddl_io, knowledge, profiles, sizes
 from mjx_world import fire as FI
 from mjx_world import particles as P
 from mjx_world import quantity as QU
@@ -151,9 +152,7 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
                 elif not (via_pour or (sources[s] and (graspable[x] or carrier))
                           or (rule_fills if atom.pred == "filled" else rule_holds)[x, s]):
                     if atom.pred == "filled" and rule_holds[:, s].any():     # made, but no quantity fills
-                        out.append(f"the world does not fill {task.synsets[x]} with {task.synsets[s]} made by "
-                                   f"a recipe from objects (no object of the task it is made from is 20 % of "
-                                   f"its volume, and amounts do not add up)")
+                        out.append(_fill_amount_reason(task, x, s))
                     else:
                         out.append(f"nothing of the task {'fills' if atom.pred == 'filled' else 'gives'} "
                                    f"{task.synsets[x]} with {task.synsets[s]}")
@@ -162,8 +161,8 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
 
 def empty_reasons(task, profile: str = "strict") -> list[str]:
     """Why the task cannot empty what its goal says must stop containing / being filled with a system it
-    holds in the init (empty if it can): FLIP (turning it over, ``strict``) empties a graspable holder; POUR
-    keeps what it pours (no amounts)."""
+    holds in the init (empty if it can): FLIP (turning it over, ``strict``) empties a graspable holder (so
+    does POUR where the sizes decide it, :func:`mjx_world.quantity.poured_out`; a graspable holder suffices)."""
     o = task.capacity
     graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
     init = _init_holdings(task)
@@ -177,6 +176,27 @@ def empty_reasons(task, profile: str = "strict") -> list[str]:
             if any(held[x, s] for s in doms[1]) and not (can and graspable[x]):
                 out.append(f"nothing of the task empties {task.synsets[x]}")
     return out
+
+
+def _fill_amount_reason(task, x: int, s: int) -> str:
+    """Why diced pieces do not fill ``x`` with system ``s``: when every object of the task that a cut makes
+    into ``s`` is, all together, under OmniGibson's 20 % of ``x``'s volume (bddl's bounding boxes,
+    :mod:`mjx_world.quantity`), no amount of them could (bddl decides); otherwise the world's amounts, which do
+    not add up, are the limit."""
+    try:
+        qs = QU.tables_from_task(task, TR.tables_from_task(task))
+    except ValueError:
+        qs = None
+    ext, _ = sizes.slot_extents(task)
+    vol = np.prod(np.asarray(ext, np.float64), axis=-1)
+    share = 0.0
+    if qs is not None and vol[x] > 0:
+        share = float(vol[np.flatnonzero(np.asarray(qs.dices_into)[: vol.shape[0], s])].sum() / vol[x])
+    if share < QU.FILL_PROPORTION:
+        return (f"no amount of the task's objects fills {task.synsets[x]} with {task.synsets[s]}: what the task "
+                f"dices into it is {share:.0%} of its volume together")
+    return (f"the world does not fill {task.synsets[x]} with {task.synsets[s]} made by a recipe from objects "
+            f"(no object of the task it is made from is 20 % of its volume, and amounts do not add up)")
 
 
 def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
@@ -202,6 +222,55 @@ def _rule_holders(task, carriers, filling) -> tuple[np.ndarray, np.ndarray]:
             big = (ts.inp[r, 0][:, None] & qs.fills).any(axis=0) & carriers
             fill |= big[:, None] & ts.out_sys[r][None, :]
     return out, fill
+
+
+_SYSTEM_ABILITIES = {"liquid", "physicalSubstance", "visualSubstance"}
+
+
+def bddl_makes(task, synset: str, depth: int = 4) -> bool:
+    """Could bddl's recipes make ``synset`` from the activity's own objects (bddl's counts, up to ``depth``
+    chained recipes)? Each input in its recipe's count (a system counts once; a recipe run ``k`` times needs
+    ``k`` times its object inputs and yields ``k`` times its outputs: a tomato sliced gives two halves), the
+    container / machine and heat source the recipe names among the activity's objects, a slicer for slicing /
+    dicing, a mixing tool for mixing. Input states (cooked, ...) and sharing one object between two recipes
+    are not checked: an upper bound, so that a ``False`` is bddl's verdict."""
+    future = {lit.args[0] for lit in task.init if lit.positive and lit.pred == "future"}
+    objs = [s for i, (s, m) in enumerate(zip(task.synsets, task.task_mask)) if m and s and i not in future]
+    count = lambda s: sum(knowledge.is_a(o, s) for o in objs)
+    has = lambda s: count(s) > 0
+    ab = lambda s: knowledge.abilities(s) if s else {}
+    tools = {"slicing": any("slicer" in ab(o) for o in objs), "dicing": any("slicer" in ab(o) for o in objs),
+             "mixing_stick": any("mixingTool" in ab(o) for o in objs)}
+
+    def enough(s: str, n: int, d: int) -> bool:
+        if _SYSTEM_ABILITIES & set(ab(s)):
+            n = 1
+        short = n - count(s)
+        if short <= 0:
+            return True
+        if d == 0:
+            return False
+        for r in TR.all_rules():
+            made = sum(k for out, k in r.outputs if knowledge.is_a(out, s))
+            if not made or not tools.get(r.family, True):
+                continue
+            if r.vessels and not any(has(v) for v in r.vessels) or r.sources and not any(has(h) for h in r.sources):
+                continue
+            runs = -(-short // made)
+            if all(enough(m, c * runs, d - 1) for m, c in r.inputs):
+                return True
+        return False
+
+    return enough(synset, 1, depth)
+
+
+def _unmade_reason(task, synset: str) -> str:
+    """Why the task's rules do not make ``synset``: bddl's own recipes cannot either (bddl decides), or they
+    could and the world's rule selection (one slot per hidden intermediate, composed cuts) is the limit."""
+    if not bddl_makes(task, synset):
+        return f"no transition rule of the task makes {synset}"
+    return (f"the world's rules do not make {synset} from the task's objects (bddl's recipes do: counted "
+            f"intermediates)")
 
 
 def transition_reasons(task) -> list[str]:
@@ -238,7 +307,7 @@ def transition_reasons(task) -> list[str]:
             continue
         for x in doms[0]:
             if pol and future[x] and not makes[x]:
-                out.append(f"no transition rule of the task makes {task.synsets[x]}")
+                out.append(_unmade_reason(task, task.synsets[x]))
             elif not pol and not future[x] and not used[x]:
                 out.append(f"no transition rule of the task uses up {task.synsets[x]}")
     return out
@@ -252,9 +321,11 @@ def thermal_reasons(task) -> list[str]:
     temps = th.source_c[th.source & task.task_mask]
     wants = {("cooked", True): ("cookable", lambda o: (temps >= th.cook_c[o]).any(), "cooks"),
              ("hot", True): ("heatable", lambda o: (temps >= th.heat_c[o]).any(), "heats"),
-             ("hot", False): ("heatable", lambda o: (temps < th.heat_c[o]).any(), "cools"),
+             # room temperature cools and thaws too (mjx_world.ambient), below a heat / above a freeze threshold
+             ("hot", False): ("heatable", lambda o: (temps < th.heat_c[o]).any() or th.heat_c[o] > AM.ROOM_C, "cools"),
              ("frozen", True): ("freezable", lambda o: (temps <= th.freeze_c[o]).any(), "freezes"),
-             ("frozen", False): ("freezable", lambda o: (temps > th.freeze_c[o]).any(), "thaws")}
+             ("frozen", False): ("freezable", lambda o: (temps > th.freeze_c[o]).any() or th.freeze_c[o] < AM.ROOM_C,
+                                 "thaws")}
     init = {(lit.pred, lit.args[0]) for lit in task.init if lit.positive and len(lit.args) == 1}
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):

@@ -47,7 +47,7 @@ NOISE = NoiseConfig(per_primitive=(("PLACE_ON_TOP", 1.0), ("PLACE_INSIDE", 1.0),
 #: (profile, noise, random ability masks)
 CONFIGS = [("omnigibson", NO_NOISE, False), ("strict", NO_NOISE, False), ("omnigibson", NOISE, False),
            ("strict", NO_NOISE, True), ("omnigibson", NO_NOISE, True)]
-SYMBOLIC = ("present", "binary", "unary", "room", "held", "agent_near", "agent_room")
+SYMBOLIC = ("present", "binary", "unary", "room", "held", "agent_near", "agent_room", "clock")
 
 
 # ------------------------------------------------------------------------------------------ inputs
@@ -64,7 +64,7 @@ def padded_state(state: WorldState, capacity: int) -> WorldState:
     e = capacity - s.present.shape[0]
     return s.replace(present=_pad(s.present, [0], False, e), binary=_pad(s.binary, [1, 2], False, e),
                      unary=_pad(s.unary, [1], False, e), room=_pad(s.room, [0], -1, e),
-                     pose=_pad(s.pose, [0], 0.0, e))
+                     pose=_pad(s.pose, [0], 0.0, e), clock=_pad(s.clock, [0], 0, e))
 
 
 def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
@@ -89,7 +89,9 @@ def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
         fire = fire.replace(flammable=rng.random(capacity) < 1 / 2,
                             ignition_c=rng.choice(temps, capacity).astype(np.float32),
                             fire_c=rng.choice(temps, capacity).astype(np.float32))
-    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src), fire=fire, dynamic=True)
+    # ambient cooling on (mjx_world.ambient): objects the random sources heat or freeze count down afterwards
+    return base.replace(**abilities, particles=parts, thermal=therm.replace(source=src, ambient=True), fire=fire,
+                        dynamic=True)
 
 
 def random_argument(rng, world: ReferenceWorld) -> int:
@@ -226,6 +228,22 @@ def fire_action(rng, world: ReferenceWorld, st: WorldStatics):
     return PRIMITIVES.index(name), int(rng.choice(src if u < 0.5 else flam))
 
 
+def pour_action(rng, world: ReferenceWorld, st: WorldStatics):
+    """strict: a step towards a POUR that takes something out of its source (mjx_world.quantity): hold an
+    object that contains or is filled with a system, go to a fillable object, pour at it; None elsewhere."""
+    from mjx_world.predicates import BINARY_SLOT
+    if world.profile != "strict":
+        return None
+    holds = (world.binary[BINARY_SLOT["contains"]] | world.binary[BINARY_SLOT["filled"]]).any(axis=1)
+    holders = np.flatnonzero(holds & world.present & ~np.asarray(st.fixed))
+    targets = np.flatnonzero(np.asarray(st.fillable) & world.present)
+    if world.held < 0 or not holds[world.held]:
+        return (PRIMITIVES.index("GRASP"), int(rng.choice(holders))) if holders.size else None
+    if world.agent_near < 0 or world.agent_near == world.held or rng.random() < 0.4:
+        return (PRIMITIVES.index("NAVIGATE_TO"), int(rng.choice(targets))) if targets.size else None
+    return PRIMITIVES.index("POUR"), world.agent_near
+
+
 def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, attaching: bool = False):
     """Drive the reference world with random actions chosen from its own state; after each step also query a
     random condition. Returns the actions (the JAX world replays them) and the per-step outcomes."""
@@ -238,7 +256,8 @@ def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, 
         guided = (particle_action(rng, world, st) if u < 0.15 else
                   transition_action(rng, world, st) if u < 0.3 and st.transitions.active else
                   attach_action(rng, world, st) if attaching and 0.3 <= u < 0.38 else
-                  fire_action(rng, world, st) if st.fire.active and 0.38 <= u < 0.55 else None)
+                  fire_action(rng, world, st) if st.fire.active and 0.38 <= u < 0.55 else
+                  pour_action(rng, world, st) if 0.55 <= u < 0.62 else None)
         if guided is not None:
             p, a = guided[0], (guided[1], -1)
         status, code = world.step(p, a)
@@ -266,7 +285,7 @@ def _jax_rollout():
             s, status, code = step_with(s, p, a, k, st, tb, probs)
             cond = conditions.condition_status(s, c, ca)
             rec = dict(status=status, code=code, cond=cond, present=s.present, binary=s.binary, unary=s.unary,
-                       room=s.room, held=s.held, agent_near=s.agent_near, agent_room=s.agent_room)
+                       room=s.room, held=s.held, agent_near=s.agent_near, agent_room=s.agent_room, clock=s.clock)
             return s, rec
 
         return jax.lax.scan(body, state, (prims, args, cids, cargs, keys))
@@ -417,3 +436,25 @@ def test_the_random_sequences_soak_tools_at_sprayers(rollouts):
             & (args[..., 0] >= 0) & (r["ref"]["status"] == S.SUCCESS)
         done[r["config"][0]] = done.get(r["config"][0], 0) + int(hit.sum())
     assert done["strict"] > 0 and done["omnigibson"] == 0, done
+
+
+def test_the_random_sequences_cool_thaw_and_empty_sources(rollouts):
+    """Not vacuous for ambient cooling (mjx_world.ambient: random sources with ambient on) and for POUR
+    emptying its source (mjx_world.quantity): somewhere a hot or frozen object's count runs out and the state
+    lapses, and somewhere a successful strict POUR leaves the held object without a system it contained."""
+    from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
+    lapsed = emptied = 0
+    pour = PRIMITIVES.index("POUR")
+    for r in rollouts:
+        ref = r["ref"]
+        clock, u = ref["clock"], ref["unary"]                      # [seq, step, O], [seq, step, NU, O]
+        held = (u[:, :-1, UNARY_SLOT["hot"]] | u[:, :-1, UNARY_SLOT["frozen"]]) & (clock[:, :-1] == 1)
+        lapsed += int((held & (clock[:, 1:] == 0) & ~u[:, 1:, UNARY_SLOT["hot"]] & ~u[:, 1:, UNARY_SLOT["frozen"]]).sum())
+        if r["config"][0] != "strict":
+            continue
+        c = ref["binary"][:, :, BINARY_SLOT["contains"]] | ref["binary"][:, :, BINARY_SLOT["filled"]]
+        for q, k in np.argwhere((r["actions"][0] == pour) & (ref["status"] == S.SUCCESS)):
+            if k and ref["held"][q, k - 1] >= 0:
+                h = ref["held"][q, k - 1]
+                emptied += int((c[q, k - 1, h] & ~c[q, k, h]).any())
+    assert lapsed > 0 and emptied > 0, (lapsed, emptied)
