@@ -73,10 +73,13 @@ def grasp_carries(profile: str) -> bool:
 
 
 def state_key(state) -> bytes:
-    """Symbolic identity of a state: relations, presence, hand and last navigation target (poses ignored)."""
+    """Symbolic identity of a state: relations, presence, the ambient clock (how long a hot / frozen state
+    lasts, :mod:`mjx_world.ambient`: waiting for a cake to cool is progress), hand and last navigation target
+    (poses ignored)."""
     return b"".join((np.packbits(np.asarray(state.binary, bool)).tobytes(),
                      np.packbits(np.asarray(state.unary, bool)).tobytes(),
                      np.packbits(np.asarray(state.present, bool)).tobytes(),
+                     np.asarray(state.clock, np.uint8).tobytes(),
                      np.asarray([int(state.held), int(state.agent_near)], np.int32).tobytes()))
 
 
