@@ -177,7 +177,7 @@ def _after_step(st: WorldStatics, present, binary, unary, pose, clock):
     u = FI.ignite(st.fire, st.thermal, present, binary, u)      # hook (cover): fires start and spread
     b = P.fill_from_sources(pt, st.fillable, present, binary, u, _INSIDE, _FILLED, _CONTAINS, _TOGGLED)
     b, u = P.launder(pt, present, b, u, _TOGGLED, st.particle_remover, UNARY_SLOT["real"], _FUTURE)
-    b1, u1, pose = TR.fire(st.transitions, st.thermal, present, b, u, pose)
+    b1, u1, pose = TR.fire(st.transitions, st.thermal, present, b, u, pose, unary_start=unary)
     return QU.fill_by_cut(st.quantity, present, b, u, b1, u1), u1, pose, clock   # hook (cover)
 
 

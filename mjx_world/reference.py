@@ -177,6 +177,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         ``args[0]``: its preconditions in table order, then its effect; then the heat sources act
         (docs: :mod:`mjx_world.thermal`). Returns (status, failure_code)."""
         out = self._step(primitive, args)
+        self._unary_start = self.unary.copy()       # the states a rule may fire on, before heat acts
         self._heat_and_cool()
         self._ignite()
         self._run_sources()

@@ -72,11 +72,18 @@ class Dynamics:
         exists = self.present & ~self.unary[_FUTURE]
         groups = [g for g in range(TR.MAX_INPUTS) if tr.inp_used[r, g]]
 
+        start = getattr(self, "_unary_start", self.unary)
+        existed = self.present & ~start[_FUTURE]
+
         def members(g):
-            ok = tr.inp[r, g] & exists
+            # an input's states hold now, or held when the primitive ended, before heat sources acted: a rule
+            # fires at the first moment its conditions hold, so an apple that the stove cooks during the
+            # step was still uncooked when the saucepan's recipe fired (OmniGibson checks rules every step)
+            now, then = tr.inp[r, g] & exists, tr.inp[r, g] & exists & existed
             for p in np.flatnonzero(tr.inp_req[r, g]):
-                ok &= self.unary[p] == tr.inp_val[r, g, p]
-            return ok
+                now &= self.unary[p] == tr.inp_val[r, g, p]
+                then &= start[p] == tr.inp_val[r, g, p]
+            return now | then
 
         made = []
         for h in range(TR.MAX_OUTPUTS):
@@ -121,9 +128,12 @@ class Dynamics:
                 if tr.inp_sys[r, g]:
                     for s in np.flatnonzero(tr.inp[r, g]):
                         self.binary[_CONTAINS, v, s] = self.binary[_FILLED, v, s] = False
+        start = getattr(self, "_unary_start", self.unary)
         for x in set(consumed):
             self.binary[:, x, :] = False
             self.binary[:, :, x] = False
+            if start is not self.unary and not start[_FUTURE, x]:
+                self.unary[:, x] = start[:, x]      # used up as it was when the rule fired (before heat)
             self.unary[_FUTURE, x], self.unary[_REAL, x] = True, False
         for x in made:
             self.unary[_FUTURE, x], self.unary[_REAL, x] = False, True

@@ -335,12 +335,20 @@ def heated(ts: TransitionStatics, th, present, binary, unary):
     return jnp.any(exposed[None, :, :] & allowed[:, None, :], axis=2)
 
 
-def fire(ts: TransitionStatics, th, present, binary, unary, pose):
+def fire(ts: TransitionStatics, th, present, binary, unary, pose, unary_start=None):
     """The state after the task's rules have fired (JAX): ``-> (binary, unary, pose)``; ``th``: the task's
     ``ThermalStatics`` (heat rules, :func:`heated`). Rules fire in order, each at most once, at its first
-    eligible vessel (module docstring); a task without rules skips the pass (``lax.cond`` on static data)."""
+    eligible vessel (module docstring); a task without rules skips the pass (``lax.cond`` on static data).
+
+    ``unary_start``: the unary states when the primitive ended, before heat sources acted (default
+    ``unary``). An input's states count when they hold now or held then: OmniGibson checks its rules every
+    simulation step, so a saucepan's applesauce recipe fires while the stove has not yet cooked the apples
+    it needs uncooked. An input used up keeps its states of then."""
     import jax
     import jax.numpy as jnp
+
+    start = unary if unary_start is None else unary_start
+    existed = present & ~start[_FUTURE]                                              # existed then
 
     def one(r, carry, hot):
         b, u, p = carry
@@ -350,7 +358,9 @@ def fire(ts: TransitionStatics, th, present, binary, unary, pose):
         hold = b[_CONTAINS] | b[_FILLED]                                              # v holds s
         inp = jnp.asarray(ts.inp)[r]                                                  # [G, O]
         req, val = jnp.asarray(ts.inp_req)[r], jnp.asarray(ts.inp_val)[r]             # [G, NU]
-        state_ok = jnp.all(~req[:, :, None] | (u[None, :, :] == val[:, :, None]), axis=1)   # [G, O]
+        state_ok = (jnp.all(~req[:, :, None] | (u[None, :, :] == val[:, :, None]), axis=1)
+                    | (jnp.all(~req[:, :, None] | (start[None, :, :] == val[:, :, None]), axis=1)
+                       & existed[None, :]))                                          # [G, O]
         members = inp & ex[None, :] & state_ok
         cnt = jnp.einsum("gx,xv->gv", members.astype(jnp.int32), ins.astype(jnp.int32))
         have_sys = jnp.einsum("gs,vs->gv", inp.astype(jnp.int32), hold.astype(jnp.int32)) > 0
@@ -393,7 +403,8 @@ def fire(ts: TransitionStatics, th, present, binary, unary, pose):
         nb = nb.at[_FILLED].set(nb[_FILLED] | (vrow[:, None] & out_sys[None, :] & was_filled))
         nb = nb.at[_COVERED].set(nb[_COVERED] | ((b[_ONTOP, v, :] & is_cut)[:, None] & out_sys[None, :]))
         # unary: existence and output states
-        nu = u.at[_FUTURE].set((u[_FUTURE] | consumed) & ~made & ~out_sys).at[_REAL].set(
+        nu = jnp.where((consumed & existed)[None, :], start, u)                       # used up as it was then
+        nu = nu.at[_FUTURE].set((u[_FUTURE] | consumed) & ~made & ~out_sys).at[_REAL].set(
             (u[_REAL] & ~consumed) | made | out_sys)
         oreq, oval = jnp.asarray(ts.out_req)[r], jnp.asarray(ts.out_val)[r]
         nu = jnp.where(oreq[:, None] & made[None, :], oval[:, None], nu)
