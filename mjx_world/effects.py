@@ -112,116 +112,114 @@ def _support_template(state: WorldState, t):
     return jnp.pad(sup, ((0, _NB - _NSUP), (0, 0)))
 
 
-def _flip(state: WorldState, t):
-    """Turn ``t`` over: its contents take over its support relations, its systems spill (contains / filled
-    cleared). The relation edit only."""
-    o = state.capacity
-    every = jnp.ones(o, bool)
-    return _edit(o, copy_rows=pack(_contents(state, t)), template=_support_template(state, t), unset_x=_at_index(t, o),
-                 unset_row=_slot_mask(_CONTAINS, every) | _slot_mask(_FILLED, every))
-
-
-def _grasp(state: WorldState, t, carry):
-    """Take ``t`` into the hand. ``carry`` (traced bool): its contents come along; else they stay where they
-    were and take over ``t``'s former support relations. -> (state without the relation change, edit)."""
-    o = state.capacity
-    contents = _contents(state, t)
-    trow = _onehot(t, o)
-    rows, cols = _support_clear(t, o)
-    edit = _edit(o, copy_rows=pack(contents & ~carry), template=_support_template(state, t), clear_rows=rows,
-                 clear_cols=cols)
-    carried = contents & carry
-    pose = _move(state, t, _hand_pos(state), carried)
-    room = jnp.where(trow | carried, state.agent_room, state.room)
-    return state.replace(pose=pose, room=room, held=jnp.asarray(t, jnp.int32)), edit
-
-
-def _release(state: WorldState, st: WorldStatics):
-    """Let go of the held object: it drops onto the floor of the agent's room (if there is one).
-    -> (state without the relation change, edit)."""
-    o = state.capacity
-    h = state.held
-    f = floor_of_room(state, st, state.agent_room)
-    rows, cols = _support_clear(h, o)
-    held = h >= 0
-    on_floor = _if(f >= 0, _slot_row(_ONTOP, f, o) | _slot_row(_TOUCHING, f, o))
-    edit = _edit(o, clear_rows=_if(held, rows), clear_cols=_if(held, cols), set_x=jnp.where(held, h, -1),
-                 set_row=on_floor, set_y=jnp.where(held, h, -1), set_col=_if(f >= 0, _slot_row(_TOUCHING, f, o)))
-    floor_pos = jnp.concatenate([state.agent_pos[:2], jnp.zeros((1,))])
-    pose = _move(state, h, floor_pos, _contents(state, h))
-    s = state.replace(pose=pose, held=jnp.asarray(NO_OBJECT, jnp.int32))
-    return _select_small(held, s, state), edit
-
-
 _REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER, _ATTACHED], np.int32)
 _REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0], [0, 0, 0]], np.float32)
 _REL_FLAT = np.array([0, 0, 1, 1, 0], bool)   # nextto/under: at floor level, and ontop the room's floor
 
+#: What each op does, as data (indexed by OP_*): moves an object (GRASP: the target into the hand; RELEASE /
+#: PLACE: the held one), takes over a support template (GRASP / FLIP: the target's contents), ...
+_OPS = np.arange(OP_FLIP + 1)
+_MOVES = np.isin(_OPS, (OP_GRASP, OP_RELEASE, OP_PLACE))
+_OF_TARGET = np.isin(_OPS, (OP_GRASP, OP_FLIP))        # acts on the target's contents (else the held one's)
 
-def _place(state: WorldState, st: WorldStatics, t, rel, carry):
-    """Release the held object and put it ``rel`` (REL_*, traced) ``t``; ``carry``: contents come along.
-    -> (state without the relation change, edit)."""
+
+def _slots(*pairs):
+    """bool[NB]: slot ``s`` where its condition ``c`` (traced bool) holds, for each ``(s, c)``."""
+    out = jnp.zeros(_NB, bool)
+    for s, c in pairs:
+        out = out | ((jnp.arange(_NB) == s) & c)
+    return out
+
+
+def _rows(slots, bits):
+    """uint32[NB, W]: the bit row ``bits`` (uint32[W]) in the slots ``slots`` (bool[NB]), nothing elsewhere."""
+    return _if(slots[:, None], bits[None, :])
+
+
+def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uval, psets):
+    """One op (OP_*, traced) on ``state`` (already navigated): the state with every field but ``rel`` updated
+    and the :class:`mjx_world.relations._Edit` of ``rel``. One code path for every op: each part of the change
+    (which object moves where with what, which rows are cleared, set or copied) is gathered from the op's
+    flags, so nothing is computed per op and selected.
+
+    GRASP takes ``t`` into the hand (``carry``: its contents come along, else they stay and take over ``t``'s
+    support relations); RELEASE drops the held object (if any) onto the floor of the agent's room; PLACE puts
+    it ``rel`` (REL_*) ``t`` (an object put on another touches it, cloth overlays it, a drapeable drapes over it,
+    two attachables attach; at floor level it is on the room's floor); UNARY sets slot ``uslot`` of ``t`` to
+    ``uval`` (and its mirror to the opposite); WIPE / SOAK_* / POUR move particle systems (``psets``); FLIP
+    turns ``t`` over (its contents take over its support relations, its systems spill)."""
     o = state.capacity
+    is_ = lambda code: op == code
+    grasp, release, place, flip = is_(OP_GRASP), is_(OP_RELEASE), is_(OP_PLACE), is_(OP_FLIP)
     h = state.held
+    held = h >= 0
     tc = jnp.clip(t, 0, o - 1)
-    contents = _contents(state, h) & carry
-    hx, tx = _at_index(h, o), _at_index(t, o)
-    flat = jnp.asarray(_REL_FLAT)[rel]
+    tx, hx = _at_index(t, o), _at_index(h, o)
+    # the object whose contents and support relations the op changes, and its contents
+    x = jnp.where(jnp.asarray(_OF_TARGET)[op], t, h)
+    contents = _contents(state, x)
+    # --- where things go: the moved object, its destination, what comes along, the new room
+    moves = jnp.asarray(_MOVES)[op] & (held | grasp)
     room_t = state.room[tc]
-    f = floor_of_room(state, st, room_t)
-    rows, cols = _support_clear(h, o)
-    on_floor = flat & (f >= 0) & (f != t)
-    ontop = rel == REL_ONTOP
-    # an object put on another touches it; cloth overlays it, a drapeable drapes over it, two attachables attach
-    contact = (_if(ontop | (rel == REL_ATTACHED), _slot_row(_TOUCHING, tx, o))
-               | _if(on_floor, _slot_row(_TOUCHING, f, o)))
-    set_row = (_slot_row(jnp.asarray(_REL_SLOT)[rel], tx, o) | _if(on_floor, _slot_row(_ONTOP, f, o)) | contact
-               | _if(ontop & _take(st.cloth, h), _slot_row(_OVERLAID, tx, o))
-               | _if(ontop & _take(st.drapeable, h), _slot_row(_DRAPED, tx, o))
-               | _if(ontop & _take(st.attachable, h) & _take(st.attachable, t), _slot_row(_ATTACHED, tx, o)))
-    edit = _edit(o, clear_rows=rows, clear_cols=cols, set_x=hx, set_row=set_row, set_y=hx,
-                 set_col=_if(rel == REL_NEXTTO, _slot_row(_NEXTTO, tx, o)) | contact)
+    f = floor_of_room(state, st, jnp.where(release, state.agent_room, room_t))
+    flat = jnp.asarray(_REL_FLAT)[rel]
     base = jnp.where(flat, state.pose[tc] * jnp.array([1.0, 1.0, 0.0]), state.pose[tc])
-    pose = _move(state, h, base + jnp.asarray(_REL_OFFSET)[rel], contents)
-    room = jnp.where(_onehot(h, o) | contents, room_t, state.room)
-    return state.replace(pose=pose, room=room, held=jnp.asarray(NO_OBJECT, jnp.int32)), edit
+    dest = jnp.where(grasp, _hand_pos(state),
+                     jnp.where(release, jnp.concatenate([state.agent_pos[:2], jnp.zeros((1,))]),
+                               base + jnp.asarray(_REL_OFFSET)[rel]))
+    along = contents & (carry | release)
+    pose = jnp.where(moves, _move(state, x, dest, along), state.pose)
+    new_room = (grasp | place) & (_onehot(x, o) | along)
+    room = jnp.where(new_room, jnp.where(grasp, state.agent_room, room_t), state.room)
+    held_after = jnp.where(grasp, t, jnp.where(place | (release & held), NO_OBJECT, h)).astype(jnp.int32)
+    # --- unary: slot uslot of t, its mirror the opposite
+    nu = state.unary.shape[0]
+    at_t = _onehot(tc, o)[None, :] & is_(OP_UNARY)
+    u = jnp.where((jnp.arange(nu) == _at_index(uslot, nu))[:, None] & at_t, uval, state.unary)
+    mirror = jnp.asarray(_MIRROR)[jnp.clip(uslot, 0, nu - 1)]
+    u = jnp.where((jnp.arange(nu) == mirror)[:, None] & at_t, ~uval, u)
+    small = state.replace(pose=pose, room=room, held=held_after, unary=u)
+    # --- the relations: contacts and supports of a placement (on t, on the floor f)
+    ontop = place & (rel == REL_ONTOP)
+    on_floor = (place & flat & (f >= 0) & (f != t)) | (release & held & (f >= 0))
+    touches = place & ((rel == REL_ONTOP) | (rel == REL_ATTACHED))
+    on_t = _slots((jnp.asarray(_REL_SLOT)[rel], place), (_TOUCHING, touches),
+                  (_OVERLAID, ontop & _take(st.cloth, h)), (_DRAPED, ontop & _take(st.drapeable, h)),
+                  (_ATTACHED, ontop & _take(st.attachable, h) & _take(st.attachable, t)))
+    on_f = _slots((_ONTOP, on_floor), (_TOUCHING, on_floor))
+    col_t = _slots((_NEXTTO, place & (rel == REL_NEXTTO)), (_TOUCHING, touches))
+    # particle systems (WIPE / SOAK_* / POUR), and what FLIP spills
+    cand, fills, rem = psets
+    soak, pour = is_(OP_SOAK_UNDER) | is_(OP_SOAK_INSIDE), is_(OP_POUR)
+    into = _take(st.fillable, t)
+    systems = (_slot_mask(_SATURATED, rem & soak) | _slot_mask(_CONTAINS, cand & into & pour)
+               | _slot_mask(_FILLED, fills & into & pour) | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t) & pour))
+    spilled = _slots((_CONTAINS, flip), (_FILLED, flip))
+    rows, cols = _support_clear(x, o)
+    clears = grasp | place | (release & held)
+    set_x = jnp.where(place | soak | (release & held), hx, jnp.where(pour, tx, -1))
+    edit = _edit(o, copy_rows=pack(contents & (flip | (grasp & ~carry))), template=_support_template(state, t),
+                 clear_rows=_if(clears, rows), clear_cols=_if(clears, cols), set_x=set_x,
+                 set_row=_rows(on_t, bit(tx, o)) | _rows(on_f, bit(f, o)) | systems,
+                 set_y=jnp.where(place | (release & held), hx, -1),
+                 set_col=_rows(col_t, bit(tx, o)) | _rows(on_f & (jnp.arange(_NB) == _TOUCHING), bit(f, o)),
+                 unset_x=jnp.where(flip | is_(OP_WIPE), tx, -1),
+                 unset_row=_rows(spilled, pack(jnp.ones(o, bool))) | _slot_mask(_COVERED, rem & is_(OP_WIPE)))
+    return small, edit
 
 
 def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
     """Effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``: (the state with every
-    field but ``rel`` updated, the :class:`mjx_world.relations._Edit` of ``rel``)."""
+    field but ``rel`` updated, the :class:`mjx_world.relations._Edit` of ``rel``). Navigation first (if the row
+    navigates), then the op (:func:`_op_parts`). A GRASP of what is already held does nothing (no navigation)."""
     nav, set_near, op, rel, carry, uslot, uval = (params[i] for i in range(7))
-    o = state.capacity
-    carry = carry.astype(bool)
-    moved = _select_small(nav.astype(bool), _navigate(state, t, set_near.astype(bool)), state)
-    none = _edit(o)
-    g_state, g_edit = _grasp(moved, t, carry)
-    same = state.held == t
-    grasped = (_select_small(same, state, g_state), _select(same, none, g_edit))
-    released = _release(moved, st)
-    placed = _place(moved, st, t, rel, carry)
-    tc = jnp.clip(t, 0, o - 1)
-    nu = moved.unary.shape[0]
-    at_t = _onehot(tc, o)[None, :]
-    u = jnp.where((jnp.arange(nu) == _at_index(uslot, nu))[:, None] & at_t, uval.astype(bool), moved.unary)
-    mirror = jnp.asarray(_MIRROR)[jnp.clip(uslot, 0, nu - 1)]
-    u = jnp.where((jnp.arange(nu) == mirror)[:, None] & at_t, ~uval.astype(bool), u)
-    unaried = (moved.replace(unary=u), none)
+    regrasp = (op == OP_GRASP) & (state.held == t)
+    op = jnp.where(regrasp, OP_NONE, jnp.clip(op, 0, OP_FLIP))
+    moved = _select_small(nav.astype(bool) & ~regrasp, _navigate(state, t, set_near.astype(bool)), state)
     # particle ops never navigate, so the sets of the unmoved state (computed once in step_with) apply
-    cand, fills, rem = particle_sets(moved, st, t, op) if psets is None else psets
-    wiped = (moved, _edit(o, unset_x=_at_index(t, o), unset_row=_slot_mask(_COVERED, rem)))
-    soaked = (moved, _edit(o, set_x=_at_index(moved.held, o), set_row=_slot_mask(_SATURATED, rem)))
-    into = _take(st.fillable, t)
-    poured = (moved, _edit(o, set_x=_at_index(t, o), set_row=(_slot_mask(_CONTAINS, cand & into)
-                                                              | _slot_mask(_FILLED, fills & into)
-                                                              | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t)))))
-    flipped = (moved, _flip(moved, t))
-    out_s, out_e = moved, none
-    for code, (res_s, res_e) in ((OP_GRASP, grasped), (OP_RELEASE, released), (OP_PLACE, placed),
-                                 (OP_UNARY, unaried), (OP_WIPE, wiped), (OP_SOAK_UNDER, soaked),
-                                 (OP_SOAK_INSIDE, soaked), (OP_POUR, poured), (OP_FLIP, flipped)):
-        out_s, out_e = _select_small(op == code, res_s, out_s), _select(op == code, res_e, out_e)
-    return out_s, out_e
+    psets = particle_sets(moved, st, t, op) if psets is None else psets
+    return _op_parts(moved, st, t, op, jnp.clip(rel, 0, len(_REL_SLOT) - 1), carry.astype(bool), uslot,
+                     uval.astype(bool), psets)
 
 
 def _effect(state: WorldState, st: WorldStatics, t, params):

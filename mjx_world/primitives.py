@@ -31,7 +31,7 @@ from mjx_world import thermal as TH
 from mjx_world import transitions as TR
 from mjx_world.checks import CHECK_INDEX, CHECK_NAMES, _all_checks, evaluate_check
 from mjx_world.effects import (APPROACH_M, EFFECT_PARAMS, HAND_OFFSET, NEXTTO_DX, ONTOP_DZ, UNDER_DZ, _effect_parts,
-                               _release, apply_effect, floor_of_room, particle_sets)
+                               apply_effect, floor_of_room, particle_sets)
 from mjx_world.relations import (_CONTAINS, _FILLED, _FUTURE, _INSIDE, _TOGGLED, SUPPORT, _apply_edit, _edit,
                                  _select, _select_small)
 from mjx_world.predicates import UNARY_SLOT
@@ -113,14 +113,23 @@ def _materialize(fn):
     return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
 
 
+_RELEASE_ROW, _NONE_ROW = (np.array(EFFECT_PARAMS[e], np.int32) for e in ("release", "none"))
+
+
+def _without_rel(small: WorldState, edit):
+    """(``small`` without its unchanged bit rows, ``edit``): what leaves :func:`_materialize`'s loop."""
+    return small.replace(rel=None), edit
+
+
 def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: ProfileTables, probs, skip=None):
     """One primitive execution with every table a (possibly traced) argument, so one compiled program
     serves every task and profile: ``-> (state, status, code)``. ``probs``: float32[P+1] noise per row, or an
     outcome model's table (:class:`mjx_world.outcomes.OutcomeTable`: per-step probabilities from the target's
     properties and the state; a *silent* row reports SUCCESS and leaves the object released: drift).
 
-    The outcomes (effect / release on failure / unchanged) are chosen on the small fields and on the
-    :class:`_Edit` of the relations; the bit rows are written once. ``skip`` (bool[], optional): leave the
+    The outcome (effect / release on failure / unchanged) is chosen as an effect row (:data:`EFFECT_PARAMS`),
+    so only that one is computed (:func:`mjx_world.effects._effect_parts`: the small fields and the
+    :class:`_Edit` of the relations); the bit rows are written once. ``skip`` (bool[], optional): leave the
     world unchanged (the world leaf's condition calls), without a select over the whole state."""
     n = tb.retarget.shape[0] - 1
     row = jnp.where((primitive >= 0) & (primitive < n), primitive, n)
@@ -143,15 +152,14 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     noisy = jax.lax.cond(active, lambda k: jax.random.uniform(k) < p(), lambda k: jnp.zeros((), bool), key)
     # a silent modelled failure (drift) reports success and leaves the object released where it fell
     drift = noisy & silent
-    done_s, done_e = _effect_parts(state, st, t, jnp.asarray(tb.effect)[row], psets)
-    rel_s, rel_e = _release(state, st)
     fail_release = jnp.where(ok, noisy & (jnp.asarray(tb.noise_release)[row] | drift),
                              jnp.asarray(tb.release)[row, first])
     apply = ok & ~noisy
     if skip is not None:
         apply, fail_release = apply & ~skip, fail_release & ~skip
-    small = _select_small(apply, done_s, _select_small(fail_release, rel_s, state))
-    edit = _materialize(lambda: _select(apply, done_e, _select(fail_release, rel_e, _edit(state.capacity))))
+    # the outcome is one effect row (the primitive's, a release, or nothing), applied by the one effect path
+    params = jnp.where(apply, jnp.asarray(tb.effect)[row], jnp.where(fail_release, _RELEASE_ROW, _NONE_ROW))
+    small, edit = _materialize(lambda: _without_rel(*_effect_parts(state, st, t, params, psets)))
     out = small.replace(rel=_apply_edit(state.rel, edit))
     if st.dynamic:      # sources, washers, recipes (static: tasks without any compile without these passes)
         b, u, pose = _after_step(st, out.present, out.binary, out.unary, out.pose)
