@@ -352,8 +352,9 @@ def fire(ts: TransitionStatics, th, present, binary, unary, pose):
         req, val = jnp.asarray(ts.inp_req)[r], jnp.asarray(ts.inp_val)[r]             # [G, NU]
         state_ok = jnp.all(~req[:, :, None] | (u[None, :, :] == val[:, :, None]), axis=1)   # [G, O]
         members = inp & ex[None, :] & state_ok
-        cnt = jnp.einsum("gx,xv->gv", members.astype(jnp.int32), ins.astype(jnp.int32))
-        have_sys = jnp.einsum("gs,vs->gv", inp.astype(jnp.int32), hold.astype(jnp.int32)) > 0
+        # counts and "any" as elementwise reductions (an integer einsum is a slow dot on CPU, ~100x)
+        cnt = jnp.sum(members[:, :, None] & ins[None, :, :], axis=1, dtype=jnp.int32)   # [G, V] inputs in v
+        have_sys = jnp.any(inp[:, None, :] & hold[None, :, :], axis=2)                  # [G, V] v holds them
         have = jnp.where(jnp.asarray(ts.inp_sys)[r][:, None], have_sys, cnt >= jnp.asarray(ts.count)[r][:, None])
         have = jnp.all(have | ~jnp.asarray(ts.inp_used)[r][:, None], axis=0)        # [O] per vessel
         kind = jnp.asarray(ts.kind)[r]
@@ -380,7 +381,7 @@ def fire(ts: TransitionStatics, th, present, binary, unary, pose):
         sup = jnp.zeros(b.shape[0], bool).at[jnp.asarray(_SUPPORT_SLOTS)].set(True)
         where_cut = b[:, v, :] & sup[:, None]                                         # cut object's support
         nb = b & ~consumed[None, :, None] & ~consumed[None, None, :]
-        in_v = jnp.zeros_like(b[0]).at[:, v].set(True)                                # [x, y]: y == v
+        in_v = jnp.broadcast_to(vrow[None, :], b[0].shape)                            # [x, y]: y == v (no scatter)
         placed = jnp.where(is_cut, where_cut[:, None, :], (jnp.arange(b.shape[0]) == _INSIDE)[:, None, None]
                            & in_v[None, :, :])
         nb = nb | (made[None, :, None] & placed)
@@ -402,6 +403,10 @@ def fire(ts: TransitionStatics, th, present, binary, unary, pose):
 
     def run(carry):
         hot = heated(ts, th, present, *carry[:2])             # once, before any rule fires
-        return jax.lax.fori_loop(0, MAX_RULES, lambda r, c: one(r, c, hot), carry)   # one compiled body
+        # up to the task's last rule (padding rules never fire): a trip count from the static tables, at most
+        # MAX_RULES (a task has a few rules; running all 16 slots made this pass ~8x dearer for them)
+        active = jnp.asarray(ts.kind) != KIND_NONE
+        last = jnp.max(jnp.where(active, jnp.arange(1, active.shape[0] + 1), 0))
+        return jax.lax.fori_loop(0, last, lambda r, c: one(r, c, hot), carry)   # one compiled body
 
     return jax.lax.cond(jnp.any(jnp.asarray(ts.kind) != KIND_NONE), run, lambda c: c, (binary, unary, pose))
