@@ -16,12 +16,19 @@ planner tree of ``--activity`` in ``--variant``, or ``--tree FILE.xml``) it prin
   same rows (null without it);
 * ``compile_s``: lowering + XLA compile of the chunk runner.
 
+``--leaf`` measures the world leaf alone instead (:func:`leaf_cost`): ``vmap(world_leaf)`` over ``--calls``
+random primitive and condition calls per lane (a quarter conditions, some unknown ids and bad arguments) on
+``--instances`` lanes, with ``--noise``: ``us_per_lane_call``, ``bytes_accessed_per_lane_call``, the
+``fusions`` of the compiled HLO, ``compile_s``, and ``outputs_sha256`` (every output of the run: statuses,
+codes, final worlds), which must not change through a refactor of the world step.
+
 ``--path general|flow|auto`` picks the interpreter path (``auto``: what the evaluator uses for the tree; see
 docs/performance.md). Numbers depend on the machine; the device string is in the output.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import statistics
 import sys
@@ -34,8 +41,11 @@ import numpy as np
 from bench.planner import plan, to_xml
 from bench.throughput import compile_trees, device_string
 from bt_compile import program as program_mod
+from bt_compile.library import CONDITION_BASE, CONDITIONS, PRIMITIVES
 from mjx_world import evaluate as V
 from mjx_world.generator import sample_instances
+from mjx_world.leaf import init_leaf_state, world_leaf
+from mjx_world.primitives import NoiseConfig
 from mjx_world.task import load_task
 
 DEFAULT_ACTIVITY = "putting_away_Halloween_decorations"
@@ -101,6 +111,51 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
             "run_episodes_per_s": None if whole_s is None else instances / whole_s, "compile_s": compile_s, "device": device_string()}
 
 
+def leaf_cost(task, *, instances: int = 256, calls: int = 40, profile: str = "omnigibson", noise: float = 0.0,
+              repeats: int = 7, seed: int = 0) -> dict:
+    """The world leaf alone: ``vmap(world_leaf)`` over ``calls`` random calls per lane in a ``fori_loop``."""
+    cap = V.capacity_bucket(task.capacity)
+    worlds = V.pad_state(sample_instances(task, jax.random.PRNGKey(seed), instances), cap)
+    ctx = V.make_context(task, profile, NoiseConfig(prob=noise), cap)
+    rng = np.random.default_rng(seed + 1)
+    shape = (calls, instances)
+    prims = rng.integers(0, len(PRIMITIVES) + 3, shape).astype(np.int32)      # a few ids past the library
+    prims[prims == len(PRIMITIVES) + 2] = -1
+    conds = rng.integers(CONDITION_BASE, CONDITION_BASE + len(CONDITIONS), shape).astype(np.int32)
+    prims = np.where(rng.random(shape) < 0.25, conds, prims)
+    args = rng.integers(-2, int(task.capacity), shape + (2,)).astype(np.int32)
+
+    def run(ctx, worlds, prims, args, key):
+        def body(i, c):
+            ls, acc = c
+            keys = jax.random.split(jax.random.fold_in(key, i), instances)
+            call = lambda l, p, a, k: world_leaf(ctx, l, jnp.int32(0), p, a, k)
+            ls, status = jax.vmap(call)(ls, prims[i], args[i], keys)
+            return ls, acc * 7 + status
+        return jax.lax.fori_loop(0, calls, body, (jax.vmap(init_leaf_state)(worlds), jnp.zeros(instances, jnp.int32)))
+
+    key = jax.random.PRNGKey(seed + 2)
+    t0 = time.perf_counter()
+    compiled = jax.jit(run).lower(ctx, worlds, prims, args, key).compile()
+    compile_s = time.perf_counter() - t0
+    out = jax.block_until_ready(compiled(ctx, worlds, prims, args, key))
+    times = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(ctx, worlds, prims, args, key))
+        times.append(time.perf_counter() - t0)
+    digest = hashlib.sha256()
+    for x in jax.tree_util.tree_leaves(out):
+        digest.update(np.asarray(x).tobytes())
+    hlo = compiled.as_text().splitlines()
+    return {"activity": task.activity, "profile": profile, "noise": noise, "instances": instances, "calls": calls,
+            "dynamic": bool(ctx.statics.dynamic),
+            "us_per_lane_call": 1e6 * statistics.median(times) / (calls * instances),
+            "bytes_accessed_per_lane_call": float(_cost(compiled).get("bytes accessed", float("nan"))) / instances,
+            "fusions": sum(1 for line in hlo if " fusion(" in line), "compile_s": compile_s,
+            "outputs_sha256": digest.hexdigest(), "device": device_string()}
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m bench.profile", description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object (the only output format)")
@@ -114,12 +169,21 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--path", default="auto", choices=("auto", "general", "flow"))
     ap.add_argument("--whole", action="store_true", help="also time the whole evaluator call (compiles again)")
+    ap.add_argument("--leaf", action="store_true", help="measure the world leaf alone on random calls (leaf_cost)")
+    ap.add_argument("--calls", type=int, default=40, help="--leaf: calls per lane")
+    ap.add_argument("--noise", type=float, default=0.0, help="--leaf: action-failure probability")
     return ap
 
 
 def main(argv=None) -> int:
     a = parser().parse_args(argv)
     task = load_task(a.activity)
+    if a.leaf:
+        out = leaf_cost(task, instances=a.instances, calls=a.calls, profile=a.profile, noise=a.noise,
+                        repeats=max(a.repeats, 7), seed=a.seed)
+        json.dump(out, sys.stdout, default=float)
+        sys.stdout.write("\n")
+        return 0
     if a.tree:
         with open(a.tree, encoding="utf-8") as f:
             xml = f.read()
