@@ -3,10 +3,11 @@
 Every effect is one row of :data:`EFFECT_PARAMS` (optional navigation first, then one operation: grasp,
 release, place, a unary change, a particle operation, flip), so one computation serves all primitives:
 :func:`_effect_parts` gives the state with every small field updated and the :class:`mjx_world.relations._Edit`
-of the relations. Effects keep the relations consistent (placing A clears A's previous support relations,
-GRASP clears them too; a placement on top also makes the contact relations OmniGibson reports) and keep poses
-roughly consistent with them (a placed object takes a pose relative to its support) so the MJX scene can be
-rendered. :func:`particle_sets`: the particle systems a particle operation acts on (also read by the checks).
+of the relations, for the one row it is given (:func:`_op_parts`: every op on one code path, its parts gathered
+from the op's flags, so no op's outcome is computed only to be selected away under ``vmap``). Effects keep the
+relations consistent (placing A clears A's previous support relations, GRASP clears them too; a placement on
+top also makes the contact relations OmniGibson reports) and keep poses roughly consistent with them (a placed
+object takes a pose relative to its support) so the MJX scene can be rendered. :func:`particle_sets`: the particle systems a particle operation acts on (also read by the checks).
 """
 from __future__ import annotations
 
@@ -116,8 +117,8 @@ _REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER, _ATTACHED], np.int32)
 _REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0], [0, 0, 0]], np.float32)
 _REL_FLAT = np.array([0, 0, 1, 1, 0], bool)   # nextto/under: at floor level, and ontop the room's floor
 
-#: What each op does, as data (indexed by OP_*): moves an object (GRASP: the target into the hand; RELEASE /
-#: PLACE: the held one), takes over a support template (GRASP / FLIP: the target's contents), ...
+# Per-op flags (indexed by OP_*): the op moves an object (GRASP: the target into the hand; RELEASE / PLACE: the
+# held one); the op's contents and support rows are the target's (GRASP, FLIP), else the held object's.
 _OPS = np.arange(OP_FLIP + 1)
 _MOVES = np.isin(_OPS, (OP_GRASP, OP_RELEASE, OP_PLACE))
 _OF_TARGET = np.isin(_OPS, (OP_GRASP, OP_FLIP))        # acts on the target's contents (else the held one's)
