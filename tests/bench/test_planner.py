@@ -454,6 +454,20 @@ def test_planner_solves_a_blender_recipe_through_the_pipeline():
     assert _run_reference(task, res, "strict") == (True, True), res.actions
 
 
+def test_planner_solves_a_stove_recipe_whose_inputs_must_be_uncooked():
+    """make_applesauce (strict): bddl's rule wants the apples ``cooked`` false, and the stove that heats the
+    saucepan cooks them in the same step; the rule fires on the states the apples had before heat acted
+    (mjx_world.transitions.fire's ``unary_start``), as OmniGibson checks rules every simulation step. Before
+    that, the stove cooked the apples first and the recipe could never fire."""
+    task = load_task("make_applesauce")
+    res = planner.plan(task, profile="strict", max_expansions=2000)
+    assert res.solved, res.expanded_states
+    assert ("TOGGLE_ON", "stove") in res.actions, res.actions
+    goal, status = _run_canonical(task, [res.xml], profile="strict")
+    assert goal.tolist() == [True] and status.tolist() == [2], res.actions
+    assert _run_reference(task, res, "strict") == (True, True), res.actions
+
+
 def test_a_timed_run_is_limited_by_the_clock_not_the_default_budget(monkeypatch):
     """``--seconds`` without ``--budget`` (the issue's ``--tasks all --seconds 60`` run) gets
     ``cli.TIMED_BUDGET`` expansions; an untimed run keeps 2000, and a given ``--budget`` wins."""
