@@ -173,7 +173,7 @@ def test_live_sources_batch_across_tasks_and_skip_what_is_stored():
         def request(self, task, activity, condition):
             return SimpleNamespace(task=task, condition=condition)
 
-    def fake_sample(sampler, requests, *, k, seed, skip):
+    def fake_sample(sampler, requests, *, k, seed, skip, encoded=None):
         calls.append(([r.task for r in requests], k, set(skip)))
         for r in requests:
             for i in range(k):
@@ -185,6 +185,7 @@ def test_live_sources_batch_across_tasks_and_skip_what_is_stored():
     src.family, src.name, src.seed = "qwen", "qwen", 0
     src.weights = src.adapter = src.quant = src.image_dir = None
     src._vsample, src._sampler = SimpleNamespace(sample=fake_sample), FakeSampler()
+    src._inputs = {"requests": {}, "rows": {}}
     tasks = [TaskRef("00_turning_on_radio", "turning_on_radio"), TaskRef("01_picking_up_trash", "picking_up_trash")]
     done = {sample_key("00_turning_on_radio", "cot", "qwen", 2)}
     got = list(src.samples_many([(t, c) for t in tasks for c in ("cot", "zero-shot")], 2, done))

@@ -124,7 +124,10 @@ def test_abilities_agree_with_bddl_taxonomy():
             want = set(tax.get_abilities(syn)) if tax.is_valid_synset(syn) else set()
             have = {ab for ab, mask in t.abilities.items() if mask[i]}
             assert have == want, (act, syn)
-            assert t.is_fixed[i] >= ("sceneObject" in want and syn != "agent.n.01"), (act, syn)
+            # furniture (bddl's sceneObject) is fixed unless the activity's init places it itself
+            placed = any(lit.pred in ("ontop", "inside", "under", "nextto") and lit.args[0] == i and lit.positive
+                         for lit in t.init)
+            assert t.is_fixed[i] >= ("sceneObject" in want and syn != "agent.n.01" and not placed), (act, syn)
             n += 1
     assert n > 200
     g = load_task("carrying_in_groceries")
