@@ -126,25 +126,47 @@ def _real_cost(task, x: int, view: StateView) -> float:
     exists = view.present & ~view.unary[predicates.UNARY_SLOT["future"]]
     held = view.held
     in_hand = hold[held] if held >= 0 else np.zeros(hold.shape[1], bool)
-    best = float("inf")
+    best, tried = float("inf"), False
     for r in np.flatnonzero((ts.out_obj[:, :, x].any(axis=1) | ts.out_sys[:, x]) & (ts.kind != 0)):
         if ts.kind[r] == KIND_CUT:
             best = min(best, 2.0 if (ts.inp[r, 0] & exists).any() else float("inf"))
             continue
         for v in np.flatnonzero(ts.vessel[r] & exists):
-            miss, detour = 0.0, False
+            miss, detour, raw = 0.0, False, False
             for g in np.flatnonzero(ts.inp_used[r]):
                 inp = ts.inp[r, g]
                 if ts.inp_sys[r, g]:
                     c, away = _system_input_cost(task, int(v), inp, view, hold, in_hand)
                     miss, detour = miss + c, detour or away
                 else:
+                    inp = inp & _uncooked_ok(ts, r, g, view)
+                    if int((inp & exists).sum()) < int(ts.count[r, g]):
+                        miss = float("inf")          # the inputs it needs uncooked are cooked: never undone
+                        break
                     there = inp & exists & inside[:, v]
                     need = max(0, int(ts.count[r, g]) - int(there.sum()))
+                    raw = raw or (need > 0 and _needs_uncooked(ts, r, g))
                     miss += 2.0 * need - float(need > 0 and held >= 0 and bool(inp[held]))
                     miss += _shut_in(view, inp & exists & ~there, need, inside)
-            best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists, away=detour))
-    return best if best < float("inf") else 1.0
+            best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists, away=detour, raw=raw))
+            tried = True
+    # inf where every vessel of a rule was costed and each is a dead end (an input cut where its pieces are lost)
+    return best if best < float("inf") or tried else 1.0
+
+
+def _uncooked_ok(ts, r: int, g: int, view: StateView) -> np.ndarray:
+    """bool[O]: the objects that can still be input group ``g`` of rule ``r`` as far as ``cooked`` goes: a rule
+    that needs its input uncooked (raw chicken into the soup) cannot use one the stove already cooked, and
+    nothing uncooks (the other required states can still change)."""
+    if not _needs_uncooked(ts, r, g):
+        return np.ones(view.present.shape[0], bool)
+    return ~view.unary[predicates.UNARY_SLOT["cooked"]]
+
+
+def _needs_uncooked(ts, r: int, g: int) -> bool:
+    """Input group ``g`` of rule ``r`` must not be cooked."""
+    c = predicates.UNARY_SLOT["cooked"]
+    return bool(ts.inp_req[r, g, c]) and not bool(ts.inp_val[r, g, c])
 
 
 def _shut_in(view: StateView, cands: np.ndarray, need: int, inside: np.ndarray) -> float:
@@ -186,6 +208,9 @@ def _system_input_cost(task, v: int, inp: np.ndarray, view: StateView, hold: np.
     if (holders & ~fixed).any():
         return 2.0, False
     inside = view.binary[predicates.BINARY_SLOT["inside"]]
+    diced = _cut_cost(task, v, inp, view, inside)
+    if diced is not None:
+        return diced, False
     on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
     best = float("inf")
     for f in np.flatnonzero(makes & fixed):
@@ -194,9 +219,35 @@ def _system_input_cost(task, v: int, inp: np.ndarray, view: StateView, hold: np.
     return (best, True) if np.isfinite(best) else (2.0, False)
 
 
-def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray, away: bool = False) -> float:
+def _cut_cost(task, v: int, inp: np.ndarray, view: StateView, inside: np.ndarray) -> float | None:
+    """Relaxed steps until a cut rule puts one of the systems ``inp`` (bool[O]) into vessel ``v``: a cut object
+    lands its pieces in what it is inside (``mjx_world.transitions``), so the cheapest existing input of such a
+    rule goes into ``v`` (grasp + place, one less in hand, nothing if it is there), a slicer comes to hand
+    (:func:`_reach`) and CUT; ``None`` when no cut rule makes them or nothing can cut; inf when every input of
+    those rules is already cut (its pieces went where no movable holder can pour them from)."""
+    ts = tables.transitions(task)
+    exists = view.present & ~view.unary[predicates.UNARY_SLOT["future"]]
+    slicers = np.flatnonzero(np.asarray(task.abilities.get("slicer", np.zeros(task.capacity, bool)), bool)
+                             [: exists.shape[0]] & exists[: len(task.abilities.get("slicer", ()))])
+    if slicers.size == 0:
+        return None
+    knife = min(_reach(view, int(k)) for k in slicers)
+    rules = np.flatnonzero((ts.kind == KIND_CUT) & ts.out_sys[:, inp].any(axis=1))
+    best = float("inf")
+    for r in rules:
+        for c in np.flatnonzero(ts.inp[r, 0] & exists):
+            move = 0.0 if inside[c, v] else (1.0 if view.held == c else 2.0)
+            best = min(best, move + knife + 1.0)
+    # every input already cut where no movable holder took the pieces (into the fridge it was in): a dead end
+    return None if rules.size == 0 else best
+
+
+def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray, away: bool = False,
+                raw: bool = False) -> float:
     """Relaxed steps that make rule ``r`` fire in vessel ``v`` once its inputs are there; ``away``: ``v`` must
-    first leave for an input (:func:`_system_input_cost`), so being at a heat source now does not count."""
+    first leave for an input (:func:`_system_input_cost`), so being at a heat source now does not count;
+    ``raw``: an input the rule needs uncooked is still missing, so a source already acting on ``v`` would cook
+    it on arrival: it costs switching off and on again (the search switches the stove on last)."""
     if ts.kind[r] == KIND_MACHINE:
         return 0.0 if view.unary[predicates.UNARY_SLOT["toggled_on"], v] else 1.0
     if ts.kind[r] != KIND_HEAT:
@@ -209,7 +260,10 @@ def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray, a
         if s == v:
             continue
         there = _at_source(th, view, v, int(s)) and not away
-        best = min(best, (0.0 if there else (1.0 if v == view.held else 2.0)) + _activation_cost(th, view, int(s), not there))
+        act = _activation_cost(th, view, int(s), not there)
+        if raw and there and act == 0:
+            act = 2.0
+        best = min(best, (0.0 if there else (1.0 if v == view.held else 2.0)) + act)
     return best if np.isfinite(best) else 1.0
 
 
