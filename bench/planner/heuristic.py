@@ -112,10 +112,15 @@ def cost(expr: Expr, view: StateView, task, env: dict | None = None, want: bool 
     return 0.0
 
 
-def _real_cost(task, x: int, view: StateView) -> float:
+#: how deep a chain of recipes the heuristic follows (dough mixed, then baked: 2)
+MAX_CHAIN = 3
+
+
+def _real_cost(task, x: int, view: StateView, chain: int = 0) -> float:
     """Relaxed steps until a transition rule makes ``x`` real: for the cheapest rule that makes it and its best
     vessel, two steps (grasp, place / pour) per input still missing from the vessel (one when that input or
-    the holder of that system is in hand), plus what starts the rule: for a heat rule, the vessel's way to one
+    the holder of that system is in hand; an input object not made yet, a recipe's intermediate, adds its own
+    cost to make, up to :data:`MAX_CHAIN` rules deep), plus what starts the rule: for a heat rule, the vessel's way to one
     of the rule's heat sources and the source's activation (:func:`_activation_cost`), as for a thermal atom;
     for a machine, switching it on; else one step (stir, cut)."""
     if view.unary[predicates.UNARY_SLOT["real"], x]:
@@ -140,13 +145,16 @@ def _real_cost(task, x: int, view: StateView) -> float:
                     miss, detour = miss + c, detour or away
                 else:
                     inp = inp & _uncooked_ok(ts, r, g, view)
-                    if int((inp & exists).sum()) < int(ts.count[r, g]):
+                    if int((inp & view.present).sum()) < int(ts.count[r, g]):   # a future one may be made
                         miss = float("inf")          # the inputs it needs uncooked are cooked: never undone
                         break
                     there = inp & exists & inside[:, v]
                     need = max(0, int(ts.count[r, g]) - int(there.sum()))
                     raw = raw or (need > 0 and _needs_uncooked(ts, r, g))
                     miss += 2.0 * need - float(need > 0 and held >= 0 and bool(inp[held]))
+                    future = inp & view.present & ~exists
+                    if need > 0 and not (inp & exists).any() and future.any() and chain < MAX_CHAIN:
+                        miss += min(_real_cost(task, int(o), view, chain + 1) for o in np.flatnonzero(future))
                     miss += _shut_in(view, inp & exists & ~there, need, inside)
             best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists, away=detour, raw=raw))
             tried = True
