@@ -126,40 +126,50 @@ def _real_cost(task, x: int, view: StateView, chain: int = 0) -> float:
     if view.unary[predicates.UNARY_SLOT["real"], x]:
         return 0.0
     ts = tables.transitions(task)
+    best, tried = float("inf"), False
+    for r in np.flatnonzero((ts.out_obj[:, :, x].any(axis=1) | ts.out_sys[:, x]) & (ts.kind != 0)):
+        key = (int(r), chain)
+        if key not in view.memo:       # the same for every output of the rule (six cookies of one dough)
+            view.memo[key] = _rule_cost(task, ts, int(r), view, chain)
+        c, vessels = view.memo[key]
+        best, tried = min(best, c), tried or vessels
+    # inf where every vessel of a rule was costed and each is a dead end (an input cut where its pieces are lost)
+    return best if best < float("inf") or tried else 1.0
+
+
+def _rule_cost(task, ts, r: int, view: StateView, chain: int) -> tuple[float, bool]:
+    """:func:`_real_cost` of one rule ``r``: (the cheapest vessel's cost, whether any vessel was costed)."""
     inside = view.binary[predicates.BINARY_SLOT["inside"]]
     hold = view.binary[predicates.BINARY_SLOT["contains"]] | view.binary[predicates.BINARY_SLOT["filled"]]
     exists = view.present & ~view.unary[predicates.UNARY_SLOT["future"]]
     held = view.held
     in_hand = hold[held] if held >= 0 else np.zeros(hold.shape[1], bool)
+    if ts.kind[r] == KIND_CUT:
+        return (2.0 if (ts.inp[r, 0] & exists).any() else float("inf")), False
     best, tried = float("inf"), False
-    for r in np.flatnonzero((ts.out_obj[:, :, x].any(axis=1) | ts.out_sys[:, x]) & (ts.kind != 0)):
-        if ts.kind[r] == KIND_CUT:
-            best = min(best, 2.0 if (ts.inp[r, 0] & exists).any() else float("inf"))
-            continue
-        for v in np.flatnonzero(ts.vessel[r] & exists):
-            miss, detour, raw = 0.0, False, False
-            for g in np.flatnonzero(ts.inp_used[r]):
-                inp = ts.inp[r, g]
-                if ts.inp_sys[r, g]:
-                    c, away = _system_input_cost(task, int(v), inp, view, hold, in_hand)
-                    miss, detour = miss + c, detour or away
-                else:
-                    inp = inp & _uncooked_ok(ts, r, g, view)
-                    if int((inp & view.present).sum()) < int(ts.count[r, g]):   # a future one may be made
-                        miss = float("inf")          # the inputs it needs uncooked are cooked: never undone
-                        break
-                    there = inp & exists & inside[:, v]
-                    need = max(0, int(ts.count[r, g]) - int(there.sum()))
-                    raw = raw or (need > 0 and _needs_uncooked(ts, r, g))
-                    miss += 2.0 * need - float(need > 0 and held >= 0 and bool(inp[held]))
-                    future = inp & view.present & ~exists
-                    if need > 0 and not (inp & exists).any() and future.any() and chain < MAX_CHAIN:
-                        miss += min(_real_cost(task, int(o), view, chain + 1) for o in np.flatnonzero(future))
-                    miss += _shut_in(view, inp & exists & ~there, need, inside)
-            best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists, away=detour, raw=raw))
-            tried = True
-    # inf where every vessel of a rule was costed and each is a dead end (an input cut where its pieces are lost)
-    return best if best < float("inf") or tried else 1.0
+    for v in np.flatnonzero(ts.vessel[r] & exists):
+        miss, detour, raw = 0.0, False, False
+        for g in np.flatnonzero(ts.inp_used[r]):
+            inp = ts.inp[r, g]
+            if ts.inp_sys[r, g]:
+                c, away = _system_input_cost(task, int(v), inp, view, hold, in_hand)
+                miss, detour = miss + c, detour or away
+            else:
+                inp = inp & _uncooked_ok(ts, r, g, view)
+                if int((inp & view.present).sum()) < int(ts.count[r, g]):   # a future one may be made
+                    miss = float("inf")          # the inputs it needs uncooked are cooked: never undone
+                    break
+                there = inp & exists & inside[:, v]
+                need = max(0, int(ts.count[r, g]) - int(there.sum()))
+                raw = raw or (need > 0 and _needs_uncooked(ts, r, g))
+                miss += 2.0 * need - float(need > 0 and held >= 0 and bool(inp[held]))
+                future = inp & view.present & ~exists
+                if need > 0 and not (inp & exists).any() and future.any() and chain < MAX_CHAIN:
+                    miss += min(_real_cost(task, int(o), view, chain + 1) for o in np.flatnonzero(future))
+                miss += _shut_in(view, inp & exists & ~there, need, inside)
+        best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists, away=detour, raw=raw))
+        tried = True
+    return best, tried
 
 
 def _uncooked_ok(ts, r: int, g: int, view: StateView) -> np.ndarray:
@@ -324,7 +334,7 @@ def assignment_cost(c: np.ndarray, need: int) -> float:
 def goal_distance(task, view: StateView) -> float:
     """The heuristic value of ``view`` for ``task.goal`` (0 when the relaxed goal holds)."""
     if view.pending is None:
-        view = dataclasses.replace(view, pending=pending(task, view))
+        view = dataclasses.replace(view, pending=pending(task, view), memo={})
     return cost(task.goal, view, task)
 
 

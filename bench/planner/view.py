@@ -2,7 +2,7 @@
 its identity for deduplication, and the goal predicates' groups."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +37,8 @@ class StateView:
     carry: bool = True   # a grasped container takes its contents along (the profile's GRASP effect)
     pending: frozenset[int] | None = None  # objects that still have to move (:func:`pending`); None: not yet known
     refined: bool = True  # particle atoms cost their tool / holder detours (else one action each)
+    # the heuristic's per-view cache (a rule's cost, shared by its outputs); never part of the facts
+    memo: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
 
 def slot_of(term, env: dict) -> int:
