@@ -468,6 +468,33 @@ def test_planner_solves_a_stove_recipe_whose_inputs_must_be_uncooked():
     assert _run_reference(task, res, "strict") == (True, True), res.actions
 
 
+def test_planner_solves_a_soup_whose_vegetables_are_diced_in_the_pot_and_whose_chicken_must_stay_raw():
+    """make_soup (strict): the diced carrot and celery come from cutting them inside the stockpot (a cut
+    object's pieces land in what holds it; cut in the fridge they are lost), and the raw chicken goes in
+    before the stove heats the pot (once cooked it can never be the rule's input). The heuristic charges the
+    cut (input into the pot, a knife, CUT) and a stove already on before the chicken is in."""
+    task = load_task("make_soup")
+    res = planner.plan(task, profile="strict", max_expansions=1000)
+    assert res.solved, res.expanded_states
+    assert ("CUT", "carrot") in res.actions and ("CUT", "celery") in res.actions, res.actions
+    goal, status = _run_canonical(task, [res.xml], profile="strict")
+    assert goal.tolist() == [True] and status.tolist() == [2], res.actions
+    assert _run_reference(task, res, "strict") == (True, True), res.actions
+
+
+def test_planner_solves_a_chained_recipe_through_its_hidden_intermediate():
+    """make_cookies (strict): the mixer makes the dough (an intermediate slot, ``future`` at the start) and the
+    oven bakes it into six cookies; the heuristic counts what the dough still needs (its own rule) instead of
+    one placement, so the search mixes before it bakes."""
+    task = load_task("make_cookies")
+    res = planner.plan(task, profile="strict", max_expansions=1000)
+    assert res.solved, res.expanded_states
+    assert ("TOGGLE_ON", "electric_mixer") in res.actions, res.actions
+    goal, status = _run_canonical(task, [res.xml], profile="strict")
+    assert goal.tolist() == [True] and status.tolist() == [2], res.actions
+    assert _run_reference(task, res, "strict") == (True, True), res.actions
+
+
 def test_a_timed_run_is_limited_by_the_clock_not_the_default_budget(monkeypatch):
     """``--seconds`` without ``--budget`` (the issue's ``--tasks all --seconds 60`` run) gets
     ``cli.TIMED_BUDGET`` expansions; an untimed run keeps 2000, and a given ``--budget`` wins."""
