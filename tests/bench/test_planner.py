@@ -459,10 +459,16 @@ def test_planner_solves_a_stove_recipe_whose_inputs_must_be_uncooked():
     saucepan cooks them in the same step; the rule fires on the states the apples had before heat acted
     (mjx_world.transitions.fire's ``unary_start``), as OmniGibson checks rules every simulation step. Before
     that, the stove cooked the apples first and the recipe could never fire."""
-    task = load_task("make_applesauce")
-    res = planner.plan(task, profile="strict", max_expansions=2000)
+    _solves_strict_recipe("make_applesauce", [("TOGGLE_ON", "stove")], max_expansions=2000)
+
+
+def _solves_strict_recipe(act: str, steps, max_expansions: int = 1000):
+    """Plan ``act`` under strict: solved, the plan has ``steps``, and it reaches the goal through the episode
+    pipeline on the canonical instance and in the reference world."""
+    task = load_task(act)
+    res = planner.plan(task, profile="strict", max_expansions=max_expansions)
     assert res.solved, res.expanded_states
-    assert ("TOGGLE_ON", "stove") in res.actions, res.actions
+    assert all(s in res.actions for s in steps), res.actions
     goal, status = _run_canonical(task, [res.xml], profile="strict")
     assert goal.tolist() == [True] and status.tolist() == [2], res.actions
     assert _run_reference(task, res, "strict") == (True, True), res.actions
@@ -473,26 +479,15 @@ def test_planner_solves_a_soup_whose_vegetables_are_diced_in_the_pot_and_whose_c
     object's pieces land in what holds it; cut in the fridge they are lost), and the raw chicken goes in
     before the stove heats the pot (once cooked it can never be the rule's input). The heuristic charges the
     cut (input into the pot, a knife, CUT) and a stove already on before the chicken is in."""
-    task = load_task("make_soup")
-    res = planner.plan(task, profile="strict", max_expansions=1000)
-    assert res.solved, res.expanded_states
-    assert ("CUT", "carrot") in res.actions and ("CUT", "celery") in res.actions, res.actions
-    goal, status = _run_canonical(task, [res.xml], profile="strict")
-    assert goal.tolist() == [True] and status.tolist() == [2], res.actions
-    assert _run_reference(task, res, "strict") == (True, True), res.actions
+    _solves_strict_recipe("make_soup", [("CUT", "carrot"), ("CUT", "celery")])
 
 
+@pytest.mark.slow  # ~20 s of search alone (309 expansions at 40 slots), ~55 s on a shared machine
 def test_planner_solves_a_chained_recipe_through_its_hidden_intermediate():
     """make_cookies (strict): the mixer makes the dough (an intermediate slot, ``future`` at the start) and the
     oven bakes it into six cookies; the heuristic counts what the dough still needs (its own rule) instead of
     one placement, so the search mixes before it bakes."""
-    task = load_task("make_cookies")
-    res = planner.plan(task, profile="strict", max_expansions=1000)
-    assert res.solved, res.expanded_states
-    assert ("TOGGLE_ON", "electric_mixer") in res.actions, res.actions
-    goal, status = _run_canonical(task, [res.xml], profile="strict")
-    assert goal.tolist() == [True] and status.tolist() == [2], res.actions
-    assert _run_reference(task, res, "strict") == (True, True), res.actions
+    _solves_strict_recipe("make_cookies", [("TOGGLE_ON", "electric_mixer")])
 
 
 def test_a_timed_run_is_limited_by_the_clock_not_the_default_budget(monkeypatch):
