@@ -7,7 +7,10 @@ source or sink plus the source's activation (toggle on, close), not one action; 
 be redone counts as undone (its object still has to make a thermal detour, or, where a grasp leaves contents
 behind, its container still has to move: :func:`pending`), so the search freezes the food and takes the box to
 the fridge before it fills the box; ``forpairs`` costs a minimum-cost assignment (distinct partners), not each
-row's cheapest partner; ``real`` (a transition rule's output) costs the rule's missing inputs.
+row's cheapest partner; ``real`` (a transition rule's output) costs the rule's missing inputs: a diced system costs cutting its
+object inside the vessel, an intermediate not made yet (dough) its own rule, a raw input already cooked or
+pieces cut where they are lost make the rule a dead end (inf), and a heat source acting before a raw input is in
+costs switching it off and on again.
 """
 from __future__ import annotations
 
