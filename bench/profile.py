@@ -35,6 +35,7 @@ import sys
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from bench.planner import plan, to_xml
