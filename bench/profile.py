@@ -41,6 +41,7 @@ import numpy as np
 from bench.planner import plan, to_xml
 from bench.throughput import compile_trees, device_string
 from bt_compile import program as program_mod
+from bt_compile.bench import hlo_opcodes, xla_cost
 from bt_compile.library import CONDITION_BASE, CONDITIONS, PRIMITIVES
 from mjx_world import evaluate as V
 from mjx_world.generator import sample_instances
@@ -53,13 +54,6 @@ DEFAULT_ACTIVITY = "putting_away_Halloween_decorations"
 
 def _nbytes(tree) -> int:
     return int(sum(np.asarray(x).nbytes for x in jax.tree_util.tree_leaves(tree)))
-
-
-def _cost(compiled) -> dict:
-    ca = compiled.cost_analysis()
-    if isinstance(ca, (list, tuple)):       # older jax: one dict per computation
-        ca = ca[0] if ca else {}
-    return dict(ca or {})
 
 
 def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson", max_ticks: int = 1000,
@@ -76,7 +70,7 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
     t0 = time.perf_counter()
     compiled = fn.lower(*args).compile()
     compile_s = time.perf_counter() - t0
-    cost = _cost(compiled)
+    cost = xla_cost(compiled)
     times = []
     out = None
     for _ in range(max(1, repeats)):
@@ -147,12 +141,11 @@ def leaf_cost(task, *, instances: int = 256, calls: int = 40, profile: str = "om
     digest = hashlib.sha256()
     for x in jax.tree_util.tree_leaves(out):
         digest.update(np.asarray(x).tobytes())
-    hlo = compiled.as_text().splitlines()
     return {"activity": task.activity, "profile": profile, "noise": noise, "instances": instances, "calls": calls,
             "dynamic": bool(ctx.statics.dynamic),
             "us_per_lane_call": 1e6 * statistics.median(times) / (calls * instances),
-            "bytes_accessed_per_lane_call": float(_cost(compiled).get("bytes accessed", float("nan"))) / instances,
-            "fusions": sum(1 for line in hlo if " fusion(" in line), "compile_s": compile_s,
+            "bytes_accessed_per_lane_call": float(xla_cost(compiled).get("bytes accessed", float("nan"))) / instances,
+            "fusions": hlo_opcodes(compiled).count("fusion"), "compile_s": compile_s,
             "outputs_sha256": digest.hexdigest(), "device": device_string()}
 
 

@@ -106,13 +106,23 @@ def measure(n_trees: int = 64, n_instances: int = 1024, *, max_ticks: int = 100,
             "agree": agree, "device": device}
 
 
+def xla_cost(compiled) -> dict:
+    """``compiled.cost_analysis()`` as one dict (older jax: one dict per computation, the first taken)."""
+    ca = compiled.cost_analysis()
+    if isinstance(ca, (list, tuple)):
+        ca = ca[0] if ca else {}
+    return dict(ca or {})
+
+
+def hlo_opcodes(compiled) -> list[str]:
+    """The opcode of every instruction of the optimized HLO (``fusion``, ``while``, ``select``, ...)."""
+    return re.findall(r"^\s+(?:ROOT )?%\S+ = .*?([a-z][\w-]*)\(", compiled.as_text(), flags=re.M)  # first `word(`
+
+
 def cost_of(compiled, lanes: int) -> dict:
     """XLA's view of one compiled runner over ``lanes`` lanes: ``cost_analysis()`` per lane (each loop body counted
     once) and the optimized HLO's instruction, fusion and while-loop counts."""
-    ca = compiled.cost_analysis()
-    ca = (ca[0] if isinstance(ca, (list, tuple)) else ca) or {}
-    text = compiled.as_text()
-    ops = re.findall(r"^\s+(?:ROOT )?%\S+ = .*?([a-z][\w-]*)\(", text, flags=re.M)  # the opcode: first `word(`
+    ca, ops = xla_cost(compiled), hlo_opcodes(compiled)
     return {"bytes_accessed_per_lane": round(float(ca.get("bytes accessed", 0.0)) / lanes, 1),
             "flops_per_lane": round(float(ca.get("flops", 0.0)) / lanes, 1), "hlo_instructions": len(ops),
             "fusions": ops.count("fusion"), "whiles": ops.count("while"), "selects": ops.count("select")}
