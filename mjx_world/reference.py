@@ -106,6 +106,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         self.present = np.array(state.present, bool)
         self.binary = np.array(state.binary, bool)
         self.unary = np.array(state.unary, bool)
+        self._unary_start = self.unary.copy()       # the states rules fire on (step: before heat acts)
         self.room = np.array(state.room, np.int32)
         self.pose = np.array(state.pose, np.float32)
         self.held = int(state.held)
@@ -177,7 +178,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         ``args[0]``: its preconditions in table order, then its effect; then the heat sources act
         (docs: :mod:`mjx_world.thermal`). Returns (status, failure_code)."""
         out = self._step(primitive, args)
-        self._unary_start = self.unary.copy()       # the states a rule may fire on, before heat acts
+        self._unary_start = self.unary.copy()
         self._heat_and_cool()
         self._ignite()
         self._run_sources()

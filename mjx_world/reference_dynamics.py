@@ -72,7 +72,7 @@ class Dynamics:
         exists = self.present & ~self.unary[_FUTURE]
         groups = [g for g in range(TR.MAX_INPUTS) if tr.inp_used[r, g]]
 
-        start = getattr(self, "_unary_start", self.unary)
+        start = self._unary_start
         existed = self.present & ~start[_FUTURE]
 
         def members(g):
@@ -128,11 +128,11 @@ class Dynamics:
                 if tr.inp_sys[r, g]:
                     for s in np.flatnonzero(tr.inp[r, g]):
                         self.binary[_CONTAINS, v, s] = self.binary[_FILLED, v, s] = False
-        start = getattr(self, "_unary_start", self.unary)
+        start = self._unary_start
         for x in set(consumed):
             self.binary[:, x, :] = False
             self.binary[:, :, x] = False
-            if start is not self.unary and not start[_FUTURE, x]:
+            if not start[_FUTURE, x]:
                 self.unary[:, x] = start[:, x]      # used up as it was when the rule fired (before heat)
             self.unary[_FUTURE, x], self.unary[_REAL, x] = True, False
         for x in made:
