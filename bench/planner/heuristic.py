@@ -82,6 +82,12 @@ def _cover_cost(task, x: int, s: int, view: StateView) -> float:
     return min((_reach(view, int(h)) + 1.0 for h in cands), default=1.0)
 
 
+def _put(view: StateView, o: int, there: bool) -> float:
+    """Relaxed steps until ``o`` is where a rule or goal needs it: 0 if ``there``, else the place (1) with
+    ``o`` in hand, or the grasp and the place (2)."""
+    return 0.0 if there else (1.0 if view.held == o else 2.0)
+
+
 def _reach(view: StateView, o: int) -> float:
     """Steps until ``o`` is in hand: 0 if it is, else the grasp, and under ``strict`` the OPEN of a closed
     container it is inside."""
@@ -236,7 +242,7 @@ def _system_input_cost(task, v: int, inp: np.ndarray, view: StateView, hold: np.
     best = float("inf")
     for f in np.flatnonzero(makes & fixed):
         toggle = bool((np.asarray(pt.makes_needs_toggle)[f] & inp).all()) and not bool(on[f])
-        best = min(best, (0.0 if inside[v, f] else (1.0 if view.held == v else 2.0)) + toggle)
+        best = min(best, _put(view, v, bool(inside[v, f])) + toggle)
     return (best, True) if np.isfinite(best) else (2.0, False)
 
 
@@ -257,7 +263,7 @@ def _cut_cost(task, v: int, inp: np.ndarray, view: StateView, inside: np.ndarray
     best = float("inf")
     for r in rules:
         for c in np.flatnonzero(ts.inp[r, 0] & exists):
-            move = 0.0 if inside[c, v] else (1.0 if view.held == c else 2.0)
+            move = _put(view, c, bool(inside[c, v]))
             best = min(best, move + knife + 1.0)
     # every input already cut where no movable holder took the pieces (into the fridge it was in): a dead end
     return None if rules.size == 0 else best
@@ -284,7 +290,7 @@ def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray, a
         act = _activation_cost(th, view, int(s), not there)
         if raw and there and act == 0:
             act = 2.0
-        best = min(best, (0.0 if there else (1.0 if v == view.held else 2.0)) + act)
+        best = min(best, _put(view, v, there) + act)
     return best if np.isfinite(best) else 1.0
 
 
@@ -390,7 +396,7 @@ def _thermal_cost(task, pred: str, x: int, view: StateView, want: bool) -> float
         # the placement the goal already asks for (the food into its box, the box into the fridge) exposes it:
         # that placement is counted by its own atom
         on_the_way = not there and want and _destination_at_source(task, th, view, x, s)
-        move = 0.0 if there or on_the_way else (1.0 if x == view.held else 2.0)
+        move = _put(view, x, bool(there or on_the_way))
         best = min(best, move + _activation_cost(th, view, s, not there))
     return best if np.isfinite(best) else 1.0
 
