@@ -14,7 +14,9 @@ planner tree of ``--activity`` in ``--variant``, or ``--tree FILE.xml``) it prin
 * ``episodes_per_s``: the compiled runner alone, inputs already on the device (median of ``--repeats``), and
   with ``--whole``, ``run_episodes_per_s`` of the whole :func:`mjx_world.evaluate.evaluate` call (goal and transfers) at the
   same rows (null without it);
-* ``compile_s``: lowering + XLA compile of the chunk runner.
+* ``compile_s``: lowering + XLA compile of the chunk runner;
+* ``loop_bytes_per_s``: bytes accessed per iteration x iterations / run time, the memory traffic the loop
+  reaches by XLA's count, and with ``--hbm-tb-s PEAK``, ``hbm_fraction``, that over the device's peak bandwidth.
 
 ``--leaf`` measures the world leaf alone instead (:func:`leaf_cost`): ``vmap(world_leaf)`` over ``--calls``
 random primitive and condition calls per lane (a quarter conditions, some unknown ids and bad arguments) on
@@ -57,7 +59,8 @@ def _nbytes(tree) -> int:
 
 
 def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson", max_ticks: int = 1000,
-            repeats: int = 3, seed: int = 0, path: str = "auto", whole: bool = False) -> dict:
+            repeats: int = 3, seed: int = 0, path: str = "auto", whole: bool = False,
+            hbm_tb_s: float | None = None) -> dict:
 
     programs, _ = compile_trees([xml], task, profile)
     batch = program_mod.stack(programs)
@@ -93,12 +96,15 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
         whole_s = time.perf_counter() - t0
     state_b = _nbytes(jax.tree_util.tree_map(lambda x: x[0], worlds)) + 7 * 4
     bytes_acc = float(cost.get("bytes accessed", float("nan")))
+    loop_bytes_per_s = bytes_acc * iters / run_s   # the loop body's bytes x its trip count, per second
     return {"activity": task.activity, "profile": profile, "instances": instances, "path": chosen,
             "capacity": cap, "program_bucket": int(batch.kind.shape[-1]),
             "state_bytes_per_instance": state_b,
             "bytes_accessed": bytes_acc, "flops": float(cost.get("flops", float("nan"))),
             "bytes_accessed_per_lane_per_iteration": bytes_acc / instances,
             "iterations_per_episode": iters,
+            "loop_bytes_per_s": loop_bytes_per_s,
+            "hbm_fraction": None if not hbm_tb_s else loop_bytes_per_s / (hbm_tb_s * 1e12),
             "leaf_calls_per_episode": float(calls.mean()), "n_actions_per_episode": float(n_actions.mean()),
             "ticks_per_episode": float(ticks.mean()),
             "episodes_per_s": instances / run_s, "run_s_median": run_s, "run_s_all": times,
@@ -165,6 +171,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--leaf", action="store_true", help="measure the world leaf alone on random calls (leaf_cost)")
     ap.add_argument("--calls", type=int, default=40, help="--leaf: calls per lane")
     ap.add_argument("--noise", type=float, default=0.0, help="--leaf: action-failure probability")
+    ap.add_argument("--hbm-tb-s", type=float, help="peak memory bandwidth (TB/s, e.g. 3.35 for an H100 SXM): "
+                    "adds hbm_fraction, loop_bytes_per_s over it")
     return ap
 
 
@@ -186,7 +194,7 @@ def main(argv=None) -> int:
             raise SystemExit(f"planner found no plan for {a.activity}")
         xml = to_xml(list(res.actions), a.variant)
     out = measure(task, xml, instances=a.instances, profile=a.profile, max_ticks=a.max_ticks, repeats=a.repeats,
-                  seed=a.seed, path=a.path, whole=a.whole)
+                  seed=a.seed, path=a.path, whole=a.whole, hbm_tb_s=a.hbm_tb_s)
     json.dump(out, sys.stdout, default=float)
     sys.stdout.write("\n")
     return 0

@@ -35,6 +35,8 @@ step engine65k 120 python3 -m bench.throughput --json --instances 65536 --sample
 [ "$part" = engine ] || step variation256 170 python3 -m bench.variation --instances 256 --json
 step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
 step throughput4k 45 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3
-step profile_flow 45 python3 -m bench.profile --json --instances 4096
+case "$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" in *H200*) HBM=4.8;; *) HBM=3.35;; esac
+step profile_flow 45 python3 -m bench.profile --json --instances 4096 --hbm-tb-s $HBM
+step profile65k 90 python3 -m bench.profile --json --instances 65536 --repeats 2 --hbm-tb-s $HBM
 step btbench_flow 40 python3 -m bt_compile.bench --instances 4096 --flow
 fi
