@@ -8,7 +8,9 @@ per activity as it finishes and resumes from it.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
+import multiprocessing
 import os
 import random
 import sys
@@ -103,28 +105,69 @@ def report(rows: dict[str, dict], **key) -> dict:
             "unsolved": sorted(a for a, r in rows.items() if not r["solved"]), "per_activity": rows}
 
 
+#: environment of a planner worker process: one core each (XLA's CPU client and OpenBLAS would otherwise each
+#: start a pool of every core's threads in every worker), JAX on the CPU (a GPU host's device is not shared)
+_WORKER_ENV = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
+               "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "JAX_PLATFORMS": "cpu"}
+
+
+def _pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
+    """Spawned worker processes with :data:`_WORKER_ENV` (read by the libraries as they load, so it is set in
+    this process while the workers start and restored after)."""
+    saved = {k: os.environ.get(k) for k in _WORKER_ENV}
+    os.environ.update(_WORKER_ENV)
+    try:
+        pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+        for f in [pool.submit(os.getpid) for _ in range(workers)]:   # start every worker now
+            f.result()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return pool
+
+
 def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_seconds: float | None = None,
-          log=None, out: str | None = None) -> dict:
+          log=None, out: str | None = None, workers: int = 1) -> dict:
     """Plan each activity's canonical instance within ``budget`` expanded states (and ``max_seconds`` of wall
     clock each, if given; see :func:`_plan_row`), and :func:`report` the rows. A planner crash on an exotic
     activity is a data point (``error``), not a stop.
 
     ``out``: a JSON-lines file that gets one row per activity as soon as it is planned (``{"activity", ...}``);
     activities already in it (from an interrupted run with the same profile, budget and ``max_seconds``) are
-    not planned again, so a long run that is killed keeps what it found and resumes."""
+    not planned again, so a long run that is killed keeps what it found and resumes.
+
+    ``workers`` > 1 plans that many activities at once in spawned processes of one thread each (a machine of
+    many cores; every worker compiles its own batched step, so ``compile_seconds`` repeats per worker). Each
+    activity's ``seconds`` is still its own wall clock on one core; rows reach ``out`` in the order they finish."""
     key = {"profile": str(profile), "budget": budget, "max_seconds": max_seconds}
     rows = _stored_rows(out, activities, key)
+    todo = [a for a in activities if a not in rows]
     sink = open(out, "a") if out else None
+
+    def keep(act, row):
+        rows[act] = row
+        if sink:
+            sink.write(json.dumps({"activity": act, **key, **row}) + "\n")
+            sink.flush()
+        if log:
+            log(f"{act}: {row}")
+
     try:
-        for act in activities:
-            if act in rows:
-                continue
-            rows[act] = _plan_row(act, profile, budget, max_seconds)
-            if sink:
-                sink.write(json.dumps({"activity": act, **key, **rows[act]}) + "\n")
-                sink.flush()
-            if log:
-                log(f"{act}: {rows[act]}")
+        if workers <= 1:
+            for act in todo:
+                keep(act, _plan_row(act, str(profile), budget, max_seconds))
+        elif todo:
+            with _pool(workers) as pool:
+                futures = {pool.submit(_plan_row, act, str(profile), budget, max_seconds): act for act in todo}
+                for fut in concurrent.futures.as_completed(futures):
+                    try:
+                        row = fut.result()
+                    except Exception as e:  # noqa: BLE001 - a worker that died (memory) is that activity's row
+                        row = {"solved": False, "error": f"{type(e).__name__}: {e}"[:200], "seconds": None}
+                    keep(futures[fut], row)
     finally:
         if sink:
             sink.close()
@@ -165,12 +208,14 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
     ap.add_argument("--variant", default="plain", choices=VARIANTS)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=1, help="with --tasks: activities planned at once, one process "
+                    "of one thread each (a machine of many cores)")
     args = ap.parse_args(argv)
     if args.budget is None:
         args.budget = TIMED_BUDGET if args.seconds is not None else 2000
     if args.tasks:
         rep = solve(_task_list(args.tasks, args.limit, args.seed, args.profile), profile=args.profile,
-                    budget=args.budget, max_seconds=args.seconds, out=args.out,
+                    budget=args.budget, max_seconds=args.seconds, out=args.out, workers=args.workers,
                     log=None if args.json else (lambda s: print(s, file=sys.stderr)))
         if args.json:
             print(json.dumps(rep))

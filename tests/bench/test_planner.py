@@ -415,6 +415,21 @@ def test_solve_keeps_a_row_per_activity_resumes_and_times_out(tmp_path, monkeypa
     assert rep["solved"] == 0 and rep["timed_out"] == ["turning_on_radio"]
 
 
+def test_solve_with_workers_gives_the_rows_of_one_process(tmp_path):
+    """``--workers 2``: spawned one-thread processes plan the activities; each row (solved, plan length,
+    expansions) is the single process's, one JSON line per activity reaches ``out``, a crash stays a row."""
+    import json
+    acts = ["turning_on_radio", "picking_up_trash", "no_such_activity_xyz"]
+    out = tmp_path / "rows.jsonl"
+    rep = planner.solve(acts, profile="strict", budget=200, out=str(out), workers=2)
+    one = planner.solve(acts[:2], profile="strict", budget=200)
+    for a in acts[:2]:
+        got, want = rep["per_activity"][a], one["per_activity"][a]
+        assert (got["solved"], got["actions"], got["expanded"]) == (want["solved"], want["actions"], want["expanded"])
+    assert "error" in rep["per_activity"]["no_such_activity_xyz"]
+    assert sorted(json.loads(x)["activity"] for x in out.read_text().splitlines()) == sorted(acts)
+
+
 @pytest.mark.parametrize("activity", ["make_jamaican_jerk_seasoning", "clean_a_dirty_tent"])
 def test_statically_pruned_candidates_fail_in_the_reference_world(activity):
     """A candidate the expander never evaluates because its target lacks an ability its primitive's checks read
