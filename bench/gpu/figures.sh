@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|vlm|all|vlm-real PART] (engine: world without the variation run, ~7 min; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|vlm|all|planner|vlm-real PART] (engine: world without the variation run, ~7 min; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
@@ -24,6 +24,13 @@ for f in qwen gemma smolvlm; do
   step sampbf_$f 45 python3 -m vlm.bench_sampling --family $f --weights /tmp/t_$f --quant bf16 --k 8
 done
 step pytest_gpu 120 python3 -m pytest -q -p no:cacheprovider tests/vlm/test_vlm_gpu.py
+fi
+# The planner over every runnable activity (issue 15), one worker process per core but one, JAX on the CPU:
+# rows go to $OUT/planner_rows.jsonl as they finish; PLANNER_ROWS=FILE resumes from an earlier call's rows.
+if [ "$part" = planner ]; then
+  [ -n "${PLANNER_ROWS:-}" ] && cp "$PLANNER_ROWS" "$OUT/planner_rows.jsonl"
+  step planner_all 560 python3 -m bench.planner --tasks all --profile strict --seconds 60 --workers $(( $(nproc) - 1 )) \
+    --out "$OUT/planner_rows.jsonl" --json
 fi
 # Real-size models (issue 14): bench/gpu/vlm_real.sh smoke|qwen|rest|all, each part fits one device command.
 if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-smoke}"; fi
