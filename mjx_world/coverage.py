@@ -142,16 +142,25 @@ BDDL_DEFINITIONS: dict[str, str] = {
 }
 
 
-#: Activities whose goal asks one object for two placement relations at once, which the world's placements do
-#: not give: a placement clears the placed object's other supports (inside / ontop / nextto / under), so of
-#: two objects ``nextto`` each other the one placed last stands beside the other and in nothing else. bddl
-#: does not rule these out (OmniGibson's NextTo is geometric: two bottles in one cabinet can be next to each
-#: other); the planner (bench.planner) found no plan for them. Checked by tests/mjx_world/test_coverage_limits.py.
+#: Activities whose goal needs two objects next to each other while each is inside another container, which the
+#: world's placements do not give: ``strict``'s PLACE_NEXT_TO puts the placed object where the target stands (in
+#: its container, on its support), so two objects next to each other share their container, and moving either
+#: ends the relation. bddl does not rule these out: OmniGibson's NextTo is geometric (AABB gap at most a sixth of
+#: the two objects' mean extent, and in each other's horizontal adjacency rays), so clothes in two wardrobes
+#: standing side by side can be next to each other; but bddl's init does not place the wardrobes (only
+#: ``inroom``) and the symbolic world has no adjacency of fixed furniture. Checked by
+#: tests/mjx_world/test_coverage_limits.py (the goal is false for every placement the world can give).
 PLACEMENT_LIMITS: dict[str, str] = {
-    "store_vodka": "the world does not place an object inside one object and next to another at once (both "
-                   "bottles inside the cabinet, next to each other)",
-    "sorting_clothes": "the world does not place an object inside one object and next to another at once "
-                       "(blouse_1 inside one wardrobe, next to the blouse inside the other one)",
+    "sorting_clothes": "the goal needs a nextto across two wardrobes (blouse_1 and trouser_1 in different "
+                       "wardrobes, a blouse and a trouser in wardrobe_2, the blouses and the trousers next to each "
+                       "other), which only the scene's furniture layout could give",
+}
+#: The same for one profile only: ``omnigibson``'s PLACE_NEXT_TO puts the object on the floor of the target's
+#: room (docs/omnigibson-semantics.md), so two objects next to each other inside one container take a
+#: placement the profile does not give.
+PROFILE_PLACEMENT_LIMITS: dict[str, dict[str, str]] = {
+    "omnigibson": {"store_vodka": "omnigibson's PLACE_NEXT_TO puts a bottle on the floor next to the other, out "
+                                  "of the cabinet (both bottles inside it, next to each other)"},
 }
 
 
@@ -192,8 +201,9 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
             out += (particle_reasons(task, profile) + pour_reasons(task, profile) + empty_reasons(task, profile)
                     + thermal_reasons(task) + fire_reasons(task)
                     + transition_reasons(task))
-        if activity in PLACEMENT_LIMITS:        # hook (cover): two placement relations at once
-            out.append(PLACEMENT_LIMITS[activity])
+        limits = {**PLACEMENT_LIMITS, **PROFILE_PLACEMENT_LIMITS.get(profile, {})}
+        if activity in limits:                  # hook (cover): placements the profile does not give
+            out.append(limits[activity])
         return tuple(dict.fromkeys(out))
 
     reasons = reasons_in("strict")

@@ -53,7 +53,7 @@ def _hand_pos(state: WorldState):
 # Every effect of profiles.EFFECTS is one row of these parameters, so one traced computation serves all
 # primitives: optional navigation first, then one operation.
 OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK_UNDER, OP_SOAK_INSIDE, OP_POUR, OP_FLIP = range(10)
-REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER, REL_ATTACHED = range(5)
+REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER, REL_ATTACHED, REL_BESIDE = range(6)
 
 #: effect -> (navigate first, navigation sets agent_near, op, relation, carry contents, unary slot, value)
 EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
@@ -69,6 +69,7 @@ EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
     "place_inside_nav": (1, 1, OP_PLACE, REL_INSIDE, 1, 0, 0),
     "place_nextto": (0, 0, OP_PLACE, REL_NEXTTO, 0, 0, 0),
     "place_nextto_nav": (1, 1, OP_PLACE, REL_NEXTTO, 1, 0, 0),
+    "place_beside_nav": (1, 1, OP_PLACE, REL_BESIDE, 1, 0, 0),
     "place_under_nav": (1, 1, OP_PLACE, REL_UNDER, 1, 0, 0),
     "place_near_heat": (0, 0, OP_PLACE, REL_ONTOP, 0, 0, 0),
     "open": (0, 0, OP_UNARY, 0, 0, _OPEN, 1),
@@ -114,9 +115,11 @@ def _support_template(state: WorldState, t):
     return jnp.pad(sup, ((0, _NB - _NSUP), (0, 0)))
 
 
-_REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER, _ATTACHED], np.int32)
-_REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0], [0, 0, 0]], np.float32)
-_REL_FLAT = np.array([0, 0, 1, 1, 0], bool)   # nextto/under: at floor level, and ontop the room's floor
+_REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER, _ATTACHED, _NEXTTO], np.int32)
+_REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0], [0, 0, 0], [NEXTTO_DX, 0, 0]],
+                       np.float32)
+# nextto/under: at floor level, and ontop the room's floor; beside: so only where the target stands on nothing
+_REL_FLAT = np.array([0, 0, 1, 1, 0, 0], bool)
 
 # Per-op flags (indexed by OP_*): the op moves an object (GRASP: the target into the hand; RELEASE / PLACE: the
 # held one); the op's contents and support rows are the target's (GRASP, FLIP), else the held object's.
@@ -133,6 +136,11 @@ def _slots(*pairs):
     return out
 
 
+def _slot_is(s):
+    """bool[NB]: only slot ``s``."""
+    return jnp.arange(_NB) == s
+
+
 def _rows(slots, bits):
     """uint32[NB, W]: the bit row ``bits`` (uint32[W]) in the slots ``slots`` (bool[NB]), nothing elsewhere."""
     return _if(slots[:, None], bits[None, :])
@@ -147,7 +155,9 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     GRASP takes ``t`` into the hand (``carry``: its contents come along, else they stay and take over ``t``'s
     support relations); RELEASE drops the held object (if any) onto the floor of the agent's room; PLACE puts
     it ``rel`` (REL_*) ``t`` (an object put on another touches it, cloth overlays it, a drapeable drapes over it,
-    two attachables attach; at floor level it is on the room's floor); UNARY sets slot ``uslot`` of ``t`` to
+    two attachables attach; at floor level it is on the room's floor; REL_BESIDE: next to ``t`` where ``t``
+    stands, inside what ``t`` is inside and on (touching) what it is on, at floor level when it stands on
+    nothing); UNARY sets slot ``uslot`` of ``t`` to
     ``uval`` (and its mirror to the opposite); WIPE / SOAK_* / POUR move particle systems (``psets``); FLIP
     turns ``t`` over (its contents take over its support relations, its systems spill)."""
     o = state.capacity
@@ -164,7 +174,11 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     moves = jnp.asarray(_MOVES)[op] & (held | grasp)
     room_t = state.room[tc]
     f = floor_of_room(state, st, jnp.where(release, state.agent_room, room_t))
-    flat = jnp.asarray(_REL_FLAT)[rel]
+    # beside (strict PLACE_NEXT_TO): the held object also takes t's containers and supports
+    beside = place & (rel == REL_BESIDE)
+    t_in = _if(beside, state.rel[_INSIDE, tc] & ~bit(h, o))
+    t_on = _if(beside, state.rel[_ONTOP, tc] & ~bit(h, o))
+    flat = jnp.asarray(_REL_FLAT)[rel] | (beside & ~jnp.any((t_in | t_on) != 0))
     base = jnp.where(flat, state.pose[tc] * jnp.array([1.0, 1.0, 0.0]), state.pose[tc])
     dest = jnp.where(grasp, _hand_pos(state),
                      jnp.where(release, jnp.concatenate([state.agent_pos[:2], jnp.zeros((1,))]),
@@ -189,7 +203,7 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
                   (_OVERLAID, ontop & _take(st.cloth, h)), (_DRAPED, ontop & _take(st.drapeable, h)),
                   (_ATTACHED, ontop & _take(st.attachable, h) & _take(st.attachable, t)))
     on_f = _slots((_ONTOP, on_floor), (_TOUCHING, on_floor))
-    col_t = _slots((_NEXTTO, place & (rel == REL_NEXTTO)), (_TOUCHING, touches))
+    col_t = _slots((_NEXTTO, place & (jnp.asarray(_REL_SLOT)[rel] == _NEXTTO)), (_TOUCHING, touches))
     # particle systems (WIPE / SOAK_* / POUR), and what FLIP spills
     cand, fills, rem = psets
     soak, pour = is_(OP_SOAK_UNDER) | is_(OP_SOAK_INSIDE), is_(OP_POUR)
@@ -203,9 +217,11 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     set_x = jnp.where(place | soak | (release & held), hx, jnp.where(pour, tx, -1))
     edit = _edit(o, copy_rows=pack(contents & (flip | (grasp & ~carry))), template=_support_template(state, t),
                  clear_rows=_if(clears, rows), clear_cols=_if(clears, cols), set_x=set_x,
-                 set_row=_rows(on_t, bit(tx, o)) | _rows(on_f, bit(f, o)) | systems,
+                 set_row=_rows(on_t, bit(tx, o)) | _rows(on_f, bit(f, o)) | systems | _rows(_slot_is(_INSIDE), t_in)
+                 | _rows(_slot_is(_ONTOP) | _slot_is(_TOUCHING), t_on),
                  set_y=jnp.where(place | (release & held), hx, -1),
-                 set_col=_rows(col_t, bit(tx, o)) | _rows(on_f & (jnp.arange(_NB) == _TOUCHING), bit(f, o)),
+                 set_col=_rows(col_t, bit(tx, o)) | _rows(on_f & _slot_is(_TOUCHING), bit(f, o))
+                 | _rows(_slot_is(_TOUCHING), t_on),
                  unset_x=jnp.where(flip | is_(OP_WIPE), tx, jnp.where(pour, hx, -1)),
                  unset_row=_rows(spilled, pack(jnp.ones(o, bool))) | _slot_mask(_COVERED, rem & is_(OP_WIPE))
                  | _slot_mask(_CONTAINS, out) | _slot_mask(_FILLED, out))

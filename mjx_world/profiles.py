@@ -94,6 +94,10 @@ EFFECTS: dict[str, str] = {
     "place_inside_nav": "navigate to target, then place_inside; contents come along",
     "place_nextto": "release; nextto(held, target) both ways; ontop (and touching) the floor of the target's room",
     "place_nextto_nav": "navigate to target, then place_nextto; contents come along",
+    "place_beside_nav": "navigate to target; release; nextto(held, target) both ways, and where the target "
+                        "stands: inside what it is inside, ontop (and touching) what it is on, or ontop (and "
+                        "touching) the floor of its room when it stands on nothing; previous support relations "
+                        "cleared; contents come along",
     "place_under_nav": "navigate; release; under(held, target); ontop(held, floor of the target's room)",
     "place_near_heat": "release; ontop(held, target) (at its heating element), with place_ontop's contacts",
     "open": "open(target) (no-op if already open)",
@@ -201,7 +205,8 @@ _STRICT = {
     "PLACE_ON_TOP": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_ontop_nav"),
     "PLACE_INSIDE": Semantics(_c(*_OBJ, "holding", "target_not_held", "receptacle", "target_open", "not_in_closed"),
                               "place_inside_nav", note="into a container, which must be open"),
-    "PLACE_NEXT_TO": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_nextto_nav"),
+    "PLACE_NEXT_TO": Semantics(_c(*_OBJ, "holding", "target_not_held", "not_in_closed"), "place_beside_nav",
+                               note="beside the target, where it stands (in its container, on its support)"),
     "PLACE_UNDER": Semantics(_c(*_OBJ, "holding", "target_not_held"), "place_under_nav"),
     "OPEN": Semantics(_c(*_OBJ, "hand_free", "openable", "near"), "open", note="must be near"),
     "CLOSE": Semantics(_c(*_OBJ, "hand_free", "openable", "near"), "close", note="must be near"),

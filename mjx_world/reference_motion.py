@@ -6,8 +6,8 @@ import numpy as np
 
 from mjx_world.primitives import APPROACH_M, HAND_OFFSET
 from mjx_world.state import NO_OBJECT
-from mjx_world.reference_tables import (_ATTACHED, _DRAPED, _NEXTTO, _ONTOP, _OVERLAID, _PLACEMENT, _SUPPORT,
-                                        _SYMMETRIC, _TOUCHING)
+from mjx_world.reference_tables import (_ATTACHED, _DRAPED, _INSIDE, _NEXTTO, _ONTOP, _OVERLAID, _PLACEMENT,
+                                        _SUPPORT, _SYMMETRIC, _TOUCHING)
 
 
 class Motion:
@@ -94,7 +94,16 @@ class Motion:
         h = self.held
         slot, offset, flat = _PLACEMENT[relation]
         contents = self._contents(h) if carry else np.zeros(self.capacity, bool)
+        # beside: it stands where t stands, in what t is in, on (and touching) what t is on
+        stands_in, stands_on = np.zeros(self.capacity, bool), np.zeros(self.capacity, bool)
+        if relation == "beside":
+            stands_in, stands_on = self.binary[_INSIDE, t].copy(), self.binary[_ONTOP, t].copy()
+            stands_in[h] = stands_on[h] = False
+            flat = not (stands_in.any() or stands_on.any())
         self._clear_support(h)
+        self.binary[_INSIDE, h] |= stands_in
+        for s in np.flatnonzero(stands_on):
+            self._rest_on(h, int(s))
         self.binary[slot, h, t] = True
         if slot == _NEXTTO:
             self.binary[_NEXTTO, t, h] = True

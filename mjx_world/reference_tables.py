@@ -29,6 +29,7 @@ _PLACEMENT = {
     "nextto": (_NEXTTO, (NEXTTO_DX, 0.0, 0.0), True),
     "under": (_UNDER, (0.0, 0.0, 0.0), True),
     "attached": (_ATTACHED, (0.0, 0.0, 0.0), False),
+    "beside": (_NEXTTO, (NEXTTO_DX, 0.0, 0.0), False),    # flat only where the target stands on nothing
 }
 #: effect name (profiles.EFFECTS) -> (navigate first, navigation records agent_near, operation, operand)
 _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
@@ -44,6 +45,7 @@ _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
     "place_inside_nav": (True, True, "place", ("inside", True)),
     "place_nextto": (False, False, "place", ("nextto", False)),
     "place_nextto_nav": (True, True, "place", ("nextto", True)),
+    "place_beside_nav": (True, True, "place", ("beside", True)),
     "place_under_nav": (True, True, "place", ("under", True)),
     "place_near_heat": (False, False, "place", ("ontop", False)),
     "open": (False, False, "unary", (_OPEN, True)),

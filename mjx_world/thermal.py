@@ -68,9 +68,28 @@ def empty_thermal(capacity: int) -> ThermalStatics:
     return ThermalStatics(b, f, b, b, b, b, f, b, f, b, f)
 
 
-def thermal_tables(synsets, is_substance, capacity: int) -> ThermalStatics:
+def _source_params(tax, syn: str, category: str):
+    """bddl's ``heatSource`` / ``coldSource`` parameters of a slot, or None. A synset that bddl gives the
+    ability without parameters (heater, blower, autoclave, refrigerator, cooling_system: none of OmniGibson's
+    categories belongs to them, only to their descendants) takes those of its category's synset: OmniGibson
+    builds an object from a category, and the category's synset's abilities give its HeatSourceOrSink (a
+    ``fridge`` is an electric_refrigerator.n.01, -18 °C; a ``radiator`` 91 °C)."""
+    ab = tax.get_abilities(syn)
+    src = ab.get("heatSource", ab.get("coldSource"))
+    if src is None or "temperature" in src or not category:
+        return src
+    own = tax.get_synset_from_category(category)
+    if not own or own == syn or not tax.is_valid_synset(own):
+        return src
+    cab = tax.get_abilities(own)
+    return cab.get("heatSource", cab.get("coldSource"), src) if "heatSource" in ab else cab.get("coldSource", src)
+
+
+def thermal_tables(synsets, is_substance, capacity: int, categories=None) -> ThermalStatics:
     """The thermal data of a task's slots from bddl's ``heatSource`` / ``coldSource`` / ``heatable`` /
-    ``freezable`` / ``cookable`` parameters (substances are left out: a system has no pose to heat)."""
+    ``freezable`` / ``cookable`` parameters (substances are left out: a system has no pose to heat);
+    ``categories``: each slot's OmniGibson category, for a source bddl gives no parameters
+    (:func:`_source_params`)."""
     o = int(capacity)
     out = {k: np.zeros(o, bool) for k in ("source", "needs_toggle", "needs_closed", "needs_inside", "heatable",
                                            "freezable", "cookable")}
@@ -81,7 +100,7 @@ def thermal_tables(synsets, is_substance, capacity: int) -> ThermalStatics:
         if not syn or (i < len(is_substance) and is_substance[i]) or not tax.is_valid_synset(syn):
             continue
         ab = tax.get_abilities(syn)
-        src = ab.get("heatSource", ab.get("coldSource"))
+        src = _source_params(tax, syn, categories[i] if categories is not None and i < len(categories) else "")
         if src is not None and "temperature" in src:
             out["source"][i] = True
             out["source_c"][i] = float(src["temperature"])
@@ -101,7 +120,7 @@ def thermal_tables(synsets, is_substance, capacity: int) -> ThermalStatics:
 
 
 def tables_from_task(task) -> ThermalStatics:
-    th = thermal_tables(task.synsets, task.is_substance, task.capacity)
+    th = thermal_tables(task.synsets, task.is_substance, task.capacity, task.categories)
     starts = any(lit.positive and lit.pred in ("hot", "frozen") for lit in task.init)
     return th.replace(ambient=bool(th.source.any() or starts))     # hook (cover): ambient cooling
 

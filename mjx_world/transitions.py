@@ -30,7 +30,8 @@ world after every primitive (:func:`fire`), with this model:
   rule's unary input states (``cooked`` false, ...); input *systems* when the vessel contains or is filled
   with them. Binary input states (e.g. a pastry covered with filling) are not checked.
 * **Hidden intermediates.** An input of another kind that the task does not declare (cookie dough, mixed in
-  a bowl and then baked) gets a hidden slot (:func:`hidden_intermediates`, ``TaskSpec.is_hidden``): it is
+  a bowl and then baked) gets hidden slots (:func:`hidden_slots`, ``TaskSpec.is_hidden``), as many as the
+  recipes that use it count (six tomato halves for bddl's marinara; a system one): each is
   ``future`` at the start, the rule that makes it makes it real, the rule that uses it up makes it ``future``
   again, and no prompt lists it.
 * **What.** The inputs are used up: input objects in the vessel (the cut object) leave the scene (``future``
@@ -186,27 +187,29 @@ def _compose(rule: Rule, missing: str, producer: Rule) -> Rule:
 
 #: rounds of :func:`hidden_intermediates` (chains of up to this many recipes of different kinds)
 MAX_HIDDEN_DEPTH = 3
-MAX_HIDDEN = 8      # hidden intermediate slots per task
+MAX_HIDDEN = 12     # hidden intermediate slots per task (make_pasta_sauce: six tomato halves and the diced onion)
 
 
 def hidden_intermediates(synsets, future_synsets) -> tuple[str, ...]:
     """Synsets of the intermediates a task needs slots for: an input of a recipe that makes one of the
     task's ``future`` objects (or another intermediate), which the task does not declare, and which a recipe
-    of *another* kind makes from what the task has (cookie dough: mixed in a bowl, then baked on a sheet; a
-    same-kind intermediate is composed away in :func:`select_rules` instead), for what no recipe makes from
-    the task's objects alone. Found in rounds (a chain of up
-    to :data:`MAX_HIDDEN_DEPTH` recipes), at most :data:`MAX_HIDDEN`. The task loader gives each one a hidden
-    slot (``TaskSpec.is_hidden``): ``future`` at the start, made and used up by the rules, never listed in
-    prompts."""
+    makes from what the task has, for what no recipe makes from the task's objects alone. A same-kind
+    intermediate that one recipe makes from the task's own objects is composed away in :func:`select_rules`
+    instead (a half of an onion diced); one that needs another intermediate first gets a slot (cooked noodles
+    from noodles and boiled water). Found in rounds (a chain of up to :data:`MAX_HIDDEN_DEPTH` recipes). One
+    synset per intermediate; :func:`hidden_slots` says how many slots each gets."""
     have = [s for s in synsets if s]
     hidden: list[str] = []
 
     def has(s):
         return any(knowledge.is_a(x, s) for x in (*have, *hidden))
 
+    def composable(q, m):       # select_rules composes m away with q: q's inputs all have slots
+        return m not in {x for x, _ in q.inputs} and all(has(y) for y, _ in q.inputs)
+
     def makeable(p):            # every input of p exists, or one same-kind step away (select_rules composes)
-        return all(has(m) or any(FAMILIES[q.family] == FAMILIES[p.family] and m not in {x for x, _ in q.inputs}
-                                 and all(has(y) for y, _ in q.inputs) for q in _rules_making(m))
+        return all(has(m) or any(FAMILIES[q.family] == FAMILIES[p.family] and composable(q, m)
+                                 for q in _rules_making(m))
                    for m, _ in p.inputs)
 
     for _ in range(MAX_HIDDEN_DEPTH):
@@ -216,16 +219,34 @@ def hidden_intermediates(synsets, future_synsets) -> tuple[str, ...]:
                 continue                        # already made from what the task has
             for r in _rules_making(f):
                 for m, _ in r.inputs:
-                    if has(m) or m in new or any(FAMILIES[q.family] == FAMILIES[r.family] for q in _rules_making(m)
-                                                 if makeable(q)):
+                    if has(m) or m in new or any(FAMILIES[q.family] == FAMILIES[r.family] and composable(q, m)
+                                                 for q in _rules_making(m)):
                         continue
                     if any(m not in {x for x, _ in p.inputs} and makeable(p) for p in _rules_making(m)):
                         new.append(m)
-        new = [m for m in new if not has(m)][: MAX_HIDDEN - len(hidden)]
+        new = [m for m in new if not has(m)]
         if not new:
             break
         hidden += new
     return tuple(hidden)
+
+
+def hidden_slots(synsets, future_synsets) -> tuple[tuple[str, int], ...]:
+    """(synset, slots) per hidden intermediate (:func:`hidden_intermediates`): a system one slot, an object as
+    many as the recipes that use it count (bddl's marinara: six tomato halves, which three tomatoes cut make),
+    at most :data:`MAX_HIDDEN` slots in all (the first intermediates first). The task loader gives each slot
+    ``future`` at the start (``TaskSpec.is_hidden``): made and used up by the rules, never listed in prompts."""
+    out, left = [], MAX_HIDDEN
+    hidden = hidden_intermediates(synsets, future_synsets)
+    users = {r for f in (*future_synsets, *hidden) for r in _rules_making(f)}
+    for m in hidden:
+        need = 1 if knowledge.is_substance(m) else max([n for r in users for s, n in r.inputs if s == m] or [1])
+        n = min(need, left)
+        if n <= 0:
+            break
+        out.append((m, n))
+        left -= n
+    return tuple(out)
 
 
 def select_rules(task) -> list[Rule]:

@@ -65,12 +65,13 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     raw_init = list(conds.parsed_initial_conditions)
     task_syn_of = dict(zip(names[:n_task], syns[:n_task]))
     future_syns = tuple(dict.fromkeys(task_syn_of[x[1]] for x in raw_init if x[0] == "future" and x[1] in task_syn_of))
-    hidden = _transitions().hidden_intermediates(syns[:n_task], future_syns) if future_syns else ()
+    counted = _transitions().hidden_slots(syns[:n_task], future_syns) if future_syns else ()
+    hidden = [h for h, n in counted for _ in range(n)]
     n_shown = len(names)
-    names += [f"{h}_1" for h in hidden]
+    names += [f"{h}_{k + 1}" for h, n in counted for k in range(n)]
     syns += list(hidden)
     optional += [False] * len(hidden)
-    raw_init += [["future", f"{h}_1"] for h in hidden]
+    raw_init += [["future", n] for n in names[n_shown:]]
     n_objects = len(names)
     capacity = pad8(n_objects)
     names_p = tuple(names) + ("",) * (capacity - n_objects)

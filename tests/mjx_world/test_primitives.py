@@ -284,7 +284,11 @@ def test_placing_on_top_makes_the_contact_relations_bddl_goals_ask_for(profile):
                       ("PLACE_ON_TOP", TRAY)], profile)
     assert rel(s, "attached", CUP, TRAY) and not rel(s, "overlaid", CUP, TRAY)
     s = run(s, [("GRASP", KNIFE), ("NAVIGATE_TO", TRAY), ("PLACE_NEXT_TO", TRAY)], profile)
-    assert rel(s, "touching", KNIFE, FLOOR) and not rel(s, "touching", KNIFE, TRAY)
+    # next to the tray: on the floor (omnigibson, the bridge's reading), on the table the tray is on (strict)
+    stands_on = FLOOR if profile == "omnigibson" else TABLE
+    assert rel(s, "ontop", KNIFE, stands_on) and rel(s, "touching", KNIFE, stands_on)
+    assert rel(s, "touching", stands_on, KNIFE) and not rel(s, "touching", KNIFE, TRAY)
+    assert not rel(s, "ontop", KNIFE, FLOOR if profile == "strict" else TABLE)
 
 
 # ------------------------------------------------------------------------------------------- OPEN / CLOSE / TOGGLE
