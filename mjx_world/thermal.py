@@ -81,8 +81,7 @@ def _source_params(tax, syn: str, category: str):
     own = tax.get_synset_from_category(category)
     if not own or own == syn or not tax.is_valid_synset(own):
         return src
-    cab = tax.get_abilities(own)
-    return cab.get("heatSource", cab.get("coldSource"), src) if "heatSource" in ab else cab.get("coldSource", src)
+    return tax.get_abilities(own).get("heatSource" if "heatSource" in ab else "coldSource", src)
 
 
 def thermal_tables(synsets, is_substance, capacity: int, categories=None) -> ThermalStatics:

@@ -467,6 +467,28 @@ def test_thermal_tables_come_from_bddl():
     assert not th.source[TABLE] and not th.cookable[DUST]
 
 
+def test_a_source_bddl_gives_no_parameters_takes_its_categorys():
+    """bddl gives heater, blower, autoclave, refrigerator and cooling_system the heatSource / coldSource
+    ability without parameters (no OmniGibson category is theirs): an object of one is built from a category,
+    whose synset's parameters apply (a fridge is an electric_refrigerator.n.01: -18 °C, closed, inside; a
+    radiator 91 °C, toggled on). Without a category it is no source (OmniGibson has no such object)."""
+    from mjx_world import knowledge
+    tax = knowledge.taxonomy()
+    syns = ("refrigerator.n.01", "heater.n.01", "autoclave.n.01", "cooling_system.n.02", "blower.n.01",
+            "refrigerator.n.01")
+    cats = ("fridge", "radiator", "pressure_cooker", "air_conditioner", "hair_dryer", "")
+    for s in syns[:5]:
+        ab = tax.get_abilities(s)
+        assert ab.get("heatSource", ab.get("coldSource")) == {}, s
+    th = thermal_tables(syns[:3] + syns[5:], np.zeros(4, bool), 8, cats[:3] + cats[5:])   # at most 4 sources
+    th2 = thermal_tables(syns[3:5], np.zeros(2, bool), 8, cats[3:5])
+    assert th.source[:3].all() and not th.source[3] and th2.source[:2].all()
+    assert list(th.source_c[:3]) == [-18.0, 91.0, 121.0] and list(th2.source_c[:2]) == [16.0, 45.0]
+    assert th.needs_closed[0] and th.needs_inside[0] and not th.needs_toggle[0]
+    assert th.needs_toggle[1] and not th.needs_inside[1] and th.needs_inside[2] and th2.needs_toggle[:2].all()
+    assert not thermal_tables(syns[:4], np.zeros(4, bool), 8).source.any()
+
+
 @pytest.mark.parametrize("profile", PROFILES)
 def test_a_closed_fridge_freezes_and_a_pan_on_a_burner_heats_its_contents(profile):
     """Sources act after every primitive: a fridge (requires_inside, requires_closed) freezes what is inside
