@@ -200,7 +200,7 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         if not out:
             out += (particle_reasons(task, profile) + pour_reasons(task, profile) + empty_reasons(task, profile)
                     + thermal_reasons(task) + fire_reasons(task)
-                    + transition_reasons(task))
+                    + transition_reasons(task, profile))
         limits = {**PLACEMENT_LIMITS, **PROFILE_PLACEMENT_LIMITS.get(profile, {})}
         if activity in limits:                  # hook (cover): placements the profile does not give
             out.append(limits[activity])

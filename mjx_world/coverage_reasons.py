@@ -273,10 +273,39 @@ def _unmade_reason(task, synset: str) -> str:
             f"intermediates)")
 
 
-def transition_reasons(task) -> list[str]:
+def _systems_reach(task, ts, profile: str) -> np.ndarray:
+    """bool[R, G]: each input system of each rule can get into a vessel of the rule in ``profile``: a vessel
+    holds it in the init, a running particle source produces it (the vessel is put in it, or a graspable
+    container filled there is poured), a rule makes it in the vessel, or (POUR) something graspable holds it
+    or a rule makes it in a graspable container. An input object is placed, so only systems are checked."""
+    o = task.capacity
+    pt = P.tables_from_task(task)
+    none = np.zeros(o, bool)
+    fillable = np.asarray(task.abilities.get("fillable", none), bool)
+    graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
+    init = _init_holdings(task)
+    pour = "POUR" in profiles.IMPLEMENTED[profile]
+    rule_holds, _ = _rule_holders(task, fillable & graspable, np.zeros(o, bool))
+    held_init = init["contains"] | init["filled"]
+    holders = pt.makes | pt.applies | held_init | init["insource"] | rule_holds
+    sources = pt.makes.any(axis=0)
+    reach = np.ones(ts.inp_used.shape, bool)
+    for r in np.flatnonzero(ts.kind != TR.KIND_NONE):
+        v = ts.vessel[r]
+        carry = (v & graspable).any() or (pour and (graspable & fillable).any())
+        for g in np.flatnonzero(ts.inp_used[r] & ts.inp_sys[r]):
+            sys_g = ts.inp[r, g]
+            reach[r, g] = bool(((held_init | rule_holds)[v][:, sys_g].any())
+                               or (sources[sys_g].any() and carry)
+                               or (pour and (holders[graspable][:, sys_g]).any()))
+    return reach
+
+
+def transition_reasons(task, profile: str = "strict") -> list[str]:
     """Why the task's transition rules (:mod:`mjx_world.transitions`) cannot make what its goal asks to be
     ``real`` (empty if they can): a future object or system needs a rule that makes it, a cutting rule a
-    slicer of the task, a mixing rule a mixing tool."""
+    slicer of the task, a mixing rule a mixing tool, each input system a way into the rule's vessel in
+    ``profile`` (:func:`_systems_reach`: without POUR, only what is there, made there or a source fills)."""
     try:
         ts = TR.tables_from_task(task)
     except ValueError as e:
@@ -291,22 +320,32 @@ def transition_reasons(task) -> list[str]:
                          or k in (TR.KIND_MACHINE, TR.KIND_HEAT) for k in ts.kind])
     # a recipe needs as many objects of each input as it counts (two raw eggs: a task with one cannot), each
     # there from the start or made by a recipe that can run (cookie dough, then cookies): a fixpoint
-    avail = np.zeros(o, bool)
-    avail[: len(task.synsets)] = [bool(x) for x in task.synsets]
-    avail &= ~future
-    usable = np.zeros(len(ts.kind), bool)
-    for _ in range(TR.MAX_HIDDEN_DEPTH + 2):
-        usable = can_fire & np.array([all((ts.inp[r, g] & avail).sum() >= (1 if ts.inp_sys[r, g] else ts.count[r, g])
-                                          for g in np.flatnonzero(ts.inp_used[r])) for r in range(len(ts.kind))])
-        avail = avail | ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
-    makes = ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
-    used = (ts.inp.any(axis=1) & usable[:, None]).any(axis=0)
+    start = np.zeros(o, bool)
+    start[: len(task.synsets)] = [bool(x) for x in task.synsets]
+    start &= ~future
+
+    def usable_rules(reach):
+        avail, usable = start, np.zeros(len(ts.kind), bool)
+        for _ in range(TR.MAX_HIDDEN_DEPTH + 2):
+            usable = can_fire & np.array([all((ts.inp[r, g] & avail).sum() >= (1 if ts.inp_sys[r, g] else ts.count[r, g])
+                                              and reach[r, g] for g in np.flatnonzero(ts.inp_used[r]))
+                                          for r in range(len(ts.kind))])
+            avail = avail | ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
+        return usable
+
+    made_by = lambda usable: ((ts.out_obj.any(axis=1) | ts.out_sys) & usable[:, None]).any(axis=0)
+    usable = usable_rules(_systems_reach(task, ts, profile))
+    makes, used = made_by(usable), (ts.inp.any(axis=1) & usable[:, None]).any(axis=0)
+    placed = made_by(usable_rules(np.ones(ts.inp_used.shape, bool)))     # every input system in its vessel
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):
         if atom.pred != "real" or len(doms) != 1:
             continue
         for x in doms[0]:
-            if pol and future[x] and not makes[x]:
+            if pol and future[x] and not makes[x] and placed[x]:
+                out.append(f"no primitive of {profile} brings the systems {task.synsets[x]} is made from into "
+                           f"its recipe's vessel (POUR)")
+            elif pol and future[x] and not makes[x]:
                 out.append(_unmade_reason(task, task.synsets[x]))
             elif not pol and not future[x] and not used[x]:
                 out.append(f"no transition rule of the task uses up {task.synsets[x]}")

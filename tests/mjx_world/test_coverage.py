@@ -38,10 +38,11 @@ def test_cli_table(capsys):
 
 def test_issue_targets_reached(rep):
     """Every activity whose goal uses only the ten relational/open/toggle predicates (333 in bddl 3.6's
-    problem0) is runnable but store_vodka (a placement limit of the world: both bottles inside the cabinet and
-    next to each other, coverage.PLACEMENT_LIMITS), and all 15 thesis tasks are runnable."""
-    assert rep["target_relational"] == {"activities": 333, "runnable": 332}
-    assert set(rep["world_limits"]) & set(coverage.PLACEMENT_LIMITS) == {"store_vodka", "sorting_clothes"}
+    problem0) is runnable (store_vodka too: strict's PLACE_NEXT_TO stands the bottle in the cabinet), and all
+    15 thesis tasks are runnable; sorting_clothes is the one world limit (coverage.PLACEMENT_LIMITS)."""
+    assert rep["target_relational"] == {"activities": 333, "runnable": 333}
+    assert set(rep["world_limits"]) == set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
+    assert rep["runnable"] >= 948
     assert rep["thesis15"]["activities"] == 15 and rep["thesis15"]["runnable"] == 15
     assert set(THESIS15_ACTIVITIES) <= set(rep["runnable_activities"])
 

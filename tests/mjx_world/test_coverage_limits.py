@@ -1,9 +1,13 @@
 """Coverage's world limits against the world itself: what coverage lists as a placement limit is a goal the
-world's placements cannot give, and a sceneObject the activity places (not bound to a room) can be carried."""
+world's placements cannot give (sorting_clothes), what it counts runnable is (store_vodka: strict's
+PLACE_NEXT_TO; make_pasta_sauce, make_macaroni_and_cheese: counted hidden intermediates), in both worlds step
+by step and through the episode pipeline, and a sceneObject the activity places (not bound to a room) can be
+carried."""
 from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from mjx_world import coverage
 from mjx_world.goal import compile_goal
@@ -213,3 +217,41 @@ def test_make_macaroni_and_cheese_cooked_noodles_are_a_hidden_intermediate(both_
     assert bool(compile_goal(task)(states[-1])[0]) and w.goal()[0]
     assert coverage.classify("make_macaroni_and_cheese", trace=False).runnable
     assert not coverage.bddl_makes(load_task("make_popsicles"), "ice_lolly.n.01")   # 2 of 6 raspberries
+
+
+def _xml(plan) -> str:
+    """``plan`` ((primitive, bddl name or None), ...) as BT.CPP XML."""
+    acts = "".join(f'<Action ID="{p}" obj="{x}"/>' if x else f'<Action ID="{p}"/>' for p, x in plan)
+    return (f'<root BTCPP_format="4" main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><Sequence>{acts}'
+            '</Sequence></BehaviorTree></root>')
+
+
+def _evaluate(task, xml, profile="strict"):
+    """(goal, status) of the plan ``xml`` through the episode pipeline (bt_compile -> mjx_world.evaluate) on
+    the canonical instance."""
+    import jax
+    from mjx_world.episodes import canonical_instances, compile_sample
+    from mjx_world.evaluate import evaluate
+    c = compile_sample(xml, task, profile=profile, is_xml=True).compiled
+    assert c.program is not None, c.failure_class
+    res = evaluate(jax.tree_util.tree_map(lambda a: a[None], c.program), task, canonical_instances(task, 1),
+                   jax.random.PRNGKey(0), profile=profile)
+    return bool(np.asarray(res.goal_satisfied)[0, 0]), int(np.asarray(res.status)[0, 0])
+
+
+@pytest.mark.slow
+def test_the_recipes_and_the_planners_store_vodka_plan_reach_the_goal_through_the_pipeline():
+    """The plans above through mjx_world.evaluate (BT.CPP XML, canonical instance), and the planner's own plan
+    for store_vodka (strict) there and in the reference world."""
+    from bench import planner
+    from bt_compile import status as S
+    from mjx_world.generator import canonical_state
+    from mjx_world.reference import ReferenceWorld
+    for activity, plan in (("make_pasta_sauce", pasta_sauce_plan()), ("make_macaroni_and_cheese", macaroni_plan())):
+        assert _evaluate(load_task(activity), _xml(plan)) == (True, S.SUCCESS), activity
+    task = load_task("store_vodka")
+    res = planner.plan(task, profile="strict", max_expansions=2000)
+    assert res.solved and "PLACE_NEXT_TO" in res.xml
+    assert _evaluate(task, res.xml) == (True, S.SUCCESS)
+    w = ReferenceWorld(task, "strict", canonical_state(task))
+    assert all(w.step(p, [k] if k >= 0 else [])[0] == S.SUCCESS for p, k in res.slots) and w.goal_satisfied()
