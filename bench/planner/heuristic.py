@@ -147,7 +147,10 @@ def _real_cost(task, x: int, view: StateView, chain: int = 0) -> float:
 
 
 def _rule_cost(task, ts, r: int, view: StateView, chain: int) -> tuple[float, bool]:
-    """:func:`_real_cost` of one rule ``r``: (the cheapest vessel's cost, whether any vessel was costed)."""
+    """:func:`_real_cost` of one rule ``r``: (the cheapest vessel's cost, whether any vessel was costed).
+
+    Every vessel at once (float[V] per input group, summed, plus :func:`_rule_starts`): the per-vessel terms
+    are small integers or inf, so the sums are exact in any order."""
     inside = view.binary[predicates.BINARY_SLOT["inside"]]
     hold = view.binary[predicates.BINARY_SLOT["contains"]] | view.binary[predicates.BINARY_SLOT["filled"]]
     exists = view.present & ~view.unary[predicates.UNARY_SLOT["future"]]
@@ -155,30 +158,34 @@ def _rule_cost(task, ts, r: int, view: StateView, chain: int) -> tuple[float, bo
     in_hand = hold[held] if held >= 0 else np.zeros(hold.shape[1], bool)
     if ts.kind[r] == KIND_CUT:
         return (2.0 if (ts.inp[r, 0] & exists).any() else float("inf")), False
-    best, tried = float("inf"), False
-    for v in np.flatnonzero(ts.vessel[r] & exists):
-        miss, detour, raw = 0.0, False, False
-        for g in np.flatnonzero(ts.inp_used[r]):
-            inp = ts.inp[r, g]
-            if ts.inp_sys[r, g]:
-                c, away = _system_input_cost(task, int(v), inp, view, hold, in_hand)
-                miss, detour = miss + c, detour or away
-            else:
-                inp = inp & _uncooked_ok(ts, r, g, view)
-                if int((inp & view.present).sum()) < int(ts.count[r, g]):   # a future one may be made
-                    miss = float("inf")          # the inputs it needs uncooked are cooked: never undone
-                    break
-                there = inp & exists & inside[:, v]
-                need = max(0, int(ts.count[r, g]) - int(there.sum()))
-                raw = raw or (need > 0 and _needs_uncooked(ts, r, g))
-                miss += 2.0 * need - float(need > 0 and held >= 0 and bool(inp[held]))
-                future = inp & view.present & ~exists
-                if need > 0 and not (inp & exists).any() and future.any() and chain < MAX_CHAIN:
-                    miss += min(_real_cost(task, int(o), view, chain + 1) for o in np.flatnonzero(future))
-                miss += _shut_in(view, inp & exists & ~there, need, inside)
-        best = min(best, miss + _rule_start(task, ts, r, int(v), view, exists, away=detour, raw=raw))
-        tried = True
-    return best, tried
+    vessels = np.flatnonzero(ts.vessel[r] & exists)
+    if vessels.size == 0:
+        return float("inf"), False
+    miss = np.zeros(vessels.size)
+    detour = np.zeros(vessels.size, bool)
+    raw = np.zeros(vessels.size, bool)
+    for g in np.flatnonzero(ts.inp_used[r]):
+        inp = ts.inp[r, g]
+        if ts.inp_sys[r, g]:
+            c, away = _system_input_costs(task, vessels, inp, view, hold, in_hand)
+            miss, detour = miss + c, detour | away
+            continue
+        inp = inp & _uncooked_ok(ts, r, g, view)
+        if int((inp & view.present).sum()) < int(ts.count[r, g]):   # a future one may be made
+            return float("inf"), True        # the inputs it needs uncooked are cooked: never undone
+        avail = inp & exists
+        there = avail[:, None] & inside[:, vessels]                  # bool[O, V]: input o is in vessel v
+        need = np.maximum(0, int(ts.count[r, g]) - there.sum(axis=0))
+        raw |= (need > 0) & _needs_uncooked(ts, r, g)
+        miss += 2.0 * need - ((need > 0) & (held >= 0 and bool(inp[held])))
+        future = inp & view.present & ~exists
+        if not avail.any() and future.any() and chain < MAX_CHAIN and (need > 0).any():
+            miss += np.where(need > 0, min(_real_cost(task, int(o), view, chain + 1) for o in np.flatnonzero(future)),
+                             0.0)
+        if view.closed is not None:
+            miss += [_shut_in(view, avail & ~there[:, j], int(n), inside) for j, n in enumerate(need)]
+    best = miss + _rule_starts(task, ts, r, vessels, view, exists, away=detour, raw=raw)
+    return float(best.min()), True
 
 
 def _uncooked_ok(ts, r: int, g: int, view: StateView) -> np.ndarray:
@@ -215,83 +222,96 @@ def _shut_in(view: StateView, cands: np.ndarray, need: int, inside: np.ndarray) 
     return float(opened)
 
 
-def _system_input_cost(task, v: int, inp: np.ndarray, view: StateView, hold: np.ndarray,
-                       in_hand: np.ndarray) -> tuple[float, bool]:
-    """Relaxed steps until vessel ``v`` holds one of the systems ``inp`` (bool[O]), and whether ``v`` must leave
-    where it is for it: 0 if it does; POUR (1) from a held holder; grasp + POUR (2) from a movable holder,
-    source or applier; else the vessel goes into a fixed source of it (a sink: grasp + place, one less with
-    the vessel in hand, nothing if it is in there) and the source is switched on where it must be, after which
-    the vessel has to come back (``True``); 2 when nothing holds it."""
-    if (hold[v] & inp).any():
-        return 0.0, False
+def _put_all(view: StateView, objs: np.ndarray, there: np.ndarray) -> np.ndarray:
+    """:func:`_put` of each of ``objs`` (int[V]; ``there`` bool[V], or bool[V, K] for K places each)."""
+    steps = np.where(objs == view.held, 1.0, 2.0)
+    return np.where(there, 0.0, steps if there.ndim == 1 else steps[:, None])
+
+
+def _system_input_costs(task, vessels: np.ndarray, inp: np.ndarray, view: StateView, hold: np.ndarray,
+                        in_hand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Relaxed steps until each vessel ``v`` of ``vessels`` (int[V]) holds one of the systems ``inp``
+    (bool[O]), and whether ``v`` must leave where it is for it (float[V], bool[V]): 0 if it does; POUR (1)
+    from a held holder; grasp + POUR (2) from a movable holder, source or applier other than ``v``; else a
+    cut rule's pieces (:func:`_cut_costs`); else the vessel goes into a fixed source of it (a sink: grasp +
+    place, one less with the vessel in hand, nothing if it is in there) and the source is switched on where
+    it must be, after which the vessel has to come back (``True``); 2 when nothing holds it."""
+    here = hold[vessels][:, inp].any(axis=1)
+    away = np.zeros(vessels.size, bool)
     if (in_hand & inp).any():
-        return 1.0, False
+        return np.where(here, 0.0, 1.0), away
     pt = tables.particles(task)
     insource = view.binary[predicates.BINARY_SLOT["insource"]]
     makes = (np.asarray(pt.makes) | insource)[:, inp].any(axis=1) & view.present
     holders = (hold[:, inp].any(axis=1) | makes | np.asarray(pt.applies)[:, inp].any(axis=1)) & view.present
-    holders[v] = False
     fixed = _fixed(task, view)
-    if (holders & ~fixed).any():
-        return 2.0, False
+    movable = holders & ~fixed
+    done = here | (int(movable.sum()) - movable[vessels] > 0)       # a movable holder other than v
+    settled = np.where(here, 0.0, 2.0)
+    if done.all():
+        return settled, away
     inside = view.binary[predicates.BINARY_SLOT["inside"]]
-    diced = _cut_cost(task, v, inp, view, inside)
+    diced = _cut_costs(task, vessels, inp, view, inside)
     if diced is not None:
-        return diced, False
+        return np.where(done, settled, diced), away
+    sources = np.flatnonzero(makes & fixed)
+    if sources.size == 0:
+        return settled, away
     on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
-    best = float("inf")
-    for f in np.flatnonzero(makes & fixed):
-        toggle = bool((np.asarray(pt.makes_needs_toggle)[f] & inp).all()) and not bool(on[f])
-        best = min(best, _put(view, v, bool(inside[v, f])) + toggle)
-    return (best, True) if np.isfinite(best) else (2.0, False)
+    toggle = np.array([bool((np.asarray(pt.makes_needs_toggle)[f] & inp).all()) and not bool(on[f])
+                       for f in sources], float)
+    best = (_put_all(view, vessels, inside[vessels][:, sources]) + toggle).min(axis=1)
+    return np.where(done, settled, best), ~done
 
 
-def _cut_cost(task, v: int, inp: np.ndarray, view: StateView, inside: np.ndarray) -> float | None:
-    """Relaxed steps until a cut rule puts one of the systems ``inp`` (bool[O]) into vessel ``v``: a cut object
-    lands its pieces in what it is inside (``mjx_world.transitions``), so the cheapest existing input of such a
-    rule goes into ``v`` (grasp + place, one less in hand, nothing if it is there), a slicer comes to hand
-    (:func:`_reach`) and CUT; ``None`` when no cut rule makes them or nothing can cut; inf when every input of
-    those rules is already cut (its pieces went where no movable holder can pour them from)."""
+def _cut_costs(task, vessels: np.ndarray, inp: np.ndarray, view: StateView, inside: np.ndarray) -> np.ndarray | None:
+    """Relaxed steps until a cut rule puts one of the systems ``inp`` (bool[O]) into each vessel of ``vessels``
+    (float[V]): a cut object lands its pieces in what it is inside (``mjx_world.transitions``), so the
+    cheapest existing input of such a rule goes into ``v`` (grasp + place, one less in hand, nothing if it is
+    there), a slicer comes to hand (:func:`_reach`) and CUT; ``None`` when no cut rule makes them or nothing
+    can cut; inf when every input of those rules is already cut (its pieces went where no movable holder can
+    pour them from)."""
     ts = tables.transitions(task)
     exists = view.present & ~view.unary[predicates.UNARY_SLOT["future"]]
     slicers = np.flatnonzero(np.asarray(task.abilities.get("slicer", np.zeros(task.capacity, bool)), bool)
                              [: exists.shape[0]] & exists[: len(task.abilities.get("slicer", ()))])
     if slicers.size == 0:
         return None
-    knife = min(_reach(view, int(k)) for k in slicers)
     rules = np.flatnonzero((ts.kind == KIND_CUT) & ts.out_sys[:, inp].any(axis=1))
-    best = float("inf")
+    if rules.size == 0:
+        return None
+    knife = min(_reach(view, int(k)) for k in slicers)
+    best = np.full(vessels.size, float("inf"))
     for r in rules:
-        for c in np.flatnonzero(ts.inp[r, 0] & exists):
-            move = _put(view, c, bool(inside[c, v]))
-            best = min(best, move + knife + 1.0)
+        cut = np.flatnonzero(ts.inp[r, 0] & exists)
+        if cut.size:
+            move = _put_all(view, cut, inside[cut][:, vessels])              # float[C, V]
+            best = np.minimum(best, (move + knife + 1.0).min(axis=0))
     # every input already cut where no movable holder took the pieces (into the fridge it was in): a dead end
-    return None if rules.size == 0 else best
+    return best
 
 
-def _rule_start(task, ts, r: int, v: int, view: StateView, exists: np.ndarray, away: bool = False,
-                raw: bool = False) -> float:
-    """Relaxed steps that make rule ``r`` fire in vessel ``v`` once its inputs are there; ``away``: ``v`` must
-    first leave for an input (:func:`_system_input_cost`), so being at a heat source now does not count;
-    ``raw``: an input the rule needs uncooked is still missing, so a source already acting on ``v`` would cook
-    it on arrival: it costs switching off and on again (the search switches the stove on last)."""
+def _rule_starts(task, ts, r: int, vessels: np.ndarray, view: StateView, exists: np.ndarray,
+                 away: np.ndarray, raw: np.ndarray) -> np.ndarray:
+    """Relaxed steps that make rule ``r`` fire in each vessel of ``vessels`` (float[V]) once its inputs are
+    there; ``away`` (bool[V]): ``v`` must first leave for an input (:func:`_system_input_costs`), so being at
+    a heat source now does not count; ``raw`` (bool[V]): an input the rule needs uncooked is still missing, so
+    a source already acting on ``v`` would cook it on arrival: it costs switching off and on again (the search
+    switches the stove on last)."""
     if ts.kind[r] == KIND_MACHINE:
-        return 0.0 if view.unary[predicates.UNARY_SLOT["toggled_on"], v] else 1.0
+        return np.where(view.unary[predicates.UNARY_SLOT["toggled_on"], vessels], 0.0, 1.0)
     if ts.kind[r] != KIND_HEAT:
-        return 1.0
+        return np.ones(vessels.size)
     th = tables.thermal(task)
     hot = np.asarray(th.source, bool) & (np.asarray(th.source_c) > ROOM_C)   # transitions: any hotter source
     sources = (hot if ts.any_source[r] else ts.source[r]) & exists
-    best = float("inf")
+    best = np.full(vessels.size, float("inf"))
     for s in np.flatnonzero(sources):
-        if s == v:
-            continue
-        there = _at_source(th, view, v, int(s)) and not away
-        act = _activation_cost(th, view, int(s), not there)
-        if raw and there and act == 0:
-            act = 2.0
-        best = min(best, _put(view, v, there) + act)
-    return best if np.isfinite(best) else 1.0
+        there = _exposed(th, view, int(s))[vessels] & ~away
+        act = np.where(there, _activation_cost(th, view, int(s), False), _activation_cost(th, view, int(s), True))
+        act = np.where(raw & there & (act == 0), 2.0, act)
+        best = np.minimum(best, np.where(vessels == s, float("inf"), _put_all(view, vessels, there) + act))
+    return np.where(np.isfinite(best), best, 1.0)
 
 
 def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> float:
@@ -343,7 +363,7 @@ def assignment_cost(c: np.ndarray, need: int) -> float:
 def goal_distance(task, view: StateView) -> float:
     """The heuristic value of ``view`` for ``task.goal`` (0 when the relaxed goal holds)."""
     if view.pending is None:
-        view = dataclasses.replace(view, pending=pending(task, view), memo={})
+        view = dataclasses.replace(view, pending=pending(task, view))   # the memo does not read pending
     return cost(task.goal, view, task)
 
 
@@ -365,11 +385,20 @@ def _suits(th, pred: str, x: int, s: int, want: bool) -> bool:
 
 
 def _at_source(th, view: StateView, x: int, s: int) -> bool:
-    """``x`` is where ``s`` acts on it: inside it (or also on it, without ``needs_inside``), directly or
-    through one holder it is in or on (thermal.settle's exposure test, activity aside)."""
-    inside, ontop = view.binary[predicates.BINARY_SLOT["inside"]], view.binary[predicates.BINARY_SLOT["ontop"]]
-    rel = inside[:, s] if th.needs_inside[s] else inside[:, s] | ontop[:, s]
-    return bool(rel[x] or np.any((inside[x] | ontop[x]) & rel))
+    """``x`` is where ``s`` acts on it (:func:`_exposed`)."""
+    return bool(_exposed(th, view, s)[x])
+
+
+def _exposed(th, view: StateView, s: int) -> np.ndarray:
+    """bool[O]: the objects ``s`` acts on where it is active: inside it (or also on it, without
+    ``needs_inside``), directly or through one holder they are in or on (thermal.settle's exposure test,
+    activity aside); kept in the view's memo."""
+    key = ("exposed", s)
+    if key not in view.memo:
+        inside, ontop = view.binary[predicates.BINARY_SLOT["inside"]], view.binary[predicates.BINARY_SLOT["ontop"]]
+        rel = inside[:, s] if th.needs_inside[s] else inside[:, s] | ontop[:, s]
+        view.memo[key] = rel | ((inside | ontop) & rel[None, :]).any(axis=1)
+    return view.memo[key]
 
 
 def _activation_cost(th, view: StateView, s: int, placing: bool) -> float:

@@ -80,12 +80,18 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int | None = 
     preds = _goal_preds(task)
     # (refined particle costs, ties deepest first) per queue
     modes = [(True, False)] + [(False, False)] * ("covered" in preds) + [(True, True)] * ("real" in preds)
-    views = [functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile), refined=m)
-             for m, _deep in modes]
+    view = functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile))
+    refined = [m for m, _deep in modes]
     sign = [-1 if deep else 1 for _m, deep in modes]
+
+    def distances(st) -> list[float]:
+        """The heuristic of each queue; queues that differ only in tie-breaking share one evaluation."""
+        h = {m: goal_distance(task, view(st, refined=m)) for m in dict.fromkeys(refined)}
+        return [h[m] for m in refined]
+
     counter = itertools.count()
     key0 = state_key(state)
-    frontiers = [[(goal_distance(task, v(state)), 0, next(counter), key0, state, (), 0)] for v in views]
+    frontiers = [[(h, 0, next(counter), key0, state, (), 0)] for h in distances(state)]
     if max_depth is None:
         h0 = max(f[0][0] for f in frontiers)
         max_depth = max(MIN_DEPTH, int(DEPTH_PER_ACTION * h0) if np.isfinite(h0) else MIN_DEPTH)
@@ -113,7 +119,7 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int | None = 
             seen.add(key)
             prim, obj = candidates[k]
             new_steps = steps + ((("NAVIGATE_TO", obj),) if navigate[k] else ()) + ((prim, obj),)
-            hs = [goal_distance(task, v(nxt)) for v in views]
+            hs = distances(nxt)
             if min(hs) == 0 and goal_reached(task, nxt):
                 return new_steps, expanded
             c = next(counter)
