@@ -316,12 +316,15 @@ def _rule_starts(task, ts, r: int, vessels: np.ndarray, view: StateView, exists:
 
 def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> float:
     dom = domain(task, expr.type, view)
-    true_c = [cost(expr.body, view, task, {**env, expr.var: s}, True) for s in dom]
-    false_c = [cost(expr.body, view, task, {**env, expr.var: s}, False) for s in dom]
+
+    def each(value: bool) -> list[float]:
+        return [cost(expr.body, view, task, {**env, expr.var: s}, value) for s in dom]
+
     if expr.kind == "forall":
-        return sum(true_c) if want else min(false_c, default=float("inf"))
+        return sum(each(True)) if want else min(each(False), default=float("inf"))
     if expr.kind == "exists":
-        return min(true_c, default=float("inf")) if want else sum(false_c)
+        return min(each(True), default=float("inf")) if want else sum(each(False))
+    true_c, false_c = each(True), each(False)
     if expr.n > len(dom):  # forn: exactly n
         return float("inf") if want else 0.0
     exact = sum(false_c) + sum(sorted(t - f for t, f in zip(true_c, false_c))[: expr.n])

@@ -12,6 +12,15 @@ from mjx_world.goal import compile_goal_host
 from mjx_world.particles import tables_from_task as particle_tables
 from mjx_world.thermal import tables_from_task as thermal_tables
 from mjx_world.transitions import tables_from_task as transition_tables
+@functools.lru_cache(maxsize=4096)
+def domain_mask(task, synset: str) -> np.ndarray:
+    """bool[O]: the slots a quantifier over ``synset`` ranges over (:meth:`TaskSpec.domain`, which rebuilds
+    the task's masks on every call), read-only."""
+    mask = np.asarray(task.domain(synset), bool).copy()
+    mask.flags.writeable = False
+    return mask
+
+
 @functools.lru_cache(maxsize=256)
 def goal_places(task) -> dict[int, frozenset[tuple[str, int]]]:
     """object -> the (relation, support) pairs a single-alternative goal requirement (:func:`goal_requirements`)

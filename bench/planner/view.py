@@ -10,6 +10,8 @@ from mjx_world import predicates
 from mjx_world.bddl_io import Atom, Const
 from mjx_world.profiles import semantics
 
+from . import tables
+
 #: goal predicate -> further primitives that can change it (target = the atom's object)
 STATE_PRIMS = {"open": ("OPEN", "CLOSE"), "closed": ("OPEN", "CLOSE"), "toggled_on": ("TOGGLE_ON", "TOGGLE_OFF"),
                "sliced": ("CUT",), "diced": ("CUT",), "covered": ("WIPE", "POUR"),
@@ -55,7 +57,8 @@ def atom_holds(atom: Atom, env: dict, view: StateView) -> bool:
 
 
 def domain(task, synset: str, view: StateView) -> list[int]:
-    return [int(i) for i in np.flatnonzero(task.domain(synset) & view.present)]
+    """The present slots a quantifier over ``synset`` ranges over in ``view``."""
+    return np.flatnonzero(tables.domain_mask(task, synset) & view.present).tolist()
 
 
 def as_view(state, openable: np.ndarray | None = None, carry: bool = True, refined: bool = True) -> StateView:
