@@ -17,10 +17,11 @@ Cost of an expansion (why large cooking tasks keep up):
   task), so it is never evaluated.
 * **One navigation per target.** ``NAVIGATE_TO(x)`` depends on the state and ``x`` only, so it runs once per
   distinct target, not once per candidate, and each candidate starts from its target's navigated state.
-* **Fixed chunks.** Lanes go through one jitted, vmapped step of :data:`CHUNK` lanes (padding lanes use
-  primitive id -1, which the world fails as an unknown primitive), the task and profile tables traced
-  arguments (as in :func:`mjx_world.evaluate.evaluate`): every task of one capacity (and table shape) shares
-  one compile, whatever its candidate count.
+* **Fixed chunks.** Lanes go through one jitted, vmapped step of :data:`CHUNK` lanes, the last call of a
+  batch through one of :data:`SMALL_CHUNK` where the rest fits (padding lanes use primitive id -1, which the
+  world fails as an unknown primitive), the task and profile tables traced arguments (as in
+  :func:`mjx_world.evaluate.evaluate`): every task of one capacity (and table shape) shares two compiles,
+  whatever its candidate count.
 
 Worlds keep the task's own capacity (a multiple of 8), not the episode runner's bucket: a step's cost grows
 with the square of the capacity (a 40-slot cooking task padded to 64 expanded 2.7x slower).
@@ -41,6 +42,9 @@ from mjx_world.profiles import semantics
 
 #: lanes of one batched step call (a multiple of 8; one compile per task capacity)
 CHUNK = 32
+#: lanes of the last call of a batch where the rest fits (a step costs every lane, padding included: six
+#: navigations run in one call of 8 lanes, not 32); a second compile per task capacity
+SMALL_CHUNK = 8
 
 _NAVIGATE = PRIMITIVE_ID["NAVIGATE_TO"]
 
@@ -104,8 +108,9 @@ class Expander:
     pytree with a leading axis) and whether the macro step succeeded; ``navigates(state)`` says which
     candidates start with a NAVIGATE_TO."""
 
-    def __init__(self, task, profile, candidates: list[tuple[str, int]], chunk: int = CHUNK):
-        self.task, self.candidates, self.chunk = task, candidates, chunk
+    def __init__(self, task, profile, candidates: list[tuple[str, int]], chunk: int = CHUNK,
+                 small_chunk: int = SMALL_CHUNK):
+        self.task, self.candidates, self.chunk, self.small_chunk = task, candidates, chunk, small_chunk
         self.ctx = make_context(task, profile, capacity=int(task.capacity))
         self.prims = np.array([PRIMITIVE_ID[p] for p, _ in candidates], np.int32)
         self.objs = np.array([o for _, o in candidates], np.int32)
@@ -128,12 +133,23 @@ class Expander:
         """bool[K]: the candidates worth evaluating in ``state``: :meth:`feasible` and :func:`static_feasible`."""
         return self.feasible(int(state.held)) & self.static_ok
 
+    def chunks(self, n: int) -> list[tuple[int, int]]:
+        """(first lane, call width) of each call for ``n`` lanes: calls of :attr:`chunk` lanes, the last one of
+        :attr:`small_chunk` where the rest fits (never more calls than chunks alone: on a small task a call's
+        fixed cost outweighs its lanes)."""
+        c = self.chunk
+        out = [(i, c) for i in range(0, n, c)]
+        if out and n - out[-1][0] <= self.small_chunk:
+            out[-1] = (out[-1][0], self.small_chunk)
+        return out
+
     def _step(self, states, prims: np.ndarray, objs: np.ndarray):
-        """The world's step on ``len(prims)`` lanes (numpy pytree ``states`` with that leading axis), in chunks."""
-        n, c = len(prims), self.chunk
+        """The world's step on ``len(prims)`` lanes (numpy pytree ``states`` with that leading axis), in chunks
+        (:meth:`chunks`)."""
+        n = len(prims)
         step = _batched_step()
         outs, stats = [], []
-        for i in range(0, n, c):
+        for i, c in self.chunks(n):
             m = min(c, n - i)
             pad = np.concatenate([np.arange(i, i + m), np.full(c - m, i)])   # padding lanes repeat a real one
             args = np.full((c, 2), -1, np.int32)
@@ -171,6 +187,8 @@ def warm(task, profile) -> float:
     the solve report keeps it apart from the search time, since every task of that capacity shares it."""
     t0 = time.perf_counter()
     state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
-    Expander(task, profile, [])._step(jax.tree_util.tree_map(lambda x: x[None], state), np.full(1, -1, np.int32),
-                                      np.full(1, -1, np.int32))
+    expander = Expander(task, profile, [])
+    for n in (1, expander.chunk):      # both call widths (:meth:`Expander.chunks`)
+        expander._step(jax.tree_util.tree_map(lambda x, n=n: np.repeat(x[None], n, axis=0), state),
+                       np.full(n, -1, np.int32), np.full(n, -1, np.int32))
     return time.perf_counter() - t0
