@@ -146,6 +146,18 @@ def _apply(task, state, steps):
     return state
 
 
+def test_expander_calls_pad_the_last_chunk_only_where_the_rest_fits_a_small_call():
+    """Lanes go through calls of ``chunk`` lanes, the last of ``small_chunk`` where the rest fits: every lane
+    is covered once, in order, and never by more calls than ``chunk`` alone."""
+    task = load_task("carrying_in_groceries")
+    expander = expand.Expander(task, "strict", [], chunk=32, small_chunk=8)
+    for n in range(0, 100):
+        calls = expander.chunks(n)
+        lanes = [i for start, width in calls for i in range(start, min(start + width, n))]
+        assert lanes == list(range(n)) and len(calls) == -(-n // 32), n
+        assert [w for _s, w in calls] == [32] * (len(calls) - 1) + [8 if 0 < n % 32 <= 8 else 32] * bool(calls)
+
+
 @pytest.mark.parametrize("profile", ["omnigibson", "strict"])
 def test_expander_agrees_with_the_reference_world_step_by_step(profile):
     """Every candidate macro step of a state, hand-pruned or not: the expander calls it a success exactly when
