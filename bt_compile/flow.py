@@ -191,9 +191,11 @@ def stack(tables) -> FlowTable:
 # ------------------------------------------------------------------------------------------------ run
 class _Carry(NamedTuple):
     res: jax.Array  # int32[4] pending resolution (type, node, status, event index in the micro-tick)
-    key: jax.Array
-    k_tick: jax.Array
-    k_micro: jax.Array
+    key: jax.Array  # the episode key, split once per tick (``pend`` splits not yet applied)
+    k_tick: jax.Array  # this tick's key (once ``pend`` is 0)
+    k_micro: jax.Array  # fold_in(k_tick, i) (once ``mstale`` is False)
+    pend: jax.Array  # int32: ticks started whose key split is not yet applied
+    mstale: jax.Array  # bool: k_micro is not yet this micro-tick's
     i: jax.Array  # micro-ticks started in this tick
     wake: jax.Array  # bool
     run_node: jax.Array  # the loop decorator whose RUNNING suspended the tree
@@ -212,18 +214,43 @@ class _Carry(NamedTuple):
     tc: jax.Array
 
 
-def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_wake=0, continue_after_done=False,
-        record_trace: bool = False, trace_len: int | None = None, trace_ticks: int | None = None,
-        loop_steps: int = 2):
-    """``interpreter.run`` for a program of the flow class (``table = compile_flow(program)``), ``mode_wake``
-    ``max_wake`` (0 = exactly_once). One loop iteration per leaf call; ``loop_steps`` loop decisions are taken
-    in the same iteration (more wait for the next one, which calls no leaf). Returns an
-    ``interpreter.RunResult`` with ``tree=None``, plus the iteration count: ``(result, iterations)``."""
-    n = program.kind.shape[-1]
+class _Tabs(NamedTuple):
+    """What the loop reads of one lane's program and flow table (loop invariants)."""
+
+    up: jax.Array  # int32[N, 2, 4]
+    restart: jax.Array  # int32[N, 4]
+    again: jax.Array  # int32[N, 4]
+    first: jax.Array  # int32[4]
+    loop: jax.Array  # int32[N]
+    limit: jax.Array  # int32[N]
+    subtree_end: jax.Array  # int32[N]
+    leaf_id: jax.Array  # int32[N]
+    args: jax.Array  # int32[N, A]
+    wake_cap: jax.Array  # int32[]
+
+
+def _uses_key(leaf_fn, *args) -> bool:
+    """Whether ``leaf_fn(leaf_state, node, primitive, args, key)`` reads its key (its jaxpr, traced on the
+    arguments' shapes, refers to it): a leaf that does not (scripted leaves) gets no key derived at all."""
+    sds = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(jnp.shape(x), x.dtype), args)
+    jx = jax.make_jaxpr(leaf_fn)(*sds).jaxpr
+    k = jx.invars[-1]
+    return any(v is k for e in jx.eqns for v in e.invars) or any(v is k for v in jx.outvars)
+
+
+def _tabs(program, table: FlowTable, max_wake) -> _Tabs:
+    return _Tabs(up=table.up, restart=table.restart, again=table.again, first=jnp.asarray(table.first, jnp.int32),
+                 loop=table.loop, limit=table.limit, subtree_end=program.subtree_end, leaf_id=program.leaf_id,
+                 args=program.args, wake_cap=wake_mod.wake_cap(program, max_wake))  # exact for finite loops
+
+
+def _machine(n: int, *, leaf_fn, max_ticks, continue_after_done, record_trace, trace_len, trace_ticks, loop_steps):
+    """The per-lane pieces of :func:`run` for programs of bucket ``n``: ``init(tb, key) -> carry``,
+    ``body(tb, (carry, leaf_state)) -> (carry, leaf_state)`` (a finished lane is left as it is) and
+    ``result(carry, leaf_state) -> (RunResult, iterations)``."""
     L = (4 * n if trace_len is None else trace_len) if record_trace else 1
     T = (int(max_ticks) if trace_ticks is None else trace_ticks) if record_trace else 1
     max_ticks = jnp.asarray(max_ticks, jnp.int32)
-    wake_cap = wake_mod.wake_cap(program, max_wake)  # exact for finite loops
     until_error = jnp.asarray(continue_after_done, bool)
     idx = jnp.arange(n)
     i32 = lambda v: jnp.asarray(v, jnp.int32)
@@ -231,20 +258,36 @@ def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_w
     def live(root, t):
         return jnp.where(until_error, root != ERROR, root == RUNNING) & (t < max_ticks)
 
-    def start_tick(c: _Carry, running):
-        """A new tick: split the key, micro-tick 0 (the wake flag is not cleared), walk from the root."""
-        key, k_tick = jax.random.split(c.key)
-        res = jnp.where(running, table.restart[c.run_node], table.first)
-        return c._replace(key=key, k_tick=k_tick, k_micro=jax.random.fold_in(k_tick, 0), i=i32(0), cnt=i32(0),
-                          res=res, fresh=jnp.where(running, c.run_node, 0))
+    def start_tick(tb: _Tabs, c: _Carry, running):
+        """A new tick: a key split due, micro-tick 0 (the wake flag is not cleared), walk from the root."""
+        res = jnp.where(running, tb.restart[c.run_node], tb.first)
+        return c._replace(pend=c.pend + 1, mstale=jnp.ones((), bool), i=i32(0), cnt=i32(0), res=res,
+                          fresh=jnp.where(running, c.run_node, 0))
 
-    def leaf_step(c: _Carry, leaf_state):
+    def split_due(c: _Carry):
+        do = c.pend > 0
+        key, k_tick = jax.random.split(c.key)
+        return c._replace(key=jnp.where(do, key, c.key), k_tick=jnp.where(do, k_tick, c.k_tick), pend=c.pend - do)
+
+    def keys_due(c: _Carry, call):
+        """The keys are only seen by leaf calls, so they are derived lazily: the splits of the ticks started since
+        the last iteration (usually one, at most ``loop_steps``: a while loop that runs while any lane has one
+        due), then ``k_micro`` where a leaf is called and the micro-tick changed."""
+        c = lax.while_loop(lambda x: jnp.any(x.pend > 0), split_due, c)
+        upd = c.mstale & call
+        return _when(jnp.any(upd), lambda x: x._replace(
+            k_micro=jnp.where(upd, jax.random.fold_in(x.k_tick, x.i), x.k_micro), mstale=x.mstale & ~upd), c)
+
+    def leaf_step(tb: _Tabs, c: _Carry, leaf_state):
         call = (c.res[0] == LEAF) & ~c.done
         node = c.res[1]
+        keyed = _uses_key(leaf_fn, leaf_state, node, tb.leaf_id[node], tb.args[node], c.key)
+        if keyed:
+            c = keys_due(c, call)
 
         def f(x):
-            new, s = leaf_fn(x[0], node, program.leaf_id[node], program.args[node],
-                             jax.random.fold_in(c.k_micro, c.res[3]))
+            k = jax.random.fold_in(c.k_micro, c.res[3]) if keyed else c.key  # a leaf that ignores its key
+            new, s = leaf_fn(x[0], node, tb.leaf_id[node], tb.args[node], k)
             return jax.tree_util.tree_map(lambda a, b: jnp.where(call, a, b), new, x[0]), jnp.asarray(s, jnp.int32)
 
         leaf_state, s = _when(jnp.any(call), f, (leaf_state, i32(SUCCESS)))
@@ -254,7 +297,7 @@ def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_w
         else:
             tt = c.tt
         good = (s == SUCCESS) | (s == FAILURE)
-        nxt = table.up[node, jnp.where(s == SUCCESS, 0, 1)]
+        nxt = tb.up[node, jnp.where(s == SUCCESS, 0, 1)]
         nxt = nxt.at[3].add(c.res[3] + 1)
         err = jnp.where(s == RUNNING, ERR_SYNC_RUNNING, ERR_LEAF_IDLE)
         bad = call & ~good
@@ -262,7 +305,7 @@ def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_w
         return c._replace(res=res, tt=tt, cnt=c.cnt + call, error=jnp.where(bad & (c.error == 0), err, c.error)), \
             leaf_state
 
-    def loop_step(c: _Carry):
+    def loop_step(tb: _Tabs, c: _Carry):
         """A loop decorator's decision: return upwards, tick the child again, or yield (res becomes ROOT
         RUNNING, run_node set).
 
@@ -272,8 +315,8 @@ def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_w
         after that decision its subtree was entered IDLE (``fresh`` moves up to it)."""
         act = (c.res[0] == LOOP) & ~c.done
         d, r, ev = c.res[1], c.res[2], c.res[3]
-        lk, lim, cnt = table.loop[d], table.limit[d], c.count[d]
-        stale = (d < c.fresh) & (c.fresh < program.subtree_end[d])
+        lk, lim, cnt = tb.loop[d], tb.limit[d], c.count[d]
+        stale = (d < c.fresh) & (c.fresh < tb.subtree_end[d])
         loop_on = jnp.where(lk == L_RETRY, FAILURE, SUCCESS)
         count2 = cnt + 1
         again = (lk == L_KRUF) | (count2 < lim) | (lim == -1)
@@ -281,9 +324,9 @@ def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_w
         inline = looping & stale & (lk != L_KRUF)
         yields = looping & ~inline
         # returning: stop status, exhausted status (= loop_on for Retry / Repeat), KRUF's FAILURE
-        ret = table.up[d, jnp.where(r == SUCCESS, 0, 1)]
+        ret = tb.up[d, jnp.where(r == SUCCESS, 0, 1)]
         ret = ret.at[3].add(ev + 1)
-        rerun = table.again[d].at[3].add(ev + 1)
+        rerun = tb.again[d].at[3].add(ev + 1)
         run_res = jnp.stack([i32(ROOT), i32(0), i32(RUNNING), ev + 1])
         res = jnp.where(act, jnp.where(yields, run_res, jnp.where(inline, rerun, ret)), c.res)
         new_count = jnp.where(looping, count2, 0)
@@ -292,18 +335,18 @@ def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_w
                           wake=c.wake | (act & yields & (lk != L_KRUF)),
                           fresh=jnp.where(act & stale, d, c.fresh))
 
-    def root_step(c: _Carry):
+    def root_step(tb: _Tabs, c: _Carry):
         """The micro-tick ends at the root's result: another micro-tick, the tick's end, the episode's end."""
         act = (c.res[0] == ROOT) & ~c.done
         mroot = c.res[2]
         i = c.i + 1
-        more = act & (mroot == RUNNING) & c.wake & (i <= wake_cap)
+        more = act & (mroot == RUNNING) & c.wake & (i <= tb.wake_cap)
         # wake-ups exhausted (tick_once): BT.CPP's tickOnce would loop on, so the episode ends here
-        woken_out = act & (mroot == RUNNING) & c.wake & (i > wake_cap) & (wake_cap > 0)
+        woken_out = act & (mroot == RUNNING) & c.wake & (i > tb.wake_cap) & (tb.wake_cap > 0)
         tend = act & ~more
-        micro_res = table.restart[c.run_node]
+        micro_res = tb.restart[c.run_node]
         c1 = c._replace(i=jnp.where(act, i, c.i), wake=c.wake & ~more,
-                        k_micro=jnp.where(more, jax.random.fold_in(c.k_tick, i), c.k_micro),
+                        mstale=c.mstale | more,
                         res=jnp.where(more, micro_res, c.res), fresh=jnp.where(more, c.run_node, c.fresh))
         if record_trace:
             rowm = tend & (jnp.arange(T) == c.t)
@@ -316,28 +359,123 @@ def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_w
                          calls=c1.calls + jnp.where(tend, c.cnt, 0))
         c1 = c1._replace(error=jnp.where(woken_out & (c1.error == 0), ERR_WAKE_LIMIT, c1.error))
         go = tend & live(root, t) & ~woken_out
-        nt = start_tick(c1, root == RUNNING)
+        nt = start_tick(tb, c1, root == RUNNING)
         c2 = jax.tree_util.tree_map(lambda a, b: jnp.where(go, a, b), nt, c1)
         return c2._replace(done=c.done | (tend & ~go))
 
-    def body(carry):
+    def body(tb: _Tabs, carry):
         c, leaf_state = carry
-        c, leaf_state = leaf_step(c, leaf_state)
+        was_live = ~c.done
+        c, leaf_state = leaf_step(tb, c, leaf_state)
         for _ in range(max(1, loop_steps)):
-            c = root_step(loop_step(c))
-        return c._replace(iters=c.iters + 1), leaf_state
+            c = root_step(tb, loop_step(tb, c))
+        return c._replace(iters=c.iters + was_live.astype(jnp.int32)), leaf_state
 
-    z = i32(0)
-    k0, k1 = jax.random.split(key)  # placeholders with the key's type (overwritten before use)
-    c = _Carry(res=jnp.asarray(table.first, jnp.int32), key=key, k_tick=k0, k_micro=k1, i=z, wake=jnp.zeros((), bool),
-               run_node=z, fresh=z, count=jnp.zeros(n, jnp.int32), cnt=z, t=z, root=i32(RUNNING), micro=z, calls=z, error=z,
-               done=~live(i32(RUNNING), z), iters=z, ts=jnp.full(T, -1, jnp.int32),
-               tt=jnp.full((T, L), -1, jnp.int32), tc=jnp.zeros(T, jnp.int32))
-    c = jax.tree_util.tree_map(lambda a, b: jnp.where(c.done, a, b), c, start_tick(c, jnp.zeros((), bool)))
-    out, leaf_state = lax.while_loop(lambda x: ~x[0].done, body, (c, leaf_state))
-    res = RunResult(status=out.root, ticks=out.t, micro_ticks=out.micro, leaf_calls=out.calls, error=out.error,
-                    leaf_state=leaf_state, tree=None, trace_status=out.ts, trace_ticked=out.tt, trace_count=out.tc)
-    return res, out.iters
+    def init(tb: _Tabs, key):
+        z = i32(0)
+        c = _Carry(res=tb.first, key=key, k_tick=key, k_micro=key, pend=z, mstale=jnp.zeros((), bool), i=z, wake=jnp.zeros((), bool), run_node=z, fresh=z,
+                   count=jnp.zeros(n, jnp.int32), cnt=z, t=z, root=i32(RUNNING), micro=z, calls=z, error=z,
+                   done=~live(i32(RUNNING), z), iters=z, ts=jnp.full(T, -1, jnp.int32),
+                   tt=jnp.full((T, L), -1, jnp.int32), tc=jnp.zeros(T, jnp.int32))
+        return jax.tree_util.tree_map(lambda a, b: jnp.where(c.done, a, b), c, start_tick(tb, c, jnp.zeros((), bool)))
+
+    def result(c: _Carry, leaf_state):
+        return RunResult(status=c.root, ticks=c.t, micro_ticks=c.micro, leaf_calls=c.calls, error=c.error,
+                         leaf_state=leaf_state, tree=None, trace_status=c.ts, trace_ticked=c.tt,
+                         trace_count=c.tc), c.iters
+
+    return init, body, result
+
+
+def run(program, table: FlowTable, leaf_state, key, *, leaf_fn, max_ticks, max_wake=0, continue_after_done=False,
+        record_trace: bool = False, trace_len: int | None = None, trace_ticks: int | None = None,
+        loop_steps: int = 2):
+    """``interpreter.run`` for a program of the flow class (``table = compile_flow(program)``), ``mode_wake``
+    ``max_wake`` (0 = exactly_once). One loop iteration per leaf call; ``loop_steps`` loop decisions are taken
+    in the same iteration (more wait for the next one, which calls no leaf). Returns an
+    ``interpreter.RunResult`` with ``tree=None``, plus the iteration count: ``(result, iterations)``."""
+    init, body, result = _machine(program.kind.shape[-1], leaf_fn=leaf_fn, max_ticks=max_ticks,
+                                  continue_after_done=continue_after_done, record_trace=record_trace,
+                                  trace_len=trace_len, trace_ticks=trace_ticks, loop_steps=loop_steps)
+    tb = _tabs(program, table, max_wake)
+    out = lax.while_loop(lambda x: ~x[0].done, functools.partial(body, tb), (init(tb, key), leaf_state))
+    return result(*out)
+
+
+def _take(tree, i):
+    return jax.tree_util.tree_map(lambda x: x[i], tree)
+
+
+def run_lanes(programs, tables: FlowTable, prog, leaf_states, keys, *, leaf_fn, max_ticks, max_wake=0,
+              continue_after_done=False, record_trace: bool = False, trace_len: int | None = None,
+              trace_ticks: int | None = None, loop_steps: int = 2, lanes: int | None = None, refill: int = 4):
+    """:func:`run` for B episodes at once: lane ``b`` runs program ``prog[b]`` of the stacked ``programs`` /
+    ``tables`` [P] on ``leaf_states[b]`` with ``keys[b]``. Returns ``(RunResult [B], iterations int32[B])``, each
+    lane's exactly what :func:`run` gives it.
+
+    Under ``vmap`` a while loop runs until its slowest lane is done, every lane paying each iteration. With
+    ``lanes = C < B`` only C episodes run at a time, in C slots: whenever at least ``C // refill`` slots are done
+    (or all of them), their results are written out and they take the next episodes of the queue. A batch whose
+    episodes need very different iteration counts (a few loop to the tick limit, most end after a few leaf
+    calls) then costs about ``sum(iterations) / C + max(iterations)`` iterations of C lanes instead of
+    ``max(iterations)`` of B; a batch of equal episodes gains nothing (``lanes=None``: all B at once, no queue)."""
+    b = int(keys.shape[0])
+    n = programs.kind.shape[-1]
+    tbs = jax.vmap(lambda p, t: _tabs(p, t, max_wake))(programs, tables)
+    c_lanes = b if lanes is None else max(1, min(int(lanes), b))
+    init, body, result = _machine(n, leaf_fn=leaf_fn, max_ticks=max_ticks, continue_after_done=continue_after_done,
+                                  record_trace=record_trace, trace_len=trace_len, trace_ticks=trace_ticks,
+                                  loop_steps=loop_steps)
+    v_init, v_body, v_result = jax.vmap(init), jax.vmap(body), jax.vmap(result)
+    if c_lanes == b:
+        tb = _take(tbs, prog)
+        out = lax.while_loop(lambda x: jnp.any(~x[0].done), lambda x: v_body(tb, x), (v_init(tb, keys), leaf_states))
+        return v_result(*out)
+    thresh = max(1, c_lanes // max(1, refill))
+    slots = jnp.arange(c_lanes, dtype=jnp.int32)
+
+    def load(lane, c, ls, tb, nxt, free):
+        """Free slots take the next episodes of the queue; a slot left without one holds lane ``b`` (none)."""
+        rank = jnp.cumsum(free) - 1
+        new = nxt + rank
+        take = free & (new < b)
+        src = jnp.clip(new, 0, b - 1)
+        tb_new = _take(tbs, prog[src])
+        c_new, ls_new = v_init(tb_new, keys[src]), _take(leaf_states, src)
+        sel = lambda a, o: jnp.where(take.reshape(take.shape + (1,) * (a.ndim - 1)), a, o)
+        c = jax.tree_util.tree_map(sel, c_new, c)
+        c = c._replace(done=jnp.where(free & ~take, True, c.done))
+        lane = jnp.where(take, new, jnp.where(free, b, lane))
+        return lane, c, jax.tree_util.tree_map(sel, ls_new, ls), jax.tree_util.tree_map(sel, tb_new, tb), \
+            jnp.minimum(nxt + jnp.sum(free, dtype=jnp.int32), b)
+
+    def flush(out, lane, c, ls):
+        """The results of done slots, written to their lanes (each lane once: a flushed slot is reloaded)."""
+        dst = jnp.where(c.done, lane, b)
+        return jax.tree_util.tree_map(lambda o, x: o.at[dst].set(x, mode="drop"), out, v_result(c, ls))
+
+    def inner(tb, nxt, x):
+        def cond(y):
+            c = y[0]
+            return jnp.any(~c.done) & ((nxt >= b) | (jnp.sum(c.done, dtype=jnp.int32) < thresh))
+        return lax.while_loop(cond, lambda y: v_body(tb, y), x)
+
+    # the slots start empty (lane b, done) and take lanes 0 .. C-1; they never hold padding after the first load
+    first = _take(tbs, prog[:c_lanes])
+    c0, ls0 = v_init(first, keys[:c_lanes]), _take(leaf_states, slots)
+    lane, c0, ls0, tb0, nxt = load(jnp.full(c_lanes, b, jnp.int32), c0._replace(done=jnp.ones(c_lanes, bool)), ls0,
+                                   first, jnp.int32(0), jnp.ones(c_lanes, bool))
+    out0 = jax.tree_util.tree_map(lambda x: jnp.zeros((b,) + x.shape[1:], x.dtype), v_result(c0, ls0))
+
+    def outer(x):
+        out, lane, c, ls, tb, nxt = x
+        c, ls = inner(tb, nxt, (c, ls))
+        out = flush(out, lane, c, ls)
+        lane, c, ls, tb, nxt = load(lane, c, ls, tb, nxt, c.done)
+        return out, lane, c, ls, tb, nxt
+
+    out = lax.while_loop(lambda x: jnp.any(~x[2].done) | (x[5] < b), outer, (out0, lane, c0, ls0, tb0, nxt))[0]
+    return out
 
 
 #: Number of times a cached flow runner has been traced.
@@ -346,20 +484,36 @@ TRACE_COUNT = {"run": 0}
 
 @functools.lru_cache(maxsize=None)
 def runner(leaf_fn, *, trace_ticks: int = 8, record_trace: bool = False, trace_len: int | None = None,
-           batch: str = ""):
+           batch: str = "", lanes: int | None = None, refill: int = 4):
     """A cached, jitted ``fn(program, table, leaf_state, key, max_ticks, mode_wake, continue_after_done)``
     returning ``(RunResult, iterations)``: :func:`bt_compile.interpreter.runner`'s contract for flow programs
-    (``batch``: ``""``, ``"p"`` or ``"pm"`` as there; tables are batched like programs)."""
+    (``batch``: ``""``, ``"p"`` or ``"pm"`` as there; tables are batched like programs). With ``lanes`` (``"p"`` /
+    ``"pm"`` only) the batch's episodes run through :func:`run_lanes`' queue of ``lanes`` slots (same results)."""
+    kw = dict(trace_ticks=trace_ticks, record_trace=record_trace, trace_len=trace_len)
 
     def one(program, table, leaf_state, key, max_ticks, max_wake, continue_after_done):
         TRACE_COUNT["run"] += 1
         return run(program, table, leaf_state, key, leaf_fn=leaf_fn, max_ticks=max_ticks, max_wake=max_wake,
-                   continue_after_done=continue_after_done, record_trace=record_trace, trace_len=trace_len,
-                   trace_ticks=trace_ticks)
+                   continue_after_done=continue_after_done, **kw)
+
+    def queued(programs, tables, states, keys, max_ticks, max_wake, continue_after_done):
+        TRACE_COUNT["run"] += 1
+        lead = keys.shape                  # [S] ("p") or [S, M] ("pm")
+        b = int(np.prod(lead))
+        prog = jnp.repeat(jnp.arange(lead[0], dtype=jnp.int32), b // lead[0])
+        flat = lambda x: x.reshape((b,) + x.shape[len(lead):])
+        r, it = run_lanes(programs, tables, prog, jax.tree_util.tree_map(flat, states), flat(keys), leaf_fn=leaf_fn,
+                          max_ticks=max_ticks, max_wake=max_wake, continue_after_done=continue_after_done,
+                          lanes=lanes, refill=refill, **kw)
+        return jax.tree_util.tree_map(lambda x: x.reshape(lead + x.shape[1:]), (r, it))
 
     fn = one
     knobs = (None, None, None)
-    if batch == "p":
+    if lanes is not None and batch in ("p", "pm"):
+        fn = queued
+    elif lanes is not None:
+        raise ValueError("lanes needs batch 'p' or 'pm'")
+    elif batch == "p":
         fn = jax.vmap(one, in_axes=(0, 0, 0, 0) + knobs)
     elif batch == "pm":
         fn = jax.vmap(jax.vmap(one, in_axes=(None, None, 0, 0) + knobs), in_axes=(0, 0, 0, 0) + knobs)
