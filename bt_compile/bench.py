@@ -86,9 +86,12 @@ def build(n_trees: int, n_instances: int, *, seed: int = 0, max_nodes: int = 16,
 
 
 def measure(n_trees: int = 64, n_instances: int = 1024, *, max_ticks: int = 100, mode: str = "exactly_once",
-            seed: int = 0, max_nodes: int = 16, repeats: int = 3, flow: bool = False, cost: bool = False) -> dict:
+            seed: int = 0, max_nodes: int = 16, repeats: int = 3, flow: bool = False, cost: bool = False,
+            lanes: int | None = -1) -> dict:
     """Compile and run every bucket; the run time is the best of ``repeats`` runs (summed over buckets).
-    ``cost``: also XLA's cost analysis and HLO counts of every bucket's executable (``cost_of``)."""
+    ``cost``: also XLA's cost analysis and HLO counts of every bucket's executable (``cost_of``). ``lanes``: the
+    flow path's slots (``bt_compile.flow.run_lanes``; -1 = ``flow.auto_lanes`` of the bucket's episodes, None =
+    all episodes at once)."""
     groups = build(n_trees, n_instances, seed=seed, max_nodes=max_nodes, flow=flow)
     base = {"trees": n_trees, "instances": n_instances, "episodes": n_trees * n_instances, "mode": mode,
             "max_ticks": max_ticks, "buckets": sorted(groups)}
@@ -100,7 +103,7 @@ def measure(n_trees: int = 64, n_instances: int = 1024, *, max_ticks: int = 100,
     gen, want = _measure(groups, "general", n_trees * n_instances, max_ticks=max_ticks, mode=mode, seed=seed,
                          repeats=repeats, cost=cost)
     fl, got = _measure(groups, "flow", n_trees * n_instances, max_ticks=max_ticks, mode=mode, seed=seed,
-                       repeats=repeats, cost=cost)
+                       repeats=repeats, cost=cost, lanes=lanes)
     agree = all(np.array_equal(a, b) for a, b in zip(want, got))
     return {**base, "flow": fl, "general": gen, "flow_over_general": fl["leaf_ticks_per_s"] / gen["leaf_ticks_per_s"],
             "agree": agree, "device": device}
@@ -128,21 +131,23 @@ def cost_of(compiled, lanes: int) -> dict:
             "fusions": ops.count("fusion"), "whiles": ops.count("while"), "selects": ops.count("select")}
 
 
-def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats, cost=False):
-    if path == "flow":
-        fn = flow_mod.runner(scripted.leaf_fn, batch="pm")
-    else:
-        fn = interpreter.runner(scripted.leaf_fn, batch="pm")
+def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats, cost=False, lanes=None):
     wake = interpreter.mode_wake(mode)
     compile_s = run_s = run_cpu_s = 0.0
     ticks = micro = leaf_calls = 0
     statuses = np.zeros(6, np.int64)
     seen = []
-    costs = {}
+    costs, slots = {}, {}
     for bucket, (progs, states) in sorted(groups.items()):
         s = progs.kind.shape[0]
         keys = jax.random.split(jax.random.key(seed), s * states.script.shape[1]).reshape(s, -1)
         states = jax.tree_util.tree_map(jax.numpy.asarray, states)
+        if path == "flow":
+            c = flow_mod.auto_lanes(s * states.script.shape[1]) if lanes == -1 else lanes
+            fn = flow_mod.runner(scripted.leaf_fn, batch="pm", lanes=c)
+            slots[str(bucket)] = c
+        else:
+            fn = interpreter.runner(scripted.leaf_fn, batch="pm")
         if path == "flow":
             host = jax.tree_util.tree_map(np.asarray, progs)
             tables = flow_mod.stack([flow_mod.compile_flow(jax.tree_util.tree_map(lambda x, i=i: x[i], host))
@@ -174,6 +179,8 @@ def _measure(groups, path: str, episodes: int, *, max_ticks, mode, seed, repeats
            "ticks_per_s": round(ticks / run_s), "leaf_ticks_per_s": round(leaf_calls / run_s),
            "episodes_per_s": round(episodes / run_s),
            "final_status": {st.NAMES[i]: int(c) for i, c in enumerate(statuses) if c}}
+    if path == "flow":
+        out["lanes"] = slots
     if cost:
         out["cost"] = costs
     return out, seen
@@ -212,11 +219,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--flow", action="store_true", help="flow-class trees on both interpreters (see above)")
     ap.add_argument("--cost", action="store_true", help="XLA cost analysis and HLO counts per bucket (see above)")
+    ap.add_argument("--lanes", type=int, default=-1, help="flow path: episodes run at once per bucket "
+                    "(bt_compile.flow.run_lanes; -1: flow.auto_lanes, 0: all of them)")
     ap.add_argument("--corpus", default=THESIS_CORPUS, help="JSONL of model outputs: which path each takes "
                     "(skipped where the file is absent; \"\" skips it)")
     a = ap.parse_args(argv)
     out = measure(a.trees, a.instances, max_ticks=a.max_ticks, mode=a.mode, seed=a.seed, max_nodes=a.max_nodes,
-                  repeats=a.repeats, flow=a.flow, cost=a.cost)
+                  repeats=a.repeats, flow=a.flow, cost=a.cost, lanes=a.lanes or None)
     if a.corpus and os.path.isfile(a.corpus):
         out["corpus"] = corpus_paths(a.corpus)
     sys.stdout.write(json.dumps(out) + "\n")

@@ -406,6 +406,15 @@ def _take(tree, i):
     return jax.tree_util.tree_map(lambda x: x[i], tree)
 
 
+def auto_lanes(b: int) -> int:
+    """Slots for :func:`run_lanes` over ``b`` episodes of very different lengths: about ``sqrt(32 b)`` (a power of
+    two, at least 64, at most ``b``). With an iteration costing ``a + c * lanes``, ``s`` iterations in all and
+    ``x`` for the longest episode, ``sqrt(s a / (x c))`` minimises ``(s / lanes + x) (a + c * lanes)``; on CPU
+    ``a / c`` is some hundreds of lanes and the random trees of ``bt_compile.bench`` have ``s / x`` ~ ``b / 30``."""
+    c = 1 << max(0, int(np.sqrt(32 * max(1, b))).bit_length() - 1)
+    return int(min(b, max(64, c)))
+
+
 def run_lanes(programs, tables: FlowTable, prog, leaf_states, keys, *, leaf_fn, max_ticks, max_wake=0,
               continue_after_done=False, record_trace: bool = False, trace_len: int | None = None,
               trace_ticks: int | None = None, loop_steps: int = 2, lanes: int | None = None, refill: int = 4):

@@ -5,6 +5,7 @@
   ``continue_after_done``: root status, ticks, micro-ticks, leaf calls, error, the final leaf state and the
   whole trace equal the general interpreter's (``RunResult.tree`` is not kept by the flow path);
 - a leaf whose result and state are drawn from its PRNG key: the flow path passes every leaf call the same key;
+- ``flow.run_lanes`` (a queue of slots refilled as episodes end) == the batch run, iteration counts included;
 - ``compile_flow`` refuses trees outside the class (Parallel, timers, stateful actions, memory sequences,
   a loop decorator under a reactive node) and they keep running on the general interpreter;
 - the evaluator (``mjx_world.evaluate``) on the world: ``path="auto"`` (flow rows), ``"general"`` and a mixed batch give identical
@@ -95,6 +96,24 @@ def test_flow_leaf_keys_equal_general(cases):
     want = gen(progs, states, keys, TICKS, 64, True)
     got, _ = fl(progs, tables, states, keys, TICKS, 64, True)
     _same(want, got, "keyed leaves")
+
+
+@pytest.mark.parametrize("leaf,lanes,refill,wake,again", [
+    ("scripted", 37, 1, 0, False), ("keyed", 16, 4, 64, True), ("keyed", 64, 2, 0, False)])
+def test_flow_lanes_equal_flow(cases, leaf, lanes, refill, wake, again):
+    """``run_lanes``' queue of slots (episodes refilled as others end) gives every episode what the batch run gives
+    it, keys, traces, leaf states and iteration counts included."""
+    progs, states, tables, keys = cases
+    fn = scripted.leaf_fn if leaf == "scripted" else _keyed_leaf
+    if leaf == "keyed":
+        states = jnp.zeros((progs.kind.shape[0], 16), jnp.int32)
+    plain = flow.runner(fn, trace_ticks=TICKS, record_trace=True, batch="p")
+    queued = flow.runner(fn, trace_ticks=TICKS, record_trace=True, batch="p", lanes=lanes, refill=refill)
+    want, want_iters = plain(progs, tables, states, keys, TICKS, wake, again)
+    got, iters = queued(progs, tables, states, keys, TICKS, wake, again)
+    _same(want, got, f"lanes={lanes}")
+    np.testing.assert_array_equal(np.asarray(want_iters), np.asarray(iters))
+    assert len(set(np.asarray(iters).tolist())) > 3       # episodes of different lengths share the slots
 
 
 def _prog(body):
