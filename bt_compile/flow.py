@@ -288,8 +288,10 @@ def _machine(n: int, *, leaf_fn, max_ticks, continue_after_done, record_trace, t
         def f(x):
             k = jax.random.fold_in(c.k_micro, c.res[3]) if keyed else c.key  # a leaf that ignores its key
             new, s = leaf_fn(x[0], node, tb.leaf_id[node], tb.args[node], k)
-            return jax.tree_util.tree_map(lambda a, b: jnp.where(call, a, b), new, x[0]), jnp.asarray(s, jnp.int32)
+            return new, jnp.asarray(s, jnp.int32)
 
+        # ``_when`` runs f only where ``call`` holds: unbatched a loop of at most one iteration, under ``vmap`` a
+        # batched loop, which keeps the carry of each lane whose predicate is false (so no select of our own)
         leaf_state, s = _when(jnp.any(call), f, (leaf_state, i32(SUCCESS)))
         if record_trace:
             row = jnp.where(call & (c.cnt < L) & (c.t < T), c.t, T)

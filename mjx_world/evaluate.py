@@ -248,11 +248,13 @@ def _one(program, world, ctx, key, *, max_ticks, mode):
     return _fields(r, -1)
 
 
-def _one_flow(program, table, world, ctx, key, *, max_ticks, mode):
-    """:func:`_one` on the flow interpreter (world leaves are synchronous)."""
-    r, iters = flow.run(program, table, init_leaf_state(world), key, leaf_fn=make_world_leaf(ctx),
-                        max_ticks=max_ticks, max_wake=interpreter.mode_wake(mode, MAX_WAKE))
-    return _fields(r, iters)
+def _rows_flow(programs, tables, prog, worlds, ctx, keys, *, max_ticks, mode):
+    """:func:`_one` of every row on the flow interpreter (world leaves are synchronous): row ``b`` runs program
+    ``prog[b]`` on ``worlds[b]`` (``flow.run_lanes``: one loop over the rows, no per-row select of the carry)."""
+    r, iters = flow.run_lanes(programs, tables, prog, jax.vmap(init_leaf_state)(worlds), keys,
+                              leaf_fn=make_world_leaf(ctx), max_ticks=max_ticks,
+                              max_wake=interpreter.mode_wake(mode, MAX_WAKE))
+    return jax.vmap(_fields)(r, iters)
 
 
 def flow_tables(programs) -> list:
@@ -278,10 +280,9 @@ def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
 
     def local_flow(programs, tables, worlds, ctx, key, rows, s, m):
         TRACE_COUNT["batched"] += 1
-        i = jnp.minimum(rows // m, s - 1)
-        ps, ts, ws = take(programs, i), take(tables, i), take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
+        ws = take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
-        return jax.vmap(lambda p, t, w, k: _one_flow(p, t, w, ctx, k, max_ticks=max_ticks, mode=mode))(ps, ts, ws, keys)
+        return _rows_flow(programs, tables, jnp.minimum(rows // m, s - 1), ws, ctx, keys, max_ticks=max_ticks, mode=mode)
 
     mesh = Mesh(np.asarray(devices), ("rows",))
     fn, specs = (local_flow, (P(),) * 5) if path == "flow" else (local, (P(),) * 4)
