@@ -18,6 +18,11 @@ from the repository root; ``--corpus ""`` skips it): how many model outputs of a
 or ``output``) compile to a program, and of those how many take the flow tables (``bt_compile.flow``) and how
 many the general event machine, the choice ``mjx_world.evaluate`` makes per row.
 
+The flow path runs each bucket through ``bt_compile.flow.run_lanes`` with ``--lanes`` slots (default
+``flow.auto_lanes`` of the bucket's episodes, ``lanes`` in the output; 0: every episode at once, the plain
+``vmap``): random trees give episodes of very different lengths (most end after a few leaf calls, a few loop to
+``--max-ticks``), and the slots are refilled as episodes end instead of every lane waiting for the longest.
+
 ``--cost`` adds, per bucket and path, what XLA says of the compiled runner: ``cost_analysis()``'s flops and bytes
 accessed per lane (XLA counts each loop body once, so per lane per iteration plus the episode's prefix), and the
 compiled HLO's instruction count, fusions and while loops (``cost`` in the output). For a time per fusion, run

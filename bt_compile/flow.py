@@ -20,10 +20,15 @@ sequences, RunOnce, missing parameters, bad child counts) get ``None``: the gene
 
 Every observable of :func:`bt_compile.interpreter.run` is reproduced: root status, ticks, micro-ticks, leaf
 calls, the leaf state, the trace and the leaf keys (``fold_in(fold_in(k_tick, micro_tick), event)`` with the
-event's index in its micro-tick, ``k_tick`` split from the episode key once per tick). The per-node
+event's index in its micro-tick, ``k_tick`` split from the episode key once per tick; derived lazily, where a leaf
+is called, and not at all for a leaf function that never reads its key). The per-node
 ``TreeState`` is not kept (``RunResult.tree`` is ``None``). Contract: leaves return SUCCESS or FAILURE; a
 RUNNING or IDLE result gives ERROR (``ERR_SYNC_RUNNING`` / ``ERR_LEAF_IDLE``, what the general path gives
 for a sync action), anything else ``ERR_LEAF_IDLE``.
+
+:func:`run` is one episode (callers ``vmap`` it); :func:`run_lanes` runs a batch of episodes in one loop, either all
+at once or through a queue of ``lanes`` slots that are refilled as episodes end, so that a few long episodes do not
+make every lane of a batch pay for their iterations (``bt_compile.bench``, docs/performance.md).
 """
 from __future__ import annotations
 
