@@ -476,12 +476,11 @@ def run_lanes(programs, tables: FlowTable, prog, leaf_states, keys, *, leaf_fn, 
             return jnp.any(~c.done) & ((nxt >= b) | (jnp.sum(c.done, dtype=jnp.int32) < thresh))
         return lax.while_loop(cond, lambda y: v_body(tb, y), x)
 
-    # the slots start empty (lane b, done) and take lanes 0 .. C-1; they never hold padding after the first load
-    first = _take(tbs, prog[:c_lanes])
-    c0, ls0 = v_init(first, keys[:c_lanes]), _take(leaf_states, slots)
-    lane, c0, ls0, tb0, nxt = load(jnp.full(c_lanes, b, jnp.int32), c0._replace(done=jnp.ones(c_lanes, bool)), ls0,
-                                   first, jnp.int32(0), jnp.ones(c_lanes, bool))
+    # slot j starts with lane j (C < B); the queue goes on at lane C
+    tb0 = _take(tbs, prog[:c_lanes])
+    c0, ls0 = v_init(tb0, keys[:c_lanes]), _take(leaf_states, slots)
     out0 = jax.tree_util.tree_map(lambda x: jnp.zeros((b,) + x.shape[1:], x.dtype), v_result(c0, ls0))
+    lane, nxt = slots, jnp.int32(c_lanes)
 
     def outer(x):
         out, lane, c, ls, tb, nxt = x
@@ -490,7 +489,8 @@ def run_lanes(programs, tables: FlowTable, prog, leaf_states, keys, *, leaf_fn, 
         lane, c, ls, tb, nxt = load(lane, c, ls, tb, nxt, c.done)
         return out, lane, c, ls, tb, nxt
 
-    out = lax.while_loop(lambda x: jnp.any(~x[2].done) | (x[5] < b), outer, (out0, lane, c0, ls0, tb0, nxt))[0]
+    # until no slot holds an episode (an episode loaded by the last refill may be done at once: max_ticks 0)
+    out = lax.while_loop(lambda x: jnp.any(x[1] < b), outer, (out0, lane, c0, ls0, tb0, nxt))[0]
     return out
 
 

@@ -116,6 +116,17 @@ def test_flow_lanes_equal_flow(cases, leaf, lanes, refill, wake, again):
     assert len(set(np.asarray(iters).tolist())) > 3       # episodes of different lengths share the slots
 
 
+def test_flow_lanes_zero_ticks(cases):
+    """Episodes that are over before their first tick (``max_ticks`` 0) still get their results written."""
+    progs, states, tables, keys = cases
+    plain = flow.runner(scripted.leaf_fn, trace_ticks=TICKS, record_trace=True, batch="p")
+    queued = flow.runner(scripted.leaf_fn, trace_ticks=TICKS, record_trace=True, batch="p", lanes=37, refill=1)
+    want, _ = plain(progs, tables, states, keys, 0, 0, False)
+    got, iters = queued(progs, tables, states, keys, 0, 0, False)
+    _same(want, got, "max_ticks 0")
+    assert int(np.max(iters)) == 0
+
+
 def _prog(body):
     xml = f'<root BTCPP_format="4"><BehaviorTree ID="Main">{body}</BehaviorTree></root>'
     return program.compile_with_info(parse(xml).doc.trees[0].root, resolve_leaf=lambda n: (KINDS[n.id], 0),
