@@ -136,11 +136,6 @@ def _slots(*pairs):
     return out
 
 
-def _slot_is(s):
-    """bool[NB]: only slot ``s``."""
-    return jnp.arange(_NB) == s
-
-
 def _rows(slots, bits):
     """uint32[NB, W]: the bit row ``bits`` (uint32[W]) in the slots ``slots`` (bool[NB]), nothing elsewhere."""
     return _if(slots[:, None], bits[None, :])
@@ -217,11 +212,11 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     set_x = jnp.where(place | soak | (release & held), hx, jnp.where(pour, tx, -1))
     edit = _edit(o, copy_rows=pack(contents & (flip | (grasp & ~carry))), template=_support_template(state, t),
                  clear_rows=_if(clears, rows), clear_cols=_if(clears, cols), set_x=set_x,
-                 set_row=_rows(on_t, bit(tx, o)) | _rows(on_f, bit(f, o)) | systems | _rows(_slot_is(_INSIDE), t_in)
-                 | _rows(_slot_is(_ONTOP) | _slot_is(_TOUCHING), t_on),
+                 set_row=_rows(on_t, bit(tx, o)) | _rows(on_f, bit(f, o)) | systems | _rows(_slots((_INSIDE, True)), t_in)
+                 | _rows(_slots((_ONTOP, True), (_TOUCHING, True)), t_on),
                  set_y=jnp.where(place | (release & held), hx, -1),
-                 set_col=_rows(col_t, bit(tx, o)) | _rows(on_f & _slot_is(_TOUCHING), bit(f, o))
-                 | _rows(_slot_is(_TOUCHING), t_on),
+                 set_col=_rows(col_t, bit(tx, o)) | _rows(on_f & _slots((_TOUCHING, True)), bit(f, o))
+                 | _rows(_slots((_TOUCHING, True)), t_on),
                  unset_x=jnp.where(flip | is_(OP_WIPE), tx, jnp.where(pour, hx, -1)),
                  unset_row=_rows(spilled, pack(jnp.ones(o, bool))) | _slot_mask(_COVERED, rem & is_(OP_WIPE))
                  | _slot_mask(_CONTAINS, out) | _slot_mask(_FILLED, out))
