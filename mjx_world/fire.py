@@ -68,7 +68,7 @@ def fire_tables(synsets, is_substance, capacity: int, *, active: bool) -> FireSt
     for i, syn in enumerate(list(synsets)[: int(capacity)]):
         if not syn or (i < len(is_substance) and is_substance[i]) or not tax.is_valid_synset(syn):
             continue
-        p = tax.get_abilities(syn).get("flammable")
+        p = knowledge.ability_params(syn).get("flammable")
         if p is not None:
             fs.flammable[i] = True
             fs.ignition_c[i] = float(p.get("ignition_temperature", DEFAULT_IGNITION_C))

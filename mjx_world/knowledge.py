@@ -11,6 +11,8 @@ import functools
 import json
 import pathlib
 import re
+import types
+from typing import Any, Mapping
 
 import bddl
 from bddl.object_taxonomy import ObjectTaxonomy
@@ -45,10 +47,26 @@ def is_valid_synset(synset: str) -> bool:
 def abilities(synset: str) -> frozenset[str]:
     """The abilities bddl annotates on ``synset`` (empty for synsets outside the taxonomy, e.g. ``agent.n.01``
     has its own node; unknown ones give the empty set)."""
+    return frozenset(ability_params(synset).keys())
+
+
+def _frozen(x: Any) -> Any:
+    if isinstance(x, dict):
+        return types.MappingProxyType({k: _frozen(v) for k, v in x.items()})
+    if isinstance(x, list):
+        return tuple(_frozen(v) for v in x)
+    return x
+
+
+@functools.lru_cache(maxsize=None)
+def ability_params(synset: str) -> Mapping[str, Mapping[str, Any]]:
+    """bddl's abilities of ``synset`` with their parameters (``{"heatSource": {"temperature": ...}, ...}``),
+    read once and frozen: bddl's ``get_abilities`` deep-copies the node's dict on every call, which was two
+    thirds of a coverage report's time. Empty for synsets outside the taxonomy."""
     t = taxonomy()
     if not t.is_valid_synset(synset):
-        return frozenset()
-    return frozenset(t.get_abilities(synset).keys())
+        return types.MappingProxyType({})
+    return _frozen(t.get_abilities(synset))
 
 
 @functools.lru_cache(maxsize=None)

@@ -74,14 +74,14 @@ def _source_params(tax, syn: str, category: str):
     categories belongs to them, only to their descendants) takes those of its category's synset: OmniGibson
     builds an object from a category, and the category's synset's abilities give its HeatSourceOrSink (a
     ``fridge`` is an electric_refrigerator.n.01, -18 °C; a ``radiator`` 91 °C)."""
-    ab = tax.get_abilities(syn)
+    ab = knowledge.ability_params(syn)
     src = ab.get("heatSource", ab.get("coldSource"))
     if src is None or "temperature" in src or not category:
         return src
     own = tax.get_synset_from_category(category)
     if not own or own == syn or not tax.is_valid_synset(own):
         return src
-    return tax.get_abilities(own).get("heatSource" if "heatSource" in ab else "coldSource", src)
+    return knowledge.ability_params(own).get("heatSource" if "heatSource" in ab else "coldSource", src)
 
 
 def thermal_tables(synsets, is_substance, capacity: int, categories=None) -> ThermalStatics:
@@ -98,7 +98,7 @@ def thermal_tables(synsets, is_substance, capacity: int, categories=None) -> The
     for i, syn in enumerate(list(synsets)[:o]):
         if not syn or (i < len(is_substance) and is_substance[i]) or not tax.is_valid_synset(syn):
             continue
-        ab = tax.get_abilities(syn)
+        ab = knowledge.ability_params(syn)
         src = _source_params(tax, syn, categories[i] if categories is not None and i < len(categories) else "")
         if src is not None and "temperature" in src:
             out["source"][i] = True

@@ -17,8 +17,22 @@ def rep():
     return coverage.report(0, trace=False, subsets={"thesis15": THESIS15_ACTIVITIES})
 
 
-def test_cli_json_contract(capsys):
+@pytest.fixture
+def cli_report(rep, monkeypatch):
+    """The CLI over the module's report (one report is ~15 s): checks the arguments it passes on."""
+    calls = []
+
+    def report(problem=0, *, trace=True, subsets=None):
+        calls.append((problem, trace, subsets))
+        return {k: v for k, v in rep.items() if k != "thesis15"}
+
+    monkeypatch.setattr(coverage, "report", report)
+    return calls
+
+
+def test_cli_json_contract(capsys, cli_report):
     assert coverage.main(["--json", "--no-trace"]) == 0
+    assert cli_report == [(0, False, None)]
     out = capsys.readouterr().out.strip().splitlines()
     assert len(out) == 1
     d = json.loads(out[0])
@@ -30,8 +44,9 @@ def test_cli_json_contract(capsys):
     assert all(isinstance(v, int) and v > 0 for v in d["reasons"].values())
 
 
-def test_cli_table(capsys):
-    assert coverage.main(["--no-trace"]) == 0
+def test_cli_table(capsys, cli_report):
+    assert coverage.main(["--no-trace", "--problem", "0"]) == 0
+    assert cli_report == [(0, False, None)]
     text = capsys.readouterr().out
     assert "runnable" in text and "no primitive makes" in text
 
