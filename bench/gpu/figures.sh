@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|vlm|all|planner|vlm-real PART] (engine: world without the variation run, ~7 min; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|vlm|all|planner|vlm-real PART] (engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
@@ -34,6 +34,12 @@ if [ "$part" = planner ]; then
 fi
 # Real-size models (issue 14): bench/gpu/vlm_real.sh smoke|qwen|rest|all, each part fits one device command.
 if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-smoke}"; fi
+case "$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" in *H200*) HBM=4.8;; *) HBM=3.35;; esac
+if [ "$part" = engine-core ]; then
+step engine65k 120 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
+step throughput4k 45 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3
+step profile65k 90 python3 -m bench.profile --json --instances 65536 --repeats 2 --hbm-tb-s $HBM
+fi
 if [ "$part" = world ] || [ "$part" = engine ] || [ "$part" = all ]; then
 # the evaluator at scale (docs/engine.md): 65,536 and 262,144 instances x 8 samples, each in one call; the
 # steps' limits add up to one 10-minute device command
@@ -42,7 +48,6 @@ step engine65k 120 python3 -m bench.throughput --json --instances 65536 --sample
 [ "$part" = engine ] || step variation256 170 python3 -m bench.variation --instances 256 --json
 step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
 step throughput4k 45 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3
-case "$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" in *H200*) HBM=4.8;; *) HBM=3.35;; esac
 step profile_flow 45 python3 -m bench.profile --json --instances 4096 --hbm-tb-s $HBM
 step profile65k 90 python3 -m bench.profile --json --instances 65536 --repeats 2 --hbm-tb-s $HBM
 step btbench_flow 40 python3 -m bt_compile.bench --instances 4096 --flow
