@@ -33,7 +33,7 @@ from bddl.activity import get_all_activities, get_instance_count
 
 from mjx_world import bddl_io, profiles
 from mjx_world.coverage_reasons import (bddl_makes, empty_reasons, fire_reasons, particle_reasons, pour_reasons,
-                                       preds_true_at_init, thermal_reasons, transition_reasons)
+                                       preds_true_at_init, thermal_reasons, transition_reasons, unneeded_frozen)
 from mjx_world.goal import UnsupportedPredicate, compile_goal
 from mjx_world.state import empty_state
 from mjx_world.task import load_task
@@ -201,6 +201,10 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
             out += (particle_reasons(task, profile) + pour_reasons(task, profile) + empty_reasons(task, profile)
                     + thermal_reasons(task) + fire_reasons(task)
                     + transition_reasons(task, profile))
+            # a stain no tool removes, kept where it is, may still leave the goal satisfiable (an imply's
+            # antecedent: the stained eggplant stays out of the basket): not a reason then
+            drop = set(unneeded_frozen(task, out, profile))
+            out = [r for r in out if r not in drop]
         limits = {**PLACEMENT_LIMITS, **PROFILE_PLACEMENT_LIMITS.get(profile, {})}
         if activity in limits:                  # hook (cover): placements the profile does not give
             out.append(limits[activity])

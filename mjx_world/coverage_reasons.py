@@ -93,11 +93,14 @@ def particle_reasons(task, profile: str = "strict") -> list[str]:
         return bool(washers.size) and pt.wash_removes[s] and (not pt.wash_needs[s].any()
                                                               or bool((pt.wash_needs[s] & cleaners).any()))
 
+    covered = _init_relation(task, "covered")
+    sheds_off = _sheds_off(task, profile, pt)                         # FLIP turns it over (strict)
     out = []
     for atom, pol, doms in _atoms_with_domains(task.goal, task):
         if atom.pred == "covered" and not pol and len(doms) == 2:
             for s in doms[1]:
-                if not any(can_remove(t, s) for t in tools) and not washable(s):
+                if (not any(can_remove(t, s) for t in tools) and not washable(s)
+                        and not all(sheds_off[x, s] for x in doms[0] if covered[x, s])):
                     out.append(f"no tool of the task removes {task.synsets[s]}")
         elif atom.pred == "saturated" and not pol and len(doms) == 2:
             if not pt.dryer.any():
@@ -107,6 +110,16 @@ def particle_reasons(task, profile: str = "strict") -> list[str]:
                 if not any(soakable(t, s) for t in doms[0]):
                     out.append(f"nothing of the task soaks a tool with {task.synsets[s]}")
     return out
+
+
+def _sheds_off(task, profile: str, pt=None) -> np.ndarray:
+    """bool[x, s]: turning ``x`` over (FLIP, in ``profile``) makes system ``s`` fall off it: ``x`` is graspable
+    and ``s`` a physical, non-liquid substance (:func:`mjx_world.particles.shedding`)."""
+    o = task.capacity
+    pt = P.tables_from_task(task) if pt is None else pt
+    graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
+    flip = "FLIP" in profiles.IMPLEMENTED[profile]
+    return graspable[:, None] & np.asarray(pt.sheds, bool)[None, :] & flip
 
 
 def pour_reasons(task, profile: str = "strict") -> list[str]:
@@ -418,3 +431,105 @@ def preds_true_at_init(task) -> set[str]:
                            for args in init.get(atom.pred, ())):
             out.add(atom.pred)
     return out
+
+
+# ------------------------------------------------------------------------------------ frozen goal atoms
+#: Kleene's three truth values for :func:`goal_may_hold`.
+_F, _T, _U = 0, 1, 2
+
+
+def _kleene(expr, task, frozen, env):
+    """The goal ``expr`` in Kleene's three-valued logic: a ground atom in ``frozen`` ((pred, *slots) -> bool)
+    has that value, every other atom is unknown; quantifiers range over the task's domains (a future slot's
+    presence is unknown)."""
+    if isinstance(expr, bddl_io.Atom):
+        key = (expr.pred, *(a.slot if isinstance(a, bddl_io.Const) else env[a.name] for a in expr.args))
+        return (_T if frozen[key] else _F) if key in frozen else _U
+    if isinstance(expr, bddl_io.Not):
+        v = _kleene(expr.child, task, frozen, env)
+        return _U if v == _U else 1 - v
+    if isinstance(expr, (bddl_io.And, bddl_io.Or)):
+        vals = [_kleene(c, task, frozen, env) for c in expr.children]
+        absorbing = _F if isinstance(expr, bddl_io.And) else _T
+        return absorbing if absorbing in vals else (_U if _U in vals else 1 - absorbing)
+    if isinstance(expr, bddl_io.Imply):
+        return _kleene(bddl_io.Or((bddl_io.Not(expr.antecedent), expr.consequent)), task, frozen, env)
+    future = {lit.args[0] for lit in task.init if lit.positive and lit.pred == "future"}
+    if isinstance(expr, bddl_io.Quant):
+        vals = []
+        for i in np.flatnonzero(task.domain(expr.type)):
+            v = _kleene(expr.body, task, frozen, {**env, expr.var: int(i)})
+            # forall: present -> body; exists / forn: present and body (a future slot may become present)
+            if int(i) in future:
+                v = (_T if v == _T else _U) if expr.kind == "forall" else (_F if v == _F else _U)
+            vals.append(v)
+        if expr.kind == "forall":
+            return _F if _F in vals else (_U if _U in vals else _T)
+        if expr.kind == "exists":
+            return _T if _T in vals else (_U if _U in vals else _F)
+        yes, maybe = vals.count(_T), vals.count(_U)        # forn: exactly n
+        if yes > expr.n or yes + maybe < expr.n:
+            return _F
+        return _T if maybe == 0 else _U
+    if isinstance(expr, bddl_io.Pairs):
+        d1, d2 = np.flatnonzero(task.domain(expr.type1)), np.flatnonzero(task.domain(expr.type2))
+        vals = [_kleene(expr.body, task, frozen, {**env, expr.var1: int(i), expr.var2: int(j)})
+                for i in d1 for j in d2 if i != j]
+        return _U if _U in vals or future & {*map(int, d1), *map(int, d2)} else (
+            _T if _host_pairs_hold(expr, d1, d2, vals) else _F)
+    raise TypeError(f"not an expression: {expr!r}")
+
+
+def _host_pairs_hold(expr, d1, d2, vals) -> bool:
+    """forpairs / fornpairs on known pair values (``vals`` row-major over d1 x d2 without i == j), as
+    :mod:`mjx_world.goal` counts them: rows and columns with a satisfied pair, against bddl's L or n."""
+    it = iter(vals)
+    hit = np.array([[(next(it) == _T) if i != j else False for j in d2] for i in d1], bool).reshape(len(d1), len(d2))
+    rows, cols = int(hit.any(axis=1).sum()), int(hit.any(axis=0).sum())
+    need = expr.n if expr.kind == "fornpairs" else min(len(d1), int(sum(j != d1[0] for j in d2)) if len(d1) else 0)
+    return rows >= need and cols >= need
+
+
+def goal_may_hold(task, frozen: dict) -> bool:
+    """Whether the task's goal can still hold when the ground atoms in ``frozen`` keep the values given (the
+    init's, where nothing of the task can change them) and every other atom may take any value: the goal
+    is not false in Kleene's three-valued logic. A goal that reaches an unchangeable atom only through an
+    ``imply``'s antecedent or one branch of an ``or`` / ``exists`` does not need to change it."""
+    return _kleene(task.goal, task, frozen, {}) != _F
+
+
+#: Reasons whose atoms keep their init value: the reason's opening words -> (predicate, the init value that
+#: freezes an atom). A system no tool removes stays on what it covers in the init; a system nothing pours
+#: never comes onto what it does not cover.
+FROZEN_BY: dict[str, tuple[str, bool]] = {
+    "no tool of the task removes": ("covered", True),
+    "nothing of the task pours": ("covered", False),
+}
+
+
+def frozen_atoms(task, reasons, profile: str = "strict") -> dict:
+    """(covered, x, s) -> its init value for every system ``s`` a reason of :data:`FROZEN_BY` names, over every
+    object ``x`` of the task whose init value is the one the reason freezes (but for what turning ``x`` over
+    sheds, :func:`_sheds_off`)."""
+    o = task.capacity
+    covered = _init_relation(task, "covered") & ~_sheds_off(task, profile)
+    out = {}
+    for r in reasons:
+        for prefix, (pred, value) in FROZEN_BY.items():
+            if not r.startswith(prefix):
+                continue
+            name = r[len(prefix):].strip()
+            for s in (i for i, syn in enumerate(task.synsets) if syn == name):
+                for x in range(min(o, len(task.synsets))):
+                    if task.synsets[x] and x != s and covered[x, s] == value:
+                        out[(pred, x, s)] = value
+    return out
+
+
+def unneeded_frozen(task, reasons, profile: str = "strict") -> list[str]:
+    """The reasons of :data:`FROZEN_BY` among ``reasons`` that the goal does not need to overcome (all of them
+    when :func:`goal_may_hold` with every atom they freeze), else ``[]``."""
+    mine = [r for r in reasons if r.startswith(tuple(FROZEN_BY))]
+    if mine and goal_may_hold(task, frozen_atoms(task, mine, profile)):
+        return mine
+    return []

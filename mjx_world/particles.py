@@ -81,13 +81,14 @@ class ParticleStatics:
     wash_needs: np.ndarray          # bool[O, O]     ... if it contains one of these cleaners (system x cleaner)
     applier: np.ndarray             # bool[O]        a particle applier (bddl particleApplier: a sprayer)
     applier_needs_toggle: np.ndarray  # bool[O]      it applies only when toggled on
+    sheds: np.ndarray               # bool[O]        systems that fall off an object turned over (:func:`shedding`)
 
 
 def empty_tables(capacity: int) -> ParticleStatics:
     """No particle abilities anywhere (hand-built worlds)."""
     o = int(capacity)
     z1, z2 = (lambda: np.zeros(o, bool)), (lambda: np.zeros((o, o), bool))
-    return ParticleStatics(z1(), z1(), *(z2() for _ in range(7)), z1(), z1(), z1(), z1(), z2(), z1(), z1())
+    return ParticleStatics(z1(), z1(), *(z2() for _ in range(7)), z1(), z1(), z1(), z1(), z2(), z1(), z1(), z1())
 
 
 def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleStatics:
@@ -140,7 +141,20 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
                 req = knowledge.source_requirement(syn[a], syn[s], "particleApplier")
                 out["applies"][a, s] = req is not None
                 out["applier_needs_toggle"][a] |= req is not None and req[0]
+    out["sheds"] = shedding(syn, sub)
     return ParticleStatics(**out)
+
+
+def shedding(synsets, is_substance) -> np.ndarray:
+    """bool[O]: the systems that fall off an object turned over (FLIP, ``strict``): bddl's physical substances
+    that are not liquids (breadcrumbs, salt, snow, grass clippings: ``physicalSubstance`` without ``liquid``).
+    OmniGibson's Covered for a physical particle system counts particles resting on the object, and such
+    particles fall under gravity; a visual substance (dust, stain, sand.n.04) is stuck to the mesh, and a
+    liquid's drops cling, so neither comes off. WIPE removes them as before."""
+    def sheds(s, sub):
+        ab = knowledge.abilities(s) if (s and sub) else ()
+        return "physicalSubstance" in ab and "liquid" not in ab
+    return np.array([sheds(s, bool(b)) for s, b in zip(synsets, is_substance)], bool)
 
 
 @functools.lru_cache(maxsize=1)
