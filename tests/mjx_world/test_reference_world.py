@@ -410,6 +410,25 @@ def test_the_random_sequences_start_fires(rollouts):
     assert lit > 0
 
 
+def test_the_random_sequences_shed(rollouts):
+    """Not vacuous for shedding (strict FLIP, mjx_world.particles.shedding): some flipped object loses a system
+    that falls off it, and keeps one that does not (the worlds agree step by step, checked above)."""
+    from mjx_world.predicates import BINARY_SLOT
+    cov, flip = BINARY_SLOT["covered"], PRIMITIVES.index("FLIP")
+    shed = kept = 0
+    for r in rollouts:
+        prims, args, b = r["actions"][0], r["actions"][1], r["ref"]["binary"]
+        sheds = np.asarray(r["worlds"][0]._pt.sheds, bool)
+        for q, k in np.argwhere((prims == flip) & (r["ref"]["status"] == S.SUCCESS)):
+            if k == 0:
+                continue
+            t = int(args[q, k, 0])
+            before, after = b[q, k - 1, cov, t], b[q, k, cov, t]
+            shed += int((before & ~after & sheds).any())
+            kept += int((before & after & ~sheds).any())
+    assert shed > 0 and kept > 0, (shed, kept)
+
+
 def test_reference_world_reset_copies_and_restarts():
     task, (state, *_) = _instances(ACTIVITIES[1], SEQUENCES)
     before = np.array(state.binary)

@@ -1,0 +1,124 @@
+"""What coverage asks a goal to change, against the world: a system no tool removes rules an activity out
+only where the goal needs it gone (mjx_world.coverage_reasons.goal_may_hold, Kleene's three-valued logic
+with the unchangeable atoms frozen), and strict's FLIP sheds physical, non-liquid systems (breadcrumbs off a
+plate; mjx_world.particles.shedding), in both worlds step by step."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mjx_world import coverage, coverage_reasons as CR
+from mjx_world import particles as P
+from mjx_world.goal import compile_goal
+from mjx_world.predicates import BINARY_SLOT
+from mjx_world.task import load_task
+
+_COVERED, _INSIDE = BINARY_SLOT["covered"], BINARY_SLOT["inside"]
+
+
+def _ids(task):
+    return {n: k for k, n in enumerate(task.object_names)}
+
+
+def test_kleene_goal_check_follows_the_connectives():
+    """goal_may_hold is false only where the frozen atoms decide the goal false: an imply's antecedent, an
+    or's other branch and an exists' other object leave it open; a conjunct or a forall does not."""
+    task = load_task("picking_fruit_and_vegetables")
+    i = _ids(task)
+    stain, egg2, zuc3 = i["stain.n.01_1"], i["eggplant.n.01_2"], i["zucchini.n.02_3"]
+    # the stained eggplant and zucchini stay stained: the goal keeps them out of the basket, and may hold
+    frozen = {("covered", egg2, stain): True, ("covered", zuc3, stain): True}
+    assert CR.goal_may_hold(task, frozen)
+    # a basket that can never hold the pineapple: the conjunct is false
+    basket, pine = i["shopping_basket.n.01_1"], i["pineapple.n.02_1"]
+    assert not CR.goal_may_hold(task, {**frozen, ("inside", pine, basket): False})
+    # the forall over eggplants: both unstained and both kept out of the basket is false
+    e1 = i["eggplant.n.01_1"]
+    assert not CR.goal_may_hold(task, {("covered", e1, stain): False, ("inside", e1, basket): False})
+    t = load_task("clean_a_purse")
+    j = _ids(t)
+    assert not CR.goal_may_hold(t, {("covered", j["bag.n.04_1"], j["stain.n.01_1"]): True})
+
+
+def test_a_stain_the_goal_does_not_need_gone_rules_nothing_out():
+    """picking_fruit_and_vegetables (a stained vegetable stays out of the basket), cleaning_garage (the floor's
+    stain is not in the goal, the cabinet has dust only) and installing_a_fence (the floor is not painted in
+    the init: the plan need not paint it) were counted as ruled out by bddl; they are runnable, and each
+    goal holds, in both worlds, after a plan of the world's primitives."""
+    for a in ("picking_fruit_and_vegetables", "cleaning_garage", "installing_a_fence"):
+        v = coverage.classify(a, trace=False)
+        assert v.runnable, (a, v.reasons)
+    # a stain the goal does need gone still rules the activity out (bddl: no tool of the task removes it)
+    for a in ("clean_a_purse", "cleaning_bathtub", "washing_fabrics"):
+        v = coverage.classify(a, trace=False)
+        assert not v.runnable and "no tool of the task removes stain.n.01" in v.reasons, a
+
+
+def test_picking_fruit_plan_leaves_the_stained_vegetables_out(both_worlds):
+    task = load_task("picking_fruit_and_vegetables")
+    i = _ids(task)
+    basket, shelf = i["shopping_basket.n.01_1"], i["grocery_shelf.n.01_1"]
+    half, mango1 = i["half__mango.n.01_1"], i["mango.n.02_1"]
+    into = ["pineapple.n.02_1", "mango.n.02_1", "mango.n.02_2", "cantaloup.n.02_1", "zucchini.n.02_1",
+            "zucchini.n.02_2", "eggplant.n.01_1"]
+    plan = [("NAVIGATE_TO", half), ("GRASP", half), ("PLACE_ON_TOP", shelf)]
+    for n in into:
+        plan += [("NAVIGATE_TO", i[n]), ("GRASP", i[n]), ("NAVIGATE_TO", basket), ("PLACE_INSIDE", basket)]
+    task, states, w = both_worlds("picking_fruit_and_vegetables", plan)
+    b = np.asarray(states[-1].binary)
+    stain = i["stain.n.01_1"]
+    assert b[_COVERED, i["eggplant.n.01_2"], stain] and not b[_INSIDE, i["eggplant.n.01_2"], basket]
+    assert not b[_INSIDE, half, basket] and b[_INSIDE, mango1, basket]
+    assert bool(compile_goal(task)(states[-1])[0]) and w.goal()[0]
+
+
+def test_installing_a_fence_sprays_the_fence_only(both_worlds):
+    task = load_task("installing_a_fence")
+    i = _ids(task)
+    can, fence = i["spray_paint__can.n.01_1"], i["rail_fence.n.01_1"]
+    plan = [("NAVIGATE_TO", can), ("GRASP", can), ("NAVIGATE_TO", fence), ("POUR", fence)]
+    task, states, w = both_worlds("installing_a_fence", plan)
+    b = np.asarray(states[-1].binary)
+    assert b[_COVERED, fence, i["spray_paint.n.01_1"]] and not b[_COVERED, i["floor.n.01_1"]].any()
+    assert bool(compile_goal(task)(states[-1])[0]) and w.goal()[0]
+
+
+def test_shedding_is_bddls_physical_non_liquid_substances():
+    syn = ["breadcrumb.n.01", "snow.n.01", "water.n.06", "olive_oil.n.01", "dust.n.01", "stain.n.01",
+           "sand.n.04", "plate.n.04", ""]
+    sub = [True] * 7 + [False, False]
+    assert P.shedding(syn, sub).tolist() == [True, True, False, False, False, False, False, False, False]
+
+
+def test_flip_sheds_breadcrumbs_in_both_worlds(both_worlds):
+    """rinsing_dishes: the plate, bowl and fork are covered with breadcrumbs (a microPhysicalSubstance);
+    turned over (strict FLIP), each is clean, then goes into the dishwasher: the goal holds in both worlds.
+    Nothing of the activity is a particleRemover, so coverage counted it ruled out before."""
+    task = load_task("rinsing_dishes")
+    i = _ids(task)
+    crumb, dw = i["breadcrumb.n.01_1"], i["dishwasher.n.01_1"]
+    dishes = [i["plate.n.04_1"], i["bowl.n.01_1"], i["tablefork.n.01_1"]]
+    plan = [("NAVIGATE_TO", dw), ("OPEN", dw)]
+    for d in dishes:
+        plan += [("NAVIGATE_TO", d), ("FLIP", d), ("GRASP", d), ("NAVIGATE_TO", dw), ("PLACE_INSIDE", dw)]
+    task, states, w = both_worlds("rinsing_dishes", plan)
+    b = np.asarray(states[-1].binary)
+    assert not b[_COVERED, dishes, crumb].any() and b[_INSIDE, dishes, dw].all()
+    assert bool(compile_goal(task)(states[-1])[0]) and w.goal()[0]
+    first_flip = plan.index(("FLIP", dishes[0]))
+    before = np.asarray(states[first_flip - 1].binary)
+    assert before[_COVERED, dishes[0], crumb] and not np.asarray(states[first_flip].binary)[_COVERED, dishes[0], crumb]
+    v = coverage.classify("rinsing_dishes", trace=False)
+    assert v.runnable and v.omnigibson_reasons == ("no tool of the task removes breadcrumb.n.01",)
+
+
+def test_flip_leaves_dust_stains_and_liquids(both_worlds):
+    """A flipped object keeps a visual substance (dust, a stain) on it: only what falls off falls off."""
+    task = load_task("cleaning_up_refrigerator")
+    i = _ids(task)
+    bowl, tray, fridge = i["bowl.n.01_1"], i["tray.n.01_1"], i["electric_refrigerator.n.01_1"]
+    plan = [("NAVIGATE_TO", fridge), ("OPEN", fridge), ("NAVIGATE_TO", bowl), ("FLIP", bowl),
+            ("NAVIGATE_TO", tray), ("FLIP", tray)]
+    task, states, w = both_worlds("cleaning_up_refrigerator", plan)
+    b = np.asarray(states[-1].binary)
+    assert b[_COVERED, bowl, i["dust.n.01_1"]] and b[_COVERED, tray, i["stain.n.01_1"]]
