@@ -122,3 +122,61 @@ def test_flip_leaves_dust_stains_and_liquids(both_worlds):
     task, states, w = both_worlds("cleaning_up_refrigerator", plan)
     b = np.asarray(states[-1].binary)
     assert b[_COVERED, bowl, i["dust.n.01_1"]] and b[_COVERED, tray, i["stain.n.01_1"]]
+
+
+def _raw_kleene(e, objs, frozen, env):
+    """bddl's raw goal list ``e`` in Kleene's logic (0 false, 1 true, 2 unknown): an atom whose ground
+    arguments are in ``frozen`` has that value; quantifiers range over bddl's object map (``objs``)."""
+    F, T, U = 0, 1, 2
+    head = e[0]
+    if head == "not":
+        v = _raw_kleene(e[1], objs, frozen, env)
+        return U if v == U else 1 - v
+    if head in ("and", "or"):
+        vals = [_raw_kleene(c, objs, frozen, env) for c in e[1:]]
+        absorb = F if head == "and" else T
+        return absorb if absorb in vals else (U if U in vals else 1 - absorb)
+    if head == "imply":
+        return _raw_kleene(["or", ["not", e[1]], e[2]], objs, frozen, env)
+    if head in ("forall", "exists", "forn"):
+        n, (var, _, typ), body = (int(e[1][0]), e[2], e[3]) if head == "forn" else (0, e[1], e[2])
+        vals = [_raw_kleene(body, objs, frozen, {**env, var: o}) for o in objs.get(typ, [])]
+        if head == "forall":
+            return F if F in vals else (U if U in vals else T)
+        if head == "exists":
+            return T if T in vals else (U if U in vals else F)
+        yes, maybe = vals.count(T), vals.count(U)
+        return F if yes > n or yes + maybe < n else (T if not maybe else U)
+    if head in ("forpairs", "fornpairs"):
+        return U                                     # none of the ruled-out goals needs them decided
+    key = (head, *(env.get(a, a.lstrip("?")) for a in e[1:]))
+    return frozen.get(key, U)
+
+
+def test_ruled_out_stains_are_needed_by_bddls_goal():
+    """For every activity still ruled out by "no tool of the task removes S", re-derived from bddl's raw
+    parse: S stays on what it covers in the init (bddl's init literals; strict's FLIP sheds none of these,
+    they are no physical non-liquid substance on a graspable object) and the goal, in Kleene's logic with
+    those atoms true and every other atom unknown, is false: no placement, pour or other change satisfies it."""
+    from bddl.activity import Conditions
+    rep = coverage.report(0, trace=False)
+    checked = 0
+    for a, reasons in rep["ruled_out"].items():
+        systems = {r.split()[-1] for r, _ in reasons if r.startswith("no tool of the task removes")}
+        if not systems:
+            continue
+        cond = Conditions(a, 0, "omnigibson")
+        frozen = {("covered", x[1], x[2]): 1 for x in cond.parsed_initial_conditions
+                  if x[0] == "covered" and x[2].rsplit("_", 1)[0] in systems}
+        assert frozen, a
+        assert _raw_kleene(["and", *cond.parsed_goal_conditions], cond.parsed_objects, frozen, {}) == 0, a
+        checked += 1
+    assert checked >= 40
+    # and the three made runnable: the same check leaves their goal open
+    for a, system in (("picking_fruit_and_vegetables", "stain.n.01"), ("cleaning_garage", "stain.n.01"),
+                      ("installing_a_fence", "spray_paint.n.01")):
+        cond = Conditions(a, 0, "omnigibson")
+        frozen = {("covered", x[1], x[2]): 1 for x in cond.parsed_initial_conditions
+                  if x[0] == "covered" and x[2].rsplit("_", 1)[0] == system}
+        assert _raw_kleene(["and", *cond.parsed_goal_conditions], cond.parsed_objects, frozen, {}) == 2, a
+        assert a in rep["runnable_activities"]
