@@ -440,8 +440,8 @@ _F, _T, _U = 0, 1, 2
 
 def _kleene(expr, task, frozen, env):
     """The goal ``expr`` in Kleene's three-valued logic: a ground atom in ``frozen`` ((pred, *slots) -> bool)
-    has that value, every other atom is unknown; quantifiers range over the task's domains (a future slot's
-    presence is unknown)."""
+    has that value, every other atom is unknown; quantifiers range over the task's domains, future slots
+    included (a goal that names a future object asks for it real: the halves of a pepper it wants covered)."""
     if isinstance(expr, bddl_io.Atom):
         key = (expr.pred, *(a.slot if isinstance(a, bddl_io.Const) else env[a.name] for a in expr.args))
         return (_T if frozen[key] else _F) if key in frozen else _U
@@ -454,15 +454,8 @@ def _kleene(expr, task, frozen, env):
         return absorbing if absorbing in vals else (_U if _U in vals else 1 - absorbing)
     if isinstance(expr, bddl_io.Imply):
         return _kleene(bddl_io.Or((bddl_io.Not(expr.antecedent), expr.consequent)), task, frozen, env)
-    future = {lit.args[0] for lit in task.init if lit.positive and lit.pred == "future"}
     if isinstance(expr, bddl_io.Quant):
-        vals = []
-        for i in np.flatnonzero(task.domain(expr.type)):
-            v = _kleene(expr.body, task, frozen, {**env, expr.var: int(i)})
-            # forall: present -> body; exists / forn: present and body (a future slot may become present)
-            if int(i) in future:
-                v = (_T if v == _T else _U) if expr.kind == "forall" else (_F if v == _F else _U)
-            vals.append(v)
+        vals = [_kleene(expr.body, task, frozen, {**env, expr.var: int(i)}) for i in np.flatnonzero(task.domain(expr.type))]
         if expr.kind == "forall":
             return _F if _F in vals else (_U if _U in vals else _T)
         if expr.kind == "exists":
@@ -475,8 +468,7 @@ def _kleene(expr, task, frozen, env):
         d1, d2 = np.flatnonzero(task.domain(expr.type1)), np.flatnonzero(task.domain(expr.type2))
         vals = [_kleene(expr.body, task, frozen, {**env, expr.var1: int(i), expr.var2: int(j)})
                 for i in d1 for j in d2 if i != j]
-        return _U if _U in vals or future & {*map(int, d1), *map(int, d2)} else (
-            _T if _host_pairs_hold(expr, d1, d2, vals) else _F)
+        return _U if _U in vals else (_T if _host_pairs_hold(expr, d1, d2, vals) else _F)
     raise TypeError(f"not an expression: {expr!r}")
 
 
