@@ -218,8 +218,9 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
                  set_col=_rows(col_t, bit(tx, o)) | _rows(on_f & _slots((_TOUCHING, True)), bit(f, o))
                  | _rows(_slots((_TOUCHING, True)), t_on),
                  unset_x=jnp.where(flip | is_(OP_WIPE), tx, jnp.where(pour, hx, -1)),
-                 unset_row=_rows(spilled, pack(jnp.ones(o, bool))) | _slot_mask(_COVERED, rem & is_(OP_WIPE))
-                 | _slot_mask(_COVERED, jnp.asarray(st.particles.sheds) & flip)   # hook (cover3): what falls off
+                 unset_row=_rows(spilled, pack(jnp.ones(o, bool)))
+                 # what WIPE removes, and what falls off a flipped object (hook (cover3): particles.shedding)
+                 | _slot_mask(_COVERED, (rem & is_(OP_WIPE)) | (jnp.asarray(st.particles.sheds) & flip))
                  | _slot_mask(_CONTAINS, out) | _slot_mask(_FILLED, out))
     return small, edit
 
