@@ -123,7 +123,8 @@ EFFECTS: dict[str, str] = {
                   "along (mjx_world.attach)",
     "flip": "turns the target over: what lies on or in it falls where the target stands (takes over its support "
             "relations, as when a container is lifted out from under it), and the systems it contains / is "
-            "filled with spill out (contains / filled cleared)",
+            "filled with spill out (contains / filled cleared), and the physical non-liquid systems covering it "
+            "fall off (covered cleared: mjx_world.particles.shedding)",
 }
 
 
