@@ -57,7 +57,7 @@ def test_issue_targets_reached(rep):
     15 thesis tasks are runnable; sorting_clothes is the one world limit (coverage.PLACEMENT_LIMITS)."""
     assert rep["target_relational"] == {"activities": 333, "runnable": 333}
     assert set(rep["world_limits"]) == set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
-    assert rep["runnable"] >= 948
+    assert rep["runnable"] >= 952
     assert rep["thesis15"]["activities"] == 15 and rep["thesis15"]["runnable"] == 15
     assert set(THESIS15_ACTIVITIES) <= set(rep["runnable_activities"])
 
