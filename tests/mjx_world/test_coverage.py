@@ -54,9 +54,12 @@ def test_cli_table(capsys, cli_report):
 def test_issue_targets_reached(rep):
     """Every activity whose goal uses only the ten relational/open/toggle predicates (333 in bddl 3.6's
     problem0) is runnable (store_vodka too: strict's PLACE_NEXT_TO stands the bottle in the cabinet), and all
-    15 thesis tasks are runnable; sorting_clothes is the one world limit (coverage.PLACEMENT_LIMITS)."""
+    15 thesis tasks are runnable; the world limits are sorting_clothes (coverage.PLACEMENT_LIMITS) and
+    washing_fabrics (its garment.n.01 is no particleRemover in bddl's node, but 19 of its 23 leaf categories
+    are, and remove a stain with the activity's detergent)."""
     assert rep["target_relational"] == {"activities": 333, "runnable": 333}
-    assert set(rep["world_limits"]) == set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
+    assert set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
+    assert set(rep["world_limits"]) == {"sorting_clothes", "washing_fabrics"}
     assert rep["runnable"] >= 952
     assert rep["thesis15"]["activities"] == 15 and rep["thesis15"]["runnable"] == 15
     assert set(THESIS15_ACTIVITIES) <= set(rep["runnable_activities"])
@@ -106,6 +109,7 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
                 if pol or any(x[0] == p and len(x) == len(args) + 1 and all(map(matches, args, x[1:]))
                               for x in init)}
         particle_only = all(r.startswith(("no tool of the task", "nothing of the task", "no heat source",
+                                          "the world has no tool that removes",
                                           "the world does not fill", "no amount of the task's objects fills",
                                           "the world's rules do not make"))
                             or r.startswith("no transition rule of the task")

@@ -49,9 +49,25 @@ def test_a_stain_the_goal_does_not_need_gone_rules_nothing_out():
         v = coverage.classify(a, trace=False)
         assert v.runnable, (a, v.reasons)
     # a stain the goal does need gone still rules the activity out (bddl: no tool of the task removes it)
-    for a in ("clean_a_purse", "cleaning_bathtub", "washing_fabrics"):
+    for a in ("clean_a_purse", "cleaning_bathtub", "cleaning_shoes"):
         v = coverage.classify(a, trace=False)
         assert not v.runnable and "no tool of the task removes stain.n.01" in v.reasons, a
+        assert coverage.bddl_definition(v.reasons[0])
+
+
+def test_a_non_leaf_synset_whose_leaves_clean_is_a_world_limit():
+    """washing_fabrics: garment.n.01 has no particleRemover in bddl's taxonomy node (so the world's garments
+    are none), but 19 of its 23 leaf categories are, and they remove a stain saturated with detergent, which
+    the activity holds: whether it is possible depends on the category BEHAVIOR samples, so bddl does not rule
+    it out, and coverage lists it as a world limit. cleaning_shoes' towel.n.01 stays ruled out: every leaf
+    towel needs one of the eleven cleaners, and the activity holds none."""
+    from mjx_world import knowledge
+    v = coverage.classify("washing_fabrics", trace=False)
+    assert not v.runnable and v.reasons[0].startswith("the world has no tool that removes stain.n.01")
+    assert "garment.n.01" in v.reasons[0] and coverage.bddl_definition(v.reasons[0]) is None
+    assert "particleRemover" not in knowledge.abilities("garment.n.01")
+    assert "particleRemover" in knowledge.abilities("sweater.n.01")
+    assert "detergent.n.02" in knowledge.remover_requirement("sweater.n.01", "stain.n.01")[1]
 
 
 def test_picking_fruit_plan_leaves_the_stained_vegetables_out(both_worlds):
