@@ -35,8 +35,12 @@ def floor_of_room(state: WorldState, st: WorldStatics, room):
     """int32[]: the first present floor in ``room``, else the first present floor, else NO_OBJECT."""
     floors = jnp.asarray(st.floor) & state.present
     in_room = floors & (state.room == room)
-    first = lambda m: jnp.where(jnp.any(m), jnp.argmax(m), NO_OBJECT).astype(jnp.int32)
-    return jnp.where(jnp.any(in_room), first(in_room), first(floors)).astype(jnp.int32)
+    # one min-reduce instead of two argmax (a variadic reduce, slow on CPU) and two any: a floor in the room
+    # ranks by its slot, any other floor after all of those
+    o = state.capacity
+    i = jnp.arange(o, dtype=jnp.int32)
+    k = jnp.min(jnp.where(in_room, i, jnp.where(floors, i + o, 2 * o)))
+    return jnp.where(k < o, k, jnp.where(k < 2 * o, k - o, NO_OBJECT)).astype(jnp.int32)
 
 
 def _move(state: WorldState, a, new_pos, carry_mask):
@@ -185,10 +189,13 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     held_after = jnp.where(grasp, t, jnp.where(place | (release & held), NO_OBJECT, h)).astype(jnp.int32)
     # --- unary: slot uslot of t, its mirror the opposite
     nu = state.unary.shape[0]
-    at_t = _onehot(tc, o)[None, :] & is_(OP_UNARY)
-    u = jnp.where((jnp.arange(nu) == _at_index(uslot, nu))[:, None] & at_t, uval, state.unary)
+    # two one-element writes (the slot, then its mirror) instead of selects over all of bool[NU, O]: under
+    # vmap a select recomputes its per-lane condition for every element, a write touches one
     mirror = jnp.asarray(_MIRROR)[jnp.clip(uslot, 0, nu - 1)]
-    u = jnp.where((jnp.arange(nu) == mirror)[:, None] & at_t, ~uval, u)
+    u = state.unary
+    for slot, val in ((_at_index(uslot, nu), uval), (mirror, ~uval)):
+        sc = jnp.clip(slot, 0, nu - 1)
+        u = u.at[sc, tc].set(jnp.where(is_(OP_UNARY) & (slot >= 0) & (slot < nu), val, u[sc, tc]))
     small = state.replace(pose=pose, room=room, held=held_after, unary=u)
     # --- the relations: contacts and supports of a placement (on t, on the floor f)
     ontop = place & (rel == REL_ONTOP)

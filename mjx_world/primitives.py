@@ -33,7 +33,7 @@ from mjx_world.checks import CHECK_INDEX, CHECK_NAMES, _all_checks, evaluate_che
 from mjx_world.effects import (APPROACH_M, EFFECT_PARAMS, HAND_OFFSET, NEXTTO_DX, ONTOP_DZ, UNDER_DZ, _effect_parts,
                                apply_effect, floor_of_room, particle_sets)
 from mjx_world.relations import (_CONTAINS, _FILLED, _FUTURE, _INSIDE, _TOGGLED, SUPPORT, _apply_edit, _edit,
-                                 _select, _select_small)
+                                 _materialize, _select, _select_small)
 from mjx_world.predicates import UNARY_SLOT
 from mjx_world.state import WorldState
 from mjx_world.statics import (CONTAINER_SYNSET, GROUND_CATEGORIES, WorldStatics, has_dynamics, make_statics,
@@ -101,16 +101,6 @@ def compile_tables(profile: str, names: tuple[str, ...] = PRIMITIVES) -> Profile
     effect = np.array([EFFECT_PARAMS[r.effect] for r in rows], np.int32)
     return ProfileTables(checks, codes, release, effect, np.array([r.retarget_held for r in rows]),
                          np.array([r.on_noise == "release" for r in rows]))
-
-
-def _materialize(fn):
-    """``fn()`` computed as the body of a one-iteration while loop: a fusion boundary. The :class:`_Edit` arrays
-    (bool[NB, O]) come out of long select chains; fused into the pass over bool[NB, O, O] that applies them,
-    XLA recomputes those chains for every element of the relation tensor (about 400 operations per element,
-    ~100x the cost of the pass itself on CPU)."""
-    init = jax.eval_shape(fn)
-    init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
-    return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
 
 
 _RELEASE_ROW, _NONE_ROW = (np.array(EFFECT_PARAMS[e], np.int32) for e in ("release", "none"))

@@ -137,3 +137,13 @@ def _select_small(c, a: WorldState, b: WorldState) -> WorldState:
     relations are edited separately, see :class:`_Edit`); the result keeps ``a.rel``."""
     assert a.rel is b.rel
     return _select(c, a.replace(rel=None), b.replace(rel=None)).replace(rel=a.rel)
+
+
+def _materialize(fn):
+    """``fn()`` computed as the body of a one-iteration while loop: a fusion boundary. The :class:`_Edit` arrays
+    (bool[NB, O]) come out of long select chains; fused into the pass over bool[NB, O, O] that applies them,
+    XLA recomputes those chains for every element of the relation tensor (about 400 operations per element,
+    ~100x the cost of the pass itself on CPU)."""
+    init = jax.eval_shape(fn)
+    init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
+    return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
