@@ -43,14 +43,6 @@ def floor_of_room(state: WorldState, st: WorldStatics, room):
     return jnp.where(k < o, k, jnp.where(k < 2 * o, k - o, NO_OBJECT)).astype(jnp.int32)
 
 
-def _move(state: WorldState, a, new_pos, carry_mask):
-    """Move ``a`` to ``new_pos``; objects in ``carry_mask`` move by the same offset."""
-    o = state.capacity
-    delta = new_pos - state.pose[jnp.clip(a, 0, o - 1)]
-    moved = state.pose + jnp.where(carry_mask[:, None], delta[None, :], 0.0)
-    return jnp.where(_onehot(a, o)[:, None], new_pos[None, :], moved)
-
-
 def _hand_pos(state: WorldState):
     return state.agent_pos + jnp.asarray(HAND_OFFSET)
 
@@ -93,22 +85,56 @@ EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
 assert set(EFFECT_PARAMS) == set(profiles.EFFECTS)
 
 
-def _navigate(state: WorldState, t, set_near):
-    """Agent teleports APPROACH_M short of ``t`` on the line from its position; the held object (and its
-    contents) follow the hand. ``set_near`` (traced bool): record ``t`` as the agent's navigation target.
-    The relations are unchanged."""
+def _navigate(state: WorldState, t, set_near, on):
+    """Where ``on`` (traced bool): the agent teleports APPROACH_M short of ``t`` on the line from its position;
+    the held object (and its contents) follow the hand. ``set_near`` (traced bool): record ``t`` as the agent's
+    navigation target. The relations are unchanged. Returns the per-lane description of the move (a dict of
+    scalars and the bool[O] ``carry``; :func:`_apply_nav` makes the moved pose and room of it)."""
     o = state.capacity
     tc = jnp.clip(t, 0, o - 1)
     d = (state.pose[tc] - state.agent_pos) * jnp.array([1.0, 1.0, 0.0])
     dist = jnp.linalg.norm(d)
     step = jnp.where(dist > APPROACH_M, (dist - APPROACH_M) / jnp.maximum(dist, 1e-6), 0.0)
-    s = state.replace(agent_pos=state.agent_pos + d * step, agent_room=state.room[tc],
-                      agent_near=jnp.where(set_near, t, state.agent_near).astype(jnp.int32))
+    agent_pos = state.agent_pos + d * step
     h = state.held
-    carry = _contents(s, h) & (h >= 0)
-    pose = _move(s, h, _hand_pos(s), carry)
-    room = jnp.where((_onehot(h, o) | carry) & (h >= 0), s.agent_room, s.room)
-    return s.replace(pose=jnp.where(h >= 0, pose, s.pose), room=room)
+    hand = agent_pos + jnp.asarray(HAND_OFFSET)
+    return dict(agent_pos=jnp.where(on, agent_pos, state.agent_pos),
+                agent_room=jnp.where(on, state.room[tc], state.agent_room),
+                agent_near=jnp.where(on & set_near, t, state.agent_near).astype(jnp.int32),
+                moves=on & (h >= 0), h=h, hand=hand, delta=hand - state.pose[jnp.clip(h, 0, o - 1)],
+                carry=_contents(state, h) & (h >= 0))
+
+
+def _apply_nav(state: WorldState, nv):
+    """(pose, room) after the navigation ``nv`` (:func:`_navigate`): elementwise, from its per-lane values."""
+    o = state.capacity
+    moved = jnp.where(_onehot(nv["h"], o)[:, None], nv["hand"][None, :],
+                      state.pose + jnp.where(nv["carry"][:, None], nv["delta"][None, :], 0.0))
+    pose = jnp.where(nv["moves"], moved, state.pose)
+    room = jnp.where(nv["moves"] & (_onehot(nv["h"], o) | nv["carry"]), nv["agent_room"], state.room)
+    return pose, room
+
+
+def _navigated(state: WorldState, nv) -> WorldState:
+    pose, room = _apply_nav(state, nv)
+    return state.replace(pose=pose, room=room, agent_pos=nv["agent_pos"], agent_room=nv["agent_room"],
+                         agent_near=nv["agent_near"])
+
+
+def _apply_delta(state: WorldState, nv, od) -> WorldState:
+    """``state`` (every field but ``rel``) after navigation ``nv`` and op ``od`` (their per-lane descriptions,
+    :func:`_effect_delta`): the wide fields (pose, room, unary) are written elementwise from per-lane values, so
+    no per-lane chain of the step is recomputed for each of their elements."""
+    o = state.capacity
+    s = _navigated(state, nv)
+    moved = jnp.where(_onehot(od["x"], o)[:, None], od["dest"][None, :],
+                      s.pose + jnp.where(od["along"][:, None], od["delta"][None, :], 0.0))
+    u = state.unary
+    for k in ("u", "m"):     # the slot, then its mirror (one element each)
+        sl, c = od[k + "_slot"], od["u_col"]
+        u = u.at[sl, c].set(jnp.where(od[k + "_on"], od[k + "_val"], u[sl, c]))
+    return s.replace(pose=jnp.where(od["moves"], moved, s.pose), room=jnp.where(od["new_room"], od["room_to"], s.room),
+                     held=od["held"], unary=u)
 
 
 def _support_template(state: WorldState, t):
@@ -183,20 +209,16 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
                      jnp.where(release, jnp.concatenate([state.agent_pos[:2], jnp.zeros((1,))]),
                                base + jnp.asarray(_REL_OFFSET)[rel]))
     along = contents & (carry | release)
-    pose = jnp.where(moves, _move(state, x, dest, along), state.pose)
     new_room = (grasp | place) & (_onehot(x, o) | along)
-    room = jnp.where(new_room, jnp.where(grasp, state.agent_room, room_t), state.room)
     held_after = jnp.where(grasp, t, jnp.where(place | (release & held), NO_OBJECT, h)).astype(jnp.int32)
-    # --- unary: slot uslot of t, its mirror the opposite
+    # --- unary: slot uslot of t, then its mirror the opposite (two one-element writes, _apply_delta)
     nu = state.unary.shape[0]
-    # two one-element writes (the slot, then its mirror) instead of selects over all of bool[NU, O]: under
-    # vmap a select recomputes its per-lane condition for every element, a write touches one
-    mirror = jnp.asarray(_MIRROR)[jnp.clip(uslot, 0, nu - 1)]
-    u = state.unary
-    for slot, val in ((_at_index(uslot, nu), uval), (mirror, ~uval)):
-        sc = jnp.clip(slot, 0, nu - 1)
-        u = u.at[sc, tc].set(jnp.where(is_(OP_UNARY) & (slot >= 0) & (slot < nu), val, u[sc, tc]))
-    small = state.replace(pose=pose, room=room, held=held_after, unary=u)
+    slot, mirror = _at_index(uslot, nu), jnp.asarray(_MIRROR)[jnp.clip(uslot, 0, nu - 1)]
+    unary = is_(OP_UNARY)
+    op_d = dict(moves=moves, x=x, dest=dest, delta=dest - state.pose[jnp.clip(x, 0, o - 1)], along=along,
+                new_room=new_room, room_to=jnp.where(grasp, state.agent_room, room_t), held=held_after,
+                u_slot=jnp.clip(slot, 0, nu - 1), u_col=tc, u_on=unary & (slot >= 0) & (slot < nu), u_val=uval,
+                m_slot=jnp.clip(mirror, 0, nu - 1), m_on=unary & (mirror >= 0) & (mirror < nu), m_val=~uval)
     # --- the relations: contacts and supports of a placement (on t, on the floor f)
     ontop = place & (rel == REL_ONTOP)
     on_floor = (place & flat & (f >= 0) & (f != t)) | (release & held & (f >= 0))
@@ -227,21 +249,32 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
                  unset_x=jnp.where(flip | is_(OP_WIPE), tx, jnp.where(pour, hx, -1)),
                  unset_row=_rows(spilled, pack(jnp.ones(o, bool))) | _slot_mask(_COVERED, rem & is_(OP_WIPE))
                  | _slot_mask(_CONTAINS, out) | _slot_mask(_FILLED, out))
-    return small, edit
+    return op_d, edit
 
 
-def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
-    """Effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``: (the state with every
-    field but ``rel`` updated, the :class:`mjx_world.relations._Edit` of ``rel``). Navigation first (if the row
-    navigates), then the op (:func:`_op_parts`). A GRASP of what is already held does nothing (no navigation)."""
+def _effect_delta(state: WorldState, st: WorldStatics, t, params, psets=None):
+    """Effect row ``params`` (int32[7], traced; see EFFECT_PARAMS) with target ``t``: ((the navigation, the op)
+    as per-lane descriptions for :func:`_apply_delta`, the :class:`mjx_world.relations._Edit` of ``rel``).
+    Navigation first (if the row navigates), then the op (:func:`_op_parts`). A GRASP of what is already held
+    does nothing (no navigation). What it returns is small (scalars, bool[O] masks, bit rows): the step
+    computes it inside one fusion boundary and writes the wide fields outside."""
     nav, set_near, op, rel, carry, uslot, uval = (params[i] for i in range(7))
     regrasp = (op == OP_GRASP) & (state.held == t)
     op = jnp.where(regrasp, OP_NONE, jnp.clip(op, 0, OP_FLIP))
-    moved = _select_small(nav.astype(bool) & ~regrasp, _navigate(state, t, set_near.astype(bool)), state)
+    nv = _navigate(state, t, set_near.astype(bool), nav.astype(bool) & ~regrasp)
+    moved = _navigated(state, nv)
     # particle ops never navigate, so the sets of the unmoved state (computed once in step_with) apply
     psets = particle_sets(moved, st, t, op) if psets is None else psets
-    return _op_parts(moved, st, t, op, jnp.clip(rel, 0, len(_REL_SLOT) - 1), carry.astype(bool), uslot,
-                     uval.astype(bool), psets)
+    od, edit = _op_parts(moved, st, t, op, jnp.clip(rel, 0, len(_REL_SLOT) - 1), carry.astype(bool), uslot,
+                         uval.astype(bool), psets)
+    return (nv, od), edit
+
+
+def _effect_parts(state: WorldState, st: WorldStatics, t, params, psets=None):
+    """(the state with every field but ``rel`` updated, the :class:`mjx_world.relations._Edit` of ``rel``) for
+    effect row ``params`` with target ``t`` (:func:`_effect_delta`, applied)."""
+    (nv, od), edit = _effect_delta(state, st, t, params, psets)
+    return _apply_delta(state, nv, od), edit
 
 
 def _effect(state: WorldState, st: WorldStatics, t, params):

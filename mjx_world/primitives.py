@@ -30,7 +30,7 @@ from mjx_world import quantity as QU   # hook (cover): a diced object fills its 
 from mjx_world import ambient as AM   # hook (cover): heat then ambient cooling, mjx_world/ambient.py
 from mjx_world import transitions as TR
 from mjx_world.checks import CHECK_INDEX, CHECK_NAMES, _all_checks, evaluate_check
-from mjx_world.effects import (APPROACH_M, EFFECT_PARAMS, HAND_OFFSET, NEXTTO_DX, ONTOP_DZ, UNDER_DZ, _effect_parts,
+from mjx_world.effects import (APPROACH_M, EFFECT_PARAMS, HAND_OFFSET, NEXTTO_DX, ONTOP_DZ, UNDER_DZ, _apply_delta, _effect_delta,
                                apply_effect, floor_of_room, particle_sets)
 from mjx_world.relations import (_CONTAINS, _FILLED, _FUTURE, _INSIDE, _TOGGLED, SUPPORT, _apply_edit, _edit,
                                  _materialize, _select, _select_small)
@@ -106,11 +106,6 @@ def compile_tables(profile: str, names: tuple[str, ...] = PRIMITIVES) -> Profile
 _RELEASE_ROW, _NONE_ROW = (np.array(EFFECT_PARAMS[e], np.int32) for e in ("release", "none"))
 
 
-def _without_rel(small: WorldState, edit):
-    """(``small`` without its unchanged bit rows, ``edit``): what leaves :func:`_materialize`'s loop."""
-    return small.replace(rel=None), edit
-
-
 def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: ProfileTables, probs, skip=None):
     """One primitive execution with every table a (possibly traced) argument, so one compiled program
     serves every task and profile: ``-> (state, status, code)``. ``probs``: float32[P+1] noise per row, or an
@@ -149,8 +144,8 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
         apply, fail_release = apply & ~skip, fail_release & ~skip
     # the outcome is one effect row (the primitive's, a release, or nothing), applied by the one effect path
     params = jnp.where(apply, jnp.asarray(tb.effect)[row], jnp.where(fail_release, _RELEASE_ROW, _NONE_ROW))
-    small, edit = _materialize(lambda: _without_rel(*_effect_parts(state, st, t, params, psets)))
-    out = small.replace(rel=_apply_edit(state.rel, edit))
+    (nv, od), edit = _materialize(lambda: _effect_delta(state, st, t, params, psets))
+    out = _apply_delta(state, nv, od).replace(rel=_apply_edit(state.rel, edit))
     if st.dynamic:      # sources, washers, recipes (static: tasks without any compile without these passes)
         b, u, pose, clock = _after_step(st, out.present, out.binary, out.unary, out.pose, out.clock)
         out = out.replace(binary=b, unary=u, pose=pose, clock=clock)
