@@ -274,24 +274,29 @@ def _machine(n: int, *, leaf_fn, max_ticks, continue_after_done, record_trace, t
         key, k_tick = jax.random.split(c.key)
         return c._replace(key=jnp.where(do, key, c.key), k_tick=jnp.where(do, k_tick, c.k_tick), pend=c.pend - do)
 
-    def keys_due(c: _Carry, call):
+    def keys_due(c: _Carry, call, need):
         """The keys are only seen by leaf calls, so they are derived lazily: the splits of the ticks started since
         the last iteration (usually one, at most ``loop_steps``: a while loop that runs while any lane has one
-        due), then ``k_micro`` where a leaf is called and the micro-tick changed."""
+        due), then ``k_micro`` where a leaf is called and the micro-tick changed (and the leaf needs a key now:
+        ``need``)."""
         c = lax.while_loop(lambda x: jnp.any(x.pend > 0), split_due, c)
         upd = c.mstale & call
-        return _when(jnp.any(upd), lambda x: x._replace(
+        return _when(jnp.any(upd) & need, lambda x: x._replace(
             k_micro=jnp.where(upd, jax.random.fold_in(x.k_tick, x.i), x.k_micro), mstale=x.mstale & ~upd), c)
 
     def leaf_step(tb: _Tabs, c: _Carry, leaf_state):
         call = (c.res[0] == LEAF) & ~c.done
         node = c.res[1]
         keyed = _uses_key(leaf_fn, leaf_state, node, tb.leaf_id[node], tb.args[node], c.key)
+        # a leaf may say at run time (an unbatched bool[], e.g. its noise table is all zeros) that it reads no key
+        # now: then none is derived (a real branch under vmap), and it gets the episode key, unused
+        need = jnp.asarray(leaf_fn.key_needed() if hasattr(leaf_fn, "key_needed") else True, bool)
         if keyed:
-            c = keys_due(c, call)
+            c = keys_due(c, call, need)
 
         def f(x):
-            k = jax.random.fold_in(c.k_micro, c.res[3]) if keyed else c.key  # a leaf that ignores its key
+            k = (lax.cond(need, lambda: jax.random.fold_in(c.k_micro, c.res[3]), lambda: c.key) if keyed
+                 else c.key)  # a leaf that ignores its key
             new, s = leaf_fn(x[0], node, tb.leaf_id[node], tb.args[node], k)
             return new, jnp.asarray(s, jnp.int32)
 

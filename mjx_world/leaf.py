@@ -41,9 +41,19 @@ def init_leaf_state(world: WorldState) -> EpisodeLeafState:
     return EpisodeLeafState(world, m, m, z, m, m, z, z)
 
 
+class _WorldLeaf(functools.partial):
+    """``world_leaf`` with its tables bound; ``key_needed()`` (bt_compile.flow's optional leaf protocol): the
+    step reads its key only to draw action noise, so without noise (the outcome table's ``active``, unbatched)
+    the flow interpreter derives no leaf keys."""
+
+    def key_needed(self):
+        noise = self.args[0].noise
+        return jnp.asarray(noise.active if hasattr(noise, "prob") else jnp.any(jnp.asarray(noise) > 0), bool)
+
+
 def make_world_leaf(ctx: WorldContext):
     """The world leaf function (interpreter protocol) for the task tables ``ctx``."""
-    return functools.partial(world_leaf, ctx)
+    return _WorldLeaf(world_leaf, ctx)
 
 
 def world_leaf(c: WorldContext, ls: EpisodeLeafState, node, primitive, args, key):
