@@ -292,14 +292,20 @@ def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
     return jax.jit(fn, compiler_options=opts), mesh
 
 
+#: Chunk calls of one :func:`evaluate` from which the goal is compiled with XLA's optimizations on CPU: the
+#: unoptimized executable builds in ~0.7 s less but runs ~8x slower (putting_away_Halloween_decorations, 512 rows:
+#: ~5 ms against ~0.6 ms a chunk, docs/measurements.md), which a call of many chunks pays on every one.
+GOAL_OPT_CHUNKS = 4
+
+
 @functools.lru_cache(maxsize=64)
-def _goal(task, capacity: int):
+def _goal(task, capacity: int, optimized: bool = False):
     """The task's goal (``goal.compile_goal``) on a batch of padded final states, jitted (once per task and
-    batch shape): ``(satisfied bool[B], terms bool[B, T])``."""
+    batch shape): ``(satisfied bool[B], terms bool[B, T])``. ``optimized``: XLA's optimizations on CPU too."""
     g = compile_goal(task)
     cap = task.capacity
-    # it runs once per chunk on little data: on CPU an unoptimized executable is as fast and cheaper to build
-    opts = FAST_COMPILE if jax.default_backend() == "cpu" else None
+    # for a call of few chunks an unoptimized executable on CPU is cheaper to build than it is slower to run
+    opts = FAST_COMPILE if jax.default_backend() == "cpu" and not optimized else None
     return jax.jit(jax.vmap(lambda w: g(unpad_state(w, cap))), compiler_options=opts)
 
 
@@ -398,7 +404,7 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
         raise ValueError("path='flow' needs programs of the flow class (bt_compile.flow.compile_flow)")
     on_flow = np.array([t is not None for t in tables])
     key = jnp.asarray(key)
-    goal = _goal(task, cap)
+    goal = _goal(task, cap, -(-n // step) >= GOAL_OPT_CHUNKS)
     si, mi = jnp.asarray(s, jnp.int32), jnp.asarray(m, jnp.int32)
     all_rows = np.arange(n, dtype=np.int32)
     parts, finals, order = [], [], []
