@@ -3,14 +3,18 @@
 Relevance pruning: only objects the goal mentions (constants and quantifier domains) and the containers /
 supports they start in are acted on, widened by what the goal's predicates need (tools, sources, vessels,
 heat sources, machines); only the placement primitives that can change a goal predicate
-(``mjx_world.coverage.PRIMITIVE_EFFECTS``) are tried, plus RELEASE to free the hand."""
+(``mjx_world.coverage.PRIMITIVE_EFFECTS``) are tried, plus RELEASE to free the hand. PLACE_ON_TOP only goes
+onto what can be a support of the plan (:func:`supports_for`): a goal's second argument, fixed furniture, a
+container or vessel, a heat source, or what holds something at the start; never onto a prawn or a knife
+that nothing in the goal stands on."""
 from __future__ import annotations
 
 import numpy as np
 
 from mjx_world import predicates
-from mjx_world.bddl_io import And, Const, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
+from mjx_world.bddl_io import And, Atom, Const, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
 from mjx_world.coverage import PRIMITIVE_EFFECTS
+from mjx_world.statics import statics_from_task
 from mjx_world.profiles import IMPLEMENTED, as_profile
 from mjx_world.transitions import KIND_HEAT
 
@@ -57,6 +61,47 @@ def _quantifiers(expr):
     elif isinstance(expr, Imply):
         yield from _quantifiers(expr.antecedent)
         yield from _quantifiers(expr.consequent)
+
+
+def _second_args(expr, types: dict, task, view) -> set[int]:
+    """Slots any binary goal atom has as its second argument (a constant, or the domain of a quantified
+    variable)."""
+    out: set[int] = set()
+    if isinstance(expr, Atom) and len(expr.args) == 2:
+        a = expr.args[1]
+        if isinstance(a, Const):
+            out.add(a.slot)
+        elif a.name in types:
+            out.update(domain(task, types[a.name], view))
+    elif isinstance(expr, Quant):
+        out |= _second_args(expr.body, {**types, expr.var: expr.type}, task, view)
+    elif isinstance(expr, Pairs):
+        out |= _second_args(expr.body, {**types, expr.var1: expr.type1, expr.var2: expr.type2}, task, view)
+    elif isinstance(expr, Not):
+        out |= _second_args(expr.child, types, task, view)
+    elif isinstance(expr, (And, Or)):
+        for c in expr.children:
+            out |= _second_args(c, types, task, view)
+    elif isinstance(expr, Imply):
+        out |= _second_args(expr.antecedent, types, task, view) | _second_args(expr.consequent, types, task, view)
+    return out
+
+
+def supports_for(task, state) -> np.ndarray:
+    """bool[O]: what PLACE_ON_TOP may put the held object onto: a second argument of a goal atom, fixed
+    furniture, a container or vessel (bddl container / fillable), a heat source, or what something is on or in
+    at the start. The rest (a prawn, a knife, a salt shaker) is a support no step of the plan needs."""
+    view = as_view(state)
+    cap = int(task.capacity)
+    none = np.zeros(cap, bool)
+    out = np.asarray(task.is_fixed, bool)[:cap].copy()
+    out |= np.asarray(task.abilities.get("fillable", none), bool)[:cap]
+    out |= np.asarray(statics_from_task(task).receptacle, bool)[:cap]
+    out |= np.asarray(tables.thermal(task).source, bool)[:cap]
+    support = [predicates.BINARY_SLOT[p] for p in ("inside", "ontop", "under", "overlaid", "draped", "attached")]
+    out |= view.binary[support].any(axis=(0, 1))[:cap]
+    out[list(_second_args(task.goal, {}, task, view))] = True
+    return out
 
 
 def _establishers(preds: set[str]) -> set[str]:
@@ -147,8 +192,9 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     # fillable only covers it
     emptied = {atom.pred for atom, pol in atoms_with_polarity(task.goal) if not pol} & {"filled", "contains"}
     fillable = task.abilities.get("fillable", none)
-    targets = {p: [o for o in sorted(rel) if near_only is None or p not in _ON_SOURCE or o in near_only]
-               for p in places}
+    support = supports_for(task, state)
+    targets = {p: [o for o in sorted(rel) if (near_only is None or p not in _ON_SOURCE or o in near_only)
+                   and (p != "PLACE_ON_TOP" or support[o])] for p in places}
     targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds]
     targets["FLIP"] = sorted(rel) if emptied else []
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]

@@ -106,16 +106,37 @@ def report(rows: dict[str, dict], **key) -> dict:
 
 
 #: environment of a planner worker process: one core each (XLA's CPU client and OpenBLAS would otherwise each
-#: start a pool of every core's threads in every worker), JAX on the CPU (a GPU host's device is not shared)
+#: start a pool of every core's threads in every worker), JAX on the CPU (a GPU host's device is not shared).
+#: ``XLA_FLAGS`` is merged with the user's (:func:`_worker_env`), never replaced.
 _WORKER_ENV = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
                "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "JAX_PLATFORMS": "cpu"}
 
 
+def _flag_name(token: str) -> str:
+    return token.lstrip("-").split("=", 1)[0]
+
+
+def merge_xla_flags(user: str | None, ours: str) -> str:
+    """``XLA_FLAGS`` for a worker: every flag of ``user`` as given, then each of ``ours`` the user did not set
+    (a user's ``--xla_dump_to`` or own thread setting survives; ours fill in the rest)."""
+    mine = (user or "").split()
+    given = {_flag_name(t) for t in mine}
+    return " ".join(mine + [t for t in ours.split() if _flag_name(t) not in given])
+
+
+def _worker_env(environ=None) -> dict[str, str]:
+    """:data:`_WORKER_ENV` as set for the workers: ``XLA_FLAGS`` merged with ``environ``'s
+    (:func:`merge_xla_flags`), the others as they are."""
+    environ = os.environ if environ is None else environ
+    return {**_WORKER_ENV, "XLA_FLAGS": merge_xla_flags(environ.get("XLA_FLAGS"), _WORKER_ENV["XLA_FLAGS"])}
+
+
 def _pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
-    """Spawned worker processes with :data:`_WORKER_ENV` (read by the libraries as they load, so it is set in
+    """Spawned worker processes with :func:`_worker_env` (read by the libraries as they load, so it is set in
     this process while the workers start and restored after)."""
-    saved = {k: os.environ.get(k) for k in _WORKER_ENV}
-    os.environ.update(_WORKER_ENV)
+    env = _worker_env()
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
     try:
         pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
         for f in [pool.submit(os.getpid) for _ in range(workers)]:   # start every worker now
@@ -174,9 +195,25 @@ def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_se
     return report({a: rows[a] for a in activities if a in rows}, **key)
 
 
-def _task_list(spec: str, limit: int | None, seed: int, profile: str = "strict") -> list[str]:
+def stratified_sample(activities, k: int, seed: int = 0, at_least: int = 3) -> list[str]:
+    """A seeded sample of about ``k`` of ``activities`` stratified by :func:`goal_category`: each category in
+    proportion to its share (rounded), at least ``at_least`` (or all it has), each drawn with
+    ``random.Random(seed)`` from its sorted activities; sorted."""
+    by: dict[str, list[str]] = {}
+    for a in sorted(activities):
+        by.setdefault(goal_category(load_task(a)), []).append(a)
+    n = sum(len(v) for v in by.values())
+    out: list[str] = []
+    for cat in sorted(by):
+        acts = by[cat]
+        want = min(len(acts), max(at_least, round(k * len(acts) / max(n, 1))))
+        out += random.Random(seed).sample(acts, want)
+    return sorted(out)
+
+
+def _task_list(spec: str, limit: int | None, seed: int, profile: str = "strict", stratify: bool = False) -> list[str]:
     """``thesis15`` | ``all`` (the set runnable under ``profile``) | a comma-separated list | a file of names;
-    ``limit``: a seeded sample of that many."""
+    ``limit``: a seeded sample of that many (``stratify``: per goal category, :func:`stratified_sample`)."""
 
     if spec == "thesis15":
         acts = list(THESIS15_ACTIVITIES)
@@ -187,7 +224,7 @@ def _task_list(spec: str, limit: int | None, seed: int, profile: str = "strict")
     else:
         acts = [activity(t.strip()) for t in spec.split(",") if t.strip()]
     if limit is not None and limit < len(acts):
-        acts = sorted(random.Random(seed).sample(acts, limit))
+        acts = stratified_sample(acts, limit, seed) if stratify else sorted(random.Random(seed).sample(acts, limit))
     return acts
 
 
@@ -200,6 +237,9 @@ def main(argv=None) -> int:
     ap.add_argument("activity", nargs="?", help="bddl activity (or thesis task id) to plan; prints the XML")
     ap.add_argument("--tasks", help="thesis15 | all (runnable activities) | a,b,c | FILE: report the solve rate")
     ap.add_argument("--limit", type=int, help="with --tasks: a seeded sample of this many activities")
+    ap.add_argument("--stratify", action="store_true", help="with --limit: sample each goal category in proportion "
+                    "(at least 3 each)")
+    ap.add_argument("--list", action="store_true", help="with --tasks: print the activity names and stop")
     ap.add_argument("--budget", type=int, help="expanded states per activity (default 2000; with --seconds "
                                                  f"{TIMED_BUDGET}, so the wall clock decides)")
     ap.add_argument("--seconds", type=float, help="with --tasks: wall-clock limit per activity (timed_out rows)")
@@ -213,8 +253,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.budget is None:
         args.budget = TIMED_BUDGET if args.seconds is not None else 2000
+    if args.tasks and args.list:
+        print("\n".join(_task_list(args.tasks, args.limit, args.seed, args.profile, args.stratify)))
+        return 0
     if args.tasks:
-        rep = solve(_task_list(args.tasks, args.limit, args.seed, args.profile), profile=args.profile,
+        rep = solve(_task_list(args.tasks, args.limit, args.seed, args.profile, args.stratify), profile=args.profile,
                     budget=args.budget, max_seconds=args.seconds, out=args.out, workers=args.workers,
                     log=None if args.json else (lambda s: print(s, file=sys.stderr)))
         if args.json:

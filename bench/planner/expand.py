@@ -15,6 +15,15 @@ Cost of an expansion (why large cooking tasks keep up):
   static abilities (:data:`STATIC_CHECKS`: a PLACE_INSIDE into an apple, a POUR onto what is neither fillable
   nor coverable, a CUT of what is not sliceable) fails in every state (:func:`static_feasible`, once per
   task), so it is never evaluated.
+* **Held-tool pruning.** A candidate whose checks read a static ability of the held object (``tool_slicer``:
+  CUT with something that is no slicer; ``tool_remover``: WIPE / SOAK_* with what removes nothing;
+  ``screwable``) is not evaluated while the hand holds an object without it (:data:`HELD_CHECKS`).
+* **Nothing to pour.** POUR (``has_particles``) with a held object that contains, is filled with, is a
+  source of and applies no present system (:func:`mjx_world.particles.pourable` gives it nothing) is not
+  evaluated.
+* **Interchangeable objects.** Of the candidates that differ only by which of two objects interchangeable in
+  the state they act on (:mod:`bench.planner.symmetry`: six identical prawns), only the representative's is
+  evaluated; the others' successors are mirror images of its successor.
 * **One navigation per target.** ``NAVIGATE_TO(x)`` depends on the state and ``x`` only, so it runs once per
   distinct target, not once per candidate, and each candidate starts from its target's navigated state.
 * **Fixed chunks.** Lanes go through one jitted, vmapped step of :data:`CHUNK` lanes, the last call of a
@@ -35,10 +44,13 @@ import jax
 import numpy as np
 
 from bt_compile import status as S
+from mjx_world import predicates
 from mjx_world.evaluate import make_context
 from mjx_world.generator import canonical_state
 from mjx_world.primitives import PRIMITIVE_ID, step_with
 from mjx_world.profiles import semantics
+
+from . import symmetry
 
 #: lanes of one batched step call (a multiple of 8; one compile per task capacity)
 CHUNK = 32
@@ -47,6 +59,8 @@ CHUNK = 32
 SMALL_CHUNK = 8
 
 _NAVIGATE = PRIMITIVE_ID["NAVIGATE_TO"]
+#: relations whose row of the held object lists what it pours (:func:`mjx_world.particles.pourable`)
+_HOLD_SLOTS = [predicates.BINARY_SLOT[p] for p in ("contains", "filled", "insource")]
 
 
 @functools.lru_cache(maxsize=None)
@@ -90,6 +104,22 @@ def static_feasible(profile, candidates: list[tuple[str, int]], statics) -> np.n
     return ok
 
 
+#: checks that read only a static ability of the held object: check name -> the statics field
+HELD_CHECKS = {"tool_slicer": "slicer", "tool_remover": "particle_remover", "screwable": "screwable"}
+
+
+def held_rules(profile, candidates: list[tuple[str, int]], statics) -> np.ndarray:
+    """bool[K, O]: candidate ``k`` can pass its :data:`HELD_CHECKS` with object ``o`` in hand (all True where
+    its primitive has none)."""
+    cap = int(np.asarray(statics.fixed).shape[-1])
+    out = np.ones((len(candidates), cap), bool)
+    for k, (prim, _obj) in enumerate(candidates):
+        for c, _f in semantics(profile, prim).checks:
+            if c in HELD_CHECKS:
+                out[k] &= np.asarray(getattr(statics, HELD_CHECKS[c]), bool)
+    return out
+
+
 def hand_rule(profile, primitive: str) -> tuple[bool, bool, bool, bool]:
     """What ``primitive``'s checks under ``profile`` ask of the hand alone: (needs an object in hand, needs an
     empty hand, needs an empty hand or the target in it, the target must not be the held object)."""
@@ -118,6 +148,19 @@ class Expander:
         self.needs_held, self.needs_free, self.free_or_same, self.not_held = rules.T.reshape(4, len(candidates))
         self.lanes = 0   # lanes evaluated so far (search effort; padding excluded)
         self.static_ok = static_feasible(profile, candidates, self.ctx.statics)
+        self.held_ok = held_rules(profile, candidates, self.ctx.statics)
+        self.classes = symmetry.static_classes(task, self.ctx.statics)
+        cap = int(task.capacity)
+        self._index = np.full((len(PRIMITIVE_ID) + 1, cap), -1, np.int64)   # (primitive id, slot) -> candidate
+        for k, (p, o) in enumerate(candidates):
+            if o >= 0:
+                self._index[PRIMITIVE_ID[p], o] = k
+        self.mirrored = 0   # candidates left out as mirror images so far
+        self.pours = np.array([semantics(profile, p).effect == "pour" and
+                               any(c == "has_particles" for c, _f in semantics(profile, p).checks)
+                               for p, _ in candidates], bool)
+        pt = self.ctx.statics.particles
+        self._gives = np.asarray(pt.makes, bool) | np.asarray(pt.applies, bool)     # bool[O, O] holder -> system
 
     def navigates(self, state) -> np.ndarray:
         """bool[K]: candidate ``k`` navigates to its target first (it has one, and the agent is not near it)."""
@@ -127,11 +170,36 @@ class Expander:
         """bool[K]: the candidates whose hand checks pass with ``held`` in hand (-1: empty), static ones aside."""
         if held < 0:
             return ~self.needs_held
-        return ~self.needs_free & (~self.free_or_same | (self.objs == held)) & ~(self.not_held & (self.objs == held))
+        return (~self.needs_free & (~self.free_or_same | (self.objs == held)) & ~(self.not_held & (self.objs == held))
+                & self.held_ok[:, held])
+
+    def mirrors(self, state) -> np.ndarray:
+        """bool[K]: candidates on an object that is interchangeable in ``state`` with a lower slot
+        (:func:`bench.planner.symmetry.representatives`) whose same step is a candidate too."""
+        if not self.classes or not len(self.candidates):
+            return np.zeros(len(self.candidates), bool)
+        rep = symmetry.representatives(self.classes, state, int(self.task.capacity))
+        objs = np.maximum(self.objs, 0)
+        r = rep[objs]
+        return (self.objs >= 0) & (r != objs) & (self._index[self.prims, r] >= 0)
+
+    def gives_nothing(self, state) -> bool:
+        """The held object has nothing to pour (:func:`mjx_world.particles.pourable` of its rows is empty)."""
+        h = int(state.held)
+        if h < 0:
+            return True
+        rows = np.asarray(state.binary, bool)[_HOLD_SLOTS, h].any(axis=0) | self._gives[h]
+        return not bool((rows & np.asarray(state.present, bool)).any())
 
     def pruned(self, state) -> np.ndarray:
-        """bool[K]: the candidates worth evaluating in ``state``: :meth:`feasible` and :func:`static_feasible`."""
-        return self.feasible(int(state.held)) & self.static_ok
+        """bool[K]: the candidates worth evaluating in ``state``: :meth:`feasible`, :func:`static_feasible`, a
+        POUR only with something to pour (:meth:`gives_nothing`), and not :meth:`mirrors`."""
+        ok = self.feasible(int(state.held)) & self.static_ok
+        if self.pours.any() and self.gives_nothing(state):
+            ok &= ~self.pours
+        mirror = ok & self.mirrors(state)
+        self.mirrored += int(mirror.sum())
+        return ok & ~mirror
 
     def chunks(self, n: int) -> list[tuple[int, int]]:
         """(first lane, call width) of each call for ``n`` lanes: calls of :attr:`chunk` lanes, the last one of
