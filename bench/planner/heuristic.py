@@ -2,7 +2,8 @@
 
 A placement atom costs grasp + place (one less with the object in hand); under ``strict`` a closed
 destination costs one OPEN more (placing inside needs it open there), so the search opens containers before
-filling. A thermal atom (hot / cooked / frozen) costs the placement that exposes the object to a suitable heat
+filling; so does a ``contains`` / ``filled`` atom whose holder is closed (a POUR needs it open), so closing
+the jar the goal wants closed before the chicken is in it is no progress. A thermal atom (hot / cooked / frozen) costs the placement that exposes the object to a suitable heat
 source or sink plus the source's activation (toggle on, close), not one action; a relation that holds but must
 be redone counts as undone (its object still has to make a thermal detour, or, where a grasp leaves contents
 behind, its container still has to move: :func:`pending`), so the search freezes the food and takes the box to
@@ -46,7 +47,14 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     if atom.pred == "covered" and len(atom.args) == 2 and task is not None and view.refined:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
         return _uncover_cost(task, s, view) if not want else _cover_cost(task, x, s, view)
+    if (want and atom.pred in _POURED_INTO and len(atom.args) == 2 and view.closed is not None
+            and bool(view.closed[slot_of(atom.args[0], env)])):
+        return 2.0      # under strict a POUR needs its target open: the OPEN first (then a goal's CLOSE again)
     return 1.0
+
+
+#: particle relations a POUR into the first argument establishes (its ``target_open`` check applies)
+_POURED_INTO = frozenset({"contains", "filled"})
 
 
 def _fixed(task, view: StateView) -> np.ndarray:

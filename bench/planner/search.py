@@ -24,7 +24,7 @@ from .candidates import candidate_steps
 from .emit import VARIANTS, object_name, to_xml
 from .expand import Expander
 from .heuristic import goal_distance
-from .tables import goal_reached
+from .tables import clock_matters, goal_reached
 from .view import as_view, grasp_carries, state_key
 
 
@@ -90,7 +90,8 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int | None = 
         return [h[m] for m in refined]
 
     counter = itertools.count()
-    key0 = state_key(state)
+    keep_clock = clock_matters(task)
+    key0 = state_key(state, keep_clock)
     frontiers = [[(h, 0, next(counter), key0, state, (), 0)] for h in distances(state)]
     if max_depth is None:
         h0 = max(f[0][0] for f in frontiers)
@@ -113,7 +114,7 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int | None = 
             if depth + length > max_depth:
                 continue
             nxt = jax.tree_util.tree_map(lambda x, j=j: x[j], succ)
-            key = state_key(nxt)
+            key = state_key(nxt, keep_clock)
             if key in seen:
                 continue
             seen.add(key)

@@ -105,6 +105,25 @@ def goal_requirements(task) -> tuple[tuple[tuple[int, ...], tuple[tuple[str, tup
     return tuple(out)
 
 
+#: unary states the ambient clock runs out (:mod:`mjx_world.ambient`: hot and frozen last a while away from a
+#: source)
+CLOCKED = ("hot", "frozen")
+
+
+@functools.lru_cache(maxsize=256)
+def clock_matters(task) -> bool:
+    """Whether the ambient clock can matter to the plan: the goal reads a clocked state (hot / frozen) or a
+    transition rule needs one of its inputs in one. Elsewhere a frozen steak thawing on the counter changes
+    nothing the goal or a recipe reads, and states that differ only by how long it stays frozen are one state
+    to the search (else every step makes a new state and a plateau never ends: preserving_meat)."""
+    from mjx_world.bddl_io import atoms_with_polarity
+    from mjx_world.predicates import UNARY_SLOT
+    if {a.pred for a, _pol in atoms_with_polarity(task.goal)} & set(CLOCKED):
+        return True
+    ts = transitions(task)
+    return bool(np.asarray(ts.inp_req)[..., [UNARY_SLOT[p] for p in CLOCKED]].any())
+
+
 @functools.lru_cache(maxsize=256)
 def host_goal(task):
     """The goal on the host (:func:`mjx_world.goal.compile_goal_host`, the function a sweep scores episodes

@@ -77,15 +77,18 @@ def grasp_carries(profile: str) -> bool:
     return semantics(profile, "GRASP").effect == "grasp_carry"
 
 
-def state_key(state) -> bytes:
+def state_key(state, clock: bool = True) -> bytes:
     """Symbolic identity of a state: relations, presence, the ambient clock (how long a hot / frozen state
-    lasts, :mod:`mjx_world.ambient`: waiting for a cake to cool is progress), hand and last navigation target
-    (poses ignored)."""
-    return b"".join((np.packbits(np.asarray(state.binary, bool)).tobytes(),
-                     np.packbits(np.asarray(state.unary, bool)).tobytes(),
-                     np.packbits(np.asarray(state.present, bool)).tobytes(),
-                     np.asarray(state.clock, np.uint8).tobytes(),
-                     np.asarray([int(state.held), int(state.agent_near)], np.int32).tobytes()))
+    lasts, :mod:`mjx_world.ambient`: waiting for a cake to cool is progress; left out with ``clock`` False,
+    where nothing the goal or a rule reads depends on it: :func:`bench.planner.tables.clock_matters`), hand
+    and last navigation target (poses ignored)."""
+    parts = [np.packbits(np.asarray(state.binary, bool)).tobytes(),
+             np.packbits(np.asarray(state.unary, bool)).tobytes(),
+             np.packbits(np.asarray(state.present, bool)).tobytes()]
+    if clock:
+        parts.append(np.asarray(state.clock, np.uint8).tobytes())
+    parts.append(np.asarray([int(state.held), int(state.agent_near)], np.int32).tobytes())
+    return b"".join(parts)
 
 
 _HOLD_SLOTS = [predicates.BINARY_SLOT[p] for p in ("contains", "filled", "insource")]
