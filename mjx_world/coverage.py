@@ -29,12 +29,15 @@ import sys
 from typing import Mapping, Sequence
 
 import jax
+import numpy as np
 from bddl.activity import get_all_activities, get_instance_count
 
 from mjx_world import bddl_io, profiles
 from mjx_world.coverage_reasons import (bddl_makes, empty_reasons, fire_reasons, particle_reasons, pour_reasons,
                                        preds_true_at_init, thermal_reasons, transition_reasons)
+from mjx_world.generator import canonical_state
 from mjx_world.goal import UnsupportedPredicate, compile_goal
+from mjx_world.predicates import BINARY_SLOT
 from mjx_world.state import empty_state
 from mjx_world.task import load_task
 
@@ -164,6 +167,76 @@ PROFILE_PLACEMENT_LIMITS: dict[str, dict[str, str]] = {
 }
 
 
+#: relations a placement establishes with the placed (held) object as first argument, and that nothing else
+#: makes: where the first argument is fixed furniture, no primitive can make them hold
+MOVED_BY_PLACEMENT = ("inside", "ontop", "under", "overlaid", "draped", "attached")
+
+
+def _required_atoms(expr, env: dict, task):
+    """(atom, first-argument slots) of the positive atoms every way of satisfying ``expr`` needs: through
+    ``and`` and ``forall`` only (an ``or``, ``exists``, ``not`` or ``imply`` leaves a choice)."""
+    if isinstance(expr, bddl_io.Atom) and expr.args:
+        a = expr.args[0]
+        if isinstance(a, bddl_io.Const):
+            yield expr, (a.slot,), env
+        elif a.name in env:
+            yield expr, tuple(int(i) for i in env[a.name]), env
+    elif isinstance(expr, bddl_io.And):
+        for c in expr.children:
+            yield from _required_atoms(c, env, task)
+    elif isinstance(expr, bddl_io.Quant) and expr.kind == "forall":
+        yield from _required_atoms(expr.body, {**env, expr.var: np.flatnonzero(task.domain(expr.type))}, task)
+
+
+def fixed_placement_reasons(task) -> list[str]:
+    """The goal needs an object the world holds fixed to be placed: a positive ``inside`` / ``ontop`` / ...
+    atom (:data:`MOVED_BY_PLACEMENT`) every way of satisfying the goal needs, whose first argument is fixed
+    (``TaskSpec.is_fixed``: a bddl sceneObject bound to a room by ``inroom``, which OmniGibson takes from the
+    scene as it stands there; whether that scene object can be moved is its model's ``fixed_base`` in the
+    scene file, which neither bddl nor this world has) and which does not hold in the canonical instance, for
+    every partner the atom allows. Only a grasped object is ever placed, so in a profile whose GRASP fails on
+    fixed furniture (``strict``'s ``graspable`` check; the thesis' bridge grasps anything) no primitive makes
+    it hold: a limit of the symbolic world (packing_moving_van: its two chairs are ``inroom`` the garden and
+    the goal puts them onto the pickup)."""
+    state = None
+    out = []
+    for atom, xs, env in _required_atoms(task.goal, {}, task):
+        if atom.pred not in MOVED_BY_PLACEMENT or len(atom.args) != 2:
+            continue
+        fixed = [x for x in xs if task.is_fixed[x] and not task.is_agent[x]]
+        if not fixed:
+            continue
+        b = atom.args[1]
+        ys = ([b.slot] if isinstance(b, bddl_io.Const) else
+              [int(i) for i in np.flatnonzero(task.domain(_var_type(task.goal, b.name)))] if b.name not in env
+              else [int(i) for i in env[b.name]])
+        if state is None:
+            try:
+                state = canonical_state(task)
+            except Exception:  # noqa: BLE001 - an init the world cannot build has its own reasons
+                return []
+            rel = np.asarray(state.binary, bool)
+        for x in fixed:
+            if not any(rel[BINARY_SLOT[atom.pred], x, y] for y in ys):
+                out.append(f"the goal places fixed furniture: {atom.pred} {task.object_names[x]} "
+                           f"{' / '.join(task.object_names[y] for y in ys) or '?'} ({task.object_names[x]} is "
+                           "bound to its room by inroom; only a grasped object is placed)")
+    return list(dict.fromkeys(out))
+
+
+def _var_type(expr, name: str) -> str:
+    """The type a quantifier of ``expr`` gives variable ``name`` (first found)."""
+    if isinstance(expr, bddl_io.Quant):
+        return expr.type if expr.var == name else _var_type(expr.body, name)
+    if isinstance(expr, bddl_io.Pairs):
+        return {expr.var1: expr.type1, expr.var2: expr.type2}.get(name) or _var_type(expr.body, name)
+    for c in getattr(expr, "children", ()) or [getattr(expr, "child", None), getattr(expr, "antecedent", None),
+                                               getattr(expr, "consequent", None)]:
+        if c is not None and (t := _var_type(c, name)):
+            return t
+    return ""
+
+
 def bddl_definition(reason: str) -> str | None:
     """The bddl definition that decides a kept-out ``reason`` (:data:`BDDL_DEFINITIONS`), or None when the
     reason is a limit of the symbolic world."""
@@ -192,6 +265,7 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
     needs = goal_needs(task)
 
     true_at_init = preds_true_at_init(task)
+    fixed_placement = fixed_placement_reasons(task)
 
     def reasons_in(profile):
         can = changeable(profile)
@@ -204,6 +278,8 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         limits = {**PLACEMENT_LIMITS, **PROFILE_PLACEMENT_LIMITS.get(profile, {})}
         if activity in limits:                  # hook (cover): placements the profile does not give
             out.append(limits[activity])
+        if any(c == "graspable" for c, _f in profiles.semantics(profile, "GRASP").checks):
+            out += fixed_placement              # a profile whose GRASP fails on fixed furniture (strict)
         return tuple(dict.fromkeys(out))
 
     reasons = reasons_in("strict")

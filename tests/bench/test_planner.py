@@ -175,10 +175,13 @@ def test_expander_agrees_with_the_reference_world_step_by_step(profile):
         idx, succ, ok = expander(state)
         nav = expander.navigates(state)
         pruned += len(cands) - len(idx)
+        mirror = expander.mirrors(state)
         for k, (prim, obj) in enumerate(cands):
             world.reset(state)
             good = (not nav[k] or world.step("NAVIGATE_TO", [obj])[0] == S.SUCCESS) and \
                 world.step(prim, [obj] if obj >= 0 else [])[0] == S.SUCCESS
+            if mirror[k]:       # a mirror image of its representative's step (test_interchangeable_objects_...)
+                continue
             mine = k in idx and bool(ok[list(idx).index(k)])
             assert mine == good, (profile, int(state.held), prim, task.object_names[obj] if obj >= 0 else None)
             if good:
@@ -445,8 +448,9 @@ def test_solve_with_workers_gives_the_rows_of_one_process(tmp_path):
 @pytest.mark.parametrize("activity", ["make_jamaican_jerk_seasoning", "clean_a_dirty_tent"])
 def test_statically_pruned_candidates_fail_in_the_reference_world(activity):
     """A candidate the expander never evaluates because its target lacks an ability its primitive's checks read
-    (expand.static_feasible) fails in the reference world, with the hand empty and holding each movable
-    candidate object; the pruning is not empty on a recipe task."""
+    (expand.static_feasible), or because of what the hand holds (a CUT without a slicer, a POUR with nothing
+    to pour), fails in the reference world, with the hand empty and holding each movable candidate object; the
+    pruning is not empty on a recipe task."""
     from bt_compile import status as S
     from mjx_world.reference import ReferenceWorld
     task = load_task(activity)
@@ -457,15 +461,25 @@ def test_statically_pruned_candidates_fail_in_the_reference_world(activity):
     assert pruned or activity != "make_jamaican_jerk_seasoning"
     world = ReferenceWorld(task, "strict", state)
     grasps = [None] + [o for p, o in cands if p == "GRASP"]
+    tool_pruned = 0
     for held in grasps:
-        for prim, obj in pruned:
-            world.reset(state)
-            if held is not None:
-                assert world.step("NAVIGATE_TO", [held])[0] == S.SUCCESS
-                if world.step("GRASP", [held])[0] != S.SUCCESS:
-                    break
+        world.reset(state)
+        if held is not None:
+            assert world.step("NAVIGATE_TO", [held])[0] == S.SUCCESS
+            if world.step("GRASP", [held])[0] != S.SUCCESS:
+                continue
+        start = world.state()
+        # and those the held object rules out: a CUT / WIPE without the tool's ability (expand.held_rules), a
+        # POUR with nothing to pour (Expander.gives_nothing)
+        by_hand = [c for k, c in enumerate(cands) if held is not None and not expander.held_ok[k, held]]
+        if expander.gives_nothing(start):
+            by_hand += [c for k, c in enumerate(cands) if expander.pours[k]]
+        tool_pruned += len(by_hand)
+        for prim, obj in pruned + by_hand:
+            world.reset(start)
             world.step("NAVIGATE_TO", [obj])
             assert world.step(prim, [obj])[0] == S.FAILURE, (held, prim, task.object_names[obj])
+    assert tool_pruned or activity != "make_jamaican_jerk_seasoning"
 
 
 def test_planner_solves_a_blender_recipe_through_the_pipeline():
@@ -526,3 +540,89 @@ def test_a_timed_run_is_limited_by_the_clock_not_the_default_budget(monkeypatch)
                  ["--tasks", "turning_on_radio", "--seconds", "60", "--budget", "50"]):
         assert cli.main(argv) == 0
     assert seen == [cli.TIMED_BUDGET, 2000, 50]
+
+
+def test_interchangeable_objects_are_stepped_once_and_mirror_each_other():
+    """picking_up_trash's three soda cans are interchangeable (bench.planner.symmetry): the expander grasps
+    one, and for every step it leaves out as a mirror image, the reference world's successor is its
+    representative's successor with the two objects swapped; once one can is held, the other two still are
+    interchangeable but not with the held one."""
+    from bt_compile import status as S
+    from mjx_world.reference import ReferenceWorld
+    from bench.planner import symmetry
+    task = load_task("picking_up_trash")
+    state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    cands = candidates.candidate_steps(task, "strict", state)
+    expander = expand.Expander(task, "strict", cands)
+    cans = [task.slot(f"can__of__soda.n.01_{i}") for i in (1, 2, 3)]
+    assert any(set(cans) <= set(g) for g in expander.classes)
+    world = ReferenceWorld(task, "strict", state)
+    for step in range(2):
+        rep = symmetry.representatives(expander.classes, state, task.capacity)
+        mirror = expander.mirrors(state)
+        assert mirror.any()
+        for k in np.flatnonzero(mirror):
+            prim, obj = cands[k]
+            r = int(rep[obj])
+            perm = np.arange(task.capacity)
+            perm[[obj, r]] = [r, obj]
+            outs = []
+            for o in (obj, r):
+                world.reset(state)
+                ok = world.step("NAVIGATE_TO", [o])[0] == S.SUCCESS and world.step(prim, [o])[0] == S.SUCCESS
+                outs.append((ok, world.state()))
+            (ok_m, m), (ok_r, s_r) = outs
+            assert ok_m == ok_r, (prim, obj)
+            if ok_m:
+                assert (np.asarray(m.binary) == np.asarray(s_r.binary)[:, perm][:, :, perm]).all(), (prim, obj)
+                assert (np.asarray(m.unary) == np.asarray(s_r.unary)[:, perm]).all(), (prim, obj)
+                assert int(m.held) == int(perm[int(s_r.held)]) if int(s_r.held) >= 0 else int(m.held) < 0
+        idx, succ, ok = expander(state)
+        grasped = [j for j in np.flatnonzero(ok) if cands[idx[j]] == ("GRASP", cans[0])]
+        assert [cands[i] for i in idx if cands[i][0] == "GRASP" and cands[i][1] in cans] == [("GRASP", cans[0])] \
+            if step == 0 else True
+        if step == 0:
+            state = jax.tree_util.tree_map(lambda x, j=grasped[0]: x[j], succ)
+            rep = symmetry.representatives(expander.classes, state, task.capacity)
+            assert rep[cans[0]] == cans[0] and rep[cans[1]] == rep[cans[2]] == cans[1]
+
+
+def test_plan_supports_leave_out_what_nothing_stands_on():
+    """cook_seafood_paella: PLACE_ON_TOP goes onto the stove, the pans, the counter, never onto a prawn or the
+    knife (candidates.supports_for); every goal destination stays a support."""
+    task = load_task("cook_seafood_paella")
+    state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    cands = candidates.candidate_steps(task, "strict", state)
+    onto = {task.object_names[o] for p, o in cands if p == "PLACE_ON_TOP"}
+    assert "stove.n.01_1" in onto and "frying_pan.n.01_1" in onto
+    assert not {"prawn.n.01_1", "carving_knife.n.01_1", "clam.n.03_1"} & onto
+
+
+def test_the_clock_is_part_of_a_state_only_where_something_reads_it():
+    """preserving_meat's chicken thaws once out of the fridge, which neither its goal nor any rule reads: the
+    search's states leave the ambient clock out (else each step is a new state and the plateau is endless);
+    freeze_meat's goal reads frozen, so there the clock stays."""
+    from bench.planner import tables
+    meat = load_task("preserving_meat")
+    assert not tables.clock_matters(meat) and tables.clock_matters(load_task("freeze_meat"))
+    canon = jax.tree_util.tree_map(np.asarray, canonical_state(meat))
+    later = canon.replace(clock=np.asarray(canon.clock) + 1)
+    assert pview.state_key(canon, False) == pview.state_key(later, False)
+    assert pview.state_key(canon) != pview.state_key(later)
+
+
+def test_a_pour_into_a_closed_holder_costs_its_open_under_strict():
+    """preserving_meat (strict): the jar the goal wants closed must be open for the chicken and the salt to be
+    poured in, so closing it first is no progress (it used to be, and the search stalled behind it); the
+    plan works through the pipeline and in the reference world."""
+    from bench.planner.search import _openable
+    task = load_task("preserving_meat")
+    canon = jax.tree_util.tree_map(np.asarray, canonical_state(task))
+    jar = task.slot("hinged_jar.n.01_1")
+    unary = canon.unary.copy()
+    unary[UNARY_SLOT["open"], jar] = False
+    closed = canon.replace(unary=unary)
+    op = _openable(task, "strict")
+    h0 = planner.goal_distance(task, pview.as_view(canon, op))
+    assert planner.goal_distance(task, pview.as_view(closed, op)) > h0
+    _solves_strict_recipe("preserving_meat", [("CLOSE", "hinged_jar")])
