@@ -138,9 +138,13 @@ class Expander:
     pytree with a leading axis) and whether the macro step succeeded; ``navigates(state)`` says which
     candidates start with a NAVIGATE_TO."""
 
-    def __init__(self, task, profile, candidates: list[tuple[str, int]], chunk: int = CHUNK,
-                 small_chunk: int = SMALL_CHUNK):
-        self.task, self.candidates, self.chunk, self.small_chunk = task, candidates, chunk, small_chunk
+    def __init__(self, task, profile, candidates: list[tuple[str, int]], chunk: int | None = None,
+                 small_chunk: int | None = None):
+        # None: the module's CHUNK / SMALL_CHUNK as they are now (a test session may set both to one width: one
+        # compile of the step per task signature instead of two)
+        self.task, self.candidates = task, candidates
+        self.chunk = CHUNK if chunk is None else chunk
+        self.small_chunk = SMALL_CHUNK if small_chunk is None else small_chunk
         self.ctx = make_context(task, profile, capacity=int(task.capacity))
         self.prims = np.array([PRIMITIVE_ID[p] for p, _ in candidates], np.int32)
         self.objs = np.array([o for _, o in candidates], np.int32)
@@ -256,7 +260,7 @@ def warm(task, profile) -> float:
     t0 = time.perf_counter()
     state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
     expander = Expander(task, profile, [])
-    for n in (1, expander.chunk):      # both call widths (:meth:`Expander.chunks`)
+    for n in sorted({expander.small_chunk, expander.chunk}):      # both call widths (:meth:`Expander.chunks`)
         expander._step(jax.tree_util.tree_map(lambda x, n=n: np.repeat(x[None], n, axis=0), state),
                        np.full(n, -1, np.int32), np.full(n, -1, np.int32))
     return time.perf_counter() - t0
