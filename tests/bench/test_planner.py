@@ -51,6 +51,18 @@ def _run_reference(task, res, profile="omnigibson"):
     return ok, world.goal_satisfied()
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _one_step_width():
+    """One call width of the planner's batched step in this module (``expand.CHUNK`` = ``SMALL_CHUNK``): one
+    compile of the step per task signature instead of two, the most of this module's time. The two widths'
+    split is tested with explicit arguments (test_expander_calls_pad_...), and the workers of
+    test_solve_with_workers_... (spawned processes) plan with the defaults."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(expand, "CHUNK", 16)
+        mp.setattr(expand, "SMALL_CHUNK", 16)
+        yield
+
+
 @pytest.fixture(scope="module")
 def groceries():
     return load_task("carrying_in_groceries")
@@ -353,8 +365,11 @@ STRICT = ("adding_chemicals_to_lawn", "can_beans", "fold_bandanas", "changing_sh
           "clean_a_flat_panel_monitor", "set_up_a_bird_cage", "clean_a_longboard")
 
 
-@pytest.mark.parametrize("activity,profile", [("halve_an_egg", "omnigibson"), ("halve_an_egg", "strict"),
-                                              ("slicing_vegetables", "strict")])
+@pytest.mark.parametrize("activity,profile", [
+    ("halve_an_egg", "omnigibson"), ("halve_an_egg", "strict"),
+    # its world is the only one of this module with quantities (mjx_world.quantity) at 24 slots: a compile of the
+    # planner's step and of the episode runner of its own, 30-80 s of the default run
+    pytest.param("slicing_vegetables", "strict", marks=pytest.mark.slow)])
 def test_planner_uses_transition_rules(activity, profile):
     """real(...) goals (mjx_world.transitions): take the knife, cut the egg into its halves; dice three
     vegetables (the rule composed through halves the task does not declare)."""
@@ -434,11 +449,12 @@ def test_solve_with_workers_gives_the_rows_of_one_process(tmp_path):
     """``--workers 2``: spawned one-thread processes plan the activities; each row (solved, plan length,
     expansions) is the single process's, one JSON line per activity reaches ``out``, a crash stays a row."""
     import json
-    acts = ["turning_on_radio", "picking_up_trash", "no_such_activity_xyz"]
+    # the smallest world of the module (8 slots, no dynamics): each worker compiles the step for what it plans
+    acts = ["opening_doors", "no_such_activity_xyz"]
     out = tmp_path / "rows.jsonl"
     rep = planner.solve(acts, profile="strict", budget=200, out=str(out), workers=2)
-    one = planner.solve(acts[:2], profile="strict", budget=200)
-    for a in acts[:2]:
+    one = planner.solve(acts[:1], profile="strict", budget=200)
+    for a in acts[:1]:
         got, want = rep["per_activity"][a], one["per_activity"][a]
         assert (got["solved"], got["actions"], got["expanded"]) == (want["solved"], want["actions"], want["expanded"])
     assert "error" in rep["per_activity"]["no_such_activity_xyz"]
@@ -515,6 +531,7 @@ def _solves_strict_recipe(act: str, steps, max_expansions: int = 1000):
     assert _run_reference(task, res, "strict") == (True, True), res.actions
 
 
+@pytest.mark.slow  # the module's only 32-slot recipe world (its own compiles) and a search of ~1000 states
 def test_planner_solves_a_soup_whose_vegetables_are_diced_in_the_pot_and_whose_chicken_must_stay_raw():
     """make_soup (strict): the diced carrot and celery come from cutting them inside the stockpot (a cut
     object's pieces land in what holds it; cut in the fridge they are lost), and the raw chicken goes in
@@ -626,3 +643,27 @@ def test_a_pour_into_a_closed_holder_costs_its_open_under_strict():
     h0 = planner.goal_distance(task, pview.as_view(canon, op))
     assert planner.goal_distance(task, pview.as_view(closed, op)) > h0
     _solves_strict_recipe("preserving_meat", [("CLOSE", "hinged_jar")])
+
+
+def test_worker_xla_flags_merge_with_the_users():
+    """bench.planner's workers keep a user's XLA_FLAGS (a dump directory, their own thread setting) and add the
+    one-thread flags the user did not set; with none set they get the planner's."""
+    ours = cli._WORKER_ENV["XLA_FLAGS"]
+    assert cli.merge_xla_flags(None, ours) == ours
+    merged = cli.merge_xla_flags("--xla_dump_to=/tmp/d --xla_cpu_multi_thread_eigen=true", ours)
+    assert merged.split() == ["--xla_dump_to=/tmp/d", "--xla_cpu_multi_thread_eigen=true",
+                              "intra_op_parallelism_threads=1"]
+    env = cli._worker_env({"XLA_FLAGS": "--xla_dump_to=/tmp/d"})
+    assert env["XLA_FLAGS"].startswith("--xla_dump_to=/tmp/d ") and env["JAX_PLATFORMS"] == "cpu"
+
+
+def test_stratified_sample_keeps_each_goal_category():
+    """``--limit K --stratify``: each goal category in proportion, at least three (or all it has), seeded."""
+    acts = ["turning_on_radio", "picking_up_trash", "carrying_in_groceries", "clean_a_rug", "clean_a_dirty_tent",
+            "clean_a_baking_stone", "clean_a_quilt", "halve_an_egg"]
+    cats = {a: planner.goal_category(load_task(a)) for a in acts}
+    got = cli.stratified_sample(acts, 4, seed=0)
+    assert got == sorted(got) and got == cli.stratified_sample(acts, 4, seed=0)
+    for c in set(cats.values()):
+        n = sum(v == c for v in cats.values())
+        assert sum(cats[a] == c for a in got) == min(n, 3) or sum(cats[a] == c for a in got) >= 3
