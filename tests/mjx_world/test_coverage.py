@@ -38,11 +38,14 @@ def test_cli_table(capsys):
 
 def test_issue_targets_reached(rep):
     """Every activity whose goal uses only the ten relational/open/toggle predicates (333 in bddl 3.6's
-    problem0) is runnable (store_vodka too: strict's PLACE_NEXT_TO stands the bottle in the cabinet), and all
-    15 thesis tasks are runnable; sorting_clothes is the one world limit (coverage.PLACEMENT_LIMITS)."""
-    assert rep["target_relational"] == {"activities": 333, "runnable": 333}
-    assert set(rep["world_limits"]) == set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
-    assert rep["runnable"] >= 948
+    problem0) is runnable (store_vodka too: strict's PLACE_NEXT_TO stands the bottle in the cabinet) but
+    packing_moving_van, whose goal puts two inroom (fixed) chairs onto the pickup, and all 15 thesis tasks are
+    runnable; the world limits are sorting_clothes (coverage.PLACEMENT_LIMITS) and the two goals that place
+    fixed furniture (coverage.fixed_placement_reasons: packing_moving_van, vacuuming_vehicles)."""
+    assert rep["target_relational"] == {"activities": 333, "runnable": 332}
+    assert set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
+    assert set(rep["world_limits"]) == {"sorting_clothes", "packing_moving_van", "vacuuming_vehicles"}
+    assert rep["runnable"] >= 946
     assert rep["thesis15"]["activities"] == 15 and rep["thesis15"]["runnable"] == 15
     assert set(THESIS15_ACTIVITIES) <= set(rep["runnable_activities"])
 
