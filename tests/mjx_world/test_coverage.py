@@ -98,6 +98,7 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
                                           "the world's rules do not make"))
                             or r.startswith("no transition rule of the task")
                             or r in coverage.PLACEMENT_LIMITS.values()
+                            or r.startswith("the goal places fixed furniture")   # coverage.fixed_placement_reasons
                             or r.endswith(("not cookable", "not heatable", "not freezable", "not fillable"))
                             for r in rep["kept_out"].get(a, ()))
         if (need <= coverage.CHANGEABLE) != (a in runnable) and not (a not in runnable and particle_only):
