@@ -4,7 +4,10 @@ Every effect is one row of :data:`EFFECT_PARAMS` (optional navigation first, the
 release, place, a unary change, a particle operation, flip), so one computation serves all primitives:
 :func:`_effect_parts` gives the state with every small field updated and the :class:`mjx_world.relations._Edit`
 of the relations, for the one row it is given (:func:`_op_parts`: every op on one code path, its parts gathered
-from the op's flags, so no op's outcome is computed only to be selected away under ``vmap``). Effects keep the
+from the op's flags, so no op's outcome is computed only to be selected away under ``vmap``). The hot loop splits
+it: :func:`_effect_delta` (the navigation and the op as per-lane values: scalars, bool[O] masks, the edit; small,
+computed inside a fusion boundary) and :func:`_apply_delta` (pose, room and unary written elementwise from them,
+so no per-lane chain is evaluated again for each of their elements). Effects keep the
 relations consistent (placing A clears A's previous support relations, GRASP clears them too; a placement on
 top also makes the contact relations OmniGibson reports) and keep poses roughly consistent with them (a placed
 object takes a pose relative to its support) so the MJX scene can be rendered. :func:`particle_sets`: the particle systems a particle operation acts on (also read by the checks).

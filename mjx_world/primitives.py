@@ -113,8 +113,10 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     properties and the state; a *silent* row reports SUCCESS and leaves the object released: drift).
 
     The outcome (effect / release on failure / unchanged) is chosen as an effect row (:data:`EFFECT_PARAMS`),
-    so only that one is computed (:func:`mjx_world.effects._effect_parts`: the small fields and the
-    :class:`_Edit` of the relations); the bit rows are written once. ``skip`` (bool[], optional): leave the
+    so only that one is computed (:func:`mjx_world.effects._effect_delta`, inside :func:`_materialize`'s fusion
+    boundary: the navigation and the op as per-lane values and the :class:`_Edit` of the relations); outside it
+    the wide fields are written from those values (:func:`mjx_world.effects._apply_delta`) and the bit rows
+    once (:func:`_apply_edit`). ``skip`` (bool[], optional): leave the
     world unchanged (the world leaf's condition calls), without a select over the whole state."""
     n = tb.retarget.shape[0] - 1
     row = jnp.where((primitive >= 0) & (primitive < n), primitive, n)

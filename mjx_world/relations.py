@@ -140,10 +140,11 @@ def _select_small(c, a: WorldState, b: WorldState) -> WorldState:
 
 
 def _materialize(fn):
-    """``fn()`` computed as the body of a one-iteration while loop: a fusion boundary. The :class:`_Edit` arrays
-    (bool[NB, O]) come out of long select chains; fused into the pass over bool[NB, O, O] that applies them,
-    XLA recomputes those chains for every element of the relation tensor (about 400 operations per element,
-    ~100x the cost of the pass itself on CPU)."""
+    """``fn()`` computed as the body of a one-iteration while loop: a fusion boundary. Under ``vmap`` XLA's CPU
+    loop fusion evaluates a per-lane chain (scalars, the :class:`_Edit` rows) again for every element of each
+    wide array it feeds (the bit rows, pose, unary), which cost ~100x the pass itself; outputs of this loop are
+    buffers that the wide passes read. Keep what leaves it small: it is zero-initialised and copied out.
+    ``lax.optimization_barrier`` does not do this on CPU (XLA's CPU pipeline drops it)."""
     init = jax.eval_shape(fn)
     init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
     return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
