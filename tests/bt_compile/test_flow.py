@@ -98,6 +98,42 @@ def test_flow_leaf_keys_equal_general(cases):
     _same(want, got, "keyed leaves")
 
 
+class _GatedLeaf:
+    """The keyed leaf with the optional ``key_needed`` protocol (an unbatched bool[] at run time)."""
+
+    def __init__(self, need):
+        self.need = need
+
+    def __call__(self, *a):
+        return _keyed_leaf(*a)
+
+    def key_needed(self):
+        return jnp.asarray(self.need)
+
+
+def test_flow_key_needed(cases):
+    """A leaf that needs its key gets the same keys as without the protocol; one that says it needs none gets no
+    derived keys (the results change: this leaf does read the key it is given)."""
+    progs, _, tables, keys = cases
+    states = jnp.zeros((progs.kind.shape[0], 16), jnp.int32)
+    run = lambda leaf: flow.runner(leaf, trace_ticks=TICKS, record_trace=True, batch="p")(
+        progs, tables, states, keys, TICKS, 64, True)[0]
+    want = run(_keyed_leaf)
+    _same(want, run(_GatedLeaf(True)), "key_needed true")
+    assert not np.array_equal(np.asarray(want.leaf_state), np.asarray(run(_GatedLeaf(False)).leaf_state))
+
+
+def test_world_leaf_needs_key_only_with_noise():
+    from mjx_world import evaluate as V
+    from mjx_world.leaf import make_world_leaf
+    from mjx_world.primitives import NoiseConfig
+    from mjx_world.task import load_task
+
+    task = load_task("carrying_in_groceries")
+    assert not bool(make_world_leaf(V.make_context(task)).key_needed())
+    assert bool(make_world_leaf(V.make_context(task, noise=NoiseConfig(prob=0.3))).key_needed())
+
+
 @pytest.mark.parametrize("leaf,lanes,refill,wake,again", [
     ("scripted", 37, 1, 0, False), ("keyed", 16, 4, 64, True), ("keyed", 64, 2, 0, False)])
 def test_flow_lanes_equal_flow(cases, leaf, lanes, refill, wake, again):
