@@ -206,10 +206,8 @@ def fixed_placement_reasons(task) -> list[str]:
         fixed = [x for x in xs if task.is_fixed[x] and not task.is_agent[x]]
         if not fixed:
             continue
-        b = atom.args[1]
-        ys = ([b.slot] if isinstance(b, bddl_io.Const) else
-              [int(i) for i in np.flatnonzero(task.domain(_var_type(task.goal, b.name)))] if b.name not in env
-              else [int(i) for i in env[b.name]])
+        b = atom.args[1]    # a variable here is bound by an enclosing forall (_required_atoms' env)
+        ys = [b.slot] if isinstance(b, bddl_io.Const) else [int(i) for i in env.get(b.name, ())]
         if state is None:
             try:
                 state = canonical_state(task)
@@ -222,19 +220,6 @@ def fixed_placement_reasons(task) -> list[str]:
                            f"{' / '.join(task.object_names[y] for y in ys) or '?'} ({task.object_names[x]} is "
                            "bound to its room by inroom; only a grasped object is placed)")
     return list(dict.fromkeys(out))
-
-
-def _var_type(expr, name: str) -> str:
-    """The type a quantifier of ``expr`` gives variable ``name`` (first found)."""
-    if isinstance(expr, bddl_io.Quant):
-        return expr.type if expr.var == name else _var_type(expr.body, name)
-    if isinstance(expr, bddl_io.Pairs):
-        return {expr.var1: expr.type1, expr.var2: expr.type2}.get(name) or _var_type(expr.body, name)
-    for c in getattr(expr, "children", ()) or [getattr(expr, "child", None), getattr(expr, "antecedent", None),
-                                               getattr(expr, "consequent", None)]:
-        if c is not None and (t := _var_type(c, name)):
-            return t
-    return ""
 
 
 def bddl_definition(reason: str) -> str | None:

@@ -287,9 +287,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
     def _shed(self, t: int) -> None:
         """``t`` turned over: the physical, non-liquid systems that cover it fall off (breadcrumbs off a plate;
         mjx_world.particles.shedding); dust, stains and liquids stay."""
-        for k in range(self.binary.shape[-1]):
-            if self._pt.sheds[k] and self.binary[_COVERED, t, k]:
-                self.binary[_COVERED, t, k] = False
+        self.binary[_COVERED, t, np.asarray(self._pt.sheds, bool)] = False
 
     def _empty_source(self, t: int, pours: np.ndarray) -> None:
         """The held object after pouring ``pours`` at ``t``: each system it contains or is filled with leaves it,
