@@ -122,21 +122,25 @@ def test_goal_distance_is_zero_exactly_when_the_goal_holds():
     assert planner.goal_distance(trash, view) == 6.0
 
 
+def _with_open(state, slot: int, value: bool):
+    """``state`` (host arrays) with ``open`` of ``slot`` set to ``value``."""
+    unary = state.unary.copy()
+    unary[UNARY_SLOT["open"], slot] = value
+    return state.replace(unary=unary)
+
+
 def test_strict_heuristic_charges_for_a_closed_destination():
     """Under strict, inside(x, c) with c closed costs one OPEN more; the omnigibson view does not."""
     task = load_task("outfit_a_basic_toolbox")
     state = jax.tree_util.tree_map(np.asarray, canonical_state(task))
     box = task.slot("toolbox.n.01_1")
-    unary = state.unary.copy()
-    unary[UNARY_SLOT["open"], box] = False
-    shut = state.replace(unary=unary)
+    shut = _with_open(state, box, False)
     openable = np.zeros(task.capacity, bool)
     openable[box] = True
     plain = planner.goal_distance(task, pview.as_view(shut))
     strict = planner.goal_distance(task, pview.as_view(shut, openable))
     assert strict - plain == 5.0  # five tools go inside the toolbox
-    unary[UNARY_SLOT["open"], box] = True
-    opened = state.replace(unary=unary)
+    opened = _with_open(state, box, True)
     # open: no surcharge, but the goal wants it closed again (one CLOSE)
     assert planner.goal_distance(task, pview.as_view(opened, openable)) == plain + 1.0
 
@@ -636,9 +640,7 @@ def test_a_pour_into_a_closed_holder_costs_its_open_under_strict():
     task = load_task("preserving_meat")
     canon = jax.tree_util.tree_map(np.asarray, canonical_state(task))
     jar = task.slot("hinged_jar.n.01_1")
-    unary = canon.unary.copy()
-    unary[UNARY_SLOT["open"], jar] = False
-    closed = canon.replace(unary=unary)
+    closed = _with_open(canon, jar, False)
     op = _openable(task, "strict")
     h0 = planner.goal_distance(task, pview.as_view(canon, op))
     assert planner.goal_distance(task, pview.as_view(closed, op)) > h0
