@@ -5,6 +5,7 @@
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
 # wheels (and sdists such as bddl's) of what the GPU image lacks: bddl (world), bitsandbytes and llguidance (vlm)
+shopt -s nullglob
 python3 -m pip install -q --no-deps --no-compile --no-build-isolation --target /tmp/site .wheels-gpu/*.whl .wheels-gpu/*.tar.gz \
   >"$OUT/pip.log" 2>&1 || echo "pip failed (see pip.log)"
 # the project itself, without dependencies: its entry points (btbatch.sources: the live VLMs of bench.sweep)
