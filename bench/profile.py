@@ -24,6 +24,9 @@ random primitive and condition calls per lane (a quarter conditions, some unknow
 ``fusions`` of the compiled HLO, ``compile_s``, and ``outputs_sha256`` (every output of the run: statuses,
 codes, final worlds), which must not change through a refactor of the world step.
 
+``--trace TOP`` adds ``op_times``: the runner profiled under ``jax.profiler`` (:mod:`bench.optrace`), the TOP
+ops by exclusive time with the type each writes (what to read before changing the hot loop).
+
 ``--path general|flow|auto`` picks the interpreter path (``auto``: what the evaluator uses for the tree; see
 docs/performance.md). Numbers depend on the machine; the device string is in the output.
 """
@@ -40,6 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bench.optrace import op_times
 from bench.planner import plan, to_xml
 from bench.throughput import compile_trees, device_string
 from bt_compile import program as program_mod
@@ -60,7 +64,7 @@ def _nbytes(tree) -> int:
 
 def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson", max_ticks: int = 1000,
             repeats: int = 3, seed: int = 0, path: str = "auto", whole: bool = False,
-            hbm_tb_s: float | None = None) -> dict:
+            hbm_tb_s: float | None = None, trace: int = 0) -> dict:
 
     programs, _ = compile_trees([xml], task, profile)
     batch = program_mod.stack(programs)
@@ -97,6 +101,7 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
     state_b = _nbytes(jax.tree_util.tree_map(lambda x: x[0], worlds)) + 7 * 4
     bytes_acc = float(cost.get("bytes accessed", float("nan")))
     loop_bytes_per_s = bytes_acc * iters / run_s   # the loop body's bytes x its trip count, per second
+    ops = op_times(compiled, args, top=trace) if trace else None
     return {"activity": task.activity, "profile": profile, "instances": instances, "path": chosen,
             "capacity": cap, "program_bucket": int(batch.kind.shape[-1]),
             "state_bytes_per_instance": state_b,
@@ -108,7 +113,8 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
             "leaf_calls_per_episode": float(calls.mean()), "n_actions_per_episode": float(n_actions.mean()),
             "ticks_per_episode": float(ticks.mean()),
             "episodes_per_s": instances / run_s, "run_s_median": run_s, "run_s_all": times,
-            "run_episodes_per_s": None if whole_s is None else instances / whole_s, "compile_s": compile_s, "device": device_string()}
+            "run_episodes_per_s": None if whole_s is None else instances / whole_s, "compile_s": compile_s, "device": device_string(),
+            **({"op_times": ops} if ops is not None else {})}
 
 
 def leaf_cost(task, *, instances: int = 256, calls: int = 40, profile: str = "omnigibson", noise: float = 0.0,
@@ -171,6 +177,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--leaf", action="store_true", help="measure the world leaf alone on random calls (leaf_cost)")
     ap.add_argument("--calls", type=int, default=40, help="--leaf: calls per lane")
     ap.add_argument("--noise", type=float, default=0.0, help="--leaf: action-failure probability")
+    ap.add_argument("--trace", type=int, default=0, metavar="TOP",
+                    help="also profile the runner (jax.profiler): op_times, the TOP ops by exclusive time")
     ap.add_argument("--hbm-tb-s", type=float, help="peak memory bandwidth (TB/s, e.g. 3.35 for an H100 SXM): "
                     "adds hbm_fraction, loop_bytes_per_s over it")
     return ap
@@ -194,7 +202,7 @@ def main(argv=None) -> int:
             raise SystemExit(f"planner found no plan for {a.activity}")
         xml = to_xml(list(res.actions), a.variant)
     out = measure(task, xml, instances=a.instances, profile=a.profile, max_ticks=a.max_ticks, repeats=a.repeats,
-                  seed=a.seed, path=a.path, whole=a.whole, hbm_tb_s=a.hbm_tb_s)
+                  seed=a.seed, path=a.path, whole=a.whole, hbm_tb_s=a.hbm_tb_s, trace=a.trace)
     json.dump(out, sys.stdout, default=float)
     sys.stdout.write("\n")
     return 0

@@ -300,9 +300,18 @@ def _machine(n: int, *, leaf_fn, max_ticks, continue_after_done, record_trace, t
             new, s = leaf_fn(x[0], node, tb.leaf_id[node], tb.args[node], k)
             return new, jnp.asarray(s, jnp.int32)
 
-        # ``_when`` runs f only where ``call`` holds: unbatched a loop of at most one iteration, under ``vmap`` a
-        # batched loop, which keeps the carry of each lane whose predicate is false (so no select of our own)
-        leaf_state, s = _when(jnp.any(call), f, (leaf_state, i32(SUCCESS)))
+        if hasattr(leaf_fn, "masked"):
+            # a leaf that can be told to change nothing (optional protocol: ``leaf_fn.masked(leaf_state, node,
+            # primitive, args, key, skip) -> (leaf_state, status)``, ``leaf_state`` unchanged where ``skip``)
+            # is called on every lane: no loop whose batched carry would be selected whole after the call
+            k = (lax.cond(need, lambda: jax.random.fold_in(c.k_micro, c.res[3]), lambda: c.key) if keyed
+                 else c.key)
+            leaf_state, s = leaf_fn.masked(leaf_state, node, tb.leaf_id[node], tb.args[node], k, ~call)
+            s = jnp.where(call, jnp.asarray(s, jnp.int32), i32(SUCCESS))
+        else:
+            # ``_when`` runs f only where ``call`` holds: unbatched a loop of at most one iteration, under
+            # ``vmap`` a batched loop, which keeps the carry of each lane whose predicate is false
+            leaf_state, s = _when(jnp.any(call), f, (leaf_state, i32(SUCCESS)))
         if record_trace:
             row = jnp.where(call & (c.cnt < L) & (c.t < T), c.t, T)
             tt = c.tt.at[row, jnp.clip(c.cnt, 0, L - 1)].set(node, mode="drop")

@@ -26,7 +26,7 @@ from mjx_world.relations import (_ATTACHED, _CONTAINS, _COVERED, _DRAPED, _FILLE
                                  _TOGGLED, _TOUCHING, _UNDER, _UNFOLDED, _apply_edit, _at_index, _contents, _edit,
                                  _if, _onehot, _select, _select_small, _slot_mask, _slot_row, _support_clear,
                                  _take, _valid)
-from mjx_world.state import NO_OBJECT, WorldState, bit, pack, row as rel_row
+from mjx_world.state import NO_OBJECT, WorldState, bit, pack, row as rel_row, unpack
 from mjx_world.statics import WorldStatics
 
 APPROACH_M = 1.0      # NAVIGATE_TO stops this far short of the object (the bridge's default approach distance)
@@ -312,40 +312,50 @@ def particle_sets(state: WorldState, st: WorldStatics, t, op):
     (:func:`mjx_world.particles.pourable`)."""
     none = jnp.zeros(state.capacity, bool)
     # a task without particle systems has only empty sets; ``lax.cond`` on static data stays a branch under
-    # vmap, so such tasks skip the row gathers below (what this function costs)
-    return jax.lax.cond(jnp.any(jnp.asarray(st.particles.systems)), lambda: _particle_sets(state, st, t, op),
-                        lambda: (none, none, none))
-
-
-def _particle_sets(state: WorldState, st: WorldStatics, t, op):
+    # vmap, so such tasks skip the work below. The branch gets the few bit rows it reads (gathered here), not
+    # the world: a conditional that takes the loop's world as an operand makes XLA copy the whole relation
+    # array (and unary) every step before writing it in place.
     o = state.capacity
-    h = state.held
+    tc, hc = jnp.clip(t, 0, o - 1), jnp.clip(state.held, 0, o - 1)
+    rows = state.rel[jnp.asarray(_PSET_SLOTS)][:, jnp.stack([tc, hc])]      # uint32[len(_PSET_SLOTS), 2, W]
+    view = (rows, state.unary[_TOGGLED][jnp.stack([tc, hc])], state.present & _valid(state, t), state.held)
+    return jax.lax.cond(jnp.any(jnp.asarray(st.particles.systems)), lambda v: _particle_sets(v, o, st, t, op),
+                        lambda v: (none, none, none), view)
+
+
+#: The bit rows :func:`_particle_sets` reads, at the target and at the held object.
+_PSET_SLOTS = (_INSOURCE, _CONTAINS, _FILLED, _COVERED, _SATURATED)
+
+
+def _particle_sets(view, o, st: WorldStatics, t, op):
+    rows, toggled2, present_valid, h = view
     pt = st.particles
     tc, hc = jnp.clip(t, 0, o - 1), jnp.clip(h, 0, o - 1)
     row = lambda a, i: jnp.asarray(a)[i]
-    toggled = state.unary[_TOGGLED]
-    b = lambda slot, i: rel_row(state, slot, i)     # bool[O]: one bit row unpacked
+    at = {"t": 0, "h": 1}
+    b = lambda slot, who: unpack(rows[_PSET_SLOTS.index(slot), at[who]], o)   # bool[O]: one bit row unpacked
+    tog_t, tog_h = toggled2[0], toggled2[1]
     none = jnp.zeros(o, bool)
     # the per-task tables only matter when the task has a remover or a source; ``lax.cond`` on static data
     # stays a branch under vmap, so tasks without particles skip them
     src = jax.lax.cond(jnp.any(jnp.asarray(pt.makes)),
-                       lambda: P.produced(row(pt.makes, tc), row(pt.makes_needs_toggle, tc), toggled[tc], b(_INSOURCE, tc)),
-                       lambda: b(_INSOURCE, tc))
+                       lambda: P.produced(row(pt.makes, tc), row(pt.makes_needs_toggle, tc), tog_t, b(_INSOURCE, "t")),
+                       lambda: b(_INSOURCE, "t"))
     src = jnp.where(row(pt.applier, tc),
-                    P.sprayed(row(pt.applies, tc), row(pt.applier_needs_toggle, tc), toggled[tc], b(_INSOURCE, tc)),
+                    P.sprayed(row(pt.applies, tc), row(pt.applier_needs_toggle, tc), tog_t, b(_INSOURCE, "t")),
                     src)
-    inside = b(_CONTAINS, tc) | b(_FILLED, tc)
-    pours, fills = P.pourable(b(_CONTAINS, hc), b(_FILLED, hc), b(_INSOURCE, hc), row(pt.makes, hc),
+    inside = b(_CONTAINS, "t") | b(_FILLED, "t")
+    pours, fills = P.pourable(b(_CONTAINS, "h"), b(_FILLED, "h"), b(_INSOURCE, "h"), row(pt.makes, hc),
                               row(pt.applies, hc))
-    cand = jnp.where(op == OP_SOAK_UNDER, src, jnp.where(op == OP_SOAK_INSIDE, inside, b(_COVERED, tc)))
+    cand = jnp.where(op == OP_SOAK_UNDER, src, jnp.where(op == OP_SOAK_INSIDE, inside, b(_COVERED, "t")))
     tool = (h >= 0)
     pouring = (op == OP_POUR) & tool
-    cand = jnp.where(op == OP_POUR, pours & tool, cand) & state.present & _valid(state, t)
+    cand = jnp.where(op == OP_POUR, pours & tool, cand) & present_valid
 
     def with_tool():
         support = row(pt.support, hc)
         rem = P.removable(jnp, support, row(pt.needs_toggle, hc), row(pt.needs_sat, hc), jnp.asarray(pt.sat_with),
-                          toggled[hc], b(_SATURATED, hc), cand)
+                          tog_h, b(_SATURATED, "h"), cand)
         return cand & support & tool, rem & tool
 
     supported, rem = jax.lax.cond(jnp.any(jnp.asarray(pt.support)), with_tool, lambda: (none, none))

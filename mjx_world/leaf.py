@@ -46,6 +46,10 @@ class _WorldLeaf(functools.partial):
     step reads its key only to draw action noise, so without noise (the outcome table's ``active``, unbatched)
     the flow interpreter derives no leaf keys."""
 
+    def masked(self, ls, node, primitive, args, key, skip):
+        """bt_compile.flow's optional leaf protocol: the call, with ``ls`` unchanged where ``skip``."""
+        return world_leaf(*self.args, ls, node, primitive, args, key, skip=skip)
+
     def key_needed(self):
         noise = self.args[0].noise
         return jnp.asarray(noise.active if hasattr(noise, "prob") else jnp.any(jnp.asarray(noise) > 0), bool)
@@ -56,17 +60,18 @@ def make_world_leaf(ctx: WorldContext):
     return _WorldLeaf(world_leaf, ctx)
 
 
-def world_leaf(c: WorldContext, ls: EpisodeLeafState, node, primitive, args, key):
+def world_leaf(c: WorldContext, ls: EpisodeLeafState, node, primitive, args, key, skip=None):
     """The world leaf (``c`` bound by :func:`make_world_leaf`): primitives step the world, conditions query
-    it."""
+    it. ``skip`` (bool[], optional): no call at all, ``ls`` comes back unchanged (the status is meaningless)."""
     args = jnp.asarray(args, jnp.int32)
     obj = jnp.where(args[0] != -1, args[0], args[1])          # first given object port
     is_cond = primitive >= conditions.CONDITION_BASE
+    acts = ~is_cond if skip is None else ~is_cond & ~skip
     # a condition skips the step's writes (no select over the whole world here)
     world, st_p, code = step_with(ls.world, primitive, jnp.stack([obj, args[1]]), key, c.statics, c.tables, c.noise,
-                                  skip=is_cond)
+                                  skip=~acts)
     st_c = conditions.condition_status(ls.world, primitive, args)
-    failed = ~is_cond & (code != F.NONE)
+    failed = acts & (code != F.NONE)
     first = failed & (ls.first_fail_code == F.NONE)
     pick = lambda cnd, new, old: jnp.where(cnd, new, old).astype(jnp.int32)
     ls = ls.replace(
@@ -77,6 +82,6 @@ def world_leaf(c: WorldContext, ls: EpisodeLeafState, node, primitive, args, key
         last_fail_node=pick(failed, node, ls.last_fail_node),
         last_fail_prim=pick(failed, primitive, ls.last_fail_prim),
         last_fail_code=pick(failed, code, ls.last_fail_code),
-        n_actions=ls.n_actions + (~is_cond).astype(jnp.int32),
+        n_actions=ls.n_actions + acts.astype(jnp.int32),
     )
     return ls, jnp.where(is_cond, st_c, st_p).astype(jnp.int32)

@@ -116,18 +116,32 @@ class OutcomeTable:
     def prob(self, state, st, row, t):
         """float32[]: failure probability of primitive row ``row`` at target ``t`` in ``state`` (preconditions
         are checked by the caller)."""
-        o = state.capacity
+        return self.prob_of(self.view(state, t), st, row, t)
+
+    @staticmethod
+    def view(state, t):
+        """What :meth:`prob_of` reads of ``state`` at target ``t``: (what is inside ``t``, what is on ``t``
+        (bool[O] each), ``t`` open (bool[]), the held slot, present bool[O]). Small, so that the step's
+        ``lax.cond`` over the draw takes these and not the world as operands (XLA copies a loop-carried array
+        that a conditional takes before it is written in place)."""
+        tc = jnp.clip(t, 0, state.capacity - 1)
+        return (col(state, _INSIDE_SLOT, tc), col(state, _ONTOP_SLOT, tc), state.unary[_OPEN_SLOT, tc],
+                state.held, state.present)
+
+    def prob_of(self, view, st, row, t):
+        """:meth:`prob` from :meth:`view`'s arrays."""
+        inside, ontop, is_open, h, present = view
+        o = present.shape[-1]
         tc = jnp.clip(t, 0, o - 1)
-        h = state.held
         hc = jnp.clip(h, 0, o - 1)
         fam = jnp.asarray(self.family)[row]
         area = jnp.asarray(self.area)
         th = jnp.asarray(self.theta)
-        others = state.present & (jnp.arange(o) != h)
-        rel = jnp.where(fam == INSIDE, col(state, _INSIDE_SLOT, tc), col(state, _ONTOP_SLOT, tc))
+        others = present & (jnp.arange(o) != h)
+        rel = jnp.where(fam == INSIDE, inside, ontop)
         load = jnp.where(h >= 0, area[hc], 0.0) + jnp.sum(jnp.where(rel & others, area, 0.0))
         log_fill = jnp.log(jnp.clip(load / area[tc], *FILL_RANGE))
-        closed = (jnp.asarray(st.openable)[tc] & ~state.unary[_OPEN_SLOT, tc]).astype(jnp.float32)
+        closed = (jnp.asarray(st.openable)[tc] & ~is_open).astype(jnp.float32)
         valid = (t >= 0) & (t < o)
         logit = jnp.select(
             [fam == INSIDE, fam == ONTOP, fam == GRASP, fam == ARTICULATE],

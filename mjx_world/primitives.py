@@ -130,13 +130,17 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
     ok = jnp.all(oks)
     first = jnp.argmin(oks)
     if hasattr(probs, "prob"):      # an outcome model's table (mjx_world.outcomes.OutcomeTable)
-        active, p, silent = probs.active, lambda: probs.prob(state, st, row, t), probs.silent_row(row)
+        active, view, silent = probs.active, probs.view(state, t), probs.silent_row(row)
+        p = lambda v: probs.prob_of(v, st, row, t)
     else:                           # uniform noise: float32[P+1]
         probs = jnp.asarray(probs)
-        active, p, silent = jnp.any(probs > 0), lambda: probs[row], jnp.zeros((), bool)
+        active, view, silent = jnp.any(probs > 0), (), jnp.zeros((), bool)
+        p = lambda v: probs[row]
     # without noise (all probabilities 0, uniform < 0 never holds) skip the draw; a real branch whenever the
-    # table is not batched (the episode runner), else both sides are computed and selected
-    noisy = jax.lax.cond(active, lambda k: jax.random.uniform(k) < p(), lambda k: jnp.zeros((), bool), key)
+    # table is not batched (the episode runner), else both sides are computed and selected. The branch takes
+    # the model's small view of the state, not the state (see OutcomeTable.view).
+    noisy = jax.lax.cond(active, lambda k, v: jax.random.uniform(k) < p(v), lambda k, v: jnp.zeros((), bool),
+                         key, view)
     # a silent modelled failure (drift) reports success and leaves the object released where it fell
     drift = noisy & silent
     fail_release = jnp.where(ok, noisy & (jnp.asarray(tb.noise_release)[row] | drift),
@@ -146,7 +150,7 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
         apply, fail_release = apply & ~skip, fail_release & ~skip
     # the outcome is one effect row (the primitive's, a release, or nothing), applied by the one effect path
     params = jnp.where(apply, jnp.asarray(tb.effect)[row], jnp.where(fail_release, _RELEASE_ROW, _NONE_ROW))
-    (nv, od), edit = _materialize(lambda: _effect_delta(state, st, t, params, psets))
+    ((nv, od), edit), (state,) = _materialize(lambda s: _effect_delta(s, st, t, params, psets), state)
     out = _apply_delta(state, nv, od).replace(rel=_apply_edit(state.rel, edit))
     if st.dynamic:      # sources, washers, recipes (static: tasks without any compile without these passes)
         b, u, pose, clock = _after_step(st, out.present, out.binary, out.unary, out.pose, out.clock)
