@@ -150,7 +150,7 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
         apply, fail_release = apply & ~skip, fail_release & ~skip
     # the outcome is one effect row (the primitive's, a release, or nothing), applied by the one effect path
     params = jnp.where(apply, jnp.asarray(tb.effect)[row], jnp.where(fail_release, _RELEASE_ROW, _NONE_ROW))
-    ((nv, od), edit), (state,) = _materialize(lambda s: _effect_delta(s, st, t, params, psets), state)
+    (nv, od), edit = _materialize(lambda: _effect_delta(state, st, t, params, psets))
     out = _apply_delta(state, nv, od).replace(rel=_apply_edit(state.rel, edit))
     if st.dynamic:      # sources, washers, recipes (static: tasks without any compile without these passes)
         b, u, pose, clock = _after_step(st, out.present, out.binary, out.unary, out.pose, out.clock)

@@ -139,19 +139,12 @@ def _select_small(c, a: WorldState, b: WorldState) -> WorldState:
     return _select(c, a.replace(rel=None), b.replace(rel=None)).replace(rel=a.rel)
 
 
-def _materialize(fn, *through):
-    """``fn(*through)`` computed as the body of a one-iteration while loop: a fusion boundary. Under ``vmap`` XLA's
-    CPU loop fusion evaluates a per-lane chain (scalars, the :class:`_Edit` rows) again for every element of each
+def _materialize(fn):
+    """``fn()`` computed as the body of a one-iteration while loop: a fusion boundary. Under ``vmap`` XLA's CPU
+    loop fusion evaluates a per-lane chain (scalars, the :class:`_Edit` rows) again for every element of each
     wide array it feeds (the bit rows, pose, unary), which cost ~100x the pass itself; outputs of this loop are
-    buffers that the wide passes read. Keep what ``fn`` returns small: it is zero-initialised and copied out.
-    ``lax.optimization_barrier`` does not do this on CPU (XLA's CPU pipeline drops it).
-
-    ``through``: the wide arrays ``fn`` reads (the world), carried through the loop unchanged and returned:
-    ``-> (fn(*through), through)``. The caller must go on with the returned ones: a loop aliases its carry,
-    so an array that the loop only closed over and that is written in place afterwards would be copied
-    whole first (XLA's copy insertion)."""
-    init = jax.eval_shape(fn, *through)
+    buffers that the wide passes read. Keep what leaves it small: it is zero-initialised and copied out.
+    ``lax.optimization_barrier`` does not do this on CPU (XLA's CPU pipeline drops it)."""
+    init = jax.eval_shape(fn)
     init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
-    out, through, _ = jax.lax.while_loop(lambda c: c[2], lambda c: (fn(*c[1]), c[1], jnp.zeros((), bool)),
-                                         (init, through, jnp.ones((), bool)))
-    return out, through
+    return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
