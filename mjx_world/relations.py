@@ -144,7 +144,13 @@ def _materialize(fn):
     loop fusion evaluates a per-lane chain (scalars, the :class:`_Edit` rows) again for every element of each
     wide array it feeds (the bit rows, pose, unary), which cost ~100x the pass itself; outputs of this loop are
     buffers that the wide passes read. Keep what leaves it small: it is zero-initialised and copied out.
-    ``lax.optimization_barrier`` does not do this on CPU (XLA's CPU pipeline drops it)."""
-    init = jax.eval_shape(fn)
-    init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
-    return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
+    ``lax.optimization_barrier`` does not do this on CPU (XLA's CPU pipeline drops it).
+
+    On other platforms ``fn()`` is computed in place (``lax.platform_dependent``, resolved when the runner is
+    lowered): a GPU runs each while loop's iterations from the host, one device-to-host copy of its predicate
+    each, which a loop inside the interpreter's loop pays on every event."""
+    def on_cpu():
+        init = jax.eval_shape(fn)
+        init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
+        return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
+    return jax.lax.platform_dependent(cpu=on_cpu, default=fn)
