@@ -430,9 +430,12 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
         if final:
             finals.append(jax.tree_util.tree_map(cat, *jax.device_get(fins)))
         order.append(sel)
-    inv = np.empty(n, np.int64)
-    inv[np.concatenate(order)] = np.arange(n)
-    shape = lambda *xs: np.concatenate(xs)[inv].reshape((s, m) + xs[0].shape[1:])
+    if len(order) == 1:     # every row on one path: the rows are in order already (no gather of every field)
+        shape = lambda x: x.reshape((s, m) + x.shape[1:])
+    else:
+        inv = np.empty(n, np.int64)
+        inv[np.concatenate(order)] = np.arange(n)
+        shape = lambda *xs: np.concatenate(xs)[inv].reshape((s, m) + xs[0].shape[1:])
     v = Verdict(**jax.tree_util.tree_map(shape, *parts))
     if not final:
         return v
