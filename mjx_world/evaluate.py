@@ -288,7 +288,11 @@ def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
     fn, specs = (local_flow, (P(),) * 5) if path == "flow" else (local, (P(),) * 4)
     fn = jax.shard_map(fn, mesh=mesh, in_specs=specs + (P("rows"), P(), P()), out_specs=P("rows"), check_vma=False)
     # On CPU, LLVM's expensive passes cost ~15 % of the runner's compile and nothing measurable at run time.
-    opts = {"xla_llvm_disable_expensive_passes": True} if devices[0].platform == "cpu" else None
+    # Copy insertion with region analysis sees that the interpreter loop's nested loops and conditionals only
+    # read the carried world before it is written in place: without it XLA copies the relations and unary
+    # every iteration (the loop 1.19x faster, same outputs; docs/performance.md).
+    opts = ({"xla_llvm_disable_expensive_passes": True, "xla_cpu_copy_insertion_use_region_analysis": True}
+            if devices[0].platform == "cpu" else None)
     return jax.jit(fn, compiler_options=opts), mesh
 
 
