@@ -1,0 +1,27 @@
+"""bench.optrace: per-op exclusive times of a compiled executable, with the type each op writes."""
+import jax
+import jax.numpy as jnp
+
+from bench.optrace import _exclusive, hlo_shapes, op_times
+
+
+def test_exclusive_time_subtracts_nested_events():
+    ev = [{"ph": "X", "name": "loop", "ts": 0, "dur": 10, "pid": 1, "tid": 1},
+          {"ph": "X", "name": "a", "ts": 1, "dur": 3, "pid": 1, "tid": 1},
+          {"ph": "X", "name": "b", "ts": 5, "dur": 4, "pid": 1, "tid": 1},
+          {"ph": "X", "name": "a", "ts": 0, "dur": 2, "pid": 1, "tid": 2}]
+    excl, count = _exclusive(ev)
+    assert excl == {"loop": 3, "a": 5, "b": 4} and count["a"] == 2
+
+
+def test_op_times_names_the_ops_of_a_loop():
+    def f(x):
+        return jax.lax.fori_loop(0, 50, lambda i, y: jnp.sin(y) * 1.5 + y[::-1], x)
+    x = jnp.ones((256, 128))
+    compiled = jax.jit(f).lower(x).compile()
+    shapes = hlo_shapes(compiled.as_text())
+    assert any(t.startswith("f32[256,128]") for t, _ in shapes.values())
+    out = op_times(compiled, (x,), runs=2, top=10)
+    assert out["ops"] and out["total_us"] > 0
+    assert all(r["us"] >= 0 and r["calls"] > 0 for r in out["ops"])
+    assert any(r["type"].startswith("f32[256,128]") for r in out["ops"])
