@@ -19,7 +19,8 @@ from mjx_world.profiles import IMPLEMENTED, as_profile
 from mjx_world.transitions import KIND_HEAT
 
 from . import tables
-from .view import NEEDS_HAND_TOOL, PARTICLE_PREDS, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view, domain, holdings
+from .view import (NEEDS_HAND_TOOL, PARTICLE_PREDS, PLACEMENT, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view,
+                   domain, holdings)
 
 
 #: placements that expose a vessel to a heat source with a heating element
@@ -104,6 +105,18 @@ def supports_for(task, state) -> np.ndarray:
     return out
 
 
+def _elsewhere(task, state, rel: set[int]) -> set[int]:
+    """Where an object the goal takes off something (``not ontop ?turf ?lawn``) can go: the present ground
+    (:data:`mjx_world.statics.GROUND_CATEGORIES`) the goal does not already name. RELEASE drops the held object
+    on the first ground of the agent's room, which may be the very lawn or driveway it came from; a
+    PLACE_ON_TOP onto another ground (the garden's floor) is the way off it."""
+    if not any(atom.pred in PLACEMENT and not pol for atom, pol in atoms_with_polarity(task.goal)):
+        return set()
+    floor = np.asarray(statics_from_task(task).floor, bool)
+    present = np.asarray(state.present, bool)
+    return {int(o) for o in np.flatnonzero(floor & present[: floor.shape[0]]) if o not in rel}
+
+
 def _establishers(preds: set[str]) -> set[str]:
     """Placement primitives whose effects (``mjx_world.coverage.PRIMITIVE_EFFECTS``, the world's own table of
     what each primitive can change) touch one of the goal's predicates: PLACE_ON_TOP for overlaid, draped,
@@ -182,6 +195,12 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         places = sorted(set(places) | {"PLACE_INSIDE"})
         extra = sorted(set(extra) | ({"CUT", "POUR"} & IMPLEMENTED[profile]))
         steps_toggle += [("TOGGLE_ON", o) for o in np.flatnonzero(vessels) if toggleable[o]]
+        # a system input from a source that runs only switched on (water from a sink into the ice tray)
+        pt = tables.particles(task)
+        sys_in = (ts.inp[rows] & ts.inp_sys[rows][:, :, None]).any(axis=(0, 1))
+        runs = (np.asarray(pt.makes_needs_toggle, bool) & sys_in[None, :]).any(axis=1) & present
+        steps_toggle += [(p, int(o)) for o in np.flatnonzero(runs) if toggleable[o] for p in ("TOGGLE_ON", "TOGGLE_OFF")]
+        rel = rel | {int(o) for o in np.flatnonzero(runs)}
         if (ts.kind == KIND_HEAT).any():
             sources = np.asarray(tables.thermal(task).source) & present
             rel = rel | {int(o) for o in np.flatnonzero(sources)}
@@ -195,6 +214,10 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     support = supports_for(task, state)
     targets = {p: [o for o in sorted(rel) if (near_only is None or p not in _ON_SOURCE or o in near_only)
                    and (p != "PLACE_ON_TOP" or support[o])] for p in places}
+    away = _elsewhere(task, state, rel)
+    if away:
+        targets["PLACE_ON_TOP"] = targets.get("PLACE_ON_TOP", []) + sorted(away)
+        places = sorted(set(places) | {"PLACE_ON_TOP"})
     targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds]
     targets["FLIP"] = sorted(rel) if emptied else []
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
