@@ -117,6 +117,38 @@ def _elsewhere(task, state, rel: set[int]) -> set[int]:
     return {int(o) for o in np.flatnonzero(floor & present[: floor.shape[0]]) if o not in rel}
 
 
+def _splitters(task, state, rel: set[int]) -> list[int]:
+    """Movable fillable objects outside ``rel`` that a goal system held only in limited amounts may be poured
+    into and out of again: a bucket of fertilizer empties into the first pot plant it covers (a filled source
+    pours all of it into what is at least its size, :mod:`mjx_world.quantity`), but keeps it poured into a
+    smaller beaker, which then covers the next one; a jar filled with coffee it does not yet ``contain`` gets
+    that from a bowl it was poured into. Only for a system the goal wants poured (positive ``covered`` /
+    ``filled`` / ``contains``) that nothing present makes, applies or is a source of."""
+    systems = {atom.args[1].slot for atom, pol in atoms_with_polarity(task.goal)
+               if pol and atom.pred in ("covered", "filled", "contains") and len(atom.args) == 2
+               and isinstance(atom.args[1], Const)}
+    if not systems:
+        return []
+    present = np.asarray(state.present, bool)
+    pt = tables.particles(task)
+    insource = np.asarray(state.binary, bool)[predicates.BINARY_SLOT["insource"]]
+    unlimited = (np.asarray(pt.makes) | np.asarray(pt.applies) | insource) & present[:, None]
+    if all(unlimited[:, s].any() for s in systems):
+        return []
+    fillable = np.asarray(task.abilities.get("fillable", np.zeros(task.capacity, bool)), bool)
+    cands = [o for o in range(task.n_objects) if present[o] and fillable[o] and o not in rel
+             and not task.is_fixed[o] and not task.is_agent[o] and not task.is_substance[o]]
+    if not cands:
+        return []
+    # one is enough (it is filled again and again), and every further one multiplies the states a plateau holds:
+    # the first that a limited holder keeps its filling poured into (bigger than it), else the first
+    limited = [s for s in systems if not unlimited[:, s].any()]
+    held = holdings(state)[:, limited].any(axis=1) & present
+    bigger = np.asarray(statics_from_task(task).quantity.bigger, bool)
+    keeps = [o for o in cands if bigger[held, o].any()]
+    return (keeps or cands)[:1]
+
+
 def _establishers(preds: set[str]) -> set[str]:
     """Placement primitives whose effects (``mjx_world.coverage.PRIMITIVE_EFFECTS``, the world's own table of
     what each primitive can change) touch one of the goal's predicates: PLACE_ON_TOP for overlaid, draped,
@@ -219,6 +251,10 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         targets["PLACE_ON_TOP"] = targets.get("PLACE_ON_TOP", []) + sorted(away)
         places = sorted(set(places) | {"PLACE_ON_TOP"})
     targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds]
+    if "POUR" in extra:
+        split = _splitters(task, state, rel)
+        movable = sorted(set(movable) | set(split))
+        targets["POUR"] += split
     targets["FLIP"] = sorted(rel) if emptied else []
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in targets[p]]

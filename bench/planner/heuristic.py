@@ -47,10 +47,33 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     if atom.pred == "covered" and len(atom.args) == 2 and task is not None and view.refined:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
         return _uncover_cost(task, s, view) if not want else _cover_cost(task, x, s, view)
-    if (want and atom.pred in _POURED_INTO and len(atom.args) == 2 and view.closed is not None
-            and bool(view.closed[slot_of(atom.args[0], env)])):
-        return 2.0      # under strict a POUR needs its target open: the OPEN first (then a goal's CLOSE again)
+    if want and atom.pred in _POURED_INTO and len(atom.args) == 2:
+        x = slot_of(atom.args[0], env)
+        if view.closed is not None and bool(view.closed[x]):
+            return 2.0      # under strict a POUR needs its target open: the OPEN first (then a goal's CLOSE again)
+        if task is not None and view.refined:
+            return _self_held_cost(task, x, slot_of(atom.args[1], env), view)
     return 1.0
+
+
+def _self_held_cost(task, x: int, s: int, view: StateView) -> float:
+    """Relaxed steps to make ``x`` contain (or be filled with) system ``s`` that no transition rule makes: one
+    (a POUR) where something else movable holds it or anything makes, applies or is a source of it; where ``x``
+    is its only holder (a jar filled with coffee it does not yet ``contain``, as the init may give it), pouring
+    it into something else and back (grasp, POUR, grasp the other, POUR); where only fixed objects hold it and
+    none is a source (the coffee poured into the sink), never (inf)."""
+    ts = tables.transitions(task)
+    if np.asarray(ts.out_sys)[:, s].any():
+        return 1.0
+    pt = tables.particles(task)
+    holding = holdings_of(view)
+    unlimited = ((np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s] | view.binary[
+        predicates.BINARY_SLOT["insource"], :, s]) & view.present).any()
+    others = holding[:, s] & view.present & ~_fixed(task, view)
+    others[x] = False
+    if unlimited or others.any():
+        return 1.0
+    return _reach(view, x) + 3.0 if holding[x, s] else float("inf")
 
 
 #: particle relations a POUR into the first argument establishes (its ``target_open`` check applies)
