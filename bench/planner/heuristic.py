@@ -16,12 +16,13 @@ costs switching it off and on again.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment  # scipy comes with jax
 
 from mjx_world import predicates
-from mjx_world.bddl_io import And, Atom, Expr, Imply, Not, Or, Pairs, Quant
+from mjx_world.bddl_io import And, Atom, Expr, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
 from mjx_world.thermal import ROOM_C
 from mjx_world.transitions import KIND_CUT, KIND_HEAT, KIND_MACHINE
 
@@ -33,8 +34,12 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     holds = atom_holds(atom, env, view)
     if atom.pred in PLACEMENT and len(atom.args) == 2:
         x = slot_of(atom.args[0], env)
-        if holds == want and not (want and view.pending and x in view.pending):
+        if holds == want and not (want and view.pending and x in view.pending) and not (
+                want and atom.pred == "nextto" and view.movers
+                and (x in view.movers or slot_of(atom.args[1], env) in view.movers)):
             return 0.0
+        # nextto is cleared when either side moves (mjx_world.relations: a placement clears its object's
+        # relations and everything next to it): with one of them still to be placed, it is to be redone
         # a relation that holds but will have to be redone (pending) is as good as undone
         in_hand = x == view.held
         shut = (want and atom.pred == "inside" and view.closed is not None
@@ -398,7 +403,26 @@ def goal_distance(task, view: StateView) -> float:
     """The heuristic value of ``view`` for ``task.goal`` (0 when the relaxed goal holds)."""
     if view.pending is None:
         view = dataclasses.replace(view, pending=pending(task, view))   # the memo does not read pending
+    if view.movers is None and _has_nextto(task):
+        view = dataclasses.replace(view, movers=movers(task, view))
     return cost(task.goal, view, task)
+
+
+@functools.lru_cache(maxsize=256)
+def _has_nextto(task) -> bool:
+    return any(atom.pred == "nextto" and pol for atom, pol in atoms_with_polarity(task.goal))
+
+
+def movers(task, view: StateView) -> frozenset[int]:
+    """Movable objects a goal requirement (:func:`bench.planner.tables.goal_requirements`) of placement
+    relations only still has to place: none of its alternatives holds (the pencil box not yet on the checkout:
+    the pencil put next to it now would be cleared by that move)."""
+    out = set()
+    for xs, alts in tables.goal_requirements(task):
+        if all(p in PLACEMENT and p in predicates.BINARY_SLOT and ys for p, ys in alts):
+            out |= {int(x) for x in xs if view.present[x] and not task.is_fixed[x] and not any(
+                view.binary[predicates.BINARY_SLOT[p], x, list(ys)].any() for p, ys in alts)}
+    return frozenset(out)
 
 
 # ------------------------------------------------------------------------------------------ heating / cooling

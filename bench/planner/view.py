@@ -38,6 +38,7 @@ class StateView:
     closed: np.ndarray | None = None  # bool[O] closed openables, where placing inside needs them open (strict)
     carry: bool = True   # a grasped container takes its contents along (the profile's GRASP effect)
     pending: frozenset[int] | None = None  # objects that still have to move (:func:`pending`); None: not yet known
+    movers: frozenset[int] | None = None   # objects a positive placement goal still moves (heuristic.movers)
     refined: bool = True  # particle atoms cost their tool / holder detours (else one action each)
     # the heuristic's per-view cache (a rule's cost, shared by its outputs); never part of the facts
     memo: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
