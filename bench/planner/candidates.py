@@ -110,9 +110,16 @@ def _elsewhere(task, state, rel: set[int]) -> set[int]:
     (:data:`mjx_world.statics.GROUND_CATEGORIES`) the goal does not already name. RELEASE drops the held object
     on the first ground of the agent's room, which may be the very lawn or driveway it came from; a
     PLACE_ON_TOP onto another ground (the garden's floor) is the way off it."""
-    if not any(atom.pred in PLACEMENT and not pol for atom, pol in atoms_with_polarity(task.goal)):
-        return set()
     floor = np.asarray(statics_from_task(task).floor, bool)
+    view = as_view(state)
+    off_ground = False     # a negated ontop whose support is ground (elsewhere RELEASE is the way off)
+    for atom, pol in atoms_with_polarity(task.goal):
+        if not pol and atom.pred == "ontop" and len(atom.args) == 2:
+            b = atom.args[1]
+            ys = [b.slot] if isinstance(b, Const) else domain(task, _var_types(task.goal).get(b.name, ""), view)
+            off_ground |= any(y < floor.shape[0] and floor[y] for y in ys)
+    if not off_ground:
+        return set()
     present = np.asarray(state.present, bool)
     return {int(o) for o in np.flatnonzero(floor & present[: floor.shape[0]]) if o not in rel}
 
@@ -133,7 +140,22 @@ def _splitters(task, state, rel: set[int]) -> list[int]:
     pt = tables.particles(task)
     insource = np.asarray(state.binary, bool)[predicates.BINARY_SLOT["insource"]]
     unlimited = (np.asarray(pt.makes) | np.asarray(pt.applies) | insource) & present[:, None]
-    if all(unlimited[:, s].any() for s in systems):
+    holding = holdings(state) & present[:, None]
+    view = as_view(state)
+    types = _var_types(task.goal)
+    short = []      # systems with more objects to pour into than the others that hold some (limited amounts)
+    for s in systems:
+        if unlimited[:, s].any():
+            continue
+        targets = set()
+        for atom, pol in atoms_with_polarity(task.goal):
+            if pol and atom.pred in ("covered", "filled", "contains") and len(atom.args) == 2 and \
+                    isinstance(atom.args[1], Const) and atom.args[1].slot == s:
+                a = atom.args[0]
+                targets |= {a.slot} if isinstance(a, Const) else set(domain(task, types.get(a.name, ""), view))
+        if len(targets) > len(set(np.flatnonzero(holding[:, s]).tolist()) - targets):
+            short.append(s)
+    if not short:
         return []
     fillable = np.asarray(task.abilities.get("fillable", np.zeros(task.capacity, bool)), bool)
     cands = [o for o in range(task.n_objects) if present[o] and fillable[o] and o not in rel
@@ -142,11 +164,21 @@ def _splitters(task, state, rel: set[int]) -> list[int]:
         return []
     # one is enough (it is filled again and again), and every further one multiplies the states a plateau holds:
     # the first that a limited holder keeps its filling poured into (bigger than it), else the first
-    limited = [s for s in systems if not unlimited[:, s].any()]
-    held = holdings(state)[:, limited].any(axis=1) & present
+    held = holding[:, short].any(axis=1)
     bigger = np.asarray(statics_from_task(task).quantity.bigger, bool)
     keeps = [o for o in cands if bigger[held, o].any()]
     return (keeps or cands)[:1]
+
+
+def _var_types(expr, types: dict | None = None) -> dict[str, str]:
+    """Every quantified variable of ``expr`` -> its type (bddl names them after their type, so one each)."""
+    types = {} if types is None else types
+    for q in _quantifiers(expr):
+        if isinstance(q, Quant):
+            types[q.var] = q.type
+        else:
+            types[q.var1], types[q.var2] = q.type1, q.type2
+    return types
 
 
 def _establishers(preds: set[str]) -> set[str]:
