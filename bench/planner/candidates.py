@@ -263,7 +263,7 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         pt = tables.particles(task)
         sys_in = (ts.inp[rows] & ts.inp_sys[rows][:, :, None]).any(axis=(0, 1))
         runs = (np.asarray(pt.makes_needs_toggle, bool) & sys_in[None, :]).any(axis=1) & present
-        steps_toggle += [(p, int(o)) for o in np.flatnonzero(runs) if toggleable[o] for p in ("TOGGLE_ON", "TOGGLE_OFF")]
+        steps_toggle += [("TOGGLE_ON", int(o)) for o in np.flatnonzero(runs) if toggleable[o]]
         rel = rel | {int(o) for o in np.flatnonzero(runs)}
         if (ts.kind == KIND_HEAT).any():
             sources = np.asarray(tables.thermal(task).source) & present
@@ -283,7 +283,7 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         targets["PLACE_ON_TOP"] = targets.get("PLACE_ON_TOP", []) + sorted(away)
         places = sorted(set(places) | {"PLACE_ON_TOP"})
     targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds]
-    if "POUR" in extra:
+    if "POUR" in extra and "real" not in preds:      # a recipe's inputs are the heuristic's own business
         split = _splitters(task, state, rel)
         movable = sorted(set(movable) | set(split))
         targets["POUR"] += split
