@@ -366,7 +366,10 @@ def test_planner_solves_non_thesis_runnable_activities(activity):
 #: sprayer before it lifts the stain; a bird cage whose goal only forbids what nothing puts there; a sponge taken
 #: out of a closed cabinet (opened first), soaked under the sink once it is on
 STRICT = ("adding_chemicals_to_lawn", "can_beans", "fold_bandanas", "changing_sheets", "clean_a_quilt",
-          "clean_a_flat_panel_monitor", "set_up_a_bird_cage", "clean_a_longboard")
+          "clean_a_flat_panel_monitor", "set_up_a_bird_cage", "clean_a_longboard",
+          # exhausted before: the turfs go onto the garden's floor (RELEASE drops them back on the lawn); the jar
+          # filled with coffee it does not yet contain pours it out and back (a splitter vessel)
+          "remove_sod", "cold_brew_coffee")
 
 
 @pytest.mark.parametrize("activity,profile", [
@@ -669,3 +672,65 @@ def test_stratified_sample_keeps_each_goal_category():
     for c in set(cats.values()):
         n = sum(v == c for v in cats.values())
         assert sum(cats[a] == c for a in got) == min(n, 3) or sum(cats[a] == c for a in got) >= 3
+
+
+def _canon(activity):
+    task = load_task(activity)
+    return task, jax.tree_util.tree_map(np.asarray, canonical_state(task))
+
+
+def test_a_goal_that_takes_objects_off_the_ground_may_put_them_on_other_ground():
+    """remove_sod: RELEASE drops a turf on the garden's first ground, the lawn it must leave; PLACE_ON_TOP onto
+    the garden's floor is a candidate. moving_stuff_to_storage negates only ``inside`` (RELEASE takes the
+    textbook out of the carton): no extra ground there."""
+    task, state = _canon("remove_sod")
+    onto = {task.object_names[o] for p, o in candidates.candidate_steps(task, "strict", state) if p == "PLACE_ON_TOP"}
+    assert {"lawn.n.01_1", "floor.n.01_1"} <= onto
+    task, state = _canon("moving_stuff_to_storage")
+    rel, _ = candidates._relevant(task, state)
+    assert candidates._elsewhere(task, state, rel) == set()
+
+
+def test_a_system_short_of_holders_gets_one_splitter_vessel():
+    """fertilize_plants: one bucket of fertilizer (it empties into the first pot plant) for three plants: one
+    beaker joins the candidates to pour into (the bucket keeps its filling) and out of again.
+    passing_out_drinks has a holder per glass: no splitter."""
+    task, state = _canon("fertilize_plants")
+    rel, _ = candidates._relevant(task, state)
+    assert [task.object_names[o] for o in candidates._splitters(task, state, rel)] == ["beaker.n.02_1"]
+    cands = candidates.candidate_steps(task, "strict", state)
+    assert ("POUR", task.slot("beaker.n.02_1")) in cands and ("GRASP", task.slot("beaker.n.02_1")) in cands
+    task, state = _canon("passing_out_drinks")
+    rel, _ = candidates._relevant(task, state)
+    assert candidates._splitters(task, state, rel) == []
+
+
+def test_contains_of_a_system_only_its_target_holds_costs_pouring_it_out_and_back():
+    """cold_brew_coffee: the jar is filled with the coffee it must contain and nothing else holds it: grasp,
+    pour out, grasp the other, pour back (4); poured into the sink (fixed, no source), it is lost (inf)."""
+    task, state = _canon("cold_brew_coffee")
+    jar, coffee, sink = (task.slot(n) for n in ("mason_jar.n.01_1", "ground_coffee.n.01_1", "sink.n.01_1"))
+    assert heuristic._self_held_cost(task, jar, coffee, pview.as_view(state)) == 4.0
+    b = np.array(state.binary)
+    for rel in ("filled", "contains"):
+        b[BINARY_SLOT[rel], jar, coffee] = False
+        b[BINARY_SLOT[rel], sink, coffee] = True
+    assert heuristic._self_held_cost(task, jar, coffee, pview.as_view(state.replace(binary=b))) == float("inf")
+
+
+def test_a_nextto_whose_partner_must_still_move_counts_as_undone():
+    """buy_school_supplies: the pencil next to the pencil box while the box is not yet on the checkout is no
+    progress (moving the box clears it); with the box there it is."""
+    task, state = _canon("buy_school_supplies")
+    pencil, box, checkout = (task.slot(n) for n in ("pencil.n.01_1", "pencil_box.n.01_1", "checkout.n.03_1"))
+
+    def h(on_checkout, nextto):
+        b = np.array(state.binary)
+        if on_checkout:
+            b[BINARY_SLOT["ontop"], box, :] = False
+            b[BINARY_SLOT["ontop"], box, checkout] = True
+        b[BINARY_SLOT["nextto"], pencil, box] = b[BINARY_SLOT["nextto"], box, pencil] = nextto
+        return planner.goal_distance(task, pview.as_view(state.replace(binary=b)))
+
+    assert h(False, True) == h(False, False)
+    assert h(True, True) < h(True, False)
