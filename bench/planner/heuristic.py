@@ -115,7 +115,21 @@ def _cover_cost(task, x: int, s: int, view: StateView) -> float:
     holders = (holdings_of(view)[:, s] | np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s]) & view.present
     holders[x] = False
     cands = np.flatnonzero(holders & ~_fixed(task, view))
+    if cands.size == 0 and _lost(task, s, view):
+        return float("inf")
     return min((_reach(view, int(h)) + 1.0 for h in cands), default=1.0)
+
+
+def _lost(task, s: int, view: StateView) -> bool:
+    """Nothing can pour system ``s`` any more: no rule makes it, no machine acts, nothing present makes, applies
+    or is a source of it, and nothing movable holds it (the bucket of fertilizer emptied onto the first pot
+    plant with no beaker filled from it first)."""
+    pt = tables.particles(task)
+    if np.asarray(tables.transitions(task).out_sys)[:, s].any() or (np.asarray(pt.washer) | np.asarray(pt.dryer)).any():
+        return False
+    made = (np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s]
+            | view.binary[predicates.BINARY_SLOT["insource"], :, s]) & view.present
+    return not made.any() and not (holdings_of(view)[:, s] & view.present & ~_fixed(task, view)).any()
 
 
 def _put(view: StateView, o: int, there: bool) -> float:
