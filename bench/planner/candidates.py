@@ -141,6 +141,7 @@ def _splitters(task, state, rel: set[int]) -> list[int]:
     insource = np.asarray(state.binary, bool)[predicates.BINARY_SLOT["insource"]]
     unlimited = (np.asarray(pt.makes) | np.asarray(pt.applies) | insource) & present[:, None]
     holding = holdings(state) & present[:, None]
+    bigger = np.asarray(statics_from_task(task).quantity.bigger, bool)
     view = as_view(state)
     types = _var_types(task.goal)
     short = []      # systems with more objects to pour into than the others that hold some (limited amounts)
@@ -153,7 +154,10 @@ def _splitters(task, state, rel: set[int]) -> list[int]:
                     isinstance(atom.args[1], Const) and atom.args[1].slot == s:
                 a = atom.args[0]
                 targets |= {a.slot} if isinstance(a, Const) else set(domain(task, types.get(a.name, ""), view))
-        if len(targets) > len(set(np.flatnonzero(holding[:, s]).tolist()) - targets):
+        others = set(np.flatnonzero(holding[:, s]).tolist()) - targets
+        # a holder bigger than every target keeps its filling poured into each (a casserole for the plates)
+        keeps = any(all(bigger[h, t] for t in targets) for h in others)
+        if len(targets) > len(others) and not keeps:
             short.append(s)
     if not short:
         return []
@@ -165,7 +169,6 @@ def _splitters(task, state, rel: set[int]) -> list[int]:
     # one is enough (it is filled again and again), and every further one multiplies the states a plateau holds:
     # the first that a limited holder keeps its filling poured into (bigger than it), else the first
     held = holding[:, short].any(axis=1)
-    bigger = np.asarray(statics_from_task(task).quantity.bigger, bool)
     keeps = [o for o in cands if bigger[held, o].any()]
     return (keeps or cands)[:1]
 
