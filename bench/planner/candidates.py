@@ -19,7 +19,8 @@ from mjx_world.profiles import IMPLEMENTED, as_profile
 from mjx_world.transitions import KIND_HEAT
 
 from . import tables
-from .view import NEEDS_HAND_TOOL, PARTICLE_PREDS, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view, domain, holdings
+from .view import (NEEDS_HAND_TOOL, PARTICLE_PREDS, PLACEMENT, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view,
+                   domain, holdings)
 
 
 #: placements that expose a vessel to a heat source with a heating element
@@ -104,6 +105,85 @@ def supports_for(task, state) -> np.ndarray:
     return out
 
 
+def _elsewhere(task, state, rel: set[int]) -> set[int]:
+    """Where an object the goal takes off something (``not ontop ?turf ?lawn``) can go: the present ground
+    (:data:`mjx_world.statics.GROUND_CATEGORIES`) the goal does not already name. RELEASE drops the held object
+    on the first ground of the agent's room, which may be the very lawn or driveway it came from; a
+    PLACE_ON_TOP onto another ground (the garden's floor) is the way off it."""
+    floor = np.asarray(statics_from_task(task).floor, bool)
+    view = as_view(state)
+    off_ground = False     # a negated ontop whose support is ground (elsewhere RELEASE is the way off)
+    for atom, pol in atoms_with_polarity(task.goal):
+        if not pol and atom.pred == "ontop" and len(atom.args) == 2:
+            b = atom.args[1]
+            ys = [b.slot] if isinstance(b, Const) else domain(task, _var_types(task.goal).get(b.name, ""), view)
+            off_ground |= any(y < floor.shape[0] and floor[y] for y in ys)
+    if not off_ground:
+        return set()
+    present = np.asarray(state.present, bool)
+    return {int(o) for o in np.flatnonzero(floor & present[: floor.shape[0]]) if o not in rel}
+
+
+def _splitters(task, state, rel: set[int]) -> list[int]:
+    """Movable fillable objects outside ``rel`` that a goal system held only in limited amounts may be poured
+    into and out of again: a bucket of fertilizer empties into the first pot plant it covers (a filled source
+    pours all of it into what is at least its size, :mod:`mjx_world.quantity`), but keeps it poured into a
+    smaller beaker, which then covers the next one; a jar filled with coffee it does not yet ``contain`` gets
+    that from a bowl it was poured into. Only for a system the goal wants poured (positive ``covered`` /
+    ``filled`` / ``contains``) that nothing present makes, applies or is a source of."""
+    systems = {atom.args[1].slot for atom, pol in atoms_with_polarity(task.goal)
+               if pol and atom.pred in ("covered", "filled", "contains") and len(atom.args) == 2
+               and isinstance(atom.args[1], Const)}
+    if not systems:
+        return []
+    present = np.asarray(state.present, bool)
+    pt = tables.particles(task)
+    insource = np.asarray(state.binary, bool)[predicates.BINARY_SLOT["insource"]]
+    unlimited = (np.asarray(pt.makes) | np.asarray(pt.applies) | insource) & present[:, None]
+    holding = holdings(state) & present[:, None]
+    bigger = np.asarray(statics_from_task(task).quantity.bigger, bool)
+    view = as_view(state)
+    types = _var_types(task.goal)
+    short = []      # systems with more objects to pour into than the others that hold some (limited amounts)
+    for s in systems:
+        if unlimited[:, s].any():
+            continue
+        targets = set()
+        for atom, pol in atoms_with_polarity(task.goal):
+            if pol and atom.pred in ("covered", "filled", "contains") and len(atom.args) == 2 and \
+                    isinstance(atom.args[1], Const) and atom.args[1].slot == s:
+                a = atom.args[0]
+                targets |= {a.slot} if isinstance(a, Const) else set(domain(task, types.get(a.name, ""), view))
+        others = set(np.flatnonzero(holding[:, s]).tolist()) - targets
+        # a holder bigger than every target keeps its filling poured into each (a casserole for the plates)
+        keeps = any(all(bigger[h, t] for t in targets) for h in others)
+        if len(targets) > len(others) and not keeps:
+            short.append(s)
+    if not short:
+        return []
+    fillable = np.asarray(task.abilities.get("fillable", np.zeros(task.capacity, bool)), bool)
+    cands = [o for o in range(task.n_objects) if present[o] and fillable[o] and o not in rel
+             and not task.is_fixed[o] and not task.is_agent[o] and not task.is_substance[o]]
+    if not cands:
+        return []
+    # one is enough (it is filled again and again), and every further one multiplies the states a plateau holds:
+    # the first that a limited holder keeps its filling poured into (bigger than it), else the first
+    held = holding[:, short].any(axis=1)
+    keeps = [o for o in cands if bigger[held, o].any()]
+    return (keeps or cands)[:1]
+
+
+def _var_types(expr, types: dict | None = None) -> dict[str, str]:
+    """Every quantified variable of ``expr`` -> its type (bddl names them after their type, so one each)."""
+    types = {} if types is None else types
+    for q in _quantifiers(expr):
+        if isinstance(q, Quant):
+            types[q.var] = q.type
+        else:
+            types[q.var1], types[q.var2] = q.type1, q.type2
+    return types
+
+
 def _establishers(preds: set[str]) -> set[str]:
     """Placement primitives whose effects (``mjx_world.coverage.PRIMITIVE_EFFECTS``, the world's own table of
     what each primitive can change) touch one of the goal's predicates: PLACE_ON_TOP for overlaid, draped,
@@ -182,6 +262,12 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         places = sorted(set(places) | {"PLACE_INSIDE"})
         extra = sorted(set(extra) | ({"CUT", "POUR"} & IMPLEMENTED[profile]))
         steps_toggle += [("TOGGLE_ON", o) for o in np.flatnonzero(vessels) if toggleable[o]]
+        # a system input from a source that runs only switched on (water from a sink into the ice tray)
+        pt = tables.particles(task)
+        sys_in = (ts.inp[rows] & ts.inp_sys[rows][:, :, None]).any(axis=(0, 1))
+        runs = (np.asarray(pt.makes_needs_toggle, bool) & sys_in[None, :]).any(axis=1) & present
+        steps_toggle += [("TOGGLE_ON", int(o)) for o in np.flatnonzero(runs) if toggleable[o]]
+        rel = rel | {int(o) for o in np.flatnonzero(runs)}
         if (ts.kind == KIND_HEAT).any():
             sources = np.asarray(tables.thermal(task).source) & present
             rel = rel | {int(o) for o in np.flatnonzero(sources)}
@@ -195,7 +281,15 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     support = supports_for(task, state)
     targets = {p: [o for o in sorted(rel) if (near_only is None or p not in _ON_SOURCE or o in near_only)
                    and (p != "PLACE_ON_TOP" or support[o])] for p in places}
+    away = _elsewhere(task, state, rel)
+    if away:
+        targets["PLACE_ON_TOP"] = targets.get("PLACE_ON_TOP", []) + sorted(away)
+        places = sorted(set(places) | {"PLACE_ON_TOP"})
     targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds]
+    if "POUR" in extra and "real" not in preds:      # a recipe's inputs are the heuristic's own business
+        split = _splitters(task, state, rel)
+        movable = sorted(set(movable) | set(split))
+        targets["POUR"] += split
     targets["FLIP"] = sorted(rel) if emptied else []
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in targets[p]]

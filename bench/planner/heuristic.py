@@ -16,12 +16,13 @@ costs switching it off and on again.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment  # scipy comes with jax
 
 from mjx_world import predicates
-from mjx_world.bddl_io import And, Atom, Expr, Imply, Not, Or, Pairs, Quant
+from mjx_world.bddl_io import And, Atom, Expr, Imply, Not, Or, Pairs, Quant, atoms_with_polarity
 from mjx_world.thermal import ROOM_C
 from mjx_world.transitions import KIND_CUT, KIND_HEAT, KIND_MACHINE
 
@@ -33,8 +34,12 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     holds = atom_holds(atom, env, view)
     if atom.pred in PLACEMENT and len(atom.args) == 2:
         x = slot_of(atom.args[0], env)
-        if holds == want and not (want and view.pending and x in view.pending):
+        if holds == want and not (want and view.pending and x in view.pending) and not (
+                want and atom.pred == "nextto" and view.movers
+                and (x in view.movers or slot_of(atom.args[1], env) in view.movers)):
             return 0.0
+        # nextto is cleared when either side moves (mjx_world.relations: a placement clears its object's
+        # relations and everything next to it): with one of them still to be placed, it is to be redone
         # a relation that holds but will have to be redone (pending) is as good as undone
         in_hand = x == view.held
         shut = (want and atom.pred == "inside" and view.closed is not None
@@ -47,10 +52,33 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     if atom.pred == "covered" and len(atom.args) == 2 and task is not None and view.refined:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
         return _uncover_cost(task, s, view) if not want else _cover_cost(task, x, s, view)
-    if (want and atom.pred in _POURED_INTO and len(atom.args) == 2 and view.closed is not None
-            and bool(view.closed[slot_of(atom.args[0], env)])):
-        return 2.0      # under strict a POUR needs its target open: the OPEN first (then a goal's CLOSE again)
+    if want and atom.pred in _POURED_INTO and len(atom.args) == 2:
+        x = slot_of(atom.args[0], env)
+        if view.closed is not None and bool(view.closed[x]):
+            return 2.0      # under strict a POUR needs its target open: the OPEN first (then a goal's CLOSE again)
+        if task is not None and view.refined:
+            return _self_held_cost(task, x, slot_of(atom.args[1], env), view)
     return 1.0
+
+
+def _self_held_cost(task, x: int, s: int, view: StateView) -> float:
+    """Relaxed steps to make ``x`` contain (or be filled with) system ``s`` that no transition rule makes: one
+    (a POUR) where something else movable holds it or anything makes, applies or is a source of it; where ``x``
+    is its only holder (a jar filled with coffee it does not yet ``contain``, as the init may give it), pouring
+    it into something else and back (grasp, POUR, grasp the other, POUR); where only fixed objects hold it and
+    none is a source (the coffee poured into the sink), never (inf)."""
+    ts = tables.transitions(task)
+    if np.asarray(ts.out_sys)[:, s].any():
+        return 1.0
+    pt = tables.particles(task)
+    holding = holdings_of(view)
+    unlimited = ((np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s] | view.binary[
+        predicates.BINARY_SLOT["insource"], :, s]) & view.present).any()
+    others = holding[:, s] & view.present & ~_fixed(task, view)
+    others[x] = False
+    if unlimited or others.any():
+        return 1.0
+    return _reach(view, x) + 3.0 if holding[x, s] else float("inf")
 
 
 #: particle relations a POUR into the first argument establishes (its ``target_open`` check applies)
@@ -87,7 +115,21 @@ def _cover_cost(task, x: int, s: int, view: StateView) -> float:
     holders = (holdings_of(view)[:, s] | np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s]) & view.present
     holders[x] = False
     cands = np.flatnonzero(holders & ~_fixed(task, view))
+    if cands.size == 0 and _lost(task, s, view):
+        return float("inf")
     return min((_reach(view, int(h)) + 1.0 for h in cands), default=1.0)
+
+
+def _lost(task, s: int, view: StateView) -> bool:
+    """Nothing can pour system ``s`` any more: no rule makes it, no machine acts, nothing present makes, applies
+    or is a source of it, and nothing movable holds it (the bucket of fertilizer emptied onto the first pot
+    plant with no beaker filled from it first)."""
+    pt = tables.particles(task)
+    if np.asarray(tables.transitions(task).out_sys)[:, s].any() or (np.asarray(pt.washer) | np.asarray(pt.dryer)).any():
+        return False
+    made = (np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s]
+            | view.binary[predicates.BINARY_SLOT["insource"], :, s]) & view.present
+    return not made.any() and not (holdings_of(view)[:, s] & view.present & ~_fixed(task, view)).any()
 
 
 def _put(view: StateView, o: int, there: bool) -> float:
@@ -375,7 +417,26 @@ def goal_distance(task, view: StateView) -> float:
     """The heuristic value of ``view`` for ``task.goal`` (0 when the relaxed goal holds)."""
     if view.pending is None:
         view = dataclasses.replace(view, pending=pending(task, view))   # the memo does not read pending
+    if view.movers is None and _has_nextto(task):
+        view = dataclasses.replace(view, movers=movers(task, view))
     return cost(task.goal, view, task)
+
+
+@functools.lru_cache(maxsize=256)
+def _has_nextto(task) -> bool:
+    return any(atom.pred == "nextto" and pol for atom, pol in atoms_with_polarity(task.goal))
+
+
+def movers(task, view: StateView) -> frozenset[int]:
+    """Movable objects a goal requirement (:func:`bench.planner.tables.goal_requirements`) of placement
+    relations only still has to place: none of its alternatives holds (the pencil box not yet on the checkout:
+    the pencil put next to it now would be cleared by that move)."""
+    out = set()
+    for xs, alts in tables.goal_requirements(task):
+        if all(p in PLACEMENT and p in predicates.BINARY_SLOT and ys for p, ys in alts):
+            out |= {int(x) for x in xs if view.present[x] and not task.is_fixed[x] and not any(
+                view.binary[predicates.BINARY_SLOT[p], x, list(ys)].any() for p, ys in alts)}
+    return frozenset(out)
 
 
 # ------------------------------------------------------------------------------------------ heating / cooling
