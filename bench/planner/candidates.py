@@ -111,6 +111,14 @@ def _establishers(preds: set[str]) -> set[str]:
     return {q for q, effs in PRIMITIVE_EFFECTS.items() if q.startswith("PLACE_") and any(p in preds for p, _ in effs)}
 
 
+def _sheds_goal(task, state) -> bool:
+    """The goal has a negative ``covered`` atom and a present system falls off what is turned over (FLIP under
+    ``strict``: :func:`mjx_world.particles.shedding`)."""
+    if not any(atom.pred == "covered" and not pol for atom, pol in atoms_with_polarity(task.goal)):
+        return False
+    return bool((np.asarray(tables.particles(task).sheds, bool) & np.asarray(state.present, bool)).any())
+
+
 def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     """Every (primitive, slot) the search may apply (slot -1: no argument); which succeed in a given state is
     the world's business."""
@@ -197,6 +205,10 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
                    and (p != "PLACE_ON_TOP" or support[o])] for p in places}
     targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds]
     targets["FLIP"] = sorted(rel) if emptied else []
+    if "FLIP" in IMPLEMENTED[profile] and _sheds_goal(task, state):
+        # turning an object over sheds what lies on it (breadcrumbs: mjx_world.particles.shedding)
+        extra = sorted(set(extra) | {"FLIP"})
+        targets["FLIP"] = sorted(set(targets["FLIP"]) | {o for o in movable if o in rel})
     steps: list[tuple[str, int]] = [("GRASP", o) for o in movable]
     steps += [(p, o) for p in places for o in targets[p]]
     steps += [(p, o) for o in sorted(rel | to_open) if openable[o] for p in ("OPEN", "CLOSE")]

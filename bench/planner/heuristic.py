@@ -46,11 +46,28 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
         return _thermal_cost(task, atom.pred, slot_of(atom.args[0], env), view, want)
     if atom.pred == "covered" and len(atom.args) == 2 and task is not None and view.refined:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
-        return _uncover_cost(task, s, view) if not want else _cover_cost(task, x, s, view)
-    if (want and atom.pred in _POURED_INTO and len(atom.args) == 2 and view.closed is not None
-            and bool(view.closed[slot_of(atom.args[0], env)])):
-        return 2.0      # under strict a POUR needs its target open: the OPEN first (then a goal's CLOSE again)
-    return 1.0
+        return _uncover_cost(task, s, view, x) if not want else _cover_cost(task, x, s, view)
+    shut = (want and atom.pred in _POURED_INTO and len(atom.args) == 2 and view.closed is not None
+            and bool(view.closed[slot_of(atom.args[0], env)]))
+    # under strict a POUR needs its target open: the OPEN first (then a goal's CLOSE again)
+    if want and atom.pred in _POURED_INTO and len(atom.args) == 2 and task is not None and view.refined:
+        return _fill_cost(task, slot_of(atom.args[0], env), slot_of(atom.args[1], env), view) + shut
+    return 2.0 if shut else 1.0
+
+
+def _fill_cost(task, x: int, s: int, view: StateView) -> float:
+    """Relaxed steps until ``x`` contains system ``s`` (a ``contains`` / ``filled`` goal atom), as a rule's
+    system input into its vessel (:func:`_system_input_costs`): POUR from a held holder (1), grasp + POUR from a
+    movable one (2), else a cut rule's pieces cut inside ``x`` (diced pepper cut in the fridge cannot be poured
+    from there: the other peppers have to be cut in the pan; inf when none is left to cut), else ``x`` into a
+    fixed source (a sink)."""
+    hold = view.binary[predicates.BINARY_SLOT["contains"]] | view.binary[predicates.BINARY_SLOT["filled"]]
+    held = view.held
+    in_hand = hold[held] if held >= 0 else np.zeros(hold.shape[1], bool)
+    inp = np.zeros(hold.shape[1], bool)
+    inp[s] = True
+    c, _away = _system_input_costs(task, np.array([x]), inp, view, hold, in_hand)
+    return float(c[0])
 
 
 #: particle relations a POUR into the first argument establishes (its ``target_open`` check applies)
@@ -65,10 +82,12 @@ def _fixed(task, view: StateView) -> np.ndarray:
     return out
 
 
-def _uncover_cost(task, s: int, view: StateView) -> float:
-    """Relaxed steps to wipe system ``s`` off a surface: over the present tools that can remove it
+def _uncover_cost(task, s: int, view: StateView, x: int = -1) -> float:
+    """Relaxed steps to wipe system ``s`` off ``x``: over the present tools that can remove it
     (bddl particleRemover, :func:`mjx_world.particles.removable`), grasp it (unless held), switch it on
-    and soak it in a saturating system where it needs that, then WIPE. One step when no tool can."""
+    and soak it in a saturating system where it needs that, then WIPE; or, where the profile's FLIP sheds
+    ``s`` (``view.flip``: breadcrumbs fall off) and ``x`` can be picked up, FLIP it (an empty hand first).
+    One step when no way can."""
     pt = tables.particles(task)
     sat = view.binary[predicates.BINARY_SLOT["saturated"]]
     on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
@@ -77,6 +96,8 @@ def _uncover_cost(task, s: int, view: StateView) -> float:
         toggle = bool(pt.needs_toggle[t, s]) and not bool(on[t])
         soak = bool(pt.needs_sat[t, s]) and not bool((np.asarray(pt.sat_with)[s] & sat[t]).any())
         best = min(best, _reach(view, int(t)) + toggle + soak + 1.0)
+    if view.flip and x >= 0 and bool(np.asarray(pt.sheds)[s]) and not _fixed(task, view)[x]:
+        best = min(best, 1.0 + (view.held >= 0))     # FLIP it over (an empty hand: the RELEASE first)
     return best if np.isfinite(best) else 1.0
 
 

@@ -25,7 +25,7 @@ from .emit import VARIANTS, object_name, to_xml
 from .expand import Expander
 from .heuristic import goal_distance
 from .tables import clock_matters, goal_reached
-from .view import as_view, grasp_carries, state_key
+from .view import as_view, flip_sheds, grasp_carries, state_key
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,8 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int | None = 
     preds = _goal_preds(task)
     # (refined particle costs, ties deepest first) per queue
     modes = [(True, False)] + [(False, False)] * ("covered" in preds) + [(True, True)] * ("real" in preds)
-    view = functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile))
+    view = functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile),
+                             flip=flip_sheds(profile))
     refined = [m for m, _deep in modes]
     sign = [-1 if deep else 1 for _m, deep in modes]
 

@@ -39,6 +39,7 @@ class StateView:
     carry: bool = True   # a grasped container takes its contents along (the profile's GRASP effect)
     pending: frozenset[int] | None = None  # objects that still have to move (:func:`pending`); None: not yet known
     refined: bool = True  # particle atoms cost their tool / holder detours (else one action each)
+    flip: bool = False    # FLIP sheds physical non-liquid systems (the profile implements it: ``strict``)
     # the heuristic's per-view cache (a rule's cost, shared by its outputs); never part of the facts
     memo: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
@@ -61,7 +62,8 @@ def domain(task, synset: str, view: StateView) -> list[int]:
     return np.flatnonzero(tables.domain_mask(task, synset) & view.present).tolist()
 
 
-def as_view(state, openable: np.ndarray | None = None, carry: bool = True, refined: bool = True) -> StateView:
+def as_view(state, openable: np.ndarray | None = None, carry: bool = True, refined: bool = True,
+            flip: bool = False) -> StateView:
     """The heuristic's view of ``state``; ``openable`` (bool[O], given where placing inside needs an open
     container) makes a closed destination cost one OPEN more, so the search opens before it fills; ``carry``:
     whether a grasp takes the contents along (else filling a container that must still move is wasted)."""
@@ -69,7 +71,12 @@ def as_view(state, openable: np.ndarray | None = None, carry: bool = True, refin
     closed = None if openable is None else openable & ~unary[predicates.UNARY_SLOT["open"]]
     return StateView(binary=np.asarray(state.binary, bool), unary=unary,
                      present=np.asarray(state.present, bool), held=int(state.held), closed=closed, carry=carry,
-                     refined=refined)
+                     refined=refined, flip=flip)
+
+
+def flip_sheds(profile: str) -> bool:
+    """Under ``profile``, FLIP is implemented (it empties its target and sheds what lies on it)."""
+    return semantics(profile, "FLIP").effect == "flip"
 
 
 def grasp_carries(profile: str) -> bool:
