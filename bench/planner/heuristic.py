@@ -61,13 +61,26 @@ def _fill_cost(task, x: int, s: int, view: StateView) -> float:
     movable one (2), else a cut rule's pieces cut inside ``x`` (diced pepper cut in the fridge cannot be poured
     from there: the other peppers have to be cut in the pan; inf when none is left to cut), else ``x`` into a
     fixed source (a sink)."""
-    hold = view.binary[predicates.BINARY_SLOT["contains"]] | view.binary[predicates.BINARY_SLOT["filled"]]
+    key = ("hold",)
+    if key not in view.memo:
+        view.memo[key] = view.binary[predicates.BINARY_SLOT["contains"]] | view.binary[predicates.BINARY_SLOT["filled"]]
+    hold = view.memo[key]
     held = view.held
+    if held >= 0 and hold[held, s]:
+        return 1.0                      # POUR (the atom does not hold, so x is not what is in hand)
+    key = ("movable_holders", s)        # the fast path of _system_input_costs: a movable holder to grasp
+    if key not in view.memo:
+        pt = tables.particles(task)
+        gives = (hold[:, s] | np.asarray(pt.makes)[:, s] | np.asarray(pt.applies)[:, s]
+                 | view.binary[predicates.BINARY_SLOT["insource"]][:, s])
+        view.memo[key] = np.flatnonzero(gives & view.present & ~_fixed(task, view))
+    if np.any(view.memo[key] != x):
+        return 2.0
     in_hand = hold[held] if held >= 0 else np.zeros(hold.shape[1], bool)
     inp = np.zeros(hold.shape[1], bool)
     inp[s] = True
     c, _away = _system_input_costs(task, np.array([x]), inp, view, hold, in_hand)
-    return float(c[0])
+    return max(1.0, float(c[0]))        # the atom does not hold (x may contain s without being filled with it)
 
 
 #: particle relations a POUR into the first argument establishes (its ``target_open`` check applies)

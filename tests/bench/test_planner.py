@@ -552,6 +552,36 @@ def test_planner_solves_a_chained_recipe_through_its_hidden_intermediate():
     _solves_strict_recipe("make_cookies", [("TOGGLE_ON", "electric_mixer")])
 
 
+@pytest.mark.slow  # a 24-slot recipe world of its own (compiles)
+def test_planner_cuts_a_goal_system_inside_the_vessel_that_must_contain_it():
+    """cook_peppers (strict): the goal wants the frying pan to contain the diced pepper, which a CUT makes
+    where the pepper is. A ``contains`` atom costs its system's way into the pan (as a rule's system input:
+    the pepper into the pan, a knife, CUT), not one step: cut in the fridge, the pieces can never be poured
+    from there, and the search used to spend its time on that dead end (h = 1)."""
+    task = load_task("cook_peppers")
+    pan = next(o for o in range(task.n_objects) if planner.object_name(task, o, "strict") == "frying_pan")
+    res = planner.plan(task, profile="strict", max_expansions=300)
+    assert res.solved, res.expanded_states
+    cuts = [i for i, (p, _o) in enumerate(res.slots) if p == "CUT"]
+    assert cuts and any(p == "PLACE_INSIDE" and o == pan for p, o in res.slots[:cuts[0]]), res.actions
+    goal, status = _run_canonical(task, [res.xml], profile="strict")
+    assert goal.tolist() == [True] and status.tolist() == [2], res.actions
+    assert _run_reference(task, res, "strict") == (True, True), res.actions
+
+
+def test_planner_flips_breadcrumbs_off_under_strict():
+    """rinsing_dishes (strict): breadcrumbs are a physical non-liquid system, which a FLIP sheds
+    (mjx_world.particles.shedding); the planner tries FLIP on the goal's movable objects where a negative
+    ``covered`` goal has such a system, and the heuristic charges it (an empty hand, FLIP)."""
+    task = load_task("rinsing_dishes")
+    res = planner.plan(task, profile="strict", max_expansions=200)
+    assert res.solved, res.expanded_states
+    assert sum(p == "FLIP" for p, _o in res.actions) == 3, res.actions
+    goal, status = _run_canonical(task, [res.xml], profile="strict")
+    assert goal.tolist() == [True] and status.tolist() == [2], res.actions
+    assert _run_reference(task, res, "strict") == (True, True), res.actions
+
+
 def test_a_timed_run_is_limited_by_the_clock_not_the_default_budget(monkeypatch):
     """``--seconds`` without ``--budget`` (the issue's ``--tasks all --seconds 60`` run) gets
     ``cli.TIMED_BUDGET`` expansions; an untimed run keeps 2000, and a given ``--budget`` wins."""
