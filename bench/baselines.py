@@ -169,6 +169,24 @@ class WorldSlot:
                        self.primitive_executions, self.fail_code)
 
 
+class DictWorld:
+    """The smallest world a leaf can act on: a dict counting (primitive, first argument); every primitive
+    succeeds, every condition holds, no goal. BehaviorTree.CPP over it (``btcpp_dict``) measures what the tree
+    machinery costs per episode with no world semantics at all (issue 13's reference: the JAX path should run
+    at least as many episodes per second as that)."""
+
+    def __init__(self):
+        self.facts: dict = {}
+
+    def execute(self, primitive, args):
+        key = (primitive, args[0] if len(args) else -1)
+        self.facts[key] = self.facts.get(key, 0) + 1
+        return S.SUCCESS, 0
+
+    def goal_satisfied(self) -> bool:
+        return False
+
+
 # ------------------------------------------------------------------------------------------ BT.CPP
 _PARAM_PORTS = {int(Kind.RETRY): ("num_attempts",), int(Kind.REPEAT): ("num_cycles",),
                 int(Kind.PARALLEL): ("success_count", "failure_count"), int(Kind.PARALLEL_ALL): ("max_failures",),

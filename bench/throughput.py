@@ -11,7 +11,9 @@ Unless ``--no-baselines``, the same compiled programs run one episode at a time 
 world under BehaviorTree.CPP (behaviortreepy) and py_trees (:mod:`bench.baselines`), on the first
 ``--baseline-instances`` of the same instances; their verdicts are compared with the JAX verdicts
 (``agreement``: goal, root status, primitive executions and last failure code all equal) and ``ratios`` gives
-JAX episodes/s (and leaf executions/s) over each baseline's. Baseline rates are per episode, measured on a
+JAX episodes/s (and leaf executions/s) over each baseline's. ``btcpp_dict`` is BehaviorTree.CPP over a dict
+world without semantics (:class:`bench.baselines.DictWorld`: every leaf succeeds): the tree machinery's own
+cost per episode, the floor a batched evaluator should beat. Baseline rates are per episode, measured on a
 subset of the M instances (``baseline_note`` in the JSON says so); ``--suite thesis15`` sums episodes and
 seconds over the 15 tasks for both paths.
 
@@ -30,7 +32,7 @@ import time
 import jax
 import numpy as np
 
-from bench.baselines import reference_world, run_baseline
+from bench.baselines import DictWorld, reference_world, run_baseline
 from bench.planner import plan, to_xml
 from bench.thesis.tasks import THESIS15_ACTIVITIES
 from bt_compile.program import stack
@@ -109,17 +111,21 @@ def reference_factory(task, profile: str):
 
 
 def time_baselines(programs, instances, task, result, *, profile: str, max_ticks: int, m: int,
-                   drivers=("btcpp", "py_trees")) -> dict:
+                   drivers=("btcpp", "py_trees", "btcpp_dict")) -> dict:
     """Each driver over the S programs x first ``m`` instances: its figures, and ``agreement``, the fraction of
     episodes whose verdict equals the JAX path's in every field (goal, root status, primitive executions,
-    last failure code)."""
+    last failure code). ``btcpp_dict`` is BT.CPP on :class:`bench.baselines.DictWorld` (no semantics: every
+    leaf succeeds), the cost of the tree machinery alone; its ``agreement`` is None."""
     states = instance_states(instances, m)
     new_world = reference_factory(task, profile)
     jax_fields = np.stack([np.asarray(result.goal_satisfied, np.int64)[:, :m], np.asarray(result.status)[:, :m],
                            np.asarray(result.n_actions)[:, :m], np.asarray(result.fail_code)[:, :m]])
     out = {}
     for driver in drivers:
-        runs = [run_baseline(driver, p, states, new_world, max_ticks=max_ticks) for p in programs]
+        dict_world = driver == "btcpp_dict"
+        runs = [run_baseline("btcpp" if dict_world else driver, p, states,
+                             (lambda _s: DictWorld()) if dict_world else new_world, max_ticks=max_ticks)
+                for p in programs]
         seconds = sum(r.seconds for r in runs)
         episodes = [e for r in runs for e in r.episodes]
         fields = np.array([[[int(e.goal_satisfied) for e in r.episodes] for r in runs],
@@ -133,7 +139,7 @@ def time_baselines(programs, instances, task, result, *, profile: str, max_ticks
             "episodes": len(episodes), "instances": m, "seconds": seconds,
             "leaf_executions": sum(e.primitive_executions for e in episodes),
             "success_rate": float(fields[0].mean()),
-            "agreement": float(np.all(fields == jax_fields, axis=0).mean()),
+            "agreement": None if dict_world else float(np.all(fields == jax_fields, axis=0).mean()),
         }
     return out
 
@@ -239,7 +245,8 @@ def _aggregate(per: dict) -> dict:
             out["baselines"][d] = {"episodes_per_s": eps / secs,
                                    "leaf_executions_per_s": sum(b["leaf_executions"] for b in rows) / secs,
                                    "episodes": eps, "seconds": secs,
-                                   "agreement": float(sum(b["agreement"] * b["episodes"] for b in rows) / eps)}
+                                   "agreement": (None if any(b["agreement"] is None for b in rows) else
+                                                 float(sum(b["agreement"] * b["episodes"] for b in rows) / eps))}
         out["baseline_instances"] = first["baseline_instances"]
         out["baseline_note"] = first["baseline_note"]
         out["ratios"] = ratios(out)

@@ -127,3 +127,16 @@ def test_reference_world_episode_of_the_wrong_order_tree_fails_like_omnigibson()
         assert (ep.bt_status, ep.leaf_executions, ep.goal_satisfied) == (S.FAILURE, 4, False)
         assert (ep.primitive_executions, ep.fail_code) == (4, F.HOLDING_BLOCKS_ACTION)
         assert run.episodes_per_s > 0
+
+
+def test_dict_world_under_btcpp_succeeds_every_leaf():
+    """``btcpp_dict`` (bench.throughput): BehaviorTree.CPP over DictWorld, where every leaf succeeds and
+    counts (primitive, first argument)."""
+    prog = _program(TREES[0])
+    run = baselines.run_baseline("btcpp", prog, [None, None], lambda _s: baselines.DictWorld(), max_ticks=10)
+    assert [e.bt_status for e in run.episodes] == [S.SUCCESS, S.SUCCESS]
+    assert [e.primitive_executions for e in run.episodes] == [3, 3]
+    assert not any(e.goal_satisfied for e in run.episodes)
+    w = baselines.DictWorld()
+    assert w.execute("GRASP", [0, -1]) == (S.SUCCESS, 0) and w.execute("GRASP", [0, -1]) == (S.SUCCESS, 0)
+    assert w.facts == {("GRASP", 0): 2}
