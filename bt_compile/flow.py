@@ -294,19 +294,19 @@ def _machine(n: int, *, leaf_fn, max_ticks, continue_after_done, record_trace, t
         if keyed:
             c = keys_due(c, call, need)
 
+        def leaf_key():
+            return (lax.cond(need, lambda: jax.random.fold_in(c.k_micro, c.res[3]), lambda: c.key) if keyed
+                    else c.key)  # a leaf that ignores its key
+
         def f(x):
-            k = (lax.cond(need, lambda: jax.random.fold_in(c.k_micro, c.res[3]), lambda: c.key) if keyed
-                 else c.key)  # a leaf that ignores its key
-            new, s = leaf_fn(x[0], node, tb.leaf_id[node], tb.args[node], k)
+            new, s = leaf_fn(x[0], node, tb.leaf_id[node], tb.args[node], leaf_key())
             return new, jnp.asarray(s, jnp.int32)
 
         if hasattr(leaf_fn, "masked"):
             # a leaf that can be told to change nothing (optional protocol: ``leaf_fn.masked(leaf_state, node,
             # primitive, args, key, skip) -> (leaf_state, status)``, ``leaf_state`` unchanged where ``skip``)
             # is called on every lane: no loop whose batched carry would be selected whole after the call
-            k = (lax.cond(need, lambda: jax.random.fold_in(c.k_micro, c.res[3]), lambda: c.key) if keyed
-                 else c.key)
-            leaf_state, s = leaf_fn.masked(leaf_state, node, tb.leaf_id[node], tb.args[node], k, ~call)
+            leaf_state, s = leaf_fn.masked(leaf_state, node, tb.leaf_id[node], tb.args[node], leaf_key(), ~call)
             s = jnp.where(call, jnp.asarray(s, jnp.int32), i32(SUCCESS))
         else:
             # ``_when`` runs f only where ``call`` holds: unbatched a loop of at most one iteration, under

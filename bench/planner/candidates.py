@@ -173,9 +173,9 @@ def _splitters(task, state, rel: set[int]) -> list[int]:
     return (keeps or cands)[:1]
 
 
-def _var_types(expr, types: dict | None = None) -> dict[str, str]:
+def _var_types(expr) -> dict[str, str]:
     """Every quantified variable of ``expr`` -> its type (bddl names them after their type, so one each)."""
-    types = {} if types is None else types
+    types = {}
     for q in _quantifiers(expr):
         if isinstance(q, Quant):
             types[q.var] = q.type

@@ -1,6 +1,6 @@
 """The world leaf's ``masked`` protocol (bt_compile.flow calls it on every lane): a skipped call leaves the leaf
-state exactly as it was, an unskipped one is the plain call; and the small views the step hands its
-``lax.cond``s (particle rows, the outcome model's view) give what the state-reading versions gave."""
+state exactly as it was, an unskipped one is the plain call; and the outcome model's view (what the step hands
+its noise ``lax.cond``) holds the columns, flag and slots of the state it stands for."""
 import jax
 import jax.numpy as jnp
 import numpy as np
