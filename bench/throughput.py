@@ -23,6 +23,7 @@ fallback variants); ``--tree FILE.xml`` measures a given tree instead (S copies 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import statistics
@@ -96,7 +97,19 @@ def time_jax(programs, instances, task, *, profile: str, max_ticks: int, repeats
     leaf_calls = int(np.asarray(result.n_actions).sum())
     return {"compile_s": compile_s, "run_s_median": med, "run_s_all": times, "episodes_per_s": s * m / med,
             "leaf_executions_per_s": leaf_calls / med, "leaf_executions": leaf_calls,
-            "success_rate": float(np.asarray(result.goal_satisfied).mean()), "result": result}
+            "success_rate": float(np.asarray(result.goal_satisfied).mean()),
+            "verdict_sha256": verdict_digest(result), "result": result}
+
+
+def verdict_digest(result) -> str:
+    """SHA-256 over every verdict field (name, dtype, shape, bytes): equal digests mean bit-identical verdicts,
+    to compare machines, devices and compiler settings on the same batch."""
+    h = hashlib.sha256()
+    for name, value in sorted(vars(result).items()):
+        a = np.ascontiguousarray(np.asarray(value))
+        h.update(f"{name}:{a.dtype}:{a.shape};".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def instance_states(instances, m: int) -> list:
@@ -156,7 +169,7 @@ def measure(task, xmls, *, instances: int, profile: str = "omnigibson", max_tick
            "episodes_per_s": fig["episodes_per_s"], "leaf_executions_per_s": fig["leaf_executions_per_s"],
            "compile_s": fig["compile_s"], "xml_compile_s": xml_compile_s, "run_s_median": fig["run_s_median"],
            "repeats": repeats, "leaf_executions": fig["leaf_executions"], "success_rate": fig["success_rate"],
-           "max_ticks": max_ticks, "devices": len(local_devices(devices))}
+           "max_ticks": max_ticks, "devices": len(local_devices(devices)), "verdict_sha256": fig["verdict_sha256"]}
     if baselines:
         m = min(instances, baseline_instances)
         out["baselines"] = time_baselines(programs, inst, task, result, profile=profile, max_ticks=max_ticks, m=m)

@@ -44,6 +44,7 @@ from bt_compile.interpreter import ERR_LEAF_IDLE, ERR_SYNC_RUNNING, ERR_WAKE_LIM
 from bt_compile.machine import wake as wake_mod
 from bt_compile.machine.halt import _when
 from bt_compile.nodes import Kind
+from bt_compile.platform import by_platform, gpu_loop_options
 from bt_compile.pytree import pytree_dataclass
 from bt_compile.status import ERROR, FAILURE, RUNNING, SUCCESS
 
@@ -276,13 +277,29 @@ def _machine(n: int, *, leaf_fn, max_ticks, continue_after_done, record_trace, t
 
     def keys_due(c: _Carry, call, need):
         """The keys are only seen by leaf calls, so they are derived lazily: the splits of the ticks started since
-        the last iteration (usually one, at most ``loop_steps``: a while loop that runs while any lane has one
-        due), then ``k_micro`` where a leaf is called and the micro-tick changed (and the leaf needs a key now:
-        ``need``)."""
-        c = lax.while_loop(lambda x: jnp.any(x.pend > 0), split_due, c)
-        upd = c.mstale & call
-        return _when(jnp.any(upd) & need, lambda x: x._replace(
-            k_micro=jnp.where(upd, jax.random.fold_in(x.k_tick, x.i), x.k_micro), mstale=x.mstale & ~upd), c)
+        the last iteration (usually one, at most ``max(1, loop_steps)``: each iteration's loop decisions start at
+        most one tick each), then ``k_micro`` where a leaf is called and the micro-tick changed (and the leaf needs
+        a key now: ``need``).
+
+        On CPU both are loops (a while loop that runs while any lane has a split due, a loop of at most one
+        iteration for ``k_micro``), so that lanes that need nothing cost nothing. Elsewhere they are straight-line
+        code (:func:`bt_compile.platform.by_platform`, resolved when the runner is lowered): a GPU runs a while loop's
+        iterations from the host (a device-to-host copy of its predicate each), which these loops inside the
+        interpreter's loop would pay on every event, while computing ``max(1, loop_steps)`` masked splits and
+        one masked ``fold_in`` on every lane is a few integer operations. Both give the same keys."""
+        def on_cpu(c):
+            c = lax.while_loop(lambda x: jnp.any(x.pend > 0), split_due, c)
+            upd = c.mstale & call
+            return _when(jnp.any(upd) & need, lambda x: x._replace(
+                k_micro=jnp.where(upd, jax.random.fold_in(x.k_tick, x.i), x.k_micro), mstale=x.mstale & ~upd), c)
+
+        def straight(c):
+            for _ in range(max(1, loop_steps)):   # split_due is the identity where none is due
+                c = split_due(c)
+            upd = c.mstale & call & need
+            return c._replace(k_micro=jnp.where(upd, jax.random.fold_in(c.k_tick, c.i), c.k_micro),
+                              mstale=c.mstale & ~upd)
+        return by_platform(c, cpu=on_cpu, default=straight)
 
     def leaf_step(tb: _Tabs, c: _Carry, leaf_state):
         call = (c.res[0] == LEAF) & ~c.done
@@ -549,4 +566,4 @@ def runner(leaf_fn, *, trace_ticks: int = 8, record_trace: bool = False, trace_l
         fn = jax.vmap(jax.vmap(one, in_axes=(None, None, 0, 0) + knobs), in_axes=(0, 0, 0, 0) + knobs)
     elif batch:
         raise ValueError(f"unknown batch spec {batch!r}")
-    return jax.jit(fn)
+    return jax.jit(fn, compiler_options=gpu_loop_options())   # only the GPU reads them

@@ -39,6 +39,7 @@ from jax.sharding import Mesh, PartitionSpec as P
 
 from bt_compile import flow, interpreter, program as program_mod
 from bt_compile import status as S
+from bt_compile.platform import gpu_loop_options
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures as F, outcomes
 from mjx_world.episodes import WorldContext, stack_samples
@@ -291,8 +292,9 @@ def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
     # Copy insertion with region analysis sees that the interpreter loop's nested loops and conditionals only
     # read the carried world before it is written in place: without it XLA copies the relations and unary
     # every iteration (the loop 1.19x faster, same outputs; docs/performance.md).
+    # On the GPU the interpreter's loop and the loops inside it run in the CUDA graph (bt_compile.platform).
     opts = ({"xla_llvm_disable_expensive_passes": True, "xla_cpu_copy_insertion_use_region_analysis": True}
-            if devices[0].platform == "cpu" else None)
+            if devices[0].platform == "cpu" else gpu_loop_options())
     return jax.jit(fn, compiler_options=opts), mesh
 
 

@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bt_compile.platform import by_platform
 from bt_compile.pytree import pytree_dataclass
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.state import WorldState, bit, col, in_scene, pack, unpack, words
@@ -146,11 +147,11 @@ def _materialize(fn):
     buffers that the wide passes read. Keep what leaves it small: it is zero-initialised and copied out.
     ``lax.optimization_barrier`` does not do this on CPU (XLA's CPU pipeline drops it).
 
-    On other platforms ``fn()`` is computed in place (``lax.platform_dependent``, resolved when the runner is
-    lowered): a GPU runs each while loop's iterations from the host, one device-to-host copy of its predicate
-    each, which a loop inside the interpreter's loop pays on every event."""
+    On other platforms ``fn()`` is computed in place (:func:`bt_compile.platform.by_platform`, resolved when the
+    runner is lowered): a GPU runs each while loop's iterations from the host, one device-to-host copy of its
+    predicate each, which a loop inside the interpreter's loop pays on every event."""
     def on_cpu():
         init = jax.eval_shape(fn)
         init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
         return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
-    return jax.lax.platform_dependent(cpu=on_cpu, default=fn)
+    return by_platform(cpu=on_cpu, default=fn)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|vlm|all|planner|vlm-real PART] (engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
@@ -36,6 +36,20 @@ fi
 # Real-size models (issue 14): bench/gpu/vlm_real.sh smoke|qwen|rest|all, each part fits one device command.
 if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-smoke}"; fi
 case "$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" in *H200*) HBM=4.8;; *) HBM=3.35;; esac
+# Loops on the device (bt_compile.platform.DEVICE_LOOPS) against XLA's default (host-driven loops), alternating
+# in one call: the evaluator at 65,536 x 8 and 4,096 (verdict digests must agree), the runner alone at 65,536 and
+# 262,144 rows, and the per-op trace of the device variant.
+if [ "$part" = loops ]; then
+for i in 1 2; do for m in host device; do
+  BTBATCH_GPU_LOOPS=$m step eng65k_${m}_$i 100 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
+done; done
+for m in host device; do
+  BTBATCH_GPU_LOOPS=$m step eng4k_$m 45 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3
+  BTBATCH_GPU_LOOPS=$m step prof65k_$m 60 python3 -m bench.profile --json --instances 65536 --repeats 3 --hbm-tb-s $HBM
+done
+BTBATCH_GPU_LOOPS=device step prof262k_device 90 python3 -m bench.profile --json --instances 262144 --repeats 3 --hbm-tb-s $HBM
+BTBATCH_GPU_LOOPS=device step trace65k_device 60 python3 -m bench.profile --json --instances 65536 --repeats 2 --trace 30
+fi
 if [ "$part" = engine-core ]; then
 step engine65k 120 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
 step throughput4k 45 python3 -m bench.throughput --json --instances 4096 --no-baselines --repeats 3

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from bt_compile import flow, interpreter, program, randtree, scripted
+from bt_compile import flow, interpreter, platform, program, randtree, scripted
 from bt_compile.nodes import Kind
 from bt_compile.parse import parse
 
@@ -121,6 +121,29 @@ def test_flow_key_needed(cases):
     want = run(_keyed_leaf)
     _same(want, run(_GatedLeaf(True)), "key_needed true")
     assert not np.array_equal(np.asarray(want.leaf_state), np.asarray(run(_GatedLeaf(False)).leaf_state))
+
+
+@pytest.mark.parametrize("leaf", [_keyed_leaf, _GatedLeaf(False), scripted.leaf_fn], ids=["keyed", "no_key", "scripted"])
+def test_flow_platform_variants(cases, leaf):
+    """The leaf keys' derivation on CPU (loops that skip lanes with nothing due) and on the other platforms
+    (straight-line code, ``bt_compile.platform.by_platform``): both give every leaf call the same key, so every
+    field, the trace, the leaf state and the iteration counts agree; each variant is forced on this CPU."""
+    progs, states, tables, keys = cases
+    if leaf is not scripted.leaf_fn:
+        states = jnp.zeros((progs.kind.shape[0], 16), jnp.int32)
+
+    def run(variant):
+        with platform.forced(variant):
+            fn = jax.jit(jax.vmap(lambda p, t, s, k: flow.run(p, t, s, k, leaf_fn=leaf, max_ticks=TICKS, max_wake=64,
+                                                              continue_after_done=True, record_trace=True,
+                                                              trace_ticks=TICKS)))
+            return fn(progs, tables, states, keys)
+
+    want, want_iters = run("cpu")
+    got, iters = run("default")
+    _same(want, got, "cpu vs default")
+    assert np.array_equal(np.asarray(want_iters), np.asarray(iters))
+    assert int(np.sum(want.leaf_calls)) >= 400
 
 
 def test_world_leaf_needs_key_only_with_noise():

@@ -1,11 +1,13 @@
 """The world leaf's ``masked`` protocol (bt_compile.flow calls it on every lane): a skipped call leaves the leaf
-state exactly as it was, an unskipped one is the plain call; and the outcome model's view (what the step hands
-its noise ``lax.cond``) holds the columns, flag and slots of the state it stands for."""
+state exactly as it was, an unskipped one is the plain call; the outcome model's view (what the step hands
+its noise ``lax.cond``) holds the columns, flag and slots of the state it stands for; and the evaluator's
+CPU and GPU variants of its code (``bt_compile.platform.by_platform``) give the same verdicts and worlds."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from bt_compile import platform
 from bt_compile.library import CONDITION_BASE, CONDITIONS, PRIMITIVES
 from mjx_world import evaluate as V
 from mjx_world.generator import sample_instances
@@ -76,3 +78,32 @@ def test_outcome_view_is_what_prob_reads():
         assert np.array_equal(np.asarray(ontop), binary[_ONTOP_SLOT, :, tc])
         assert bool(is_open) == bool(np.asarray(w.unary)[_OPEN_SLOT, tc])
         assert int(held) == int(w.held) and np.array_equal(np.asarray(present), np.asarray(w.present))
+
+
+def test_platform_variants_same_verdicts():
+    """``evaluate`` with the code a GPU lowers (straight-line key derivation, no one-iteration loop around the
+    world effect) == with the CPU's, on this CPU: every verdict field and the final worlds, with noise (keyed draws,
+    failures, retries) on planner trees of three variants."""
+    from bench.planner import VARIANTS, plan, to_xml
+    from bt_compile.program import stack
+    from mjx_world import episodes as E
+
+    task = load_task("carrying_in_groceries")
+    res = plan(task, profile="omnigibson")
+    progs = stack([E.compile_sample(to_xml(list(res.actions), v), task, is_xml=True).compiled.program
+                   for v in VARIANTS])
+    inst = sample_instances(task, jax.random.PRNGKey(0), 8)
+
+    def run(variant):
+        V._runner.cache_clear()            # a fresh trace under the forced variant
+        try:
+            with platform.forced(variant):
+                return V.evaluate(progs, task, inst, jax.random.PRNGKey(4), noise=NoiseConfig(prob=0.3), chunk=16,
+                                  final=True)
+        finally:
+            V._runner.cache_clear()
+
+    want, got = run("cpu"), run("default")
+    for x, y in zip(jax.tree_util.tree_leaves(want), jax.tree_util.tree_leaves(got)):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+    assert len(set(np.asarray(want[0].n_actions).ravel().tolist())) > 3   # the noise draws made episodes differ
