@@ -75,4 +75,34 @@ def op_times(compiled, args, *, runs: int = 3, top: int = 30, log_dir: str | Non
         ty, op = shapes.get(base, ("", ""))
         rows.append({"name": name, "us": us / runs, "calls": count[name] / runs, "type": ty, "opcode": op})
     rows.sort(key=lambda r: -r["us"])
-    return {"total_us": sum(r["us"] for r in rows), "ops": rows[:top], "runs": runs}
+    return {"total_us": sum(r["us"] for r in rows), "ops": rows[:top], "runs": runs,
+            "threads": thread_busy(events, runs)}
+
+
+def thread_busy(events, runs: int = 1) -> list[dict]:
+    """Per thread (a host thread, or a GPU stream), the time covered by its events per run (``busy_us``: nested
+    events counted once) and its name from the trace's metadata: a GPU stream's busy time over the run's wall
+    time says whether the device or the host is what the loop waits on."""
+    names = {(e.get("pid"), e.get("tid")): e.get("args", {}).get("name", "")
+             for e in events if e.get("ph") == "M" and e.get("name") == "thread_name"}
+    procs = {e.get("pid"): e.get("args", {}).get("name", "")
+             for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
+    spans = collections.defaultdict(list)
+    for e in events:
+        if e.get("ph") == "X" and e.get("dur"):
+            spans[(e.get("pid"), e.get("tid"))].append((e["ts"], e["ts"] + e["dur"]))
+    out = []
+    for k, iv in spans.items():
+        iv.sort()
+        busy, end = 0.0, None
+        for a, b in iv:
+            if end is None or a > end:
+                busy += b - a
+                end = b
+            elif b > end:
+                busy += b - end
+                end = b
+        out.append({"process": procs.get(k[0], ""), "thread": names.get(k, ""), "busy_us": busy / runs,
+                    "events": len(iv) / runs})
+    out.sort(key=lambda r: -r["busy_us"])
+    return out[:8]

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
@@ -49,6 +49,16 @@ for m in host device; do
 done
 BTBATCH_GPU_LOOPS=device step prof262k_device 90 python3 -m bench.profile --json --instances 262144 --repeats 3 --hbm-tb-s $HBM
 BTBATCH_GPU_LOOPS=device step trace65k_device 60 python3 -m bench.profile --json --instances 65536 --repeats 2 --trace 30
+fi
+# Where the GPU time of an iteration goes, kernel by kernel: command buffers off (every kernel visible to the
+# profiler, loops from the host), the per-op trace and per-stream busy time of the runner at 65,536 rows, and the
+# optimized HLO of the runner (to read what each top fusion computes) in $OUT/hlo.tgz.
+if [ "$part" = kernels ]; then
+BTBATCH_GPU_LOOPS=host XLA_FLAGS="--xla_gpu_enable_command_buffer= --xla_dump_to=/tmp/hlo --xla_dump_hlo_as_text --xla_dump_hlo_module_re=.*local_flow.*" \
+  step kernels65k 120 python3 -m bench.profile --json --instances 65536 --repeats 2 --trace 80
+tar czf "$OUT/hlo.tgz" -C /tmp/hlo $(cd /tmp/hlo && ls | grep after_optimizations.txt) 2>/dev/null
+step leaf65k 90 python3 -m bench.profile --json --leaf --instances 65536 --calls 24
+BTBATCH_GPU_LOOPS=device step prof524k_device 120 python3 -m bench.profile --json --instances 524288 --repeats 3 --hbm-tb-s $HBM
 fi
 if [ "$part" = engine-core ]; then
 step engine65k 120 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3

@@ -2,7 +2,7 @@
 import jax
 import jax.numpy as jnp
 
-from bench.optrace import _exclusive, hlo_shapes, op_times
+from bench.optrace import _exclusive, hlo_shapes, op_times, thread_busy
 
 
 def test_exclusive_time_subtracts_nested_events():
@@ -12,6 +12,19 @@ def test_exclusive_time_subtracts_nested_events():
           {"ph": "X", "name": "a", "ts": 0, "dur": 2, "pid": 1, "tid": 2}]
     excl, count = _exclusive(ev)
     assert excl == {"loop": 3, "a": 5, "b": 4} and count["a"] == 2
+
+
+def test_thread_busy_counts_nested_and_overlapping_events_once():
+    ev = [{"ph": "M", "name": "thread_name", "pid": 1, "tid": 1, "args": {"name": "stream 7"}},
+          {"ph": "M", "name": "process_name", "pid": 1, "args": {"name": "/device:GPU:0"}},
+          {"ph": "X", "name": "k", "ts": 0, "dur": 10, "pid": 1, "tid": 1},
+          {"ph": "X", "name": "n", "ts": 2, "dur": 3, "pid": 1, "tid": 1},      # nested: no time of its own
+          {"ph": "X", "name": "o", "ts": 8, "dur": 6, "pid": 1, "tid": 1},      # overlaps: 4 more
+          {"ph": "X", "name": "g", "ts": 20, "dur": 2, "pid": 1, "tid": 1},     # after a gap
+          {"ph": "X", "name": "h", "ts": 0, "dur": 5, "pid": 2, "tid": 3}]
+    rows = thread_busy(ev, runs=2)
+    assert rows[0] == {"process": "/device:GPU:0", "thread": "stream 7", "busy_us": 8.0, "events": 2.0}
+    assert rows[1]["busy_us"] == 2.5 and rows[1]["thread"] == ""
 
 
 def test_op_times_names_the_ops_of_a_loop():
@@ -25,3 +38,4 @@ def test_op_times_names_the_ops_of_a_loop():
     assert out["ops"] and out["total_us"] > 0
     assert all(r["us"] >= 0 and r["calls"] > 0 for r in out["ops"])
     assert any(r["type"].startswith("f32[256,128]") for r in out["ops"])
+    assert out["threads"] and out["threads"][0]["busy_us"] > 0
