@@ -27,6 +27,10 @@ codes, final worlds), which must not change through a refactor of the world step
 ``--trace TOP`` adds ``op_times``: the runner profiled under ``jax.profiler`` (:mod:`bench.optrace`), the TOP
 ops by exclusive time with the type each writes (what to read before changing the hot loop).
 
+``--options NAME=JSON`` (repeatable) compiles the runner once per named set of XLA compiler options instead and
+times the sets in alternating rounds (``options_ab``: per set the run times and ``outputs_sha256``;
+``same_outputs``): how a compiler setting is chosen, with the verdicts checked in the same run.
+
 ``--path general|flow|auto`` picks the interpreter path (``auto``: what the evaluator uses for the tree; see
 docs/performance.md). Numbers depend on the machine; the device string is in the output.
 """
@@ -117,6 +121,43 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
             **({"op_times": ops} if ops is not None else {})}
 
 
+def compare_options(fn, args, sets: dict, *, rounds: int = 5) -> dict:
+    """The runner ``fn`` (jitted) compiled once per named set of XLA compiler options (``Lowered.compile``'s
+    ``compiler_options``, on top of the jit's own), run in alternating rounds on the same arguments: per set the
+    median and all run times, and ``outputs_sha256`` of its outputs (every set must give the same)."""
+    lowered = fn.lower(*args)
+    compiled, out = {}, {}
+    for name, opts in sets.items():
+        t0 = time.perf_counter()
+        compiled[name] = lowered.compile(compiler_options=opts or None)
+        outs = jax.block_until_ready(compiled[name](*args))
+        h = hashlib.sha256()
+        for x in jax.tree_util.tree_leaves(jax.device_get(outs)):
+            h.update(np.ascontiguousarray(x).tobytes())
+        out[name] = {"options": opts, "compile_s": time.perf_counter() - t0, "outputs_sha256": h.hexdigest(),
+                     "run_s_all": []}
+    for _ in range(max(1, rounds)):
+        for name, c in compiled.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(c(*args))
+            out[name]["run_s_all"].append(time.perf_counter() - t0)
+    for r in out.values():
+        r["run_s_median"] = statistics.median(r["run_s_all"])
+    return out
+
+
+def _option_sets(specs) -> dict:
+    """``NAME=JSON`` strings -> ``{NAME: options dict}`` (``base={}``: the jit's own options alone)."""
+    sets = {}
+    for spec in specs:
+        name, _, text = spec.partition("=")
+        opts = json.loads(text or "{}")
+        if not name or not isinstance(opts, dict):
+            raise SystemExit(f"--options wants NAME=JSON-object, got {spec!r}")
+        sets[name] = opts
+    return sets
+
+
 def leaf_cost(task, *, instances: int = 256, calls: int = 40, profile: str = "omnigibson", noise: float = 0.0,
               repeats: int = 7, seed: int = 0) -> dict:
     """The world leaf alone: ``vmap(world_leaf)`` over ``calls`` random calls per lane in a ``fori_loop``."""
@@ -179,6 +220,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--noise", type=float, default=0.0, help="--leaf: action-failure probability")
     ap.add_argument("--trace", type=int, default=0, metavar="TOP",
                     help="also profile the runner (jax.profiler): op_times, the TOP ops by exclusive time")
+    ap.add_argument("--options", action="append", default=[], metavar="NAME=JSON",
+                    help="compile the runner once per named set of XLA compiler options and time the sets in "
+                    "alternating rounds (options_ab in the output; e.g. region='{\"xla_gpu_copy_insertion_use_"
+                    "region_analysis\": true}'); repeatable")
     ap.add_argument("--hbm-tb-s", type=float, help="peak memory bandwidth (TB/s, e.g. 3.35 for an H100 SXM): "
                     "adds hbm_fraction, loop_bytes_per_s over it")
     return ap
@@ -201,6 +246,18 @@ def main(argv=None) -> int:
         if not res.solved:
             raise SystemExit(f"planner found no plan for {a.activity}")
         xml = to_xml(list(res.actions), a.variant)
+    if a.options:
+        programs, _ = compile_trees([xml], task, a.profile)
+        inst = sample_instances(task, jax.random.PRNGKey(a.seed), a.instances)
+        fn, args, chosen = V.chunk_call(program_mod.stack(programs), task, inst, jax.random.PRNGKey(a.seed + 1),
+                                        rows=a.instances, profile=a.profile, max_ticks=a.max_ticks, path=a.path)
+        sets = compare_options(fn, args, _option_sets(a.options), rounds=a.repeats)
+        out = {"activity": task.activity, "profile": a.profile, "instances": a.instances, "path": chosen,
+               "options_ab": {k: {**v, "episodes_per_s": a.instances / v["run_s_median"]} for k, v in sets.items()},
+               "same_outputs": len({v["outputs_sha256"] for v in sets.values()}) == 1, "device": device_string()}
+        json.dump(out, sys.stdout, default=float)
+        sys.stdout.write("\n")
+        return 0
     out = measure(task, xml, instances=a.instances, profile=a.profile, max_ticks=a.max_ticks, repeats=a.repeats,
                   seed=a.seed, path=a.path, whole=a.whole, hbm_tb_s=a.hbm_tb_s, trace=a.trace)
     json.dump(out, sys.stdout, default=float)

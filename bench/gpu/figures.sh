@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
@@ -59,6 +59,21 @@ BTBATCH_GPU_LOOPS=host XLA_FLAGS="--xla_gpu_enable_command_buffer= --xla_dump_to
 tar czf "$OUT/hlo.tgz" -C /tmp/hlo $(cd /tmp/hlo && ls | grep after_optimizations.txt) 2>/dev/null
 step leaf65k 90 python3 -m bench.profile --json --leaf --instances 65536 --calls 24
 BTBATCH_GPU_LOOPS=device step prof524k_device 120 python3 -m bench.profile --json --instances 524288 --repeats 3 --hbm-tb-s $HBM
+fi
+# XLA settings for the runner on the GPU, compared in one process (bench.profile --options: alternating rounds,
+# output digests), at 65,536 and 262,144 rows; then the evaluator with the settings as XLA_FLAGS against without,
+# and where the evaluator's host time goes (cProfile).
+if [ "$part" = options ]; then
+CB='"xla_gpu_enable_command_buffer": "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,DYNAMIC_SLICE_FUSION"'
+RA='"xla_gpu_copy_insertion_use_region_analysis": true'; CR='"xla_gpu_graph_enable_concurrent_region": true'
+for n in 65536 262144; do
+  step options$n 150 python3 -m bench.profile --json --instances $n --repeats 5 --options "host={$CB}" \
+    --options "device={}" --options "region={$RA}" --options "concurrent={$CR}" --options "both={$RA, $CR}"
+done
+for f in "" "--xla_gpu_copy_insertion_use_region_analysis=true --xla_gpu_graph_enable_concurrent_region=true"; do
+  XLA_FLAGS="$f" step "eng65k_flags${f:+_on}" 100 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
+done
+step evalprof 100 python3 -m cProfile -s tottime -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 6
 fi
 if [ "$part" = engine-core ]; then
 step engine65k 120 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3

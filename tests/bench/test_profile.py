@@ -11,3 +11,19 @@ def test_leaf_prints_cost_fusions_and_an_output_digest(capsys):
     assert out["activity"] == "turning_on_radio" and out["instances"] == 8 and out["calls"] == 3
     assert out["us_per_lane_call"] > 0 and out["bytes_accessed_per_lane_call"] > 0 and out["fusions"] > 0
     assert len(out["outputs_sha256"]) == 64 and int(out["outputs_sha256"], 16) >= 0
+
+
+def test_compare_options_times_each_set_on_the_same_outputs():
+    """bench.profile --options: one executable per named set of compiler options, alternating rounds, the
+    outputs' digest per set (a setting that changed results would show a different digest)."""
+    import jax
+    import jax.numpy as jnp
+
+    from bench.profile import _option_sets, compare_options
+
+    fn = jax.jit(lambda x: jax.lax.fori_loop(0, 20, lambda i, y: y * 1.01 + jnp.roll(y, 1), x))
+    sets = _option_sets(['base={}', 'region={"xla_cpu_copy_insertion_use_region_analysis": true}'])
+    out = compare_options(fn, (jnp.arange(64.0),), sets, rounds=3)
+    assert set(out) == {"base", "region"} and out["region"]["options"] == sets["region"]
+    assert all(len(r["run_s_all"]) == 3 and r["run_s_median"] > 0 for r in out.values())
+    assert out["base"]["outputs_sha256"] == out["region"]["outputs_sha256"]
