@@ -13,7 +13,8 @@ planner tree of ``--activity`` in ``--variant``, or ``--tree FILE.xml``) it prin
   per tick end without a leaf call), with ``leaf_calls_per_episode`` / ``n_actions_per_episode`` (means);
 * ``episodes_per_s``: the compiled runner alone, inputs already on the device (median of ``--repeats``), and
   with ``--whole``, ``run_episodes_per_s`` of the whole :func:`mjx_world.evaluate.evaluate` call (goal and transfers) at the
-  same rows (null without it);
+  same rows (null without it) and ``whole_parts``: the runner, the goal and the verdict's transfer each timed alone,
+  and the rest of the call (host preparation);
 * ``compile_s``: lowering + XLA compile of the chunk runner;
 * ``loop_bytes_per_s``: bytes accessed per iteration x iterations / run time, the memory traffic the loop
   reaches by XLA's count, and with ``--hbm-tb-s PEAK``, ``hbm_fraction``, that over the device's peak bandwidth.
@@ -96,12 +97,14 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
         iters = float(np.max(np.asarray(out["iterations"])))
     else:                                      # sync_leaves: one outer iteration per leaf call (+ the end)
         iters = float(np.max(calls) + 1)
-    whole_s = None
+    whole_s, parts = None, None
     if whole:   # the whole evaluator call at the same rows (goal and verdict transfer included)
-        V.evaluate(batch, task, inst, key, profile=profile, max_ticks=max_ticks, chunk=instances, path=path, devices=1)
-        t0 = time.perf_counter()
-        V.evaluate(batch, task, inst, key, profile=profile, max_ticks=max_ticks, chunk=instances, path=path, devices=1)
-        whole_s = time.perf_counter() - t0
+        ev = lambda: V.evaluate(batch, task, inst, key, profile=profile, max_ticks=max_ticks, chunk=instances,
+                                path=path, devices=1)
+        ev()
+        whole_s = statistics.median(_timed(ev) for _ in range(max(1, repeats)))
+        parts = whole_parts(compiled, args, task, cap, repeats=repeats)
+        parts["rest_s"] = whole_s - parts["runner_s"] - parts["goal_s"] - parts["transfer_s"]
     state_b = _nbytes(jax.tree_util.tree_map(lambda x: x[0], worlds)) + 7 * 4
     bytes_acc = float(cost.get("bytes accessed", float("nan")))
     loop_bytes_per_s = bytes_acc * iters / run_s   # the loop body's bytes x its trip count, per second
@@ -117,8 +120,31 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
             "leaf_calls_per_episode": float(calls.mean()), "n_actions_per_episode": float(n_actions.mean()),
             "ticks_per_episode": float(ticks.mean()),
             "episodes_per_s": instances / run_s, "run_s_median": run_s, "run_s_all": times,
-            "run_episodes_per_s": None if whole_s is None else instances / whole_s, "compile_s": compile_s, "device": device_string(),
+            "run_episodes_per_s": None if whole_s is None else instances / whole_s, "whole_s": whole_s,
+            "whole_parts": parts, "compile_s": compile_s, "device": device_string(),
             **({"op_times": ops} if ops is not None else {})}
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn())
+    return time.perf_counter() - t0
+
+
+def whole_parts(compiled, args, task, cap: int, *, repeats: int = 3) -> dict:
+    """What an evaluator call spends on its pieces at the same rows, each timed alone (medians): the runner
+    (``runner_s``), the goal on its final states (``goal_s``, the executable ``evaluate`` builds) and the transfer
+    of the verdict fields to the host (``transfer_s``); the caller adds ``rest_s``, the whole call less these
+    (host preparation, padding, argument placement)."""
+    out, fin = jax.block_until_ready(compiled(*args))
+    goal = V._goal(task, cap, True)
+    sat = jax.block_until_ready(goal(fin))
+    fields = {**{k: v for k, v in out.items() if k not in ("leaf_calls", "iterations")},
+              "goal_satisfied": sat[0], "goal_terms": sat[1]}
+    n = max(1, repeats)
+    return {"runner_s": statistics.median(_timed(lambda: compiled(*args)) for _ in range(n)),
+            "goal_s": statistics.median(_timed(lambda: goal(fin)) for _ in range(n)),
+            "transfer_s": statistics.median(_timed(lambda: jax.device_get(fields)) for _ in range(n))}
 
 
 def compare_options(fn, args, sets: dict, *, rounds: int = 5) -> dict:

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
@@ -74,6 +74,12 @@ for f in "" "--xla_gpu_copy_insertion_use_region_analysis=true --xla_gpu_graph_e
   XLA_FLAGS="$f" step "eng65k_flags${f:+_on}" 100 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
 done
 step evalprof 100 python3 -m cProfile -s tottime -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 6
+fi
+# The evaluator call split into its parts (bench.profile --whole: runner, goal, transfer, the rest) at 65,536 and
+# 524,288 rows, and the evaluator at 262,144 x 8 (four chunks of 524,288 rows on an H200).
+if [ "$part" = whole ]; then
+for n in 65536 524288; do step whole$n 120 python3 -m bench.profile --json --instances $n --repeats 3 --whole; done
+step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
 fi
 if [ "$part" = engine-core ]; then
 step engine65k 120 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3

@@ -27,3 +27,16 @@ def test_compare_options_times_each_set_on_the_same_outputs():
     assert set(out) == {"base", "region"} and out["region"]["options"] == sets["region"]
     assert all(len(r["run_s_all"]) == 3 and r["run_s_median"] > 0 for r in out.values())
     assert out["base"]["outputs_sha256"] == out["region"]["outputs_sha256"]
+
+
+def test_runner_profile_with_the_whole_call_and_its_parts(capsys):
+    """bench.profile (the runner): state and traffic figures, and with --whole the evaluator call split into the
+    runner, the goal, the transfer and the rest (the parts are timed alone, so they need not add up exactly)."""
+    assert profile.main(["--activity", "turning_on_radio", "--instances", "8", "--repeats", "1", "--whole"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["path"] == "flow" and out["state_bytes_per_instance"] > 0 and out["iterations_per_episode"] >= 1
+    assert out["episodes_per_s"] > 0 and out["run_episodes_per_s"] > 0
+    parts = out["whole_parts"]
+    assert set(parts) == {"runner_s", "goal_s", "transfer_s", "rest_s"}
+    assert all(parts[k] > 0 for k in ("runner_s", "goal_s", "transfer_s"))
+    assert abs(sum(parts.values()) - out["whole_s"]) < 1e-9
