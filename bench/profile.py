@@ -103,7 +103,7 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
                                 path=path, devices=1)
         ev()
         whole_s = statistics.median(_timed(ev) for _ in range(max(1, repeats)))
-        parts = whole_parts(compiled, args, task, cap, repeats=repeats)
+        parts = whole_parts(compiled, args, task, cap, profile=profile, repeats=repeats)
         parts["rest_s"] = whole_s - parts["runner_s"] - parts["goal_s"] - parts["transfer_s"]
     state_b = _nbytes(jax.tree_util.tree_map(lambda x: x[0], worlds)) + 7 * 4
     bytes_acc = float(cost.get("bytes accessed", float("nan")))
@@ -131,20 +131,34 @@ def _timed(fn) -> float:
     return time.perf_counter() - t0
 
 
-def whole_parts(compiled, args, task, cap: int, *, repeats: int = 3) -> dict:
+def whole_parts(compiled, args, task, cap: int, *, profile: str = "omnigibson", repeats: int = 3) -> dict:
     """What an evaluator call spends on its pieces at the same rows, each timed alone (medians): the runner
-    (``runner_s``), the goal on its final states (``goal_s``, the executable ``evaluate`` builds) and the transfer
-    of the verdict fields to the host (``transfer_s``); the caller adds ``rest_s``, the whole call less these
-    (host preparation, padding, argument placement)."""
+    (``runner_s``), the goal on its final states (``goal_s``, the executable ``evaluate`` builds), the transfer
+    of fresh verdict fields to the host (``transfer_s``); apart, the task context built on the host
+    (``context_s``) and the runner's replicated arguments placed from host arrays (``put_s``: programs, tables,
+    context; the worlds are on the device). The caller adds ``rest_s``, the whole call less the first three."""
     out, fin = jax.block_until_ready(compiled(*args))
     goal = V._goal(task, cap, True)
     sat = jax.block_until_ready(goal(fin))
     fields = {**{k: v for k, v in out.items() if k not in ("leaf_calls", "iterations")},
               "goal_satisfied": sat[0], "goal_terms": sat[1]}
+    copy = jax.jit(lambda t: jax.tree_util.tree_map(lambda x: x + jnp.zeros((), x.dtype), t))
+
+    def transfer():   # a device array caches its host copy: each timing gets new arrays
+        fresh = jax.block_until_ready(copy(fields))
+        t0 = time.perf_counter()
+        jax.device_get(fresh)
+        return time.perf_counter() - t0
+
+    prefix = args[:-4]                           # (programs, [tables,] worlds, context)
+    host = jax.tree_util.tree_map(np.asarray, (*prefix[:-2], prefix[-1]))
     n = max(1, repeats)
     return {"runner_s": statistics.median(_timed(lambda: compiled(*args)) for _ in range(n)),
             "goal_s": statistics.median(_timed(lambda: goal(fin)) for _ in range(n)),
-            "transfer_s": statistics.median(_timed(lambda: jax.device_get(fields)) for _ in range(n))}
+            "transfer_s": statistics.median(transfer() for _ in range(n)),
+            "context_s": statistics.median(_timed(lambda: V.make_context(task, profile, capacity=cap))
+                                           for _ in range(n)),
+            "put_s": statistics.median(_timed(lambda: jax.device_put(host)) for _ in range(n))}
 
 
 def compare_options(fn, args, sets: dict, *, rounds: int = 5) -> dict:

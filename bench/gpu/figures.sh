@@ -76,9 +76,11 @@ done
 step evalprof 100 python3 -m cProfile -s tottime -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 6
 fi
 # The evaluator call split into its parts (bench.profile --whole: runner, goal, transfer, the rest) at 65,536 and
-# 524,288 rows, and the evaluator at 262,144 x 8 (four chunks of 524,288 rows on an H200).
+# 524,288 rows, the evaluator's host time by function (cProfile), and the evaluator at 262,144 x 8 (four chunks
+# of 524,288 rows on an H200).
 if [ "$part" = whole ]; then
 for n in 65536 524288; do step whole$n 120 python3 -m bench.profile --json --instances $n --repeats 3 --whole; done
+step evalprof 120 python3 bench/gpu/evaluate_profile.py 65536 8
 step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
 fi
 if [ "$part" = engine-core ]; then

@@ -31,12 +31,14 @@ def test_compare_options_times_each_set_on_the_same_outputs():
 
 def test_runner_profile_with_the_whole_call_and_its_parts(capsys):
     """bench.profile (the runner): state and traffic figures, and with --whole the evaluator call split into the
-    runner, the goal, the transfer and the rest (the parts are timed alone, so they need not add up exactly)."""
+    runner, the goal, the transfer and the rest, with the context's construction and placement (parts of the rest)
+    timed alone."""
     assert profile.main(["--activity", "turning_on_radio", "--instances", "8", "--repeats", "1", "--whole"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["path"] == "flow" and out["state_bytes_per_instance"] > 0 and out["iterations_per_episode"] >= 1
     assert out["episodes_per_s"] > 0 and out["run_episodes_per_s"] > 0
     parts = out["whole_parts"]
-    assert set(parts) == {"runner_s", "goal_s", "transfer_s", "rest_s"}
-    assert all(parts[k] > 0 for k in ("runner_s", "goal_s", "transfer_s"))
-    assert abs(sum(parts.values()) - out["whole_s"]) < 1e-9
+    assert set(parts) == {"runner_s", "goal_s", "transfer_s", "context_s", "put_s", "rest_s"}
+    assert all(parts[k] > 0 for k in ("runner_s", "goal_s", "transfer_s", "context_s", "put_s"))
+    whole = parts["runner_s"] + parts["goal_s"] + parts["transfer_s"] + parts["rest_s"]
+    assert abs(whole - out["whole_s"]) < 1e-9
