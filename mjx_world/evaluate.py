@@ -385,6 +385,7 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
     of devices. ``chunk``: rows per device per call (default :func:`chunk_rows`). ``path`` (:data:`PATHS`): the
     interpreter; ``auto`` runs the rows of programs with flow tables on :mod:`bt_compile.flow` (same verdicts)."""
     devs = devices if isinstance(devices, tuple) else local_devices(devices)
+    programs = jax.device_get(programs)      # once, every field's copy started at once (flow tables, padding)
     worlds = draw_instances(task, instances)
     s = int(programs.kind.shape[0])
     m = int(worlds.present.shape[0])
@@ -431,7 +432,7 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
             chunks.append(out)
             if final:
                 fins.append(unpad_state(fin, task.capacity))
-        cat = lambda *xs, k=k: np.concatenate(xs)[:k]
+        cat = lambda *xs, k=k: np.concatenate(xs)[:k]   # writable arrays (callers write into verdicts)
         parts.append(jax.tree_util.tree_map(cat, *jax.device_get(chunks)))
         if final:
             finals.append(jax.tree_util.tree_map(cat, *jax.device_get(fins)))
