@@ -39,6 +39,7 @@ from jax.sharding import Mesh, PartitionSpec as P
 
 from bt_compile import flow, interpreter, program as program_mod
 from bt_compile import status as S
+from bt_compile.library import CONDITION_BASE, CONDITIONS
 from bt_compile.platform import gpu_loop_options
 from bt_compile.pytree import pytree_dataclass
 from mjx_world import failures as F, outcomes
@@ -264,6 +265,28 @@ def flow_tables(programs) -> list:
     return [flow.compile_flow(jax.tree_util.tree_map(lambda x, i=i: x[i], host)) for i in range(int(host.kind.shape[0]))]
 
 
+#: Verdict fields the runner hands to the host in a narrower integer type than the :class:`Verdict`'s int32:
+#: root statuses, interpreter errors, bounds and failure codes are small enums, node indices stay under the
+#: largest program bucket and leaf ids under 100 + the conditions. The transfer of the verdict is about half
+#: its int32 size (on a GPU host ~18 ms at 524,288 rows); :func:`evaluate` widens them back exactly.
+_NARROW = {"status": np.int8, "error": np.int8, "bound": np.int8, "first_fail_code": np.int8, "fail_code": np.int8,
+           "first_fail_node": np.int16, "fail_node": np.int16, "first_fail_primitive": np.int16,
+           "fail_primitive": np.int16}
+assert max(S.ERROR, S.RUNNING, S.SUCCESS, S.FAILURE, S.IDLE) < 128 and len(interpreter.ERROR_NAMES) < 128
+assert len(BOUND_NAMES) < 128 and len(F.NAMES) < 128 and program_mod.BUCKETS[-1] < 2 ** 15
+assert CONDITION_BASE + len(CONDITIONS) < 2 ** 15 and len(PRIMITIVES) < CONDITION_BASE
+
+
+def _narrow(result):
+    out, final = result
+    return {k: v.astype(_NARROW[k]) if k in _NARROW else v for k, v in out.items()}, final
+
+
+def _wide(*xs):
+    """The rows of a field's chunks as one host array, narrowed fields (:data:`_NARROW`) back in int32."""
+    return np.concatenate(xs, dtype=np.int32 if xs[0].dtype in (np.int8, np.int16) else None)
+
+
 @functools.lru_cache(maxsize=None)
 def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
     """The jitted ``fn(programs[S], [tables[S],] worlds[M], ctx, key, rows[D * B], s, m) -> (fields, finals)``:
@@ -277,13 +300,14 @@ def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
         TRACE_COUNT["batched"] += 1
         ps, ws = take(programs, jnp.minimum(rows // m, s - 1)), take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
-        return jax.vmap(lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode))(ps, ws, keys)
+        return _narrow(jax.vmap(lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode))(ps, ws, keys))
 
     def local_flow(programs, tables, worlds, ctx, key, rows, s, m):
         TRACE_COUNT["batched"] += 1
         ws = take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
-        return _rows_flow(programs, tables, jnp.minimum(rows // m, s - 1), ws, ctx, keys, max_ticks=max_ticks, mode=mode)
+        return _narrow(_rows_flow(programs, tables, jnp.minimum(rows // m, s - 1), ws, ctx, keys, max_ticks=max_ticks,
+                                  mode=mode))
 
     mesh = Mesh(np.asarray(devices), ("rows",))
     fn, specs = (local_flow, (P(),) * 5) if path == "flow" else (local, (P(),) * 4)
@@ -432,10 +456,9 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
             chunks.append(out)
             if final:
                 fins.append(unpad_state(fin, task.capacity))
-        cat = lambda *xs, k=k: np.concatenate(xs)[:k]   # writable arrays (callers write into verdicts)
-        parts.append(jax.tree_util.tree_map(cat, *jax.device_get(chunks)))
+        parts.append(jax.tree_util.tree_map(lambda *xs, k=k: _wide(*xs)[:k], *jax.device_get(chunks)))
         if final:
-            finals.append(jax.tree_util.tree_map(cat, *jax.device_get(fins)))
+            finals.append(jax.tree_util.tree_map(lambda *xs, k=k: np.concatenate(xs)[:k], *jax.device_get(fins)))
         order.append(sel)
     if len(order) == 1:     # every row on one path: the rows are in order already (no gather of every field)
         shape = lambda x: x.reshape((s, m) + x.shape[1:])
