@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab DIR: another tree's evaluator against this one's, ~5 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
-OUT=${OUT:-out/gpu}; mkdir -p "$OUT"
+OUT=${OUT:-out/gpu}; mkdir -p "$OUT"; OUT=$(cd "$OUT" && pwd)   # absolute: some parts run in other folders
 # wheels (and sdists such as bddl's) of what the GPU image lacks: bddl (world), bitsandbytes and llguidance (vlm)
 shopt -s nullglob
 python3 -m pip install -q --no-deps --no-compile --no-build-isolation --target /tmp/site .wheels-gpu/*.whl .wheels-gpu/*.tar.gz \
@@ -82,6 +82,17 @@ if [ "$part" = whole ]; then
 for n in 65536 524288; do step whole$n 120 python3 -m bench.profile --json --instances $n --repeats 3 --whole; done
 step evalprof 120 python3 bench/gpu/evaluate_profile.py 65536 8
 step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
+fi
+# Two trees in one call: `figures.sh ab DIR` runs the evaluator of the tree in DIR (e.g. an older commit's
+# `git archive`) and of this one alternating, at 65,536 x 8 (two rounds) and 262,144 x 8.
+if [ "$part" = ab ]; then
+other=$(cd "${2:?figures.sh ab DIR}" && pwd); here=$PWD
+for i in 1 2; do for t in other here; do d=$other; [ $t = here ] && d=$here
+  (cd "$d" && PYTHONPATH=$d:/tmp/site step eng65k_${t}_$i 100 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3)
+done; done
+for t in other here; do d=$other; [ $t = here ] && d=$here
+  (cd "$d" && PYTHONPATH=$d:/tmp/site step eng262k_$t 100 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2)
+done
 fi
 if [ "$part" = engine-core ]; then
 step engine65k 120 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3
