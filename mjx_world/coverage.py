@@ -33,7 +33,7 @@ import numpy as np
 from bddl.activity import get_all_activities, get_instance_count
 
 from mjx_world import bddl_io, profiles
-from mjx_world.coverage_reasons import (bddl_makes, empty_reasons, fire_reasons, particle_reasons, pour_reasons,
+from mjx_world.coverage_reasons import (amount_reasons, bddl_makes, empty_reasons, fire_reasons, particle_reasons, pour_reasons,
                                        preds_true_at_init, thermal_reasons, transition_reasons, unneeded_frozen)
 from mjx_world.generator import canonical_state
 from mjx_world.goal import UnsupportedPredicate, compile_goal
@@ -222,6 +222,107 @@ def fixed_placement_reasons(task) -> list[str]:
     return list(dict.fromkeys(out))
 
 
+#: how many clauses (and how many partial choices) :func:`nextto_partner_reasons` looks at before it gives up
+#: (and flags nothing)
+_NEXTTO_MAX_CLAUSES, _NEXTTO_MAX_NODES = 64, 200_000
+
+
+def _nextto_clauses(expr, env: dict, task):
+    """The ``nextto`` clauses every way of satisfying ``expr`` needs: a list of clauses, each a frozenset of
+    ground ``(a, b)`` pairs of which one must hold (``nextto a b``), through ``and`` / ``forall`` (each clause
+    of each conjunct), ``or`` / ``exists`` / ``forn`` with n >= 1 (one clause, when every branch gives exactly
+    one), nothing else (``not``, ``imply``, pairs: no requirement). Sound, not complete: a clause is implied by
+    the goal."""
+    if isinstance(expr, bddl_io.Atom):
+        if expr.pred != "nextto" or len(expr.args) != 2:
+            return []
+        a, b = (x.slot if isinstance(x, bddl_io.Const) else env.get(x.name) for x in expr.args)
+        if a is None or b is None:
+            return []
+        return [frozenset() if a == b else frozenset({(int(a), int(b))})]    # nextto x x never holds
+    if isinstance(expr, bddl_io.And):
+        return [c for ch in expr.children for c in _nextto_clauses(ch, env, task)]
+    branches = None
+    if isinstance(expr, bddl_io.Or):
+        branches = [_nextto_clauses(ch, env, task) for ch in expr.children]
+    elif isinstance(expr, bddl_io.Quant):
+        dom = [int(i) for i in np.flatnonzero(task.domain(expr.type))]
+        bodies = [_nextto_clauses(expr.body, {**env, expr.var: i}, task) for i in dom]
+        if expr.kind == "forall":
+            return [c for b in bodies for c in b]
+        if expr.kind == "exists" or (expr.kind == "forn" and expr.n >= 1):
+            branches = bodies
+    if branches and all(len(b) == 1 for b in branches):
+        return [frozenset().union(*(b[0] for b in branches))]
+    return []
+
+
+def nextto_partner_reasons(task) -> list[str]:
+    """The goal needs ``nextto`` pairs that no sequence of placements gives. Every profile's PLACE_NEXT_TO
+    puts the held object next to one target (``nextto`` both ways), and moving either object ends the pair
+    (docs/omnigibson-semantics.md (b)); so each pair that the init does not have is made by the last placement
+    of one of its two objects, which must be movable (not fixed, not the agent), and each placement makes one.
+    Hence the pairs, as edges of a graph over the objects, form a forest (the object of a cycle placed last
+    keeps only the pair its own placement made) with at most one immovable object per tree (a tree of n objects
+    has n - 1 pairs, made by at most n - f placements). The goal's clauses (:func:`_nextto_clauses`) must have a
+    choice of one pair each that is such a forest; where none has, no plan of placements reaches the goal: a
+    limit of the symbolic world (OmniGibson's NextTo is geometric, any number of neighbours; bddl does not
+    rule it out). Clauses with a pair the canonical instance already has are left out (it may be kept). Not
+    credited: FLIP (and ``omnigibson``'s GRASP, which leaves a container's contents behind) hands a container's
+    ``nextto`` row to what was in it."""
+    clauses = _nextto_clauses(task.goal, {}, task)
+    if not clauses:
+        return []
+    try:
+        state = canonical_state(task)
+    except Exception:  # noqa: BLE001 - an init the world cannot build has its own reasons
+        return []
+    rel = np.asarray(state.binary, bool)[BINARY_SLOT["nextto"]]
+    clauses = list(dict.fromkeys(c for c in clauses if not any(rel[a, b] for a, b in c)))
+    if not clauses or len(clauses) > _NEXTTO_MAX_CLAUSES:
+        return []
+    immovable = np.asarray(task.is_fixed, bool) | np.asarray(task.is_agent, bool)
+    clauses.sort(key=len)
+    nodes = 0
+
+    def feasible(k, parent, fixed_root, chosen):
+        """DFS over the clauses from the k-th with the union-find ``parent`` (root -> has an immovable object)."""
+        nonlocal nodes
+        nodes += 1
+        if nodes > _NEXTTO_MAX_NODES:
+            raise OverflowError
+        if k == len(clauses):
+            return True
+        if any(e in chosen or (e[1], e[0]) in chosen for e in clauses[k]):
+            return feasible(k + 1, parent, fixed_root, chosen)       # a pair chosen before satisfies it
+        for a, b in sorted(clauses[k]):
+            ra, rb = _find(parent, a), _find(parent, b)
+            fa, fb = fixed_root.get(ra, bool(immovable[ra])), fixed_root.get(rb, bool(immovable[rb]))
+            if ra == rb or (fa and fb):
+                continue                                              # a cycle, or two immovable objects
+            p2, f2 = dict(parent), dict(fixed_root)
+            p2[ra] = rb
+            f2[rb] = fa or fb
+            if feasible(k + 1, p2, f2, chosen | {(a, b)}):
+                return True
+        return False
+
+    try:
+        if feasible(0, {}, {}, frozenset()):
+            return []
+    except OverflowError:
+        return []
+    names = sorted({f"{task.object_names[a]} / {task.object_names[b]}" for c in clauses for a, b in c})
+    return ["the goal needs more nextto partners than placements give (each placement makes one pair, moving "
+            f"either object ends it; pairs {', '.join(names)})"]
+
+
+def _find(parent: dict, x: int) -> int:
+    while parent.get(x, x) != x:
+        x = parent[x]
+    return x
+
+
 def bddl_definition(reason: str) -> str | None:
     """The bddl definition that decides a kept-out ``reason`` (:data:`BDDL_DEFINITIONS`), or None when the
     reason is a limit of the symbolic world."""
@@ -251,6 +352,7 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
 
     true_at_init = preds_true_at_init(task)
     fixed_placement = fixed_placement_reasons(task)
+    nextto_partners = nextto_partner_reasons(task)
 
     def reasons_in(profile):
         can = changeable(profile)
@@ -258,6 +360,7 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
                       if (pred, pol) not in can and (pol or pred in true_at_init)]
         if not out:
             out += (particle_reasons(task, profile) + pour_reasons(task, profile) + empty_reasons(task, profile)
+                    + amount_reasons(task, profile)
                     + thermal_reasons(task) + fire_reasons(task)
                     + transition_reasons(task, profile))
             # a stain no tool removes, kept where it is, may still leave the goal satisfiable (an imply's
@@ -267,6 +370,7 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
         limits = {**PLACEMENT_LIMITS, **PROFILE_PLACEMENT_LIMITS.get(profile, {})}
         if activity in limits:                  # hook (cover): placements the profile does not give
             out.append(limits[activity])
+        out += nextto_partners                  # both profiles: one nextto partner per placement
         if any(c == "graspable" for c, _f in profiles.semantics(profile, "GRASP").checks):
             out += fixed_placement              # a profile whose GRASP fails on fixed furniture (strict)
         return tuple(dict.fromkeys(out))

@@ -195,6 +195,77 @@ def pour_reasons(task, profile: str = "strict") -> list[str]:
     return out
 
 
+def _required_covers(expr, task, env=None):
+    """(x, s) ground pairs of the positive ``covered`` atoms every way of satisfying ``expr`` needs (through
+    ``and`` / ``forall``)."""
+    env = env or {}
+    if isinstance(expr, bddl_io.Atom):
+        if expr.pred == "covered" and len(expr.args) == 2:
+            xs = [a.slot if isinstance(a, bddl_io.Const) else env.get(a.name) for a in expr.args]
+            if None not in xs:
+                yield int(xs[0]), int(xs[1])
+    elif isinstance(expr, bddl_io.And):
+        for c in expr.children:
+            yield from _required_covers(c, task, env)
+    elif isinstance(expr, bddl_io.Quant) and expr.kind == "forall":
+        for i in np.flatnonzero(task.domain(expr.type)):
+            yield from _required_covers(expr.body, task, {**env, expr.var: int(i)})
+
+
+def amount_reasons(task, profile: str = "strict") -> list[str]:
+    """The goal needs a system on more objects than the task has pours of it: a system only POUR puts on an
+    object (``covered``), one pour each, that no object of the task produces or holds without running out (a
+    particle source or applier, an ``insource``, a holder *filled* with it, which keeps some when it is bigger
+    than the target: :mod:`mjx_world.quantity`) and that is only *contained* somewhere: each container that
+    holds it in the init, and each run of a recipe that makes it (bounded by the recipe's input objects, one
+    melted butter from one butter; a cut two: it covers what the object lay on and is contained in what it was
+    in), gives one pour, after which the holder is empty (a container that merely contains a system is under
+    20 % full and pours all of it out). A fillable goal object is not counted against (poured into, it is
+    covered and passes the system on). Where the goal's objects outnumber these
+    pours, no plan reaches it in the world; OmniGibson decides it by particle counts (Covered: 20 particles
+    in contact), which the symbolic world does not have: a world limit (cook_corn: one butter melted in the
+    pot, four ears to coat)."""
+    if "POUR" not in profiles.IMPLEMENTED[profile]:
+        return []
+    init = _init_holdings(task)
+    pt = P.tables_from_task(task)
+    o = task.capacity
+    covered = _init_relation(task, "covered")
+    need: dict[int, set] = {}
+    for x, sy in _required_covers(task.goal, task):
+        if not covered[x, sy]:
+            need.setdefault(sy, set()).add(x)
+    if not need:
+        return []
+    try:
+        ts = TR.tables_from_task(task)
+    except ValueError:
+        return []
+    none = np.zeros(o, bool)
+    fillable = np.asarray(task.abilities.get("fillable", none), bool)
+    graspable = ~np.asarray(task.is_fixed, bool)[:o] & ~np.asarray(task.is_agent, bool)[:o] & task.task_mask
+    _, rule_fills = _rule_holders(task, fillable & graspable, (pt.makes | init["filled"] | init["insource"]).any(axis=0))
+    unlimited = (pt.makes | pt.applies | init["insource"] | init["filled"] | rule_fills).any(axis=0)
+    out = []
+    for sy, xs in sorted(need.items()):
+        if unlimited[sy] or len(xs) < 2 or fillable[sorted(xs)].any():
+            continue                        # a fillable target poured into passes it on (and is covered)
+        pours = int(init["contains"][:, sy].sum())
+        for r in np.flatnonzero((ts.kind != TR.KIND_NONE) & ts.out_sys[:, sy]):
+            groups = [g for g in np.flatnonzero(ts.inp_used[r]) if not ts.inp_sys[r, g]]
+            if not groups:                      # made from systems alone (water boiled from a sink): no bound
+                pours = len(xs)
+                break
+            runs = min(int(ts.inp[r, g].sum()) // max(int(ts.count[r, g]), 1) for g in groups)
+            # a cut covers what the object lay on and fills what it was in: two targets a run
+            pours += runs * (2 if ts.kind[r] == TR.KIND_CUT else 1)
+        if pours < len(xs):
+            out.append(f"the goal needs {task.synsets[sy]} on {len(xs)} objects, and the task's objects give it "
+                       f"for {pours} pour{'s' if pours != 1 else ''} (contained, no source; amounts are not "
+                       "modelled)")
+    return out
+
+
 def empty_reasons(task, profile: str = "strict") -> list[str]:
     """Why the task cannot empty what its goal says must stop containing / being filled with a system it
     holds in the init (empty if it can): FLIP (turning it over, ``strict``) empties a graspable holder (so

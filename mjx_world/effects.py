@@ -52,7 +52,7 @@ def _hand_pos(state: WorldState):
 # Every effect of profiles.EFFECTS is one row of these parameters, so one traced computation serves all
 # primitives: optional navigation first, then one operation.
 OP_NONE, OP_GRASP, OP_RELEASE, OP_PLACE, OP_UNARY, OP_WIPE, OP_SOAK_UNDER, OP_SOAK_INSIDE, OP_POUR, OP_FLIP = range(10)
-REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER, REL_ATTACHED, REL_BESIDE = range(6)
+REL_ONTOP, REL_INSIDE, REL_NEXTTO, REL_UNDER, REL_ATTACHED, REL_BESIDE, REL_ONTOP_IN = range(7)
 
 #: effect -> (navigate first, navigation sets agent_near, op, relation, carry contents, unary slot, value)
 EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
@@ -63,7 +63,7 @@ EFFECT_PARAMS: dict[str, tuple[int, int, int, int, int, int, int]] = {
     "release": (0, 0, OP_RELEASE, 0, 0, 0, 0),
     "release_if_held": (0, 0, OP_RELEASE, 0, 0, 0, 0),
     "place_ontop": (0, 0, OP_PLACE, REL_ONTOP, 0, 0, 0),
-    "place_ontop_nav": (1, 1, OP_PLACE, REL_ONTOP, 1, 0, 0),
+    "place_ontop_nav": (1, 1, OP_PLACE, REL_ONTOP_IN, 1, 0, 0),
     "place_inside": (0, 0, OP_PLACE, REL_INSIDE, 0, 0, 0),
     "place_inside_nav": (1, 1, OP_PLACE, REL_INSIDE, 1, 0, 0),
     "place_nextto": (0, 0, OP_PLACE, REL_NEXTTO, 0, 0, 0),
@@ -148,11 +148,12 @@ def _support_template(state: WorldState, t):
     return jnp.pad(sup, ((0, _NB - _NSUP), (0, 0)))
 
 
-_REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER, _ATTACHED, _NEXTTO], np.int32)
-_REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0], [0, 0, 0], [NEXTTO_DX, 0, 0]],
+_REL_SLOT = np.array([_ONTOP, _INSIDE, _NEXTTO, _UNDER, _ATTACHED, _NEXTTO, _ONTOP], np.int32)
+_REL_OFFSET = np.array([[0, 0, ONTOP_DZ], [0, 0, 0], [NEXTTO_DX, 0, 0], [0, 0, 0], [0, 0, 0], [NEXTTO_DX, 0, 0],
+                        [0, 0, ONTOP_DZ]],
                        np.float32)
 # nextto/under: at floor level, and ontop the room's floor; beside: so only where the target stands on nothing
-_REL_FLAT = np.array([0, 0, 1, 1, 0, 0], bool)
+_REL_FLAT = np.array([0, 0, 1, 1, 0, 0, 0], bool)
 
 # Per-op flags (indexed by OP_*): the op moves an object (GRASP: the target into the hand; RELEASE / PLACE: the
 # held one); the op's contents and support rows are the target's (GRASP, FLIP), else the held object's.
@@ -204,7 +205,9 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     f = floor_of_room(state, st, jnp.where(release, state.agent_room, room_t))
     # beside (strict PLACE_NEXT_TO): the held object also takes t's containers and supports
     beside = place & (rel == REL_BESIDE)
-    t_in = _if(beside, state.rel[_INSIDE, tc] & ~bit(h, o))
+    # ontop, in (strict PLACE_ON_TOP): the held object is also inside what t is inside (a book on a book in
+    # the bookcase is in the bookcase: OmniGibson's Inside is geometric)
+    t_in = _if(beside | (place & (rel == REL_ONTOP_IN)), state.rel[_INSIDE, tc] & ~bit(h, o))
     t_on = _if(beside, state.rel[_ONTOP, tc] & ~bit(h, o))
     flat = jnp.asarray(_REL_FLAT)[rel] | (beside & ~jnp.any((t_in | t_on) != 0))
     base = jnp.where(flat, state.pose[tc] * jnp.array([1.0, 1.0, 0.0]), state.pose[tc])
@@ -223,9 +226,9 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
                 u_slot=jnp.clip(slot, 0, nu - 1), u_col=tc, u_on=unary & (slot >= 0) & (slot < nu), u_val=uval,
                 m_slot=jnp.clip(mirror, 0, nu - 1), m_on=unary & (mirror >= 0) & (mirror < nu), m_val=~uval)
     # --- the relations: contacts and supports of a placement (on t, on the floor f)
-    ontop = place & (rel == REL_ONTOP)
+    ontop = place & ((rel == REL_ONTOP) | (rel == REL_ONTOP_IN))
     on_floor = (place & flat & (f >= 0) & (f != t)) | (release & held & (f >= 0))
-    touches = place & ((rel == REL_ONTOP) | (rel == REL_ATTACHED))
+    touches = ontop | (place & (rel == REL_ATTACHED))
     on_t = _slots((jnp.asarray(_REL_SLOT)[rel], place), (_TOUCHING, touches),
                   (_OVERLAID, ontop & _take(st.cloth, h)), (_DRAPED, ontop & _take(st.drapeable, h)),
                   (_ATTACHED, ontop & _take(st.attachable, h) & _take(st.attachable, t)))
@@ -235,7 +238,7 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     cand, fills, rem = psets
     soak, pour = is_(OP_SOAK_UNDER) | is_(OP_SOAK_INSIDE), is_(OP_POUR)
     into = _take(st.fillable, t)
-    systems = (_slot_mask(_SATURATED, rem & soak) | _slot_mask(_CONTAINS, cand & into & pour)
+    systems = (_slot_mask(_SATURATED, rem & (soak | pour)) | _slot_mask(_CONTAINS, cand & into & pour)
                | _slot_mask(_FILLED, fills & into & pour) | _slot_mask(_COVERED, cand & _take(st.particles.coverable, t) & pour))
     out = _poured_out(state, st, t, cand) & pour   # hook (cover): what leaves the source (mjx_world.quantity)
     spilled = _slots((_CONTAINS, flip), (_FILLED, flip))
@@ -356,8 +359,12 @@ def _particle_sets(view, o, st: WorldStatics, t, op):
         support = row(pt.support, hc)
         rem = P.removable(jnp, support, row(pt.needs_toggle, hc), row(pt.needs_sat, hc), jnp.asarray(pt.sat_with),
                           tog_h, b(_SATURATED, "h"), cand)
-        return cand & support & tool, rem & tool
+        # POUR onto a particle remover: it takes up what is poured on it as a held tool would (its own rows)
+        soaks = P.removable(jnp, row(pt.support, tc), row(pt.needs_toggle, tc), row(pt.needs_sat, tc),
+                            jnp.asarray(pt.sat_with), tog_t, b(_SATURATED, "t"), cand)
+        return cand & support & tool, jnp.where(pouring, soaks, rem & tool)
 
     supported, rem = jax.lax.cond(jnp.any(jnp.asarray(pt.support)), with_tool, lambda: (none, none))
-    # POUR has no tool conditions: its second set is the systems that fill a fillable target
-    return cand, jnp.where(pouring, cand & fills, supported), jnp.where(pouring, none, rem)
+    # POUR has no tool conditions: its second set is the systems that fill a fillable target, its third those a
+    # remover target soaks up (a pot plant watered)
+    return cand, jnp.where(pouring, cand & fills, supported), rem

@@ -55,8 +55,9 @@ CHECKS: dict[str, tuple[int, str]] = {
     "source_or_applier": (F.TARGET_LACKS_ABILITY, "the target is a particle source or applier (a sprayer the tool "
                                                   "is held in front of)"),
     "fillable": (F.TARGET_LACKS_ABILITY, "the target is fillable"),
-    "receptacle": (F.TARGET_LACKS_ABILITY, "the target has an interior (bddl fillable, or a container in bddl's "
-                                           "taxonomy)"),
+    "receptacle": (F.TARGET_LACKS_ABILITY, "the target has an interior (bddl fillable, a container in bddl's "
+                                           "taxonomy, or a heat source / sink bddl says acts on what is inside "
+                                           "it)"),
     "heat_source": (F.TARGET_LACKS_ABILITY, "the target is a heat source or sink (bddl heatSource / coldSource)"),
     "heat_element": (F.TARGET_LACKS_ABILITY, "it has a heating element to place near (it does not heat only what "
                                              "is inside it, like an oven)"),
@@ -89,7 +90,8 @@ EFFECTS: dict[str, str] = {
     "release_if_held": "RELEASE with an empty hand is a no-op success, else like release",
     "place_ontop": "release; ontop(held, target) and touching (both ways); cloth also overlaid, a drapeable also "
                    "draped, two attachables also attached; previous support and contact relations cleared",
-    "place_ontop_nav": "navigate to target, then place_ontop; contents come along",
+    "place_ontop_nav": "navigate to target, then place_ontop, and inside what the target is inside (a book put on a "
+                       "book in the bookcase is in the bookcase); contents come along",
     "place_inside": "release; inside(held, target); previous support relations cleared",
     "place_inside_nav": "navigate to target, then place_inside; contents come along",
     "place_nextto": "release; nextto(held, target) both ways; ontop (and touching) the floor of the target's room",
@@ -112,7 +114,9 @@ EFFECTS: dict[str, str] = {
     "soak_inside": "saturated(held, s) for every system s in the container that the tool takes up now",
     "pour": "every system s the held object holds or applies: into a fillable target contains(target, s), and "
             "filled(target, s) if the held object is filled with s or a source of it; and covered(target, s) "
-            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); the held object loses "
+            "(its surface is wet / coated, as OmniGibson's contact-based Covered says); a particle-remover "
+            "target soaks up what it takes up now, saturated(target, s) (a watered pot plant: OmniGibson's "
+            "ParticleRemover absorbs what touches it); the held object loses "
             "what it merely contains, and what it is filled with unless its bounding box is bigger than the "
             "target's (a full pot fills several jars); what it is a source / applier / insource of it keeps "
             "(mjx_world.quantity; FLIP dumps everything)",

@@ -271,8 +271,9 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         elif op == "soak":
             self.binary[_SATURATED, self.held] |= self._particles(t, effect)[2]
         elif op == "pour":
-            pours, fills, _ = self._particles(t, effect)
+            pours, fills, soaks = self._particles(t, effect)
             self._empty_source(t, pours)         # hook (cover): what leaves the source (mjx_world.quantity)
+            self.binary[_SATURATED, t] |= soaks       # a remover target (a pot plant) soaks up what is poured on it
             if self._fillable[t]:
                 self.binary[_CONTAINS, t] |= pours
                 self.binary[_FILLED, t] |= fills

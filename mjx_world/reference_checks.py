@@ -31,7 +31,12 @@ class Checks:
             b = self.binary
             fills = (b[_FILLED, h] | pt.makes[h]) & self.present
             pours = (b[_CONTAINS, h] | b[_INSOURCE, h] | pt.applies[h]) & self.present | fills
-            return pours, fills, none
+            soaks = np.zeros(self.capacity, bool)   # a remover target takes up what is poured on it (its own state)
+            for s in np.flatnonzero(pours & pt.support[t]):
+                soaks[s] = ((not pt.needs_toggle[t, s] or bool(self.unary[_TOGGLED, t]))
+                            and (not pt.needs_sat[t, s] or bool((pt.sat_with[s] & b[_SATURATED, t]).any()))
+                            and not b[_SATURATED, t, s])
+            return pours, fills, soaks
         if effect == "soak_under":
             on = bool(self.unary[_TOGGLED, t])
             cand = (pt.makes[t] | self.binary[_INSOURCE, t]) & (on | ~pt.makes_needs_toggle[t])

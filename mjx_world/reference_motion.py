@@ -100,6 +100,9 @@ class Motion:
             stands_in, stands_on = self.binary[_INSIDE, t].copy(), self.binary[_ONTOP, t].copy()
             stands_in[h] = stands_on[h] = False
             flat = not (stands_in.any() or stands_on.any())
+        elif relation == "ontop_in":                   # on t, and in what t is in (strict PLACE_ON_TOP)
+            stands_in = self.binary[_INSIDE, t].copy()
+            stands_in[h] = False
         self._clear_support(h)
         self.binary[_INSIDE, h] |= stands_in
         for s in np.flatnonzero(stands_on):

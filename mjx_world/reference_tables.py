@@ -25,6 +25,7 @@ _SYMMETRIC = (_NEXTTO, _TOUCHING)
 #: the floor of the support's room)
 _PLACEMENT = {
     "ontop": (_ONTOP, (0.0, 0.0, ONTOP_DZ), False),
+    "ontop_in": (_ONTOP, (0.0, 0.0, ONTOP_DZ), False),     # ontop, and inside what the target is inside
     "inside": (_INSIDE, (0.0, 0.0, 0.0), False),
     "nextto": (_NEXTTO, (NEXTTO_DX, 0.0, 0.0), True),
     "under": (_UNDER, (0.0, 0.0, 0.0), True),
@@ -40,7 +41,7 @@ _EFFECTS: dict[str, tuple[bool, bool, str, object]] = {
     "release": (False, False, "release", None),
     "release_if_held": (False, False, "release", None),
     "place_ontop": (False, False, "place", ("ontop", False)),   # operand: (relation, contents come along)
-    "place_ontop_nav": (True, True, "place", ("ontop", True)),
+    "place_ontop_nav": (True, True, "place", ("ontop_in", True)),
     "place_inside": (False, False, "place", ("inside", False)),
     "place_inside_nav": (True, True, "place", ("inside", True)),
     "place_nextto": (False, False, "place", ("nextto", False)),

@@ -48,8 +48,10 @@ class WorldStatics:
     attachable: np.ndarray         # bddl ``attachable``: attaches to an attachable it is put on
     hook: np.ndarray               # something to hang from by bddl's taxonomy (a hook, rod, rack; mjx_world.attach)
     screwable: np.ndarray          # a part that screws on or in (a bulb, lid, lens; mjx_world.attach)
-    receptacle: np.ndarray         # has an interior: bddl ``fillable``, or a container in bddl's taxonomy (a
-                                   # box, a bag); strict places inside these only
+    receptacle: np.ndarray         # has an interior: bddl ``fillable``, a container in bddl's taxonomy (a
+                                   # box, a bag), or a heat source / sink that acts on what is inside it
+                                   # (bddl ``requires_inside``: a deep freeze, a toaster); strict places
+                                   # inside these only
     particles: P.ParticleStatics   # what tools can do with particle systems (WIPE, SOAK_*)
     thermal: TH.ThermalStatics     # heat sources / sinks and what they heat, cook or freeze
     transitions: TR.TransitionStatics  # the task's recipes (slicing, cooking, blending, ...)
@@ -127,14 +129,19 @@ def statics_from_task(task) -> WorldStatics:
         floor[i] = bool(s) and s.split(".")[0] in GROUND_CATEGORIES
         container[i] = bool(s) and knowledge.is_a(s, CONTAINER_SYNSET)
     ts = TR.tables_from_task(task)
+    th = TH.tables_from_task(task)
+    # a source bddl says heats / cools what is *inside* it has an interior, whatever its other abilities (bddl
+    # gives deep-freeze.n.02 and toaster.n.02 no fillable; OmniGibson's Inside is geometric, its HeatSourceOrSink
+    # with requires_inside acts on what that Inside holds)
+    heats_inside = np.asarray(th.source, bool) & np.asarray(th.needs_inside, bool)
     st = WorldStatics(
         openable=ability("openable"), toggleable=ability("toggleable"),
         fixed=np.asarray(task.is_fixed, bool)[:o] | floor, agent=np.asarray(task.is_agent, bool)[:o],
         floor=floor, slicer=ability("slicer"), sliceable=ability("sliceable", "diceable"),
         particle_remover=ability("particleRemover"), particle_source=ability("particleSource"),
         fillable=ability("fillable"), cloth=ability("cloth"), drapeable=ability("drapeable"),
-        attachable=ability("attachable"), hook=hook, screwable=screwable, receptacle=ability("fillable") | container,
-        particles=P.tables_from_task(task), thermal=TH.tables_from_task(task),
+        attachable=ability("attachable"), hook=hook, screwable=screwable, receptacle=ability("fillable") | container | heats_inside,
+        particles=P.tables_from_task(task), thermal=th,
         transitions=ts, fire=FI.tables_from_task(task), quantity=QU.tables_from_task(task, ts),
     )
     return st.replace(dynamic=has_dynamics(st))

@@ -90,9 +90,11 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     generic = tuple(knowledge.generic_name(s) if s else "" for s in syns_p)
     in_room = {i for i, n in enumerate(names[:n_task]) if wildcard_of.get(i, n) in inroom_of}
     # a sceneObject (bddl: furniture a scene can hold) is fixed unless the activity itself places it with
-    # ontop / inside / under / nextto instead of binding it to a room: such an object is one the activity's
-    # sampler imports and the goal may move (carrying_out_garden_furniture's lawn chairs)
-    placed = {name_to_slot[x[1]] for x in raw_init if x[0] in ("ontop", "inside", "under", "nextto")
+    # ontop / inside / under / nextto / attached instead of binding it to a room: such an object is one the
+    # activity's sampler imports and the goal may move (carrying_out_garden_furniture's lawn chairs;
+    # remove_a_wall_mirror's mirror, attached to its wall nail: OmniGibson's AttachedTo is a breakable joint,
+    # 1,000 N / 1,000 N m by default, so pulling the mirror off detaches it)
+    placed = {name_to_slot[x[1]] for x in raw_init if x[0] in ("ontop", "inside", "under", "nextto", "attached")
               and x[1] in name_to_slot and name_to_slot[x[1]] < n_task}
     is_fixed = np.array([bool(s) and s != AGENT_SYNSET and ((knowledge.is_scene_object(s) and i not in placed)
                                                                   or i in in_room or i in structure_slots)

@@ -54,16 +54,23 @@ def test_cli_table(capsys, cli_report):
 def test_issue_targets_reached(rep):
     """Every activity whose goal uses only the ten relational/open/toggle predicates (333 in bddl 3.6's
     problem0) is runnable (store_vodka too: strict's PLACE_NEXT_TO stands the bottle in the cabinet) but
-    packing_moving_van, whose goal puts two inroom (fixed) chairs onto the pickup, and all 15 thesis tasks are
+    packing_moving_van, whose goal puts two inroom (fixed) chairs onto the pickup, and three whose nextto pairs
+    no sequence of placements gives (getting_organized_for_work, organizing_school_stuff,
+    setting_up_garden_furniture), and all 15 thesis tasks are
     runnable; the world limits are sorting_clothes (coverage.PLACEMENT_LIMITS), the two goals that place
-    fixed furniture (coverage.fixed_placement_reasons: packing_moving_van, vacuuming_vehicles) and
+    fixed furniture (coverage.fixed_placement_reasons: packing_moving_van, vacuuming_vehicles),
     washing_fabrics (its garment.n.01 is no particleRemover in bddl's node, but 19 of its 23 leaf categories
-    are, and remove a stain with the activity's detergent)."""
-    assert rep["target_relational"] == {"activities": 333, "runnable": 332}
+    are, and remove a stain with the activity's detergent), the four goals that need more nextto partners
+    than placements give (coverage.nextto_partner_reasons; three of them relational) and the four that need
+    a contained system on more objects than it can be poured on (coverage_reasons.amount_reasons)."""
+    assert rep["target_relational"] == {"activities": 333, "runnable": 329}
     assert set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
     assert set(rep["world_limits"]) == {"sorting_clothes", "washing_fabrics", "packing_moving_van",
-                                        "vacuuming_vehicles"}
-    assert rep["runnable"] >= 950
+                                        "vacuuming_vehicles", "getting_organized_for_work",
+                                        "organizing_school_stuff", "set_a_dinner_table",
+                                        "setting_up_garden_furniture", "cook_corn", "cooking_breakfast",
+                                        "make_chicken_and_waffles", "saute_vegetables"}
+    assert rep["runnable"] >= 942
     assert rep["thesis15"]["activities"] == 15 and rep["thesis15"]["runnable"] == 15
     assert set(THESIS15_ACTIVITIES) <= set(rep["runnable_activities"])
 
@@ -118,6 +125,8 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
                             or r.startswith("no transition rule of the task")
                             or r in coverage.PLACEMENT_LIMITS.values()
                             or r.startswith("the goal places fixed furniture")   # coverage.fixed_placement_reasons
+                            or r.startswith("the goal needs more nextto partners")  # coverage.nextto_partner_reasons
+                            or (r.startswith("the goal needs ") and "pour" in r)    # coverage_reasons.amount_reasons
                             or r.endswith(("not cookable", "not heatable", "not freezable", "not fillable"))
                             for r in rep["kept_out"].get(a, ()))
         if (need <= coverage.CHANGEABLE) != (a in runnable) and not (a not in runnable and particle_only):

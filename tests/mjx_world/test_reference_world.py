@@ -477,3 +477,29 @@ def test_the_random_sequences_cool_thaw_and_empty_sources(rollouts):
                 h = ref["held"][q, k - 1]
                 emptied += int((c[q, k - 1, h] & ~c[q, k, h]).any())
     assert lapsed > 0 and emptied > 0, (lapsed, emptied)
+
+
+def test_the_random_sequences_soak_poured_removers_and_stack_in_containers(rollouts):
+    """Not vacuous for issue #15's semantics: somewhere a successful strict POUR saturates its target (a
+    particle remover takes up what is poured on it), and somewhere a successful strict PLACE_ON_TOP onto an
+    object inside a container puts the placed object inside that container too."""
+    from mjx_world.predicates import BINARY_SLOT
+    pour, ontop = PRIMITIVES.index("POUR"), PRIMITIVES.index("PLACE_ON_TOP")
+    sat, inside = BINARY_SLOT["saturated"], BINARY_SLOT["inside"]
+    soaked = stacked = 0
+    for r in rollouts:
+        if r["config"][0] != "strict":
+            continue
+        ref = r["ref"]
+        prims, args = r["actions"][0], r["actions"][1]
+        for q, k in np.argwhere(((prims == pour) | (prims == ontop)) & (ref["status"] == S.SUCCESS)):
+            t = int(args[q, k, 0])
+            if not k or not 0 <= t < CAPACITY:
+                continue
+            b0, b1 = ref["binary"][q, k - 1], ref["binary"][q, k]
+            if prims[q, k] == pour:
+                soaked += int((b1[sat, t] & ~b0[sat, t]).any())
+            else:
+                h = int(ref["held"][q, k - 1])
+                stacked += int(h >= 0 and b0[inside, t].any() and (b1[inside, h] & b0[inside, t]).any())
+    assert soaked > 0 and stacked > 0, (soaked, stacked)
