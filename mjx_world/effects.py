@@ -244,6 +244,7 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     spilled = _slots((_CONTAINS, flip), (_FILLED, flip))
     rows, cols = _support_clear(x, o)
     clears = grasp | place | (release & held)
+    lift = grasp & carry
     set_x = jnp.where(place | soak | (release & held), hx, jnp.where(pour, tx, -1))
     edit = _edit(o, copy_rows=pack(contents & (flip | (grasp & ~carry))), template=_support_template(state, t),
                  clear_rows=_if(clears, rows), clear_cols=_if(clears, cols), set_x=set_x,
@@ -256,7 +257,10 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
                  unset_row=_rows(spilled, pack(jnp.ones(o, bool)))
                  # what WIPE removes, and what falls off a flipped object (hook (cover3): particles.shedding)
                  | _slot_mask(_COVERED, (rem & is_(OP_WIPE)) | (jnp.asarray(st.particles.sheds) & flip))
-                 | _slot_mask(_CONTAINS, out) | _slot_mask(_FILLED, out))
+                 | _slot_mask(_CONTAINS, out) | _slot_mask(_FILLED, out)
+                 # what comes along leaves the containers t leaves (a book put on a book in the bookcase)
+                 | _if((jnp.arange(_NB) == _INSIDE)[:, None] & lift, state.rel[_INSIDE, tc][None, :]),
+                 unset_rows=_if(lift, pack(contents)))
     return op_d, edit
 
 

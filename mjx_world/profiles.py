@@ -85,7 +85,8 @@ EFFECTS: dict[str, str] = {
     "none": "nothing",
     "navigate": "agent moves next to the target; agent_near = target; the held object moves with the hand",
     "grasp": "auto-navigates (agent_pos only); target in hand; its support relations cleared; contents stay behind",
-    "grasp_carry": "auto-navigates (agent_near = target); target in hand; support relations cleared; contents come along",
+    "grasp_carry": "auto-navigates (agent_near = target); target in hand; support relations cleared; contents come "
+                   "along (and leave the containers the target leaves)",
     "release": "hand empty; the object drops onto (and touches) the floor of the agent's room",
     "release_if_held": "RELEASE with an empty hand is a no-op success, else like release",
     "place_ontop": "release; ontop(held, target) and touching (both ways); cloth also overlaid, a drapeable also "

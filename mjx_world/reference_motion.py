@@ -64,6 +64,9 @@ class Motion:
         contents = self._contents(t)
         if not carry:
             self._drop_contents(t)
+        else:                                          # what comes along leaves the containers t leaves
+            for x in np.flatnonzero(contents):
+                self.binary[_INSIDE, x] &= ~self.binary[_INSIDE, t]
         self._clear_support(t)
         carried = contents if carry else np.zeros(self.capacity, bool)
         self._move(t, self._hand_pos(), carried)

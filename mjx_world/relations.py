@@ -83,6 +83,7 @@ class _Edit:
     set_col: jax.Array     # uint32[NB, W]  over x
     unset_x: jax.Array     # int32[]  row whose entries ``unset_row[s, y]`` are cleared
     unset_row: jax.Array   # uint32[NB, W]  over y
+    unset_rows: jax.Array  # uint32[W]      more rows (over x) whose entries ``unset_row[s, y]`` are cleared
 
 
 def _if(c, bits):
@@ -91,12 +92,13 @@ def _if(c, bits):
 
 
 def _edit(o, *, copy_rows=None, template=None, clear_rows=None, clear_cols=None, set_x=-1, set_row=None,
-          set_y=-1, set_col=None, unset_x=-1, unset_row=None) -> _Edit:
+          set_y=-1, set_col=None, unset_x=-1, unset_row=None, unset_rows=None) -> _Edit:
     z = jnp.zeros((_NB, words(o)), jnp.uint32)
     pick = lambda v: z if v is None else jnp.broadcast_to(jnp.asarray(v, jnp.uint32), z.shape)
     return _Edit(jnp.zeros(words(o), jnp.uint32) if copy_rows is None else copy_rows, pick(template),
                  pick(clear_rows), pick(clear_cols), jnp.asarray(set_x, jnp.int32), pick(set_row),
-                 jnp.asarray(set_y, jnp.int32), pick(set_col), jnp.asarray(unset_x, jnp.int32), pick(unset_row))
+                 jnp.asarray(set_y, jnp.int32), pick(set_col), jnp.asarray(unset_x, jnp.int32), pick(unset_row),
+                 jnp.zeros(words(o), jnp.uint32) if unset_rows is None else unset_rows)
 
 
 def _apply_edit(rel, e: _Edit):
@@ -106,7 +108,8 @@ def _apply_edit(rel, e: _Edit):
     copy = jnp.asarray(_SUP)[:, None, None] & unpack(e.copy_rows, o)[None, :, None]
     r = jnp.where(copy, e.template[:, None, :], rel)
     r = jnp.where(unpack(e.clear_rows, o)[:, :, None], zero, r) & ~e.clear_cols[:, None, :]
-    r = r & ~jnp.where(_onehot(e.unset_x, o)[None, :, None], e.unset_row[:, None, :], zero)
+    unset = _onehot(e.unset_x, o) | unpack(e.unset_rows, o)
+    r = r & ~jnp.where(unset[None, :, None], e.unset_row[:, None, :], zero)
     return (r | jnp.where(_onehot(e.set_x, o)[None, :, None], e.set_row[:, None, :], zero)
             | jnp.where(unpack(e.set_col, o)[:, :, None], bit(e.set_y, o)[None, None, :], zero))
 

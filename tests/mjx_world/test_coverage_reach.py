@@ -97,6 +97,11 @@ def test_a_book_put_on_a_book_in_the_bookcase_is_in_the_bookcase(both_worlds):
     b = np.asarray(states[-1].binary)
     nb2, nb1, case = (task.slot(n) for n in ("notebook.n.01_2", "notebook.n.01_1", "bookcase.n.01_1"))
     assert b[_ONTOP, nb2, nb1] and b[_INSIDE, nb2, case]
+    # the bottom book taken out (strict GRASP: what is on it comes along): the top one leaves the bookcase too
+    _, states, _ = both_worlds("sorting_books_on_shelf", _plan("sorting_books_on_shelf", [
+        ("GRASP", "notebook.n.01_2"), ("PLACE_ON_TOP", "notebook.n.01_1"), ("GRASP", "notebook.n.01_1")]))
+    b = np.asarray(states[-1].binary)
+    assert b[_ONTOP, nb2, nb1] and not b[_INSIDE, nb2, case] and not b[_INSIDE, nb1, case]
     # omnigibson keeps the bridge's placement: on the book, and nothing else
     task, states, w = both_worlds("sorting_books_on_shelf", _plan("sorting_books_on_shelf", [
         ("GRASP", "notebook.n.01_2"), ("PLACE_ON_TOP", "notebook.n.01_1")]), "omnigibson")
