@@ -64,6 +64,9 @@ class Motion:
         contents = self._contents(t)
         if not carry:
             self._drop_contents(t)
+        else:                                          # what comes along leaves the containers t leaves
+            for x in np.flatnonzero(contents):
+                self.binary[_INSIDE, x] &= ~self.binary[_INSIDE, t]
         self._clear_support(t)
         carried = contents if carry else np.zeros(self.capacity, bool)
         self._move(t, self._hand_pos(), carried)
@@ -100,6 +103,9 @@ class Motion:
             stands_in, stands_on = self.binary[_INSIDE, t].copy(), self.binary[_ONTOP, t].copy()
             stands_in[h] = stands_on[h] = False
             flat = not (stands_in.any() or stands_on.any())
+        elif relation == "ontop_in":                   # on t, and in what t is in (strict PLACE_ON_TOP)
+            stands_in = self.binary[_INSIDE, t].copy()
+            stands_in[h] = False
         self._clear_support(h)
         self.binary[_INSIDE, h] |= stands_in
         for s in np.flatnonzero(stands_on):
