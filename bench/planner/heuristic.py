@@ -463,15 +463,40 @@ def _has_nextto(task) -> bool:
     return any(atom.pred == "nextto" and pol for atom, pol in atoms_with_polarity(task.goal))
 
 
+#: placement relations that hold both ways (mjx_world.relations): either side can move to make them
+SYMMETRIC = frozenset({"nextto", "touching"})
+
+
 def movers(task, view: StateView) -> frozenset[int]:
     """Movable objects a goal requirement (:func:`bench.planner.tables.goal_requirements`) of placement
     relations only still has to place: none of its alternatives holds (the pencil box not yet on the checkout:
-    the pencil put next to it now would be cleared by that move)."""
+    the pencil put next to it now would be cleared by that move). A requirement of symmetric relations only
+    (``nextto``) moves its object only where no partner can come to it instead (:func:`_anchored`: each is
+    fixed or has a placement of its own to reach): the bowl can be put next to the plate, so the plate is no
+    mover and the water bottle next to it stays (serving_food_at_a_homeless_shelter); the fork must go to the
+    plate that goes onto the mat, so the teaspoon next to the fork is to be redone."""
     out = set()
+    anchored = _anchored(task)
     for xs, alts in tables.goal_requirements(task):
-        if all(p in PLACEMENT and p in predicates.BINARY_SLOT and ys for p, ys in alts):
-            out |= {int(x) for x in xs if view.present[x] and not task.is_fixed[x] and not any(
-                view.binary[predicates.BINARY_SLOT[p], x, list(ys)].any() for p, ys in alts)}
+        if not all(p in PLACEMENT and p in predicates.BINARY_SLOT and ys for p, ys in alts):
+            continue
+        if all(p in SYMMETRIC for p, _ys in alts) and any(
+                y not in anchored and view.present[y] for _p, ys in alts for y in ys):
+            continue        # a partner can come (that is its own move, not this object's)
+        out |= {int(x) for x in xs if view.present[x] and not task.is_fixed[x] and not any(
+            view.binary[predicates.BINARY_SLOT[p], x, list(ys)].any() for p, ys in alts)}
+    return frozenset(out)
+
+
+@functools.lru_cache(maxsize=256)
+def _anchored(task) -> frozenset[int]:
+    """Objects that cannot be the side that moves to satisfy another's symmetric goal relation: fixed ones, and
+    those with a goal requirement of placements only that is not all symmetric (the plate that must be on the
+    place mat: put next to the fork instead, it leaves the mat)."""
+    out = {int(x) for x in np.flatnonzero(np.asarray(task.is_fixed, bool))}
+    for xs, alts in tables.goal_requirements(task):
+        if all(p in PLACEMENT and ys for p, ys in alts) and not all(p in SYMMETRIC for p, _ys in alts):
+            out |= {int(x) for x in xs}
     return frozenset(out)
 
 

@@ -764,3 +764,25 @@ def test_a_nextto_whose_partner_must_still_move_counts_as_undone():
 
     assert h(False, True) == h(False, False)
     assert h(True, True) < h(True, False)
+
+
+def test_a_nextto_counts_as_undone_only_where_its_side_must_move_itself():
+    """A nextto-only requirement moves its object only where no partner can come instead: the bowls (their goal
+    is only to be filled) can be put next to the plates, so no plate is a mover and a water bottle next to a
+    plate not yet next to a bowl is progress (serving_food_at_a_homeless_shelter lost its plan to it); the fork
+    must go to the plate, which has the place mat to reach, so the fork is a mover, the teaspoon (next to the
+    fork, which can come to it) is not."""
+    task, state = _canon("serving_food_at_a_homeless_shelter")
+    assert heuristic.movers(task, pview.as_view(state)) == frozenset()
+    plate, bottle = (int(np.flatnonzero(task.domain(t))[0]) for t in ("plate.n.04", "water_bottle.n.01"))
+
+    def h(nextto):
+        b = np.array(state.binary)
+        b[BINARY_SLOT["nextto"], plate, bottle] = b[BINARY_SLOT["nextto"], bottle, plate] = nextto
+        return planner.goal_distance(task, pview.as_view(state.replace(binary=b)))
+
+    assert h(True) < h(False)
+    task, state = _canon("set_a_table_for_a_tea_party")
+    moving = heuristic.movers(task, pview.as_view(state))
+    assert task.slot("tablefork.n.01_1") in moving and task.slot("teaspoon.n.02_1") not in moving
+    assert task.slot("plate.n.04_1") in heuristic._anchored(task)
