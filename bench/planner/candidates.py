@@ -16,7 +16,7 @@ from mjx_world.bddl_io import And, Atom, Const, Imply, Not, Or, Pairs, Quant, at
 from mjx_world.coverage import PRIMITIVE_EFFECTS
 from mjx_world.statics import statics_from_task
 from mjx_world.profiles import IMPLEMENTED, as_profile
-from mjx_world.transitions import KIND_HEAT
+from mjx_world.transitions import KIND_CUT, KIND_HEAT
 
 from . import tables
 from .view import (NEEDS_HAND_TOOL, PARTICLE_PREDS, PLACEMENT, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view,
@@ -173,6 +173,24 @@ def _splitters(task, state, rel: set[int]) -> list[int]:
     return (keeps or cands)[:1]
 
 
+def _cut_targets(task) -> np.ndarray | None:
+    """bool[O]: what a CUT can be of use on where the goal reads no ``sliced`` / ``diced``: an input of a cut
+    rule (its pieces or halves, :mod:`mjx_world.transitions`), or of a rule that needs its input sliced. Cutting
+    anything else only marks it sliced, which nothing reads (a prawn of the seafood stew cut in its box: every
+    such cut is a new state of equal cost, and a recipe's plateau multiplies them). ``None`` where no rule
+    exists (CUT is then the goal's own business)."""
+    ts = tables.transitions(task)
+    rows = np.asarray(ts.kind) != 0
+    if not rows.any():
+        return None
+    inp = np.asarray(ts.inp, bool)
+    out = inp[np.asarray(ts.kind) == KIND_CUT][:, 0].any(axis=0)
+    cut_state = np.asarray(ts.inp_req)[..., [predicates.UNARY_SLOT[p] for p in ("sliced", "diced")
+                                             if p in predicates.UNARY_SLOT]].any(axis=-1)    # [R, G]
+    out |= (inp & (cut_state & rows[:, None])[:, :, None]).any(axis=(0, 1))
+    return out
+
+
 def _var_types(expr) -> dict[str, str]:
     """Every quantified variable of ``expr`` -> its type (bddl names them after their type, so one each)."""
     types = {}
@@ -298,6 +316,10 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
         split = _splitters(task, state, rel)
         movable = sorted(set(movable) | set(split))
         targets["POUR"] += split
+    if "CUT" in extra and not ({"sliced", "diced"} & preds):
+        cuts = _cut_targets(task)
+        if cuts is not None:
+            targets["CUT"] = [o for o in sorted(rel) if cuts[o]]
     targets["FLIP"] = sorted(rel) if emptied else []
     if "FLIP" in IMPLEMENTED[profile] and _sheds_goal(task, state):
         # turning an object over sheds what lies on it (breadcrumbs: mjx_world.particles.shedding)
