@@ -397,7 +397,9 @@ def _rule_starts(task, ts, r: int, vessels: np.ndarray, view: StateView, exists:
         act = np.where(there, _activation_cost(th, view, int(s), False), _activation_cost(th, view, int(s), True))
         act = np.where(raw & there & (act == 0), 2.0, act)
         best = np.minimum(best, np.where(vessels == s, float("inf"), _put_all(view, vessels, there) + act))
-    return np.where(np.isfinite(best), best, 1.0)
+    # a source acts on what is in or on it, never on itself (mjx_world.thermal.exposure): the microwave as the
+    # vessel of its own heat rule (grated cheese poured into it) never fires it; one step only where no source is
+    return np.where(np.isfinite(best), best, float("inf") if sources.any() else 1.0)
 
 
 def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> float:
