@@ -786,3 +786,32 @@ def test_a_nextto_counts_as_undone_only_where_its_side_must_move_itself():
     moving = heuristic.movers(task, pview.as_view(state))
     assert task.slot("tablefork.n.01_1") in moving and task.slot("teaspoon.n.02_1") not in moving
     assert task.slot("plate.n.04_1") in heuristic._anchored(task)
+
+
+def test_a_recipe_cuts_only_what_a_rule_takes():
+    """make_seafood_stew reads no sliced / diced: CUT goes to the pepper, cloves and tomato its dicing rules take,
+    never to the prawns (cut in their box they are only marked sliced, a new state of equal cost); a goal that
+    reads sliced keeps CUT for what it needs (halve_an_egg)."""
+    task, state = _canon("make_seafood_stew")
+    cut = {task.object_names[o] for p, o in candidates.candidate_steps(task, "strict", state) if p == "CUT"}
+    assert {"bell_pepper.n.02_1", "clove.n.03_1", "beefsteak_tomato.n.01_1"} <= cut
+    assert not any(n.startswith(("prawn", "clam", "scallop")) for n in cut), cut
+    task, state = _canon("halve_an_egg")
+    assert ("CUT", task.slot("hard-boiled_egg.n.01_1")) in candidates.candidate_steps(task, "strict", state)
+
+
+def test_a_heat_source_is_no_vessel_of_its_own_heat_rule():
+    """making_a_snack: the microwave is among the melted cheese rule's vessels, but a source acts on what is in
+    or on it, never on itself: starting the rule there is a dead end (inf), in a tupperware it is a way to the
+    microwave and its switch."""
+    from mjx_world.predicates import UNARY_SLOT as U
+    task, state = _canon("making_a_snack")
+    ts = heuristic.tables.transitions(task)
+    melted = task.slot("melted__grated_cheese.n.01_1")
+    r = int(np.flatnonzero(np.asarray(ts.out_sys)[:, melted])[0])
+    v = pview.as_view(state)
+    exists = v.present & ~v.unary[U["future"]]
+    vessels = np.array([task.slot("microwave.n.02_1"), task.slot("tupperware.n.01_2")])
+    none = np.zeros(2, bool)
+    starts = heuristic._rule_starts(task, ts, r, vessels, v, exists, none, none)
+    assert starts[0] == float("inf") and np.isfinite(starts[1]) and starts[1] > 1, starts
