@@ -44,7 +44,9 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
         in_hand = x == view.held
         shut = (want and atom.pred == "inside" and view.closed is not None
                 and bool(view.closed[slot_of(atom.args[1], env)]))
-        return ((1.0 if in_hand else 2.0) + shut) if want else (0.0 if in_hand else 1.0)
+        # the grasp: under strict one OPEN more where x is in a closed container (the porkchop in the oven:
+        # opening the oven is then no step away from the goal)
+        return (_reach(view, x) + 1.0 + shut) if want else (0.0 if in_hand else 1.0)
     if holds == want:
         return 0.0
     if atom.pred in THERMAL_PREDS and len(atom.args) == 1 and task is not None:

@@ -815,3 +815,20 @@ def test_a_heat_source_is_no_vessel_of_its_own_heat_rule():
     none = np.zeros(2, bool)
     starts = heuristic._rule_starts(task, ts, r, vessels, v, exists, none, none)
     assert starts[0] == float("inf") and np.isfinite(starts[1]) and starts[1] > 1, starts
+
+
+def test_a_placement_of_what_is_in_a_closed_container_costs_its_open_under_strict():
+    """putting_meal_on_plate: the porkchop in the closed oven costs OPEN, grasp, place (3) to put on its plate,
+    two once the oven is open, so opening the oven (which the goal wants closed again) is no step away from the
+    goal; the omnigibson view (no closed containers to open) keeps grasp + place."""
+    task, state = _canon("putting_meal_on_plate")
+    oven = task.slot("oven.n.01_1")
+    atom = task.goal.children[1]
+    assert atom.pred == "ontop" and atom.args[0].slot == task.slot("porkchop.n.01_2")
+    openable = np.asarray(task.abilities["openable"], bool)[: task.capacity]
+    u = np.array(state.unary)
+    u[UNARY_SLOT["open"], oven] = False
+    shut = state.replace(unary=u)
+    assert heuristic.cost(atom, pview.as_view(shut, openable=openable), task) == 3.0
+    assert heuristic.cost(atom, pview.as_view(state, openable=openable), task) == 2.0
+    assert heuristic.cost(atom, pview.as_view(shut), task) == 2.0
