@@ -50,7 +50,7 @@ from mjx_world.generator import canonical_state
 from mjx_world.primitives import PRIMITIVE_ID, step_with
 from mjx_world.profiles import semantics
 
-from . import symmetry
+from . import symmetry, tables
 
 #: lanes of one batched step call (a multiple of 8; one compile per task capacity)
 CHUNK = 32
@@ -163,6 +163,9 @@ class Expander:
         self.pours = np.array([semantics(profile, p).effect == "pour" and
                                any(c == "has_particles" for c, _f in semantics(profile, p).checks)
                                for p, _ in candidates], bool)
+        # GRASP of what is already in hand changes nothing but the clock: a wait, of use only where time
+        # passing can help (tables.lapse_helps)
+        self.no_wait = not tables.lapse_helps(task)
         pt = self.ctx.statics.particles
         self._gives = np.asarray(pt.makes, bool) | np.asarray(pt.applies, bool)     # bool[O, O] holder -> system
 
@@ -196,9 +199,12 @@ class Expander:
         return not bool((rows & np.asarray(state.present, bool)).any())
 
     def pruned(self, state) -> np.ndarray:
-        """bool[K]: the candidates worth evaluating in ``state``: :meth:`feasible`, :func:`static_feasible`, a
-        POUR only with something to pour (:meth:`gives_nothing`), and not :meth:`mirrors`."""
+        """bool[K]: the candidates worth evaluating in ``state``: :meth:`feasible`, :func:`static_feasible`, no
+        GRASP of the held object where waiting cannot help (``no_wait``), a POUR only with something to pour
+        (:meth:`gives_nothing`), and not :meth:`mirrors`."""
         ok = self.feasible(int(state.held)) & self.static_ok
+        if self.no_wait and int(state.held) >= 0:
+            ok &= ~(self.free_or_same & (self.objs == int(state.held)))
         if self.pours.any() and self.gives_nothing(state):
             ok &= ~self.pours
         mirror = ok & self.mirrors(state)

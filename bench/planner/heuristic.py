@@ -42,8 +42,13 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
         # relations and everything next to it): with one of them still to be placed, it is to be redone
         # a relation that holds but will have to be redone (pending) is as good as undone
         in_hand = x == view.held
-        shut = (want and atom.pred == "inside" and view.closed is not None
-                and bool(view.closed[slot_of(atom.args[1], env)]))
+        shut = 0.0
+        if want and atom.pred == "inside" and view.closed is not None:
+            # under strict PLACE_INSIDE needs its target open and not in a closed container (the tupperware
+            # in the closed fridge: one OPEN each)
+            d = slot_of(atom.args[1], env)
+            shut = float(view.closed[d]) + float(
+                (view.binary[predicates.BINARY_SLOT["inside"], d] & view.closed).any())
         # the grasp: under strict one OPEN more where x is in a closed container (the porkchop in the oven:
         # opening the oven is then no step away from the goal)
         return (_reach(view, x) + 1.0 + shut) if want else (0.0 if in_hand else 1.0)

@@ -125,6 +125,22 @@ def clock_matters(task) -> bool:
 
 
 @functools.lru_cache(maxsize=256)
+def lapse_helps(task) -> bool:
+    """Whether letting time pass can help: the goal wants a clocked state (hot / frozen) false somewhere, or a
+    transition rule needs an input not hot / not frozen. The ambient clock only ever clears those states
+    (:mod:`mjx_world.ambient`), so elsewhere a step that changes nothing but the clock (GRASP of what is
+    already in hand) is never progress, though with the clock in the state key it is a new state each time
+    (freeze_pies re-grasped a pie while the frozen ones' counters ran down)."""
+    from mjx_world.bddl_io import atoms_with_polarity
+    from mjx_world.predicates import UNARY_SLOT
+    if any(a.pred in CLOCKED and not pol for a, pol in atoms_with_polarity(task.goal)):
+        return True
+    ts = transitions(task)
+    slots = [UNARY_SLOT[p] for p in CLOCKED]
+    return bool((np.asarray(ts.inp_req)[..., slots] & ~np.asarray(ts.inp_val)[..., slots]).any())
+
+
+@functools.lru_cache(maxsize=256)
 def host_goal(task):
     """The goal on the host (:func:`mjx_world.goal.compile_goal_host`, the function a sweep scores episodes
     with: :func:`mjx_world.goal.compile_goal`'s semantics without an XLA compile per task)."""

@@ -832,3 +832,32 @@ def test_a_placement_of_what_is_in_a_closed_container_costs_its_open_under_stric
     assert heuristic.cost(atom, pview.as_view(shut, openable=openable), task) == 3.0
     assert heuristic.cost(atom, pview.as_view(state, openable=openable), task) == 2.0
     assert heuristic.cost(atom, pview.as_view(shut), task) == 2.0
+
+
+def test_no_regrasp_where_waiting_cannot_help_and_a_closed_outer_container_costs_its_open():
+    """freeze_pies wants its pies frozen, never thawed: the ambient clock can only clear frozen, so GRASP of the
+    pie already in hand (a step that changes only the clock, a new state each time) is no candidate; and the
+    pie put inside a tupperware in the closed fridge costs the fridge's OPEN (strict's PLACE_INSIDE needs its
+    target in no closed container)."""
+    task, state = _canon("freeze_pies")
+    assert not heuristic.tables.lapse_helps(task)
+    pie, box, fridge = (task.slot(n) for n in ("apple_pie.n.01_1", "tupperware.n.01_1", "electric_refrigerator.n.01_1"))
+    cands = candidates.candidate_steps(task, "strict", state)
+    ex = expand.Expander(task, "strict", cands)
+    grasp = cands.index(("GRASP", pie))
+    assert ex.pruned(state)[grasp] and not ex.pruned(state.replace(held=np.int32(pie)))[grasp]
+    b = np.array(state.binary)
+    b[BINARY_SLOT["inside"], box, :] = False
+    b[BINARY_SLOT["inside"], box, fridge] = True
+    atom = Atom("inside", (Const(pie, "apple_pie.n.01_1"), Const(box, "tupperware.n.01_1")))
+    openable = np.asarray(task.abilities["openable"], bool)[: task.capacity]
+    u = np.array(state.unary)
+    view = lambda is_open: pview.as_view(state.replace(binary=b, unary=u.copy() if not is_open else _opened(u, fridge),
+                                                       held=np.int32(pie)), openable=openable)
+    assert heuristic.cost(atom, view(False), task) == 2.0 and heuristic.cost(atom, view(True), task) == 1.0
+
+
+def _opened(u, o):
+    u = u.copy()
+    u[UNARY_SLOT["open"], o] = True
+    return u
