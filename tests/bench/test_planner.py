@@ -198,6 +198,11 @@ def test_expander_agrees_with_the_reference_world_step_by_step(profile):
                 world.step(prim, [obj] if obj >= 0 else [])[0] == S.SUCCESS
             if mirror[k]:       # a mirror image of its representative's step (test_interchangeable_objects_...)
                 continue
+            if expander.no_wait and prim == "GRASP" and obj == int(state.held):
+                # left out on purpose (tables.lapse_helps): it succeeds and changes nothing but the clock
+                ref = world.state()
+                assert good and (ref.binary == state.binary).all() and (ref.unary == state.unary).all()
+                continue
             mine = k in idx and bool(ok[list(idx).index(k)])
             assert mine == good, (profile, int(state.held), prim, task.object_names[obj] if obj >= 0 else None)
             if good:
