@@ -42,9 +42,16 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
         # relations and everything next to it): with one of them still to be placed, it is to be redone
         # a relation that holds but will have to be redone (pending) is as good as undone
         in_hand = x == view.held
-        shut = (want and atom.pred == "inside" and view.closed is not None
-                and bool(view.closed[slot_of(atom.args[1], env)]))
-        return ((1.0 if in_hand else 2.0) + shut) if want else (0.0 if in_hand else 1.0)
+        shut = 0.0
+        if want and atom.pred == "inside" and view.closed is not None:
+            # under strict PLACE_INSIDE needs its target open and not in a closed container (the tupperware
+            # in the closed fridge: one OPEN each)
+            d = slot_of(atom.args[1], env)
+            shut = float(view.closed[d]) + float(
+                (view.binary[predicates.BINARY_SLOT["inside"], d] & view.closed).any())
+        # the grasp: under strict one OPEN more where x is in a closed container (the porkchop in the oven:
+        # opening the oven is then no step away from the goal)
+        return (_reach(view, x) + 1.0 + shut) if want else (0.0 if in_hand else 1.0)
     if holds == want:
         return 0.0
     if atom.pred in THERMAL_PREDS and len(atom.args) == 1 and task is not None:
@@ -397,7 +404,9 @@ def _rule_starts(task, ts, r: int, vessels: np.ndarray, view: StateView, exists:
         act = np.where(there, _activation_cost(th, view, int(s), False), _activation_cost(th, view, int(s), True))
         act = np.where(raw & there & (act == 0), 2.0, act)
         best = np.minimum(best, np.where(vessels == s, float("inf"), _put_all(view, vessels, there) + act))
-    return np.where(np.isfinite(best), best, 1.0)
+    # a source acts on what is in or on it, never on itself (mjx_world.thermal.exposure): the microwave as the
+    # vessel of its own heat rule (grated cheese poured into it) never fires it; one step only where no source is
+    return np.where(np.isfinite(best), best, float("inf") if sources.any() else 1.0)
 
 
 def _quant_cost(expr: Quant, view: StateView, task, env: dict, want: bool) -> float:
@@ -463,15 +472,40 @@ def _has_nextto(task) -> bool:
     return any(atom.pred == "nextto" and pol for atom, pol in atoms_with_polarity(task.goal))
 
 
+#: placement relations that hold both ways (mjx_world.relations): either side can move to make them
+SYMMETRIC = frozenset({"nextto", "touching"})
+
+
 def movers(task, view: StateView) -> frozenset[int]:
     """Movable objects a goal requirement (:func:`bench.planner.tables.goal_requirements`) of placement
     relations only still has to place: none of its alternatives holds (the pencil box not yet on the checkout:
-    the pencil put next to it now would be cleared by that move)."""
+    the pencil put next to it now would be cleared by that move). A requirement of symmetric relations only
+    (``nextto``) moves its object only where no partner can come to it instead (:func:`_anchored`: each is
+    fixed or has a placement of its own to reach): the bowl can be put next to the plate, so the plate is no
+    mover and the water bottle next to it stays (serving_food_at_a_homeless_shelter); the fork must go to the
+    plate that goes onto the mat, so the teaspoon next to the fork is to be redone."""
     out = set()
+    anchored = _anchored(task)
     for xs, alts in tables.goal_requirements(task):
-        if all(p in PLACEMENT and p in predicates.BINARY_SLOT and ys for p, ys in alts):
-            out |= {int(x) for x in xs if view.present[x] and not task.is_fixed[x] and not any(
-                view.binary[predicates.BINARY_SLOT[p], x, list(ys)].any() for p, ys in alts)}
+        if not all(p in PLACEMENT and p in predicates.BINARY_SLOT and ys for p, ys in alts):
+            continue
+        if all(p in SYMMETRIC for p, _ys in alts) and any(
+                y not in anchored and view.present[y] for _p, ys in alts for y in ys):
+            continue        # a partner can come (that is its own move, not this object's)
+        out |= {int(x) for x in xs if view.present[x] and not task.is_fixed[x] and not any(
+            view.binary[predicates.BINARY_SLOT[p], x, list(ys)].any() for p, ys in alts)}
+    return frozenset(out)
+
+
+@functools.lru_cache(maxsize=256)
+def _anchored(task) -> frozenset[int]:
+    """Objects that cannot be the side that moves to satisfy another's symmetric goal relation: fixed ones, and
+    those with a goal requirement of placements only that is not all symmetric (the plate that must be on the
+    place mat: put next to the fork instead, it leaves the mat)."""
+    out = {int(x) for x in np.flatnonzero(np.asarray(task.is_fixed, bool))}
+    for xs, alts in tables.goal_requirements(task):
+        if all(p in PLACEMENT and ys for p, ys in alts) and not all(p in SYMMETRIC for p, _ys in alts):
+            out |= {int(x) for x in xs}
     return frozenset(out)
 
 

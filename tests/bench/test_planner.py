@@ -198,6 +198,11 @@ def test_expander_agrees_with_the_reference_world_step_by_step(profile):
                 world.step(prim, [obj] if obj >= 0 else [])[0] == S.SUCCESS
             if mirror[k]:       # a mirror image of its representative's step (test_interchangeable_objects_...)
                 continue
+            if expander.no_wait and prim == "GRASP" and obj == int(state.held):
+                # left out on purpose (tables.lapse_helps): it succeeds and changes nothing but the clock
+                ref = world.state()
+                assert good and (ref.binary == state.binary).all() and (ref.unary == state.unary).all()
+                continue
             mine = k in idx and bool(ok[list(idx).index(k)])
             assert mine == good, (profile, int(state.held), prim, task.object_names[obj] if obj >= 0 else None)
             if good:
@@ -764,3 +769,100 @@ def test_a_nextto_whose_partner_must_still_move_counts_as_undone():
 
     assert h(False, True) == h(False, False)
     assert h(True, True) < h(True, False)
+
+
+def test_a_nextto_counts_as_undone_only_where_its_side_must_move_itself():
+    """A nextto-only requirement moves its object only where no partner can come instead: the bowls (their goal
+    is only to be filled) can be put next to the plates, so no plate is a mover and a water bottle next to a
+    plate not yet next to a bowl is progress (serving_food_at_a_homeless_shelter lost its plan to it); the fork
+    must go to the plate, which has the place mat to reach, so the fork is a mover, the teaspoon (next to the
+    fork, which can come to it) is not."""
+    task, state = _canon("serving_food_at_a_homeless_shelter")
+    assert heuristic.movers(task, pview.as_view(state)) == frozenset()
+    plate, bottle = (int(np.flatnonzero(task.domain(t))[0]) for t in ("plate.n.04", "water_bottle.n.01"))
+
+    def h(nextto):
+        b = np.array(state.binary)
+        b[BINARY_SLOT["nextto"], plate, bottle] = b[BINARY_SLOT["nextto"], bottle, plate] = nextto
+        return planner.goal_distance(task, pview.as_view(state.replace(binary=b)))
+
+    assert h(True) < h(False)
+    task, state = _canon("set_a_table_for_a_tea_party")
+    moving = heuristic.movers(task, pview.as_view(state))
+    assert task.slot("tablefork.n.01_1") in moving and task.slot("teaspoon.n.02_1") not in moving
+    assert task.slot("plate.n.04_1") in heuristic._anchored(task)
+
+
+def test_a_recipe_cuts_only_what_a_rule_takes():
+    """make_seafood_stew reads no sliced / diced: CUT goes to the pepper, cloves and tomato its dicing rules take,
+    never to the prawns (cut in their box they are only marked sliced, a new state of equal cost); a goal that
+    reads sliced keeps CUT for what it needs (halve_an_egg)."""
+    task, state = _canon("make_seafood_stew")
+    cut = {task.object_names[o] for p, o in candidates.candidate_steps(task, "strict", state) if p == "CUT"}
+    assert {"bell_pepper.n.02_1", "clove.n.03_1", "beefsteak_tomato.n.01_1"} <= cut
+    assert not any(n.startswith(("prawn", "clam", "scallop")) for n in cut), cut
+    task, state = _canon("halve_an_egg")
+    assert ("CUT", task.slot("hard-boiled_egg.n.01_1")) in candidates.candidate_steps(task, "strict", state)
+
+
+def test_a_heat_source_is_no_vessel_of_its_own_heat_rule():
+    """making_a_snack: the microwave is among the melted cheese rule's vessels, but a source acts on what is in
+    or on it, never on itself: starting the rule there is a dead end (inf), in a tupperware it is a way to the
+    microwave and its switch."""
+    from mjx_world.predicates import UNARY_SLOT as U
+    task, state = _canon("making_a_snack")
+    ts = heuristic.tables.transitions(task)
+    melted = task.slot("melted__grated_cheese.n.01_1")
+    r = int(np.flatnonzero(np.asarray(ts.out_sys)[:, melted])[0])
+    v = pview.as_view(state)
+    exists = v.present & ~v.unary[U["future"]]
+    vessels = np.array([task.slot("microwave.n.02_1"), task.slot("tupperware.n.01_2")])
+    none = np.zeros(2, bool)
+    starts = heuristic._rule_starts(task, ts, r, vessels, v, exists, none, none)
+    assert starts[0] == float("inf") and np.isfinite(starts[1]) and starts[1] > 1, starts
+
+
+def test_a_placement_of_what_is_in_a_closed_container_costs_its_open_under_strict():
+    """putting_meal_on_plate: the porkchop in the closed oven costs OPEN, grasp, place (3) to put on its plate,
+    two once the oven is open, so opening the oven (which the goal wants closed again) is no step away from the
+    goal; the omnigibson view (no closed containers to open) keeps grasp + place."""
+    task, state = _canon("putting_meal_on_plate")
+    oven = task.slot("oven.n.01_1")
+    atom = task.goal.children[1]
+    assert atom.pred == "ontop" and atom.args[0].slot == task.slot("porkchop.n.01_2")
+    openable = np.asarray(task.abilities["openable"], bool)[: task.capacity]
+    u = np.array(state.unary)
+    u[UNARY_SLOT["open"], oven] = False
+    shut = state.replace(unary=u)
+    assert heuristic.cost(atom, pview.as_view(shut, openable=openable), task) == 3.0
+    assert heuristic.cost(atom, pview.as_view(state, openable=openable), task) == 2.0
+    assert heuristic.cost(atom, pview.as_view(shut), task) == 2.0
+
+
+def test_no_regrasp_where_waiting_cannot_help_and_a_closed_outer_container_costs_its_open():
+    """freeze_pies wants its pies frozen, never thawed: the ambient clock can only clear frozen, so GRASP of the
+    pie already in hand (a step that changes only the clock, a new state each time) is no candidate; and the
+    pie put inside a tupperware in the closed fridge costs the fridge's OPEN (strict's PLACE_INSIDE needs its
+    target in no closed container)."""
+    task, state = _canon("freeze_pies")
+    assert not heuristic.tables.lapse_helps(task)
+    pie, box, fridge = (task.slot(n) for n in ("apple_pie.n.01_1", "tupperware.n.01_1", "electric_refrigerator.n.01_1"))
+    cands = candidates.candidate_steps(task, "strict", state)
+    ex = expand.Expander(task, "strict", cands)
+    grasp = cands.index(("GRASP", pie))
+    assert ex.pruned(state)[grasp] and not ex.pruned(state.replace(held=np.int32(pie)))[grasp]
+    b = np.array(state.binary)
+    b[BINARY_SLOT["inside"], box, :] = False
+    b[BINARY_SLOT["inside"], box, fridge] = True
+    atom = Atom("inside", (Const(pie, "apple_pie.n.01_1"), Const(box, "tupperware.n.01_1")))
+    openable = np.asarray(task.abilities["openable"], bool)[: task.capacity]
+    u = np.array(state.unary)
+    view = lambda is_open: pview.as_view(state.replace(binary=b, unary=u.copy() if not is_open else _opened(u, fridge),
+                                                       held=np.int32(pie)), openable=openable)
+    assert heuristic.cost(atom, view(False), task) == 2.0 and heuristic.cost(atom, view(True), task) == 1.0
+
+
+def _opened(u, o):
+    u = u.copy()
+    u[UNARY_SLOT["open"], o] = True
+    return u
