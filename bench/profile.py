@@ -32,14 +32,19 @@ ops by exclusive time with the type each writes (what to read before changing th
 times the sets in alternating rounds (``options_ab``: per set the run times and ``outputs_sha256``;
 ``same_outputs``): how a compiler setting is chosen, with the verdicts checked in the same run.
 
+``--host-profile`` profiles whole :func:`mjx_world.evaluate.evaluate` calls on ``--samples`` planner trees with
+cProfile instead (``functions``: per call, the largest cumulative times): on a GPU, the host's share of a call.
+
 ``--path general|flow|auto`` picks the interpreter path (``auto``: what the evaluator uses for the tree; see
 docs/performance.md). Numbers depend on the machine; the device string is in the output.
 """
 from __future__ import annotations
 
 import argparse
+import cProfile
 import hashlib
 import json
+import pstats
 import statistics
 import sys
 import time
@@ -50,7 +55,7 @@ import numpy as np
 
 from bench.optrace import op_times
 from bench.planner import plan, to_xml
-from bench.throughput import compile_trees, device_string
+from bench.throughput import compile_trees, device_string, planner_trees
 from bt_compile import program as program_mod
 from bt_compile.bench import hlo_opcodes, xla_cost
 from bt_compile.library import CONDITION_BASE, CONDITIONS, PRIMITIVES
@@ -123,6 +128,30 @@ def measure(task, xml: str, *, instances: int = 256, profile: str = "omnigibson"
             "run_episodes_per_s": None if whole_s is None else instances / whole_s, "whole_s": whole_s,
             "whole_parts": parts, "compile_s": compile_s, "device": device_string(),
             **({"op_times": ops} if ops is not None else {})}
+
+
+def host_profile(task, *, instances: int, samples: int, profile: str = "omnigibson", max_ticks: int = 1000,
+                 seed: int = 0, calls: int = 5, top: int = 40) -> dict:
+    """Where an evaluator call's host time goes: :func:`mjx_world.evaluate.evaluate` on ``samples`` planner trees
+    x ``instances`` instances, once to compile, once timed, then ``calls`` calls under cProfile: the ``top``
+    functions by cumulative time, per call (the runner's wait shows in ``_value`` / ``device_get``)."""
+    programs, _ = compile_trees(planner_trees(task, samples, profile), task, profile)
+    batch = program_mod.stack(programs)
+    inst = sample_instances(task, jax.random.PRNGKey(seed), instances)
+    key = jax.random.PRNGKey(seed + 1)
+    call = lambda: V.evaluate(batch, task, inst, key, profile=profile, max_ticks=max_ticks)
+    call()
+    one = _timed(call)
+    pr = cProfile.Profile()
+    pr.enable()
+    for _ in range(calls):
+        call()
+    pr.disable()
+    rows = sorted(pstats.Stats(pr).stats.items(), key=lambda kv: -kv[1][3])[:top]
+    return {"activity": task.activity, "profile": profile, "instances": instances, "samples": samples,
+            "call_s": one, "calls_profiled": calls, "device": device_string(),
+            "functions": [{"function": f"{f}:{line}({name})", "ncalls": nc / calls, "tottime_s": tt / calls,
+                           "cumtime_s": ct / calls} for (f, line, name), (_, nc, tt, ct, _) in rows]}
 
 
 def _timed(fn) -> float:
@@ -264,6 +293,10 @@ def parser() -> argparse.ArgumentParser:
                     help="compile the runner once per named set of XLA compiler options and time the sets in "
                     "alternating rounds (options_ab in the output; e.g. region='{\"xla_gpu_copy_insertion_use_"
                     "region_analysis\": true}'); repeatable")
+    ap.add_argument("--host-profile", action="store_true",
+                    help="cProfile the whole evaluator on --samples planner trees x --instances instead: the "
+                    "functions of largest cumulative time per call")
+    ap.add_argument("--samples", type=int, default=8, help="--host-profile: planner trees of the activity")
     ap.add_argument("--hbm-tb-s", type=float, help="peak memory bandwidth (TB/s, e.g. 3.35 for an H100 SXM): "
                     "adds hbm_fraction, loop_bytes_per_s over it")
     return ap
@@ -272,6 +305,12 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     a = parser().parse_args(argv)
     task = load_task(a.activity)
+    if a.host_profile:
+        out = host_profile(task, instances=a.instances, samples=a.samples, profile=a.profile, max_ticks=a.max_ticks,
+                           seed=a.seed)
+        json.dump(out, sys.stdout, default=float)
+        sys.stdout.write("\n")
+        return 0
     if a.leaf:
         out = leaf_cost(task, instances=a.instances, calls=a.calls, profile=a.profile, noise=a.noise,
                         repeats=max(a.repeats, 7), seed=a.seed)

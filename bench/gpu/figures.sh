@@ -80,7 +80,7 @@ fi
 # of 524,288 rows on an H200).
 if [ "$part" = whole ]; then
 for n in 65536 524288; do step whole$n 120 python3 -m bench.profile --json --instances $n --repeats 3 --whole; done
-step evalprof 120 python3 bench/gpu/evaluate_profile.py 65536 8
+step evalprof 120 python3 -m bench.profile --json --host-profile --instances 65536 --samples 8
 step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
 fi
 # Two trees in one call: `figures.sh ab DIR` runs the evaluator of the tree in DIR (e.g. an older commit's

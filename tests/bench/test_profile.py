@@ -42,3 +42,14 @@ def test_runner_profile_with_the_whole_call_and_its_parts(capsys):
     assert all(parts[k] > 0 for k in ("runner_s", "goal_s", "transfer_s", "context_s", "put_s"))
     whole = parts["runner_s"] + parts["goal_s"] + parts["transfer_s"] + parts["rest_s"]
     assert abs(whole - out["whole_s"]) < 1e-9
+
+
+def test_host_profile_lists_the_evaluators_functions(capsys):
+    """bench.profile --host-profile: whole evaluator calls under cProfile, the functions by cumulative time."""
+    assert profile.main(["--host-profile", "--activity", "turning_on_radio", "--instances", "4", "--samples", "2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["samples"] == 2 and out["call_s"] > 0 and out["calls_profiled"] == 5
+    fns = out["functions"]
+    assert any("evaluate.py" in f["function"] and "(evaluate)" in f["function"] for f in fns)
+    assert all(f["cumtime_s"] >= 0 and f["ncalls"] > 0 for f in fns)
+    assert [f["cumtime_s"] for f in fns] == sorted((f["cumtime_s"] for f in fns), reverse=True)
