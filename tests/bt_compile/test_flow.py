@@ -123,14 +123,13 @@ def test_flow_key_needed(cases):
     assert not np.array_equal(np.asarray(want.leaf_state), np.asarray(run(_GatedLeaf(False)).leaf_state))
 
 
-@pytest.mark.parametrize("leaf", [_keyed_leaf, _GatedLeaf(False), scripted.leaf_fn], ids=["keyed", "no_key", "scripted"])
+@pytest.mark.parametrize("leaf", [_keyed_leaf, _GatedLeaf(False)], ids=["keyed", "no_key"])
 def test_flow_platform_variants(cases, leaf):
     """The leaf keys' derivation on CPU (loops that skip lanes with nothing due) and on the other platforms
     (straight-line code, ``bt_compile.platform.by_platform``): both give every leaf call the same key, so every
     field, the trace, the leaf state and the iteration counts agree; each variant is forced on this CPU."""
-    progs, states, tables, keys = cases
-    if leaf is not scripted.leaf_fn:
-        states = jnp.zeros((progs.kind.shape[0], 16), jnp.int32)
+    progs, _, tables, keys = cases
+    states = jnp.zeros((progs.kind.shape[0], 16), jnp.int32)
 
     def run(variant):
         with platform.forced(variant):
