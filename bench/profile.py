@@ -154,6 +154,14 @@ def host_profile(task, *, instances: int, samples: int, profile: str = "omnigibs
                            "cumtime_s": ct / calls} for (f, line, name), (_, nc, tt, ct, _) in rows]}
 
 
+def _digest(tree) -> str:
+    """SHA-256 over the bytes of every leaf of ``tree`` (device arrays are fetched): ``outputs_sha256``."""
+    h = hashlib.sha256()
+    for x in jax.tree_util.tree_leaves(jax.device_get(tree)):
+        h.update(np.asarray(x).tobytes())
+    return h.hexdigest()
+
+
 def _timed(fn) -> float:
     t0 = time.perf_counter()
     jax.block_until_ready(fn())
@@ -200,10 +208,7 @@ def compare_options(fn, args, sets: dict, *, rounds: int = 5) -> dict:
         t0 = time.perf_counter()
         compiled[name] = lowered.compile(compiler_options=opts or None)
         outs = jax.block_until_ready(compiled[name](*args))
-        h = hashlib.sha256()
-        for x in jax.tree_util.tree_leaves(jax.device_get(outs)):
-            h.update(np.ascontiguousarray(x).tobytes())
-        out[name] = {"options": opts, "compile_s": time.perf_counter() - t0, "outputs_sha256": h.hexdigest(),
+        out[name] = {"options": opts, "compile_s": time.perf_counter() - t0, "outputs_sha256": _digest(outs),
                      "run_s_all": []}
     for _ in range(max(1, rounds)):
         for name, c in compiled.items():
@@ -260,15 +265,12 @@ def leaf_cost(task, *, instances: int = 256, calls: int = 40, profile: str = "om
         t0 = time.perf_counter()
         jax.block_until_ready(compiled(ctx, worlds, prims, args, key))
         times.append(time.perf_counter() - t0)
-    digest = hashlib.sha256()
-    for x in jax.tree_util.tree_leaves(out):
-        digest.update(np.asarray(x).tobytes())
     return {"activity": task.activity, "profile": profile, "noise": noise, "instances": instances, "calls": calls,
             "dynamic": bool(ctx.statics.dynamic),
             "us_per_lane_call": 1e6 * statistics.median(times) / (calls * instances),
             "bytes_accessed_per_lane_call": float(xla_cost(compiled).get("bytes accessed", float("nan"))) / instances,
             "fusions": hlo_opcodes(compiled).count("fusion"), "compile_s": compile_s,
-            "outputs_sha256": digest.hexdigest(), "device": device_string()}
+            "outputs_sha256": _digest(out), "device": device_string()}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -305,18 +307,19 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     a = parser().parse_args(argv)
     task = load_task(a.activity)
+    json.dump(_run(a, task), sys.stdout, default=float)
+    sys.stdout.write("\n")
+    return 0
+
+
+def _run(a, task) -> dict:
+    """The JSON object of one ``bench.profile`` call."""
     if a.host_profile:
-        out = host_profile(task, instances=a.instances, samples=a.samples, profile=a.profile, max_ticks=a.max_ticks,
-                           seed=a.seed)
-        json.dump(out, sys.stdout, default=float)
-        sys.stdout.write("\n")
-        return 0
+        return host_profile(task, instances=a.instances, samples=a.samples, profile=a.profile,
+                            max_ticks=a.max_ticks, seed=a.seed)
     if a.leaf:
-        out = leaf_cost(task, instances=a.instances, calls=a.calls, profile=a.profile, noise=a.noise,
-                        repeats=max(a.repeats, 7), seed=a.seed)
-        json.dump(out, sys.stdout, default=float)
-        sys.stdout.write("\n")
-        return 0
+        return leaf_cost(task, instances=a.instances, calls=a.calls, profile=a.profile, noise=a.noise,
+                         repeats=max(a.repeats, 7), seed=a.seed)
     if a.tree:
         with open(a.tree, encoding="utf-8") as f:
             xml = f.read()
@@ -331,18 +334,11 @@ def main(argv=None) -> int:
         fn, args, chosen = V.chunk_call(program_mod.stack(programs), task, inst, jax.random.PRNGKey(a.seed + 1),
                                         rows=a.instances, profile=a.profile, max_ticks=a.max_ticks, path=a.path)
         sets = compare_options(fn, args, _option_sets(a.options), rounds=a.repeats)
-        out = {"activity": task.activity, "profile": a.profile, "instances": a.instances, "path": chosen,
-               "options_ab": {k: {**v, "episodes_per_s": a.instances / v["run_s_median"]} for k, v in sets.items()},
-               "same_outputs": len({v["outputs_sha256"] for v in sets.values()}) == 1, "device": device_string()}
-        json.dump(out, sys.stdout, default=float)
-        sys.stdout.write("\n")
-        return 0
-    out = measure(task, xml, instances=a.instances, profile=a.profile, max_ticks=a.max_ticks, repeats=a.repeats,
-                  seed=a.seed, path=a.path, whole=a.whole, hbm_tb_s=a.hbm_tb_s, trace=a.trace)
-    json.dump(out, sys.stdout, default=float)
-    sys.stdout.write("\n")
-    return 0
-
+        return {"activity": task.activity, "profile": a.profile, "instances": a.instances, "path": chosen,
+                "options_ab": {k: {**v, "episodes_per_s": a.instances / v["run_s_median"]} for k, v in sets.items()},
+                "same_outputs": len({v["outputs_sha256"] for v in sets.values()}) == 1, "device": device_string()}
+    return measure(task, xml, instances=a.instances, profile=a.profile, max_ticks=a.max_ticks, repeats=a.repeats,
+                   seed=a.seed, path=a.path, whole=a.whole, hbm_tb_s=a.hbm_tb_s, trace=a.trace)
 
 if __name__ == "__main__":
     sys.exit(main())
