@@ -19,7 +19,8 @@ Data flow (docs/engine.md):
 * The goal is evaluated on the device on the final states (``goal.compile_goal``, jitted once per task and
   chunk shape); only the verdict arrays are copied to the host. Final states only with ``final=True``.
 * Chunk size: the (padded) rows per device, rounded up to a power of two, capped by the device's memory
-  (:func:`chunk_rows`) and, on CPU, by :data:`CPU_LANES`.
+  (:func:`chunk_rows`) and by :data:`CPU_LANES` on CPU, :data:`GPU_ROWS` elsewhere; a chunk's verdict goes to the
+  host while the next chunk runs.
 
 Bounds (``bt_compile.interpreter``): ``max_ticks`` outer ticks, 16 x program size events within one
 micro-tick, ``MAX_WAKE`` wake-ups within one tick (more for finite loops: ``bt_compile.machine.wake``). An
@@ -66,6 +67,11 @@ MIN_BUCKET = 32
 #: Lanes per device call on CPU: wider vmaps gain nothing there (every lane waits for the slowest at each world
 #: step) and were measured slower (the former constant chunk of 256 rows).
 CPU_LANES = 256
+
+#: Rows per device call off the CPU: the runner's rate is flat from here up (an H200: 8.57 M episodes/s at 262,144
+#: rows, 8.30 M at 524,288; docs/measurements.md), and a call of several chunks copies each chunk's verdict to
+#: the host while the next one runs.
+GPU_ROWS = 1 << 18
 
 #: Number of times the batched runner has been traced (tests prove that compiles are shared).
 TRACE_COUNT = {"batched": 0}
@@ -136,6 +142,17 @@ def pad_state(state: WorldState, capacity: int) -> WorldState:
                          pose=pad(state.pose, [0], 0.0), clock=pad(state.clock, [0], 0))
 
 
+@functools.partial(jax.jit, static_argnums=(1, 2))
+def _pad_worlds(worlds: WorldState, capacity: int, m_pad: int) -> WorldState:
+    """Instances [M] padded to ``capacity`` objects (:func:`pad_state`) and to ``m_pad`` instances (repeating
+    the last one)."""
+    worlds = pad_state(worlds, capacity)
+    m = worlds.present.shape[0]
+    if m_pad > m:
+        worlds = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], m_pad - m, 0)]), worlds)
+    return worlds
+
+
 def unpad_state(state: WorldState, capacity: int) -> WorldState:
     """Inverse of :func:`pad_state` (any leading batch axes)."""
     keep = pack(np.ones(capacity, bool))          # uint32[W']: the bits of the first ``capacity`` objects
@@ -153,6 +170,22 @@ def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOIS
     table = (noise.outcome_table(task, profile, st.capacity) if hasattr(noise, "outcome_table")
              else outcomes.uniform_table(noise, task, profile, st.capacity))
     return WorldContext(st, compile_tables(profile), table)
+
+
+def _context(task, profile: str, noise, capacity: int, mesh=None):
+    """:func:`make_context` (replicated on ``mesh``'s devices when given), built and placed once per (task,
+    profile, noise, capacity, mesh): all hashable; a noise model that is not is built every call."""
+    try:
+        return _context_cached(task, profile, noise, capacity, mesh)
+    except TypeError:                        # unhashable noise model
+        ctx = make_context(task, profile, noise, capacity)
+        return ctx if mesh is None else jax.device_put(ctx, jax.sharding.NamedSharding(mesh, P()))
+
+
+@functools.lru_cache(maxsize=64)
+def _context_cached(task, profile, noise, capacity, mesh):
+    ctx = make_context(task, profile, noise, capacity)
+    return ctx if mesh is None else jax.device_put(ctx, jax.sharding.NamedSharding(mesh, P()))
 
 
 # ------------------------------------------------------------------------------------------------ devices
@@ -214,13 +247,12 @@ def row_bytes(program_size: int, capacity: int, world_bytes: int) -> int:
 
 def chunk_rows(n_rows: int, n_devices: int, per_row_bytes: int, dev=None) -> int:
     """Rows per device per call: the rows per device rounded up to a power of two (at least 8), at most what a
-    quarter of the device's free memory holds, at most :data:`CPU_LANES` on CPU."""
+    quarter of the device's free memory holds, at most :data:`CPU_LANES` on CPU and :data:`GPU_ROWS` elsewhere."""
     dev = dev or jax.local_devices()[0]
     want = pow2(-(-n_rows // max(1, n_devices)), 8)
     cap = max(8, _device_bytes(dev) // 4 // max(1, per_row_bytes))
     cap = 1 << (cap.bit_length() - 1)
-    if dev.platform == "cpu":
-        cap = min(cap, CPU_LANES)
+    cap = min(cap, CPU_LANES if dev.platform == "cpu" else GPU_ROWS)
     return int(min(want, cap))
 
 
@@ -260,9 +292,24 @@ def _rows_flow(programs, tables, prog, worlds, ctx, keys, *, max_ticks, mode):
 
 
 def flow_tables(programs) -> list:
-    """Per program of a stacked batch [S]: its ``bt_compile.flow.FlowTable``, or ``None`` (general path)."""
+    """Per program of a stacked batch [S]: its ``bt_compile.flow.FlowTable``, or ``None`` (general path). A table
+    is built once per program (its arrays' bytes): a sweep's repeated calls on the same trees reuse it."""
     host = jax.tree_util.tree_map(np.asarray, programs)
-    return [flow.compile_flow(jax.tree_util.tree_map(lambda x, i=i: x[i], host)) for i in range(int(host.kind.shape[0]))]
+    leaves = jax.tree_util.tree_leaves(host)
+    return [_flow_table(b"".join(np.ascontiguousarray(x[i]).tobytes() + str(x.shape[1:]).encode() for x in leaves),
+                        jax.tree_util.tree_map(lambda x, i=i: x[i], host))
+            for i in range(int(host.kind.shape[0]))]
+
+
+_FLOW_TABLES: dict = {}
+
+
+def _flow_table(key: bytes, program):
+    if key not in _FLOW_TABLES:
+        if len(_FLOW_TABLES) >= 4096:       # bounded: a sweep of many samples keeps the newest
+            _FLOW_TABLES.pop(next(iter(_FLOW_TABLES)))
+        _FLOW_TABLES[key] = flow.compile_flow(program)
+    return _FLOW_TABLES[key]
 
 
 #: Verdict fields the runner hands to the host in a narrower integer type than the :class:`Verdict`'s int32:
@@ -282,9 +329,25 @@ def _narrow(result):
     return {k: v.astype(_NARROW[k]) if k in _NARROW else v for k, v in out.items()}, final
 
 
-def _wide(*xs):
-    """The rows of a field's chunks as one host array, narrowed fields (:data:`_NARROW`) back in int32."""
-    return np.concatenate(xs, dtype=np.int32 if xs[0].dtype in (np.int8, np.int16) else None)
+class _HostRows:
+    """The host arrays [k, ...] of one path's rows, filled chunk by chunk (:meth:`take`) while later chunks still
+    run: one allocation per field, narrowed fields (:data:`_NARROW`) widened back to int32 exactly, writable
+    (the sweep writes into verdicts; ``jax.device_get`` arrays are read-only)."""
+
+    def __init__(self, k: int):
+        self.k, self.out = k, None
+
+    def take(self, lo: int, tree) -> None:
+        """Copy the rows ``lo ..`` of one chunk's device arrays (a pytree; waits for them) into place."""
+        got = jax.device_get(tree)
+        if self.out is None:
+            wide = lambda x: np.int32 if x.dtype in (np.int8, np.int16) else x.dtype
+            self.out = jax.tree_util.tree_map(lambda x: np.empty((self.k,) + x.shape[1:], wide(x)), got)
+
+        def put(dst, x):
+            n = min(x.shape[0], self.k - lo)
+            dst[lo:lo + n] = x[:n]
+        jax.tree_util.tree_map(put, self.out, got)
 
 
 @functools.lru_cache(maxsize=None)
@@ -417,11 +480,10 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
     size = max(int(programs.kind.shape[-1]), program_bucket or 0)
     s_pad = max(pow2(s, 8), sample_bucket or 0)
     progs = _pad_programs(programs, size, s_pad)
-    worlds = pad_state(worlds, cap)
     m_pad = pow2(m)
-    if m_pad > m:
-        worlds = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], m_pad - m, 0)]), worlds)
-    ctx = make_context(task, profile, noise, cap)
+    # one XLA call for a large batch or off the CPU; small batches pad eagerly (no executable per shape)
+    pad = _pad_worlds if m >= 1024 or devs[0].platform != "cpu" else _pad_worlds.__wrapped__
+    worlds = pad(worlds, cap, m_pad)
     n = s * m
     d = len(devs)
     world_bytes = sum(int(np.prod(x.shape[1:])) * x.dtype.itemsize for x in jax.tree_util.tree_leaves(worlds))
@@ -446,19 +508,25 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
         k = sel.size
         sel_pad = np.concatenate([sel, np.full(-(-k // step) * step - k, sel[-1], np.int32)])  # repeats a row
         fn, mesh = _runner(int(max_ticks), mode, devs, "flow" if use_flow else "general")
-        prefix = jax.device_put(_prefix(progs, tables, worlds, ctx, use_flow), jax.sharding.NamedSharding(mesh, P()))
-        chunks, fins = [], []
-        for lo in range(0, sel_pad.size, step):
-            rows = jax.device_put(sel_pad[lo:lo + step], jax.sharding.NamedSharding(mesh, P("rows")))
-            out, fin = fn(*prefix, key, rows, si, mi)
+        head = _prefix(progs, tables, worlds, None, use_flow)[:-1]
+        prefix = jax.device_put(head, jax.sharding.NamedSharding(mesh, P())) + (_context(task, profile, noise, cap, mesh),)
+        rows = jax.device_put([sel_pad[lo:lo + step] for lo in range(0, sel_pad.size, step)],
+                              jax.sharding.NamedSharding(mesh, P("rows")))
+        host, pending = _HostRows(k), []
+        for c, r in enumerate(rows):
+            out, fin = fn(*prefix, key, r, si, mi)
             out["goal_satisfied"], out["goal_terms"] = goal(fin)
             del out["leaf_calls"], out["iterations"]
-            chunks.append(out)
-            if final:
-                fins.append(unpad_state(fin, task.capacity))
-        parts.append(jax.tree_util.tree_map(lambda *xs, k=k: _wide(*xs)[:k], *jax.device_get(chunks)))
+            pending.append((c * step, (out, unpad_state(fin, task.capacity) if final else None)))
+            for x in jax.tree_util.tree_leaves(pending[-1][1]):
+                x.copy_to_host_async()       # each chunk's copy starts as soon as its runner is done
+            if len(pending) > 1:             # the previous chunk's rows reach the host while this one runs
+                host.take(*pending.pop(0))
+        for p in pending:
+            host.take(*p)
+        parts.append(host.out[0])
         if final:
-            finals.append(jax.tree_util.tree_map(lambda *xs, k=k: np.concatenate(xs)[:k], *jax.device_get(fins)))
+            finals.append(host.out[1])
         order.append(sel)
     if len(order) == 1:     # every row on one path: the rows are in order already (no gather of every field)
         shape = lambda x: x.reshape((s, m) + x.shape[1:])

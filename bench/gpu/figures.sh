@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab DIR: another tree's evaluator against this one's, ~5 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab DIR: another tree's evaluator and runner against this one's, ~6 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"; OUT=$(cd "$OUT" && pwd)   # absolute: some parts run in other folders
@@ -92,6 +92,9 @@ for i in 1 2; do for t in other here; do d=$other; [ $t = here ] && d=$here
 done; done
 for t in other here; do d=$other; [ $t = here ] && d=$here
   (cd "$d" && PYTHONPATH=$d:/tmp/site step eng262k_$t 100 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2)
+done
+for t in other here; do d=$other; [ $t = here ] && d=$here   # the runner alone (its kernels' share of the gain)
+  (cd "$d" && PYTHONPATH=$d:/tmp/site step prof262k_$t 90 python3 -m bench.profile --json --instances 262144 --repeats 3 --hbm-tb-s $HBM)
 done
 fi
 if [ "$part" = engine-core ]; then
