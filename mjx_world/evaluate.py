@@ -513,6 +513,8 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
         rows = jax.device_put([sel_pad[lo:lo + step] for lo in range(0, sel_pad.size, step)],
                               jax.sharding.NamedSharding(mesh, P("rows")))
         host, pending = _HostRows(k), []
+        # on the CPU the host's copies compete with the runner for the same cores: they wait for the last chunk
+        lag = 1 if devs[0].platform != "cpu" else len(rows)
         for c, r in enumerate(rows):
             out, fin = fn(*prefix, key, r, si, mi)
             out["goal_satisfied"], out["goal_terms"] = goal(fin)
@@ -520,7 +522,7 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
             pending.append((c * step, (out, unpad_state(fin, task.capacity) if final else None)))
             for x in jax.tree_util.tree_leaves(pending[-1][1]):
                 x.copy_to_host_async()       # each chunk's copy starts as soon as its runner is done
-            if len(pending) > 1:             # the previous chunk's rows reach the host while this one runs
+            if len(pending) > lag:           # the previous chunk's rows reach the host while this one runs
                 host.take(*pending.pop(0))
         for p in pending:
             host.take(*p)
