@@ -18,7 +18,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bt_compile.platform import by_platform
 from mjx_world import particles as P
 from mjx_world import profiles
 from mjx_world import quantity as QU   # hook (cover): what a POUR takes out of its source
@@ -133,28 +132,12 @@ def _apply_delta(state: WorldState, nv, od) -> WorldState:
     s = _navigated(state, nv)
     moved = jnp.where(_onehot(od["x"], o)[:, None], od["dest"][None, :],
                       s.pose + jnp.where(od["along"][:, None], od["delta"][None, :], 0.0))
+    u = state.unary
+    for k in ("u", "m"):     # the slot, then its mirror (one element each)
+        sl, c = od[k + "_slot"], od["u_col"]
+        u = u.at[sl, c].set(jnp.where(od[k + "_on"], od[k + "_val"], u[sl, c]))
     return s.replace(pose=jnp.where(od["moves"], moved, s.pose), room=jnp.where(od["new_room"], od["room_to"], s.room),
-                     held=od["held"], unary=write_unary(state.unary, od))
-
-
-def write_unary(u, od):
-    """``unary`` (bool[NU, O]) after the op's two one-element writes: slot ``u_slot`` of object ``u_col`` to
-    ``u_val`` where ``u_on``, then its mirror ``m_slot`` to ``m_val`` where ``m_on``. On CPU two scatters; elsewhere
-    one elementwise select over the table (a GPU's scatters into the loop-carried table were copies of it, the
-    table before and after, every iteration: docs/measurements.md). Same results."""
-    def scatter(u, od):
-        for k in ("u", "m"):     # the slot, then its mirror (one element each)
-            sl, c = od[k + "_slot"], od["u_col"]
-            u = u.at[sl, c].set(jnp.where(od[k + "_on"], od[k + "_val"], u[sl, c]))
-        return u
-
-    def dense(u, od):
-        col = _onehot(od["u_col"], u.shape[1])[None, :]
-        at = lambda k: (jnp.arange(u.shape[0]) == od[k + "_slot"])[:, None] & col & od[k + "_on"]
-        return jnp.where(at("m"), od["m_val"], jnp.where(at("u"), od["u_val"], u))
-
-    part = {k: od[k] for k in ("u_slot", "u_on", "u_val", "m_slot", "m_on", "m_val", "u_col")}
-    return by_platform(u, part, cpu=scatter, default=dense)
+                     held=od["held"], unary=u)
 
 
 def _support_template(state: WorldState, t):
@@ -378,12 +361,13 @@ def _particle_sets(view, o, st: WorldStatics, t, op):
 
     def with_tool():
         support = row(pt.support, hc)
-        rem = P.removable(jnp, support, row(pt.needs_toggle, hc), row(pt.needs_sat, hc), jnp.asarray(pt.sat_with),
-                          tog_h, b(_SATURATED, "h"), cand)
-        # POUR onto a particle remover: it takes up what is poured on it as a held tool would (its own rows)
-        soaks = P.removable(jnp, row(pt.support, tc), row(pt.needs_toggle, tc), row(pt.needs_sat, tc),
-                            jnp.asarray(pt.sat_with), tog_t, b(_SATURATED, "t"), cand)
-        return cand & support & tool, jnp.where(pouring, soaks, rem & tool)
+        # the remover: the held tool, or for POUR the target (a remover takes up what is poured on it as a held
+        # tool would, from its own rows); POUR needs a held object, so ``& tool`` holds for both
+        rc = jnp.where(pouring, tc, hc)
+        rem = P.removable(jnp, row(pt.support, rc), row(pt.needs_toggle, rc), row(pt.needs_sat, rc),
+                          jnp.asarray(pt.sat_with), jnp.where(pouring, tog_t, tog_h),
+                          jnp.where(pouring, b(_SATURATED, "t"), b(_SATURATED, "h")), cand)
+        return cand & support & tool, rem & tool
 
     supported, rem = jax.lax.cond(jnp.any(jnp.asarray(pt.support)), with_tool, lambda: (none, none))
     # POUR has no tool conditions: its second set is the systems that fill a fillable target, its third those a

@@ -108,24 +108,3 @@ def test_platform_variants_same_verdicts():
         assert np.array_equal(np.asarray(x), np.asarray(y))
     assert len(set(np.asarray(want[0].n_actions).ravel().tolist())) > 3   # the noise draws made episodes differ
 
-
-def test_unary_write_variants_agree():
-    """``effects.write_unary``: the CPU's two scatters and the elementwise select of other platforms give the same
-    table on random writes, slot and mirror equal or not, each on or off, clipped columns included (vmapped,
-    as the runner calls it)."""
-    from mjx_world.effects import write_unary
-
-    rng = np.random.default_rng(7)
-    n, nu, o = 512, 16, 32
-    u = jnp.asarray(rng.random((n, nu, o)) < 0.5)
-    od = dict(u_slot=rng.integers(0, nu, n), m_slot=rng.integers(0, nu, n), u_col=rng.integers(0, o, n),
-              u_on=rng.random(n) < 0.7, m_on=rng.random(n) < 0.7, u_val=rng.random(n) < 0.5)
-    od["m_slot"] = np.where(rng.random(n) < 0.2, od["u_slot"], od["m_slot"])   # mirror == slot on some lanes
-    od["m_val"] = ~od["u_val"]
-    od = {k: jnp.asarray(v.astype(np.int32) if v.dtype.kind == "i" else v) for k, v in od.items()}
-    outs = {}
-    for variant in ("cpu", "default"):
-        with platform.forced(variant):
-            outs[variant] = np.asarray(jax.jit(jax.vmap(write_unary))(u, od))
-    assert np.array_equal(outs["cpu"], outs["default"])
-    assert (outs["cpu"] != np.asarray(u)).any(axis=(1, 2)).sum() > n // 4      # the writes changed many lanes
