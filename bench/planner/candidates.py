@@ -191,6 +191,25 @@ def _cut_targets(task) -> np.ndarray | None:
     return out
 
 
+def _soaked_by_pour(task, state) -> list[int]:
+    """Objects a positive ``saturated ?x ?s`` goal atom names whose ``s`` a POUR onto them soaks up: a POUR
+    onto a particle remover of ``s`` saturates it as a held tool would be (``mjx_world.effects``' POUR: the pot
+    plant watered from the can). SOAK_UNDER / SOAK_INSIDE only ever soak the held tool, so a fixed pot plant is
+    saturated only by pouring onto it."""
+    support = np.asarray(tables.particles(task).support, bool)
+    present = np.asarray(state.present, bool)
+    view = as_view(state)
+    types = _var_types(task.goal)
+    out: set[int] = set()
+    for atom, pol in atoms_with_polarity(task.goal):
+        if not (pol and atom.pred == "saturated" and len(atom.args) == 2 and isinstance(atom.args[1], Const)):
+            continue
+        a, s = atom.args[0], atom.args[1].slot
+        xs = [a.slot] if isinstance(a, Const) else domain(task, types.get(a.name, ""), view)
+        out |= {int(x) for x in xs if present[x] and support[x, s]}
+    return sorted(out)
+
+
 def _var_types(expr) -> dict[str, str]:
     """Every quantified variable of ``expr`` -> its type (bddl names them after their type, so one each)."""
     types = {}
@@ -233,6 +252,9 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     near_only: set[int] | None = None   # where a recipe's heat rule alone adds PLACE_ON_TOP / NEAR: its sources
     extra = sorted({q for p in preds for q in STATE_PRIMS.get(p, ()) if q not in ("OPEN", "CLOSE")
                     and q in IMPLEMENTED[profile]})
+    soaked = _soaked_by_pour(task, state) if "saturated" in preds and "POUR" in IMPLEMENTED[profile] else []
+    if soaked:
+        extra = sorted(set(extra) | {"POUR"})      # a held holder of the system poured onto what soaks it up
     toggleable = task.abilities.get("toggleable", none)
     steps_toggle: list[tuple[str, int]] = []
     to_open: set[int] = set()   # containers opened (and closed) only to take something out
@@ -311,7 +333,7 @@ def candidate_steps(task, profile: str, state) -> list[tuple[str, int]]:
     if away:
         targets["PLACE_ON_TOP"] = targets.get("PLACE_ON_TOP", []) + sorted(away)
         places = sorted(set(places) | {"PLACE_ON_TOP"})
-    targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds]
+    targets["POUR"] = [o for o in sorted(rel) if fillable[o] or "covered" in preds or o in soaked]
     if "POUR" in extra and "real" not in preds:      # a recipe's inputs are the heuristic's own business
         split = _splitters(task, state, rel)
         movable = sorted(set(movable) | set(split))
