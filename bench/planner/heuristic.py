@@ -52,6 +52,13 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
         # the grasp: under strict one OPEN more where x is in a closed container (the porkchop in the oven:
         # opening the oven is then no step away from the goal)
         return (_reach(view, x) + 1.0 + shut) if want else (0.0 if in_hand else 1.0)
+    if want and holds and atom.pred == "covered" and len(atom.args) == 2 and task is not None:
+        x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
+        if _wiped_later(task, x, s, view):
+            # every wipe still due on x takes s along: covering x now is no progress (the bottle emptied onto
+            # the glove before the mud is off leaves nothing to cover it again: a dead end)
+            return _cover_cost(task, x, s, view) if view.refined else (
+                float("inf") if _lost(task, s, view) else 1.0)
     if holds == want:
         return 0.0
     if atom.pred in THERMAL_PREDS and len(atom.args) == 1 and task is not None:
@@ -143,12 +150,39 @@ def _uncover_cost(task, s: int, view: StateView, x: int = -1) -> float:
     on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
     best = float("inf")
     for t in np.flatnonzero(np.asarray(pt.support)[:, s] & view.present & ~_fixed(task, view)):
+        if t == x and not view.wipes_self:
+            continue        # strict's WIPE fails on the held tool itself (the glove cannot wipe itself)
         toggle = bool(pt.needs_toggle[t, s]) and not bool(on[t])
         soak = bool(pt.needs_sat[t, s]) and not bool((np.asarray(pt.sat_with)[s] & sat[t]).any())
         best = min(best, _reach(view, int(t)) + toggle + soak + 1.0)
     if view.flip and x >= 0 and bool(np.asarray(pt.sheds)[s]) and not _fixed(task, view)[x]:
         best = min(best, 1.0 + (view.held >= 0))     # FLIP it over (an empty hand: the RELEASE first)
     return best if np.isfinite(best) else 1.0
+
+
+def _wiped_later(task, x: int, s: int, view: StateView) -> bool:
+    """A negated ``covered x s2`` goal atom (:func:`bench.planner.tables.goal_uncovers`) does not hold yet,
+    and every present tool that can wipe ``s2`` (a movable particle remover of it; not ``x`` itself where the
+    profile fails a tool wiping itself) also removes ``s`` (a WIPE removes every system on its target the tool removes,
+    :func:`mjx_world.particles.removable`), with no FLIP to shed ``s2`` alone: ``s`` on ``x`` will be wiped
+    off with it."""
+    due = tables.goal_uncovers(task).get(x)
+    if not due:
+        return False
+    pt = tables.particles(task)
+    support = np.asarray(pt.support, bool)
+    covered = view.binary[predicates.BINARY_SLOT["covered"], x]
+    movable = view.present & ~_fixed(task, view)
+    for s2 in due:
+        if s2 == s or not covered[s2]:
+            continue
+        if view.flip and bool(np.asarray(pt.sheds)[s2]) and not bool(np.asarray(pt.sheds)[s]) and movable[x]:
+            continue
+        tools = support[:, s2] & movable
+        tools[x] &= view.wipes_self
+        if tools.any() and support[tools, s].all():
+            return True
+    return False
 
 
 def _cover_cost(task, x: int, s: int, view: StateView) -> float:

@@ -25,7 +25,7 @@ from .emit import VARIANTS, object_name, to_xml
 from .expand import Expander
 from .heuristic import goal_distance
 from .tables import clock_matters, goal_reached
-from .view import as_view, flip_sheds, grasp_carries, state_key
+from .view import as_view, flip_sheds, grasp_carries, state_key, tool_wipes_itself
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ def search(task, state, *, profile: str = "omnigibson", max_depth: int | None = 
     # (refined particle costs, ties deepest first) per queue
     modes = [(True, False)] + [(False, False)] * ("covered" in preds) + [(True, True)] * ("real" in preds)
     view = functools.partial(as_view, openable=_openable(task, profile), carry=grasp_carries(profile),
-                             flip=flip_sheds(profile))
+                             flip=flip_sheds(profile), wipes_self=tool_wipes_itself(profile))
     refined = [m for m, _deep in modes]
     sign = [-1 if deep else 1 for _m, deep in modes]
 

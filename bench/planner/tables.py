@@ -7,7 +7,7 @@ import functools
 
 import numpy as np
 
-from mjx_world.bddl_io import And, Atom, Const, Or, Pairs, Quant
+from mjx_world.bddl_io import And, Atom, Const, Imply, Not, Or, Pairs, Quant
 from mjx_world.goal import compile_goal_host
 from mjx_world.particles import tables_from_task as particle_tables
 from mjx_world.thermal import tables_from_task as thermal_tables
@@ -103,6 +103,42 @@ def goal_requirements(task) -> tuple[tuple[tuple[int, ...], tuple[tuple[str, tup
 
     walk(task.goal, {}, frozenset())
     return tuple(out)
+
+
+@functools.lru_cache(maxsize=256)
+def goal_uncovers(task) -> dict[int, frozenset[int]]:
+    """object -> the systems a negated ``covered`` goal atom wants off it (a constant, or every slot of a
+    quantified variable's domain): the mud off the baseball glove, the stain off each cymbal."""
+    from mjx_world.bddl_io import atoms_with_polarity
+    types = {}
+
+    def var_types(expr):
+        if isinstance(expr, Quant):
+            types[expr.var] = expr.type
+            var_types(expr.body)
+        elif isinstance(expr, Pairs):
+            types[expr.var1], types[expr.var2] = expr.type1, expr.type2
+            var_types(expr.body)
+        elif isinstance(expr, (And, Or)):
+            for c in expr.children:
+                var_types(c)
+        elif isinstance(expr, Not):
+            var_types(expr.child)
+        elif isinstance(expr, Imply):
+            var_types(expr.antecedent)
+            var_types(expr.consequent)
+
+    var_types(task.goal)
+    out: dict[int, set[int]] = {}
+    for atom, pol in atoms_with_polarity(task.goal):
+        if pol or atom.pred != "covered" or len(atom.args) != 2 or not isinstance(atom.args[1], Const):
+            continue
+        a = atom.args[0]
+        xs = (a.slot,) if isinstance(a, Const) else tuple(
+            int(i) for i in np.flatnonzero(task.domain(types[a.name]))) if a.name in types else ()
+        for x in xs:
+            out.setdefault(int(x), set()).add(int(atom.args[1].slot))
+    return {x: frozenset(v) for x, v in out.items()}
 
 
 #: unary states the ambient clock runs out (:mod:`mjx_world.ambient`: hot and frozen last a while away from a

@@ -41,6 +41,7 @@ class StateView:
     movers: frozenset[int] | None = None   # objects a positive placement goal still moves (heuristic.movers)
     refined: bool = True  # particle atoms cost their tool / holder detours (else one action each)
     flip: bool = False    # FLIP sheds physical non-liquid systems (the profile implements it: ``strict``)
+    wipes_self: bool = True  # a held tool may WIPE itself (omnigibson's _wipe does not check; strict fails it)
     # the heuristic's per-view cache (a rule's cost, shared by its outputs); never part of the facts
     memo: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
@@ -64,7 +65,7 @@ def domain(task, synset: str, view: StateView) -> list[int]:
 
 
 def as_view(state, openable: np.ndarray | None = None, carry: bool = True, refined: bool = True,
-            flip: bool = False) -> StateView:
+            flip: bool = False, wipes_self: bool = True) -> StateView:
     """The heuristic's view of ``state``; ``openable`` (bool[O], given where placing inside needs an open
     container) makes a closed destination cost one OPEN more, so the search opens before it fills; ``carry``:
     whether a grasp takes the contents along (else filling a container that must still move is wasted)."""
@@ -72,12 +73,17 @@ def as_view(state, openable: np.ndarray | None = None, carry: bool = True, refin
     closed = None if openable is None else openable & ~unary[predicates.UNARY_SLOT["open"]]
     return StateView(binary=np.asarray(state.binary, bool), unary=unary,
                      present=np.asarray(state.present, bool), held=int(state.held), closed=closed, carry=carry,
-                     refined=refined, flip=flip)
+                     refined=refined, flip=flip, wipes_self=wipes_self)
 
 
 def flip_sheds(profile: str) -> bool:
     """Under ``profile``, FLIP is implemented (it empties its target and sheds what lies on it)."""
     return semantics(profile, "FLIP").effect == "flip"
+
+
+def tool_wipes_itself(profile: str) -> bool:
+    """Under ``profile``, WIPE with the held tool aimed at that tool itself passes (no ``tool_not_target``)."""
+    return not any(c == "tool_not_target" for c, _f in semantics(profile, "WIPE").checks)
 
 
 def grasp_carries(profile: str) -> bool:
