@@ -59,6 +59,11 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
             # the glove before the mud is off leaves nothing to cover it again: a dead end)
             return _cover_cost(task, x, s, view) if view.refined else (
                 float("inf") if _lost(task, s, view) else 1.0)
+    if not want and not holds and atom.pred == "saturated" and len(atom.args) == 2 and task is not None \
+            and view.refined:
+        x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
+        if _wetted_later(task, x, s, view):
+            return _dry_cost(task, x, s, view)
     if holds == want:
         return 0.0
     if atom.pred in THERMAL_PREDS and len(atom.args) == 1 and task is not None:
@@ -66,6 +71,8 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     if atom.pred == "covered" and len(atom.args) == 2 and task is not None and view.refined:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
         return _uncover_cost(task, s, view, x) if not want else _cover_cost(task, x, s, view)
+    if atom.pred == "saturated" and not want and len(atom.args) == 2 and task is not None and view.refined:
+        return _dry_cost(task, slot_of(atom.args[0], env), slot_of(atom.args[1], env), view)
     if want and atom.pred in _POURED_INTO and len(atom.args) == 2:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
         shut = view.closed is not None and bool(view.closed[x])
@@ -157,7 +164,68 @@ def _uncover_cost(task, s: int, view: StateView, x: int = -1) -> float:
         best = min(best, _reach(view, int(t)) + toggle + soak + 1.0)
     if view.flip and x >= 0 and bool(np.asarray(pt.sheds)[s]) and not _fixed(task, view)[x]:
         best = min(best, 1.0 + (view.held >= 0))     # FLIP it over (an empty hand: the RELEASE first)
+    if x >= 0 and bool(np.asarray(pt.wash_removes)[s]):
+        best = min(best, _machine_cost(task, x, view, np.asarray(pt.washer, bool), np.asarray(pt.wash_needs)[s]))
     return best if np.isfinite(best) else 1.0
+
+
+def _machine_cost(task, x: int, view: StateView, machines: np.ndarray, needs: np.ndarray) -> float:
+    """Relaxed steps until a running washer (or dryer) of ``machines`` acts on ``x``
+    (:func:`mjx_world.particles.launder`: on what is inside it while toggled on): over the present ones, ``x``
+    into it unless it is (its grasp, under strict the machine's OPEN where closed, the placement), one of the
+    cleaners ``needs`` (bool[O]) poured into it unless none is needed or it holds one (a holder's grasp and
+    the POUR), and TOGGLE_ON unless on. inf where none is present or no holder of a needed cleaner is."""
+    best = float("inf")
+    if _fixed(task, view)[x]:
+        return best
+    inside = view.binary[predicates.BINARY_SLOT["inside"], x]
+    on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
+    hold = holdings_of(view)
+    cleaner = 0.0
+    for m in np.flatnonzero(machines & view.present):
+        if m == x:
+            continue
+        if needs.any() and not (hold[m] & needs).any():
+            holders = np.flatnonzero((hold[:, needs].any(axis=1)) & view.present & ~_fixed(task, view))
+            cleaner = min((_reach(view, int(h)) + 1.0 for h in holders), default=float("inf"))
+        else:
+            cleaner = 0.0
+        put = 0.0 if inside[m] else _reach(view, x) + 1.0 + float(view.closed is not None and bool(view.closed[m]))
+        best = min(best, put + cleaner + float(not on[m]))
+    return best
+
+
+def _wetted_later(task, x: int, s: int, view: StateView) -> bool:
+    """``s`` is water and a washer, the only way off ``x`` of a system a negated ``covered`` goal atom still
+    wants off it (no movable tool removes it), will leave ``x`` saturated with it (``x`` is a particle remover:
+    :func:`mjx_world.particles.launder`)."""
+    pt = tables.particles(task)
+    if not bool(np.asarray(pt.water)[s]) or not (np.asarray(pt.washer, bool) & view.present).any():
+        return False
+    remover = np.asarray(task.abilities.get("particleRemover", np.zeros(task.capacity, bool)), bool)
+    if x >= remover.shape[0] or not remover[x]:
+        return False
+    covered = view.binary[predicates.BINARY_SLOT["covered"], x]
+    support = np.asarray(pt.support, bool)
+    movable = view.present & ~_fixed(task, view)
+    for s2 in tables.goal_uncovers(task).get(x, ()):
+        if covered[s2] and bool(np.asarray(pt.wash_removes)[s2]):
+            tools = support[:, s2] & movable
+            tools[x] &= view.wipes_self
+            if not tools.any():
+                return True
+    return False
+
+
+def _dry_cost(task, x: int, s: int, view: StateView) -> float:
+    """Relaxed steps to make ``x`` no longer saturated with ``s``: a running dryer dries water off what is
+    inside it (:func:`mjx_world.particles.launder`), so where ``s`` is water and a dryer is present, the dryer's
+    way (:func:`_machine_cost`); one step elsewhere."""
+    pt = tables.particles(task)
+    if not bool(np.asarray(pt.water)[s]):
+        return 1.0
+    c = _machine_cost(task, x, view, np.asarray(pt.dryer, bool), np.zeros(view.present.shape[0], bool))
+    return c if np.isfinite(c) else 1.0
 
 
 def _wiped_later(task, x: int, s: int, view: StateView) -> bool:
