@@ -262,7 +262,31 @@ def _cover_cost(task, x: int, s: int, view: StateView) -> float:
     cands = np.flatnonzero(holders & ~_fixed(task, view))
     if cands.size == 0 and _lost(task, s, view):
         return float("inf")
+    if cands.size == 0:
+        return _source_fill_cost(task, x, s, view)
     return min((_reach(view, int(h)) + 1.0 for h in cands), default=1.0)
+
+
+def _source_fill_cost(task, x: int, s: int, view: StateView) -> float:
+    """Relaxed steps to pour system ``s`` onto ``x`` where only fixed sources make it (the sink's water): a
+    running source fills a fillable inside it (:func:`mjx_world.particles.fill_from_sources`), so a movable
+    fillable's grasp (unless held), its placement into the source, the source's TOGGLE_ON where it must run and
+    does not, the grasp again and the POUR. One step where no fixed source or no movable fillable is present."""
+    pt = tables.particles(task)
+    on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
+    fixed = _fixed(task, view)
+    sources = np.flatnonzero(np.asarray(pt.makes, bool)[:, s] & view.present & fixed)
+    if sources.size == 0:
+        return 1.0
+    fillable = np.zeros(view.present.shape[0], bool)
+    ab = np.asarray(task.abilities.get("fillable", fillable), bool)[: fillable.shape[0]]
+    fillable[: ab.shape[0]] = ab
+    vessels = np.flatnonzero(fillable & view.present & ~fixed)
+    vessels = vessels[vessels != x]
+    if vessels.size == 0:
+        return 1.0
+    toggle = min(float(bool(np.asarray(pt.makes_needs_toggle)[src, s]) and not bool(on[src])) for src in sources)
+    return min(_reach(view, int(v)) for v in vessels) + 3.0 + toggle
 
 
 def _lost(task, s: int, view: StateView) -> bool:
