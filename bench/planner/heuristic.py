@@ -34,10 +34,13 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     holds = atom_holds(atom, env, view)
     if atom.pred in PLACEMENT and len(atom.args) == 2:
         x = slot_of(atom.args[0], env)
-        if holds == want and not (want and view.pending and x in view.pending) and not (
+        if holds == want and not (want and view.pending and (x in view.pending or (
+                atom.pred in SYMMETRIC and slot_of(atom.args[1], env) in view.pending))) and not (
                 want and atom.pred == "nextto" and view.movers
                 and (x in view.movers or slot_of(atom.args[1], env) in view.movers)):
             return 0.0
+        # a symmetric relation (touching, nextto) is cleared when either side moves, and a grasp keeps only what
+        # is on or in the grasped object: the clove touching the lamb that must still go to the grill is undone
         # nextto is cleared when either side moves (mjx_world.relations: a placement clears its object's
         # relations and everything next to it): with one of them still to be placed, it is to be redone
         # a relation that holds but will have to be redone (pending) is as good as undone
