@@ -13,7 +13,7 @@ from bt_compile.parse import parse
 from mjx_world import names
 from mjx_world.generator import canonical_state
 from mjx_world.goal import compile_goal
-from mjx_world.bddl_io import Atom, Const, Pairs
+from mjx_world.bddl_io import Atom, Const, Not, Pairs
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.task import load_task
 from bench.thesis.tasks import THESIS15_ACTIVITIES
@@ -374,7 +374,13 @@ STRICT = ("adding_chemicals_to_lawn", "can_beans", "fold_bandanas", "changing_sh
           "clean_a_flat_panel_monitor", "set_up_a_bird_cage", "clean_a_longboard",
           # exhausted before: the turfs go onto the garden's floor (RELEASE drops them back on the lawn); the jar
           # filled with coffee it does not yet contain pours it out and back (a splitter vessel)
-          "remove_sod", "cold_brew_coffee")
+          "remove_sod", "cold_brew_coffee",
+          # exhausted or timed out before: the fixed pot plants soaked by POUR from the held watering can; the
+          # disinfectant (polish) poured only after the mud (stain) is wiped off, a wipe taking it along; the
+          # trousers washed then dried (a washer's and a dryer's way); the sponge covered from a cup filled in
+          # the running sink; the cloves touching the lamb only once the lamb is on the grill
+          "watering_outdoor_flowers", "clean_a_baseball_glove", "polish_cymbals", "clean_raw_denim",
+          "cleaning_up_after_an_event", "cook_lamb")
 
 
 @pytest.mark.parametrize("activity,profile", [
@@ -866,3 +872,48 @@ def _opened(u, o):
     u = u.copy()
     u[UNARY_SLOT["open"], o] = True
     return u
+
+
+def test_a_fixed_plant_whose_goal_wants_it_saturated_is_a_pour_target():
+    """watering_outdoor_flowers: the pot plants are fixed (only a held tool is ever soaked by SOAK_*), but a POUR
+    onto a particle remover of the poured system saturates it; POUR onto each plant and the can's GRASP are
+    candidates."""
+    task, state = _canon("watering_outdoor_flowers")
+    plants = [task.slot(f"pot_plant.n.01_{i}") for i in (1, 2)]
+    assert candidates._soaked_by_pour(task, state) == plants
+    cands = candidates.candidate_steps(task, "strict", state)
+    assert all(("POUR", p) in cands for p in plants) and ("GRASP", task.slot("watering_can.n.01_1")) in cands
+
+
+def test_a_cover_a_wipe_still_due_takes_along_is_undone_and_nothing_wipes_itself_under_strict():
+    """clean_a_baseball_glove: the rag that wipes the mud off removes the disinfectant too, so the disinfectant
+    poured first is no progress (its cover cost while the mud is on; inf once the bottle is empty); under
+    strict the glove, a remover of mud, is no tool for its own mud (omnigibson's WIPE lets a tool wipe itself)."""
+    task, state = _canon("clean_a_baseball_glove")
+    glove, dis, mud, bottle = (task.slot(n) for n in ("baseball_glove.n.01_1", "disinfectant.n.01_1", "mud.n.03_1",
+                                                      "disinfectant__bottle.n.01_1"))
+    atom = Atom("covered", (Const(glove, "baseball_glove.n.01_1"), Const(dis, "disinfectant.n.01_1")))
+    b = np.array(state.binary)
+    b[BINARY_SLOT["covered"], glove, dis] = True
+    assert heuristic.cost(atom, pview.as_view(state.replace(binary=b)), task) == 2.0     # grasp the bottle, POUR
+    b[BINARY_SLOT["filled"], bottle, dis] = False
+    assert heuristic.cost(atom, pview.as_view(state.replace(binary=b)), task) == float("inf")
+    b[BINARY_SLOT["covered"], glove, mud] = False                                        # the mud is off: done
+    assert heuristic.cost(atom, pview.as_view(state.replace(binary=b)), task) == 0.0
+    held = state.replace(held=np.int32(glove))
+    # the rag: grasp, soak (the sink's water), WIPE; the glove in hand would be 1 step (already soaked aside)
+    assert heuristic._uncover_cost(task, mud, pview.as_view(held, wipes_self=False), glove) == 3.0
+    assert pview.tool_wipes_itself("omnigibson") and not pview.tool_wipes_itself("strict")
+
+
+def test_a_washer_cleans_and_a_dryer_dries():
+    """clean_raw_denim: no tool removes the dirt, a running washer does (the trousers into it, TOGGLE_ON; under
+    strict its OPEN first) and leaves them saturated with water, which a running dryer dries: the water not on
+    them yet costs the dryer's way already (OPEN, grasp, place, TOGGLE_ON)."""
+    task, state = _canon("clean_raw_denim")
+    jeans, dirt, water = (task.slot(n) for n in ("long_trousers.n.01_1", "dirt.n.02_1", "water.n.06_1"))
+    openable = np.asarray(task.abilities["openable"], bool)[: task.capacity]
+    view = pview.as_view(state, openable=openable)
+    assert heuristic._uncover_cost(task, dirt, view, jeans) == 4.0
+    wet = Atom("saturated", (Const(jeans, "long_trousers.n.01_1"), Const(water, "water.n.06_1")))
+    assert heuristic.cost(Not(wet), view, task) == 4.0
