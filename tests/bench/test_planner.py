@@ -376,11 +376,13 @@ STRICT = ("adding_chemicals_to_lawn", "can_beans", "fold_bandanas", "changing_sh
           # filled with coffee it does not yet contain pours it out and back (a splitter vessel)
           "remove_sod", "cold_brew_coffee",
           # exhausted or timed out before: the fixed pot plants soaked by POUR from the held watering can; the
-          # disinfectant (polish) poured only after the mud (stain) is wiped off, a wipe taking it along; the
-          # trousers washed then dried (a washer's and a dryer's way); the sponge covered from a cup filled in
-          # the running sink; the cloves touching the lamb only once the lamb is on the grill
-          "watering_outdoor_flowers", "clean_a_baseball_glove", "polish_cymbals", "clean_raw_denim",
-          "cleaning_up_after_an_event", "cook_lamb")
+          # disinfectant poured only after the mud is wiped off, a wipe taking it along; the trousers washed
+          # then dried (a washer's and a dryer's way); the cloves touching the lamb only once the lamb is on
+          # the grill
+          "watering_outdoor_flowers", "clean_a_baseball_glove", "clean_raw_denim", "cook_lamb")
+#: as STRICT, 10-16 s each on the 2-core CPU (their own compiles): the polish poured after the stain is wiped
+#: off (a wipe takes it along); the sponge covered from a cup filled in the running sink
+STRICT_SLOW = ("polish_cymbals", "cleaning_up_after_an_event")
 
 
 @pytest.mark.parametrize("activity,profile", [
@@ -399,7 +401,7 @@ def test_planner_uses_transition_rules(activity, profile):
     assert _run_reference(task, res, profile) == (True, True), (activity, res.actions)
 
 
-@pytest.mark.parametrize("activity", STRICT)
+@pytest.mark.parametrize("activity", STRICT + tuple(pytest.param(a, marks=pytest.mark.slow) for a in STRICT_SLOW))
 def test_planner_solves_pouring_folding_and_contact_activities_in_strict(activity):
     from mjx_world.coverage import classify
     v = classify(activity, trace=False)
