@@ -34,10 +34,13 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     holds = atom_holds(atom, env, view)
     if atom.pred in PLACEMENT and len(atom.args) == 2:
         x = slot_of(atom.args[0], env)
-        if holds == want and not (want and view.pending and x in view.pending) and not (
+        if holds == want and not (want and view.pending and (x in view.pending or (
+                atom.pred in SYMMETRIC and slot_of(atom.args[1], env) in view.pending))) and not (
                 want and atom.pred == "nextto" and view.movers
                 and (x in view.movers or slot_of(atom.args[1], env) in view.movers)):
             return 0.0
+        # a symmetric relation (touching, nextto) is cleared when either side moves, and a grasp keeps only what
+        # is on or in the grasped object: the clove touching the lamb that must still go to the grill is undone
         # nextto is cleared when either side moves (mjx_world.relations: a placement clears its object's
         # relations and everything next to it): with one of them still to be placed, it is to be redone
         # a relation that holds but will have to be redone (pending) is as good as undone
@@ -52,6 +55,18 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
         # the grasp: under strict one OPEN more where x is in a closed container (the porkchop in the oven:
         # opening the oven is then no step away from the goal)
         return (_reach(view, x) + 1.0 + shut) if want else (0.0 if in_hand else 1.0)
+    if want and holds and atom.pred == "covered" and len(atom.args) == 2 and task is not None:
+        x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
+        if _wiped_later(task, x, s, view):
+            # every wipe still due on x takes s along: covering x now is no progress (the bottle emptied onto
+            # the glove before the mud is off leaves nothing to cover it again: a dead end)
+            return _cover_cost(task, x, s, view) if view.refined else (
+                float("inf") if _lost(task, s, view) else 1.0)
+    if not want and not holds and atom.pred == "saturated" and len(atom.args) == 2 and task is not None \
+            and view.refined:
+        x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
+        if _wetted_later(task, x, s, view):
+            return _dry_cost(task, x, s, view)
     if holds == want:
         return 0.0
     if atom.pred in THERMAL_PREDS and len(atom.args) == 1 and task is not None:
@@ -59,6 +74,8 @@ def _atom_cost(atom: Atom, env: dict, view: StateView, want: bool, task=None) ->
     if atom.pred == "covered" and len(atom.args) == 2 and task is not None and view.refined:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
         return _uncover_cost(task, s, view, x) if not want else _cover_cost(task, x, s, view)
+    if atom.pred == "saturated" and not want and len(atom.args) == 2 and task is not None and view.refined:
+        return _dry_cost(task, slot_of(atom.args[0], env), slot_of(atom.args[1], env), view)
     if want and atom.pred in _POURED_INTO and len(atom.args) == 2:
         x, s = slot_of(atom.args[0], env), slot_of(atom.args[1], env)
         shut = view.closed is not None and bool(view.closed[x])
@@ -143,12 +160,100 @@ def _uncover_cost(task, s: int, view: StateView, x: int = -1) -> float:
     on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
     best = float("inf")
     for t in np.flatnonzero(np.asarray(pt.support)[:, s] & view.present & ~_fixed(task, view)):
+        if t == x and not view.wipes_self:
+            continue        # strict's WIPE fails on the held tool itself (the glove cannot wipe itself)
         toggle = bool(pt.needs_toggle[t, s]) and not bool(on[t])
         soak = bool(pt.needs_sat[t, s]) and not bool((np.asarray(pt.sat_with)[s] & sat[t]).any())
         best = min(best, _reach(view, int(t)) + toggle + soak + 1.0)
     if view.flip and x >= 0 and bool(np.asarray(pt.sheds)[s]) and not _fixed(task, view)[x]:
         best = min(best, 1.0 + (view.held >= 0))     # FLIP it over (an empty hand: the RELEASE first)
+    if x >= 0 and bool(np.asarray(pt.wash_removes)[s]):
+        best = min(best, _machine_cost(task, x, view, np.asarray(pt.washer, bool), np.asarray(pt.wash_needs)[s]))
     return best if np.isfinite(best) else 1.0
+
+
+def _machine_cost(task, x: int, view: StateView, machines: np.ndarray, needs: np.ndarray) -> float:
+    """Relaxed steps until a running washer (or dryer) of ``machines`` acts on ``x``
+    (:func:`mjx_world.particles.launder`: on what is inside it while toggled on): over the present ones, ``x``
+    into it unless it is (its grasp, under strict the machine's OPEN where closed, the placement), one of the
+    cleaners ``needs`` (bool[O]) poured into it unless none is needed or it holds one (a holder's grasp and
+    the POUR), and TOGGLE_ON unless on. inf where none is present or no holder of a needed cleaner is."""
+    best = float("inf")
+    if _fixed(task, view)[x]:
+        return best
+    inside = view.binary[predicates.BINARY_SLOT["inside"], x]
+    on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
+    hold = holdings_of(view)
+    cleaner = 0.0
+    for m in np.flatnonzero(machines & view.present):
+        if m == x:
+            continue
+        if needs.any() and not (hold[m] & needs).any():
+            holders = np.flatnonzero((hold[:, needs].any(axis=1)) & view.present & ~_fixed(task, view))
+            cleaner = min((_reach(view, int(h)) + 1.0 for h in holders), default=float("inf"))
+        else:
+            cleaner = 0.0
+        put = 0.0 if inside[m] else _reach(view, x) + 1.0 + float(view.closed is not None and bool(view.closed[m]))
+        best = min(best, put + cleaner + float(not on[m]))
+    return best
+
+
+def _wetted_later(task, x: int, s: int, view: StateView) -> bool:
+    """``s`` is water and a washer, the only way off ``x`` of a system a negated ``covered`` goal atom still
+    wants off it (no movable tool removes it), will leave ``x`` saturated with it (``x`` is a particle remover:
+    :func:`mjx_world.particles.launder`)."""
+    pt = tables.particles(task)
+    if not bool(np.asarray(pt.water)[s]) or not (np.asarray(pt.washer, bool) & view.present).any():
+        return False
+    remover = np.asarray(task.abilities.get("particleRemover", np.zeros(task.capacity, bool)), bool)
+    if x >= remover.shape[0] or not remover[x]:
+        return False
+    covered = view.binary[predicates.BINARY_SLOT["covered"], x]
+    support = np.asarray(pt.support, bool)
+    movable = view.present & ~_fixed(task, view)
+    for s2 in tables.goal_uncovers(task).get(x, ()):
+        if covered[s2] and bool(np.asarray(pt.wash_removes)[s2]):
+            tools = support[:, s2] & movable
+            tools[x] &= view.wipes_self
+            if not tools.any():
+                return True
+    return False
+
+
+def _dry_cost(task, x: int, s: int, view: StateView) -> float:
+    """Relaxed steps to make ``x`` no longer saturated with ``s``: a running dryer dries water off what is
+    inside it (:func:`mjx_world.particles.launder`), so where ``s`` is water and a dryer is present, the dryer's
+    way (:func:`_machine_cost`); one step elsewhere."""
+    pt = tables.particles(task)
+    if not bool(np.asarray(pt.water)[s]):
+        return 1.0
+    c = _machine_cost(task, x, view, np.asarray(pt.dryer, bool), np.zeros(view.present.shape[0], bool))
+    return c if np.isfinite(c) else 1.0
+
+
+def _wiped_later(task, x: int, s: int, view: StateView) -> bool:
+    """A negated ``covered x s2`` goal atom (:func:`bench.planner.tables.goal_uncovers`) does not hold yet,
+    and every present tool that can wipe ``s2`` (a movable particle remover of it; not ``x`` itself where the
+    profile fails a tool wiping itself) also removes ``s`` (a WIPE removes every system on its target the tool removes,
+    :func:`mjx_world.particles.removable`), with no FLIP to shed ``s2`` alone: ``s`` on ``x`` will be wiped
+    off with it."""
+    due = tables.goal_uncovers(task).get(x)
+    if not due:
+        return False
+    pt = tables.particles(task)
+    support = np.asarray(pt.support, bool)
+    covered = view.binary[predicates.BINARY_SLOT["covered"], x]
+    movable = view.present & ~_fixed(task, view)
+    for s2 in due:
+        if s2 == s or not covered[s2]:
+            continue
+        if view.flip and bool(np.asarray(pt.sheds)[s2]) and not bool(np.asarray(pt.sheds)[s]) and movable[x]:
+            continue
+        tools = support[:, s2] & movable
+        tools[x] &= view.wipes_self
+        if tools.any() and support[tools, s].all():
+            return True
+    return False
 
 
 def _cover_cost(task, x: int, s: int, view: StateView) -> float:
@@ -160,7 +265,31 @@ def _cover_cost(task, x: int, s: int, view: StateView) -> float:
     cands = np.flatnonzero(holders & ~_fixed(task, view))
     if cands.size == 0 and _lost(task, s, view):
         return float("inf")
+    if cands.size == 0:
+        return _source_fill_cost(task, x, s, view)
     return min((_reach(view, int(h)) + 1.0 for h in cands), default=1.0)
+
+
+def _source_fill_cost(task, x: int, s: int, view: StateView) -> float:
+    """Relaxed steps to pour system ``s`` onto ``x`` where only fixed sources make it (the sink's water): a
+    running source fills a fillable inside it (:func:`mjx_world.particles.fill_from_sources`), so a movable
+    fillable's grasp (unless held), its placement into the source, the source's TOGGLE_ON where it must run and
+    does not, the grasp again and the POUR. One step where no fixed source or no movable fillable is present."""
+    pt = tables.particles(task)
+    on = view.unary[predicates.UNARY_SLOT["toggled_on"]]
+    fixed = _fixed(task, view)
+    sources = np.flatnonzero(np.asarray(pt.makes, bool)[:, s] & view.present & fixed)
+    if sources.size == 0:
+        return 1.0
+    fillable = np.zeros(view.present.shape[0], bool)
+    ab = np.asarray(task.abilities.get("fillable", fillable), bool)[: fillable.shape[0]]
+    fillable[: ab.shape[0]] = ab
+    vessels = np.flatnonzero(fillable & view.present & ~fixed)
+    vessels = vessels[vessels != x]
+    if vessels.size == 0:
+        return 1.0
+    toggle = min(float(bool(np.asarray(pt.makes_needs_toggle)[src, s]) and not bool(on[src])) for src in sources)
+    return min(_reach(view, int(v)) for v in vessels) + 3.0 + toggle
 
 
 def _lost(task, s: int, view: StateView) -> bool:
