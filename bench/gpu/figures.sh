@@ -26,12 +26,14 @@ for f in qwen gemma smolvlm; do
 done
 step pytest_gpu 120 python3 -m pytest -q -p no:cacheprovider tests/vlm/test_vlm_gpu.py
 fi
-# The planner over every runnable activity (issue 15), one worker process per core but one, JAX on the CPU:
-# rows go to $OUT/planner_rows.jsonl as they finish; PLANNER_ROWS=FILE resumes from an earlier call's rows.
+# The planner over every runnable activity (issue 15), one worker process per core but one, JAX on the CPU,
+# each solved plan checked through the episode pipeline and in the reference world (--verify): rows go to
+# $OUT/planner_rows.jsonl as they finish; PLANNER_ROWS=FILE resumes from an earlier call's rows (the search
+# alone took 457 s on a 16-core H100 host; with the checks plan on two calls).
 if [ "$part" = planner ]; then
   [ -n "${PLANNER_ROWS:-}" ] && cp "$PLANNER_ROWS" "$OUT/planner_rows.jsonl"
   step planner_all 560 python3 -m bench.planner --tasks all --profile strict --seconds 60 --workers $(( $(nproc) - 1 )) \
-    --out "$OUT/planner_rows.jsonl" --json
+    --verify --out "$OUT/planner_rows.jsonl" --json
 fi
 # Real-size models (issue 14): bench/gpu/vlm_real.sh smoke|qwen|rest|all, each part fits one device command.
 if [ "$part" = vlm-real ]; then bash bench/gpu/vlm_real.sh "${2:-smoke}"; fi

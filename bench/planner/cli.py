@@ -23,6 +23,7 @@ from mjx_world.coverage import classify, goal_needs
 from mjx_world.task import load_task
 
 from .emit import VARIANTS
+from . import verify
 from .expand import warm
 from .search import plan
 
@@ -68,10 +69,12 @@ def _stored_rows(out: str | None, activities, key: dict) -> dict[str, dict]:
     return rows
 
 
-def _plan_row(act: str, profile: str, budget: int, max_seconds: float | None) -> dict:
+def _plan_row(act: str, profile: str, budget: int, max_seconds: float | None, check: bool = False) -> dict:
     """One activity's row: solved, plan length, expansions, category, ``compile_seconds`` (the batched step's
     compile for a capacity this process has not seen, shared by every later task of that capacity) and
-    ``seconds`` (load + search, the part ``max_seconds`` limits); ``error`` where the planner crashed."""
+    ``seconds`` (load + search, the part ``max_seconds`` limits); ``error`` where the planner crashed.
+    ``check``: a solved plan also gets ``verified`` (:func:`bench.planner.verify.check`: the episode pipeline and
+    the reference world) and ``verify_seconds``, outside ``seconds``."""
     t0 = time.perf_counter()
     row: dict = {}
     try:
@@ -87,6 +90,10 @@ def _plan_row(act: str, profile: str, budget: int, max_seconds: float | None) ->
     if max_seconds is not None and not row["solved"] and "error" not in row:
         # the search stops at the deadline; an exhausted frontier or budget is no time-out
         row["timed_out"] = row["seconds"] >= max_seconds and row["expanded"] < budget
+    if check and row["solved"]:
+        t1 = time.perf_counter()
+        row["verified"] = verify.check(task, res, profile)
+        row["verify_seconds"] = round(time.perf_counter() - t1, 2)
     return row
 
 
@@ -98,7 +105,10 @@ def report(rows: dict[str, dict], **key) -> dict:
         c = by_category.setdefault(r.get("category", "unknown"), {"runnable": 0, "solved": 0})
         c["runnable"] += 1
         c["solved"] += int(r["solved"])
+    checked = {a: r["verified"] for a, r in rows.items() if r["solved"] and "verified" in r}
     return {**key, "activities": len(rows), "solved": solved, "solve_rate": solved / max(len(rows), 1),
+            "verified": sum(v["pipeline"] and v["reference"] for v in checked.values()), "checked": len(checked),
+            "failed_checks": sorted(a for a, v in checked.items() if not (v["pipeline"] and v["reference"])),
             "by_category": dict(sorted(by_category.items())),
             "compile_seconds": round(sum(r.get("compile_seconds", 0.0) for r in rows.values()), 2),
             "timed_out": sorted(a for a, r in rows.items() if r.get("timed_out")),
@@ -151,20 +161,23 @@ def _pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
 
 
 def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_seconds: float | None = None,
-          log=None, out: str | None = None, workers: int = 1) -> dict:
+          log=None, out: str | None = None, workers: int = 1, check: bool = False) -> dict:
     """Plan each activity's canonical instance within ``budget`` expanded states (and ``max_seconds`` of wall
     clock each, if given; see :func:`_plan_row`), and :func:`report` the rows. A planner crash on an exotic
     activity is a data point (``error``), not a stop.
 
     ``out``: a JSON-lines file that gets one row per activity as soon as it is planned (``{"activity", ...}``);
     activities already in it (from an interrupted run with the same profile, budget and ``max_seconds``) are
-    not planned again, so a long run that is killed keeps what it found and resumes.
+    not planned again, so a long run that is killed keeps what it found and resumes (with ``check``, solved
+    rows without ``verified`` are planned again).
 
     ``workers`` > 1 plans that many activities at once in spawned processes of one thread each (a machine of
     many cores; every worker compiles its own batched step, so ``compile_seconds`` repeats per worker). Each
     activity's ``seconds`` is still its own wall clock on one core; rows reach ``out`` in the order they finish."""
     key = {"profile": str(profile), "budget": budget, "max_seconds": max_seconds}
     rows = _stored_rows(out, activities, key)
+    if check:
+        rows = {a: r for a, r in rows.items() if not r["solved"] or "verified" in r}
     todo = [a for a in activities if a not in rows]
     sink = open(out, "a") if out else None
 
@@ -179,10 +192,10 @@ def solve(activities, *, profile: str = "omnigibson", budget: int = 2000, max_se
     try:
         if workers <= 1:
             for act in todo:
-                keep(act, _plan_row(act, str(profile), budget, max_seconds))
+                keep(act, _plan_row(act, str(profile), budget, max_seconds, check))
         elif todo:
             with _pool(workers) as pool:
-                futures = {pool.submit(_plan_row, act, str(profile), budget, max_seconds): act for act in todo}
+                futures = {pool.submit(_plan_row, act, str(profile), budget, max_seconds, check): act for act in todo}
                 for fut in concurrent.futures.as_completed(futures):
                     try:
                         row = fut.result()
@@ -248,6 +261,8 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", default="omnigibson", choices=("omnigibson", "strict"))
     ap.add_argument("--variant", default="plain", choices=VARIANTS)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--verify", action="store_true", help="with --tasks: check each solved plan through the episode "
+                    "pipeline and in the reference world (rows get 'verified'; the report counts them)")
     ap.add_argument("--workers", type=int, default=1, help="with --tasks: activities planned at once, one process "
                     "of one thread each (a machine of many cores)")
     args = ap.parse_args(argv)
@@ -259,13 +274,16 @@ def main(argv=None) -> int:
     if args.tasks:
         rep = solve(_task_list(args.tasks, args.limit, args.seed, args.profile, args.stratify), profile=args.profile,
                     budget=args.budget, max_seconds=args.seconds, out=args.out, workers=args.workers,
-                    log=None if args.json else (lambda s: print(s, file=sys.stderr)))
+                    check=args.verify, log=None if args.json else (lambda s: print(s, file=sys.stderr)))
         if args.json:
             print(json.dumps(rep))
         else:
             print(f"{rep['solved']}/{rep['activities']} solved ({rep['profile']}, budget {rep['budget']}, "
                   f"{rep['max_seconds']} s cap, {rep['compile_seconds']} s compiling the step apart); "
                   f"unsolved: {', '.join(rep['unsolved']) or 'none'}")
+            if rep["checked"]:
+                print(f"  checked {rep['checked']} solved plans: {rep['verified']} reach the goal through the "
+                      f"pipeline and in the reference world; failed: {', '.join(rep['failed_checks']) or 'none'}")
             for cat, c in rep["by_category"].items():
                 print(f"  {cat}: {c['solved']}/{c['runnable']} solved")
         return 0

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bench import planner
-from bench.planner import candidates, cli, expand, heuristic
+from bench.planner import candidates, cli, expand, heuristic, verify
 from bench.planner import view as pview
 from bt_compile.parse import parse
 from mjx_world import names
@@ -18,7 +18,6 @@ from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.task import load_task
 from bench.thesis.tasks import THESIS15_ACTIVITIES
 
-PROGRAM_SIZE = 64
 THESIS_EXECUTOR_TAGS = {"Sequence", "Fallback", "RetryUntilSuccessful", "Action"}
 
 
@@ -30,25 +29,13 @@ def _tags(xml: str) -> list[str]:
 
 def _run_canonical(task, xmls, profile="omnigibson"):
     """Execute XML plans through the real pipeline on the canonical instance: (goal bool[S], status int[S])."""
-    from bt_compile.program import pad, stack
-    from mjx_world.episodes import canonical_instances, compile_sample
-    from mjx_world.evaluate import evaluate
-    compiled = [compile_sample(x, task, profile=profile, is_xml=True).compiled for x in xmls]
-    assert all(c.program is not None for c in compiled), [c.failure_class for c in compiled]
-    size = max([c.program.size for c in compiled] + [PROGRAM_SIZE])  # one size: one compiled runner for all
-    res = evaluate(stack([pad(c.program, size) for c in compiled]), task, canonical_instances(task, 1),
-                   jax.random.PRNGKey(0), profile=profile)
-    return np.asarray(res.goal_satisfied)[:, 0], np.asarray(res.status)[:, 0]
+    return verify.pipeline(task, xmls, profile)
 
 
 def _run_reference(task, res, profile="omnigibson"):
     """The plan's primitives stepped one by one in the reference world (mjx_world.reference, its own code)
     from the canonical instance: (every step succeeded, the goal holds at the end)."""
-    from bt_compile import status as S
-    from mjx_world.reference import ReferenceWorld
-    world = ReferenceWorld(task, profile, canonical_state(task))
-    ok = all(world.step(prim, [slot] if slot >= 0 else [])[0] == S.SUCCESS for prim, slot in res.slots)
-    return ok, world.goal_satisfied()
+    return verify.reference(task, res, profile)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -463,6 +450,32 @@ def test_solve_keeps_a_row_per_activity_resumes_and_times_out(tmp_path, monkeypa
     monkeypatch.undo()
     rep = planner.solve(["turning_on_radio"], budget=200, max_seconds=0.0)
     assert rep["solved"] == 0 and rep["timed_out"] == ["turning_on_radio"]
+
+
+def test_solve_verify_checks_solved_plans_in_the_pipeline_and_the_reference_world(tmp_path, monkeypatch):
+    """``--verify``: a solved row gets ``verified`` (pipeline and reference world both reach the goal) and the
+    report counts it; a plan whose steps do not reach the goal fails the check and is named; a stored solved
+    row without ``verified`` is planned again, one with it is kept."""
+    import json
+    out = tmp_path / "rows.jsonl"
+    rep = planner.solve(["turning_on_radio"], budget=200, out=str(out))
+    assert "verified" not in rep["per_activity"]["turning_on_radio"] and rep["checked"] == 0
+    rep = planner.solve(["turning_on_radio"], budget=200, out=str(out), check=True)
+    row = rep["per_activity"]["turning_on_radio"]
+    assert row["verified"] == {"pipeline": True, "reference": True} and row["verify_seconds"] >= 0
+    assert (rep["checked"], rep["verified"], rep["failed_checks"]) == (1, 1, [])
+    assert json.loads(out.read_text().splitlines()[-1])["verified"]["reference"]
+    # a plan cut short (its last step dropped) does not reach the goal: both checks fail
+    real = cli.plan
+
+    def short(*a, **k):
+        res = real(*a, **k)
+        return type(res)(xml=planner.to_xml(list(res.actions[:-1])), actions=res.actions[:-1],
+                         expanded_states=res.expanded_states, solved=True, slots=res.slots[:-1])
+    monkeypatch.setattr(cli, "plan", short)
+    rep = planner.solve(["turning_on_radio"], budget=200, check=True)
+    assert rep["per_activity"]["turning_on_radio"]["verified"] == {"pipeline": False, "reference": False}
+    assert rep["failed_checks"] == ["turning_on_radio"] and rep["verified"] == 0
 
 
 def test_solve_with_workers_gives_the_rows_of_one_process(tmp_path):
