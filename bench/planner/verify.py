@@ -37,13 +37,19 @@ def reference(task, res, profile: str = "omnigibson") -> tuple[bool, bool]:
 
 
 def check(task, res, profile: str = "omnigibson") -> dict:
-    """Both checks of a solved plan: ``pipeline`` (goal and SUCCESS through the evaluator), ``reference`` (every
-    step succeeded and the goal holds in the reference world), ``error`` where a check raised."""
+    """Both checks of a solved plan: ``pipeline`` (goal and SUCCESS through the evaluator; for an empty plan the
+    goal of the untouched canonical instance), ``reference`` (every step succeeded and the goal holds in the
+    reference world), ``error`` where a check raised."""
     from bt_compile import status as S
     out = {"pipeline": False, "reference": False}
     try:
-        goal, status = pipeline(task, [res.xml], profile)
-        out["pipeline"] = bool(goal[0]) and int(status[0]) == S.SUCCESS
+        if res.slots:
+            goal, status = pipeline(task, [res.xml], profile)
+            out["pipeline"] = bool(goal[0]) and int(status[0]) == S.SUCCESS
+        else:   # the goal holds at the start: an empty Sequence is no BT.CPP tree, the evaluator's start goal decides
+            from mjx_world.episodes import canonical_instances
+            from mjx_world.evaluate import initial_goal
+            out["pipeline"] = bool(initial_goal(task, canonical_instances(task, 1))[0][0])
         steps, goal_ref = reference(task, res, profile)
         out["reference"] = steps and goal_ref
     except Exception as e:  # noqa: BLE001 - a check that crashes is that plan's verdict, not a stop

@@ -478,6 +478,16 @@ def test_solve_verify_checks_solved_plans_in_the_pipeline_and_the_reference_worl
     assert rep["failed_checks"] == ["turning_on_radio"] and rep["verified"] == 0
 
 
+@pytest.mark.parametrize("activity,profile,holds", [("clean_a_stainless_steel_dishwasher", "strict", True),
+                                                    ("turning_on_radio", "omnigibson", False)])
+def test_verify_an_empty_plan_by_the_start_goal(activity, profile, holds):
+    """A plan of no steps (the goal holds at the start: the full run's clean_a_stainless_steel_dishwasher under
+    strict) is no BT.CPP tree (an empty Sequence): both checks read the goal of the untouched canonical
+    instance, and an empty plan where the goal does not hold fails both."""
+    empty = planner.PlanResult(xml=planner.to_xml([]), actions=(), expanded_states=0, solved=True, slots=())
+    assert verify.check(load_task(activity), empty, profile) == {"pipeline": holds, "reference": holds}
+
+
 def test_solve_with_workers_gives_the_rows_of_one_process(tmp_path):
     """``--workers 2``: spawned one-thread processes plan the activities; each row (solved, plan length,
     expansions) is the single process's, one JSON line per activity reaches ``out``, a crash stays a row."""
