@@ -36,7 +36,7 @@ def _relevant(task, state) -> tuple[set[int], set[str]]:
     for atom, _pol in atoms_with_polarity(task.goal):
         preds.add(atom.pred)
         rel.update(a.slot for a in atom.args if isinstance(a, Const))
-    for expr in _quantifiers(task.goal):
+    for expr in tables.quantifiers(task.goal):
         types = (expr.type,) if isinstance(expr, Quant) else (expr.type1, expr.type2)
         for t in types:
             rel.update(domain(task, t, view))
@@ -48,20 +48,6 @@ def _supports(view, objs) -> set[int]:
     """What the objects ``objs`` are inside or on top of in ``view`` (a closed fridge to open, a shelf)."""
     support = [predicates.BINARY_SLOT[p] for p in ("inside", "ontop")]
     return {int(b) for o in objs for p in support for b in np.flatnonzero(view.binary[p, o])}
-
-
-def _quantifiers(expr):
-    if isinstance(expr, (Quant, Pairs)):
-        yield expr
-        yield from _quantifiers(expr.body)
-    elif isinstance(expr, Not):
-        yield from _quantifiers(expr.child)
-    elif isinstance(expr, (And, Or)):
-        for c in expr.children:
-            yield from _quantifiers(c)
-    elif isinstance(expr, Imply):
-        yield from _quantifiers(expr.antecedent)
-        yield from _quantifiers(expr.consequent)
 
 
 def _second_args(expr, types: dict, task, view) -> set[int]:
@@ -116,7 +102,7 @@ def _elsewhere(task, state, rel: set[int]) -> set[int]:
     for atom, pol in atoms_with_polarity(task.goal):
         if not pol and atom.pred == "ontop" and len(atom.args) == 2:
             b = atom.args[1]
-            ys = [b.slot] if isinstance(b, Const) else domain(task, _var_types(task.goal).get(b.name, ""), view)
+            ys = [b.slot] if isinstance(b, Const) else domain(task, tables.var_types(task.goal).get(b.name, ""), view)
             off_ground |= any(y < floor.shape[0] and floor[y] for y in ys)
     if not off_ground:
         return set()
@@ -143,7 +129,7 @@ def _splitters(task, state, rel: set[int]) -> list[int]:
     holding = holdings(state) & present[:, None]
     bigger = np.asarray(statics_from_task(task).quantity.bigger, bool)
     view = as_view(state)
-    types = _var_types(task.goal)
+    types = tables.var_types(task.goal)
     short = []      # systems with more objects to pour into than the others that hold some (limited amounts)
     for s in systems:
         if unlimited[:, s].any():
@@ -199,7 +185,7 @@ def _soaked_by_pour(task, state) -> list[int]:
     support = np.asarray(tables.particles(task).support, bool)
     present = np.asarray(state.present, bool)
     view = as_view(state)
-    types = _var_types(task.goal)
+    types = tables.var_types(task.goal)
     out: set[int] = set()
     for atom, pol in atoms_with_polarity(task.goal):
         if not (pol and atom.pred == "saturated" and len(atom.args) == 2 and isinstance(atom.args[1], Const)):
@@ -208,17 +194,6 @@ def _soaked_by_pour(task, state) -> list[int]:
         xs = [a.slot] if isinstance(a, Const) else domain(task, types.get(a.name, ""), view)
         out |= {int(x) for x in xs if present[x] and support[x, s]}
     return sorted(out)
-
-
-def _var_types(expr) -> dict[str, str]:
-    """Every quantified variable of ``expr`` -> its type (bddl names them after their type, so one each)."""
-    types = {}
-    for q in _quantifiers(expr):
-        if isinstance(q, Quant):
-            types[q.var] = q.type
-        else:
-            types[q.var1], types[q.var2] = q.type1, q.type2
-    return types
 
 
 def _establishers(preds: set[str]) -> set[str]:

@@ -105,30 +105,38 @@ def goal_requirements(task) -> tuple[tuple[tuple[int, ...], tuple[tuple[str, tup
     return tuple(out)
 
 
+def quantifiers(expr):
+    """Every ``Quant`` / ``Pairs`` of a goal expression, outermost first."""
+    if isinstance(expr, (Quant, Pairs)):
+        yield expr
+        yield from quantifiers(expr.body)
+    elif isinstance(expr, Not):
+        yield from quantifiers(expr.child)
+    elif isinstance(expr, (And, Or)):
+        for c in expr.children:
+            yield from quantifiers(c)
+    elif isinstance(expr, Imply):
+        yield from quantifiers(expr.antecedent)
+        yield from quantifiers(expr.consequent)
+
+
+def var_types(expr) -> dict[str, str]:
+    """Every quantified variable of ``expr`` -> its type (bddl names them after their type, so one each)."""
+    types = {}
+    for q in quantifiers(expr):
+        if isinstance(q, Quant):
+            types[q.var] = q.type
+        else:
+            types[q.var1], types[q.var2] = q.type1, q.type2
+    return types
+
+
 @functools.lru_cache(maxsize=256)
 def goal_uncovers(task) -> dict[int, frozenset[int]]:
     """object -> the systems a negated ``covered`` goal atom wants off it (a constant, or every slot of a
     quantified variable's domain): the mud off the baseball glove, the stain off each cymbal."""
     from mjx_world.bddl_io import atoms_with_polarity
-    types = {}
-
-    def var_types(expr):
-        if isinstance(expr, Quant):
-            types[expr.var] = expr.type
-            var_types(expr.body)
-        elif isinstance(expr, Pairs):
-            types[expr.var1], types[expr.var2] = expr.type1, expr.type2
-            var_types(expr.body)
-        elif isinstance(expr, (And, Or)):
-            for c in expr.children:
-                var_types(c)
-        elif isinstance(expr, Not):
-            var_types(expr.child)
-        elif isinstance(expr, Imply):
-            var_types(expr.antecedent)
-            var_types(expr.consequent)
-
-    var_types(task.goal)
+    types = var_types(task.goal)
     out: dict[int, set[int]] = {}
     for atom, pol in atoms_with_polarity(task.goal):
         if pol or atom.pred != "covered" or len(atom.args) != 2 or not isinstance(atom.args[1], Const):
