@@ -172,20 +172,18 @@ def make_context(task, profile: str = "omnigibson", noise: NoiseConfig = NO_NOIS
     return WorldContext(st, compile_tables(profile), table)
 
 
-def _context(task, profile: str, noise, capacity: int, mesh=None):
-    """:func:`make_context` (replicated on ``mesh``'s devices when given), built and placed once per (task,
-    profile, noise, capacity, mesh): all hashable; a noise model that is not is built every call."""
+def _context(task, profile: str, noise, capacity: int, mesh):
+    """:func:`make_context` replicated on ``mesh``'s devices, built and placed once per (task, profile, noise,
+    capacity, mesh): all hashable; a noise model that is not is built every call."""
     try:
-        return _context_cached(task, profile, noise, capacity, mesh)
+        return _placed_context(task, profile, noise, capacity, mesh)
     except TypeError:                        # unhashable noise model
-        ctx = make_context(task, profile, noise, capacity)
-        return ctx if mesh is None else jax.device_put(ctx, jax.sharding.NamedSharding(mesh, P()))
+        return _placed_context.__wrapped__(task, profile, noise, capacity, mesh)
 
 
 @functools.lru_cache(maxsize=64)
-def _context_cached(task, profile, noise, capacity, mesh):
-    ctx = make_context(task, profile, noise, capacity)
-    return ctx if mesh is None else jax.device_put(ctx, jax.sharding.NamedSharding(mesh, P()))
+def _placed_context(task, profile, noise, capacity, mesh):
+    return jax.device_put(make_context(task, profile, noise, capacity), jax.sharding.NamedSharding(mesh, P()))
 
 
 # ------------------------------------------------------------------------------------------------ devices
@@ -449,14 +447,14 @@ def _pad_programs(programs, size: int, s_pad: int):
     return programs
 
 
-def _prefix(progs, tables, worlds, ctx, use_flow: bool) -> tuple:
-    """The replicated arguments of :func:`_runner`'s function: programs [S_pad] (, their flow tables stacked to
-    S_pad: rows of general-path programs never read theirs), worlds, task tables."""
+def _prefix(progs, tables, worlds, use_flow: bool) -> tuple:
+    """The replicated arguments of :func:`_runner`'s function but the task tables (its last): programs [S_pad]
+    (, their flow tables stacked to S_pad: rows of general-path programs never read theirs), worlds."""
     if not use_flow:
-        return progs, worlds, ctx
+        return progs, worlds
     filler = next(t for t in tables if t is not None)
     tab = [filler if t is None else t for t in tables]
-    return progs, flow.stack(tab + [tab[-1]] * (int(progs.kind.shape[0]) - len(tab))), worlds, ctx
+    return progs, flow.stack(tab + [tab[-1]] * (int(progs.kind.shape[0]) - len(tab))), worlds
 
 
 def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile: str = "omnigibson",
@@ -508,8 +506,8 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
         k = sel.size
         sel_pad = np.concatenate([sel, np.full(-(-k // step) * step - k, sel[-1], np.int32)])  # repeats a row
         fn, mesh = _runner(int(max_ticks), mode, devs, "flow" if use_flow else "general")
-        head = _prefix(progs, tables, worlds, None, use_flow)[:-1]
-        prefix = jax.device_put(head, jax.sharding.NamedSharding(mesh, P())) + (_context(task, profile, noise, cap, mesh),)
+        prefix = (jax.device_put(_prefix(progs, tables, worlds, use_flow), jax.sharding.NamedSharding(mesh, P()))
+                  + (_context(task, profile, noise, cap, mesh),))
         rows = jax.device_put([sel_pad[lo:lo + step] for lo in range(0, sel_pad.size, step)],
                               jax.sharding.NamedSharding(mesh, P("rows")))
         host, pending = _HostRows(k), []
@@ -558,8 +556,7 @@ def chunk_call(programs: program_mod.TickProgram, task, instances, key, *, rows:
     tables = flow_tables(programs) if path != "general" else [None] * s
     chosen = "flow" if path == "flow" or (path == "auto" and all(t is not None for t in tables)) else "general"
     fn, mesh = _runner(int(max_ticks), mode, devs, chosen)
-    ctx = make_context(task, profile, noise, cap)
-    prefix = _prefix(progs, tables, worlds, ctx, chosen == "flow")
+    prefix = _prefix(progs, tables, worlds, chosen == "flow") + (make_context(task, profile, noise, cap),)
     r = jax.device_put(np.arange(rows, dtype=np.int32), jax.sharding.NamedSharding(mesh, P("rows")))
     args = jax.device_put(prefix, jax.sharding.NamedSharding(mesh, P())) + (jnp.asarray(key), r,
                                                                              jnp.asarray(s, jnp.int32),

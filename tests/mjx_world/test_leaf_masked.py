@@ -107,4 +107,3 @@ def test_platform_variants_same_verdicts():
     for x, y in zip(jax.tree_util.tree_leaves(want), jax.tree_util.tree_leaves(got)):
         assert np.array_equal(np.asarray(x), np.asarray(y))
     assert len(set(np.asarray(want[0].n_actions).ravel().tolist())) > 3   # the noise draws made episodes differ
-
