@@ -54,9 +54,11 @@ def _exclusive(events) -> tuple[collections.Counter, collections.Counter]:
 
 def op_times(compiled, args, *, runs: int = 3, top: int = 30, log_dir: str | None = None) -> dict:
     """Profile ``compiled(*args)`` ``runs`` times: ``{"total_us", "ops": [{name, us, calls, type, opcode}]}``
-    per run (exclusive microseconds, largest first, ``top`` rows; profiler bookkeeping left out)."""
+    per run (exclusive microseconds, largest first, ``top`` rows; profiler bookkeeping left out); on a GPU also
+    ``device_ops`` / ``device_total_us``, the kernels alone. The trace goes to ``log_dir`` (or
+    ``$BTBATCH_TRACE_DIR``, else a temporary folder)."""
     jax.block_until_ready(compiled(*args))                    # warm
-    log_dir = log_dir or tempfile.mkdtemp(prefix="btbatch-trace-")
+    log_dir = log_dir or os.environ.get("BTBATCH_TRACE_DIR") or tempfile.mkdtemp(prefix="btbatch-trace-")
     with jax.profiler.trace(log_dir, create_perfetto_trace=True):
         for _ in range(runs):
             jax.block_until_ready(compiled(*args))
@@ -65,18 +67,37 @@ def op_times(compiled, args, *, runs: int = 3, top: int = 30, log_dir: str | Non
         return {"total_us": None, "ops": [], "error": "the profiler wrote no trace"}
     with gzip.open(files[-1]) as f:
         events = json.load(f).get("traceEvents", [])
-    excl, count = _exclusive(events)
     shapes = hlo_shapes(compiled.as_text())
-    rows = []
-    for name, us in excl.items():
-        if name.startswith(_SKIP):
-            continue
-        base = name.replace("end: ", "")
-        ty, op = shapes.get(base, ("", ""))
-        rows.append({"name": name, "us": us / runs, "calls": count[name] / runs, "type": ty, "opcode": op})
-    rows.sort(key=lambda r: -r["us"])
-    return {"total_us": sum(r["us"] for r in rows), "ops": rows[:top], "runs": runs,
-            "threads": thread_busy(events, runs)}
+
+    def table(evs):
+        excl, count = _exclusive(evs)
+        rows = []
+        for name, us in excl.items():
+            if name.startswith(_SKIP):
+                continue
+            base = name.replace("end: ", "")
+            ty, op = shapes.get(base, ("", ""))
+            rows.append({"name": name, "us": us / runs, "calls": count[name] / runs, "type": ty, "opcode": op})
+        rows.sort(key=lambda r: -r["us"])
+        return rows
+
+    rows = table(events)
+    out = {"total_us": sum(r["us"] for r in rows), "ops": rows[:top], "runs": runs,
+           "threads": thread_busy(events, runs)}
+    # on a GPU the kernels alone (events of the device's streams; ``ops`` adds their host launch events)
+    dev = device_events(events)
+    if dev:
+        drows = table(dev)
+        out.update(device_total_us=sum(r["us"] for r in drows), device_ops=drows[:top])
+    return out
+
+
+def device_events(events) -> list:
+    """The events of an accelerator's processes (``/device:GPU:0`` ...: kernels, copies), without the host's."""
+    procs = {e.get("pid"): e.get("args", {}).get("name", "")
+             for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
+    is_dev = lambda n: n.startswith("/device:") and not n.startswith("/device:CPU")
+    return [e for e in events if is_dev(procs.get(e.get("pid"), ""))]
 
 
 def thread_busy(events, runs: int = 1) -> list[dict]:

@@ -235,6 +235,49 @@ class _Tabs(NamedTuple):
     wake_cap: jax.Array  # int32[]
 
 
+@jax.tree_util.register_pytree_node_class
+class _Rows:
+    """One lane's view of a per-node table that all programs of a batch share: ``view[i, ...]`` is
+    ``flat[off + i', ...]`` with ``i'`` the node index as indexing one program's ``[N, ...]`` table gives it
+    (negative once wrapped, then clamped to ``[0, N)``). Under ``vmap`` ``flat`` (int32[P * N, ...]) stays
+    unbatched and only ``off`` (``program * N``) is per lane, so a batch's lanes read their tables from one small
+    array instead of a copy per lane (:func:`run_lanes`)."""
+
+    def __init__(self, flat, off, n: int):
+        self.flat, self.off, self.n = flat, off, n
+
+    def tree_flatten(self):
+        return (self.flat, self.off), self.n
+
+    @classmethod
+    def tree_unflatten(cls, n, children):
+        return cls(*children, n)
+
+    def __getitem__(self, idx):
+        i, rest = (idx[0], idx[1:]) if isinstance(idx, tuple) else (idx, ())
+        i = jnp.asarray(i, jnp.int32)
+        i = jnp.clip(jnp.where(i < 0, i + self.n, i), 0, self.n - 1)
+        return self.flat[(self.off + i,) + rest]
+
+
+#: the per-node fields of :class:`_Tabs` (the rest, ``first`` and ``wake_cap``, are per program)
+_NODE_FIELDS = ("up", "restart", "again", "loop", "limit", "subtree_end", "leaf_id", "args")
+
+
+def _shared_tabs(tbs: _Tabs, n: int):
+    """``(tabs_of(prog), in_axes)``: per-lane :class:`_Tabs` whose node tables are :class:`_Rows` views into the
+    batch's stacked tables ``tbs`` [P] (``prog`` int32[B] the lanes' programs), and the ``vmap`` axes of that."""
+    p = int(tbs.up.shape[0])
+    flat = {f: getattr(tbs, f).reshape((p * n,) + getattr(tbs, f).shape[2:]) for f in _NODE_FIELDS}
+
+    def tabs_of(prog):
+        return tbs._replace(first=tbs.first[prog], wake_cap=tbs.wake_cap[prog],
+                            **{f: _Rows(flat[f], prog * n, n) for f in _NODE_FIELDS})
+
+    axes = _Tabs(**{f: _Rows(None, 0, n) for f in _NODE_FIELDS}, first=0, wake_cap=0)
+    return tabs_of, axes
+
+
 def _uses_key(leaf_fn, *args) -> bool:
     """Whether ``leaf_fn(leaf_state, node, primitive, args, key)`` reads its key (its jaxpr, traced on the
     arguments' shapes, refers to it): a leaf that does not (scripted leaves) gets no key derived at all."""
@@ -469,31 +512,31 @@ def run_lanes(programs, tables: FlowTable, prog, leaf_states, keys, *, leaf_fn, 
     b = int(keys.shape[0])
     n = programs.kind.shape[-1]
     tbs = jax.vmap(lambda p, t: _tabs(p, t, max_wake))(programs, tables)
+    tabs_of, axes = _shared_tabs(tbs, n)
     c_lanes = b if lanes is None else max(1, min(int(lanes), b))
     init, body, result = _machine(n, leaf_fn=leaf_fn, max_ticks=max_ticks, continue_after_done=continue_after_done,
                                   record_trace=record_trace, trace_len=trace_len, trace_ticks=trace_ticks,
                                   loop_steps=loop_steps)
-    v_init, v_body, v_result = jax.vmap(init), jax.vmap(body), jax.vmap(result)
+    v_init, v_body, v_result = jax.vmap(init, in_axes=(axes, 0)), jax.vmap(body, in_axes=(axes, 0)), jax.vmap(result)
     if c_lanes == b:
-        tb = _take(tbs, prog)
+        tb = tabs_of(prog)
         out = lax.while_loop(lambda x: jnp.any(~x[0].done), lambda x: v_body(tb, x), (v_init(tb, keys), leaf_states))
         return v_result(*out)
     thresh = max(1, c_lanes // max(1, refill))
     slots = jnp.arange(c_lanes, dtype=jnp.int32)
 
-    def load(lane, c, ls, tb, nxt, free):
+    def load(lane, c, ls, ps, nxt, free):
         """Free slots take the next episodes of the queue; a slot left without one holds lane ``b`` (none)."""
         rank = jnp.cumsum(free) - 1
         new = nxt + rank
         take = free & (new < b)
         src = jnp.clip(new, 0, b - 1)
-        tb_new = _take(tbs, prog[src])
-        c_new, ls_new = v_init(tb_new, keys[src]), _take(leaf_states, src)
+        c_new, ls_new = v_init(tabs_of(prog[src]), keys[src]), _take(leaf_states, src)
         sel = lambda a, o: jnp.where(take.reshape(take.shape + (1,) * (a.ndim - 1)), a, o)
         c = jax.tree_util.tree_map(sel, c_new, c)
         c = c._replace(done=jnp.where(free & ~take, True, c.done))
         lane = jnp.where(take, new, jnp.where(free, b, lane))
-        return lane, c, jax.tree_util.tree_map(sel, ls_new, ls), jax.tree_util.tree_map(sel, tb_new, tb), \
+        return lane, c, jax.tree_util.tree_map(sel, ls_new, ls), jnp.where(take, prog[src], ps), \
             jnp.minimum(nxt + jnp.sum(free, dtype=jnp.int32), b)
 
     def flush(out, lane, c, ls):
@@ -501,27 +544,29 @@ def run_lanes(programs, tables: FlowTable, prog, leaf_states, keys, *, leaf_fn, 
         dst = jnp.where(c.done, lane, b)
         return jax.tree_util.tree_map(lambda o, x: o.at[dst].set(x, mode="drop"), out, v_result(c, ls))
 
-    def inner(tb, nxt, x):
+    def inner(ps, nxt, x):
+        tb = tabs_of(ps)
+
         def cond(y):
             c = y[0]
             return jnp.any(~c.done) & ((nxt >= b) | (jnp.sum(c.done, dtype=jnp.int32) < thresh))
         return lax.while_loop(cond, lambda y: v_body(tb, y), x)
 
     # slot j starts with lane j (C < B); the queue goes on at lane C
-    tb0 = _take(tbs, prog[:c_lanes])
-    c0, ls0 = v_init(tb0, keys[:c_lanes]), _take(leaf_states, slots)
+    ps0 = prog[:c_lanes]
+    c0, ls0 = v_init(tabs_of(ps0), keys[:c_lanes]), _take(leaf_states, slots)
     out0 = jax.tree_util.tree_map(lambda x: jnp.zeros((b,) + x.shape[1:], x.dtype), v_result(c0, ls0))
     lane, nxt = slots, jnp.int32(c_lanes)
 
     def outer(x):
-        out, lane, c, ls, tb, nxt = x
-        c, ls = inner(tb, nxt, (c, ls))
+        out, lane, c, ls, ps, nxt = x
+        c, ls = inner(ps, nxt, (c, ls))
         out = flush(out, lane, c, ls)
-        lane, c, ls, tb, nxt = load(lane, c, ls, tb, nxt, c.done)
-        return out, lane, c, ls, tb, nxt
+        lane, c, ls, ps, nxt = load(lane, c, ls, ps, nxt, c.done)
+        return out, lane, c, ls, ps, nxt
 
     # until no slot holds an episode (an episode loaded by the last refill may be done at once: max_ticks 0)
-    out = lax.while_loop(lambda x: jnp.any(x[1] < b), outer, (out0, lane, c0, ls0, tb0, nxt))[0]
+    out = lax.while_loop(lambda x: jnp.any(x[1] < b), outer, (out0, lane, c0, ls0, ps0, nxt))[0]
     return out
 
 

@@ -2,7 +2,7 @@
 import jax
 import jax.numpy as jnp
 
-from bench.optrace import _exclusive, hlo_shapes, op_times, thread_busy
+from bench.optrace import _exclusive, device_events, hlo_shapes, op_times, thread_busy
 
 
 def test_exclusive_time_subtracts_nested_events():
@@ -39,3 +39,16 @@ def test_op_times_names_the_ops_of_a_loop():
     assert all(r["us"] >= 0 and r["calls"] > 0 for r in out["ops"])
     assert any(r["type"].startswith("f32[256,128]") for r in out["ops"])
     assert out["threads"] and out["threads"][0]["busy_us"] > 0
+
+
+def test_device_events_keep_only_the_accelerators_streams():
+    """A GPU trace has the kernels on the device's streams and their launch events, of the same names, on host
+    threads: ``device_events`` keeps the first only (``op_times``' ``device_ops``)."""
+    meta = lambda pid, name: {"ph": "M", "name": "process_name", "pid": pid, "args": {"name": name}}
+    ev = lambda pid, name, ts, dur: {"ph": "X", "pid": pid, "tid": 1, "name": name, "ts": ts, "dur": dur}
+    events = [meta(1, "/host:CPU"), meta(2, "/device:GPU:0"), meta(3, "/device:CPU:0"),
+              ev(1, "loop_or_fusion", 0, 5), ev(2, "loop_or_fusion", 2, 40), ev(3, "x", 0, 1)]
+    dev = device_events(events)
+    assert [(e["pid"], e["dur"]) for e in dev if e["ph"] == "X"] == [(2, 40)]
+    excl, count = _exclusive(dev)
+    assert excl["loop_or_fusion"] == 40 and count["loop_or_fusion"] == 1
