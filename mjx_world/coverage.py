@@ -32,7 +32,7 @@ import jax
 import numpy as np
 from bddl.activity import get_all_activities, get_instance_count
 
-from mjx_world import bddl_io, profiles
+from mjx_world import bddl_io, goal_sat, profiles
 from mjx_world.coverage_reasons import (amount_reasons, bddl_makes, empty_reasons, fire_reasons, particle_reasons, pour_reasons,
                                        preds_true_at_init, thermal_reasons, transition_reasons, unneeded_frozen)
 from mjx_world.generator import canonical_state
@@ -140,9 +140,18 @@ BDDL_DEFINITIONS: dict[str, str] = {
                                               "VOLUME_FILL_PROPORTION (0.2): every object of the task that a cut "
                                               "makes into the system, together, is under 20 % of the container's "
                                               "volume",
+    "the goal holds in no state": "bddl condition_evaluation: the goal's connectives and quantifiers are false "
+                                  "for every value of its atoms (NQuantifier: forn holds when exactly n of its "
+                                  "children do, sum(child_values) == N; ForPairs / ForNPairs count rows and "
+                                  "columns; mjx_world.goal_sat)",
     "no heat source or sink of the task freezes": "bddl coldSource temperatures of the task's sources: none reaches "
                                                   "the object's freezable temperature",
 }
+
+
+#: The reason for a goal no state satisfies (:func:`mjx_world.goal_sat.satisfiable` is False).
+CONTRADICTION = ("the goal holds in no state: no values of its atoms satisfy bddl's connectives and quantifiers "
+                 "(forn counts exactly n)")
 
 
 #: Activities whose goal needs two objects next to each other while each is inside another container, which the
@@ -173,8 +182,11 @@ MOVED_BY_PLACEMENT = ("inside", "ontop", "under", "overlaid", "draped", "attache
 
 
 def _required_atoms(expr, env: dict, task):
-    """(atom, first-argument slots) of the positive atoms every way of satisfying ``expr`` needs: through
-    ``and`` and ``forall`` only (an ``or``, ``exists``, ``not`` or ``imply`` leaves a choice)."""
+    """(atom, first-argument slots, env) of the positive atoms every way of satisfying ``expr`` needs, each
+    with one of the partners its second argument ranges over: through ``and`` and ``forall``, and through
+    ``exists`` / ``forn`` with n >= 1 for an atom whose first argument is not the quantified object (each
+    branch needs it, with that branch's partner: clearing_table_after_breakfast's one plate that the
+    fridge must be inside); an ``or``, ``not`` or ``imply`` leaves a choice."""
     if isinstance(expr, bddl_io.Atom) and expr.args:
         a = expr.args[0]
         if isinstance(a, bddl_io.Const):
@@ -186,6 +198,14 @@ def _required_atoms(expr, env: dict, task):
             yield from _required_atoms(c, env, task)
     elif isinstance(expr, bddl_io.Quant) and expr.kind == "forall":
         yield from _required_atoms(expr.body, {**env, expr.var: np.flatnonzero(task.domain(expr.type))}, task)
+    elif isinstance(expr, bddl_io.Quant) and (expr.kind == "exists" or (expr.kind == "forn" and expr.n >= 1)):
+        # one branch at least must hold: an atom every branch needs, whose first argument is not the branch's
+        # own object, is needed with one of the partners the branches give (the variable ranges over them all)
+        for atom, xs, inner in _required_atoms(expr.body, {**env, expr.var: np.flatnonzero(task.domain(expr.type))},
+                                               task):
+            a = atom.args[0]
+            if not (isinstance(a, bddl_io.Var) and a.name == expr.var):
+                yield atom, xs, inner
 
 
 def fixed_placement_reasons(task) -> list[str]:
@@ -228,30 +248,53 @@ _NEXTTO_MAX_CLAUSES, _NEXTTO_MAX_NODES = 64, 200_000
 
 
 def _nextto_clauses(expr, env: dict, task):
-    """The ``nextto`` clauses every way of satisfying ``expr`` needs: a list of clauses, each a frozenset of
-    ground ``(a, b)`` pairs of which one must hold (``nextto a b``), through ``and`` / ``forall`` (each clause
+    """The ``nextto`` clauses every way of satisfying ``expr`` needs (:func:`_pair_clauses`)."""
+    return _pair_clauses(expr, env, task, "nextto")
+
+
+def _pair_clauses(expr, env: dict, task, pred: str, moving=None):
+    """The ``pred`` clauses every way of satisfying ``expr`` needs: a list of clauses, each a frozenset of
+    ground ``(a, b)`` pairs of which one must hold (``pred a b``), through ``and`` / ``forall`` (each clause
     of each conjunct), ``or`` / ``exists`` / ``forn`` with n >= 1 (one clause, when every branch gives exactly
-    one), nothing else (``not``, ``imply``, pairs: no requirement). Sound, not complete: a clause is implied by
-    the goal."""
+    one), ``forpairs`` / ``fornpairs`` (one clause per row, when bddl's count needs every row to have a
+    satisfied pair, and one per column alike: a row's clause is the union of its pairs' clauses, when each
+    gives exactly one; over objects whose presence the world cannot change), nothing else (``not``,
+    ``imply``: no requirement). Sound, not complete: a clause is implied by the goal."""
     if isinstance(expr, bddl_io.Atom):
-        if expr.pred != "nextto" or len(expr.args) != 2:
+        if expr.pred != pred or len(expr.args) != 2:
             return []
         a, b = (x.slot if isinstance(x, bddl_io.Const) else env.get(x.name) for x in expr.args)
         if a is None or b is None:
             return []
         return [frozenset() if a == b else frozenset({(int(a), int(b))})]    # nextto x x never holds
     if isinstance(expr, bddl_io.And):
-        return [c for ch in expr.children for c in _nextto_clauses(ch, env, task)]
+        return [c for ch in expr.children for c in _pair_clauses(ch, env, task, pred, moving)]
     branches = None
     if isinstance(expr, bddl_io.Or):
-        branches = [_nextto_clauses(ch, env, task) for ch in expr.children]
+        branches = [_pair_clauses(ch, env, task, pred, moving) for ch in expr.children]
     elif isinstance(expr, bddl_io.Quant):
         dom = [int(i) for i in np.flatnonzero(task.domain(expr.type))]
-        bodies = [_nextto_clauses(expr.body, {**env, expr.var: i}, task) for i in dom]
+        bodies = [_pair_clauses(expr.body, {**env, expr.var: i}, task, pred, moving) for i in dom]
         if expr.kind == "forall":
             return [c for b in bodies for c in b]
         if expr.kind == "exists" or (expr.kind == "forn" and expr.n >= 1):
             branches = bodies
+    elif isinstance(expr, bddl_io.Pairs):
+        d1 = [int(i) for i in np.flatnonzero(task.domain(expr.type1))]
+        d2 = [int(i) for i in np.flatnonzero(task.domain(expr.type2))]
+        if moving is None:
+            moving = goal_sat.changing_presence(task)
+        if not d1 or not d2 or any(moving[x] for x in d1 + d2):
+            return []                       # the counts follow presence (mjx_world.goal): no requirement here
+        cell = {(i, j): _pair_clauses(expr.body, {**env, expr.var1: i, expr.var2: j}, task, pred, moving)
+                for i in d1 for j in d2 if i != j}
+        need = expr.n if expr.kind == "fornpairs" else min(len(d1), sum(j != d1[0] for j in d2))
+        lines = []
+        if need >= len(d1):                 # every row needs a satisfied pair
+            lines += [[cell[i, j] for j in d2 if j != i] for i in d1]
+        if need >= len(d2):                 # every column too
+            lines += [[cell[i, j] for i in d1 if i != j] for j in d2]
+        return [frozenset().union(*(b[0] for b in line)) for line in lines if all(len(b) == 1 for b in line)]
     if branches and all(len(b) == 1 for b in branches):
         return [frozenset().union(*(b[0] for b in branches))]
     return []
@@ -284,6 +327,22 @@ def nextto_partner_reasons(task) -> list[str]:
     immovable = np.asarray(task.is_fixed, bool) | np.asarray(task.is_agent, bool)
     clauses.sort(key=len)
     nodes = 0
+    # a forest over the objects the clauses name, each tree with at most one immovable object, has at most
+    # this many pairs
+    objects = {x for c in clauses for e in c for x in e}
+    max_pairs = len(objects) - max(1, sum(bool(immovable[x]) for x in objects))
+    undirected = [frozenset(frozenset(e) for e in c) for c in clauses]
+
+    def pairs_still_needed(k, chosen):
+        """A lower bound on the new pairs clauses k.. need: how many of them, unsatisfied by ``chosen``,
+        share no pair (greedy)."""
+        used: set = set()
+        n = 0
+        for c in undirected[k:]:
+            if not (c & chosen) and not (c & used):
+                used |= c
+                n += 1
+        return n
 
     def feasible(k, parent, fixed_root, chosen):
         """DFS over the clauses from the k-th with the union-find ``parent`` (root -> has an immovable object)."""
@@ -293,6 +352,9 @@ def nextto_partner_reasons(task) -> list[str]:
             raise OverflowError
         if k == len(clauses):
             return True
+        undirected_chosen = frozenset(frozenset(e) for e in chosen)
+        if len(undirected_chosen) + pairs_still_needed(k, undirected_chosen) > max_pairs:
+            return False                                              # more pairs than a forest has
         if any(e in chosen or (e[1], e[0]) in chosen for e in clauses[k]):
             return feasible(k + 1, parent, fixed_root, chosen)       # a pair chosen before satisfies it
         for a, b in sorted(clauses[k]):
@@ -315,6 +377,62 @@ def nextto_partner_reasons(task) -> list[str]:
     names = sorted({f"{task.object_names[a]} / {task.object_names[b]}" for c in clauses for a, b in c})
     return ["the goal needs more nextto partners than placements give (each placement makes one pair, moving "
             f"either object ends it; pairs {', '.join(names)})"]
+
+
+#: relations a placement gives the placed object with its one target only (PLACE_ON_TOP of a cloth /
+#: drapeable object: docs/omnigibson-semantics.md (b)); what falls off a flipped or grasped object takes over
+#: its row, and a cut object's pieces its row: at most one target per object, unless the init gives more
+ONE_TARGET = ("overlaid", "draped")
+
+
+def one_target_reasons(task) -> list[str]:
+    """The goal needs one cloth overlaid (or one drapeable object draped) on two objects at once. The world
+    sets ``overlaid`` / ``draped`` only when PLACE_ON_TOP puts the cloth onto its target, with that target
+    alone, and moving the cloth ends it (every profile); so an object has at most one such target in any
+    state the canonical instance leads to, unless the init gives it more. The goal's clauses
+    (:func:`_pair_clauses`) must admit a choice of one pair each in which no object has two targets; where
+    none does (wrap_silverware: each napkin on a knife and on a spoon, bddl's ``forpairs`` over both), no plan
+    reaches the goal: a limit of the symbolic world. bddl does not rule it out: OmniGibson's Overlaid is
+    geometric (the cloth touches the object and its particles' convex hull covers over half of the object's
+    base-aligned bounding box, ``object_states/overlaid.py``), so one napkin can lie over a knife and a spoon
+    side by side."""
+    try:
+        state = canonical_state(task)
+    except Exception:  # noqa: BLE001 - an init the world cannot build has its own reasons
+        return []
+    out = []
+    for pred in ONE_TARGET:
+        clauses = _pair_clauses(task.goal, {}, task, pred)
+        if not clauses:
+            continue
+        rel = np.asarray(state.binary, bool)[BINARY_SLOT[pred]]
+        if (rel.sum(axis=1) > 1).any():
+            continue                    # the init gives an object two targets: not this rule's world
+        clauses = sorted(dict.fromkeys(c for c in clauses if not any(rel[a, b] for a, b in c)), key=len)
+        if not clauses or len(clauses) > _NEXTTO_MAX_CLAUSES:
+            continue
+        nodes = 0
+
+        def feasible(k, target):
+            nonlocal nodes
+            nodes += 1
+            if nodes > _NEXTTO_MAX_NODES:
+                raise OverflowError
+            if k == len(clauses):
+                return True
+            if any(target.get(a) == b for a, b in clauses[k]):
+                return feasible(k + 1, target)
+            return any(feasible(k + 1, {**target, a: b}) for a, b in sorted(clauses[k]) if a not in target)
+
+        try:
+            if feasible(0, {}):
+                continue
+        except OverflowError:
+            continue
+        firsts = sorted({a for c in clauses for a, _b in c})
+        out.append(f"the goal needs one object {pred} on two at once ({', '.join(task.object_names[a] for a in firsts)}:"
+                   f" a placement gives one target)")
+    return out
 
 
 def _find(parent: dict, x: int) -> int:
@@ -352,7 +470,9 @@ def classify(activity: str, problem: int = 0, *, trace: bool = True) -> Verdict:
 
     true_at_init = preds_true_at_init(task)
     fixed_placement = fixed_placement_reasons(task)
-    nextto_partners = nextto_partner_reasons(task)
+    nextto_partners = nextto_partner_reasons(task) + one_target_reasons(task)
+    if goal_sat.satisfiable(task) is False:
+        base.append(CONTRADICTION)
 
     def reasons_in(profile):
         can = changeable(profile)

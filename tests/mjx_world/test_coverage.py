@@ -60,17 +60,24 @@ def test_issue_targets_reached(rep):
     runnable; the world limits are sorting_clothes (coverage.PLACEMENT_LIMITS), the two goals that place
     fixed furniture (coverage.fixed_placement_reasons: packing_moving_van, vacuuming_vehicles),
     washing_fabrics (its garment.n.01 is no particleRemover in bddl's node, but 19 of its 23 leaf categories
-    are, and remove a stain with the activity's detergent), the four goals that need more nextto partners
-    than placements give (coverage.nextto_partner_reasons; three of them relational) and the four that need
-    a contained system on more objects than it can be poured on (coverage_reasons.amount_reasons)."""
-    assert rep["target_relational"] == {"activities": 333, "runnable": 329}
+    are, and remove a stain with the activity's detergent), the five goals that need more nextto partners
+    than placements give (coverage.nextto_partner_reasons; four of them relational), the four that need
+    a contained system on more objects than it can be poured on (coverage_reasons.amount_reasons), and
+    (branch cov9) clearing_table_after_breakfast (the fixed fridge inside a plate, through a forn),
+    wrap_silverware (a napkin overlaid on two objects, coverage.one_target_reasons); stacking_wood's goal holds
+    in no state (forn is exactly n: ruled out by bddl)."""
+    assert rep["target_relational"] == {"activities": 333, "runnable": 326}
     assert set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
     assert set(rep["world_limits"]) == {"sorting_clothes", "washing_fabrics", "packing_moving_van",
                                         "vacuuming_vehicles", "getting_organized_for_work",
                                         "organizing_school_stuff", "set_a_dinner_table",
                                         "setting_up_garden_furniture", "cook_corn", "cooking_breakfast",
-                                        "make_chicken_and_waffles", "saute_vegetables"}
-    assert rep["runnable"] >= 942
+                                        "make_chicken_and_waffles", "saute_vegetables",
+                                        # branch cov9: tests/mjx_world/test_coverage_impossible.py
+                                        "clearing_table_after_breakfast", "setting_up_for_an_event",
+                                        "wrap_silverware"}
+    assert "stacking_wood" in rep["ruled_out"]
+    assert rep["runnable"] >= 938
     assert rep["thesis15"]["activities"] == 15 and rep["thesis15"]["runnable"] == 15
     assert set(THESIS15_ACTIVITIES) <= set(rep["runnable_activities"])
 
@@ -126,6 +133,8 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
                             or r in coverage.PLACEMENT_LIMITS.values()
                             or r.startswith("the goal places fixed furniture")   # coverage.fixed_placement_reasons
                             or r.startswith("the goal needs more nextto partners")  # coverage.nextto_partner_reasons
+                            or r.startswith("the goal needs one object")            # coverage.one_target_reasons
+                            or r == coverage.CONTRADICTION                           # mjx_world.goal_sat
                             or (r.startswith("the goal needs ") and "pour" in r)    # coverage_reasons.amount_reasons
                             or r.endswith(("not cookable", "not heatable", "not freezable", "not fillable"))
                             for r in rep["kept_out"].get(a, ()))

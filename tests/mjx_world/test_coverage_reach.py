@@ -120,7 +120,7 @@ def test_firewood_on_the_burning_newspaper_in_the_fireplace(both_worlds):
 
 
 NEXTTO_LIMITED = ("getting_organized_for_work", "organizing_school_stuff", "set_a_dinner_table",
-                  "setting_up_garden_furniture")
+                  "setting_up_for_an_event", "setting_up_garden_furniture")
 
 
 def test_goals_that_need_more_nextto_partners_than_placements_give_are_world_limits():
@@ -154,7 +154,7 @@ def test_the_nextto_rule_on_its_clauses():
 
 
 def test_the_rules_exclude_no_activity_the_planner_solved():
-    """Over every activity of bddl 3.6 the nextto rule flags exactly the four and the amount rule the four
+    """Over every activity of bddl 3.6 the nextto rule flags exactly the five (setting_up_for_an_event since branch cov9: forpairs) and the amount rule the four
     whose melted butter must coat several objects, none of which the last full planner run (bench.planner
     --tasks all --profile strict, 862 solved: tests/data/planner_solved_strict.txt) solved."""
     from bddl.activity import get_all_activities
