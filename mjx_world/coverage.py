@@ -396,15 +396,15 @@ def one_target_reasons(task) -> list[str]:
     geometric (the cloth touches the object and its particles' convex hull covers over half of the object's
     base-aligned bounding box, ``object_states/overlaid.py``), so one napkin can lie over a knife and a spoon
     side by side."""
+    wanted = {pred: c for pred in ONE_TARGET if (c := _pair_clauses(task.goal, {}, task, pred))}
+    if not wanted:
+        return []
     try:
         state = canonical_state(task)
     except Exception:  # noqa: BLE001 - an init the world cannot build has its own reasons
         return []
     out = []
-    for pred in ONE_TARGET:
-        clauses = _pair_clauses(task.goal, {}, task, pred)
-        if not clauses:
-            continue
+    for pred, clauses in wanted.items():
         rel = np.asarray(state.binary, bool)[BINARY_SLOT[pred]]
         if (rel.sum(axis=1) > 1).any():
             continue                    # the init gives an object two targets: not this rule's world
