@@ -430,8 +430,8 @@ def one_target_reasons(task) -> list[str]:
         except OverflowError:
             continue
         firsts = sorted({a for c in clauses for a, _b in c})
-        out.append(f"the goal needs one object {pred} on two at once ({', '.join(task.object_names[a] for a in firsts)}:"
-                   f" a placement gives one target)")
+        names = ", ".join(task.object_names[a] for a in firsts)
+        out.append(f"the goal needs one object {pred} on two at once ({names}: a placement gives one target)")
     return out
 
 

@@ -154,7 +154,8 @@ def test_the_fridge_inside_a_plate_is_what_bddl_says_and_a_fixed_placement():
     assert _bddl_evaluate(task, as_written)[0] and _ours(task, as_written)
     reasons = coverage.fixed_placement_reasons(task)
     assert len(reasons) == 1 and reasons[0].startswith(
-        "the goal places fixed furniture: inside electric_refrigerator.n.01_1 plate.n.04_1 / plate.n.04_2 / plate.n.04_3")
+        "the goal places fixed furniture: inside electric_refrigerator.n.01_1 "
+        "plate.n.04_1 / plate.n.04_2 / plate.n.04_3")
     v = coverage.classify("clearing_table_after_breakfast", trace=False)
     assert not v.runnable and v.runnable_omnigibson and not any(coverage.bddl_definition(r) for r in v.reasons)
 

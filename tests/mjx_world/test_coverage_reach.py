@@ -154,9 +154,10 @@ def test_the_nextto_rule_on_its_clauses():
 
 
 def test_the_rules_exclude_no_activity_the_planner_solved():
-    """Over every activity of bddl 3.6 the nextto rule flags exactly the five (setting_up_for_an_event since branch cov9: forpairs) and the amount rule the four
-    whose melted butter must coat several objects, none of which the last full planner run (bench.planner
-    --tasks all --profile strict, 862 solved: tests/data/planner_solved_strict.txt) solved."""
+    """Over every activity of bddl 3.6 the nextto rule flags exactly the five (setting_up_for_an_event since
+    branch cov9: forpairs) and the amount rule the four whose melted butter must coat several objects, none of
+    which the full planner run (bench.planner --tasks all --profile strict, 862 solved:
+    tests/data/planner_solved_strict.txt) solved (the later run's 911: tests/mjx_world/test_coverage_impossible.py)."""
     from bddl.activity import get_all_activities
     from mjx_world import coverage_reasons as CR
     solved = {x for x in SOLVED.read_text().splitlines() if x and not x.startswith("#")}
