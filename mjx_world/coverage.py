@@ -218,7 +218,7 @@ def fixed_placement_reasons(task) -> list[str]:
     fixed furniture (``strict``'s ``graspable`` check; the thesis' bridge grasps anything) no primitive makes
     it hold: a limit of the symbolic world (packing_moving_van: its two chairs are ``inroom`` the garden and
     the goal puts them onto the pickup)."""
-    state = None
+    rel = None
     out = []
     for atom, xs, env in _required_atoms(task.goal, {}, task):
         if atom.pred not in MOVED_BY_PLACEMENT or len(atom.args) != 2:
@@ -228,12 +228,10 @@ def fixed_placement_reasons(task) -> list[str]:
             continue
         b = atom.args[1]    # a variable here is bound by an enclosing forall (_required_atoms' env)
         ys = [b.slot] if isinstance(b, bddl_io.Const) else [int(i) for i in env.get(b.name, ())]
-        if state is None:
-            try:
-                state = canonical_state(task)
-            except Exception:  # noqa: BLE001 - an init the world cannot build has its own reasons
+        if rel is None:
+            rel = _canonical_relations(task)
+            if rel is None:
                 return []
-            rel = np.asarray(state.binary, bool)
         for x in fixed:
             if not any(rel[BINARY_SLOT[atom.pred], x, y] for y in ys):
                 out.append(f"the goal places fixed furniture: {atom.pred} {task.object_names[x]} "
@@ -300,6 +298,21 @@ def _pair_clauses(expr, env: dict, task, pred: str, moving=None):
     return []
 
 
+def _canonical_relations(task):
+    """bool[NB, O, O]: the canonical instance's relations, or ``None`` when the world cannot build its init
+    (that activity has its own reasons)."""
+    try:
+        return np.asarray(canonical_state(task).binary, bool)
+    except Exception:  # noqa: BLE001 - an init the world cannot build has its own reasons
+        return None
+
+
+def _pending(clauses, rel):
+    """The distinct clauses (tuples of ``(a, b)`` pairs) none of whose pairs ``rel`` (bool[O, O]) already has,
+    shortest first."""
+    return sorted(dict.fromkeys(c for c in clauses if not any(rel[a, b] for a, b in c)), key=len)
+
+
 def nextto_partner_reasons(task) -> list[str]:
     """The goal needs ``nextto`` pairs that no sequence of placements gives. Every profile's PLACE_NEXT_TO
     puts the held object next to one target (``nextto`` both ways), and moving either object ends the pair
@@ -316,16 +329,13 @@ def nextto_partner_reasons(task) -> list[str]:
     clauses = _nextto_clauses(task.goal, {}, task)
     if not clauses:
         return []
-    try:
-        state = canonical_state(task)
-    except Exception:  # noqa: BLE001 - an init the world cannot build has its own reasons
+    binary = _canonical_relations(task)
+    if binary is None:
         return []
-    rel = np.asarray(state.binary, bool)[BINARY_SLOT["nextto"]]
-    clauses = list(dict.fromkeys(c for c in clauses if not any(rel[a, b] for a, b in c)))
+    clauses = _pending(clauses, binary[BINARY_SLOT["nextto"]])
     if not clauses or len(clauses) > _NEXTTO_MAX_CLAUSES:
         return []
     immovable = np.asarray(task.is_fixed, bool) | np.asarray(task.is_agent, bool)
-    clauses.sort(key=len)
     nodes = 0
     # a forest over the objects the clauses name, each tree with at most one immovable object, has at most
     # this many pairs
@@ -399,16 +409,15 @@ def one_target_reasons(task) -> list[str]:
     wanted = {pred: c for pred in ONE_TARGET if (c := _pair_clauses(task.goal, {}, task, pred))}
     if not wanted:
         return []
-    try:
-        state = canonical_state(task)
-    except Exception:  # noqa: BLE001 - an init the world cannot build has its own reasons
+    binary = _canonical_relations(task)
+    if binary is None:
         return []
     out = []
     for pred, clauses in wanted.items():
-        rel = np.asarray(state.binary, bool)[BINARY_SLOT[pred]]
+        rel = binary[BINARY_SLOT[pred]]
         if (rel.sum(axis=1) > 1).any():
             continue                    # the init gives an object two targets: not this rule's world
-        clauses = sorted(dict.fromkeys(c for c in clauses if not any(rel[a, b] for a, b in c)), key=len)
+        clauses = _pending(clauses, rel)
         if not clauses or len(clauses) > _NEXTTO_MAX_CLAUSES:
             continue
         nodes = 0
