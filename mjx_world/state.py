@@ -40,12 +40,10 @@ def pack(mask):
     o = mask.shape[-1]
     w = words(o)
     m = xp.pad(mask, [(0, 0)] * (mask.ndim - 1) + [(0, w * WORD - o)]).reshape(mask.shape[:-1] + (w, WORD))
-    if xp is np:
-        return xp.sum(m.astype(xp.uint32) << xp.arange(WORD, dtype=xp.uint32), axis=-1, dtype=xp.uint32)
-    # JAX: the shifted bits OR-ed in halves (five elementwise steps) rather than summed by a reduction: under vmap a
-    # reduction over 32 bits per lane made XLA's GPU emit the step's row-reduction fusion (several packs and the
-    # fields fused with them) at a fraction of its bandwidth; the bits are disjoint, so the result is the sum's
-    m = m.astype(jnp.uint32) << jnp.arange(WORD, dtype=jnp.uint32)
+    # the shifted bits OR-ed in halves (five elementwise steps), not summed by a reduction: under vmap a reduction
+    # over 32 bits per lane made XLA's GPU emit the step's row-reduction fusion (several packs and the fields fused
+    # with them) at a fraction of its bandwidth; the bits are disjoint, so the result is the sum's
+    m = m.astype(xp.uint32) << xp.arange(WORD, dtype=xp.uint32)
     while m.shape[-1] > 1:
         h = m.shape[-1] // 2
         m = m[..., :h] | m[..., h:]
