@@ -92,10 +92,15 @@ def op_times(compiled, args, *, runs: int = 3, top: int = 30, log_dir: str | Non
     return out
 
 
+def _process_names(events) -> dict:
+    """pid -> the process's name in the trace's metadata (``/host:CPU``, ``/device:GPU:0`` ...)."""
+    return {e.get("pid"): e.get("args", {}).get("name", "")
+            for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
+
+
 def device_events(events) -> list:
     """The events of an accelerator's processes (``/device:GPU:0`` ...: kernels, copies), without the host's."""
-    procs = {e.get("pid"): e.get("args", {}).get("name", "")
-             for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
+    procs = _process_names(events)
     is_dev = lambda n: n.startswith("/device:") and not n.startswith("/device:CPU")
     return [e for e in events if is_dev(procs.get(e.get("pid"), ""))]
 
@@ -106,8 +111,7 @@ def thread_busy(events, runs: int = 1) -> list[dict]:
     time says whether the device or the host is what the loop waits on."""
     names = {(e.get("pid"), e.get("tid")): e.get("args", {}).get("name", "")
              for e in events if e.get("ph") == "M" and e.get("name") == "thread_name"}
-    procs = {e.get("pid"): e.get("args", {}).get("name", "")
-             for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
+    procs = _process_names(events)
     spans = collections.defaultdict(list)
     for e in events:
         if e.get("ph") == "X" and e.get("dur"):
