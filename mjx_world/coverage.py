@@ -298,6 +298,17 @@ def _pair_clauses(expr, env: dict, task, pred: str, moving=None):
     return []
 
 
+def _node_budget():
+    """``spend()``, to call once per search node: raises ``OverflowError`` past :data:`_NEXTTO_MAX_NODES`."""
+    left = [_NEXTTO_MAX_NODES]
+
+    def spend():
+        left[0] -= 1
+        if left[0] < 0:
+            raise OverflowError
+    return spend
+
+
 def _canonical_relations(task):
     """bool[NB, O, O]: the canonical instance's relations, or ``None`` when the world cannot build its init
     (that activity has its own reasons)."""
@@ -336,7 +347,7 @@ def nextto_partner_reasons(task) -> list[str]:
     if not clauses or len(clauses) > _NEXTTO_MAX_CLAUSES:
         return []
     immovable = np.asarray(task.is_fixed, bool) | np.asarray(task.is_agent, bool)
-    nodes = 0
+    spend = _node_budget()
     # a forest over the objects the clauses name, each tree with at most one immovable object, has at most
     # this many pairs
     objects = {x for c in clauses for e in c for x in e}
@@ -356,10 +367,7 @@ def nextto_partner_reasons(task) -> list[str]:
 
     def feasible(k, parent, fixed_root, chosen):
         """DFS over the clauses from the k-th with the union-find ``parent`` (root -> has an immovable object)."""
-        nonlocal nodes
-        nodes += 1
-        if nodes > _NEXTTO_MAX_NODES:
-            raise OverflowError
+        spend()
         if k == len(clauses):
             return True
         undirected_chosen = frozenset(frozenset(e) for e in chosen)
@@ -420,13 +428,10 @@ def one_target_reasons(task) -> list[str]:
         clauses = _pending(clauses, rel)
         if not clauses or len(clauses) > _NEXTTO_MAX_CLAUSES:
             continue
-        nodes = 0
+        spend = _node_budget()
 
         def feasible(k, target):
-            nonlocal nodes
-            nodes += 1
-            if nodes > _NEXTTO_MAX_NODES:
-                raise OverflowError
+            spend()
             if k == len(clauses):
                 return True
             if any(target.get(a) == b for a, b in clauses[k]):
