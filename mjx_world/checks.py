@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from mjx_world import profiles
 from mjx_world.effects import EFFECT_PARAMS, OP_NONE, particle_sets
 from mjx_world.relations import _INSIDE, _OPEN, _take, _valid
-from mjx_world.state import WorldState, row as rel_row
+from mjx_world.state import WorldState, flag, row as rel_row, unpack
 from mjx_world.statics import WorldStatics
 
 CHECK_NAMES: tuple[str, ...] = tuple(profiles.CHECKS)
@@ -20,7 +20,7 @@ CHECK_INDEX = {n: i for i, n in enumerate(CHECK_NAMES)}
 def _closed_container_of(state: WorldState, st: WorldStatics, a):
     """bool[]: ``a`` is inside some openable container that is not open."""
     inside = rel_row(state, _INSIDE, a)
-    closed = jnp.asarray(st.openable) & ~state.unary[_OPEN] & state.present
+    closed = jnp.asarray(st.openable) & ~unpack(state.flags[_OPEN], state.capacity) & state.present
     return jnp.any(inside & closed) & _valid(state, a)
 
 
@@ -38,7 +38,7 @@ def _all_checks(state: WorldState, st: WorldStatics, t, arg, op=OP_NONE, psets=N
         "openable": _take(st.openable, t), "toggleable": _take(st.toggleable, t),
         "graspable": ~_take(st.fixed, t) & ~_take(st.agent, t),
         "not_in_closed": ~_closed_container_of(state, st, t),
-        "target_open": ~_take(st.openable, t) | state.unary[_OPEN, tc],
+        "target_open": ~_take(st.openable, t) | flag(state, _OPEN, tc),
         "near": state.agent_near == t, "target_not_held": t != h, "tool_not_target": t != h,
         "tool_slicer": _take(st.slicer, h), "tool_remover": _take(st.particle_remover, h),
         "sliceable": _take(st.sliceable, t), "particle_source": _take(st.particle_source, t),

@@ -14,7 +14,7 @@ import numpy as np
 from bt_compile import status as S
 from bt_compile.library import CONDITION_BASE, CONDITIONS
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
-from mjx_world.state import WorldState, in_scene, row as state_row
+from mjx_world.state import WorldState, flag, in_scene, row as state_row
 
 CONDITION_ID = {c: CONDITION_BASE + i for i, c in enumerate(CONDITIONS)}
 
@@ -42,7 +42,7 @@ def _holds(state: WorldState, kind, slot, a, b):
     row = state_row(state, slot, a)                              # bool[O]: a relation row (K_RELATION)
     related = jnp.where(b == -1, jnp.any(row & state.present), row[jnp.clip(b, 0, o - 1)] & _valid(state, b))
     target = jnp.where(b == -1, a, b)                            # IS_NEAR without a second object: a itself
-    u = state.unary[jnp.clip(slot, 0, state.unary.shape[0] - 1), ac]
+    u = flag(state, jnp.clip(slot, 0, state.flags.shape[0] - 1), ac)
     vals = jnp.stack([_valid(state, a) & u, _valid(state, a) & ~u, _valid(state, a) & (state.held == a),
                       state.held < 0, _valid(state, target) & (state.agent_near == target), _valid(state, a) & related])
     return jnp.where(kind >= 0, vals[jnp.clip(kind, 0, len(vals) - 1)], False)

@@ -26,7 +26,7 @@ from mjx_world.relations import (_ATTACHED, _CONTAINS, _COVERED, _DRAPED, _FILLE
                                  _TOGGLED, _TOUCHING, _UNDER, _UNFOLDED, _apply_edit, _at_index, _contents, _edit,
                                  _if, _onehot, _select, _select_small, _slot_mask, _slot_row, _support_clear,
                                  _take, _valid)
-from mjx_world.state import NO_OBJECT, WorldState, bit, pack, row as rel_row, unpack
+from mjx_world.state import NO_OBJECT, WorldState, bit, flag, pack, row as rel_row, set_flag, unpack
 from mjx_world.statics import WorldStatics
 
 APPROACH_M = 1.0      # NAVIGATE_TO stops this far short of the object (the bridge's default approach distance)
@@ -126,18 +126,17 @@ def _navigated(state: WorldState, nv) -> WorldState:
 
 def _apply_delta(state: WorldState, nv, od) -> WorldState:
     """``state`` (every field but ``rel``) after navigation ``nv`` and op ``od`` (their per-lane descriptions,
-    :func:`_effect_delta`): the wide fields (pose, room, unary) are written elementwise from per-lane values, so
+    :func:`_effect_delta`): the wide fields (pose, room, the unary bit rows) are written elementwise from per-lane values, so
     no per-lane chain of the step is recomputed for each of their elements."""
     o = state.capacity
     s = _navigated(state, nv)
     moved = jnp.where(_onehot(od["x"], o)[:, None], od["dest"][None, :],
                       s.pose + jnp.where(od["along"][:, None], od["delta"][None, :], 0.0))
-    u = state.unary
-    for k in ("u", "m"):     # the slot, then its mirror (one element each)
-        sl, c = od[k + "_slot"], od["u_col"]
-        u = u.at[sl, c].set(jnp.where(od[k + "_on"], od[k + "_val"], u[sl, c]))
+    f = state.flags
+    for k in ("u", "m"):     # the slot, then its mirror (one bit each)
+        f = set_flag(f, od[k + "_slot"], od["u_col"], od[k + "_val"], od[k + "_on"])
     return s.replace(pose=jnp.where(od["moves"], moved, s.pose), room=jnp.where(od["new_room"], od["room_to"], s.room),
-                     held=od["held"], unary=u)
+                     held=od["held"], flags=f)
 
 
 def _support_template(state: WorldState, t):
@@ -218,7 +217,7 @@ def _op_parts(state: WorldState, st: WorldStatics, t, op, rel, carry, uslot, uva
     new_room = (grasp | place) & (_onehot(x, o) | along)
     held_after = jnp.where(grasp, t, jnp.where(place | (release & held), NO_OBJECT, h)).astype(jnp.int32)
     # --- unary: slot uslot of t, then its mirror the opposite (two one-element writes, _apply_delta)
-    nu = state.unary.shape[0]
+    nu = state.flags.shape[0]
     slot, mirror = _at_index(uslot, nu), jnp.asarray(_MIRROR)[jnp.clip(uslot, 0, nu - 1)]
     unary = is_(OP_UNARY)
     op_d = dict(moves=moves, x=x, dest=dest, delta=dest - state.pose[jnp.clip(x, 0, o - 1)], along=along,
@@ -325,7 +324,7 @@ def particle_sets(state: WorldState, st: WorldStatics, t, op):
     o = state.capacity
     tc, hc = jnp.clip(t, 0, o - 1), jnp.clip(state.held, 0, o - 1)
     rows = state.rel[jnp.asarray(_PSET_SLOTS)][:, jnp.stack([tc, hc])]      # uint32[len(_PSET_SLOTS), 2, W]
-    view = (rows, state.unary[_TOGGLED][jnp.stack([tc, hc])], state.present & _valid(state, t), state.held)
+    view = (rows, flag(state, _TOGGLED, jnp.stack([tc, hc])), state.present & _valid(state, t), state.held)
     return jax.lax.cond(jnp.any(jnp.asarray(st.particles.systems)), lambda v: _particle_sets(v, o, st, t, op),
                         lambda v: (none, none, none), view)
 

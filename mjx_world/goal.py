@@ -22,7 +22,7 @@ from bddl.parsing import scan_tokens
 
 from mjx_world import bddl_io, predicates
 from mjx_world.bddl_io import And, Atom, Const, Expr, Imply, Not, Or, Pairs, Quant
-from mjx_world.state import WorldState, test
+from mjx_world.state import WorldState, flag, test
 from mjx_world.task import thaw
 
 Env = Mapping[str, jax.Array]          # variable name -> int32[] slot
@@ -61,7 +61,7 @@ def _atom(expr: Atom) -> Callable[[WorldState, Env], jax.Array]:
         g0, g1 = getters
         return lambda st, env: test(st, slot, g0(env), g1(env))
     (g0,) = getters
-    return lambda st, env: st.unary[slot, g0(env)]
+    return lambda st, env: flag(st, slot, g0(env))
 
 
 def _compile(expr: Expr, task) -> Callable[[WorldState, Env], jax.Array]:
@@ -318,8 +318,8 @@ def init_literal_fn(task, literals=None) -> CondFn:
     rooms_arg = a1                                                   # inroom: second arg is a room index
 
     def fn(st: WorldState) -> jax.Array:
-        n_b, n_u = st.rel.shape[0], st.unary.shape[0]
-        unary = st.unary[jnp.clip(p, 0, n_u - 1), a0]
+        n_b, n_u = st.rel.shape[0], st.flags.shape[0]
+        unary = flag(st, jnp.clip(p, 0, n_u - 1), a0)
         binary = test(st, jnp.clip(p, 0, n_b - 1), a0, jnp.clip(a1, 0, st.capacity - 1))
         inroom = st.room[a0] == rooms_arg
         val = jnp.where(kind == 0, unary, jnp.where(kind == 1, binary, inroom))

@@ -50,7 +50,7 @@ from bt_compile.pytree import pytree_dataclass
 from mjx_world import sizes
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.primitives import PRIMITIVE_ID, PRIMITIVES
-from mjx_world.state import col
+from mjx_world.state import col, flag
 
 #: parameter names (logits); order = the theta vector of the fit
 PARAMS: tuple[str, ...] = ("inside_bias", "inside_fill", "inside_closed", "ontop_bias", "ontop_fill", "grasp",
@@ -125,7 +125,7 @@ class OutcomeTable:
         ``lax.cond`` over the draw takes these and not the world as operands (XLA copies a loop-carried array
         that a conditional takes before it is written in place)."""
         tc = jnp.clip(t, 0, state.capacity - 1)
-        return (col(state, _INSIDE_SLOT, tc), col(state, _ONTOP_SLOT, tc), state.unary[_OPEN_SLOT, tc],
+        return (col(state, _INSIDE_SLOT, tc), col(state, _ONTOP_SLOT, tc), flag(state, _OPEN_SLOT, tc),
                 state.held, state.present)
 
     def prob_of(self, view, st, row, t):

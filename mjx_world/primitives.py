@@ -157,7 +157,7 @@ def step_with(state: WorldState, primitive, args, key, st: WorldStatics, tb: Pro
         out = out.replace(binary=b, unary=u, pose=pose, clock=clock)
         if skip is not None:    # a skipped leaf (a condition) leaves the world as it was
             out = out.replace(**{f: jnp.where(skip, getattr(state, f), getattr(out, f))
-                                 for f in ("rel", "unary", "pose", "clock")})
+                                 for f in ("rel", "flags", "pose", "clock")})
     code = jnp.where(ok, jnp.where(noisy & ~drift, F.NOISE, F.NONE),
                      jnp.asarray(tb.codes)[row, first]).astype(jnp.int32)
     status = jnp.where(code == F.NONE, S.SUCCESS, S.FAILURE).astype(jnp.int32)

@@ -8,6 +8,8 @@ The binary relations are stored as bit rows: ``rel[p, a]`` is a uint32[W] bitset
 (W = ceil(O / 32) words; bit ``b % 32`` of word ``b // 32`` is "(pred a b)"). The hot loop reads and writes
 them through :func:`row`, :func:`col`, :func:`test` and :func:`pack`; everything else may keep using the
 unpacked view ``state.binary`` (bool[..., NB, O, O]) and ``state.replace(binary=...)``, which packs.
+The unary predicates are bit rows too: ``flags[p]`` is a uint32[W] bitset over objects (:func:`flag` reads one
+bit; ``state.unary`` (bool[..., NU, O]) and ``state.replace(unary=...)`` are the unpacked view).
 """
 from __future__ import annotations
 
@@ -68,7 +70,7 @@ def bit(i, capacity: int):
 class WorldState:
     present: jax.Array   # bool[O]          slot holds an object in this instance
     rel: jax.Array       # uint32[NB, O, W] rel[p, a]: bit row over b of "(pred a b)", p in predicates.BINARY
-    unary: jax.Array     # bool[NU, O]      unary[p, a], p in predicates.UNARY
+    flags: jax.Array     # uint32[NU, W]    flags[p]: bit row over a of "(pred a)", p in predicates.UNARY
     room: jax.Array      # int32[O]         room index of each object (-1: none / not a room-bound object)
     pose: jax.Array      # float32[O, 3]    object positions (MJX body poses; kept consistent with relations)
     held: jax.Array      # int32[]          object in the agent's hand, NO_OBJECT if empty
@@ -87,23 +89,31 @@ class WorldState:
         """bool[..., NB, O, O]: the relations unpacked (``binary[p, a, b]``), for code outside the hot loop."""
         return unpack(self.rel, self.capacity)
 
+    @property
+    def unary(self):
+        """bool[..., NU, O]: the unary predicates unpacked (``unary[p, a]``), for code outside the hot loop."""
+        return unpack(self.flags, self.capacity)
+
 
 def _replace(self, **changes):
-    """``replace`` that also takes ``binary=`` (bool[..., NB, O, O]) and packs it into ``rel``."""
+    """``replace`` that also takes ``binary=`` (bool[..., NB, O, O]) and ``unary=`` (bool[..., NU, O]) and packs
+    them into ``rel`` and ``flags``."""
     if "binary" in changes:
         changes["rel"] = pack(changes.pop("binary"))
+    if "unary" in changes:
+        changes["flags"] = pack(changes.pop("unary"))
     return dataclasses.replace(self, **changes)
 
 
 WorldState.replace = _replace
 
 
-def make_state(*, binary, **fields) -> WorldState:
-    """A :class:`WorldState` from the unpacked relations ``binary`` (bool[..., NB, O, O]) and the other fields
-    (``clock`` defaults to zeros: no count)."""
+def make_state(*, binary, unary, **fields) -> WorldState:
+    """A :class:`WorldState` from the unpacked relations ``binary`` (bool[..., NB, O, O]) and unary predicates
+    ``unary`` (bool[..., NU, O]) and the other fields (``clock`` defaults to zeros: no count)."""
     if "clock" not in fields:
         fields["clock"] = _xp(fields["present"]).zeros(fields["present"].shape, np.uint8)
-    return WorldState(rel=pack(binary), **fields)
+    return WorldState(rel=pack(binary), flags=pack(unary), **fields)
 
 
 def row(state: WorldState, slot, a):
@@ -127,12 +137,32 @@ def test(state: WorldState, slot, a, b):
     return ((w >> (bc % WORD).astype(jnp.uint32)) & jnp.uint32(1)).astype(bool)
 
 
+def flag(state: WorldState, slot, a):
+    """bool[...]: ``unary[slot, a]`` with array indexing's rules (``slot`` and ``a``: a negative index counts
+    from the end, one out of range is clamped); ``slot`` and ``a`` broadcast."""
+    o, nu = state.capacity, state.flags.shape[-2]
+    fix = lambda i, n: jnp.clip(jnp.where(i < 0, i + n, i), 0, n - 1)
+    ac = fix(jnp.asarray(a), o)
+    w = state.flags[fix(jnp.asarray(slot), nu), ac // WORD]
+    return ((w >> (ac % WORD).astype(jnp.uint32)) & jnp.uint32(1)).astype(bool)
+
+
+def set_flag(flags, slot, a, value, on=True):
+    """uint32[NU, W]: ``flags`` with bit ``(slot, a)`` set to ``value`` where ``on`` (bool[]; one elementwise
+    pass, no scatter: ``slot`` outside [0, NU) or ``a`` outside [0, 32 W) writes nothing; callers pass ``a`` in
+    [0, O))."""
+    nu = flags.shape[-2]
+    b = bit(a, flags.shape[-1] * WORD)                                        # uint32[W]
+    rows = (jnp.arange(nu) == slot) & on                                      # bool[NU]
+    return jnp.where(rows[:, None], jnp.where(value, flags | b, flags & ~b), flags)
+
+
 def in_scene(state: WorldState, i):
     """bool[]: slot ``i`` (traced) holds an object that is in the scene now: in range, present, and not
     ``future`` (not made yet by a transition rule, or used up by one; ``mjx_world.transitions``)."""
     o = state.capacity
     ic = jnp.clip(i, 0, o - 1)
-    return (i >= 0) & (i < o) & state.present[ic] & ~state.unary[predicates.UNARY_SLOT["future"], ic]
+    return (i >= 0) & (i < o) & state.present[ic] & ~flag(state, predicates.UNARY_SLOT["future"], ic)
 
 
 def empty_state(capacity: int) -> WorldState:
@@ -141,7 +171,7 @@ def empty_state(capacity: int) -> WorldState:
     return WorldState(
         present=jnp.zeros((o,), bool),
         rel=jnp.zeros((len(predicates.BINARY), o, words(o)), jnp.uint32),
-        unary=jnp.zeros((len(predicates.UNARY), o), bool),
+        flags=jnp.zeros((len(predicates.UNARY), words(o)), jnp.uint32),
         room=jnp.full((o,), -1, jnp.int32),
         pose=jnp.zeros((o, 3), jnp.float32),
         held=jnp.asarray(NO_OBJECT, jnp.int32),

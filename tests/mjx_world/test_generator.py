@@ -93,8 +93,9 @@ def test_the_checks_can_fail():
                        if any(not l.positive and len(l.args) == 1 for l in load_task(a).init))
     s = _at(batch, 5)
     neg = next(l for l in task.init if not l.positive and len(l.args) == 1)
-    flipped = s.replace(unary=s.unary.copy())
-    flipped.unary[UNARY_SLOT[neg.pred], neg.args[0]] = True
+    u = s.unary.copy()
+    u[UNARY_SLOT[neg.pred], neg.args[0]] = True
+    flipped = s.replace(unary=u)
     assert _bddl_holds(task, flipped) == (False, 1)
     assert not np.asarray(init_literal_fn(task)(flipped)).all()
 
