@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab3 DIR1 DIR2: the runner of two earlier trees and this one, ~5 min (AB_SHORT=1: the first tree once, no evaluator, ~3.5 min); trace: the runner's kernels alone with loops on the device and from the host, ~6 min; ab DIR: another tree's evaluator and runner against this one's, ~6 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab3 DIR1 DIR2: the runner of two earlier trees and this one, ~5 min (AB_SHORT=1: the first tree once, no evaluator, ~3.5 min; AB_EVAL="b here": the evaluator of those trees); trace: the runner's kernels alone with loops on the device and from the host, ~6 min; ab DIR: another tree's evaluator and runner against this one's, ~6 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"; OUT=$(cd "$OUT" && pwd)   # absolute: some parts run in other folders
@@ -85,9 +85,10 @@ for i in $(seq "${AB_ROUNDS:-2}"); do for t in a b here; do d=$here; [ $t = a ] 
   [ "$i" -gt 1 ] && [ $t = a ] && [ -n "${AB_SHORT:-}" ] && continue   # AB_SHORT: the first tree once
   (cd "$d" && PYTHONPATH=$d:/tmp/site step prof262k_${t}_$i 90 python3 -m bench.profile --json --instances 262144 --repeats 3 --hbm-tb-s $HBM)
 done; done
-[ -z "${AB_SHORT:-}" ] && for t in a here; do d=$here; [ $t = a ] && d=$a
+# the evaluator of two of the trees (AB_EVAL: which, default "a here"; AB_SHORT: none unless AB_EVAL is set)
+if [ -n "${AB_EVAL:-}" ] || [ -z "${AB_SHORT:-}" ]; then for t in ${AB_EVAL:-a here}; do d=$here; [ $t = a ] && d=$a; [ $t = b ] && d=$b
   (cd "$d" && PYTHONPATH=$d:/tmp/site step eng65k_$t 100 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3)
-done
+done; fi
 fi
 # XLA settings for the runner on the GPU, compared in one process (bench.profile --options: alternating rounds,
 # output digests), at 65,536 and 262,144 rows; then the evaluator with the settings as XLA_FLAGS against without,
