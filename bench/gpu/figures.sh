@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab3 DIR1 DIR2: the runner of two earlier trees and this one, ~5 min (AB_SHORT=1: the first tree once, no evaluator, ~3.5 min; AB_EVAL="b here": the evaluator of those trees); trace: the runner's kernels alone with loops on the device and from the host, ~6 min; ab DIR: another tree's evaluator and runner against this one's, ~6 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab3 DIR1 DIR2: the runner of two earlier trees and this one, ~5 min (AB_SHORT=1: the first tree once, no evaluator, ~3.5 min; AB_EVAL="b here": the evaluator of those trees); trace: the runner's kernels alone with loops on the device and from the host, ~6 min (TRACE_ROWS, TRACE_LOOPS: which; NO_NCU=1: no Nsight Compute); ab DIR: another tree's evaluator and runner against this one's, ~6 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"; OUT=$(cd "$OUT" && pwd)   # absolute: some parts run in other folders
@@ -66,14 +66,14 @@ fi
 # host, at 262,144 and 65,536 rows; the traces come back (trace_*.tgz); Nsight Compute's DRAM counters for the
 # relations pass.
 if [ "$part" = trace ]; then
-for n in 262144 65536; do for l in device host; do
+for n in ${TRACE_ROWS:-262144 65536}; do for l in ${TRACE_LOOPS:-device host}; do
   BTBATCH_GPU_LOOPS=$l BTBATCH_TRACE_DIR=/tmp/tr_${l}_$n XLA_FLAGS="--xla_dump_to=/tmp/hlo_$l --xla_dump_hlo_as_text --xla_dump_hlo_module_re=.*local_flow.*" \
     step trace${n}_$l 90 python3 -m bench.profile --json --instances $n --repeats 2 --trace 80
   (cd /tmp && tar czf "$OUT/trace_${l}_$n.tgz" $(find tr_${l}_$n -name '*.trace.json.gz') 2>/dev/null)
   [ $n = 262144 ] && tar czf "$OUT/hlo_$l.tgz" -C /tmp/hlo_$l $(cd /tmp/hlo_$l && ls | grep after_optimizations.txt) 2>/dev/null
 done; done
 NCU=$(command -v ncu || ls /usr/local/cuda*/bin/ncu 2>/dev/null | head -1)
-[ -n "$NCU" ] && BTBATCH_GPU_LOOPS=host XLA_FLAGS="--xla_gpu_enable_command_buffer= --xla_gpu_autotune_level=0" timeout 100 "$NCU" \
+[ -n "$NCU" ] && [ -z "${NO_NCU:-}" ] && BTBATCH_GPU_LOOPS=host XLA_FLAGS="--xla_gpu_enable_command_buffer= --xla_gpu_autotune_level=0" timeout 100 "$NCU" \
   --csv --target-processes all -k regex:loop_or_fusion -c 6 --metrics dram__bytes_read.sum,dram__bytes_write.sum,gpu__time_duration.sum \
   python3 -m bench.profile --json --instances 262144 --repeats 1 >"$OUT/ncu.csv" 2>"$OUT/ncu.err"; echo "   ncu rc=$?"
 fi
