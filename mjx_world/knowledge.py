@@ -289,3 +289,27 @@ def source_requirement(source: str, system: str, ability: str = "particleSource"
     if not params or len(reqs) < len(params) or any(r is None for r in reqs):
         return None
     return any(t for t, _ in reqs), frozenset()
+
+
+def is_leaf(synset: str) -> bool:
+    """``synset`` is a leaf of bddl's taxonomy (no descendants; the synsets OmniGibson's categories belong to)."""
+    t = taxonomy()
+    return not t.is_valid_synset(synset) or not list(t.taxonomy.successors(synset))
+
+
+def removes_with(tool: str, system: str, held) -> bool:
+    """``tool`` removes ``system`` freely or once saturated with one of the systems ``held`` (synsets, or what
+    they descend from: :func:`remover_requirement`'s alternatives)."""
+    r = remover_requirement(tool, system)
+    return r is not None and (not r[1] or any(is_a(h, alt) for h in held for alt in r[1]))
+
+
+@functools.lru_cache(maxsize=None)
+def leaf_removers(synset: str, system: str, held: frozenset[str]) -> tuple[str, ...]:
+    """The leaf synsets below ``synset`` (sorted) that remove ``system`` with what ``held`` offers
+    (:func:`removes_with`): the categories BEHAVIOR's sampler may instantiate a non-leaf synset as, that
+    would do it. Empty for a leaf synset."""
+    t = taxonomy()
+    if is_leaf(synset):
+        return ()
+    return tuple(d for d in sorted(t.get_descendants(synset)) if is_leaf(d) and removes_with(d, system, held))

@@ -91,10 +91,16 @@ def empty_tables(capacity: int) -> ParticleStatics:
     return ParticleStatics(z1(), z1(), *(z2() for _ in range(7)), z1(), z1(), z1(), z1(), z2(), z1(), z1(), z1())
 
 
-def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleStatics:
-    """The particle tables of a task's slots (``synsets[i]``, "" for padding), as numpy arrays of ``capacity``."""
+def particle_tables(synsets, is_substance, is_agent, capacity: int, instantiated=None) -> ParticleStatics:
+    """The particle tables of a task's slots (``synsets[i]``, "" for padding), as numpy arrays of ``capacity``.
+    ``instantiated`` (slot -> leaf synset, ``TaskSpec.instantiated``): those slots remove what their leaf
+    removes (bddl's particleRemover parameters of the leaf, not of their node)."""
     o = int(capacity)
     syn = list(synsets)[:o] + [""] * max(0, o - len(synsets))
+    tool = list(syn)                  # the synset whose particleRemover a slot has
+    for i, leaf in (instantiated or {}).items():
+        if i < o:
+            tool[i] = leaf
     sub = np.zeros(o, bool)
     sub[: len(is_substance)] = np.asarray(is_substance, bool)[:o]
     agent = np.zeros(o, bool)
@@ -109,11 +115,11 @@ def particle_tables(synsets, is_substance, is_agent, capacity: int) -> ParticleS
         "applies": np.zeros((o, o), bool),
     }
     out.update(_laundry_tables(syn, sub))
-    removers = [i for i in range(o) if syn[i] and not sub[i] and "particleRemover" in knowledge.abilities(syn[i])]
+    removers = [i for i in range(o) if syn[i] and not sub[i] and "particleRemover" in knowledge.abilities(tool[i])]
     sources = [i for i in range(o) if syn[i] and not sub[i] and "particleSource" in knowledge.abilities(syn[i])]
     for t in removers:
         for s in systems:
-            req = knowledge.remover_requirement(syn[t], syn[s])
+            req = knowledge.remover_requirement(tool[t], syn[s])
             if req is None:
                 continue
             toggled, sat = req
@@ -225,7 +231,8 @@ def launder(pt: ParticleStatics, present, binary, unary, toggled_slot, remover, 
 
 
 def tables_from_task(task) -> ParticleStatics:
-    return particle_tables(task.synsets, task.is_substance, task.is_agent, task.capacity)
+    return particle_tables(task.synsets, task.is_substance, task.is_agent, task.capacity,
+                           getattr(task, "instantiated", None))
 
 
 def removable(xp, support, needs_toggle, needs_sat, sat_with, tool_toggled, tool_saturated, candidates):

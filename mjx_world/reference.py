@@ -33,6 +33,7 @@ import numpy as np
 from bt_compile import library
 from bt_compile import status as S
 from mjx_world import failures as F
+from mjx_world import knowledge
 from mjx_world import outcomes
 from mjx_world import profiles
 from mjx_world.primitives import NO_NOISE, PRIMITIVE_ID, PRIMITIVES, NoiseConfig, statics_from_task
@@ -90,6 +91,7 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         self._tr = jax.tree_util.tree_map(np.asarray, st.transitions)
         self._fire = jax.tree_util.tree_map(np.asarray, st.fire)
         self._quantity = jax.tree_util.tree_map(np.asarray, st.quantity)
+        self._instantiate_removers(task)
         self._rows = {p: profiles.semantics(profile, p) for p in PRIMITIVES}
         # an outcome model (mjx_world.outcomes.OutcomeModel) or uniform noise (NoiseConfig)
         self._model = noise if hasattr(noise, "outcome_table") and noise.active else None
@@ -99,6 +101,31 @@ class ReferenceWorld(Checks, Motion, Dynamics):
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._goal = GoalEvaluator(task)
         self.reset(state)
+
+    def _instantiate_removers(self, task) -> None:
+        """A slot the task instantiates as a leaf category (``task.instantiated``: a garment.n.01 that is
+        boxers) is a particle remover with its leaf's bddl parameters, read here from
+        ``knowledge.remover_requirement`` (toggle, saturation alternatives) with this world's own code, over
+        copies of the statics' tables, which must say the same."""
+        leaves = dict(getattr(task, "instantiated", None) or {})
+        if not leaves:
+            return
+        pt = self._pt
+        sup, tog, sat, with_ = (np.array(a, bool) for a in (pt.support, pt.needs_toggle, pt.needs_sat, pt.sat_with))
+        self._remover = self._remover.copy()
+        systems = [k for k in range(len(task.synsets)) if task.synsets[k] and pt.systems[k]]
+        for t, leaf in leaves.items():
+            self._remover[t] = True
+            for s in systems:
+                req = knowledge.remover_requirement(leaf, task.synsets[s])
+                sup[t, s] = req is not None
+                tog[t, s] = req is not None and req[0]
+                sat[t, s] = req is not None and bool(req[1])
+                if sat[t, s]:
+                    with_[s] = False
+                    for k in systems:
+                        with_[s, k] = any(knowledge.is_a(task.synsets[k], alt) for alt in req[1])
+        self._pt = pt.replace(support=sup, needs_toggle=tog, needs_sat=sat, sat_with=with_)
 
     # ------------------------------------------------------------------------------------------ state
     def reset(self, state: WorldState) -> None:

@@ -69,6 +69,38 @@ def goal_of(raw_goal, name_to_slot, task_syns, reasons):
     return goal, tuple(conjuncts), tuple(bddl_io.render_term(raw) for raw in raw_goal)
 
 
+def removed_systems(goal, syns) -> tuple[str, ...]:
+    """The systems ``goal`` says must stop covering something: the second argument of a ``covered`` atom of
+    negative polarity (a constant's synset, or a variable's quantified type), in first-appearance order.
+    ``forn`` counts both polarities, as coverage does (``coverage_reasons._atoms_with_domains``)."""
+    out: dict[str, None] = {}
+
+    def walk(e, pol, env):
+        if isinstance(e, bddl_io.Atom):
+            if e.pred == "covered" and not pol and len(e.args) == 2:
+                a = e.args[1]
+                syn = syns[a.slot] if isinstance(a, bddl_io.Const) else env.get(a.name)
+                if syn:
+                    out.setdefault(syn)
+        elif isinstance(e, bddl_io.Not):
+            walk(e.child, not pol, env)
+        elif isinstance(e, (bddl_io.And, bddl_io.Or)):
+            for c in e.children:
+                walk(c, pol, env)
+        elif isinstance(e, bddl_io.Imply):
+            walk(e.antecedent, not pol, env)
+            walk(e.consequent, pol, env)
+        elif isinstance(e, bddl_io.Quant):
+            walk(e.body, pol, {**env, e.var: e.type})
+            if e.kind == "forn":
+                walk(e.body, not pol, {**env, e.var: e.type})
+        elif isinstance(e, bddl_io.Pairs):
+            walk(e.body, pol, {**env, e.var1: e.type1, e.var2: e.type2})
+
+    walk(goal, True, {})
+    return tuple(out)
+
+
 def _product(lists):
     if not lists:
         yield ()

@@ -5,21 +5,31 @@ from __future__ import annotations
 import contextlib
 import functools
 import sys
+import types
 
 import numpy as np
 from bddl.activity import Conditions
 
 from mjx_world import knowledge
 
-from .literals import freeze, goal_of, init_literals, rooms_of_init
-from .objects import (ability_masks, aliases, choose_category, distractor_rooms, expand_objects, pad8,
-                      pick_distractors, scene_structure)
+from .literals import freeze, goal_of, init_literals, removed_systems, rooms_of_init
+from .objects import (ability_masks, aliases, choose_category, distractor_rooms, expand_objects,
+                      instantiate_removers, pad8, pick_distractors, scene_structure)
 from .spec import AGENT_SYNSET, DEFAULT_DISTRACTORS, DEFAULT_WILDCARD, FREE_UNARY_ABILITY, InitChoice, TaskSpec
 
 
 def _transitions():
     from mjx_world import transitions   # imports bddl's recipe files; only tasks with future objects need it
     return transitions
+
+
+def _options(options: tuple[str, ...], leaf: str | None) -> tuple[str, ...]:
+    """The categories a slot may be realised by: every option, or for a slot instantiated as a leaf synset
+    (``TaskSpec.instantiated``) the options of that leaf's categories."""
+    if leaf is None:
+        return options
+    own = set(knowledge.taxonomy().get_categories(leaf))
+    return tuple(c for c in options if c in own)
 
 
 @functools.lru_cache(maxsize=None)
@@ -87,6 +97,12 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     cat_opts = tuple(knowledge.categories(s) or ((knowledge.generic_name(s),) if s else ()) for s in syns_p)
     cats = tuple(choose_category(cat_opts[i], room_types_of[i]) if i < n_objects else ""
                  for i in range(capacity))
+    goal_reasons: list[str] = []
+    goal, conjuncts, terms = goal_of(conds.parsed_goal_conditions, name_to_slot, set(syns[:n_task]), goal_reasons)
+    # a non-leaf slot instantiated as a leaf category for a particleRemover the goal needs (objects.instantiate_removers)
+    leaf_of = instantiate_removers(syns_p, n_task, removed_systems(goal, syns_p), cat_opts, room_types_of)
+    cats = tuple(leaf_of[i][1] if i in leaf_of else c for i, c in enumerate(cats))
+    instantiated = types.MappingProxyType({i: leaf for i, (leaf, _) in leaf_of.items()})
     generic = tuple(knowledge.generic_name(s) if s else "" for s in syns_p)
     in_room = {i for i, n in enumerate(names[:n_task]) if wildcard_of.get(i, n) in inroom_of}
     # a sceneObject (bddl: furniture a scene can hold) is fixed unless the activity itself places it with
@@ -106,7 +122,7 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     default_present = np.zeros(capacity, bool)
     default_present[:n_task] = ~optional_a[:n_task]
     default_present[sorted(structure_slots)] = True
-    abilities = ability_masks(syns_p)
+    abilities = ability_masks(syns_p, instantiated)
 
     init, fixed_unary = init_literals(raw_init, name_to_slot, wildcards, rooms, reasons)
     choices = [InitChoice("wildcard", slots, rooms=tuple(rooms.index(r) for r in inroom_of.get(w, ())), detail=w)
@@ -114,14 +130,14 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
     choices += [InitChoice("unary_free", (i,), pred=pred)
                 for pred, ability in FREE_UNARY_ABILITY.items()
                 for i in range(n_shown) if abilities[ability][i] and (pred, i) not in fixed_unary]
-    choices += [InitChoice("category", (i,), detail=cats[i], options=cat_opts[i])
+    choices += [InitChoice("category", (i,), detail=cats[i], options=_options(cat_opts[i], instantiated.get(i)))
                 for i in range(n_task) if len(cat_opts[i]) > 1]
     choices += [InitChoice("distractor", (n_task + k,), rooms=distractor_rooms(cat, r, rooms), detail=cats[n_task + k])
                 for k, (cat, _, r) in enumerate(distractors)]
     choices += [InitChoice("structure", (n_extra + k,), rooms=(r,), detail=cat) for k, (cat, _, r) in enumerate(structure)]
     choices += [InitChoice("hidden", (n_shown + k,), detail=h) for k, h in enumerate(hidden)]
 
-    goal, conjuncts, terms = goal_of(conds.parsed_goal_conditions, name_to_slot, set(syns[:n_task]), reasons)
+    reasons += goal_reasons
     reasons = list(dict.fromkeys(reasons))
     blocking = [r for r in reasons if not r.startswith("distractors:")]
     return TaskSpec(
@@ -134,6 +150,6 @@ def _load(activity: str, problem: int, n_distractors: int, n_wildcard: int) -> T
         abilities=abilities, rooms=tuple(rooms), init=tuple(init), init_choices=tuple(choices),
         goal=goal, goal_conjuncts=conjuncts, goal_raw=freeze(conds.parsed_goal_conditions),
         goal_terms=terms, wildcards=wildcards,
-        aliases=aliases(names_p[:n_objects], cats[:n_objects], generic[:n_objects]),
+        aliases=aliases(names_p[:n_objects], cats[:n_objects], generic[:n_objects]), instantiated=instantiated,
         supported=not blocking, unsupported_reasons=tuple(reasons),
     )

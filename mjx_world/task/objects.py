@@ -38,6 +38,40 @@ def choose_category(options: tuple[str, ...], room_types: list[str]) -> str:
     return max(options, key=lambda c: (score(c), -options.index(c)))
 
 
+def instantiate_removers(syns, n_task: int, removed, cat_opts, room_types_of) -> dict[int, tuple[str, str]]:
+    """Slot -> (leaf synset, category): the task slots of a non-leaf synset that the world instantiates as one
+    of its leaf categories, to give them the ``particleRemover`` ability their taxonomy node lacks.
+
+    bddl annotates abilities per synset; OmniGibson's sampler imports a non-leaf synset as one of its leaf
+    categories (``BDDLSampler._import_sampleable_objects``: a shuffled subtree category), whose model carries
+    that category's synset's abilities. The world gives a slot its own node's abilities (the default category
+    :func:`choose_category` picks is a name, not a source of abilities) except here, where the goal needs it:
+    for each system ``removed`` (the goal says it must stop covering something) that no object of the
+    activity removes by its own node's particleRemover (:func:`knowledge.removes_with`, saturated with one of
+    the activity's systems where it needs that), every activity slot of a non-leaf synset without the ability
+    whose leaves include some that remove it (:func:`knowledge.leaf_removers`) is instantiated as the
+    category :func:`choose_category` picks among those leaves' categories (the synset's own category order).
+    It takes that leaf's particleRemover with its parameters; its other abilities stay its node's. No
+    distractor or scene structure, and no activity where an object already removes the system, is changed."""
+    held = frozenset(s for s in syns[:n_task] if s and knowledge.is_substance(s))
+    objs = [s for s in dict.fromkeys(syns[:n_task]) if s and not knowledge.is_substance(s)]
+    tax = knowledge.taxonomy()
+    out: dict[int, tuple[str, str]] = {}
+    for system in removed:
+        if not knowledge.is_substance(system) or any(knowledge.removes_with(o, system, held) for o in objs) \
+                or any(knowledge.removes_with(leaf, system, held) for leaf, _ in out.values()):
+            continue
+        for i, s in enumerate(syns[:n_task]):
+            if not s or i in out or knowledge.is_substance(s) or "particleRemover" in knowledge.abilities(s):
+                continue
+            leaves = knowledge.leaf_removers(s, system, held)
+            options = tuple(c for c in cat_opts[i] if tax.get_synset_from_category(c) in leaves)
+            if options:
+                cat = choose_category(options, room_types_of[i])
+                out[i] = (tax.get_synset_from_category(cat), cat)
+    return out
+
+
 def expand_objects(parsed_objects: Mapping[str, list[str]], n_wildcard: int):
     """:objects -> (names, synsets, optional, wildcards) with each ``X_*`` expanded in place to
     ``n_wildcard`` slots numbered after the synset's highest explicit instance (as OmniGibson names them)."""
@@ -106,9 +140,12 @@ def distractor_rooms(category: str, default_room: int, rooms: list[str]) -> tupl
     return (default_room, *others)
 
 
-def ability_masks(syns_p: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """ability -> read-only bool[O], for every ability bddl's taxonomy knows."""
+def ability_masks(syns_p: tuple[str, ...], instantiated: Mapping[int, str] | None = None) -> dict[str, np.ndarray]:
+    """ability -> read-only bool[O], for every ability bddl's taxonomy knows; ``instantiated`` (slot -> leaf
+    synset, :func:`instantiate_removers`): those slots are particle removers too."""
     slot_abilities = [knowledge.abilities(s) if s else frozenset() for s in syns_p]
+    for i in instantiated or {}:
+        slot_abilities[i] = slot_abilities[i] | {"particleRemover"}
     out = {}
     for ab in knowledge.all_abilities():
         arr = np.array([ab in a for a in slot_abilities], bool)

@@ -88,6 +88,10 @@ class TaskSpec:
     aliases: Mapping[str, tuple[int, ...]]    # lowercase name -> candidate slots, best first
     supported: bool
     unsupported_reasons: tuple[str, ...]
+    #: slot -> the leaf synset a slot of a non-leaf synset is instantiated as, for a particleRemover ability
+    #: its node lacks and the goal needs (``task.objects.instantiate_removers``; ``categories`` holds that
+    #: leaf's category); empty for almost every activity
+    instantiated: Mapping[int, str] = dataclasses.field(default_factory=dict)
 
     @property
     def key(self) -> tuple:
