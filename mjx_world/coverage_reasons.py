@@ -101,9 +101,9 @@ def particle_reasons(task, profile: str = "strict") -> list[str]:
             for s in doms[1]:
                 if (not any(can_remove(t, s) for t in tools) and not washable(s)
                         and not all(sheds_off[x, s] for x in doms[0] if covered[x, s])):
-                    leafy = _leaf_removers(task, s, available)
-                    out.append(f"the world has no tool that removes {task.synsets[s]} ({leafy})" if leafy
-                               else f"no tool of the task removes {task.synsets[s]}")
+                    # (a non-leaf slot whose leaves would remove it is instantiated as one of them when the
+                    # task is loaded: mjx_world.task.objects.instantiate_removers, washing_fabrics' garments)
+                    out.append(f"no tool of the task removes {task.synsets[s]}")
         elif atom.pred == "saturated" and not pol and len(doms) == 2:
             if not pt.dryer.any():
                 out.append("nothing of the task dries " + ", ".join(task.synsets[x] for x in doms[0]))
@@ -112,27 +112,6 @@ def particle_reasons(task, profile: str = "strict") -> list[str]:
                 if not any(soakable(t, s) for t in doms[0]):
                     out.append(f"nothing of the task soaks a tool with {task.synsets[s]}")
     return out
-
-
-def _leaf_removers(task, s: int, available: np.ndarray) -> str:
-    """Where a non-leaf synset of the task is no particleRemover in bddl's taxonomy node (the world gives a slot
-    its synset's abilities) but some of its leaf categories, one of which BEHAVIOR's sampler instantiates, remove
-    system ``s`` (freely, or saturated with a system ``available`` in the task): a description of them, else
-    "". Then no tool of the world removes ``s``, but bddl does not rule it out (a world limit)."""
-    tax = knowledge.taxonomy()
-    g = tax.taxonomy
-    held = [task.synsets[k] for k in np.flatnonzero(available) if k < len(task.synsets)]
-    out = []
-    for o in sorted({x for x, m in zip(task.synsets, task.task_mask) if m and x}):
-        if not tax.is_valid_synset(o) or "particleRemover" in knowledge.abilities(o) or knowledge.is_substance(o):
-            continue
-        leaves = [d for d in tax.get_descendants(o) if not list(g.successors(d))]
-        able = [d for d in leaves if (r := knowledge.remover_requirement(d, task.synsets[s])) is not None
-                and (not r[1] or any(knowledge.is_a(h, alt) for h in held for alt in r[1]))]
-        if able:
-            out.append(f"bddl's {o} is no particleRemover, {len(able)} of its {len(leaves)} leaf categories "
-                       f"remove it with what the task holds")
-    return "; ".join(out)
 
 
 def _sheds_off(task, profile: str, pt=None) -> np.ndarray:
@@ -589,7 +568,6 @@ def goal_may_hold(task, frozen: dict) -> bool:
 #: never comes onto what it does not cover.
 FROZEN_BY: dict[str, tuple[str, bool]] = {
     "no tool of the task removes": ("covered", True),
-    "the world has no tool that removes": ("covered", True),
     "nothing of the task pours": ("covered", False),
 }
 

@@ -58,9 +58,7 @@ def test_issue_targets_reached(rep):
     no sequence of placements gives (getting_organized_for_work, organizing_school_stuff,
     setting_up_garden_furniture), and all 15 thesis tasks are
     runnable; the world limits are sorting_clothes (coverage.PLACEMENT_LIMITS), the two goals that place
-    fixed furniture (coverage.fixed_placement_reasons: packing_moving_van, vacuuming_vehicles),
-    washing_fabrics (its garment.n.01 is no particleRemover in bddl's node, but 19 of its 23 leaf categories
-    are, and remove a stain with the activity's detergent), the five goals that need more nextto partners
+    fixed furniture (coverage.fixed_placement_reasons: packing_moving_van, vacuuming_vehicles), the five goals that need more nextto partners
     than placements give (coverage.nextto_partner_reasons; four of them relational), the four that need
     a contained system on more objects than it can be poured on (coverage_reasons.amount_reasons), and
     (branch cov9) clearing_table_after_breakfast (the fixed fridge inside a plate, through a forn),
@@ -68,7 +66,7 @@ def test_issue_targets_reached(rep):
     in no state (forn is exactly n: ruled out by bddl)."""
     assert rep["target_relational"] == {"activities": 333, "runnable": 326}
     assert set(coverage.PLACEMENT_LIMITS) == {"sorting_clothes"}
-    assert set(rep["world_limits"]) == {"sorting_clothes", "washing_fabrics", "packing_moving_van",
+    assert set(rep["world_limits"]) == {"sorting_clothes", "packing_moving_van",
                                         "vacuuming_vehicles", "getting_organized_for_work",
                                         "organizing_school_stuff", "set_a_dinner_table",
                                         "setting_up_garden_furniture", "cook_corn", "cooking_breakfast",
@@ -77,9 +75,18 @@ def test_issue_targets_reached(rep):
                                         "clearing_table_after_breakfast", "setting_up_for_an_event",
                                         "wrap_silverware"}
     assert "stacking_wood" in rep["ruled_out"]
-    assert rep["runnable"] >= 938
+    assert rep["runnable"] >= 939          # branch leaf10: washing_fabrics (task.objects.instantiate_removers)
+    assert "washing_fabrics" in rep["runnable_activities"]
     assert rep["thesis15"]["activities"] == 15 and rep["thesis15"]["runnable"] == 15
     assert set(THESIS15_ACTIVITIES) <= set(rep["runnable_activities"])
+
+
+def test_only_washing_fabrics_has_a_slot_instantiated_as_a_leaf(rep):
+    """The leaf instantiation (mjx_world.task.objects.instantiate_removers) changes one activity of bddl 3.6:
+    washing_fabrics' garments are boxers; the thesis' 15 and every other activity keep their nodes'
+    abilities (the runnable set is the one before plus washing_fabrics)."""
+    assert {a for a in get_all_activities() if load_task(a).instantiated} == {"washing_fabrics"}
+    assert not any(load_task(a).instantiated for a in THESIS15_ACTIVITIES)
 
 
 def test_runnable_is_consistent_with_bddl_goals(rep):
@@ -126,7 +133,6 @@ def test_runnable_is_consistent_with_bddl_goals(rep):
                 if pol or any(x[0] == p and len(x) == len(args) + 1 and all(map(matches, args, x[1:]))
                               for x in init)}
         particle_only = all(r.startswith(("no tool of the task", "nothing of the task", "no heat source",
-                                          "the world has no tool that removes",
                                           "the world does not fill", "no amount of the task's objects fills",
                                           "the world's rules do not make"))
                             or r.startswith("no transition rule of the task")

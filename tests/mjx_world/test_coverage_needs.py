@@ -55,19 +55,39 @@ def test_a_stain_the_goal_does_not_need_gone_rules_nothing_out():
         assert coverage.bddl_definition(v.reasons[0])
 
 
-def test_a_non_leaf_synset_whose_leaves_clean_is_a_world_limit():
-    """washing_fabrics: garment.n.01 has no particleRemover in bddl's taxonomy node (so the world's garments
-    are none), but 19 of its 23 leaf categories are, and they remove a stain saturated with detergent, which
-    the activity holds: whether it is possible depends on the category BEHAVIOR samples, so bddl does not rule
-    it out, and coverage lists it as a world limit. cleaning_shoes' towel.n.01 stays ruled out: every leaf
-    towel needs one of the eleven cleaners, and the activity holds none."""
+def test_a_non_leaf_synset_whose_leaves_clean_is_instantiated_as_one():
+    """washing_fabrics: garment.n.01 has no particleRemover in bddl's taxonomy node, but 19 of its 23 leaf
+    categories are, and they remove a stain saturated with detergent, which the activity holds; nothing else of
+    the activity removes the stain. OmniGibson's sampler imports a non-leaf synset as one of its leaf
+    categories, so the world instantiates each garment as the first such category in the synset's order
+    (boxers, bddl's drawers.n.01; mjx_world.task.objects.instantiate_removers): it takes that leaf's
+    particleRemover, recorded in ``task.instantiated`` and ``task.categories``, and the activity is runnable in
+    both profiles. cleaning_shoes' towel.n.01 stays ruled out: every leaf towel needs one of the eleven
+    cleaners, and the activity holds none."""
     from mjx_world import knowledge
-    v = coverage.classify("washing_fabrics", trace=False)
-    assert not v.runnable and v.reasons[0].startswith("the world has no tool that removes stain.n.01")
-    assert "garment.n.01" in v.reasons[0] and coverage.bddl_definition(v.reasons[0]) is None
-    assert "particleRemover" not in knowledge.abilities("garment.n.01")
+    from mjx_world.particles import tables_from_task
+    task = load_task("washing_fabrics")
+    g1, g2, stain = (task.slot(n) for n in ("garment.n.01_1", "garment.n.01_2", "stain.n.01_1"))
+    assert dict(task.instantiated) == {g1: "drawers.n.01", g2: "drawers.n.01"}
+    assert task.categories[g1] == task.categories[g2] == "boxers"
+    choice = next(c for c in task.init_choices if c.kind == "category" and c.slots == (g1,))
+    assert choice.options == ("boxers",) and len(task.category_options[g1]) == 25
+    assert "particleRemover" not in knowledge.abilities("garment.n.01")          # bddl's node is unchanged
     assert "particleRemover" in knowledge.abilities("sweater.n.01")
-    assert "detergent.n.02" in knowledge.remover_requirement("sweater.n.01", "stain.n.01")[1]
+    assert "detergent.n.02" in knowledge.remover_requirement("drawers.n.01", "stain.n.01")[1]
+    assert task.abilities["particleRemover"][[g1, g2]].all() and not task.abilities["cloth"][g1]  # that ability only
+    pt = tables_from_task(task)
+    assert pt.support[[g1, g2], stain].all() and pt.needs_sat[g1, stain]
+    assert pt.sat_with[stain, task.slot("detergent.n.02_1")]
+    v = coverage.classify("washing_fabrics", trace=False)
+    assert v.runnable and v.runnable_omnigibson, v.reasons
+    # an activity with a tool of its own for the system is left as it was (hand_washing_clothing: a sweater
+    # and a scrub brush; its trousers' leaves would remove the stain too)
+    hand = load_task("hand_washing_clothing")
+    assert not hand.instantiated
+    v = coverage.classify("cleaning_shoes", trace=False)
+    assert not v.runnable and "no tool of the task removes stain.n.01" in v.reasons
+    assert not load_task("cleaning_shoes").instantiated
 
 
 def test_picking_fruit_plan_leaves_the_stained_vegetables_out(both_worlds):

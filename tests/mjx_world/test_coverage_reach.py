@@ -119,6 +119,65 @@ def test_firewood_on_the_burning_newspaper_in_the_fireplace(both_worlds):
         ("GRASP", "firewood.n.01_2"), ("PLACE_ON_TOP", "newspaper.n.03_1")])
 
 
+WASHING_FABRICS = [("NAVIGATE_TO", "garment.n.01_1"), ("GRASP", "garment.n.01_1"),
+                   ("NAVIGATE_TO", "detergent__bottle.n.01_1"), ("SOAK_INSIDE", "detergent__bottle.n.01_1"),
+                   ("NAVIGATE_TO", "garment.n.01_2"), ("WIPE", "garment.n.01_2"), ("RELEASE", None),
+                   ("GRASP", "garment.n.01_2"), ("NAVIGATE_TO", "detergent__bottle.n.01_1"),
+                   ("SOAK_INSIDE", "detergent__bottle.n.01_1"), ("NAVIGATE_TO", "garment.n.01_1"),
+                   ("WIPE", "garment.n.01_1")]
+
+
+@pytest.mark.parametrize("profile", ["strict", "omnigibson"])
+def test_garments_instantiated_as_boxers_wash_each_other(both_worlds, profile):
+    """washing_fabrics (branch leaf10): each garment.n.01 is instantiated as boxers (bddl's drawers.n.01, a
+    particleRemover its node lacks; mjx_world.task.objects.instantiate_removers): one soaked in the bottle's
+    detergent wipes the other's stain, and back. Both worlds, every step compared (the plan
+    ``python -m bench.planner washing_fabrics --profile strict`` finds)."""
+    task, states, _ = _reaches(both_worlds, "washing_fabrics", WASHING_FABRICS, profile)
+    g1, g2, stain, det = (task.slot(n) for n in ("garment.n.01_1", "garment.n.01_2", "stain.n.01_1",
+                                                 "detergent.n.02_1"))
+    b = np.asarray(states[3].binary)
+    assert b[_SAT, g1, det] and b[BINARY_SLOT["covered"], g1, stain]      # soaked, still stained
+    b = np.asarray(states[-1].binary)
+    assert not b[BINARY_SLOT["covered"], g1, stain] and not b[BINARY_SLOT["covered"], g2, stain]
+
+
+def test_the_reference_world_reads_the_instantiated_garments_itself():
+    """The reference world derives an instantiated slot's remover rows from ``task.instantiated`` with its own
+    code (knowledge.remover_requirement of the leaf), whatever statics it is given: from statics of the node's
+    abilities it builds the tables the JAX statics have. With no instantiation (the node's abilities, as
+    before leaf10) the garment is no tool, and SOAK_INSIDE fails in both worlds alike."""
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+    from mjx_world import failures as F
+    from mjx_world.generator import canonical_state
+    from mjx_world.primitives import PRIMITIVES, compile_tables, statics_from_task, step_with
+    from mjx_world.reference import ReferenceWorld
+    from mjx_world.task.objects import ability_masks
+
+    task = load_task("washing_fabrics")
+    g1 = task.slot("garment.n.01_1")
+    st = statics_from_task(task)
+    bare = dataclasses.replace(task, instantiated={}, abilities=ability_masks(task.synsets))
+    node = statics_from_task(bare)
+    assert not node.particle_remover[g1] and not node.particles.support[g1].any() and st.particle_remover[g1]
+    w = ReferenceWorld(task, "strict", canonical_state(task), statics=node)
+    assert np.array_equal(w._remover, np.asarray(st.particle_remover))
+    for k in ("support", "needs_toggle", "needs_sat", "sat_with"):
+        assert np.array_equal(getattr(w._pt, k), np.asarray(getattr(st.particles, k))), k
+    # the bare task: the garment soaks in nothing, the same failure in both worlds
+    plan = _plan("washing_fabrics", WASHING_FABRICS[:4])
+    w, s = ReferenceWorld(bare, "strict", canonical_state(bare)), canonical_state(bare)
+    tb = compile_tables("strict")
+    for name, obj in plan:
+        s, status, code = step_with(s, jnp.int32(PRIMITIVES.index(name)), jnp.array([obj, -1], jnp.int32),
+                                    jax.random.PRNGKey(0), node, tb, jnp.zeros(len(PRIMITIVES)))
+        assert (int(status), int(code)) == w.step(name, (obj, -1)), name
+    assert int(code) == F.TOOL_REQUIRED                      # profiles: tool_remover, the held object is none
+
+
 NEXTTO_LIMITED = ("getting_organized_for_work", "organizing_school_stuff", "set_a_dinner_table",
                   "setting_up_for_an_event", "setting_up_garden_furniture")
 
