@@ -19,7 +19,7 @@ from mjx_world.profiles import IMPLEMENTED, as_profile
 from mjx_world.transitions import KIND_CUT, KIND_HEAT
 
 from . import tables
-from .view import (NEEDS_HAND_TOOL, PARTICLE_PREDS, PLACEMENT, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view,
+from .view import (NEEDS_HAND_TOOL, PARTICLE_PREDS, STATE_PRIMS, SURFACE_PREDS, THERMAL_PREDS, as_view,
                    domain, holdings)
 
 
