@@ -124,27 +124,34 @@ def row(state: WorldState, slot, a):
 def col(state: WorldState, slot, b):
     """bool[O]: ``binary[slot, :, clip(b)]`` (what is related to ``b`` by ``slot``)."""
     bc = jnp.clip(b, 0, state.capacity - 1)
-    return ((state.rel[slot, :, bc // WORD] >> (bc % WORD).astype(jnp.uint32)) & jnp.uint32(1)).astype(bool)
+    return _bit_of(state.rel[slot, :, bc // WORD], bc)
+
+
+def _index(i, n: int):
+    """``i`` by array indexing's rules over ``n`` (a negative index counts from the end, one out of range is
+    clamped)."""
+    i = jnp.asarray(i)
+    return jnp.clip(jnp.where(i < 0, i + n, i), 0, n - 1)
+
+
+def _bit_of(w, b):
+    """bool[...]: bit ``b`` (in [0, 32 W)) of its word ``w`` (``row[b // WORD]`` of a bit row)."""
+    return ((w >> (b % WORD).astype(jnp.uint32)) & jnp.uint32(1)).astype(bool)
 
 
 def test(state: WorldState, slot, a, b):
     """bool[...]: ``binary[slot, a, b]`` with array indexing's rules (a negative index counts from the end, one
     out of range is clamped); ``slot``, ``a``, ``b`` broadcast."""
     o = state.capacity
-    fix = lambda i: jnp.clip(jnp.where(i < 0, i + o, i), 0, o - 1)
-    bc = fix(jnp.asarray(b))
-    w = state.rel[slot, fix(jnp.asarray(a)), bc // WORD]
-    return ((w >> (bc % WORD).astype(jnp.uint32)) & jnp.uint32(1)).astype(bool)
+    bc = _index(b, o)
+    return _bit_of(state.rel[slot, _index(a, o), bc // WORD], bc)
 
 
 def flag(state: WorldState, slot, a):
     """bool[...]: ``unary[slot, a]`` with array indexing's rules (``slot`` and ``a``: a negative index counts
     from the end, one out of range is clamped); ``slot`` and ``a`` broadcast."""
-    o, nu = state.capacity, state.flags.shape[-2]
-    fix = lambda i, n: jnp.clip(jnp.where(i < 0, i + n, i), 0, n - 1)
-    ac = fix(jnp.asarray(a), o)
-    w = state.flags[fix(jnp.asarray(slot), nu), ac // WORD]
-    return ((w >> (ac % WORD).astype(jnp.uint32)) & jnp.uint32(1)).astype(bool)
+    ac = _index(a, state.capacity)
+    return _bit_of(state.flags[_index(slot, state.flags.shape[-2]), ac // WORD], ac)
 
 
 def set_flag(flags, slot, a, value, on=True):
