@@ -150,23 +150,32 @@ def predicates_of(expr: Expr) -> set[str]:
 
 def atoms_with_polarity(expr: Expr, positive: bool = True):
     """Yield ``(atom, polarity)`` pairs; polarity flips under ``not`` and in an ``imply`` antecedent."""
+    for atom, pol, _ in atoms_in_scope(expr, positive):
+        yield atom, pol
+
+
+def atoms_in_scope(expr: Expr, positive: bool = True, types: dict | None = None):
+    """Yield ``(atom, polarity, types)``: :func:`atoms_with_polarity`'s pairs, in the same order, with the
+    synset each enclosing quantifier's variable ranges over (``types``: variable name -> synset)."""
+    types = types or {}
     if isinstance(expr, Atom):
-        yield expr, positive
+        yield expr, positive, types
     elif isinstance(expr, Not):
-        yield from atoms_with_polarity(expr.child, not positive)
+        yield from atoms_in_scope(expr.child, not positive, types)
     elif isinstance(expr, (And, Or)):
         for c in expr.children:
-            yield from atoms_with_polarity(c, positive)
+            yield from atoms_in_scope(c, positive, types)
     elif isinstance(expr, Imply):
-        yield from atoms_with_polarity(expr.antecedent, not positive)
-        yield from atoms_with_polarity(expr.consequent, positive)
+        yield from atoms_in_scope(expr.antecedent, not positive, types)
+        yield from atoms_in_scope(expr.consequent, positive, types)
     elif isinstance(expr, Quant):
         # forn counts exactly: both making and unmaking the body can matter.
-        yield from atoms_with_polarity(expr.body, positive)
+        inner = {**types, expr.var: expr.type}
+        yield from atoms_in_scope(expr.body, positive, inner)
         if expr.kind == "forn":
-            yield from atoms_with_polarity(expr.body, not positive)
+            yield from atoms_in_scope(expr.body, not positive, inner)
     elif isinstance(expr, Pairs):
-        yield from atoms_with_polarity(expr.body, positive)
+        yield from atoms_in_scope(expr.body, positive, {**types, expr.var1: expr.type1, expr.var2: expr.type2})
     else:
         raise TypeError(f"not an expression: {expr!r}")
 

@@ -71,33 +71,15 @@ def goal_of(raw_goal, name_to_slot, task_syns, reasons):
 
 def removed_systems(goal, syns) -> tuple[str, ...]:
     """The systems ``goal`` says must stop covering something: the second argument of a ``covered`` atom of
-    negative polarity (a constant's synset, or a variable's quantified type), in first-appearance order.
-    ``forn`` counts both polarities, as coverage does (``coverage_reasons._atoms_with_domains``)."""
+    negative polarity (a constant's synset, or a variable's quantified type), in first-appearance order
+    (:func:`bddl_io.atoms_in_scope`: ``forn`` counts both polarities, as coverage does)."""
     out: dict[str, None] = {}
-
-    def walk(e, pol, env):
-        if isinstance(e, bddl_io.Atom):
-            if e.pred == "covered" and not pol and len(e.args) == 2:
-                a = e.args[1]
-                syn = syns[a.slot] if isinstance(a, bddl_io.Const) else env.get(a.name)
-                if syn:
-                    out.setdefault(syn)
-        elif isinstance(e, bddl_io.Not):
-            walk(e.child, not pol, env)
-        elif isinstance(e, (bddl_io.And, bddl_io.Or)):
-            for c in e.children:
-                walk(c, pol, env)
-        elif isinstance(e, bddl_io.Imply):
-            walk(e.antecedent, not pol, env)
-            walk(e.consequent, pol, env)
-        elif isinstance(e, bddl_io.Quant):
-            walk(e.body, pol, {**env, e.var: e.type})
-            if e.kind == "forn":
-                walk(e.body, not pol, {**env, e.var: e.type})
-        elif isinstance(e, bddl_io.Pairs):
-            walk(e.body, pol, {**env, e.var1: e.type1, e.var2: e.type2})
-
-    walk(goal, True, {})
+    for atom, pol, types in bddl_io.atoms_in_scope(goal):
+        if atom.pred == "covered" and not pol and len(atom.args) == 2:
+            a = atom.args[1]
+            syn = syns[a.slot] if isinstance(a, bddl_io.Const) else types.get(a.name)
+            if syn:
+                out.setdefault(syn)
     return tuple(out)
 
 
