@@ -335,17 +335,40 @@ class _HostRows:
     def __init__(self, k: int):
         self.k, self.out = k, None
 
+    @staticmethod
+    def _wide(dtype) -> np.dtype:
+        return np.dtype(np.int32) if dtype in (np.int8, np.int16) else np.dtype(dtype)
+
+    def reserve(self, tree) -> None:
+        """Allocate the host arrays for chunks shaped as ``tree`` (device arrays: their shapes and dtypes are
+        known before they are computed) and write every page once, while the device still runs: a fresh
+        array's first writes fault its pages in, which on a GPU host cost the widening copy of a 262,144-row
+        chunk ~2/3 of its ~10 ms (docs/measurements.md)."""
+        def alloc(x):
+            a = np.empty((self.k,) + tuple(x.shape[1:]), self._wide(x.dtype))
+            a.fill(0)
+            return a
+        self.out = jax.tree_util.tree_map(alloc, tree)
+
     def take(self, lo: int, tree) -> None:
         """Copy the rows ``lo ..`` of one chunk's device arrays (a pytree; waits for them) into place."""
         got = jax.device_get(tree)
         if self.out is None:
-            wide = lambda x: np.int32 if x.dtype in (np.int8, np.int16) else x.dtype
-            self.out = jax.tree_util.tree_map(lambda x: np.empty((self.k,) + x.shape[1:], wide(x)), got)
+            self.out = jax.tree_util.tree_map(lambda x: np.empty((self.k,) + x.shape[1:], self._wide(x.dtype)), got)
 
         def put(dst, x):
             n = min(x.shape[0], self.k - lo)
             dst[lo:lo + n] = x[:n]
         jax.tree_util.tree_map(put, self.out, got)
+
+
+def _path_rows(on_flow: np.ndarray, m: int, use_flow: bool) -> np.ndarray:
+    """The rows (``program * m + instance``, in order) of the programs whose path is ``use_flow``: each
+    program's ``m`` rows are one block, so this is a concatenation of ranges (no per-row index arithmetic)."""
+    progs = np.flatnonzero(on_flow == use_flow)
+    if progs.size == on_flow.size:
+        return np.arange(on_flow.size * m, dtype=np.int32)
+    return (progs[:, None].astype(np.int32) * m + np.arange(m, dtype=np.int32)[None, :]).reshape(-1)
 
 
 @functools.lru_cache(maxsize=None)
@@ -497,10 +520,9 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
     key = jnp.asarray(key)
     goal = _goal(task, cap, -(-n // step) >= GOAL_OPT_CHUNKS)
     si, mi = jnp.asarray(s, jnp.int32), jnp.asarray(m, jnp.int32)
-    all_rows = np.arange(n, dtype=np.int32)
     parts, finals, order = [], [], []
     for use_flow in (False, True):           # each row on its path; row r keeps the key fold_in(key, r)
-        sel = all_rows[on_flow[all_rows // m] == use_flow]
+        sel = _path_rows(on_flow, m, use_flow)
         if sel.size == 0:
             continue
         k = sel.size
@@ -520,6 +542,8 @@ def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile
             pending.append((c * step, (out, unpad_state(fin, task.capacity) if final else None)))
             for x in jax.tree_util.tree_leaves(pending[-1][1]):
                 x.copy_to_host_async()       # each chunk's copy starts as soon as its runner is done
+            if c == min(lag, len(rows) - 1):  # the device has its queue: the host's arrays meanwhile
+                host.reserve(pending[0][1])
             if len(pending) > lag:           # the previous chunk's rows reach the host while this one runs
                 host.take(*pending.pop(0))
         for p in pending:
