@@ -33,7 +33,9 @@ times the sets in alternating rounds (``options_ab``: per set the run times and 
 ``same_outputs``): how a compiler setting is chosen, with the verdicts checked in the same run.
 
 ``--host-profile`` profiles whole :func:`mjx_world.evaluate.evaluate` calls on ``--samples`` planner trees with
-cProfile instead (``functions``: per call, the largest cumulative times): on a GPU, the host's share of a call.
+cProfile instead (``functions``: per call, the largest cumulative times): on a GPU, the host's share of a call;
+``parts_ms`` times the call's parts directly (:func:`call_parts`: runner and goal dispatch, waiting for each
+chunk, its transfer and widening, ``device_put``, the rest), which cProfile folds into the caller.
 
 ``--path general|flow|auto`` picks the interpreter path (``auto``: what the evaluator uses for the tree; see
 docs/performance.md). Numbers depend on the machine; the device string is in the output.
@@ -41,6 +43,7 @@ docs/performance.md). Numbers depend on the machine; the device string is in the
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import hashlib
 import json
@@ -149,9 +152,58 @@ def host_profile(task, *, instances: int, samples: int, profile: str = "omnigibs
     pr.disable()
     rows = sorted(pstats.Stats(pr).stats.items(), key=lambda kv: -kv[1][3])[:top]
     return {"activity": task.activity, "profile": profile, "instances": instances, "samples": samples,
-            "call_s": one, "calls_profiled": calls, "device": device_string(),
+            "call_s": one, "calls_profiled": calls, "device": device_string(), "parts_ms": call_parts(call, calls),
             "functions": [{"function": f"{f}:{line}({name})", "ncalls": nc / calls, "tottime_s": tt / calls,
                            "cumtime_s": ct / calls} for (f, line, name), (_, nc, tt, ct, _) in rows]}
+
+
+@contextlib.contextmanager
+def _clocked(parts: dict):
+    """Within: the evaluator's runner and goal calls, the waits for a chunk's verdict and its copy into the host
+    arrays, and ``jax.device_put`` add their wall time to ``parts`` (ms; the originals restored after). cProfile
+    cannot tell these apart: a jitted call runs in C++ and counts as its caller's own time."""
+    def clock(name, fn):
+        def timed(*a, **kw):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                parts[name] = parts.get(name, 0.0) + (time.perf_counter() - t0) * 1e3
+        return timed
+
+    saved = V._runner, V._goal, V._HostRows.take, V.jax.device_put
+    take = saved[2]
+
+    def runner(*a, **kw):
+        fn, mesh = saved[0](*a, **kw)
+        return clock("runner_dispatch", fn), mesh
+
+    def wait_then_take(self, lo, tree):
+        clock("wait_for_chunk", jax.block_until_ready)(tree)
+        clock("transfer_and_widen", take)(self, lo, tree)
+    V._runner, V._HostRows.take = runner, wait_then_take
+    V._goal = lambda *a, **kw: clock("goal_dispatch", saved[1](*a, **kw))
+    V.jax.device_put = clock("device_put", saved[3])
+    try:
+        yield parts
+    finally:
+        V._runner, V._goal, V._HostRows.take, V.jax.device_put = saved
+
+
+def call_parts(call, calls: int) -> dict:
+    """Per call (ms, means over ``calls``): the whole evaluator ``call`` and its parts (:func:`_clocked`);
+    ``other`` is the rest, the host's own preparation and bookkeeping."""
+    parts: dict = {}
+    whole = 0.0
+    with _clocked(parts):
+        for _ in range(max(1, calls)):
+            t0 = time.perf_counter()
+            call()
+            whole += (time.perf_counter() - t0) * 1e3
+    out = {k: v / max(1, calls) for k, v in parts.items()}
+    out["whole"] = whole / max(1, calls)
+    out["other"] = out["whole"] - sum(v for k, v in out.items() if k != "whole")
+    return out
 
 
 def _digest(tree) -> str:

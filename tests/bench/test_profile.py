@@ -53,3 +53,9 @@ def test_host_profile_lists_the_evaluators_functions(capsys):
     assert any("evaluate.py" in f["function"] and "(evaluate)" in f["function"] for f in fns)
     assert all(f["cumtime_s"] >= 0 and f["ncalls"] > 0 for f in fns)
     assert [f["cumtime_s"] for f in fns] == sorted((f["cumtime_s"] for f in fns), reverse=True)
+    parts = out["parts_ms"]       # the call's parts timed directly, the evaluator's functions restored after
+    assert {"runner_dispatch", "goal_dispatch", "wait_for_chunk", "transfer_and_widen", "whole", "other"} <= set(parts)
+    assert all(v > 0 for k, v in parts.items() if k != "other")
+    assert abs(sum(v for k, v in parts.items() if k != "whole") - parts["whole"]) < 1e-6
+    from mjx_world import evaluate as V
+    assert V._HostRows.take.__qualname__ == "_HostRows.take" and V.jax.device_put.__module__ == "jax._src.api"
