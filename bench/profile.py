@@ -239,7 +239,7 @@ def whole_parts(compiled, args, task, cap: int, *, profile: str = "omnigibson", 
         jax.device_get(fresh)
         return time.perf_counter() - t0
 
-    prefix = args[:-4]                           # (programs, [tables,] worlds, context)
+    prefix = args[:-4]                           # (packed programs [and tables], worlds, context)
     host = jax.tree_util.tree_map(np.asarray, (*prefix[:-2], prefix[-1]))
     n = max(1, repeats)
     return {"runner_s": statistics.median(_timed(lambda: compiled(*args)) for _ in range(n)),

@@ -42,7 +42,7 @@ from bt_compile import flow, interpreter, program as program_mod
 from bt_compile import status as S
 from bt_compile.library import CONDITION_BASE, CONDITIONS
 from bt_compile.platform import gpu_loop_options
-from bt_compile.pytree import pytree_dataclass
+from bt_compile.pytree import pytree_dataclass, static_field
 from mjx_world import failures as F, outcomes
 from mjx_world.episodes import WorldContext, stack_samples
 from mjx_world.generator import FAST_COMPILE, sample_instances
@@ -373,29 +373,31 @@ def _path_rows(on_flow: np.ndarray, m: int, use_flow: bool) -> np.ndarray:
 
 @functools.lru_cache(maxsize=None)
 def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
-    """The jitted ``fn(programs[S], [tables[S],] worlds[M], ctx, key, rows[D * B], s, m) -> (fields, finals)``:
-    every row's program (row // m) and world (row % m) gathered on the device, rows sharded over ``devices``;
-    ``path`` ``flow`` takes the programs' flow tables too."""
+    """The jitted ``fn(packed, worlds[M], ctx, key, rows[D * B], s, m) -> (fields, finals)``: ``packed``
+    (:func:`pack_tree`) holds the programs [S] and on ``path`` ``flow`` their flow tables too; every row's
+    program (row // m) and world (row % m) gathered on the device, rows sharded over ``devices``."""
 
     def take(tree, i):
         return jax.tree_util.tree_map(lambda x: x[i], tree)
 
-    def local(programs, worlds, ctx, key, rows, s, m):
+    def local(packed, worlds, ctx, key, rows, s, m):
         TRACE_COUNT["batched"] += 1
+        programs = unpack_tree(packed)
         ps, ws = take(programs, jnp.minimum(rows // m, s - 1)), take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
         return _narrow(jax.vmap(lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode))(ps, ws, keys))
 
-    def local_flow(programs, tables, worlds, ctx, key, rows, s, m):
+    def local_flow(packed, worlds, ctx, key, rows, s, m):
         TRACE_COUNT["batched"] += 1
+        programs, tables = unpack_tree(packed)
         ws = take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
         return _narrow(_rows_flow(programs, tables, jnp.minimum(rows // m, s - 1), ws, ctx, keys, max_ticks=max_ticks,
                                   mode=mode))
 
     mesh = Mesh(np.asarray(devices), ("rows",))
-    fn, specs = (local_flow, (P(),) * 5) if path == "flow" else (local, (P(),) * 4)
-    fn = jax.shard_map(fn, mesh=mesh, in_specs=specs + (P("rows"), P(), P()), out_specs=P("rows"), check_vma=False)
+    fn = jax.shard_map(local_flow if path == "flow" else local, mesh=mesh,
+                       in_specs=(P(),) * 4 + (P("rows"), P(), P()), out_specs=P("rows"), check_vma=False)
     # On CPU, LLVM's expensive passes cost ~15 % of the runner's compile and nothing measurable at run time.
     # Copy insertion with region analysis sees that the interpreter loop's nested loops and conditionals only
     # read the carried world before it is written in place: without it XLA copies the relations and unary
@@ -470,14 +472,46 @@ def _pad_programs(programs, size: int, s_pad: int):
     return programs
 
 
+@pytree_dataclass
+class Packed:
+    """A pytree of host arrays as one flat array per dtype (:func:`pack_tree`): an evaluator call places a few
+    buffers instead of one per leaf, and the runner's executable gets a few new argument buffers a call, not
+    ~90 (on a GPU each new argument buffer of a CUDA-graph executable costs the launch: docs/measurements.md,
+    2026-12-25). ``layout`` (static): the treedef and, per leaf, (buffer, offset, shape)."""
+
+    buffers: tuple
+    layout: Any = static_field()
+
+
+def pack_tree(tree) -> Packed:
+    """``tree``'s leaves (host arrays) concatenated flat, one buffer per dtype; :func:`unpack_tree` inverts it."""
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    arrays = [np.asarray(x) for x in leaves]
+    dtypes = sorted({a.dtype.str for a in arrays})
+    parts, size, spec = {d: [] for d in dtypes}, dict.fromkeys(dtypes, 0), []
+    for a in arrays:
+        spec.append((dtypes.index(a.dtype.str), size[a.dtype.str], a.shape))
+        parts[a.dtype.str].append(a.reshape(-1))
+        size[a.dtype.str] += a.size
+    return Packed(tuple(np.concatenate(parts[d]) for d in dtypes), (treedef, tuple(spec)))
+
+
+def unpack_tree(p: Packed):
+    """The pytree :func:`pack_tree` packed (slices of its buffers, traced or not)."""
+    treedef, spec = p.layout
+    return treedef.unflatten([p.buffers[b][o:o + int(np.prod(shape, dtype=np.int64))].reshape(shape)
+                              for b, o, shape in spec])
+
+
 def _prefix(progs, tables, worlds, use_flow: bool) -> tuple:
-    """The replicated arguments of :func:`_runner`'s function but the task tables (its last): programs [S_pad]
-    (, their flow tables stacked to S_pad: rows of general-path programs never read theirs), worlds."""
+    """The replicated arguments of :func:`_runner`'s function but the task tables (its last): the programs
+    [S_pad] (and on ``flow`` their flow tables stacked to S_pad: rows of general-path programs never read
+    theirs) packed (:func:`pack_tree`), and the worlds."""
     if not use_flow:
-        return progs, worlds
+        return pack_tree(progs), worlds
     filler = next(t for t in tables if t is not None)
     tab = [filler if t is None else t for t in tables]
-    return progs, flow.stack(tab + [tab[-1]] * (int(progs.kind.shape[0]) - len(tab))), worlds
+    return pack_tree((progs, flow.stack(tab + [tab[-1]] * (int(progs.kind.shape[0]) - len(tab))))), worlds
 
 
 def evaluate(programs: program_mod.TickProgram, task, instances, key, *, profile: str = "omnigibson",

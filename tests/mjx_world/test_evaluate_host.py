@@ -40,3 +40,17 @@ def test_host_rows_widen_exactly_with_or_without_reserved_arrays(reserve):
         got = host.out[n]
         assert got.dtype == (np.int32 if x.dtype in (np.int8, np.int16) else x.dtype) and got.flags.writeable
         assert got.shape == x.shape and np.array_equal(got, x)
+
+
+def test_pack_tree_round_trips_programs_and_flow_tables():
+    """pack_tree: one buffer per dtype; unpack_tree gives every leaf back (dtype, shape, values), on the host and
+    inside jit (the runner unpacks its argument there)."""
+    tree = {"a": np.arange(12, dtype=np.int32).reshape(3, 4), "b": np.array([True, False, True]),
+            "c": (np.int8(-3) * np.ones((2, 2, 2), np.int8), np.zeros((0, 5), np.int32)), "d": np.float32(1.5)}
+    packed = V.pack_tree(tree)
+    assert len(packed.buffers) == 4 and len(jax.tree_util.tree_leaves(packed)) == 4
+    for got in (V.unpack_tree(packed), jax.jit(V.unpack_tree)(jax.device_put(packed))):
+        for x, y in zip(jax.tree_util.tree_leaves(tree), jax.tree_util.tree_leaves(got)):
+            assert np.asarray(y).dtype == np.asarray(x).dtype and np.asarray(y).shape == np.shape(x)
+            assert np.array_equal(np.asarray(y), x)
+        assert jax.tree_util.tree_structure(got) == jax.tree_util.tree_structure(tree)
