@@ -351,10 +351,11 @@ class _HostRows:
         self.out = jax.tree_util.tree_map(alloc, tree)
 
     def take(self, lo: int, tree) -> None:
-        """Copy the rows ``lo ..`` of one chunk's device arrays (a pytree; waits for them) into place."""
+        """Copy the rows ``lo ..`` of one chunk's device arrays (a pytree; waits for them) into place (the host
+        arrays :meth:`reserve` made, or makes now for the first chunk)."""
         got = jax.device_get(tree)
         if self.out is None:
-            self.out = jax.tree_util.tree_map(lambda x: np.empty((self.k,) + x.shape[1:], self._wide(x.dtype)), got)
+            self.reserve(got)
 
         def put(dst, x):
             n = min(x.shape[0], self.k - lo)
@@ -366,8 +367,6 @@ def _path_rows(on_flow: np.ndarray, m: int, use_flow: bool) -> np.ndarray:
     """The rows (``program * m + instance``, in order) of the programs whose path is ``use_flow``: each
     program's ``m`` rows are one block, so this is a concatenation of ranges (no per-row index arithmetic)."""
     progs = np.flatnonzero(on_flow == use_flow)
-    if progs.size == on_flow.size:
-        return np.arange(on_flow.size * m, dtype=np.int32)
     return (progs[:, None].astype(np.int32) * m + np.arange(m, dtype=np.int32)[None, :]).reshape(-1)
 
 
