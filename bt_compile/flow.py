@@ -280,7 +280,12 @@ def _shared_tabs(tbs: _Tabs, n: int):
 
 def _uses_key(leaf_fn, *args) -> bool:
     """Whether ``leaf_fn(leaf_state, node, primitive, args, key)`` reads its key (its jaxpr, traced on the
-    arguments' shapes, refers to it): a leaf that does not (scripted leaves) gets no key derived at all."""
+    arguments' shapes, refers to it): a leaf that does not (scripted leaves) gets no key derived at all. A leaf
+    may declare it (optional protocol: ``leaf_fn.reads_key``, a Python bool that must equal the traced answer),
+    which spares a trace of the whole leaf."""
+    declared = getattr(leaf_fn, "reads_key", None)
+    if declared is not None:
+        return bool(declared)
     sds = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(jnp.shape(x), x.dtype), args)
     jx = jax.make_jaxpr(leaf_fn)(*sds).jaxpr
     k = jx.invars[-1]

@@ -5,6 +5,10 @@ GPU runs each while loop's iterations from the host (a device-to-host copy of it
 loop runs in a command buffer), so the same loop inside the interpreter's loop costs more than the work it
 skips. :func:`by_platform` is ``lax.platform_dependent`` with one addition: tests run either variant on any
 platform (:func:`forced`), to check that both give the same results.
+
+``platform_dependent`` traces both variants, and under ``vmap`` batches each of them (a cond's batching rule
+traces its branches again): for the world step that is most of a runner's trace time. A function that knows
+the platform it is traced for says so (:func:`lowering_for`), and only that variant is traced.
 """
 from __future__ import annotations
 
@@ -14,13 +18,29 @@ import os
 from jax import lax
 
 _FORCED: list[str] = []
+_TARGET: list[str] = []
 
 
 def by_platform(*args, cpu, default):
-    """``cpu(*args)`` when lowered for the CPU, else ``default(*args)`` (both must give the same results)."""
+    """``cpu(*args)`` when lowered for the CPU, else ``default(*args)`` (both must give the same results).
+    Inside :func:`forced` that variant; inside :func:`lowering_for` the platform's, chosen while tracing."""
     if _FORCED:
         return (cpu if _FORCED[-1] == "cpu" else default)(*args)
+    if _TARGET:
+        return (cpu if _TARGET[-1] == "cpu" else default)(*args)
     return lax.platform_dependent(*args, cpu=cpu, default=default)
+
+
+@contextlib.contextmanager
+def lowering_for(platform: str):
+    """Within the block, :func:`by_platform` traces only ``platform``'s variant (a device's ``platform``
+    string: ``"cpu"``, ``"gpu"``, ...). For the body of a function jitted for one platform's devices; a
+    :func:`forced` variant still wins."""
+    _TARGET.append(str(platform))
+    try:
+        yield
+    finally:
+        _TARGET.pop()
 
 
 @contextlib.contextmanager

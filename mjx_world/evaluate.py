@@ -41,7 +41,7 @@ from jax.sharding import Mesh, PartitionSpec as P
 from bt_compile import flow, interpreter, program as program_mod
 from bt_compile import status as S
 from bt_compile.library import CONDITION_BASE, CONDITIONS
-from bt_compile.platform import gpu_loop_options
+from bt_compile.platform import gpu_loop_options, lowering_for
 from bt_compile.pytree import pytree_dataclass, static_field
 from mjx_world import failures as F, outcomes
 from mjx_world.episodes import WorldContext, stack_samples
@@ -381,6 +381,10 @@ def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
 
     def local(packed, worlds, ctx, key, rows, s, m):
         TRACE_COUNT["batched"] += 1
+        with lowering_for(devices[0].platform):     # trace only this platform's variants (bt_compile.platform)
+            return _local(packed, worlds, ctx, key, rows, s, m)
+
+    def _local(packed, worlds, ctx, key, rows, s, m):
         programs = unpack_tree(packed)
         ps, ws = take(programs, jnp.minimum(rows // m, s - 1)), take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
@@ -388,6 +392,10 @@ def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
 
     def local_flow(packed, worlds, ctx, key, rows, s, m):
         TRACE_COUNT["batched"] += 1
+        with lowering_for(devices[0].platform):
+            return _local_flow(packed, worlds, ctx, key, rows, s, m)
+
+    def _local_flow(packed, worlds, ctx, key, rows, s, m):
         programs, tables = unpack_tree(packed)
         ws = take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)

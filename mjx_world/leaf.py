@@ -50,6 +50,10 @@ class _WorldLeaf(functools.partial):
         """bt_compile.flow's optional leaf protocol: the call, with ``ls`` unchanged where ``skip``."""
         return world_leaf(*self.args, ls, node, primitive, args, key, skip=skip)
 
+    #: bt_compile.flow's optional leaf protocol: the step's jaxpr refers to its key (the noise draw's branch
+    #: takes it), declared so that the interpreter need not trace the whole step once more to find out
+    reads_key = True
+
     def key_needed(self):
         noise = self.args[0].noise
         return jnp.asarray(noise.active if hasattr(noise, "prob") else jnp.any(jnp.asarray(noise) > 0), bool)

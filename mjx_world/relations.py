@@ -152,9 +152,17 @@ def _materialize(fn):
 
     On other platforms ``fn()`` is computed in place (:func:`bt_compile.platform.by_platform`, resolved when the
     runner is lowered): a GPU runs each while loop's iterations from the host, one device-to-host copy of its
-    predicate each, which a loop inside the interpreter's loop pays on every event."""
+    predicate each, which a loop inside the interpreter's loop pays on every event.
+
+    ``fn`` is traced once (its jaxpr, whose constants are what it closes over) and that jaxpr is evaluated in
+    both variants: tracing the effect code is most of the runner's trace time, and ``platform_dependent``
+    traces both branches."""
+    closed, shape = jax.make_jaxpr(fn, return_shape=True)()
+    tree = jax.tree_util.tree_structure(shape)
+    again = lambda: jax.tree_util.tree_unflatten(tree, jax.core.eval_jaxpr(closed.jaxpr, closed.consts))
+
     def on_cpu():
-        init = jax.eval_shape(fn)
-        init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), init)
-        return jax.lax.while_loop(lambda c: c[1], lambda c: (fn(), jnp.zeros((), bool)), (init, jnp.ones((), bool)))[0]
-    return by_platform(cpu=on_cpu, default=fn)
+        init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shape)
+        return jax.lax.while_loop(lambda c: c[1], lambda c: (again(), jnp.zeros((), bool)),
+                                  (init, jnp.ones((), bool)))[0]
+    return by_platform(cpu=on_cpu, default=again)

@@ -107,3 +107,17 @@ def test_platform_variants_same_verdicts():
     for x, y in zip(jax.tree_util.tree_leaves(want), jax.tree_util.tree_leaves(got)):
         assert np.array_equal(np.asarray(x), np.asarray(y))
     assert len(set(np.asarray(want[0].n_actions).ravel().tolist())) > 3   # the noise draws made episodes differ
+
+
+@pytest.mark.parametrize("noise", [NoiseConfig(prob=0.0), NoiseConfig(prob=0.3)])
+def test_declared_key_use_is_the_traced_one(noise):
+    """``reads_key`` (bt_compile.flow's optional leaf protocol, which spares the interpreter a trace of the whole
+    step) says what the step's jaxpr says: it refers to its key, with or without noise."""
+    from bt_compile import flow
+
+    task = load_task("putting_away_Halloween_decorations")
+    cap = V.capacity_bucket(task.capacity)
+    world = jax.tree_util.tree_map(lambda x: x[0], V.pad_state(sample_instances(task, jax.random.PRNGKey(0), 1), cap))
+    leaf = make_world_leaf(V.make_context(task, "omnigibson", noise, cap))
+    args = (init_leaf_state(world), jnp.int32(3), jnp.int32(0), jnp.zeros(2, jnp.int32), jax.random.PRNGKey(1))
+    assert flow._uses_key(lambda *a: leaf(*a), *args) is leaf.reads_key is True
