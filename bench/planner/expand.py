@@ -44,6 +44,7 @@ import jax
 import numpy as np
 
 from bt_compile import status as S
+from bt_compile.platform import lowering_for
 from mjx_world import predicates
 from mjx_world.evaluate import make_context
 from mjx_world.generator import canonical_state
@@ -71,7 +72,9 @@ def _batched_step():
 
     def one(state, prim, args, ctx):
         key = jax.random.PRNGKey(0)  # noise-free context: the key is never used for a draw that matters
-        out, status, _code = step_with(state, prim, args, key, ctx.statics, ctx.tables, ctx.noise)
+        # traced for the default device's platform only (its arguments are uncommitted host arrays)
+        with lowering_for(jax.default_backend()):
+            out, status, _code = step_with(state, prim, args, key, ctx.statics, ctx.tables, ctx.noise)
         return out, status
 
     return jax.jit(jax.vmap(one, in_axes=(0, 0, 0, None)))
