@@ -24,36 +24,34 @@ _TARGET: list[str] = []
 def by_platform(*args, cpu, default):
     """``cpu(*args)`` when lowered for the CPU, else ``default(*args)`` (both must give the same results).
     Inside :func:`forced` that variant; inside :func:`lowering_for` the platform's, chosen while tracing."""
-    if _FORCED:
-        return (cpu if _FORCED[-1] == "cpu" else default)(*args)
-    if _TARGET:
-        return (cpu if _TARGET[-1] == "cpu" else default)(*args)
-    return lax.platform_dependent(*args, cpu=cpu, default=default)
+    chosen = _FORCED[-1] if _FORCED else _TARGET[-1] if _TARGET else None
+    if chosen is None:
+        return lax.platform_dependent(*args, cpu=cpu, default=default)
+    return (cpu if chosen == "cpu" else default)(*args)
 
 
 @contextlib.contextmanager
+def _pushed(stack: list, value: str):
+    stack.append(value)
+    try:
+        yield
+    finally:
+        stack.pop()
+
+
 def lowering_for(platform: str):
     """Within the block, :func:`by_platform` traces only ``platform``'s variant (a device's ``platform``
     string: ``"cpu"``, ``"gpu"``, ...). For the body of a function jitted for one platform's devices; a
     :func:`forced` variant still wins."""
-    _TARGET.append(str(platform))
-    try:
-        yield
-    finally:
-        _TARGET.pop()
+    return _pushed(_TARGET, str(platform))
 
 
-@contextlib.contextmanager
 def forced(variant: str):
     """Within the block, functions traced take ``variant`` (``"cpu"`` or ``"default"``) on every platform. Jitted
     functions traced before keep what they traced."""
     if variant not in ("cpu", "default"):
         raise ValueError(f"variant must be 'cpu' or 'default', not {variant!r}")
-    _FORCED.append(variant)
-    try:
-        yield
-    finally:
-        _FORCED.pop()
+    return _pushed(_FORCED, variant)
 
 
 #: XLA's default command-buffer commands on the GPU (``xla/debug_options_flags.cc``: fusions, cuBLAS / cuBLASLt,

@@ -380,30 +380,28 @@ def _runner(max_ticks: int, mode: str, devices: tuple, path: str = "general"):
         return jax.tree_util.tree_map(lambda x: x[i], tree)
 
     def local(packed, worlds, ctx, key, rows, s, m):
-        TRACE_COUNT["batched"] += 1
-        with lowering_for(devices[0].platform):     # trace only this platform's variants (bt_compile.platform)
-            return _local(packed, worlds, ctx, key, rows, s, m)
-
-    def _local(packed, worlds, ctx, key, rows, s, m):
         programs = unpack_tree(packed)
         ps, ws = take(programs, jnp.minimum(rows // m, s - 1)), take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
         return _narrow(jax.vmap(lambda p, w, k: _one(p, w, ctx, k, max_ticks=max_ticks, mode=mode))(ps, ws, keys))
 
     def local_flow(packed, worlds, ctx, key, rows, s, m):
-        TRACE_COUNT["batched"] += 1
-        with lowering_for(devices[0].platform):
-            return _local_flow(packed, worlds, ctx, key, rows, s, m)
-
-    def _local_flow(packed, worlds, ctx, key, rows, s, m):
         programs, tables = unpack_tree(packed)
         ws = take(worlds, jnp.where(rows < s * m, rows % m, m - 1))
         keys = jax.vmap(lambda r: jax.random.fold_in(key, r))(rows)
         return _narrow(_rows_flow(programs, tables, jnp.minimum(rows // m, s - 1), ws, ctx, keys, max_ticks=max_ticks,
                                   mode=mode))
 
+    body = local_flow if path == "flow" else local
+
+    @functools.wraps(body)   # its name names the XLA module (figures.sh dumps `.*local_flow.*`)
+    def traced(*args):
+        TRACE_COUNT["batched"] += 1
+        with lowering_for(devices[0].platform):     # trace only this platform's variants (bt_compile.platform)
+            return body(*args)
+
     mesh = Mesh(np.asarray(devices), ("rows",))
-    fn = jax.shard_map(local_flow if path == "flow" else local, mesh=mesh,
+    fn = jax.shard_map(traced, mesh=mesh,
                        in_specs=(P(),) * 4 + (P("rows"), P(), P()), out_specs=P("rows"), check_vma=False)
     # On CPU, LLVM's expensive passes cost ~15 % of the runner's compile and nothing measurable at run time.
     # Copy insertion with region analysis sees that the interpreter loop's nested loops and conditionals only

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call that produces the GPU figures of docs/measurements.md.
-# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab3 DIR1 DIR2: the runner of two earlier trees and this one, ~5 min (AB_SHORT=1: the first tree once, no evaluator, ~3.5 min; AB_EVAL="b here": the evaluator of those trees); trace: the runner's kernels alone with loops on the device and from the host, ~6 min (TRACE_ROWS, TRACE_LOOPS: which; NO_NCU=1: no Nsight Compute); ab DIR: another tree's evaluator and runner against this one's, ~6 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
+# Usage: bench/gpu/figures.sh [world|engine|engine-core|loops|vlm|all|planner|vlm-real PART] (loops: device against host-driven loops, ~8 min; kernels: the runner's GPU time kernel by kernel, ~4 min; options: XLA settings compared, ~6 min; whole: the evaluator call's parts, ~5 min; ab3 DIR1 DIR2: the runner of two earlier trees and this one, ~5 min (AB_SHORT=1: the first tree once, no evaluator, ~3.5 min; AB_EVAL="b here": the evaluator of those trees); trace: the runner's kernels alone with loops on the device and from the host, ~6 min (TRACE_ROWS, TRACE_LOOPS: which; NO_NCU=1: no Nsight Compute); ab DIR: another tree's evaluator and runner against this one's, ~6 min; ab-compile DIR: both trees' first-call compile_s, ~5 min; engine: world without the variation run, ~7 min; engine-core: the 65k evaluator, 4k throughput and 65k profile alone, ~4 min, for a short device budget; vlm-real parts: bench/gpu/vlm_real.sh). Run from the repository root on a CUDA machine with .wheels-gpu carried (docs/architecture.md, known limitations: how to build it).
 # Writes logs and JSON into $OUT (or ./out/gpu when OUT is unset).
 set -u
 OUT=${OUT:-out/gpu}; mkdir -p "$OUT"; OUT=$(cd "$OUT" && pwd)   # absolute: some parts run in other folders
@@ -112,6 +112,15 @@ if [ "$part" = whole ]; then
 for n in 65536 524288; do step whole$n 120 python3 -m bench.profile --json --instances $n --repeats 3 --whole; done
 step evalprof 120 python3 -m bench.profile --json --host-profile --instances 65536 --samples 8
 step engine262k 150 python3 -m bench.throughput --json --instances 262144 --samples 8 --no-baselines --repeats 2
+fi
+# First-call time (compile_s) of another tree against this one: `figures.sh ab-compile DIR` runs the evaluator at
+# 65,536 x 8 and the runner alone at 65,536 rows of both, alternating (AB_ROUNDS rounds, default 2), ~2.5 min a round.
+if [ "$part" = ab-compile ]; then
+other=$(cd "${2:?figures.sh ab-compile DIR}" && pwd); here=$PWD
+for i in $(seq "${AB_ROUNDS:-2}"); do for t in other here; do d=$other; [ $t = here ] && d=$here
+  (cd "$d" && PYTHONPATH=$d:/tmp/site step eng65k_${t}_$i 100 python3 -m bench.throughput --json --instances 65536 --samples 8 --no-baselines --repeats 3)
+  (cd "$d" && PYTHONPATH=$d:/tmp/site step prof65k_${t}_$i 100 python3 -m bench.profile --json --instances 65536 --repeats 3)
+done; done
 fi
 # Two trees in one call: `figures.sh ab DIR` runs the evaluator of the tree in DIR (e.g. an older commit's
 # `git archive`) and of this one alternating, at 65,536 x 8 (two rounds) and 262,144 x 8.
