@@ -100,16 +100,21 @@ def exposures(eps, profile: str = "omnigibson") -> list[dict]:
     return out  # type: ignore[return-value]
 
 
+def design(rows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The exposure rows as arrays: (features float64[n_steps, len(PARAMS)], each step's row int[n_steps],
+    deterministic success float64[n_rows])."""
+    xs = np.asarray([x for r in rows for x in r["x"]], np.float64).reshape(-1, len(OC.PARAMS))
+    row = np.repeat(np.arange(len(rows)), [len(r["x"]) for r in rows])
+    return xs, row, np.asarray([1.0 if r["det"] else 0.0 for r in rows])
+
+
 def predict(theta, rows) -> np.ndarray:
-    """Predicted success probability per exposure row (product formula, unclipped)."""
-    m = OC.OutcomeModel.from_theta(theta)
-    p = []
-    for r in rows:
-        q = 1.0 if r["det"] else 0.0
-        for x in r["x"]:
-            q *= 1.0 - float(OC.sigmoid(m.logit(np.asarray(x))))
-        p.append(q)
-    return np.asarray(p)
+    """Predicted success probability per exposure row (product formula, unclipped); ``rows`` may be
+    :func:`design`'s arrays."""
+    xs, row, det = rows if isinstance(rows, tuple) else design(rows)
+    p = det.copy()
+    np.multiply.at(p, row, 1.0 - OC.sigmoid(OC.OutcomeModel.from_theta(theta).logits(xs)))   # in step order
+    return p
 
 
 def scores(p, y) -> dict:
@@ -131,7 +136,8 @@ def fit(rows) -> np.ndarray:
     """MAP parameters (theta in :data:`mjx_world.outcomes.PARAMS` order) for the exposure rows."""
     y = np.array([r["recorded"] for r in rows], float)
     x0 = np.array([PRIOR[n][0] for n in OC.PARAMS])
-    res = minimize(_objective, x0, args=(rows, y), method="L-BFGS-B", bounds=[BOUNDS[n] for n in OC.PARAMS])
+    res = minimize(_objective, x0, args=(design(rows), y), method="L-BFGS-B",
+                   bounds=[BOUNDS[n] for n in OC.PARAMS])
     return res.x
 
 

@@ -193,11 +193,17 @@ class OutcomeModel:
 
     def logit(self, x: np.ndarray) -> float:
         """The logit of a step with :func:`features` ``x``; :data:`OFF_LOGIT` when its family is off."""
+        return float(self.logits(np.asarray(x, np.float64)[None])[0])
+
+    def logits(self, xs: np.ndarray) -> np.ndarray:
+        """float64[n]: :meth:`logit` of each row of ``xs`` float64[n, len(PARAMS)] (a step's family is the first
+        whose bias feature is set; none, or a family whose bias is off, gives :data:`OFF_LOGIT`)."""
         th = self.theta
-        fam = next((f for f in range(1, 5) if x[_BIAS[f]] > 0), NONE)
-        if fam == NONE or th[_BIAS[fam]] <= OFF_LOGIT / 2:
-            return OFF_LOGIT
-        return float(th @ x)
+        xs = np.asarray(xs, np.float64).reshape(-1, len(PARAMS))
+        flags = xs[:, _BIAS[1:]] > 0                              # [n, 4]: families INSIDE..ARTICULATE
+        fam = np.where(flags.any(axis=1), np.argmax(flags, axis=1) + 1, NONE)
+        on = (fam != NONE) & (th[_BIAS[fam]] > OFF_LOGIT / 2)
+        return np.where(on, xs @ th, OFF_LOGIT)
 
     def outcome_table(self, task, profile: str, capacity: int | None = None) -> OutcomeTable:
         """The model's arrays for ``task`` under ``profile`` (object axis padded to ``capacity``)."""

@@ -221,14 +221,14 @@ class Dynamics:
                     if fs.flammable[x] and th.source_c[h] > fs.ignition_c[x]:
                         self.unary[_ON_FIRE, x] = True
         rests = self.binary[_INSIDE] | self.binary[_ONTOP]            # x in / on y
-        for _ in range(FI.MAX_CHAIN):
-            burning = np.flatnonzero(self.unary[_ON_FIRE] & self.present)
-            catch = []
-            for x in np.flatnonzero(fs.flammable & self.present & ~self.unary[_ON_FIRE]):
-                for f in burning:
-                    if fs.fire_c[f] > fs.ignition_c[x] and (rests[x, f] or (rests[x] & rests[:, f]).any()):
-                        catch.append(x)
-                        break
+        # x can catch from f: x rests in / on f, or on something that rests in / on f; and f's fire is hot enough
+        near = rests | (rests.astype(np.int32) @ rests.astype(np.int32) > 0)
+        can = near & (np.asarray(fs.fire_c)[None, :] > np.asarray(fs.ignition_c)[:, None])
+        for _ in range(FI.MAX_CHAIN):              # each round from the fires of the one before
+            burning = self.unary[_ON_FIRE] & self.present
+            catch = fs.flammable & self.present & ~self.unary[_ON_FIRE] & (can & burning[None, :]).any(axis=1)
+            if not catch.any():
+                break                              # nothing changed: the later rounds would not either
             self.unary[_ON_FIRE, catch] = True
 
     def _fill_by_cut(self, binary_before: np.ndarray, unary_before: np.ndarray) -> None:

@@ -20,6 +20,15 @@ def shared_dir() -> Path:
 
 
 
+#: bench.planner's plan for carrying_in_groceries (omnigibson), written out for the tests that need a planner tree
+#: of a real task but not the planner (planning compiles its step, ~25-40 s on a 2-core CPU);
+#: tests/bench/test_planner.py checks that the planner still finds exactly this plan
+GROCERIES_PLAN = (("NAVIGATE_TO", "beefsteak_tomato"), ("GRASP", "beefsteak_tomato"),
+                  ("NAVIGATE_TO", "electric_refrigerator"), ("PLACE_INSIDE", "electric_refrigerator"),
+                  ("NAVIGATE_TO", "carton_of_milk"), ("GRASP", "carton_of_milk"),
+                  ("NAVIGATE_TO", "electric_refrigerator"), ("PLACE_INSIDE", "electric_refrigerator"),
+                  ("NAVIGATE_TO", "car"), ("CLOSE", "car"))
+
 VLM_FAMILIES = ("qwen", "gemma", "smolvlm")
 
 

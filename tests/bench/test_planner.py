@@ -17,6 +17,7 @@ from mjx_world.bddl_io import Atom, Const, Not, Pairs
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.task import load_task
 from bench.thesis.tasks import THESIS15_ACTIVITIES
+from tests.conftest import GROCERIES_PLAN
 
 THESIS_EXECUTOR_TAGS = {"Sequence", "Fallback", "RetryUntilSuccessful", "Action"}
 
@@ -274,6 +275,7 @@ def test_plan_carrying_in_groceries_solves_it_through_the_pipeline(groceries):
     results = [planner.plan(groceries, variant=v) for v in planner.VARIANTS]
     assert all(r.solved and r.xml for r in results)
     plain = results[0]
+    assert tuple(map(tuple, plain.actions)) == GROCERIES_PLAN      # the other tests' copy of this plan (tests/conftest.py)
     assert plain.actions[-1] == ("CLOSE", "car")
     assert {n for _, n in plain.actions} >= {"beefsteak_tomato", "carton_of_milk", "electric_refrigerator"}
     # NAVIGATE_TO precedes every manipulation of a new object, as the thesis' trees are written

@@ -21,6 +21,7 @@ import pytest
 from bt_compile import flow, interpreter, platform, program, randtree, scripted
 from bt_compile.nodes import Kind
 from bt_compile.parse import parse
+from tests.conftest import GROCERIES_PLAN
 
 KINDS = {"A": Kind.ACTION, "C": Kind.CONDITION, "R": Kind.STATEFUL_ACTION}
 TICKS = 8
@@ -222,7 +223,7 @@ def test_evaluator_paths_agree():
     """World episodes: the planner's three variants on the flow path (auto) == the general interpreter, and a
     batch mixing them with a Parallel tree (general rows) == the general path, every Verdict field and the final worlds
     (root status, ticks, first/last failure, n_actions, final worlds, goal)."""
-    from bench.planner import VARIANTS, plan, to_xml
+    from bench.planner import VARIANTS, to_xml
     from bt_compile.program import stack
     from mjx_world import episodes as E, evaluate as V
     from mjx_world.generator import sample_instances
@@ -230,8 +231,7 @@ def test_evaluator_paths_agree():
     from mjx_world.task import load_task
 
     task = load_task("carrying_in_groceries")
-    res = plan(task, profile="omnigibson")
-    xmls = [to_xml(list(res.actions), v) for v in VARIANTS] + [PARALLEL]
+    xmls = [to_xml(list(GROCERIES_PLAN), v) for v in VARIANTS] + [PARALLEL]   # the planner's plan, written out
     # the BT.CPP dialect keeps the Parallel (the thesis executor's dialect rewrites it into a Sequence)
     progs = [E.compile_sample(x, task, is_xml=True, profile="strict" if x is PARALLEL else "omnigibson"
                               ).compiled.program for x in xmls]

@@ -15,6 +15,7 @@ from mjx_world.leaf import init_leaf_state, make_world_leaf, world_leaf
 from mjx_world.outcomes import _INSIDE_SLOT, _ONTOP_SLOT, _OPEN_SLOT, OutcomeTable
 from mjx_world.primitives import NoiseConfig
 from mjx_world.task import load_task
+from tests.conftest import GROCERIES_PLAN
 
 LANES, CALLS = 16, 12
 
@@ -89,14 +90,8 @@ def test_platform_variants_same_verdicts():
     from mjx_world import episodes as E
 
     task = load_task("carrying_in_groceries")
-    # bench.planner's plan for the task (omnigibson), written out: planning here would compile the planner's
-    # step for this test alone (~25-40 s)
-    actions = [("NAVIGATE_TO", "beefsteak_tomato"), ("GRASP", "beefsteak_tomato"),
-               ("NAVIGATE_TO", "electric_refrigerator"), ("PLACE_INSIDE", "electric_refrigerator"),
-               ("NAVIGATE_TO", "carton_of_milk"), ("GRASP", "carton_of_milk"),
-               ("NAVIGATE_TO", "electric_refrigerator"), ("PLACE_INSIDE", "electric_refrigerator"),
-               ("NAVIGATE_TO", "car"), ("CLOSE", "car")]
-    progs = stack([E.compile_sample(to_xml(actions, v), task, is_xml=True).compiled.program for v in VARIANTS])
+    progs = stack([E.compile_sample(to_xml(list(GROCERIES_PLAN), v), task, is_xml=True).compiled.program
+                   for v in VARIANTS])
     inst = sample_instances(task, jax.random.PRNGKey(0), 8)
 
     def run(variant):

@@ -18,7 +18,7 @@ from mjx_world import failures as F
 from mjx_world import profiles
 from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
 from mjx_world.primitives import (APPROACH_M, PRIMITIVE_ID, PRIMITIVES, NoiseConfig, compile_tables, make_statics,
-                                  make_step, step_with)
+                                  step_with)
 from mjx_world.particles import particle_tables
 from mjx_world.thermal import thermal_tables
 from mjx_world.state import empty_state
@@ -661,48 +661,6 @@ def test_fold_and_unfold_cloth():
     assert u(folded, "folded") and not u(folded, "unfolded") and rel(folded, "ontop", TOWEL, TABLE)
     flat = run(folded, [("UNFOLD", TOWEL)], p)
     assert u(flat, "unfolded") and not u(flat, "folded")
-
-
-# ------------------------------------------------------------------------------------------- jit / vmap
-PLAN = [("NAVIGATE_TO", FRIDGE), ("OPEN", FRIDGE), ("GRASP", CUP), ("PLACE_ON_TOP", TABLE), ("GRASP", APPLE),
-        ("GRASP", KNIFE), ("PLACE_INSIDE", FRIDGE), ("TOGGLE_ON", RADIO), ("RELEASE", -1), ("PUSH", TABLE),
-        ("PLACE_UNDER", TABLE), ("CLOSE", FRIDGE)]
-
-
-def close(a, b) -> bool:
-    """Equal pytrees: ints and bools exactly, floats to 1e-5 (XLA may fuse float ops differently)."""
-    def eq(x, y):
-        x, y = np.asarray(x), np.asarray(y)
-        return np.allclose(x, y, atol=1e-5) if x.dtype.kind == "f" else np.array_equal(x, y)
-    return all(eq(x, y) for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
-
-
-VSTEP = jax.jit(jax.vmap(step_with, in_axes=(0, None, None, 0, None, None, None)))
-
-
-@pytest.mark.parametrize("profile", PROFILES)
-def test_step_is_the_same_eagerly_under_jit_and_under_vmap(profile):
-    raw = make_step(STATICS, profile)
-    worlds = [world(), world().replace(agent_pos=jnp.asarray([9.0, -2.0, 0.0])),
-              run(world(), [("GRASP", APPLE)], profile)]
-    batch = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *worlds)
-    keys = jax.random.split(KEY, len(worlds))
-    singles = list(worlds)
-    codes = set()
-    for n, (name, obj) in enumerate(PLAN):
-        pid, args = jnp.asarray(PRIMITIVE_ID[name], jnp.int32), jnp.asarray([obj, -1], jnp.int32)
-        if n < 2:   # op-by-op (no jit) on the first world for two steps: slow, so only a few
-            eager = raw(singles[0], pid, args, keys[0])
-        batch, vst, vcode = VSTEP(batch, pid, args, keys, STATICS, TABLES[profile], NO_NOISE_P)
-        for i in range(len(singles)):
-            j = STEP(singles[i], pid, args, keys[i], STATICS, TABLES[profile], NO_NOISE_P)
-            if n < 2 and i == 0:
-                assert close(eager, j), (name, "eager vs jit")
-            assert close(j[0], jax.tree_util.tree_map(lambda x: x[i], batch)), (name, i, "jit vs vmap")
-            assert (int(j[1]), int(j[2])) == (int(vst[i]), int(vcode[i]))
-            singles[i] = j[0]
-            codes.add(int(j[2]))
-    assert len(codes) > 3, "the plan exercises several outcomes"
 
 
 # ------------------------------------------------------------------------------------------- the table

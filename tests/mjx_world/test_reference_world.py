@@ -244,6 +244,14 @@ def pour_action(rng, world: ReferenceWorld, st: WorldStatics):
     return PRIMITIVES.index("POUR"), world.agent_near
 
 
+def _symbolic(world: ReferenceWorld) -> dict:
+    """The :data:`SYMBOLIC` fields of ``world`` with the dtypes of its :meth:`~ReferenceWorld.state` (copies;
+    without building and packing a WorldState per step, which took half of the rollouts' time)."""
+    return dict(present=world.present.copy(), binary=world.binary.copy(), unary=world.unary.copy(),
+                room=world.room.copy(), held=np.int32(world.held), agent_near=np.int32(world.agent_near),
+                agent_room=np.int32(world.agent_room), clock=world.clock.astype(np.uint8))
+
+
 def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, attaching: bool = False):
     """Drive the reference world with random actions chosen from its own state; after each step also query a
     random condition. Returns the actions (the JAX world replays them) and the per-step outcomes."""
@@ -267,17 +275,20 @@ def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, 
         prims.append(p), args.append(a), cids.append(library.CONDITION_BASE + c), cargs.append(ca)
         out["status"].append(status), out["code"].append(code)
         out["cond"].append(S.SUCCESS if cond else S.FAILURE)
-        s = world.state()
-        for k in SYMBOLIC:
-            out[k].append(np.asarray(getattr(s, k)))
+        for k, v in _symbolic(world).items():
+            out[k].append(v)
     actions = tuple(np.asarray(x, np.int32) for x in (prims, args, cids, cargs))
-    return actions, {k: np.stack(v) for k, v in out.items()}, world.state()
+    final = world.state()
+    assert all(np.array_equal(v, getattr(final, k)) for k, v in _symbolic(world).items())   # the same view
+    return actions, {k: np.stack(v) for k, v in out.items()}, final
 
 
 # ------------------------------------------------------------------------------------------ JAX side
 @functools.lru_cache(maxsize=None)
+@functools.lru_cache(maxsize=None)
 def _jax_rollout():
-    """jit(vmap(scan)): the JAX world replaying [B, L] actions from [B] initial states."""
+    """jit(vmap(scan)): the JAX world replaying [B, L] actions from [B] initial states (one jitted function for the
+    module: it compiles once per shape of the statics, 5 for the 45 configurations, not once per call)."""
 
     def one(state, prims, args, cids, cargs, keys, st, tb, probs):
         def body(s, x):
