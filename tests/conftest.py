@@ -6,6 +6,12 @@ import pytest
 # MuJoCo picks its GL backend when it is first imported (brax imports it too): headless before anything else.
 os.environ.setdefault("MUJOCO_GL", "egl" if os.path.exists("/dev/nvidia0") else "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+# The suite is bound by XLA compiles (about half of its CPU time goes to XLA's backend). LLVM at -O1 instead of
+# XLA's default compiles ~18 % faster and runs these small batches about as fast; the HLO passes are the same and
+# no fast-math is on, so results are bit for bit those of the default level (checked on the reference-world
+# rollouts). Benchmarks and users' runs keep XLA's default; a level set in XLA_FLAGS is kept.
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=1").strip()
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("BTBATCH_SHARED", ROOT.parent / "shared"))

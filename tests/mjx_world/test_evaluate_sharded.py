@@ -39,7 +39,8 @@ SCRIPT = textwrap.dedent('''
 
 @pytest.mark.timeout(900)
 def test_four_devices_give_the_verdicts_of_one():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu",
+    flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"   # the suite's own kept
+    env = dict(os.environ, XLA_FLAGS=flags.strip(), JAX_PLATFORMS="cpu",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     r = subprocess.run([sys.executable, "-c", SCRIPT], cwd=ROOT, env=env, capture_output=True, text=True, timeout=880)
     assert r.returncode == 0, r.stderr[-3000:]
