@@ -241,20 +241,6 @@ def check_args(args) -> None:
         raise cli.CliError(f"--out {args.out!r} is a file, not a directory")
 
 
-def _persistent_cache() -> None:
-    """An extra for repeated runs on one machine (a fresh machine compiles once per sweep anyway): JAX's
-    persistent compilation cache in ``$BTBATCH_JAX_CACHE`` (default ``~/.cache/btbatch/jax``; ``off``
-    disables it)."""
-    path = os.environ.get("BTBATCH_JAX_CACHE", str(Path.home() / ".cache" / "btbatch" / "jax"))
-    if path.lower() == "off":
-        return
-    try:
-        jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    except Exception:  # pragma: no cover - an old jax without the cache: run without it
-        pass
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -270,7 +256,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                           lexical=args.lexical, devices=args.devices),
         output=OutputConfig(out=args.out, progress=not args.no_progress, report=not args.no_report),
         seed=args.seed)
-    _persistent_cache()
+    cli.persistent_cache(0.5)
     initialize_distributed()
     try:
         result = run_sweep(cfg)

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from pathlib import Path
 
 #: Exit code of a usage error (argparse's).
 USAGE = 2
@@ -95,3 +97,24 @@ def probability(text: str) -> float:
     if not 0.0 <= v <= 1.0:
         raise argparse.ArgumentTypeError(f"must be in [0, 1], got {v}")
     return v
+
+
+#: The values of ``$BTBATCH_JAX_CACHE`` that turn the persistent compilation cache off.
+CACHE_OFF = ("off", "0", "")
+
+
+def persistent_cache(min_compile_s: float) -> str | None:
+    """JAX's persistent compilation cache for a command-line process (repeated runs on one machine skip their
+    compiles; a fresh machine compiles once per run anyway), in ``$BTBATCH_JAX_CACHE`` (default
+    ``~/.cache/btbatch/jax``; ``off`` or ``0`` disables it), for compiles of at least ``min_compile_s``
+    seconds. Returns the directory, or None when off (or a jax without the cache)."""
+    path = os.environ.get("BTBATCH_JAX_CACHE", str(Path.home() / ".cache" / "btbatch" / "jax"))
+    if path.strip().lower() in CACHE_OFF:
+        return None
+    try:
+        import jax
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_s))
+    except Exception:  # pragma: no cover - an old jax without the cache: run without it
+        return None
+    return path

@@ -173,17 +173,6 @@ def _read_cases(path: str) -> list[Case]:
     return cases
 
 
-def _enable_compile_cache():
-    """Persistent XLA cache so repeated CLI calls of the same bucket skip compilation."""
-    path = os.environ.get("BTBATCH_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "btbatch-jax"))
-    if path and path != "0":
-        try:
-            jax.config.update("jax_compilation_cache_dir", path)
-            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-        except Exception:  # cache is an optimisation only
-            pass
-
-
 def main(argv: list[str] | None = None) -> int:
     """The CLI. Usage errors (a missing or unreadable file, JSON that is not JSON, a single TREE.xml that
     does not compile) print one ``error:`` line and exit 2; a --batch case that does not compile stays data
@@ -215,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
                           leaf_kinds=kinds)]
     except cli.CliError as e:
         return cli.fail(str(e))
-    _enable_compile_cache()
+    cli.persistent_cache(0.0)    # every bucket: repeated CLI calls of the same one skip its compile
     rows = run_cases(cases, mode=args.mode, tick_ms=args.tick_ms)
     for row in rows:
         sys.stdout.write(json.dumps(row) + "\n")

@@ -220,3 +220,21 @@ def test_sweep_lexical_flag_choices_and_effect(capsys, tmp_path):
     lenient = episodes.compile_sample(xml, task, is_xml=True, lexical=task_select.LEXICAL["lenient"])
     # strict: the thesis executor's behaviour, the name stays unknown (it fails when ticked); lenient rewrites it
     assert strict.compiled.info.ids[-1] == "Toggle_On" and lenient.compiled.info.ids[-1] == "TOGGLE_ON"
+
+
+@pytest.mark.parametrize("value,on", [("off", False), ("0", False), ("OFF", False), ("{tmp}/c", True)])
+def test_one_persistent_cache_switch_for_every_cli(monkeypatch, tmp_path, value, on):
+    """bench.sweep and bt_compile.trace both take the cache from cli.persistent_cache: one variable, one default,
+    ``off`` and ``0`` both turn it off (jax.config.update is recorded, not applied)."""
+    import jax
+    updates = []
+    monkeypatch.setattr(jax.config, "update", lambda k, v: updates.append((k, v)))
+    monkeypatch.setenv("BTBATCH_JAX_CACHE", value.format(tmp=tmp_path))
+    got = cli.persistent_cache(0.5)
+    assert (got is not None) is on
+    assert updates == ([("jax_compilation_cache_dir", f"{tmp_path}/c"),
+                        ("jax_persistent_cache_min_compile_time_secs", 0.5)] if on else [])
+    monkeypatch.delenv("BTBATCH_JAX_CACHE")
+    updates.clear()
+    assert cli.persistent_cache(0.0).endswith("/.cache/btbatch/jax")
+    assert not hasattr(sweep, "_persistent_cache") and not hasattr(trace, "_enable_compile_cache")
