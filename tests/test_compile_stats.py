@@ -14,6 +14,8 @@ def test_a_jitted_test_reports_its_trace_and_backend_seconds(tmp_path):
         "def test_nothing():\n    pass\n")
     env = dict(os.environ, BTBATCH_COMPILE_STATS=str(tmp_path / "stats"), JAX_PLATFORMS="cpu",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    for k in [k for k in env if k.startswith("PYTEST_XDIST")]:
+        del env[k]                      # this suite's xdist worker: the inner run is a plain one (main.json)
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n0", "-p", "tests.compile_stats", "-s",
                         str(tmp_path / "test_one.py")], cwd=tmp_path, env=env, capture_output=True, text=True,
                        timeout=300)
