@@ -252,6 +252,26 @@ def _symbolic(world: ReferenceWorld) -> dict:
                 agent_room=np.int32(world.agent_room), clock=world.clock.astype(np.uint8))
 
 
+def every_pass(st: WorldStatics) -> WorldStatics:
+    """``st`` with every after-step pass traced (ambient clocks, fire, cut-fill quantities), for statics that
+    have some (``dynamic``). Those passes are skipped at trace time where the task has nothing for them
+    (static flags of :class:`WorldStatics`). A skipped pass is traced here over what makes it a no-op: the
+    ambient pass as it is (without a source or an init hot / frozen object nothing cools), fire with nothing
+    flammable (its tables hold bddl's flammables whether or not the goal names ``on_fire``), the cut-fill pass
+    with nothing that dices. The JAX side runs every dynamic configuration this way against the reference
+    world, which keeps the task's own flags: the comparison also checks that each skipped pass is a no-op, and
+    the module compiles its rollout for two shapes of the statics instead of one per combination of flags
+    (five)."""
+    if not st.dynamic:
+        return st
+    fire, qu = st.fire, st.quantity
+    if not fire.active:
+        fire = fire.replace(flammable=np.zeros_like(np.asarray(fire.flammable)), active=True)
+    if not qu.active:
+        qu = qu.replace(dices_into=np.zeros_like(np.asarray(qu.dices_into)), active=True)
+    return st.replace(thermal=st.thermal.replace(ambient=True), fire=fire, quantity=qu)
+
+
 def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, attaching: bool = False):
     """Drive the reference world with random actions chosen from its own state; after each step also query a
     random condition. Returns the actions (the JAX world replays them) and the per-step outcomes."""
@@ -285,10 +305,10 @@ def reference_rollout(world: ReferenceWorld, rng, steps: int, st: WorldStatics, 
 
 # ------------------------------------------------------------------------------------------ JAX side
 @functools.lru_cache(maxsize=None)
-@functools.lru_cache(maxsize=None)
 def _jax_rollout():
     """jit(vmap(scan)): the JAX world replaying [B, L] actions from [B] initial states (one jitted function for the
-    module: it compiles once per shape of the statics, 5 for the 45 configurations, not once per call)."""
+    module: it compiles once per shape of the statics, 2 for the 45 configurations (:func:`every_pass`), not once
+    per call)."""
 
     def one(state, prims, args, cids, cargs, keys, st, tb, probs):
         def body(s, x):
@@ -346,7 +366,7 @@ def rollouts():
             actions = tuple(np.stack(x) for x in zip(*(r[0] for r in runs)))
             ref = {k: np.stack([r[1][k] for r in runs]) for k in runs[0][1]}
             keys = jax.random.split(jax.random.PRNGKey(ci), SEQUENCES * STEPS).reshape(SEQUENCES, STEPS, -1)
-            final_j, jx = _jax_rollout()(_stack(states), *actions, keys, st, compile_tables(profile),
+            final_j, jx = _jax_rollout()(_stack(states), *actions, keys, every_pass(st), compile_tables(profile),
                                          jnp.asarray(noise.table()))
             out.append(dict(activity=activity, task=task, config=(profile, noise.active, random_masks),
                             ref=ref, jax=jx, actions=actions, worlds=worlds, final_jax=final_j))
