@@ -94,13 +94,19 @@ def random_statics(rng, capacity: int, base: WorldStatics) -> WorldStatics:
                         dynamic=True)
 
 
+def _pick(rng, items):
+    """``rng.choice(items)`` for a 1-D ``items``: the same draw from the same stream, ~5x faster (Generator.choice
+    draws one ``integers(len(items))``)."""
+    return items[rng.integers(len(items))]
+
+
 def random_argument(rng, world: ReferenceWorld) -> int:
     """Mostly a present object; sometimes the held object, the agent's target, no object, an unresolvable
     name (-2) or an absent slot."""
     u = rng.random()
     present = np.flatnonzero(world.present)
     if u < 0.6 or not present.size:
-        return int(rng.choice(present)) if present.size else -1
+        return int(_pick(rng, present)) if present.size else -1
     if u < 0.72:
         return world.held
     if u < 0.8:
@@ -110,7 +116,7 @@ def random_argument(rng, world: ReferenceWorld) -> int:
     if u < 0.93:
         return -2
     absent = np.flatnonzero(~world.present)
-    return int(rng.choice(absent)) if absent.size else -2
+    return int(_pick(rng, absent)) if absent.size else -2
 
 
 def random_primitive(rng) -> int:
@@ -131,24 +137,24 @@ def transition_action(rng, world: ReferenceWorld, st: WorldStatics):
     """An action toward a transition rule: grasp a slicer or a rule input, CUT an input of a cutting rule,
     put the held object into a rule's vessel, or toggle a vessel (a blender) on."""
     tr = jax.tree_util.tree_map(np.asarray, st.transitions)
-    r = int(rng.choice(np.flatnonzero(tr.kind != 0)))
+    r = int(_pick(rng, np.flatnonzero(tr.kind != 0)))
     inputs = np.flatnonzero(tr.inp[r].any(axis=0) & world.present)
     vessels = np.flatnonzero(tr.vessel[r] & world.present)
     u = rng.random()
     if tr.kind[r] == 1:                         # cut: hold a slicer, cut an input (near it in strict)
         slicers = np.flatnonzero(np.asarray(st.slicer) & world.present)
         if (world.held < 0 or not st.slicer[world.held]) and slicers.size:
-            return PRIMITIVES.index("GRASP"), int(rng.choice(slicers))
+            return PRIMITIVES.index("GRASP"), int(_pick(rng, slicers))
         if inputs.size:
-            t = world.agent_near if (u < 0.4 and world.agent_near in inputs) else int(rng.choice(inputs))
+            t = world.agent_near if (u < 0.4 and world.agent_near in inputs) else int(_pick(rng, inputs))
             return (PRIMITIVES.index("CUT") if u < 0.4 or world.agent_near == t else PRIMITIVES.index("NAVIGATE_TO")), int(t)
         return None
     if world.held >= 0 and vessels.size and u < 0.5:
-        return PRIMITIVES.index(("PLACE_INSIDE", "POUR")[int(rng.random() < 0.3)]), int(rng.choice(vessels))
+        return PRIMITIVES.index(("PLACE_INSIDE", "POUR")[int(rng.random() < 0.3)]), int(_pick(rng, vessels))
     if u < 0.75 and inputs.size:
-        return PRIMITIVES.index("GRASP"), int(rng.choice(inputs))
+        return PRIMITIVES.index("GRASP"), int(_pick(rng, inputs))
     if vessels.size:
-        return PRIMITIVES.index(("TOGGLE_ON", "OPEN", "NAVIGATE_TO")[rng.integers(3)]), int(rng.choice(vessels))
+        return PRIMITIVES.index(("TOGGLE_ON", "OPEN", "NAVIGATE_TO")[rng.integers(3)]), int(_pick(rng, vessels))
     return None
 
 
@@ -162,12 +168,12 @@ def attach_action(rng, world: ReferenceWorld, st: WorldStatics):
     if u < 0.2 and world.agent_near >= 0:
         return PRIMITIVES.index(("FLIP", "PUSH")[int(rng.random() < 0.5)]), world.agent_near
     if world.held < 0 or not st.attachable[world.held]:
-        return PRIMITIVES.index("GRASP"), int(rng.choice(attachable))
+        return PRIMITIVES.index("GRASP"), int(_pick(rng, attachable))
     name = ("ATTACH", "HANG", "SCREW")[rng.integers(3)]
     if name == "HANG":
         hooks = np.flatnonzero((np.asarray(st.hook) | np.asarray(st.fixed)) & world.present)
-        return PRIMITIVES.index(name), int(rng.choice(hooks if hooks.size and u < 0.7 else attachable))
-    return PRIMITIVES.index(name), int(rng.choice(attachable))
+        return PRIMITIVES.index(name), int(_pick(rng, hooks if hooks.size and u < 0.7 else attachable))
+    return PRIMITIVES.index(name), int(_pick(rng, attachable))
 
 
 def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
@@ -177,7 +183,7 @@ def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     from mjx_world.predicates import BINARY_SLOT, UNARY_SLOT
     removers = np.flatnonzero(np.asarray(st.particle_remover) & world.present)
     if rng.random() < 0.35 and removers.size:
-        return PRIMITIVES.index("GRASP"), int(rng.choice(removers))
+        return PRIMITIVES.index("GRASP"), int(_pick(rng, removers))
     name = ("WIPE", "SOAK_INSIDE", "SOAK_UNDER", "POUR")[rng.integers(4)]
     if name == "POUR":
         holders = np.zeros(world.capacity, bool)
@@ -186,9 +192,9 @@ def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
         holders |= np.asarray(st.particles.makes).any(axis=1) | np.asarray(st.particles.applies).any(axis=1)
         holders &= world.present
         if world.held < 0 or not holders[world.held]:
-            return (PRIMITIVES.index("GRASP"), int(rng.choice(np.flatnonzero(holders)))) if holders.any() else None
+            return (PRIMITIVES.index("GRASP"), int(_pick(rng, np.flatnonzero(holders)))) if holders.any() else None
         near = world.agent_near >= 0 and rng.random() < 0.6          # strict: POUR needs the agent there
-        return PRIMITIVES.index(name), int(world.agent_near if near else rng.choice(np.flatnonzero(world.present)))
+        return PRIMITIVES.index(name), int(world.agent_near if near else _pick(rng, np.flatnonzero(world.present)))
     has = np.zeros(world.capacity, bool)
     for rel in _PARTICLE_ROWS[name]:
         has |= world.binary[BINARY_SLOT[rel]].any(axis=1)
@@ -197,13 +203,13 @@ def particle_action(rng, world: ReferenceWorld, st: WorldStatics):
     cands = np.flatnonzero(has & world.present)
     if not cands.size:
         return None
-    t = int(rng.choice(cands))
+    t = int(_pick(rng, cands))
     if name == "SOAK_UNDER":          # a sink / sprayer runs only when on, with a tool in hand; strict: go there
         off = np.asarray(st.toggleable)[t] and not world.unary[UNARY_SLOT["toggled_on"], t]
         if off and world.held < 0:
             return PRIMITIVES.index("TOGGLE_ON"), t
         if removers.size and world.held not in removers:
-            return PRIMITIVES.index("GRASP"), int(rng.choice(removers))
+            return PRIMITIVES.index("GRASP"), int(_pick(rng, removers))
         if world.agent_near != t:
             return PRIMITIVES.index("NAVIGATE_TO"), t
     return PRIMITIVES.index(name), t
@@ -221,11 +227,11 @@ def fire_action(rng, world: ReferenceWorld, st: WorldStatics):
     u = rng.random()
     if world.held >= 0:
         if len(burning) and u < 0.4:
-            return PRIMITIVES.index("PLACE_ON_TOP"), int(rng.choice(burning))
+            return PRIMITIVES.index("PLACE_ON_TOP"), int(_pick(rng, burning))
         name = "NAVIGATE_TO" if u < 0.7 else "PLACE_NEAR_HEATING_ELEMENT"
-        return PRIMITIVES.index(name), int(rng.choice(src))
+        return PRIMITIVES.index(name), int(_pick(rng, src))
     name = "TOGGLE_ON" if u < 0.3 else "NAVIGATE_TO" if u < 0.5 else "GRASP"
-    return PRIMITIVES.index(name), int(rng.choice(src if u < 0.5 else flam))
+    return PRIMITIVES.index(name), int(_pick(rng, src if u < 0.5 else flam))
 
 
 def pour_action(rng, world: ReferenceWorld, st: WorldStatics):
@@ -238,9 +244,9 @@ def pour_action(rng, world: ReferenceWorld, st: WorldStatics):
     holders = np.flatnonzero(holds & world.present & ~np.asarray(st.fixed))
     targets = np.flatnonzero(np.asarray(st.fillable) & world.present)
     if world.held < 0 or not holds[world.held]:
-        return (PRIMITIVES.index("GRASP"), int(rng.choice(holders))) if holders.size else None
+        return (PRIMITIVES.index("GRASP"), int(_pick(rng, holders))) if holders.size else None
     if world.agent_near < 0 or world.agent_near == world.held or rng.random() < 0.4:
-        return (PRIMITIVES.index("NAVIGATE_TO"), int(rng.choice(targets))) if targets.size else None
+        return (PRIMITIVES.index("NAVIGATE_TO"), int(_pick(rng, targets))) if targets.size else None
     return PRIMITIVES.index("POUR"), world.agent_near
 
 
