@@ -17,7 +17,9 @@ from bt_compile.extract import extract
 from bt_compile.parse import parse
 from vlm import dataset as D
 
-ACTIVITIES = ("turning_on_radio", "carrying_in_groceries", "bringing_water")
+#: three activities (one per split) of one shape of the world's statics (all with an after-step pass: a fridge,
+#: a sink), so that the planner and the evaluator compile once for all of them
+ACTIVITIES = ("preparing_lunch_box", "carrying_in_groceries", "bringing_water")
 PLAN = (("NAVIGATE_TO", "sack"), ("GRASP", "sack"), ("NAVIGATE_TO", "car"), ("PLACE_INSIDE", "car"),
         ("NAVIGATE_TO", "car"), ("CLOSE", "car"), ("NAVIGATE_TO", "radio"), ("TOGGLE_ON", "radio"))
 #: the construct each structural template must put in the tree
@@ -220,7 +222,7 @@ def test_a_wrong_label_is_rejected_by_verification():
 def test_images_are_rendered_and_referenced(tmp_path):
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     try:
-        summary = D.build(["turning_on_radio"], tmp_path, instances=1, images=True, width=96, height=72,
+        summary = D.build(["carrying_in_groceries"], tmp_path, instances=1, images=True, width=96, height=72,
                           structural_per_base=0)
     except Exception as e:  # rendering unavailable on this machine
         pytest.skip(f"rendering unavailable: {type(e).__name__}: {e}")
