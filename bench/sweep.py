@@ -40,7 +40,6 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-import jax
 import pandas as pd
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 

@@ -106,7 +106,7 @@ CACHE_OFF = ("off", "0", "")
 def persistent_cache(min_compile_s: float) -> str | None:
     """JAX's persistent compilation cache for a command-line process (repeated runs on one machine skip their
     compiles; a fresh machine compiles once per run anyway), in ``$BTBATCH_JAX_CACHE`` (default
-    ``~/.cache/btbatch/jax``; ``off`` or ``0`` disables it), for compiles of at least ``min_compile_s``
+    ``~/.cache/btbatch/jax``; ``off``, ``0`` or an empty value disable it, :data:`CACHE_OFF`), for compiles of at least ``min_compile_s``
     seconds. Returns the directory, or None when off (or a jax without the cache)."""
     path = os.environ.get("BTBATCH_JAX_CACHE", str(Path.home() / ".cache" / "btbatch" / "jax"))
     if path.strip().lower() in CACHE_OFF:
